@@ -1,0 +1,1 @@
+"""Simulated Puma 560 (see issue 7)."""
