@@ -1,0 +1,75 @@
+"""``rtm``: the command-line entry point (headless, same engine as the GUI).
+
+Each subcommand lives in its own module under :mod:`backend.commands` and
+registers itself with :func:`register`; this file only wires them together.
+Exit codes: 0 done, 2 bad input (message on stderr), 3 limit reached
+(partial result), others as documented by each command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from backend import __version__
+from backend.commands._common import EXIT_BAD_INPUT, UsageError
+
+# Modules under backend/commands that provide ``register(subparsers)``.
+COMMAND_MODULES = (
+    "analyze",
+    "gspn",
+    "reliability",
+    "evaluate",
+    "learn",
+    "run",
+    "task_server",
+    "serve",
+    "schema",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own exit code 2, our wording
+        self.print_usage(sys.stderr)
+        print(f"rtm: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="rtm", description="Petri net models of robotic tasks")
+    parser.add_argument("--version", action="version", version=f"rtm {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"backend.commands.{name}")
+        except ModuleNotFoundError as err:
+            if err.name == f"backend.commands.{name}":
+                continue  # command not built yet
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        return int(args.func(args) or 0)
+    except UsageError as err:
+        print(f"rtm {args.command}: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:  # e.g. `rtm schema | head`
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print("rtm: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

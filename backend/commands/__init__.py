@@ -1,0 +1,1 @@
+"""Subcommands of ``rtm``; each module exposes ``register(subparsers)``."""
