@@ -274,8 +274,8 @@ def satisfying_assignment(expr: Expr) -> dict[str, bool] | None:
     names = sorted(expr.events())
 
     def solve(e: Expr, i: int, acc: dict[str, bool]) -> dict[str, bool] | None:
-        if isinstance(e, Const):
-            if not e.value:
+        if isinstance(e, Const) or i == len(names):
+            if not e._eval(acc):
                 return None
             return {**acc, **{n: False for n in names[i:] if n not in acc}}
         name = names[i]

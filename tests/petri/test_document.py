@@ -1,0 +1,159 @@
+"""Net documents: validation at the boundary, JSON round trip, the published schema."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from backend.petri import NetError, document_from_dict, document_from_json, document_to_json
+from backend.petri.document import json_schema
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _doc(**parts: object) -> dict:
+    base = {
+        "net": {
+            "places": [{"id": "p1", "initial_tokens": 1, "role": "primitive_task"}, {"id": "p2"}],
+            "transitions": [{"id": "t1"}, {"id": "t2"}],
+            "arcs": [
+                {"source": "p1", "target": "t1"},
+                {"source": "t1", "target": "p2"},
+                {"source": "p1", "target": "t2"},
+            ],
+        },
+        "interpretation": {
+            "events": ["done", "timeout"],
+            "primitive_tasks": [
+                {
+                    "place": "p1",
+                    "actions": [{"name": "a1", "cost": 2, "reliability": 0.9}],
+                    "success_transitions": ["t1"],
+                    "error_transitions": ["t2"],
+                }
+            ],
+            "conditions": {"t1": "done", "t2": "timeout and not done"},
+        },
+    }
+    for key, value in parts.items():
+        base[key] = value
+    return base
+
+
+def test_a_valid_document_round_trips_through_json() -> None:
+    doc = document_from_dict(_doc())
+    again = document_from_json(document_to_json(doc))
+    assert again == doc
+    assert doc.net.arcs[0].id == "p1->t1"
+    assert str(doc.conditions()["t2"]) == "timeout and not done"
+
+
+def _net_with(**net_changes: object) -> dict:
+    d = _doc()
+    d["net"] = {**d["net"], **net_changes}
+    return d
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"arcs": [{"source": "p1", "target": "t9"}]}, "arc p1->t9: target 't9' does not exist"),
+        ({"arcs": [{"source": "px", "target": "t1"}]}, "arc px->t1: source 'px' does not exist"),
+        ({"arcs": [{"source": "p1", "target": "p2"}]}, "arc p1->p2: joins two places"),
+        ({"arcs": [{"source": "t1", "target": "t2"}]}, "arc t1->t2: joins two transitions"),
+        (
+            {"arcs": [{"source": "p1", "target": "t1", "weight": -2}]},
+            "net.arcs[p1->t1].weight: Input should be greater than or equal to 1",
+        ),
+        (
+            {"arcs": [{"source": "t1", "target": "p1", "kind": "inhibitor"}]},
+            "inhibitor arc must go from a place to a transition",
+        ),
+        (
+            {"arcs": [{"source": "p1", "target": "t1"}, {"source": "p1", "target": "t1"}]},
+            "duplicate arc id",
+        ),
+        (
+            {"places": [{"id": "p1"}, {"id": "p1"}], "arcs": []},
+            "p1: duplicate id",
+        ),
+        (
+            {"places": [{"id": "p1", "initial_tokens": -1}], "arcs": []},
+            "net.places[p1].initial_tokens: Input should be greater than or equal to 0",
+        ),
+        (
+            {"places": [{"id": "p1", "initial_tokens": 3, "capacity": 2}], "arcs": []},
+            "exceeds capacity 2",
+        ),
+    ],
+)
+def test_structural_errors_name_the_element(change: dict, message: str) -> None:
+    d = _net_with(**change)
+    d["interpretation"] = {}
+    with pytest.raises(NetError) as info:
+        document_from_dict(d)
+    assert message in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("interp", "message"),
+    [
+        ({"conditions": {"t1": "done and"}}, "transition t1: expected an event name"),
+        (
+            {"conditions": {"t1": "gripped"}},
+            "transition t1: condition uses undeclared event(s) gripped",
+        ),
+        ({"conditions": {"t9": "done"}}, "condition of t9: no such transition"),
+        (
+            {"primitive_tasks": [{"place": "p2", "actions": [{"name": "x"}]}]},
+            "primitive task p2: place role is 'resource'",
+        ),
+        (
+            {
+                "primitive_tasks": [
+                    {"place": "p1", "actions": [{"name": "x"}], "success_transitions": ["t9"]}
+                ]
+            },
+            "success transition 't9' does not exist",
+        ),
+        ({"primitive_tasks": [{"place": "p1", "actions": []}]}, "actions"),
+        (
+            {"primitive_tasks": [{"place": "p1", "actions": [{"name": "x", "reliability": 1.5}]}]},
+            "reliability: Input should be less than or equal to 1",
+        ),
+        ({"hidden": ["zz"]}, "hidden element zz: no such place or transition"),
+        ({"step_place": "p2"}, "step_place p2: must be a control place"),
+    ],
+)
+def test_interpretation_errors_name_the_element(interp: dict, message: str) -> None:
+    d = _doc()
+    d["interpretation"] = {**d["interpretation"], **interp}
+    with pytest.raises(NetError) as info:
+        document_from_dict(d)
+    assert message in str(info.value)
+
+
+def test_timing_and_layout_must_refer_to_existing_elements() -> None:
+    with pytest.raises(NetError, match="timing of t9: no such transition"):
+        document_from_dict(_doc(timing={"transitions": {"t9": {"rate_per_s": 1.0}}}))
+    with pytest.raises(NetError, match="a timed transition takes a rate, not a weight"):
+        document_from_dict(_doc(timing={"transitions": {"t1": {"kind": "timed", "weight": 1.0}}}))
+    with pytest.raises(NetError, match="layout of q: no such place or transition"):
+        document_from_dict(_doc(layout={"nodes": {"q": {"x": 0, "y": 0}}}))
+
+
+def test_bad_json_reports_line_and_column() -> None:
+    with pytest.raises(NetError, match="invalid JSON at line 2 column"):
+        document_from_json('{"net":\n  {,}}')
+    with pytest.raises(NetError, match="must be a JSON object"):
+        document_from_json("[1, 2]")
+    with pytest.raises(NetError, match="format"):
+        document_from_dict({"format": "something-else"})
+
+
+def test_published_schema_is_current() -> None:
+    """docs/net.schema.json is what the models generate (regenerate with `rtm schema`)."""
+    published = json.loads((ROOT / "docs" / "net.schema.json").read_text(encoding="utf-8"))
+    assert published == json.loads(json.dumps(json_schema()))

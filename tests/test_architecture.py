@@ -1,0 +1,160 @@
+"""The import rules of DESIGN.md, enforced by walking every module's imports.
+
+Each package may import only the packages listed for it; a new edge is a
+decision, so it is made here on purpose, not by accident.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# package -> the first-party packages it may import (itself always allowed)
+ALLOWED: dict[str, set[str]] = {
+    "backend.petri": set(),
+    "backend.analysis": {"backend.petri"},
+    "backend.learning": set(),
+    "backend.executor": {"backend.petri"},
+    "backend.taskserver": {"backend.petri"},
+    "backend.store": {"backend.petri"},
+    "backend.services": {
+        "backend.petri",
+        "backend.analysis",
+        "backend.executor",
+        "backend.learning",
+        "backend.store",
+        "backend.taskserver",
+    },
+    "backend.api": {"backend.services", "backend.petri"},
+    "backend.commands": {
+        "backend.petri",
+        "backend.analysis",
+        "backend.executor",
+        "backend.learning",
+        "backend.taskserver",
+        "backend.services",
+        "backend.store",
+        "backend.api",
+        "backend.commands",
+    },
+    "robot_sim": set(),
+}
+
+# third-party modules a package must never import
+FORBIDDEN_THIRD_PARTY: dict[str, set[str]] = {
+    "backend.petri": {"fastapi", "starlette", "uvicorn", "websockets", "httpx", "viser", "scipy"},
+    "backend.analysis": {"fastapi", "starlette", "uvicorn", "websockets", "httpx", "viser"},
+    "backend.executor": {
+        "fastapi",
+        "starlette",
+        "uvicorn",
+        "websockets",
+        "httpx",
+        "viser",
+        "socket",
+    },
+    "backend.learning": {"fastapi", "starlette", "uvicorn", "websockets", "httpx", "viser"},
+    "robot_sim": {"fastapi", "starlette", "uvicorn"},
+}
+# viser is allowed in robot_sim only inside robot_sim/viewer/
+VISER_ONLY_IN = "robot_sim.viewer"
+
+FIRST_PARTY = ("backend", "robot_sim")
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imports(path: Path, module: str) -> list[tuple[int, str]]:
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    found: list[tuple[int, str]] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - (node.level - 1)]
+                name = ".".join([*base, node.module] if node.module else base)
+            else:
+                name = node.module or ""
+            found.append((node.lineno, name))
+    return found
+
+
+def _owner(module: str) -> str | None:
+    for pkg in sorted(ALLOWED, key=len, reverse=True):
+        if module == pkg or module.startswith(pkg + "."):
+            return pkg
+    return None
+
+
+def _sources() -> list[Path]:
+    files = [*ROOT.joinpath("backend").rglob("*.py"), *ROOT.joinpath("robot_sim").rglob("*.py")]
+    return sorted(f for f in files if "__pycache__" not in f.parts)
+
+
+def test_there_are_sources_to_check() -> None:
+    names = {_module_name(p) for p in _sources()}
+    assert "backend.petri.net" in names
+    assert "backend.cli" in names
+
+
+def _problems(path: Path, module: str) -> list[str]:
+    owner = _owner(module)
+    problems: list[str] = []
+    for lineno, name in _imports(path, module):
+        top = name.split(".")[0]
+        if owner is None:
+            continue  # backend.cli and backend/__init__ may wire anything
+        if top in FIRST_PARTY:
+            target = _owner(name) or name
+            if target == owner or target.startswith(owner + "."):
+                continue
+            if name in ("backend", "backend.__init__"):
+                continue  # the version string
+            if target not in ALLOWED[owner]:
+                problems.append(f"line {lineno}: {owner} must not import {name}")
+        else:
+            if top in FORBIDDEN_THIRD_PARTY.get(owner, set()):
+                problems.append(f"line {lineno}: {owner} must not import {top}")
+            if top == "viser" and not module.startswith(VISER_ONLY_IN):
+                problems.append(f"line {lineno}: viser only inside {VISER_ONLY_IN}")
+    return problems
+
+
+@pytest.mark.parametrize("path", _sources(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_imports_follow_the_layer_rules(path: Path) -> None:
+    module = _module_name(path)
+    problems = _problems(path, module)
+    assert not problems, f"{module}: " + "; ".join(problems)
+
+
+def test_checker_flags_forbidden_edges(tmp_path: Path) -> None:
+    """The checker itself works on modules placed (virtually) in each layer."""
+    probe = tmp_path / "probe.py"
+    probe.write_text(
+        "import backend.petri\nfrom ..analysis import x\nimport viser\n", encoding="utf-8"
+    )
+    robot = _problems(probe, "robot_sim.probe")
+    assert any("must not import backend.petri" in p for p in robot)
+    assert any("viser only inside" in p for p in robot)
+    petri = _problems(probe, "backend.petri.probe")
+    assert petri == [
+        "line 2: backend.petri must not import backend.analysis",
+        "line 3: backend.petri must not import viser",
+        "line 3: viser only inside robot_sim.viewer",
+    ]
+    assert _problems(probe, "backend.services.probe") == [
+        "line 3: viser only inside robot_sim.viewer"
+    ]
