@@ -1,0 +1,243 @@
+"""Minimal P- and T-semiflows by the Farkas algorithm.
+
+A P-semiflow is y >= 0, y != 0, with y^T C = 0; a T-semiflow is x >= 0,
+x != 0, with C x = 0, where C is the incidence matrix (Murata 1989, sec. V:
+S- and T-invariants). A semiflow has *minimal support* when no other
+semiflow's support is a proper subset of its support; the minimal-support
+semiflow of a given support is unique up to a positive factor, and is
+returned with integer coefficients of gcd 1.
+
+Algorithm (Martinez and Silva 1982; Colom and Silva 1991): start from the
+table [A | I], where A is C for P-semiflows (one row per place) or C^T for
+T-semiflows. Eliminate the columns of A one by one: each row with a
+positive entry in column j is combined with each row with a negative entry,
+``|a_qj| row_p + a_pj row_q``, rows with a zero entry are kept, rows with a
+nonzero entry are dropped. The rows kept after each step are the extreme
+rays of the cone {y >= 0 : y^T A[:, eliminated] = 0}, which are exactly its
+minimal-support elements, so a new row is dropped as soon as its support
+(in the I part) contains the support of another row of the new table.
+
+Two standard measures keep the table small: the next column is the one
+that adds the fewest rows (``n_pos * n_neg - n_pos - n_neg``), and rows are
+divided by the gcd of their coefficients at every step. Coefficients are
+Python ints, so nothing overflows. When a step would leave more than
+``max_rows`` rows the elimination stops: the result is flagged incomplete
+and holds the semiflows found so far (rows whose A part is already zero,
+which are minimal-support semiflows of the net, though not all of them).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from backend.petri.compiled import CompiledNet
+
+DEFAULT_MAX_ROWS = 20_000
+
+
+@dataclass(frozen=True)
+class Semiflows:
+    """Minimal-support semiflows of a net.
+
+    Attributes:
+        kind: "P" (place semiflows, y^T C = 0) or "T" (transition semiflows, C x = 0).
+        semiflows: each a {place or transition id: positive coefficient},
+            coefficients of gcd 1, keys in net order; the tuple is sorted by
+            support (net order of the elements), then by coefficients.
+        complete: False when ``max_rows`` stopped the elimination; the
+            semiflows listed are then correct and minimal but some may be missing.
+        notes: remarks, e.g. where the elimination stopped.
+    """
+
+    kind: Literal["P", "T"]
+    semiflows: tuple[dict[str, int], ...]
+    complete: bool
+    notes: tuple[str, ...] = ()
+
+
+def minimal_semiflows(
+    matrix: np.ndarray | Sequence[Sequence[int]], max_rows: int = DEFAULT_MAX_ROWS
+) -> tuple[list[tuple[int, ...]], bool]:
+    """Minimal-support nonnegative integer solutions y of y^T A = 0.
+
+    Args:
+        matrix: the n x m integer matrix A; solutions have length n.
+        max_rows: the largest table the elimination may build.
+
+    Returns:
+        ``(solutions, complete)``: the solutions as tuples of n Python ints
+        with gcd 1, sorted by support then coefficients; ``complete`` is
+        False when ``max_rows`` stopped the elimination.
+
+    >>> minimal_semiflows([[1], [-1], [0]])
+    ([(1, 1, 0), (0, 0, 1)], True)
+    """
+    a = np.asarray(matrix, dtype=np.int64)
+    if a.ndim != 2:
+        raise ValueError(f"expected a 2-d matrix, got shape {a.shape}")
+    n, m = a.shape
+    if max_rows < 1:
+        raise ValueError(f"max_rows must be at least 1, got {max_rows}")
+    # A row: (A part as a list of ints, I part as a list of ints, support mask).
+    rows: list[tuple[list[int], list[int], int]] = [
+        ([int(v) for v in a[i]], [int(i == k) for k in range(n)], 1 << i) for i in range(n)
+    ]
+    remaining = set(range(m))
+    complete = True
+    while remaining:
+        j = _cheapest_column(rows, remaining)
+        remaining.discard(j)
+        keep = [r for r in rows if r[0][j] == 0]
+        pos = [r for r in rows if r[0][j] > 0]
+        neg = [r for r in rows if r[0][j] < 0]
+        if not pos or not neg:
+            rows = keep
+            continue
+        candidates = _minimal_pairs(keep, pos, neg)
+        if len(keep) + len(candidates) > max_rows:
+            complete = False
+            remaining.add(j)
+            break
+        for p, q in candidates:
+            rows_p, rows_q = pos[p], neg[q]
+            f_p, f_q = -rows_q[0][j], rows_p[0][j]
+            y = [f_p * u + f_q * v for u, v in zip(rows_p[1], rows_q[1], strict=True)]
+            c = [f_p * u + f_q * v for u, v in zip(rows_p[0], rows_q[0], strict=True)]
+            g = math.gcd(*y)
+            keep.append(([v // g for v in c], [v // g for v in y], rows_p[2] | rows_q[2]))
+        rows = keep
+    done = [tuple(r[1]) for r in rows if not any(r[0][k] for k in remaining)]
+    done.sort(key=lambda y: (tuple(i for i, v in enumerate(y) if v), y))
+    return done, complete
+
+
+def _cheapest_column(rows: list[tuple[list[int], list[int], int]], remaining: set[int]) -> int:
+    """The column whose elimination adds the fewest rows (ties: lowest index)."""
+    best, best_cost = -1, None
+    for j in sorted(remaining):
+        n_pos = sum(1 for r in rows if r[0][j] > 0)
+        n_neg = sum(1 for r in rows if r[0][j] < 0)
+        cost = n_pos * n_neg - n_pos - n_neg
+        if best_cost is None or cost < best_cost:
+            best, best_cost = j, cost
+    return best
+
+
+def _minimal_pairs(
+    keep: list[tuple[list[int], list[int], int]],
+    pos: list[tuple[list[int], list[int], int]],
+    neg: list[tuple[list[int], list[int], int]],
+) -> list[tuple[int, int]]:
+    """Pairs (p, q) whose combined support contains no other support of the
+    new table, one pair per support (equal supports give proportional rows
+    when they are minimal)."""
+    union_of: dict[int, tuple[int, int]] = {}
+    for p, rp in enumerate(pos):
+        for q, rq in enumerate(neg):
+            union_of.setdefault(rp[2] | rq[2], (p, q))
+    masks = [r[2] for r in keep] + list(union_of)
+    by_size: dict[int, list[int]] = {}
+    for mask in masks:
+        by_size.setdefault(mask.bit_count(), []).append(mask)
+    sizes = sorted(by_size)
+    kept_masks = {r[2] for r in keep}
+    chosen: list[tuple[int, int]] = []
+    for mask, pair in union_of.items():
+        if mask in kept_masks:
+            continue
+        size = mask.bit_count()
+        dominated = False
+        for s in sizes:
+            if s >= size:
+                break
+            if any(other & mask == other for other in by_size[s]):
+                dominated = True
+                break
+        if not dominated:
+            chosen.append(pair)
+    return chosen
+
+
+def _as_dicts(ids: tuple[str, ...], vectors: list[tuple[int, ...]]) -> tuple[dict[str, int], ...]:
+    return tuple({ids[i]: v for i, v in enumerate(y) if v} for y in vectors)
+
+
+def p_semiflows(net: CompiledNet, max_rows: int = DEFAULT_MAX_ROWS) -> Semiflows:
+    """Minimal P-semiflows: y >= 0 with y^T C = 0 (Murata 1989, sec. V, S-invariants).
+
+    For every marking m reachable from m0, y . m = y . m0 (token conservation
+    weighted by y), whatever the firing sequence.
+    """
+    vectors, complete = minimal_semiflows(net.incidence, max_rows)
+    return _result("P", net.place_ids, vectors, complete, max_rows)
+
+
+def t_semiflows(net: CompiledNet, max_rows: int = DEFAULT_MAX_ROWS) -> Semiflows:
+    """Minimal T-semiflows: x >= 0 with C x = 0 (Murata 1989, sec. V, T-invariants).
+
+    Firing a sequence whose Parikh vector is x from m returns the net to m.
+    """
+    vectors, complete = minimal_semiflows(net.incidence.T, max_rows)
+    return _result("T", net.transition_ids, vectors, complete, max_rows)
+
+
+def _result(
+    kind: Literal["P", "T"],
+    ids: tuple[str, ...],
+    vectors: list[tuple[int, ...]],
+    complete: bool,
+    max_rows: int,
+) -> Semiflows:
+    notes = ()
+    if not complete:
+        notes = (
+            f"the Farkas elimination stopped at max_rows={max_rows}: the {kind}-semiflows "
+            "listed are minimal, but others may be missing",
+        )
+    return Semiflows(kind, _as_dicts(ids, vectors), complete, notes)
+
+
+def covered_by_p_semiflows(net: CompiledNet, semiflows: Semiflows | None = None) -> bool:
+    """True when every place lies in the support of some P-semiflow.
+
+    The sum of the semiflows is then a y > 0 with y^T C = 0 (the net is
+    *conservative*, Murata 1989, sec. V), so y . m = y . m0 for every
+    reachable m and m(p) <= y . m0 / y(p): the net is bounded for *every*
+    initial marking (structurally bounded). Inhibitor arcs and capacities
+    only remove firings, so the conclusion carries over to such nets.
+
+    False means coverage was not shown: structural boundedness may still
+    hold (it only needs y > 0 with y^T C <= 0), and on an incomplete
+    ``semiflows`` some semiflows may be missing.
+    """
+    found = semiflows if semiflows is not None else p_semiflows(net)
+    if found.kind != "P":
+        raise ValueError("covered_by_p_semiflows needs P-semiflows, got T-semiflows")
+    covered = {p for y in found.semiflows for p in y}
+    return covered >= set(net.place_ids)
+
+
+def place_bounds_from_p_semiflows(
+    net: CompiledNet, semiflows: Semiflows | None = None
+) -> dict[str, int]:
+    """Structural bound of every place covered by a P-semiflow:
+    m(p) <= min over semiflows y with y(p) > 0 of floor(y . m0 / y(p))
+    (Murata 1989, sec. V). Places covered by no semiflow are left out.
+    """
+    found = semiflows if semiflows is not None else p_semiflows(net)
+    if found.kind != "P":
+        raise ValueError("place_bounds_from_p_semiflows needs P-semiflows, got T-semiflows")
+    m0 = {p: int(v) for p, v in zip(net.place_ids, net.m0, strict=True)}
+    bounds: dict[str, int] = {}
+    for y in found.semiflows:
+        total = sum(c * m0[p] for p, c in y.items())
+        for p, c in y.items():
+            b = total // c
+            if p not in bounds or b < bounds[p]:
+                bounds[p] = b
+    return {p: bounds[p] for p in net.place_ids if p in bounds}
