@@ -1,0 +1,100 @@
+"""Structural conflicts and the exclusivity of their conditions (paper II.A).
+
+A *structural conflict* is a place with two or more output transitions
+(normal arcs; Murata 1989, sec. II calls such a place a choice). The paper
+requires deterministic task execution: "whenever conflicts occur, each
+transition in the conflict set must be associated to a logical condition
+defined over a subset of the event set, such that no more than one logical
+condition from the conflict set will be true at a time."
+
+A conflict set is *exclusive* when no two of its conditions can hold
+together, i.e. ``c_i and c_j`` is unsatisfiable for every pair. A transition
+without a condition has the condition ``true``, so two unconditioned
+transitions of one conflict set are never exclusive. When a set is not
+exclusive, the witness names the first offending pair (in net order) and an
+assignment of the events of both conditions that makes both true.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from backend.petri.conditions import And, Expr, satisfying_assignment
+from backend.petri.document import NetDocument
+
+
+@dataclass(frozen=True)
+class ConflictSet:
+    """The output transitions of one place and whether their conditions exclude each other.
+
+    Attributes:
+        place: the place in conflict.
+        transitions: its output transitions (normal arcs), in net order.
+        exclusive: True when at most one condition of the set can be true at a time.
+        witness: None when exclusive, else
+            ``{"transitions": [ti, tj], "events": {event: bool}}``, an
+            assignment under which the conditions of ti and tj are both true.
+    """
+
+    place: str
+    transitions: tuple[str, ...]
+    exclusive: bool
+    witness: dict[str, Any] | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "place": self.place,
+            "transitions": list(self.transitions),
+            "exclusive": self.exclusive,
+            "witness": self.witness,
+        }
+
+
+def _both_true(ci: Expr, cj: Expr) -> dict[str, bool] | None:
+    """An event assignment making ci and cj true together, or None."""
+    both = And((ci, cj))
+    if not both.events():
+        # satisfying_assignment needs at least one event to branch on.
+        return {} if both.evaluate({}) else None
+    return satisfying_assignment(both)
+
+
+def conflict_sets(doc: NetDocument) -> list[ConflictSet]:
+    """Every structural conflict of the net, with the exclusivity of its conditions.
+
+    Args:
+        doc: the net document; conditions come from its interpretation
+            (transitions without one have ``true``).
+
+    Returns:
+        One :class:`ConflictSet` per place with two or more output
+        transitions, in net order of the places.
+
+    >>> from backend.petri.document import document_from_dict
+    >>> doc = document_from_dict({
+    ...     "net": {"places": [{"id": "p", "initial_tokens": 1}],
+    ...             "transitions": [{"id": "a"}, {"id": "b"}],
+    ...             "arcs": [{"source": "p", "target": "a"}, {"source": "p", "target": "b"}]},
+    ...     "interpretation": {"events": ["e"], "conditions": {"a": "e", "b": "not e"}}})
+    >>> [(c.place, c.transitions, c.exclusive) for c in conflict_sets(doc)]
+    [('p', ('a', 'b'), True)]
+    """
+    conditions = doc.conditions()
+    order = {t: i for i, t in enumerate(doc.net.transition_ids)}
+    result: list[ConflictSet] = []
+    for place in doc.net.place_ids:
+        outputs = sorted(set(doc.net.output_transitions(place)), key=order.__getitem__)
+        if len(outputs) < 2:
+            continue
+        witness = None
+        for i, ti in enumerate(outputs):
+            for tj in outputs[i + 1 :]:
+                events = _both_true(conditions[ti], conditions[tj])
+                if events is not None:
+                    witness = {"transitions": [ti, tj], "events": events}
+                    break
+            if witness is not None:
+                break
+        result.append(ConflictSet(place, tuple(outputs), witness is None, witness))
+    return result
