@@ -1,0 +1,268 @@
+"""The task language of a net (paper II.A and III.B).
+
+Primitive tasks Pi are the terminal symbols of a grammar G, extended with
+``||``, ``(`` and ``)`` for concurrency. Each string of the language is read
+along a path of the coverability tree of the *reduced* net (concurrent
+branches replaced by macro-places, :mod:`backend.analysis.reduction`), from
+the root to a terminal node, one symbol per node visited; a macro-place
+stands for its bracketed string, e.g. pi9 -> (pi2 pi4) || (pi3 (pi5 || pi6)).
+
+Strings are structured (:class:`Symbol`, :class:`Seq`, :class:`Par`,
+:class:`Macro`) so that cost and reliability can be propagated by eqs. (6)
+and (7), bracketed sub-strings first, and printed by :func:`text`.
+
+Rules for a tree node (paper III.B):
+
+* exactly one primitive-task or macro place marked: that place's symbol;
+* no primitive-task place marked but some resource place: a resource
+  symbol, which prints as nothing but counts in eq. (7) with cost 0 and
+  reliability 1 (the paper's rule for "states with only one place
+  associated to a resource other than a primitive task");
+* several primitive-task places marked at once: the net is outside the
+  class of the paper (concurrency left unreduced), a :class:`NetError`;
+* duplicate nodes are followed to the node they duplicate, at most
+  ``cycle_bound`` times per original node on one path ("the path may
+  include several visits to any duplicate node"); when the bound cuts a
+  cycle the string ends there and is marked ``truncated``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+from backend.analysis.coverability import NodeClass, coverability_tree
+from backend.petri.compiled import CompiledNet
+from backend.petri.errors import NetError
+from backend.petri.marking import OMEGA
+
+if TYPE_CHECKING:
+    from backend.analysis.reduction import ReducedNet
+
+SymbolKind = Literal["task", "resource"]
+
+
+@dataclass(frozen=True)
+class Symbol:
+    """One place: a primitive task (a terminal of G) or a resource state."""
+
+    place: str
+    kind: SymbolKind = "task"
+
+
+@dataclass(frozen=True)
+class Seq:
+    """Primitive tasks running one after the other (eq. (7))."""
+
+    items: tuple[Node, ...]
+
+
+@dataclass(frozen=True)
+class Par:
+    """Branches running concurrently (eq. (6))."""
+
+    items: tuple[Node, ...]
+
+
+@dataclass(frozen=True)
+class Macro:
+    """A macro-place of the reduced net and the string it stands for."""
+
+    place: str
+    condition: str
+    body: Node
+
+
+Node = Symbol | Seq | Par | Macro
+
+
+def seq(*parts: Node | None) -> Node:
+    """A sequence with nested sequences flattened (a branch p2 then p4 then
+    p11 is one sequence of three in eq. (7)); one item stays itself."""
+    items: list[Node] = []
+    for part in parts:
+        if part is None:
+            continue
+        if isinstance(part, Seq):
+            items.extend(part.items)
+        else:
+            items.append(part)
+    return items[0] if len(items) == 1 else Seq(tuple(items))
+
+
+def _visible(node: Node) -> bool:
+    if isinstance(node, Symbol):
+        return node.kind == "task"
+    if isinstance(node, Macro):
+        return True
+    return any(_visible(i) for i in node.items)
+
+
+def _composite(node: Node, expand: bool) -> bool:
+    """Whether the printed form of ``node`` has more than one visible symbol."""
+    if isinstance(node, Symbol):
+        return False
+    if isinstance(node, Macro):
+        return expand and _composite(node.body, expand)
+    visible = [i for i in node.items if _visible(i)]
+    return len(visible) > 1 or (len(visible) == 1 and _composite(visible[0], expand))
+
+
+def text(node: Node, expand: bool = True) -> str:
+    """The string over Pi^G: items of a sequence separated by spaces,
+    branches by ``||``, composite parts in parentheses; resource symbols
+    print as nothing. With ``expand=False`` macro-places print as their id.
+
+    >>> body = Par((Seq((Symbol("p2"), Symbol("p4"))),
+    ...             Seq((Symbol("p3"), Par((Symbol("p5"), Symbol("p6")))))))
+    >>> text(body)
+    '(p2 p4) || (p3 (p5 || p6))'
+    >>> s = Seq((Symbol("p1"), Macro("p9", "e", body), Symbol("p8")))
+    >>> text(s), text(s, expand=False)
+    ('p1 ((p2 p4) || (p3 (p5 || p6))) p8', 'p1 p9 p8')
+    """
+    if isinstance(node, Symbol):
+        return node.place if node.kind == "task" else ""
+    if isinstance(node, Macro):
+        return text(node.body, expand) if expand else node.place
+    sep = " " if isinstance(node, Seq) else " || "
+    parts = []
+    for item in node.items:
+        if not _visible(item):
+            continue
+        inner = text(item, expand)
+        parts.append(f"({inner})" if _composite(item, expand) else inner)
+    return sep.join(parts)
+
+
+def to_data(node: Node) -> dict[str, object]:
+    """A JSON-able tree of the string (for the API and the GUI)."""
+    if isinstance(node, Symbol):
+        return {"symbol": node.place, "kind": node.kind}
+    if isinstance(node, Macro):
+        return {"macro": node.place, "condition": node.condition, "body": to_data(node.body)}
+    key = "seq" if isinstance(node, Seq) else "par"
+    return {key: [to_data(i) for i in node.items]}
+
+
+@dataclass(frozen=True)
+class TaskString:
+    """One string of the language.
+
+    Attributes:
+        expr: the string as a sequence of tree-node symbols.
+        transitions: the transitions fired along the path (of the reduced net).
+        truncated: the cycle bound cut the path before a terminal node.
+    """
+
+    expr: Seq
+    transitions: tuple[str, ...]
+    truncated: bool
+
+    @property
+    def text(self) -> str:
+        return text(self.expr)
+
+    @property
+    def compact(self) -> str:
+        return text(self.expr, expand=False)
+
+
+@dataclass(frozen=True)
+class Language:
+    strings: tuple[TaskString, ...]
+    cycle_bound: int
+    limit_reached: bool
+    tree_nodes: int
+
+
+def _node_symbol(reduced: ReducedNet, marking: dict[str, object]) -> Node | None:
+    marked = [p for p, n in marking.items() if n is OMEGA or n]
+    tasks = [p for p in marked if p in reduced.task_places or p in reduced.macros]
+    if len(tasks) > 1:
+        raise NetError(
+            "marking " + ", ".join(f"{p}:{marking[p]}" for p in sorted(marked)),
+            f"primitive-task places {', '.join(sorted(tasks))} are marked together; concurrent "
+            "branches must be reducible to macro-places (paper III.B)",
+        )
+    if tasks:
+        p = tasks[0]
+        return reduced.macros[p] if p in reduced.macros else Symbol(p)
+    if marked:
+        return Symbol(",".join(sorted(marked)), "resource")
+    return None
+
+
+def generate_language(
+    reduced: ReducedNet,
+    cycle_bound: int = 2,
+    max_strings: int = 10_000,
+    max_nodes: int = 200_000,
+) -> Language:
+    """The strings of the reduced net, read from its coverability tree.
+
+    Args:
+        reduced: the net after :func:`~backend.analysis.reduction.reduce_concurrency`.
+        cycle_bound: how many times one path may re-enter the same original
+            node through its duplicates (>= 0).
+        max_strings: stop after this many distinct strings (``limit_reached``).
+        max_nodes: bound of the coverability tree.
+
+    Raises:
+        NetError: bad bound, a tree that could not be completed, or
+            concurrency left unreduced.
+    """
+    if isinstance(cycle_bound, bool) or not isinstance(cycle_bound, int) or cycle_bound < 0:
+        raise NetError("cycle bound", f"must be a non-negative integer, got {cycle_bound!r}")
+    if max_strings < 1:
+        raise NetError("max strings", f"must be at least 1, got {max_strings!r}")
+    tree = coverability_tree(CompiledNet.from_net(reduced.net), max_nodes=max_nodes)
+    if not tree.complete:
+        raise NetError(
+            "coverability tree", f"not complete within {max_nodes} nodes; cannot list the strings"
+        )
+    symbols = [_node_symbol(reduced, n.marking.as_dict()) for n in tree.nodes]
+    found: dict[tuple[Seq, bool], TaskString] = {}
+    limit = False
+    # Depth-first, children in firing order; each stack entry carries its own
+    # path (items, transitions, visits per original node) as immutable tuples.
+    stack: list[tuple[int, tuple[Node, ...], tuple[str, ...], tuple[tuple[int, int], ...]]] = [
+        (0, (), (), ())
+    ]
+    while stack:
+        node_id, items, fired, visits = stack.pop()
+        node = tree.nodes[node_id]
+        sym = symbols[node_id]
+        if sym is not None:
+            items = (*items, sym)
+        follow = node_id
+        ended: bool | None = None  # None: go on; else the string ends (truncated or not)
+        if node.kind is NodeClass.TERMINAL:
+            ended = False
+        elif node.kind is NodeClass.DUPLICATE:
+            assert node.duplicate_of is not None
+            if tree.nodes[node.duplicate_of].kind is NodeClass.TERMINAL:
+                ended = False  # another path to the same dead marking: no cycle here
+            counts = dict(visits)
+            seen = counts.get(node.duplicate_of, 0)
+            if ended is not None:
+                pass
+            elif seen >= cycle_bound:
+                ended = True
+            else:
+                counts[node.duplicate_of] = seen + 1
+                visits = tuple(sorted(counts.items()))
+                follow = node.duplicate_of
+        if ended is None and not tree.children[follow]:
+            ended = True  # a "new" node left unexpanded; cannot happen on a complete tree
+        if ended is not None:
+            key = (Seq(items), ended)
+            if key not in found:
+                found[key] = TaskString(Seq(items), fired, ended)
+                if len(found) >= max_strings:
+                    limit = True
+                    break
+            continue
+        for t, child in reversed(tree.children[follow]):
+            stack.append((child, items, (*fired, t), visits))
+    return Language(tuple(found.values()), cycle_bound, limit, len(tree.nodes))
