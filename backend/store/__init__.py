@@ -1,1 +1,5 @@
-"""backend.store"""
+"""Persistent store (SQLite, WAL): nets with revisions, runs, records, learned estimates."""
+
+from backend.store.db import NetRecord, NotFound, RevisionConflict, RunRow, Store, StoreError
+
+__all__ = ["NetRecord", "NotFound", "RevisionConflict", "RunRow", "Store", "StoreError"]

@@ -1,0 +1,142 @@
+"""The FastAPI application: REST under /api, websockets under /ws, the
+frontend as static files at /."""
+
+from __future__ import annotations
+
+import hmac
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from backend import __version__
+from backend.api.errors import error_body, install_error_handlers
+from backend.api.routes import analysis, health, nets
+from backend.services import Services, Settings
+
+SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
+
+
+class BodyLimit:
+    """Refuse request bodies over ``limit`` bytes with 413, whether or not a
+    Content-Length is sent (chunked bodies are counted as they arrive)."""
+
+    def __init__(self, app: ASGIApp, limit: int) -> None:
+        self.app = app
+        self.limit = limit
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        declared = dict(scope.get("headers") or []).get(b"content-length")
+        if declared is not None and declared.isdigit() and int(declared) > self.limit:
+            await self._too_large(send)
+            return
+        seen = 0
+
+        async def counted() -> Message:
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.limit:
+                    raise _TooLarge
+            return message
+
+        try:
+            await self.app(scope, counted, send)
+        except _TooLarge:
+            await self._too_large(send)
+
+    async def _too_large(self, send: Send) -> None:
+        response = JSONResponse(
+            status_code=413,
+            content=error_body("too_large", f"request body over the limit of {self.limit} bytes"),
+        )
+        await response({"type": "http"}, _empty_receive, send)
+
+
+class _TooLarge(Exception):
+    pass
+
+
+async def _empty_receive() -> Message:
+    return {"type": "http.request", "body": b"", "more_body": False}
+
+
+class TokenGuard:
+    """When an API token is configured, every request that changes state
+    (and every websocket) must carry it as ``Authorization: Bearer <token>``
+    or ``?token=``."""
+
+    def __init__(self, app: ASGIApp, token: str | None) -> None:
+        self.app = app
+        self.token = token
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if self.token is None or scope["type"] not in ("http", "websocket"):
+            await self.app(scope, receive, send)
+            return
+        if scope["type"] == "http" and scope["method"] in SAFE_METHODS:
+            await self.app(scope, receive, send)
+            return
+        headers = dict(scope.get("headers") or [])
+        given = headers.get(b"authorization", b"").decode().removeprefix("Bearer ").strip()
+        if not given:
+            from urllib.parse import parse_qs
+
+            given = (parse_qs(scope.get("query_string", b"").decode()).get("token") or [""])[0]
+        if hmac.compare_digest(given.encode(), self.token.encode()):
+            await self.app(scope, receive, send)
+            return
+        if scope["type"] == "websocket":
+            await send({"type": "websocket.close", "code": 4401})
+            return
+        response = JSONResponse(
+            status_code=401, content=error_body("unauthorized", "a valid API token is required")
+        )
+        await response(scope, receive, send)
+
+
+def create_app(settings: Settings | None = None, services: Services | None = None) -> FastAPI:
+    settings = settings or (services.settings if services else Settings())
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        own = services is None
+        app.state.services = services or Services.open(settings)
+        try:
+            yield
+        finally:
+            if own:
+                app.state.services.close()
+
+    app = FastAPI(
+        title="rtm",
+        version=__version__,
+        description="Petri net models of robotic tasks: nets, analyses, runs and operator control.",
+        lifespan=lifespan,
+    )
+    if services is not None:
+        app.state.services = services
+    install_error_handlers(app)
+    app.include_router(health.router)
+    app.include_router(nets.router)
+    app.include_router(analysis.router)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=list(settings.cors_origins),
+            allow_methods=["*"],
+            allow_headers=["*"],
+        )
+    app.add_middleware(TokenGuard, token=settings.api_token)
+    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    if settings.frontend and (settings.frontend / "index.html").is_file():
+        app.mount("/", StaticFiles(directory=settings.frontend, html=True), name="frontend")
+    return app

@@ -1,0 +1,87 @@
+"""One JSON error shape for every failure: ``{"error": {"code", "message", ...}}``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from backend.petri.errors import NetError
+from backend.services import ApiError, NotFound, RevisionConflict, StoreError
+
+
+def error_body(code: str, message: str, **extra: Any) -> dict[str, Any]:
+    return {"error": {"code": code, "message": message, **extra}}
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    @app.exception_handler(NetError)
+    async def _net_error(request: Request, exc: NetError) -> JSONResponse:
+        return JSONResponse(
+            status_code=422, content={"error": {"code": "invalid", **exc.to_dict()}}
+        )
+
+    @app.exception_handler(NotFound)
+    async def _not_found(request: Request, exc: NotFound) -> JSONResponse:
+        return JSONResponse(
+            status_code=404,
+            content=error_body("not_found", str(exc), element=f"{exc.kind} {exc.ident}"),
+        )
+
+    @app.exception_handler(RevisionConflict)
+    async def _conflict(request: Request, exc: RevisionConflict) -> JSONResponse:
+        from backend.api.deps import get_services
+
+        current = get_services(request).nets.store.get_net(exc.net_id)
+        from backend.api.schemas import net_public
+
+        return JSONResponse(
+            status_code=409,
+            content={
+                **error_body("revision_conflict", str(exc), element=f"net {exc.net_id}"),
+                "current_revision": exc.current,
+                "current": net_public(current),
+            },
+        )
+
+    @app.exception_handler(StoreError)
+    async def _store_error(request: Request, exc: StoreError) -> JSONResponse:
+        return JSONResponse(status_code=409, content=error_body("conflict", str(exc)))
+
+    @app.exception_handler(ApiError)
+    async def _api_error(request: Request, exc: ApiError) -> JSONResponse:
+        return JSONResponse(
+            status_code=exc.status, content=error_body(exc.code, exc.message, **exc.extra)
+        )
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
+        errs = exc.errors()
+        first = errs[0] if errs else {"loc": (), "msg": "invalid request"}
+        loc = ".".join(str(x) for x in first.get("loc", ()))
+        return JSONResponse(
+            status_code=422,
+            content=error_body(
+                "invalid_request",
+                f"{loc}: {first.get('msg')}",
+                element=loc,
+                problem=str(first.get("msg")),
+            ),
+        )
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        code = {404: "not_found", 405: "method_not_allowed", 413: "too_large"}.get(
+            exc.status_code, "http_error"
+        )
+        return JSONResponse(status_code=exc.status_code, content=error_body(code, str(exc.detail)))
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+        return JSONResponse(
+            status_code=500,
+            content=error_body("internal", f"unexpected {type(exc).__name__}: {exc}"),
+        )

@@ -1,0 +1,1 @@
+"""HTTP and websocket routes, thin: parse, call one service, return a public shape."""

@@ -1,0 +1,69 @@
+"""``rtm serve [--host 127.0.0.1] [--port 8000] [--data DIR]``: the service.
+
+One process holds the nets, the analysis engine and the executor; on first
+start it creates its data directory, loads nets/examples and starts the
+local task servers of its default location file. Settings come from flags,
+the environment (RTM_HOST, RTM_PORT, RTM_DATA, ...) or a TOML config file
+(--config or RTM_CONFIG); the effective settings are printed at start.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from backend.commands._common import UsageError
+from backend.petri.errors import NetError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("serve", help="run the rtm service (REST + websocket API and the editor)")
+    p.add_argument("--host", default=None, help="address to bind (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=None, help="port (default 8000)")
+    p.add_argument("--data", default=None, help="data directory (default ./data)")
+    p.add_argument("--config", default=None, help="a TOML settings file")
+    p.add_argument(
+        "--api-token", default=None, help="token required for changes (mandatory off loopback)"
+    )
+    p.add_argument("--locations", default=None, help="location file of the primitive actions")
+    p.add_argument(
+        "--no-task-servers", action="store_true", help="do not start the local task servers"
+    )
+    p.add_argument(
+        "--no-robot",
+        action="store_true",
+        help="do not start the simulated Puma and its viser scene",
+    )
+    p.add_argument(
+        "--viser-port", type=int, default=None, help="port of the viser 3D scene (default 8080)"
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from backend.api.app import create_app
+    from backend.services import load_settings
+
+    try:
+        settings = load_settings(
+            config=args.config,
+            host=args.host,
+            port=args.port,
+            data=args.data,
+            api_token=args.api_token,
+            locations=args.locations,
+            start_task_servers=False if args.no_task_servers else None,
+            start_robot=False if args.no_robot else None,
+            viser_port=args.viser_port,
+        )
+    except NetError as err:
+        raise UsageError(str(err)) from None
+    print("rtm serve settings: " + json.dumps(settings.public(), sort_keys=True), flush=True)
+    app = create_app(settings)
+    print(f"rtm serve: listening on http://{settings.host}:{settings.port}/", flush=True)
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning", lifespan="on")
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,95 @@
+"""Nets: validated documents in the store, with revisions, import and export."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from backend.petri.conditions import parse_condition
+from backend.petri.document import NetDocument, document_from_dict
+from backend.petri.errors import NetError
+from backend.petri.io import load_net_text
+from backend.store import NetRecord, Store
+
+
+def _to_dict(doc: NetDocument) -> dict[str, Any]:
+    return doc.model_dump(mode="json")
+
+
+class NetService:
+    def __init__(self, store: Store) -> None:
+        self.store = store
+
+    def validate(self, data: Any) -> NetDocument:
+        return document_from_dict(data)
+
+    def create(self, data: Any, note: str = "created") -> NetRecord:
+        doc = self.validate(data)
+        return self.store.create_net(_to_dict(doc), note=note)
+
+    def update(self, net_id: str, base_revision: int, data: Any) -> NetRecord:
+        doc = self.validate(data)
+        return self.store.update_net(net_id, base_revision, _to_dict(doc))
+
+    def import_text(self, body: bytes, content_type: str) -> NetRecord:
+        kind = content_type.split(";")[0].strip().lower()
+        if kind in ("application/json", "text/json"):
+            if not body.lstrip().startswith(b"{"):
+                raise NetError("body", "Content-Type says JSON but the body is not a JSON object")
+        elif kind in ("application/xml", "text/xml", "application/pnml+xml"):
+            if not body.lstrip().startswith(b"<"):
+                raise NetError("body", "Content-Type says XML but the body does not start with '<'")
+        else:
+            raise NetError(
+                "Content-Type", f"{kind or 'none'}: send application/xml (PNML) or application/json"
+            )
+        doc = load_net_text(body, "body")
+        return self.store.create_net(_to_dict(doc), note="imported")
+
+    def document(self, net_id: str, revision: int | None = None) -> NetDocument:
+        return document_from_dict(self.store.get_net(net_id, revision).document)
+
+    def export(self, net_id: str, fmt: str) -> tuple[str, str]:
+        """Return (text, media type) of the net in ``fmt`` ('pnml' or 'json')."""
+        doc = self.document(net_id)
+        if fmt == "pnml":
+            from backend.petri.io.pnml import document_to_pnml
+
+            return document_to_pnml(doc), "application/xml"
+        if fmt == "json":
+            from backend.petri.document import document_to_json
+
+            return document_to_json(doc), "application/json"
+        raise NetError("format", f"unknown export format {fmt!r}; choose pnml or json")
+
+    def seed_examples(self, folder: Path) -> list[str]:
+        """Load every example net of ``folder`` (on first start only)."""
+        created = []
+        for path in sorted(folder.glob("*.json")):
+            doc = load_net_text(path.read_bytes(), str(path))
+            rec = self.store.create_net(
+                _to_dict(doc), net_id=path.stem, note=f"example {path.name}"
+            )
+            created.append(rec.id)
+        return created
+
+
+def validate_condition(condition: str, events: list[str] | None) -> dict[str, Any]:
+    """Check one condition (and, when ``events`` is given, that it uses only those)."""
+    try:
+        expr = parse_condition(condition)
+    except NetError as err:
+        return {"valid": False, "error": err.to_dict()}
+    if events is not None:
+        unknown = sorted(expr.events() - set(events))
+        if unknown:
+            return {
+                "valid": False,
+                "error": {
+                    "element": "condition",
+                    "problem": f"undeclared event(s) {', '.join(unknown)}",
+                    "message": f"condition uses undeclared event(s) {', '.join(unknown)}",
+                    "position": condition.find(unknown[0]),
+                },
+            }
+    return {"valid": True, "error": None, "events": sorted(expr.events()), "normalized": str(expr)}

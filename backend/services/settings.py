@@ -1,0 +1,91 @@
+"""Service settings: defaults, then a TOML config file, then environment
+variables (RTM_*), then command-line flags; the later source wins."""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from backend.petri.errors import NetError
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclass
+class Settings:
+    host: str = "127.0.0.1"
+    port: int = 8000
+    data: Path = field(default_factory=lambda: Path("data"))
+    examples: Path = field(default_factory=lambda: REPO_ROOT / "nets" / "examples")
+    frontend: Path = field(default_factory=lambda: REPO_ROOT / "frontend")
+    api_token: str | None = None
+    cors_origins: tuple[str, ...] = ()
+    max_body_bytes: int = 8 * 1024 * 1024
+    locations: Path | None = None
+    start_task_servers: bool = True
+    viser_port: int = 8080
+    start_robot: bool = True
+
+    @property
+    def loopback(self) -> bool:
+        return self.host in ("127.0.0.1", "localhost", "::1")
+
+    def public(self) -> dict[str, Any]:
+        out = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(self).items()}
+        out["api_token"] = "(set)" if self.api_token else None
+        return out
+
+
+def _coerce(name: str, value: Any, default: Any) -> Any:
+    try:
+        if name in ("data", "examples", "frontend", "locations"):
+            return None if value in (None, "") else Path(value)
+        if name in ("port", "max_body_bytes", "viser_port"):
+            return int(value)
+        if name in ("start_task_servers", "start_robot"):
+            if isinstance(value, str):
+                return value.strip().lower() in ("1", "true", "yes", "on")
+            return bool(value)
+        if name == "cors_origins":
+            if isinstance(value, str):
+                return tuple(v.strip() for v in value.split(",") if v.strip())
+            return tuple(value)
+        return None if value is None else str(value)
+    except (TypeError, ValueError):
+        raise NetError(f"setting {name}", f"bad value {value!r}") from None
+
+
+def load_settings(
+    config: Path | None = None, env: dict[str, str] | None = None, **flags: Any
+) -> Settings:
+    env = dict(os.environ if env is None else env)
+    s = Settings()
+    names = {f.name: f for f in fields(Settings)}
+    config = config or (Path(env["RTM_CONFIG"]) if env.get("RTM_CONFIG") else None)
+    if config is not None:
+        try:
+            data = tomllib.loads(Path(config).read_text(encoding="utf-8"))
+        except (OSError, tomllib.TOMLDecodeError) as err:
+            raise NetError(str(config), f"cannot read the config file: {err}") from None
+        for key, value in data.get("rtm", data).items():
+            if key not in names:
+                raise NetError(f"{config}: {key}", "unknown setting")
+            setattr(s, key, _coerce(key, value, getattr(s, key)))
+    for key in names:
+        value = env.get(f"RTM_{key.upper()}")
+        if value is not None:
+            setattr(s, key, _coerce(key, value, getattr(s, key)))
+    for key, value in flags.items():
+        if value is not None:
+            if key not in names:
+                raise NetError(f"flag {key}", "unknown setting")
+            setattr(s, key, _coerce(key, value, getattr(s, key)))
+    if not s.loopback and not s.api_token:
+        raise NetError(
+            "host",
+            f"binding to {s.host} exposes the service: set an API token (--api-token or RTM_API_TOKEN)",
+        )
+    return s
