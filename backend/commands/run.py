@@ -1,0 +1,102 @@
+"""``rtm run``: execute a net headlessly against its PN Task Servers.
+
+Prints every run record (``--json``: one JSON line each, else one readable
+line). Exit codes: 0 the net reached a dead or a goal marking; 2 bad input
+(net, location file, an action with no server, a non-exclusive conflict);
+3 stopped by ``--max-firings`` or ``--timeout``; 4 a task server cannot be
+reached (the message names it and its address).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import sys
+
+from pydantic import BaseModel
+
+from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document
+from backend.executor.actions import RoutingBackend
+from backend.executor.driver import Driver
+from backend.executor.interpreter import Interpreter
+from backend.executor.locations import load_locations
+from backend.executor.records import JsonLinesSink
+from backend.petri.errors import NetError
+from backend.taskserver.client import TaskServerClient, TaskServerUnreachable
+
+EXIT_UNREACHABLE = 4
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="execute a net against its task servers")
+    p.add_argument("file", metavar="FILE", help="net document (JSON or PNML)")
+    p.add_argument("--locations", required=True, metavar="LOC.toml", help="location file")
+    p.add_argument("--seed", type=int, default=0, help="seed of the action selection (default 0)")
+    p.add_argument("--json", action="store_true", help="print records as JSON lines")
+    p.add_argument(
+        "--accept-priority",
+        action="store_true",
+        help="accept non-exclusive conflicts, resolved by priority then declaration order",
+    )
+    p.add_argument("--max-firings", type=int, default=None, help="stop after N firings (exit 3)")
+    p.add_argument("--timeout", type=float, default=None, help="stop after S seconds (exit 3)")
+    p.add_argument(
+        "--connect-timeout", type=float, default=3.0, help="seconds to reach each task server"
+    )
+    p.set_defaults(func=run)
+
+
+def _human(record: BaseModel) -> None:
+    data = record.model_dump(exclude_none=True)
+    seq, t, kind = data.pop("seq"), data.pop("t"), data.pop("type")
+    detail = " ".join(f"{k}={v}" for k, v in data.items() if v not in ([], {}, False))
+    sys.stdout.write(f"{seq:>5} {t:9.3f}s {kind:<16} {detail}\n")
+    sys.stdout.flush()
+
+
+def run(args: argparse.Namespace) -> int:
+    doc = load_document(args.file)
+    if args.max_firings is not None and args.max_firings < 1:
+        raise UsageError("--max-firings must be at least 1")
+    try:
+        locations = load_locations(args.locations)
+        locations.check(doc)
+        interp = Interpreter(
+            doc,
+            seed=args.seed,
+            sink=JsonLinesSink(sys.stdout) if args.json else _human,
+            accept_priority=args.accept_priority,
+            server_for=locations.server_for,
+            max_firings=args.max_firings,
+        )
+    except NetError as err:
+        raise UsageError(str(err)) from None
+    used = {
+        locations.server_for(task.place, a.name, a.location)
+        for task in doc.interpretation.primitive_tasks
+        for a in task.actions
+    }
+    clients = {
+        name: TaskServerClient(name, addr.url, addr.token, connect_timeout_s=args.connect_timeout)
+        for name, addr in sorted(locations.servers.items())
+        if name in used
+    }
+    driver = Driver(interp, RoutingBackend(clients))
+
+    async def main() -> str | None:
+        try:
+            await driver.connect()
+        except TaskServerUnreachable as err:
+            for client in clients.values():
+                await client.close()
+            eprint(f"rtm run: {err}")
+            return None
+        return await driver.run(timeout_s=args.timeout, connect=False)
+
+    reason = asyncio.run(main())
+    if reason is None:
+        return EXIT_UNREACHABLE
+    if reason in ("dead", "goal"):
+        return 0
+    eprint(f"rtm run: run ended ({reason}) before a dead or goal marking")
+    return EXIT_LIMIT

@@ -1,0 +1,218 @@
+"""Typed, sequence-numbered run records (the executor's event log).
+
+Every firing, event, dispatch, status and operator action of a run is one
+record with a ``type`` discriminator, a run-local strictly increasing ``seq``
+and a time ``t`` in seconds from the injected clock. The records alone are
+enough to rebuild the marking at any step (see :mod:`backend.executor.replay`),
+so a run can be logged as JSON lines, persisted and replayed.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from typing import Annotated, Any, Literal, TextIO
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+
+from backend.petri.errors import NetError
+
+Status = Literal["success", "failure", "error"]
+FinishReason = Literal["dead", "goal", "stopped", "limit"]
+
+
+class _Record(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    seq: int = Field(ge=0)
+    t: float
+
+
+class RunStarted(_Record):
+    type: Literal["run_started"] = "run_started"
+    run_id: str
+    net: str
+    seed: int
+    marking: dict[str, int]
+    accepted_conflicts: list[list[str]] = Field(default_factory=list)
+
+
+class Fired(_Record):
+    type: Literal["fired"] = "fired"
+    transition: str
+    consumed: list[str] = Field(default_factory=list, description="request ids of action instances")
+    events: list[str] = Field(default_factory=list, description="events the condition saw")
+    unused_events: list[str] = Field(
+        default_factory=list, description="events of the consumed instances the condition ignores"
+    )
+    marking_after: dict[str, int] | None = None
+
+
+class Dispatched(_Record):
+    type: Literal["dispatched"] = "dispatched"
+    place: str
+    action: str
+    server: str | None
+    request_id: str
+    parameters: dict[str, Any] = Field(default_factory=dict)
+
+
+class ActionStarted(_Record):
+    type: Literal["action_started"] = "action_started"
+    place: str
+    request_id: str
+
+
+class EventRecord(_Record):
+    type: Literal["event"] = "event"
+    place: str | None
+    request_id: str
+    event: str
+    ignored: bool = False
+    reason: str | None = None
+
+
+class ActionFinished(_Record):
+    type: Literal["action_finished"] = "action_finished"
+    place: str | None
+    request_id: str
+    action: str | None
+    status: Status
+    duration_s: float | None = None
+    cost: float | None = None
+    message: str | None = None
+    ignored: bool = False
+
+
+class ActionCancelled(_Record):
+    type: Literal["action_cancelled"] = "action_cancelled"
+    place: str
+    request_id: str
+    reason: str
+    dropped_events: list[str] = Field(default_factory=list)
+
+
+class TokenChanged(_Record):
+    type: Literal["token_changed"] = "token_changed"
+    place: str
+    delta: int
+    who: str
+    why: str
+    forced: bool = False
+
+
+class Paused(_Record):
+    type: Literal["paused"] = "paused"
+    who: str
+    why: str
+    suspend: bool = False
+
+
+class Resumed(_Record):
+    type: Literal["resumed"] = "resumed"
+    who: str
+    why: str
+
+
+class BreakpointHit(_Record):
+    type: Literal["breakpoint_hit"] = "breakpoint_hit"
+    transition: str | None = None
+    place: str | None = None
+
+
+class Stopped(_Record):
+    type: Literal["stopped"] = "stopped"
+    who: str
+    why: str
+    cancelled: list[str] = Field(default_factory=list)
+
+
+class RunFinished(_Record):
+    type: Literal["run_finished"] = "run_finished"
+    reason: FinishReason
+    marking: dict[str, int]
+    firings: int
+
+
+Record = Annotated[
+    RunStarted
+    | Fired
+    | Dispatched
+    | ActionStarted
+    | EventRecord
+    | ActionFinished
+    | ActionCancelled
+    | TokenChanged
+    | Paused
+    | Resumed
+    | BreakpointHit
+    | Stopped
+    | RunFinished,
+    Field(discriminator="type"),
+]
+
+_ADAPTER: TypeAdapter[Record] = TypeAdapter(Record)
+
+EventSink = Callable[[BaseModel], None]
+"""Anything that accepts records, one call per record, in ``seq`` order."""
+
+
+def record_from_dict(data: Any) -> BaseModel:
+    """Validate one record (e.g. a parsed JSON line); raise NetError naming the line."""
+    try:
+        return _ADAPTER.validate_python(data)
+    except ValidationError as err:
+        first = err.errors()[0]
+        where = ".".join(str(x) for x in first["loc"]) or "record"
+        raise NetError(f"record {where}", first["msg"]) from None
+
+
+def records_from_json_lines(lines: str | list[str]) -> list[BaseModel]:
+    """Parse a JSON-lines run log (as printed by ``rtm run --json``)."""
+    text_lines = lines.splitlines() if isinstance(lines, str) else lines
+    out: list[BaseModel] = []
+    for i, line in enumerate(text_lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            data = json.loads(line)
+        except json.JSONDecodeError as err:
+            raise NetError(f"line {i}", f"invalid JSON: {err.msg}") from None
+        out.append(record_from_dict(data))
+    return out
+
+
+class ListSink:
+    """Keeps every record in memory (tests, replay, the service's run view)."""
+
+    def __init__(self) -> None:
+        self.records: list[BaseModel] = []
+
+    def __call__(self, record: BaseModel) -> None:
+        self.records.append(record)
+
+    def of_type(self, kind: str) -> list[Any]:
+        return [r for r in self.records if getattr(r, "type", None) == kind]
+
+
+class JsonLinesSink:
+    """Writes each record as one JSON line to a text stream and flushes it."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+
+    def __call__(self, record: BaseModel) -> None:
+        self.stream.write(record.model_dump_json(exclude_none=True))
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+class FanOutSink:
+    """Sends every record to several sinks in order."""
+
+    def __init__(self, *sinks: EventSink) -> None:
+        self.sinks = list(sinks)
+
+    def __call__(self, record: BaseModel) -> None:
+        for sink in self.sinks:
+            sink(record)

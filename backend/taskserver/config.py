@@ -1,0 +1,204 @@
+"""The task description file of a PN Task Server (paper IV.B).
+
+"Every primitive task execution request translates to a native Unix
+operating system command"; the server finds it in its task description
+file. Format (TOML)::
+
+    [server]
+    name = "arm"
+    token = "..."            # optional: generated and printed once when absent
+    heartbeat_s = 0.5        # heartbeat period, both ways
+    dead_after_missed = 3    # the peer is dead after that many missed beats
+
+    [[action]]
+    name = "move"
+    primitive_task = "move"  # the primitive-task place it translates
+    argv = ["{python}", "actions/act.py", "--speed", "{speed}"]
+    timeout_s = 10
+    cwd = "."                # relative to this file
+    env = { ROBOT = "puma" }
+    status_from = "both"     # exit_code | json_lines | both
+    exit_codes = { 0 = "success", 1 = "failure", 2 = "error" }
+    suspendable = true       # SIGSTOP/SIGCONT on pause
+    [action.parameters]
+    speed = { type = "float", min = 0, max = 1, default = 0.5 }
+
+``argv`` is an argument list, never a shell line; ``{name}`` placeholders are
+declared parameters or the built-ins ``{python}`` (this interpreter),
+``{request_id}`` and ``{config_dir}``.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
+BUILTINS = frozenset({"python", "request_id", "config_dir"})
+StatusName = Literal["success", "failure", "error"]
+
+
+class ConfigError(ValueError):
+    """Bad task description or bad request: names the element and the problem."""
+
+    def __init__(self, element: str, problem: str) -> None:
+        self.element = element
+        self.problem = problem
+        super().__init__(f"{element}: {problem}")
+
+
+class _M(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ParamSpec(_M):
+    type: Literal["float", "int", "str", "bool"]
+    min: float | None = None
+    max: float | None = None
+    choices: list[str | int | float] | None = None
+    pattern: str | None = None
+    default: Any = None
+
+
+class ActionSpec(_M):
+    name: str = Field(min_length=1)
+    primitive_task: str = ""
+    argv: list[str] = Field(min_length=1)
+    parameters: dict[str, ParamSpec] = Field(default_factory=dict)
+    timeout_s: float = Field(default=60.0, gt=0)
+    cwd: str | None = None
+    env: dict[str, str] = Field(default_factory=dict)
+    inherit_env: bool = True
+    status_from: Literal["exit_code", "json_lines", "both"] = "exit_code"
+    exit_codes: dict[int, StatusName] = Field(default_factory=lambda: {0: "success"})
+    suspendable: bool = False
+    kill_grace_s: float = Field(default=2.0, ge=0)
+
+    @model_validator(mode="after")
+    def _placeholders(self) -> ActionSpec:
+        for arg in self.argv:
+            for name in PLACEHOLDER.findall(arg):
+                if name not in self.parameters and name not in BUILTINS:
+                    raise ValueError(f"argv uses {{{name}}}, which is not a declared parameter")
+        return self
+
+
+class ServerSpec(_M):
+    name: str = "task-server"
+    token: str | None = Field(default=None, min_length=8)
+    heartbeat_s: float = Field(default=0.5, gt=0)
+    dead_after_missed: int = Field(default=3, ge=1)
+    keep_results: int = Field(default=10000, ge=1)
+
+    @property
+    def dead_after_s(self) -> float:
+        return self.heartbeat_s * self.dead_after_missed
+
+
+class TaskConfig(_M):
+    server: ServerSpec = Field(default_factory=ServerSpec)
+    action: list[ActionSpec] = Field(default_factory=list)
+    config_dir: str = "."
+
+    @model_validator(mode="after")
+    def _unique(self) -> TaskConfig:
+        names = [a.name for a in self.action]
+        for n in names:
+            if names.count(n) > 1:
+                raise ValueError(f"action {n!r} is declared twice")
+        return self
+
+    def find(self, name: str) -> ActionSpec | None:
+        return next((a for a in self.action if a.name == name), None)
+
+
+def _where(data: Any, loc: tuple[Any, ...]) -> str:
+    parts: list[str] = []
+    node = data
+    for key in loc:
+        if isinstance(key, int) and isinstance(node, list) and key < len(node):
+            node = node[key]
+            name = node.get("name") if isinstance(node, dict) else None
+            parts[-1] = f"{parts[-1]}[{name or key}]"
+            continue
+        parts.append(str(key))
+        node = node.get(key) if isinstance(node, dict) else None
+    return ".".join(parts) or "config"
+
+
+def parse_config(data: dict[str, Any], source: str = "tasks", config_dir: str = ".") -> TaskConfig:
+    try:
+        return TaskConfig.model_validate({**data, "config_dir": config_dir})
+    except ValidationError as err:
+        first = err.errors()[0]
+        msg = first["msg"].removeprefix("Value error, ")
+        raise ConfigError(f"{source}: {_where(data, tuple(first['loc']))}", msg) from None
+
+
+def load_config(path: str | Path) -> TaskConfig:
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as err:
+        raise ConfigError(str(p), f"cannot read file: {err.strerror}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(str(p), f"invalid TOML: {err}") from None
+    return parse_config(data, str(p), str(p.resolve().parent))
+
+
+def _check_value(action: str, name: str, spec: ParamSpec, value: Any) -> str:
+    where = f"action {action} parameter {name}"
+    if spec.type == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(where, f"must be true or false, got {value!r}")
+        return "true" if value else "false"
+    if spec.type in ("int", "float"):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(where, f"must be a number, got {value!r}")
+        if spec.type == "int" and not float(value).is_integer():
+            raise ConfigError(where, f"must be an integer, got {value!r}")
+        if spec.min is not None and value < spec.min:
+            raise ConfigError(where, f"{value!r} is below the minimum {spec.min:g}")
+        if spec.max is not None and value > spec.max:
+            raise ConfigError(where, f"{value!r} is above the maximum {spec.max:g}")
+        text = str(int(value)) if spec.type == "int" else repr(float(value))
+    else:
+        if not isinstance(value, str):
+            raise ConfigError(where, f"must be a string, got {value!r}")
+        if spec.pattern is not None and re.fullmatch(spec.pattern, value) is None:
+            raise ConfigError(where, f"{value!r} does not match {spec.pattern!r}")
+        text = value
+    if spec.choices is not None and value not in spec.choices:
+        raise ConfigError(where, f"{value!r} is not one of {spec.choices}")
+    return text
+
+
+def build_argv(
+    config: TaskConfig, spec: ActionSpec, parameters: dict[str, Any], request_id: str
+) -> list[str]:
+    """The argument list for one request, parameters validated and substituted.
+
+    Raises:
+        ConfigError: an undeclared, missing or invalid parameter.
+    """
+    for name in parameters:
+        if name not in spec.parameters:
+            raise ConfigError(f"action {spec.name} parameter {name}", "not declared")
+    values: dict[str, str] = {
+        "python": sys.executable,
+        "request_id": request_id,
+        "config_dir": config.config_dir,
+    }
+    for name, ps in spec.parameters.items():
+        if name in parameters:
+            values[name] = _check_value(spec.name, name, ps, parameters[name])
+        elif ps.default is not None:
+            values[name] = _check_value(spec.name, name, ps, ps.default)
+        else:
+            raise ConfigError(f"action {spec.name} parameter {name}", "required, not given")
+    return [PLACEHOLDER.sub(lambda m: values[m.group(1)], arg) for arg in spec.argv]

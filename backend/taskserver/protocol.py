@@ -1,0 +1,180 @@
+"""The executor <-> PN Task Server protocol, version 1 (docs/taskserver-protocol.md).
+
+One websocket connection carries JSON text frames, one message each, with a
+``type`` discriminator. Every message schema is defined here once; both the
+server and the client validate what they receive with :func:`parse_message`.
+
+Client to server: ``hello`` (must be first: version and shared token),
+``execute``, ``cancel``, ``suspend``, ``resume``, ``heartbeat``.
+Server to client: ``welcome``, ``started``, ``event``, ``progress``,
+``finished``, ``ack``, ``error``, ``heartbeat``.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+
+PROTOCOL_VERSION = 1
+
+RequestId = Annotated[str, Field(min_length=1, max_length=200)]
+FinishStatus = Literal["success", "failure", "error", "cancelled"]
+ErrorCode = Literal[
+    "unauthorized",
+    "version_mismatch",
+    "bad_message",
+    "unknown_action",
+    "bad_parameter",
+    "unknown_request",
+    "not_supported",
+    "internal",
+]
+
+
+class _Msg(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Hello(_Msg):
+    type: Literal["hello"] = "hello"
+    version: int
+    token: str
+    client: str = ""
+
+
+class ActionInfo(_Msg):
+    name: str
+    task: str
+    suspendable: bool = False
+    parameters: list[str] = Field(default_factory=list)
+
+
+class Welcome(_Msg):
+    type: Literal["welcome"] = "welcome"
+    version: int = PROTOCOL_VERSION
+    server: str
+    heartbeat_s: float
+    dead_after_s: float
+    actions: list[ActionInfo] = Field(default_factory=list)
+
+
+class Execute(_Msg):
+    type: Literal["execute"] = "execute"
+    id: RequestId
+    task: str = ""
+    action: str
+    parameters: dict[str, Any] = Field(default_factory=dict)
+
+
+class Cancel(_Msg):
+    type: Literal["cancel"] = "cancel"
+    id: RequestId
+
+
+class Suspend(_Msg):
+    type: Literal["suspend"] = "suspend"
+    id: RequestId
+
+
+class Resume(_Msg):
+    type: Literal["resume"] = "resume"
+    id: RequestId
+
+
+class Heartbeat(_Msg):
+    type: Literal["heartbeat"] = "heartbeat"
+
+
+class Started(_Msg):
+    type: Literal["started"] = "started"
+    id: RequestId
+    duplicate: bool = False
+
+
+class EventMsg(_Msg):
+    type: Literal["event"] = "event"
+    id: RequestId
+    event: str
+
+
+class Progress(_Msg):
+    type: Literal["progress"] = "progress"
+    id: RequestId
+    fraction: float | None = None
+    message: str | None = None
+
+
+class Finished(_Msg):
+    type: Literal["finished"] = "finished"
+    id: RequestId
+    status: FinishStatus
+    duration_s: float
+    cost: float | None = None
+    exit_code: int | None = None
+    message: str | None = None
+    duplicate: bool = False
+
+
+class Ack(_Msg):
+    type: Literal["ack"] = "ack"
+    id: RequestId
+    op: Literal["cancel", "suspend", "resume"]
+    ok: bool
+    message: str | None = None
+
+
+class Error(_Msg):
+    type: Literal["error"] = "error"
+    code: ErrorCode
+    message: str
+    id: str | None = None
+
+
+Message = Annotated[
+    Hello
+    | Welcome
+    | Execute
+    | Cancel
+    | Suspend
+    | Resume
+    | Heartbeat
+    | Started
+    | EventMsg
+    | Progress
+    | Finished
+    | Ack
+    | Error,
+    Field(discriminator="type"),
+]
+
+_ADAPTER: TypeAdapter[Message] = TypeAdapter(Message)
+
+
+class ProtocolError(ValueError):
+    """A frame that is not a valid protocol message."""
+
+    def __init__(self, problem: str) -> None:
+        self.problem = problem
+        super().__init__(problem)
+
+
+def parse_message(frame: str | bytes) -> BaseModel:
+    """Validate one frame; raise :class:`ProtocolError` naming the field at fault."""
+    try:
+        data = json.loads(frame)
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ProtocolError(f"not JSON: {err}") from None
+    if not isinstance(data, dict):
+        raise ProtocolError("a message must be a JSON object")
+    try:
+        return _ADAPTER.validate_python(data)
+    except ValidationError as err:
+        first = err.errors()[0]
+        where = ".".join(str(x) for x in first["loc"]) or "message"
+        raise ProtocolError(f"{where}: {first['msg']}") from None
+
+
+def encode(message: BaseModel) -> str:
+    return message.model_dump_json(exclude_none=True)

@@ -1,0 +1,221 @@
+"""Runs one primitive action as an operating-system command (paper IV.B).
+
+This is the task level and the Wait Execution (WE) process of Fig. 4: the
+command is started with ``create_subprocess_exec`` (an argument list, never
+a shell) in its own process group, its stdout is watched for JSON lines that
+report events, progress and status while it runs, and its end is turned into
+a status. A command that outlives its timeout, or is cancelled, gets SIGTERM
+on its whole process group, then SIGKILL after a grace period, so its
+children die too. Suspension (SIGSTOP/SIGCONT) stops the timeout clock.
+
+JSON lines understood on stdout (other lines are ignored)::
+
+    {"event": "object_seen"}
+    {"progress": 0.5, "message": "half way"}
+    {"status": "success", "cost": 1.7}
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import os
+import signal
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from backend.taskserver.config import ActionSpec
+
+STATUSES = ("success", "failure", "error")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    status: str  # success | failure | error | cancelled
+    duration_s: float
+    cost: float | None = None
+    exit_code: int | None = None
+    message: str | None = None
+
+
+class ActionRun:
+    """One execution of one action; ``run`` returns when the command is gone."""
+
+    def __init__(
+        self,
+        spec: ActionSpec,
+        argv: list[str],
+        cwd: str,
+        env: dict[str, str],
+        on_event: Callable[[str], None],
+        on_progress: Callable[[float | None, str | None], None],
+    ) -> None:
+        self.spec = spec
+        self.argv = argv
+        self.cwd = cwd
+        self.env = env
+        self.on_event = on_event
+        self.on_progress = on_progress
+        self.proc: asyncio.subprocess.Process | None = None
+        self.cancelled = False
+        self.suspended = False
+        self._changed = asyncio.Event()
+        self._status: str | None = None
+        self._cost: float | None = None
+        self._stderr: deque[str] = deque(maxlen=5)
+
+    async def run(self) -> RunResult:
+        t0 = time.monotonic()
+        try:
+            self.proc = await asyncio.create_subprocess_exec(
+                *self.argv,
+                cwd=self.cwd,
+                env=self.env,
+                stdin=asyncio.subprocess.DEVNULL,
+                stdout=asyncio.subprocess.PIPE,
+                stderr=asyncio.subprocess.PIPE,
+                start_new_session=True,  # own process group: kill reaches children
+            )
+        except OSError as err:
+            return RunResult("error", time.monotonic() - t0, message=f"cannot start: {err}")
+        if self.cancelled:  # cancelled while starting
+            await self._kill()
+        readers = [
+            asyncio.create_task(self._read_stdout()),
+            asyncio.create_task(self._read_stderr()),
+        ]
+        timed_out = await self._wait_with_timeout()
+        # A grandchild that left the group may hold the pipes open: bounded wait.
+        _, pending = await asyncio.wait(readers, timeout=1.0)
+        for task in pending:
+            task.cancel()
+        duration = time.monotonic() - t0
+        code = self.proc.returncode
+        return self._result(code, duration, timed_out)
+
+    async def _wait_with_timeout(self) -> bool:
+        assert self.proc is not None
+        waiter = asyncio.create_task(self.proc.wait())
+        remaining = self.spec.timeout_s
+        while not waiter.done():
+            self._changed.clear()
+            changed = asyncio.create_task(self._changed.wait())
+            start = time.monotonic()
+            timeout = None if self.suspended else max(remaining, 0.0)
+            await asyncio.wait({waiter, changed}, timeout=timeout, return_when="FIRST_COMPLETED")
+            changed.cancel()
+            if not self.suspended:
+                remaining -= time.monotonic() - start
+            if not waiter.done() and remaining <= 0 and not self.suspended:
+                await self._kill()
+                await waiter
+                return True
+        return False
+
+    def _result(self, code: int | None, duration: float, timed_out: bool) -> RunResult:
+        spec = self.spec
+        tail = " | ".join(self._stderr) or None
+        if self.cancelled:
+            return RunResult("cancelled", duration, self._cost, code, "cancelled")
+        if timed_out:
+            return RunResult(
+                "error", duration, self._cost, code, f"timed out after {spec.timeout_s:g} s"
+            )
+        if code is not None and code < 0:
+            return RunResult("error", duration, self._cost, code, f"killed by signal {-code}")
+        status: str | None = None
+        if spec.status_from in ("json_lines", "both"):
+            status = self._status
+        if status is None and spec.status_from in ("exit_code", "both"):
+            status = spec.exit_codes.get(code if code is not None else -1)
+            if status is None:
+                return RunResult(
+                    "error",
+                    duration,
+                    self._cost,
+                    code,
+                    f"exit code {code} not in exit_codes" + (f"; stderr: {tail}" if tail else ""),
+                )
+        if status is None:
+            return RunResult(
+                "error", duration, self._cost, code, "the command reported no status line"
+            )
+        return RunResult(status, duration, self._cost, code, tail if status != "success" else None)
+
+    async def _read_stdout(self) -> None:
+        assert self.proc is not None and self.proc.stdout is not None
+        watch = self.spec.status_from in ("json_lines", "both")
+        async for raw in self.proc.stdout:
+            if not watch:
+                continue
+            try:
+                obj = json.loads(raw)
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                continue
+            if not isinstance(obj, dict):
+                continue
+            if isinstance(obj.get("event"), str):
+                self.on_event(obj["event"])
+            if "progress" in obj or "message" in obj:
+                frac = obj.get("progress")
+                msg = obj.get("message")
+                self.on_progress(
+                    float(frac) if isinstance(frac, int | float) else None,
+                    msg if isinstance(msg, str) else None,
+                )
+            if obj.get("status") in STATUSES:
+                self._status = obj["status"]
+            cost = obj.get("cost")
+            if isinstance(cost, int | float) and not isinstance(cost, bool) and cost >= 0:
+                self._cost = float(cost)
+
+    async def _read_stderr(self) -> None:
+        assert self.proc is not None and self.proc.stderr is not None
+        async for raw in self.proc.stderr:
+            line = raw.decode(errors="replace").strip()
+            if line:
+                self._stderr.append(line[:300])
+
+    def _signal(self, sig: int) -> None:
+        if self.proc is None or self.proc.returncode is not None:
+            return
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(self.proc.pid, sig)
+
+    async def _kill(self) -> None:
+        """SIGTERM to the group, SIGKILL after the grace period."""
+        if self.proc is None or self.proc.returncode is not None:
+            return
+        self._signal(signal.SIGTERM)
+        self._signal(signal.SIGCONT)  # a stopped process cannot handle SIGTERM
+        try:
+            await asyncio.wait_for(asyncio.shield(self.proc.wait()), self.spec.kill_grace_s)
+        except TimeoutError:
+            self._signal(signal.SIGKILL)
+        # Children that ignored SIGTERM die with the group.
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(self.proc.pid, signal.SIGKILL)
+
+    async def cancel(self) -> None:
+        self.cancelled = True
+        self._changed.set()
+        await self._kill()
+
+    def suspend(self) -> bool:
+        if not self.spec.suspendable or self.proc is None or self.proc.returncode is not None:
+            return False
+        self._signal(signal.SIGSTOP)
+        self.suspended = True
+        self._changed.set()
+        return True
+
+    def resume(self) -> bool:
+        if not self.suspended:
+            return False
+        self._signal(signal.SIGCONT)
+        self.suspended = False
+        self._changed.set()
+        return True

@@ -1,0 +1,84 @@
+"""A stand-in primitive action for examples and tests (run with {python}).
+
+It reports events and its status as JSON lines on stdout (the protocol the
+task server's Wait Execution watches), optionally sleeps, hangs, spawns a
+child, or logs each execution to a file so tests can count executions.
+
+    python act.py --events object_seen --status success --exit 0 --sleep 0.1
+    python act.py --status-seq error,success --state /tmp/n   # k-th run: k-th status
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+
+def say(obj: dict) -> None:
+    sys.stdout.write(json.dumps(obj) + "\n")
+    sys.stdout.flush()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--events", default="")
+    ap.add_argument("--late-events", default="", help="events reported after the sleep")
+    ap.add_argument("--status", default=None)
+    ap.add_argument("--status-seq", default=None)
+    ap.add_argument("--state", default=None)
+    ap.add_argument("--exit", type=int, default=0)
+    ap.add_argument("--sleep", type=float, default=0.0)
+    ap.add_argument("--cost", type=float, default=None)
+    ap.add_argument("--log", default=None)
+    ap.add_argument("--hang", action="store_true")
+    ap.add_argument("--ignore-term", action="store_true")
+    ap.add_argument("--spawn-child", default=None, metavar="PIDFILE")
+    ap.add_argument("--speed", type=float, default=None)
+    a = ap.parse_args()
+    rid = os.environ.get("RTM_REQUEST_ID", "?")
+    if a.log:
+        with open(a.log, "a", encoding="utf-8") as f:
+            f.write(f"{rid} {time.time():.3f}\n")
+    if a.ignore_term:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if a.spawn_child:
+        child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"])
+        with open(a.spawn_child, "w", encoding="utf-8") as f:
+            f.write(str(child.pid))
+    for e in filter(None, a.events.split(",")):
+        say({"event": e})
+    say({"progress": 0.5, "message": "working"})
+    if a.hang:
+        while True:
+            time.sleep(0.05)
+    end = time.monotonic() + a.sleep
+    while time.monotonic() < end:
+        time.sleep(min(0.01, max(end - time.monotonic(), 0)))
+    for e in filter(None, a.late_events.split(",")):
+        say({"event": e})
+    status = a.status
+    if a.status_seq:
+        seq = a.status_seq.split(",")
+        k = 0
+        if a.state and os.path.exists(a.state):
+            with open(a.state, encoding="utf-8") as f:
+                k = int(f.read() or 0)
+        if a.state:
+            with open(a.state, "w", encoding="utf-8") as f:
+                f.write(str(k + 1))
+        status = seq[min(k, len(seq) - 1)]
+    if status is not None:
+        out = {"status": status}
+        if a.cost is not None:
+            out["cost"] = a.cost
+        say(out)
+    return a.exit
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
