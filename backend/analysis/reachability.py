@@ -1,0 +1,395 @@
+"""The reachability graph of a P/T net, built by a vectorised breadth-first search.
+
+The reachability graph has one node per marking reachable from m0 and one
+edge m --t--> m' per enabled transition t with m' = m + C[:, t] (Murata 1989,
+sec. IV-A and eq. (6)). The search runs level by level: for the whole
+frontier at once it computes which transitions are enabled (one numpy pass
+per transition over the columns its arcs touch), packs every successor into
+an exact bit-packed key (:mod:`backend.analysis.statespace_keys`) by adding
+the packed incidence column to the parent's key, dedupes the level's keys
+with a sort and looks them up in the sorted array of visited keys with
+``np.searchsorted``. No Python code runs per state or per edge.
+
+States are numbered in discovery order, level by level, so state indices grow
+with BFS depth and ``parent_edge`` gives a shortest-path tree from m0.
+
+>>> from backend.petri.net import PetriNet, Place, Transition, Arc
+>>> net = PetriNet(places=[Place(id="a", initial_tokens=1), Place(id="b")],
+...                transitions=[Transition(id="go"), Transition(id="back")],
+...                arcs=[Arc(source="a", target="go"), Arc(source="go", target="b"),
+...                      Arc(source="b", target="back"), Arc(source="back", target="a")])
+>>> ss = explore(CompiledNet.from_net(net))
+>>> ss.n_states, ss.n_edges, ss.complete
+(2, 2, True)
+>>> ss.marking(1)
+Marking({b: 1})
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from backend.analysis.statespace_keys import KeyCodec, key_places
+from backend.petri.compiled import NO_CAPACITY, CompiledNet
+from backend.petri.marking import Marking
+
+__all__ = ["StateLimitReached", "StateSpace", "explore", "find_state"]
+
+_DTYPES = (np.uint8, np.uint16, np.uint32, np.uint64)
+
+
+@dataclass(frozen=True, eq=False)
+class StateSpace:
+    """A (possibly partial) reachability graph.
+
+    Attributes:
+        net: the compiled net it belongs to.
+        markings: (n_states, n_places) token counts, in the smallest unsigned
+            dtype that holds them; row 0 is m0.
+        src, dst: (n_edges,) int32 state indices of each edge.
+        transition: (n_edges,) transition index of each edge.
+        complete: False when ``max_states`` stopped the search.
+        parent_edge: (n_states,) int64 index of the edge through which each
+            state was first reached (-1 for m0); these edges form a BFS tree.
+        n_expanded: states ``0 .. n_expanded-1`` have all their successors
+            recorded (equals n_states when complete).
+    """
+
+    net: CompiledNet
+    markings: np.ndarray
+    src: np.ndarray
+    dst: np.ndarray
+    transition: np.ndarray
+    complete: bool
+    parent_edge: np.ndarray | None = field(default=None, repr=False)
+    n_expanded: int | None = None
+
+    @property
+    def n_states(self) -> int:
+        return int(self.markings.shape[0])
+
+    @property
+    def n_edges(self) -> int:
+        return int(self.src.shape[0])
+
+    @property
+    def expanded(self) -> int:
+        return self.n_states if self.n_expanded is None else self.n_expanded
+
+    def marking(self, i: int) -> Marking:
+        """The name-keyed marking of state ``i``."""
+        return self.net.marking_from_vector(self.markings[i])
+
+
+class StateLimitReached(Exception):
+    """The search met ``max_states``; ``partial`` holds what was found."""
+
+    def __init__(self, partial: StateSpace, max_states: int) -> None:
+        super().__init__(
+            f"reachability search stopped at max_states={max_states} "
+            f"({partial.n_states} states, {partial.n_edges} edges so far)"
+        )
+        self.partial = partial
+        self.max_states = max_states
+
+
+def find_state(ss: StateSpace, marking: Marking | np.ndarray) -> int | None:
+    """Index of ``marking`` in ``ss``, or None when it is not among its states."""
+    v = ss.net.marking_vector(marking) if isinstance(marking, Marking) else np.asarray(marking)
+    if v.shape != (ss.net.n_places,) or (v < 0).any():
+        return None
+    hits = np.flatnonzero(np.all(ss.markings == v, axis=1))
+    return int(hits[0]) if hits.size else None
+
+
+@dataclass
+class _Arcs:
+    """Per-transition arc lists, precomputed once (place index, number)."""
+
+    pre: list[list[tuple[int, int]]]
+    inhibit: list[list[tuple[int, int]]]
+    cap_limit: list[list[tuple[int, int]]]  # m(p) <= limit keeps the capacity
+    grow: list[list[tuple[int, int]]]  # places the transition adds tokens to
+
+    @classmethod
+    def of(cls, net: CompiledNet) -> _Arcs:
+        c = net.incidence
+        pre, inh, cap, grow = [], [], [], []
+        for t in range(net.n_transitions):
+            pre.append([(int(p), int(net.pre[p, t])) for p in np.flatnonzero(net.pre[:, t])])
+            inh.append(
+                [(int(p), int(net.inhibit[p, t])) for p in np.flatnonzero(net.inhibit[:, t])]
+            )
+            inc = np.flatnonzero(c[:, t] > 0)
+            grow.append([(int(p), int(c[p, t])) for p in inc])
+            cap.append(
+                [
+                    (int(p), int(net.capacity[p] - c[p, t]))
+                    for p in inc
+                    if net.capacity[p] != NO_CAPACITY
+                ]
+            )
+        return cls(pre, inh, cap, grow)
+
+
+def _enabled_rows(
+    f: np.ndarray, arcs: _Arcs, t: int, cache: dict[tuple[int, int, int], np.ndarray]
+) -> np.ndarray | None:
+    """Column indices of the frontier ``f`` (n_places, k) where t is enabled; None = all.
+
+    ``cache`` keeps the per-place comparisons of this level, which several
+    transitions share (a fork is input to four transitions of the philosophers).
+    """
+    tests = []
+    for kind, lst in ((0, arcs.pre[t]), (1, arcs.inhibit[t]), (2, arcs.cap_limit[t])):
+        for p, w in lst:
+            m = cache.get((kind, p, w))
+            if m is None:
+                m = f[p] >= w if kind == 0 else (f[p] < w if kind == 1 else f[p] <= w)
+                cache[(kind, p, w)] = m
+            tests.append(m)
+    if not tests:
+        return None
+    if len(tests) == 1:
+        return np.flatnonzero(tests[0])
+    mask = np.logical_and(tests[0], tests[1])
+    for m in tests[2:]:
+        np.logical_and(mask, m, out=mask)
+    return np.flatnonzero(mask)
+
+
+def _dtype_for(v: int) -> np.dtype:
+    for dt in _DTYPES:
+        if v <= np.iinfo(dt).max:
+            return np.dtype(dt)
+    raise OverflowError(f"token count {v} does not fit in 64 bits")
+
+
+class _Visited:
+    """Sorted keys of all states found so far, with their state indices."""
+
+    def __init__(self, keys: np.ndarray, ids: np.ndarray) -> None:
+        order = np.argsort(keys, kind="stable")
+        self.keys = keys[order]
+        self.ids = ids[order].astype(np.int32)
+
+    def lookup(self, sorted_keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions for insertion and a mask of keys already present."""
+        pos = np.searchsorted(self.keys, sorted_keys)
+        if self.keys.size == 0:
+            return pos, np.zeros(sorted_keys.size, dtype=bool)
+        hit = self.keys[np.minimum(pos, self.keys.size - 1)]
+        if hit.dtype.kind == "V":
+            n_words = hit.dtype.itemsize // 8
+            found = np.all(
+                hit.view(np.uint64).reshape(-1, n_words)
+                == sorted_keys.view(np.uint64).reshape(-1, n_words),
+                axis=1,
+            )
+        else:
+            found = hit == sorted_keys
+        return pos, found
+
+    def insert(self, pos: np.ndarray, keys: np.ndarray, ids: np.ndarray) -> None:
+        """Merge sorted new ``keys`` (absent so far) at insertion positions ``pos``."""
+        n, k = self.keys.size, keys.size
+        at = pos + np.arange(k)
+        merged = np.empty(n + k, dtype=self.keys.dtype)
+        merged_ids = np.empty(n + k, dtype=np.int32)
+        old = np.ones(n + k, dtype=bool)
+        old[at] = False
+        merged[at] = keys
+        merged[old] = self.keys
+        merged_ids[at] = ids
+        merged_ids[old] = self.ids
+        self.keys, self.ids = merged, merged_ids
+
+
+def explore(
+    net: CompiledNet,
+    max_states: int = 5_000_000,
+    progress: Callable[[int, int], None] | None = None,
+    on_limit: Literal["raise", "partial"] = "partial",
+) -> StateSpace:
+    """Build the reachability graph of ``net`` from its initial marking.
+
+    Args:
+        net: the compiled net (inhibitor arcs and the strict capacity rule are honoured).
+        max_states: stop once this many markings are found; the result then
+            holds exactly ``max_states`` states and ``complete`` is False.
+        progress: called after every BFS level as ``progress(n_states, n_edges)``.
+        on_limit: ``"partial"`` returns the partial graph, ``"raise"`` raises
+            :class:`StateLimitReached` carrying it in ``.partial``.
+
+    Returns:
+        The :class:`StateSpace`.
+
+    Raises:
+        ValueError: ``max_states`` < 1 or ``on_limit`` unknown.
+        StateLimitReached: the limit was hit and ``on_limit == "raise"``.
+    """
+    if int(max_states) < 1:
+        raise ValueError(f"max_states must be at least 1, got {max_states}")
+    if on_limit not in ("raise", "partial"):
+        raise ValueError(f"on_limit must be 'raise' or 'partial', got {on_limit!r}")
+    max_states = int(max_states)
+    n_p, n_t = net.n_places, net.n_transitions
+    c = np.asarray(net.incidence, dtype=np.int64)
+    arcs = _Arcs.of(net)
+    m0 = np.asarray(net.m0, dtype=np.int64)
+    t_dtype = np.int16 if n_t < 2**15 else np.int32
+
+    dtype = _dtype_for(int(m0.max()) if n_p else 0)
+    codec = KeyCodec.initial(key_places(net), m0)
+    deltas = [codec.delta(c[:, t]) for t in range(n_t)]
+
+    frontier = m0.astype(dtype).reshape(n_p, 1)
+    f_keys = codec.encode(frontier)
+    f_ids = np.zeros(1, dtype=np.int32)
+    visited = _Visited(f_keys, f_ids)
+    chunks: list[np.ndarray] = [frontier]  # (n_places, k) column blocks, state order
+    src_parts: list[np.ndarray] = []
+    dst_parts: list[np.ndarray] = []
+    tr_parts: list[np.ndarray] = []
+    parent_parts: list[np.ndarray] = [np.full(1, -1, dtype=np.int64)]
+    n_states, n_edges = 1, 0
+    n_expanded = 0
+    complete = True
+
+    while frontier.shape[1]:
+        k = frontier.shape[1]
+        fmax = frontier.max(axis=1).astype(np.int64)
+        enabled: list[tuple[int, np.ndarray]] = []
+        need: dict[int, int] = {}
+        cache: dict[tuple[int, int, int], np.ndarray] = {}
+        for t in range(n_t):
+            idx = _enabled_rows(frontier, arcs, t, cache)
+            if idx is None:
+                idx = np.arange(k)
+            if idx.size == 0:
+                continue
+            enabled.append((t, idx))
+            for p, inc in arcs.grow[t]:
+                limit = min(codec.max_value.get(p, np.iinfo(dtype).max), np.iinfo(dtype).max)
+                if fmax[p] + inc > limit:
+                    v = int(frontier[p, idx].max()) + inc
+                    if v > limit:
+                        need[p] = max(need.get(p, 0), v)
+        del cache
+        if need:
+            # Widen before generating keys, so every successor fits its fields.
+            top = max(need.values())
+            if top > np.iinfo(dtype).max:
+                dtype = _dtype_for(2 * top)
+                frontier = frontier.astype(dtype)
+            wider = codec.widened(need)
+            if wider.n_words != codec.n_words or not np.array_equal(wider.widths, codec.widths):
+                codec = wider
+                deltas = [codec.delta(c[:, t]) for t in range(n_t)]
+                f_keys = codec.encode(frontier)
+                all_keys = np.concatenate([codec.encode(ch) for ch in chunks])
+                visited = _Visited(all_keys, np.arange(n_states, dtype=np.int32))
+
+        if not enabled:
+            n_expanded = n_states
+            break
+        sizes = np.array([idx.size for _, idx in enabled], dtype=np.int64)
+        par = np.concatenate([idx for _, idx in enabled])
+        trs = np.repeat(np.array([t for t, _ in enabled], dtype=t_dtype), sizes)
+        # Each block f_keys[idx] + delta is sorted (f_keys is), so the stable
+        # sort (timsort) below only has to merge n_transitions runs.
+        succ = np.concatenate([codec.add(f_keys[idx], deltas[t]) for t, idx in enabled])
+        n_succ = succ.size
+
+        order = np.argsort(succ, kind="stable")
+        s_sorted = succ[order]
+        first = np.empty(n_succ, dtype=bool)
+        first[0] = True
+        if codec.n_words == 1:
+            np.not_equal(s_sorted[1:], s_sorted[:-1], out=first[1:])
+        else:
+            w = s_sorted.view(np.uint64).reshape(-1, codec.n_words)
+            np.any(w[1:] != w[:-1], axis=1, out=first[1:])
+        del s_sorted
+        starts = np.flatnonzero(first)
+        del first
+        uniq = succ[order[starts]]
+        rep = order[starts]  # one edge reaching each distinct successor
+        pos, found = visited.lookup(uniq)
+        ids = np.empty(uniq.size, dtype=np.int32)
+        ids[found] = visited.ids[pos[found]]
+        new = np.flatnonzero(~found)
+        room = max_states - n_states
+        if new.size > room:
+            complete = False
+            new = new[:room]
+            ids[~found] = -1
+        ids[new] = n_states + np.arange(new.size, dtype=np.int32)
+        dst = np.empty(n_succ, dtype=np.int32)
+        dst[order] = np.repeat(ids, np.diff(starts, append=n_succ))
+        del order
+        rep_edges = rep[new]
+        # Frontier ids are consecutive, so src is an offset, not a gather.
+        src = (par + int(f_ids[0])).astype(np.int32)
+        if not complete:
+            # Drop edges to the states that did not fit; renumber the kept ones.
+            keep = dst >= 0
+            rep_edges = (np.cumsum(keep) - 1)[rep_edges]
+            par, trs, dst, src = par[keep], trs[keep], dst[keep], src[keep]
+        parent_parts.append(n_edges + rep_edges)
+        src_parts.append(src)
+        dst_parts.append(dst)
+        tr_parts.append(trs)
+        n_edges += par.size
+
+        # New states: parent column plus the incidence column, in wrapping
+        # unsigned arithmetic (the true result is known to fit the dtype).
+        c_wrap = (c % (1 << (8 * dtype.itemsize))).astype(dtype)
+        new_cols = frontier[:, par[rep_edges]] + c_wrap[:, trs[rep_edges]]
+        n_expanded = n_states if complete else n_states - k
+        visited.insert(pos[new], uniq[new], ids[new])
+        chunks.append(new_cols)
+        n_states += new.size
+        frontier, f_keys, f_ids = new_cols, uniq[new], ids[new]
+        if progress is not None:
+            progress(n_states, n_edges)
+        if not complete:
+            break
+    else:
+        n_expanded = n_states
+
+    markings = np.empty((n_states, n_p), dtype=dtype)
+    row = 0
+    while chunks:
+        ch = chunks.pop(0)
+        markings[row : row + ch.shape[1]] = ch.T
+        row += ch.shape[1]
+    ss = StateSpace(
+        net=net,
+        markings=markings,
+        src=_cat(src_parts, np.int32),
+        dst=_cat(dst_parts, np.int32),
+        transition=_cat(tr_parts, t_dtype),
+        complete=complete,
+        parent_edge=_cat(parent_parts, np.int64),
+        n_expanded=n_expanded,
+    )
+    if not complete and on_limit == "raise":
+        raise StateLimitReached(ss, max_states)
+    return ss
+
+
+def _cat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
+    """Concatenate and free the parts one by one, so peak memory stays near one copy."""
+    out = np.empty(sum(p.size for p in parts), dtype=dtype)
+    at = 0
+    parts.reverse()
+    while parts:
+        part = parts.pop()
+        out[at : at + part.size] = part
+        at += part.size
+    return out
