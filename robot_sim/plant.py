@@ -1,0 +1,201 @@
+"""The simulated arm: dynamics integration, limits and injected faults.
+
+Numerical choices (documented because they shape the behaviour):
+
+* **Integrator.** The torque is held constant over each control period
+  (zero-order hold, as a DAC would) and the state is advanced by
+  ``n_substeps`` steps of either semi-implicit (symplectic) Euler,
+  ``qd += h qdd(q, qd); q += h qd`` (Hairer, Lubich and Wanner, *Geometric
+  Numerical Integration*, 2006, section I.1.2: bounded energy error on
+  conservative motion), or classical RK4.
+* **Coulomb friction without chatter.** The Toolbox's sign(qd) is replaced by
+  ``tanh(qd / v_s)`` with ``v_s = 0.01 rad/s`` by default (a smoothed sign,
+  e.g. Andersson, Soderberg and Bjorklund, "Friction models for sliding
+  dry, viscous and hydrodynamic lubricated contacts", 2007). The slope
+  ``|G| Tc / v_s`` divided by the smallest reflected joint inertia keeps
+  ``h * slope / J`` below 1 for the Puma at h = 1 ms (worst joint ~0.8),
+  so the explicit step neither chatters nor diverges; the price is a
+  creep velocity of at most ~v_s under sub-breakaway torque.
+* **Joint limits** are hard stops: a joint reaching its limit is clamped
+  there, its velocity into the stop is zeroed and a latched fault flag is
+  raised.
+* **Torque limits**: commands are clamped to +-tau_max; saturation raises a
+  latched flag.
+* **Stalled joint** (fault injection): the joint is locked (qd = qdd = 0)
+  whatever the torque; the other joints move under the reduced dynamics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from robot_sim.dynamics import DynamicsTerms, dynamics_terms, solve_qdd
+from robot_sim.errors import RobotSimError
+from robot_sim.model import SerialModel
+
+INTEGRATORS = ("semi_implicit", "rk4")
+"""Names accepted by :class:`Plant` ``integrator``."""
+
+
+@dataclass
+class PlantFaults:
+    """Latched fault flags of the plant (cleared by :meth:`clear`).
+
+    Attributes:
+        joint_limit: Per joint, a position limit was hit.
+        torque_saturated: Per joint, the command exceeded the torque limit.
+        stalled: Per joint, the stall fault switch is on (not latched).
+    """
+
+    joint_limit: np.ndarray
+    torque_saturated: np.ndarray
+    stalled: np.ndarray
+
+    @property
+    def any(self) -> bool:
+        """True when any flag is set."""
+        return bool(self.joint_limit.any() or self.torque_saturated.any() or self.stalled.any())
+
+    def clear(self) -> None:
+        """Reset the latched flags (stall switches stay as they are)."""
+        self.joint_limit[:] = False
+        self.torque_saturated[:] = False
+
+
+@dataclass
+class Plant:
+    """State and integration of the simulated Puma.
+
+    Args:
+        model: The arm.
+        q_rad: Initial joint angles.
+        qd_rad_s: Initial joint velocities (default zero).
+        integrator: "semi_implicit" or "rk4".
+        n_substeps: Integration steps per control period.
+        coulomb_smoothing_rad_s: v_s of the smoothed sign (see module doc).
+        with_friction: Simulate friction.
+        gravity: Simulate gravity.
+        enforce_limits: Clamp at the joint limits (off only for analysis).
+    """
+
+    model: SerialModel
+    q_rad: np.ndarray
+    qd_rad_s: np.ndarray | None = None
+    integrator: str = "semi_implicit"
+    n_substeps: int = 1
+    coulomb_smoothing_rad_s: float = 0.01
+    with_friction: bool = True
+    gravity: bool = True
+    enforce_limits: bool = True
+    faults: PlantFaults = field(init=False)
+    last_tau_Nm: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        n = self.model.n
+        self.q_rad = self.model.check_q(self.q_rad).copy()
+        self.qd_rad_s = (
+            np.zeros(n)
+            if self.qd_rad_s is None
+            else self.model.check_q(self.qd_rad_s, "qd_rad_s").copy()
+        )
+        if self.integrator not in INTEGRATORS:
+            raise RobotSimError("integrator", f"unknown {self.integrator!r}; use {INTEGRATORS}")
+        if int(self.n_substeps) != self.n_substeps or self.n_substeps < 1:
+            raise RobotSimError(
+                "n_substeps", f"must be a positive integer, got {self.n_substeps!r}"
+            )
+        if not self.coulomb_smoothing_rad_s > 0:
+            raise RobotSimError("coulomb_smoothing_rad_s", "must be positive")
+        self.faults = PlantFaults(np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool))
+        self.last_tau_Nm = np.zeros(n)
+
+    def _joint(self, j: int) -> int:
+        if not (isinstance(j, int | np.integer) and 0 <= j < self.model.n):
+            raise RobotSimError("joint", f"index must be 0..{self.model.n - 1}, got {j!r}")
+        return int(j)
+
+    def stall_joint(self, j: int, stalled: bool = True) -> None:
+        """Fault switch: lock joint j (0-based) in place, or release it."""
+        j = self._joint(j)
+        self.faults.stalled[j] = stalled
+        if stalled:
+            self.qd_rad_s[j] = 0.0
+
+    def terms(self) -> DynamicsTerms:
+        """Dynamics terms at the current state (shared with the controllers)."""
+        return dynamics_terms(self.model, self.q_rad, self.qd_rad_s, gravity=self.gravity)
+
+    def _qdd(
+        self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, terms: DynamicsTerms | None = None
+    ) -> np.ndarray:
+        if terms is None:
+            terms = dynamics_terms(self.model, q, qd, gravity=self.gravity)
+        locked = self.faults.stalled if self.faults.stalled.any() else None
+        return solve_qdd(
+            self.model,
+            terms,
+            qd,
+            tau,
+            with_friction=self.with_friction,
+            coulomb_smoothing_rad_s=self.coulomb_smoothing_rad_s,
+            locked=locked,
+        )
+
+    def clamp_torque(self, tau_cmd_Nm: np.ndarray) -> np.ndarray:
+        """Clamp a command to the motor limits, flagging saturated joints."""
+        lim = self.model.tau_max_Nm
+        sat = np.abs(tau_cmd_Nm) > lim
+        if sat.any():
+            self.faults.torque_saturated |= sat
+            return np.clip(tau_cmd_Nm, -lim, lim)
+        return tau_cmd_Nm
+
+    def advance(
+        self, tau_cmd_Nm: np.ndarray, dt_s: float, terms: DynamicsTerms | None = None
+    ) -> np.ndarray:
+        """Hold a torque command for dt and integrate the arm.
+
+        Args:
+            tau_cmd_Nm: Commanded joint torques (clamped here).
+            dt_s: Control period.
+            terms: :meth:`terms` at the current state, if already computed
+                (saves one evaluation per period).
+
+        Returns:
+            The torques actually applied (after clamping).
+        """
+        tau = self.clamp_torque(np.asarray(tau_cmd_Nm, dtype=float))
+        self.last_tau_Nm = tau
+        h = dt_s / self.n_substeps
+        q, qd = self.q_rad, self.qd_rad_s
+        for sub in range(self.n_substeps):
+            first = terms if sub == 0 else None
+            if self.integrator == "semi_implicit":
+                qd = qd + h * self._qdd(q, qd, tau, first)
+                q = q + h * qd
+            else:
+                k1q, k1v = qd, self._qdd(q, qd, tau, first)
+                k2q, k2v = qd + 0.5 * h * k1v, self._qdd(q + 0.5 * h * k1q, qd + 0.5 * h * k1v, tau)
+                k3q, k3v = qd + 0.5 * h * k2v, self._qdd(q + 0.5 * h * k2q, qd + 0.5 * h * k2v, tau)
+                k4q, k4v = qd + h * k3v, self._qdd(q + h * k3q, qd + h * k3v, tau)
+                q = q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
+                qd = qd + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            if self.faults.stalled.any():
+                qd = np.where(self.faults.stalled, 0.0, qd)
+            if self.enforce_limits:
+                q, qd = self._stop_at_limits(q, qd)
+        self.q_rad, self.qd_rad_s = q, qd
+        return tau
+
+    def _stop_at_limits(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lo = self.model.qlim_rad[:, 0]
+        hi = self.model.qlim_rad[:, 1]
+        below = q < lo
+        above = q > hi
+        if below.any() or above.any():
+            self.faults.joint_limit |= below | above
+            q = np.clip(q, lo, hi)
+            qd = np.where((below & (qd < 0)) | (above & (qd > 0)), 0.0, qd)
+        return q, qd
