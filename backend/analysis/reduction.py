@@ -31,8 +31,9 @@ closable combination, a branch place fed from outside the branches, arc
 weights above 1 or initial tokens inside the branches are errors
 (:class:`NetError`): such nets are outside the class the paper reduces.
 
-Control places (operator gating) are left out: they are not resources of
-the task. Resource arcs of transitions inside the branches are folded into
+Only primitive-task places make forks and joins; resource and control
+places (a released camera, an operator's start token, a step place read by
+every transition) never do. Resource arcs of transitions inside the branches are folded into
 the entry (net consumption) and exit (net production) transitions.
 """
 
@@ -424,18 +425,12 @@ def reduce_concurrency(doc: NetDocument) -> ReducedNet:
     """Replace every group of concurrent branches of ``doc`` by macro-places.
 
     Returns:
-        The reduced net; when the net has no fork it is returned unchanged
-        (less its control places).
+        The reduced net; when the net has no fork its structure is unchanged.
 
     Raises:
         NetError: a fork whose branches cannot be reduced (see the module notes).
     """
-    control = {p.id for p in doc.net.places if p.role is PlaceRole.CONTROL}
-    net = PetriNet(
-        places=tuple(p for p in doc.net.places if p.id not in control),
-        transitions=doc.net.transitions,
-        arcs=tuple(a for a in doc.net.arcs if a.source not in control and a.target not in control),
-    )
+    net = doc.net
     conditions = dict(doc.interpretation.conditions)
     original_tasks = frozenset(p.id for p in net.places if p.role is PlaceRole.PRIMITIVE_TASK)
     macros: dict[str, Macro] = {}

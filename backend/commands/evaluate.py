@@ -1,0 +1,159 @@
+"""``rtm evaluate FILE``: the task language with R, C and J per string (paper III.A-B).
+
+The net's concurrent branches are reduced to macro-places, the strings are
+read from the coverability tree of the reduced net, and each string gets
+its reliability and cost by eqs. (6)-(7) and J = 1 - R + rho C (eq. (5));
+the strings are ranked by J and the best is named. Exit codes: 0 done,
+2 bad input, 3 the string limit was reached (partial list).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from backend.analysis.cost import Evaluation, evaluate_document
+from backend.analysis.language import text
+from backend.commands._common import EXIT_LIMIT, UsageError, load_document, print_json
+from backend.learning.automaton import LearningError, LearningState
+from backend.petri.errors import NetError
+
+
+def _non_negative_int(value: str) -> int:
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {value!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {n}")
+    return n
+
+
+def _positive_int(value: str) -> int:
+    n = _non_negative_int(value)
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
+    return n
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "evaluate",
+        help="task strings with reliability, cost and J (paper eqs. 1-7)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("file", help="net document (JSON) or PNML file")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--rho", type=float, default=None, help="weight of eq. (5) (default 1/max C)")
+    p.add_argument(
+        "--cycle-bound",
+        type=_non_negative_int,
+        default=2,
+        help="times a path may re-enter a node through its duplicates (default 2)",
+    )
+    p.add_argument("--policy", choices=("best", "learned"), default="best")
+    p.add_argument(
+        "--state", help="learning state file (rtm learn --save-state) for --policy learned"
+    )
+    p.add_argument("--max-strings", type=_positive_int, default=10_000)
+    p.set_defaults(func=run)
+
+
+def load_state(path: str) -> LearningState:
+    if not Path(path).exists():
+        raise UsageError(f"{path}: no such file")
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as err:
+        raise UsageError(f"{path}: cannot read the learning state ({err})") from None
+    except json.JSONDecodeError as err:
+        raise UsageError(f"{path}: invalid JSON at line {err.lineno}: {err.msg}") from None
+    try:
+        return LearningState.from_dict(data)
+    except LearningError as err:
+        raise UsageError(f"{path}: {err}") from None
+
+
+def evaluation_to_dict(ev: Evaluation, name: str) -> dict[str, object]:
+    best = ev.best
+    return {
+        "net": name,
+        "rho": ev.rho,
+        "policy": ev.policy,
+        "cycle_bound": ev.language.cycle_bound,
+        "limit_reached": ev.language.limit_reached,
+        "strings": [s.to_dict() for s in ev.strings],
+        "best": best.to_dict() if best else None,
+        "tasks": {
+            place: {
+                "R": f.reliability,
+                "C": f.cost,
+                "J": f.cost_function(ev.rho),
+                "action": action,
+            }
+            for place, (f, action) in ev.tasks.items()
+        },
+        "actions": {
+            place: [
+                {
+                    "name": a.action,
+                    "R": a.reliability,
+                    "C": a.cost,
+                    "J": a.figures.cost_function(ev.rho),
+                    "element": a.element,
+                }
+                for a in figs
+            ]
+            for place, figs in ev.actions.items()
+        },
+        "macros": {
+            m.place: {"condition": m.condition, "string": text(m.body)}
+            for m in ev.reduced.macros.values()
+        },
+        "dropped": [
+            {"fork": d.fork, "choices": list(d.choices), "reason": d.reason}
+            for d in ev.reduced.dropped
+        ],
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    doc = load_document(args.file)
+    probabilities = None
+    if args.policy == "learned":
+        if not args.state:
+            raise UsageError("--policy learned needs --state FILE")
+        probabilities = load_state(args.state).probabilities()
+    elif args.state:
+        raise UsageError("--state is only used with --policy learned")
+    try:
+        ev = evaluate_document(
+            doc,
+            rho=args.rho,
+            cycle_bound=args.cycle_bound,
+            policy=args.policy,
+            probabilities=probabilities,
+            max_strings=args.max_strings,
+        )
+    except NetError as err:
+        raise UsageError(str(err)) from None
+    out = evaluation_to_dict(ev, doc.name or Path(args.file).name)
+    if args.json:
+        print_json(out)
+    else:
+        print(f"rho = {ev.rho:.6g}, policy {ev.policy}, {len(ev.strings)} string(s)")
+        for m in ev.reduced.macros.values():
+            print(f"  macro {m.place} [{m.condition or 'true'}] = {text(m.body)}")
+        for s in ev.strings:
+            mark = "  (truncated)" if s.string.truncated else ""
+            print(
+                f"  J={s.cost_function:.6f}  R={s.figures.reliability:.6f}  "
+                f"C={s.figures.cost:.6f}  {s.string.text}{mark}"
+            )
+        if ev.best:
+            print(f"best: {ev.best.string.text}")
+        if ev.language.limit_reached:
+            print(f"string limit {args.max_strings} reached: the list is partial")
+    return EXIT_LIMIT if ev.language.limit_reached else 0
