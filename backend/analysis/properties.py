@@ -1,0 +1,249 @@
+"""Behavioural properties read off a reachability graph (Murata 1989, sec. IV).
+
+All functions take a :class:`~backend.analysis.reachability.StateSpace`.
+Strongly connected components come from
+``scipy.sparse.csgraph.connected_components(connection="strong")``;
+witnesses are paths in the BFS tree the search recorded, so they are
+shortest firing sequences from m0.
+
+Liveness on a finite reachability graph (Murata 1989, sec. IV-C, def. of
+L0..L4):
+
+* ``"dead"`` (L0): t labels no edge, it never fires.
+* ``"L1"``: t labels some edge (it can fire at least once).
+* ``"L3"``: t labels an edge inside a strongly connected component, i.e. an
+  edge on a cycle, so some infinite run fires it infinitely often. On a
+  finite graph L2 (fire k times for every k) coincides with L3: a path with
+  more t-edges than the graph has edges repeats an edge, which closes a cycle
+  through it.
+* ``"live"`` (L4): t labels an edge inside every bottom (terminal) SCC. Every
+  run ends up in some bottom SCC, and from any state of one that holds a
+  t-edge, t can fire again; a bottom SCC without one (a deadlock, say) is a
+  state from which t can never fire.
+
+Home markings (Murata 1989, sec. IV-F, reversibility and home state): a
+marking reachable from every reachable marking. On a finite graph these are
+exactly the markings of the bottom SCC when there is only one, else none.
+The net is reversible when m0 is a home marking.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse
+from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+from backend.analysis.reachability import StateSpace
+
+__all__ = [
+    "IncompleteStateSpace",
+    "dead_states",
+    "home_states",
+    "liveness_levels",
+    "place_bounds",
+    "reversibility",
+    "shortest_path",
+]
+
+
+class IncompleteStateSpace(ValueError):
+    """A property that needs the whole graph was asked of a partial one."""
+
+
+@dataclass(frozen=True)
+class _Components:
+    label: np.ndarray  # (n_states,) SCC of each state
+    n: int
+    bottom: np.ndarray  # (n,) bool: no edge leaves the component
+    inner: np.ndarray  # (n_edges,) bool: edge joins two states of one SCC
+
+
+_cache: weakref.WeakKeyDictionary[StateSpace, _Components] = weakref.WeakKeyDictionary()
+
+
+def _require_complete(ss: StateSpace, what: str) -> None:
+    if not ss.complete:
+        raise IncompleteStateSpace(
+            f"{what} needs the complete reachability graph; the search stopped at "
+            f"{ss.n_states} states (raise max_states)"
+        )
+
+
+def _graph(ss: StateSpace, reverse: bool = False) -> scipy.sparse.csr_array:
+    a, b = (ss.dst, ss.src) if reverse else (ss.src, ss.dst)
+    data = np.ones(ss.n_edges, dtype=np.int8)
+    g = scipy.sparse.csr_array((data, (a, b)), shape=(ss.n_states, ss.n_states))
+    return g
+
+
+def _components(ss: StateSpace) -> _Components:
+    hit = _cache.get(ss)
+    if hit is not None:
+        return hit
+    n, label = connected_components(_graph(ss), directed=True, connection="strong")
+    ls, ld = label[ss.src], label[ss.dst]
+    inner = ls == ld
+    bottom = np.ones(n, dtype=bool)
+    bottom[ls[~inner]] = False
+    comp = _Components(label=label, n=int(n), bottom=bottom, inner=inner)
+    _cache[ss] = comp
+    return comp
+
+
+def place_bounds(ss: StateSpace) -> dict[str, int]:
+    """Largest token count of each place over the reachable markings.
+
+    On a partial state space (``complete`` False) these are lower bounds.
+    """
+    top = ss.markings.max(axis=0) if ss.n_states else np.zeros(ss.net.n_places, dtype=np.int64)
+    return {p: int(v) for p, v in zip(ss.net.place_ids, top, strict=True)}
+
+
+def dead_states(ss: StateSpace) -> np.ndarray:
+    """Indices of the reachable markings that enable no transition (deadlocks).
+
+    On a partial state space only states whose successors were all explored
+    are considered, so every index returned is a true deadlock.
+    """
+    out_deg = np.bincount(ss.src, minlength=ss.n_states)
+    return np.flatnonzero(out_deg[: ss.expanded] == 0)
+
+
+def _parent_edges(ss: StateSpace) -> np.ndarray:
+    if ss.parent_edge is not None:
+        return ss.parent_edge
+    # A StateSpace built elsewhere: recover a BFS tree with scipy.
+    _, pred = breadth_first_order(_graph(ss), 0, directed=True, return_predecessors=True)
+    # Any edge pred[v] -> v will do; pick the first such edge in edge order.
+    parent = np.full(ss.n_states, -1, dtype=np.int64)
+    tree = pred[ss.dst] == ss.src
+    e = np.flatnonzero(tree)
+    first = np.unique(ss.dst[e], return_index=True)[1]
+    parent[ss.dst[e[first]]] = e[first]
+    return parent
+
+
+def _path_to(ss: StateSpace, state: int) -> list[str]:
+    parent = _parent_edges(ss)
+    names = ss.net.transition_ids
+    path: list[str] = []
+    v = int(state)
+    while v != 0:
+        e = int(parent[v])
+        path.append(names[int(ss.transition[e])])
+        v = int(ss.src[e])
+    path.reverse()
+    return path
+
+
+def shortest_path(ss: StateSpace, target_states: Iterable[int] | np.ndarray) -> list[str]:
+    """Transition ids of a shortest firing sequence from m0 to the nearest target.
+
+    Args:
+        ss: the state space.
+        target_states: state indices, or a boolean mask over the states.
+
+    Returns:
+        The transition ids in firing order (empty when m0 is a target).
+
+    Raises:
+        ValueError: no target state given, or an index out of range.
+    """
+    t = np.asarray(
+        list(target_states) if not isinstance(target_states, np.ndarray) else target_states
+    )
+    if t.dtype == bool:
+        if t.shape != (ss.n_states,):
+            raise ValueError(f"target mask has shape {t.shape}, expected ({ss.n_states},)")
+        t = np.flatnonzero(t)
+    if t.size == 0:
+        raise ValueError("no target state given")
+    if t.min() < 0 or t.max() >= ss.n_states:
+        raise ValueError(f"target state out of range 0..{ss.n_states - 1}")
+    # States are numbered level by level, so the smallest index is nearest to m0;
+    # a StateSpace built elsewhere falls back to true BFS distances.
+    if ss.parent_edge is not None:
+        return _path_to(ss, int(t.min()))
+    order = breadth_first_order(_graph(ss), 0, directed=True, return_predecessors=False)
+    rank = np.full(ss.n_states, ss.n_states, dtype=np.int64)
+    rank[order] = np.arange(order.size)
+    best = t[np.argmin(rank[t])]
+    if rank[best] == ss.n_states:
+        raise ValueError("no target state is reachable from m0")
+    return _path_to(ss, int(best))
+
+
+def liveness_levels(ss: StateSpace) -> dict[str, str]:
+    """Liveness level of every transition: ``"dead"``, ``"L1"``, ``"L3"`` or ``"live"``.
+
+    See the module docstring for the definitions (Murata 1989, sec. IV-C).
+
+    Raises:
+        IncompleteStateSpace: ``ss`` is partial.
+    """
+    _require_complete(ss, "liveness")
+    n_t = ss.net.n_transitions
+    comp = _components(ss)
+    tr = ss.transition.astype(np.int64)
+    fires = np.bincount(tr, minlength=n_t) > 0
+    cyclic = np.bincount(tr[comp.inner], minlength=n_t) > 0
+    n_bottom = int(comp.bottom.sum())
+    # For each (bottom SCC, transition) pair: is there an edge of t inside it?
+    in_bottom = comp.inner & comp.bottom[comp.label[ss.src]]
+    pairs = np.unique(comp.label[ss.src[in_bottom]].astype(np.int64) * n_t + tr[in_bottom])
+    per_t = np.bincount(pairs % n_t, minlength=n_t)
+    live = per_t == n_bottom
+    out = {}
+    for j, name in enumerate(ss.net.transition_ids):
+        if live[j]:
+            out[name] = "live"
+        elif cyclic[j]:
+            out[name] = "L3"
+        elif fires[j]:
+            out[name] = "L1"
+        else:
+            out[name] = "dead"
+    return out
+
+
+def home_states(ss: StateSpace) -> np.ndarray:
+    """Indices of the home markings (reachable from every reachable marking).
+
+    Raises:
+        IncompleteStateSpace: ``ss`` is partial.
+    """
+    _require_complete(ss, "home markings")
+    comp = _components(ss)
+    bottoms = np.flatnonzero(comp.bottom)
+    if bottoms.size != 1:
+        return np.zeros(0, dtype=np.int64)
+    return np.flatnonzero(comp.label == bottoms[0])
+
+
+def reversibility(ss: StateSpace) -> tuple[bool, int, list[str] | None]:
+    """Whether m0 can be reached back from every reachable marking.
+
+    Returns:
+        ``(reversible, number of home markings, counterexample)``, where the
+        counterexample (None when reversible) is a shortest firing sequence
+        from m0 to a marking from which m0 cannot be reached.
+
+    Raises:
+        IncompleteStateSpace: ``ss`` is partial.
+    """
+    _require_complete(ss, "reversibility")
+    homes = home_states(ss)
+    comp = _components(ss)
+    if homes.size and comp.label[homes[0]] == comp.label[0]:
+        return True, int(homes.size), None
+    # States that can reach m0: a BFS from m0 on the reversed graph.
+    reach_m0 = breadth_first_order(
+        _graph(ss, reverse=True), 0, directed=True, return_predecessors=False
+    )
+    back = np.zeros(ss.n_states, dtype=bool)
+    back[reach_m0] = True
+    return False, int(homes.size), shortest_path(ss, ~back)
