@@ -1,0 +1,203 @@
+// The monitor's message reducer: websocket messages in, the run view state
+// out. The server owns the firing rule; the browser shows what it says: the
+// marking comes from the snapshot and from the records (`marking_after` of a
+// firing, `delta` of an operator token change, `marking` of run_started /
+// run_finished). Records carry a strictly increasing `seq`
+// (backend/executor/records.py): a duplicate (seq already seen) is dropped,
+// an early one (a gap before it) is held back until the gap is filled, so
+// the log and the marking never double or skip a record. DOM-free and pure.
+
+export const LOG_LIMIT = 5000;
+
+export function initialRunState() {
+  return {
+    runState: null,
+    marking: {},
+    enabled: [],
+    running: [],
+    lastSeq: -1,
+    log: [],
+    pending: {},
+    gap: false,
+    fired: [],
+    breakpoints: [],
+    learned: {},
+    snapshotSeq: null,
+  };
+}
+
+const RUN_STATE_OF = {
+  run_started: 'running',
+  paused: 'paused',
+  resumed: 'running',
+  breakpoint_hit: 'paused',
+  stopped: 'stopped',
+  run_finished: 'finished',
+};
+
+function appendLog(log, record) {
+  const next = log.length >= LOG_LIMIT ? log.slice(log.length - LOG_LIMIT + 1) : log.slice();
+  next.push(record);
+  return next;
+}
+
+/** Apply one in-order record to the view (marking, running actions, state). */
+function applyRecord(state, record) {
+  let { marking, running, enabled, runState, learned } = state;
+  const fired = [];
+  switch (record.type) {
+    case 'run_started':
+    case 'run_finished':
+      if (record.marking) marking = { ...record.marking };
+      break;
+    case 'fired':
+      if (record.marking_after) marking = { ...record.marking_after };
+      fired.push(record.transition);
+      if (record.consumed?.length) running = running.filter((r) => !record.consumed.includes(r.request_id));
+      break;
+    case 'token_changed':
+      marking = { ...marking, [record.place]: (marking[record.place] ?? 0) + record.delta };
+      break;
+    case 'dispatched':
+      running = [
+        ...running.filter((r) => r.request_id !== record.request_id),
+        {
+          place: record.place,
+          action: record.action,
+          server: record.server ?? null,
+          request_id: record.request_id,
+          started_at: record.t ?? null,
+          status: 'running',
+        },
+      ];
+      break;
+    case 'action_finished':
+      running = running.map((r) => (r.request_id === record.request_id ? { ...r, status: record.status } : r));
+      break;
+    case 'action_cancelled':
+      running = running.filter((r) => r.request_id !== record.request_id);
+      break;
+    default:
+      break;
+  }
+  if (record.marking && record.type !== 'run_started' && record.type !== 'run_finished') marking = { ...record.marking };
+  if (Array.isArray(record.enabled)) enabled = [...record.enabled];
+  if (record.probabilities && record.place) learned = { ...learned, [record.place]: { ...record.probabilities } };
+  if (record.type in RUN_STATE_OF) runState = RUN_STATE_OF[record.type];
+  return { ...state, marking, running, enabled, runState, learned, fired: [...state.fired, ...fired] };
+}
+
+function drain(state) {
+  let s = state;
+  for (;;) {
+    const next = s.pending[s.lastSeq + 1];
+    if (next === undefined) break;
+    const { [s.lastSeq + 1]: _, ...rest } = s.pending;
+    s = { ...applyRecord({ ...s, pending: rest }, next), lastSeq: next.seq, log: appendLog(s.log, next) };
+  }
+  return { ...s, gap: Object.keys(s.pending).length > 0 };
+}
+
+function applySnapshot(state, msg) {
+  const seq = msg.last_seq ?? -1;
+  // An older snapshot than what we already show (a stale reconnect) changes nothing.
+  if (seq < state.lastSeq) return state;
+  const pending = {};
+  for (const [k, r] of Object.entries(state.pending)) if (Number(k) > seq) pending[k] = r;
+  const next = {
+    ...state,
+    marking: { ...(msg.marking ?? {}) },
+    enabled: [...(msg.enabled ?? [])],
+    running: (msg.running ?? []).map((r) => ({ status: 'running', ...r })),
+    runState: msg.state ?? state.runState,
+    breakpoints: msg.breakpoints ? [...msg.breakpoints] : state.breakpoints,
+    learned: msg.learned ? { ...msg.learned } : state.learned,
+    lastSeq: seq,
+    snapshotSeq: seq,
+    pending,
+  };
+  return drain(next);
+}
+
+/** Records at or below the snapshot's seq only fill the log (their effect is already in the snapshot). */
+function backfill(state, record) {
+  if (state.log.some((r) => r.seq === record.seq)) return state;
+  const log = [...state.log, record].sort((a, b) => a.seq - b.seq);
+  return { ...state, log: log.length > LOG_LIMIT ? log.slice(log.length - LOG_LIMIT) : log };
+}
+
+/**
+ * The reducer. Messages: {type: 'snapshot', ...}, {type: 'record', record},
+ * {type: 'records', records} (a REST catch-up page), {type: 'heartbeat'},
+ * {type: 'status', ...} (a state change the server pushes without a record),
+ * {type: 'consumed_fired'} (the view has animated the firings).
+ */
+export function reduceRun(state, msg) {
+  switch (msg.type) {
+    case 'snapshot':
+      return applySnapshot(state, msg);
+    case 'record':
+      return reduceRecord(state, msg.record);
+    case 'records':
+      return msg.records.reduce(reduceRecord, state);
+    case 'status': {
+      const s = { ...state };
+      if (msg.state) s.runState = msg.state;
+      if (Array.isArray(msg.enabled)) s.enabled = [...msg.enabled];
+      if (msg.breakpoints) s.breakpoints = [...msg.breakpoints];
+      return s;
+    }
+    case 'consumed_fired':
+      return state.fired.length ? { ...state, fired: [] } : state;
+    default:
+      return state;
+  }
+}
+
+function reduceRecord(state, record) {
+  if (!record || !Number.isInteger(record.seq)) return state;
+  if (record.seq <= state.lastSeq) {
+    if (state.snapshotSeq !== null && record.seq <= state.snapshotSeq) return backfill(state, record);
+    return state; // a duplicate
+  }
+  if (record.seq === state.lastSeq + 1) {
+    const s = { ...applyRecord(state, record), lastSeq: record.seq, log: appendLog(state.log, record) };
+    return drain(s);
+  }
+  if (state.pending[record.seq]) return state; // a duplicate of a held-back record
+  return { ...state, pending: { ...state.pending, [record.seq]: record }, gap: true };
+}
+
+/** A one-line text for the record log panel. */
+export function describeRecord(r) {
+  switch (r.type) {
+    case 'run_started':
+      return `run started (seed ${r.seed})`;
+    case 'fired':
+      return `fired ${r.transition}${r.events?.length ? ` on ${r.events.join(', ')}` : ''}`;
+    case 'dispatched':
+      return `dispatched ${r.action} for ${r.place}${r.server ? ` on ${r.server}` : ''}`;
+    case 'action_started':
+      return `started ${r.request_id} (${r.place})`;
+    case 'event':
+      return `event ${r.event}${r.place ? ` from ${r.place}` : ''}${r.ignored ? ' (ignored)' : ''}`;
+    case 'action_finished':
+      return `${r.action ?? r.request_id} finished: ${r.status}${r.duration_s != null ? ` in ${r.duration_s.toFixed(2)} s` : ''}`;
+    case 'action_cancelled':
+      return `cancelled ${r.request_id}: ${r.reason}`;
+    case 'token_changed':
+      return `${r.who ?? 'operator'} ${r.delta > 0 ? 'inserted' : 'removed'} a token ${r.delta > 0 ? 'into' : 'from'} ${r.place}${r.why ? `: ${r.why}` : ''}`;
+    case 'paused':
+      return `paused by ${r.who}${r.why ? `: ${r.why}` : ''}`;
+    case 'resumed':
+      return `resumed by ${r.who}${r.why ? `: ${r.why}` : ''}`;
+    case 'breakpoint_hit':
+      return `breakpoint at ${r.transition ?? r.place}`;
+    case 'stopped':
+      return `stopped by ${r.who}${r.why ? `: ${r.why}` : ''}`;
+    case 'run_finished':
+      return `run finished (${r.reason}) after ${r.firings} firings`;
+    default:
+      return r.type;
+  }
+}

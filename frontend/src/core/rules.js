@@ -1,0 +1,125 @@
+// Editing rules: what the editor allows before it builds a command. They
+// mirror the checks of backend/petri/net.py and document.py so the user is
+// told at once, but the server remains the judge. DOM-free.
+
+import { findArc, findPlace, findTransition, isValidId, kindOf } from './model.js';
+
+/** Raised by a command whose rule fails; names the element and the problem
+ * like backend NetError. */
+export class RuleError extends Error {
+  constructor(element, problem) {
+    super(element ? `${element}: ${problem}` : problem);
+    this.name = 'RuleError';
+    this.element = element;
+    this.problem = problem;
+  }
+}
+
+function ok() {
+  return { ok: true, reason: null };
+}
+
+function no(reason) {
+  return { ok: false, reason };
+}
+
+/** May an arc of this kind join source to target? (net.py check_structure) */
+export function canConnect(doc, source, target, kind = 'normal') {
+  const sk = kindOf(doc, source);
+  const tk = kindOf(doc, target);
+  if (sk !== 'place' && sk !== 'transition') return no(`source ${source} does not exist`);
+  if (tk !== 'place' && tk !== 'transition') return no(`target ${target} does not exist`);
+  if (sk === tk) return no(`joins two ${sk}s; arcs must join a place and a transition`);
+  if (kind === 'inhibitor' && sk !== 'place') return no('an inhibitor arc must go from a place to a transition');
+  if (kind !== 'normal' && kind !== 'inhibitor') return no(`unknown arc kind ${kind}`);
+  const parallel = doc.net.arcs.some((a) => a.source === source && a.target === target && a.kind === kind);
+  if (parallel) return no('parallel arc: the same source, target and kind appear twice');
+  return ok();
+}
+
+export function checkWeight(weight) {
+  if (!Number.isInteger(weight) || weight < 1) return no('weight must be an integer >= 1');
+  return ok();
+}
+
+/** Tokens within [0, capacity] (net.py Place._tokens_within_capacity). */
+export function checkTokens(place, tokens) {
+  if (!Number.isInteger(tokens) || tokens < 0) return no('tokens must be an integer >= 0');
+  if (place.capacity !== null && place.capacity !== undefined && tokens > place.capacity)
+    return no(`initial_tokens ${tokens} exceeds capacity ${place.capacity}`);
+  return ok();
+}
+
+export function checkCapacity(place, capacity) {
+  if (capacity === null) return ok();
+  if (!Number.isInteger(capacity) || capacity < 1) return no('capacity must be an integer >= 1 or empty');
+  if (place.initial_tokens > capacity)
+    return no(`initial_tokens ${place.initial_tokens} exceeds capacity ${capacity}`);
+  return ok();
+}
+
+/** A new id for an existing element: valid and unused. */
+export function checkRename(doc, id, newId) {
+  if (!kindOf(doc, id)) return no('no such element');
+  if (!isValidId(newId)) return no('an id must be non-empty, without surrounding spaces');
+  if (newId !== id && kindOf(doc, newId)) return no(`id ${newId} is already used`);
+  return ok();
+}
+
+export function checkNewNodeId(doc, id) {
+  if (!isValidId(id)) return no('an id must be non-empty, without surrounding spaces');
+  if (kindOf(doc, id)) return no('duplicate id');
+  return ok();
+}
+
+/** Probability in [0, 1]; costs and durations as in interpretation.py. */
+export function checkAction(action) {
+  if (!isValidId(action.name)) return no('an action needs a name');
+  if (!(Number.isFinite(action.cost) && action.cost >= 0)) return no('cost must be >= 0');
+  if (!(Number.isFinite(action.reliability) && action.reliability >= 0 && action.reliability <= 1))
+    return no('reliability must be between 0 and 1');
+  if (action.mean_duration_s !== null && !(Number.isFinite(action.mean_duration_s) && action.mean_duration_s > 0))
+    return no('mean duration must be > 0 or empty');
+  return ok();
+}
+
+/** timing.py TransitionTiming._consistent. */
+export function checkTiming(timing) {
+  if (!['timed', 'immediate'].includes(timing.kind)) return no(`unknown kind ${timing.kind}`);
+  if (timing.kind === 'timed' && timing.weight !== null) return no('a timed transition takes a rate, not a weight');
+  if (timing.kind === 'immediate' && timing.rate_per_s !== null)
+    return no('an immediate transition takes a weight, not a rate');
+  if (timing.rate_per_s !== null && !(timing.rate_per_s > 0)) return no('rate must be > 0');
+  if (timing.weight !== null && !(timing.weight > 0)) return no('weight must be > 0');
+  if (!Number.isInteger(timing.priority) || timing.priority < 1) return no('priority must be an integer >= 1');
+  if (!['single', 'infinite'].includes(timing.server)) return no(`unknown server ${timing.server}`);
+  return ok();
+}
+
+/** Is this place an operator control place (paper IV: the operator may insert or remove its tokens)? */
+export function isControlPlace(doc, id) {
+  const p = findPlace(doc, id);
+  return Boolean(p && p.role === 'control');
+}
+
+export function requireRule(element, verdict) {
+  if (!verdict.ok) throw new RuleError(element, verdict.reason);
+}
+
+export function requirePlace(doc, id) {
+  const p = findPlace(doc, id);
+  if (!p) throw new RuleError(id, 'no such place');
+  return p;
+}
+
+export function requireTransition(doc, id) {
+  const t = findTransition(doc, id);
+  if (!t) throw new RuleError(id, 'no such transition');
+  return t;
+}
+
+export function requireArc(doc, id) {
+  const a = findArc(doc, id);
+  if (!a) throw new RuleError(`arc ${id}`, 'no such arc');
+  return a;
+}

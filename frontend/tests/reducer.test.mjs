@@ -1,0 +1,146 @@
+// The monitor reducer: records applied once each, in seq order, whatever the
+// arrival order; duplicates dropped; a reconnect snapshot replaces the view
+// without doubling records. The second method: an independent fold of the
+// sorted, deduplicated record list.
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import { describeRecord, initialRunState, reduceRun } from '../src/core/reducer.js';
+
+/** A deterministic run of a two-place loop p <-> q driven by t1 (p->q) and t2 (q->p), with operator tokens. */
+function makeRecords(n, seed = 7) {
+  let x = seed;
+  const rand = () => ((x = (x * 1103515245 + 12345) % 2147483648) / 2147483648);
+  const recs = [{ seq: 0, t: 0, type: 'run_started', run_id: 'r', net: 'n', seed, marking: { p: 2, q: 0 } }];
+  let m = { p: 2, q: 0 };
+  for (let seq = 1; seq < n; seq += 1) {
+    const r = rand();
+    if (r < 0.2) {
+      recs.push({ seq, t: seq, type: 'token_changed', place: 'p', delta: 1, who: 'operator', why: 'test' });
+      m = { ...m, p: m.p + 1 };
+    } else if (m.p > 0 && r < 0.6) {
+      m = { p: m.p - 1, q: m.q + 1 };
+      recs.push({ seq, t: seq, type: 'fired', transition: 't1', marking_after: { ...m } });
+    } else if (m.q > 0) {
+      m = { p: m.p + 1, q: m.q - 1 };
+      recs.push({ seq, t: seq, type: 'fired', transition: 't2', marking_after: { ...m } });
+    } else {
+      recs.push({ seq, t: seq, type: 'dispatched', place: 'p', action: 'a', server: 's', request_id: `r${seq}` });
+    }
+  }
+  return { recs, final: m };
+}
+
+/** Independent expected marking: walk the records in seq order. */
+function expectedMarking(recs) {
+  let m = {};
+  for (const r of [...recs].sort((a, b) => a.seq - b.seq)) {
+    if (r.marking) m = { ...r.marking };
+    if (r.marking_after) m = { ...r.marking_after };
+    if (r.type === 'token_changed') m = { ...m, [r.place]: (m[r.place] ?? 0) + r.delta };
+  }
+  return m;
+}
+
+const feed = (state, recs) => recs.reduce((s, r) => reduceRun(s, { type: 'record', record: r }), state);
+
+test('in-order records give the marking of the last record', () => {
+  const { recs, final } = makeRecords(300);
+  const s = feed(initialRunState(), recs);
+  assert.deepEqual(s.marking, final);
+  assert.deepEqual(s.marking, expectedMarking(recs));
+  assert.equal(s.lastSeq, 299);
+  assert.deepEqual(s.log.map((r) => r.seq), recs.map((r) => r.seq));
+  assert.equal(s.runState, 'running');
+});
+
+test('shuffled and duplicated records give the same view and a log without gaps or doubles', () => {
+  const { recs, final } = makeRecords(200);
+  let x = 3;
+  const rand = () => ((x = (x * 16807) % 2147483647) / 2147483647);
+  const withDups = [...recs, ...recs.filter(() => rand() < 0.3)];
+  // Keep seq 0 first (the run start is the first thing a socket sends), shuffle the rest.
+  const rest = withDups.slice(1);
+  for (let i = rest.length - 1; i > 0; i -= 1) {
+    const j = Math.floor(rand() * (i + 1));
+    [rest[i], rest[j]] = [rest[j], rest[i]];
+  }
+  const s = feed(initialRunState(), [recs[0], ...rest]);
+  assert.deepEqual(s.marking, final);
+  assert.deepEqual(s.log.map((r) => r.seq), recs.map((r) => r.seq));
+  assert.equal(s.gap, false);
+  assert.deepEqual(s.pending, {});
+});
+
+test('a gap holds later records back until it is filled', () => {
+  const { recs } = makeRecords(10);
+  let s = feed(initialRunState(), recs.slice(0, 4));
+  s = feed(s, [recs[6], recs[5]]);
+  assert.equal(s.lastSeq, 3);
+  assert.equal(s.gap, true);
+  assert.deepEqual(s.marking, expectedMarking(recs.slice(0, 4)));
+  s = feed(s, [recs[4]]);
+  assert.equal(s.lastSeq, 6);
+  assert.equal(s.gap, false);
+  assert.deepEqual(s.marking, expectedMarking(recs.slice(0, 7)));
+});
+
+test('reconnect: a snapshot then the missed records, some of them already seen, apply once', () => {
+  const { recs, final } = makeRecords(50);
+  // The client saw 0..19, dropped; the server has reached 34 when it reconnects (after=19).
+  let s = feed(initialRunState(), recs.slice(0, 20));
+  const at34 = expectedMarking(recs.slice(0, 35));
+  s = reduceRun(s, { type: 'snapshot', marking: at34, enabled: ['t1'], running: [], last_seq: 34, state: 'running' });
+  assert.deepEqual(s.marking, at34);
+  // The server replays 20..34 (already in the snapshot) and then goes on with 35..49; 30 arrives twice.
+  s = feed(s, [...recs.slice(20, 35), recs[30], ...recs.slice(35)]);
+  assert.deepEqual(s.marking, final);
+  assert.deepEqual(s.log.map((r) => r.seq), recs.map((r) => r.seq));
+  assert.deepEqual(s.enabled, ['t1']);
+});
+
+test('late attach: a snapshot first, records after it; a stale snapshot is ignored', () => {
+  const { recs, final } = makeRecords(30);
+  let s = reduceRun(initialRunState(), {
+    type: 'snapshot',
+    marking: expectedMarking(recs.slice(0, 10)),
+    enabled: [],
+    running: [{ place: 'p', action: 'a', server: 's', request_id: 'x', started_at: 1 }],
+    last_seq: 9,
+    state: 'paused',
+  });
+  assert.equal(s.runState, 'paused');
+  assert.equal(s.running[0].server, 's');
+  s = feed(s, recs.slice(10));
+  assert.deepEqual(s.marking, final);
+  const stale = reduceRun(s, { type: 'snapshot', marking: {}, last_seq: 5 });
+  assert.equal(stale, s);
+});
+
+test('dispatched / action_finished / fired track the running primitive actions', () => {
+  let s = initialRunState();
+  const rs = [
+    { seq: 0, type: 'run_started', marking: { p: 1 }, seed: 1 },
+    { seq: 1, type: 'dispatched', place: 'p', action: 'locate16', server: 'vision', request_id: 'q1', t: 0.5 },
+    { seq: 2, type: 'action_finished', place: 'p', request_id: 'q1', action: 'locate16', status: 'success' },
+    { seq: 3, type: 'fired', transition: 't', consumed: ['q1'], marking_after: { p: 0, q: 1 } },
+    { seq: 4, type: 'paused', who: 'operator', why: 'look' },
+  ];
+  s = feed(s, rs.slice(0, 2));
+  assert.deepEqual(s.running.map((r) => [r.action, r.server, r.started_at, r.status]), [['locate16', 'vision', 0.5, 'running']]);
+  s = feed(s, rs.slice(2, 3));
+  assert.equal(s.running[0].status, 'success');
+  s = feed(s, rs.slice(3));
+  assert.deepEqual(s.running, []);
+  assert.deepEqual(s.fired, ['t']);
+  assert.equal(s.runState, 'paused');
+  assert.deepEqual(reduceRun(s, { type: 'consumed_fired' }).fired, []);
+  assert.match(describeRecord(rs[1]), /locate16 for p on vision/);
+});
+
+test('a REST catch-up page goes through the same path', () => {
+  const { recs, final } = makeRecords(40);
+  const s = reduceRun(initialRunState(), { type: 'records', records: [...recs].reverse() });
+  // Arriving newest first, only seq 0.. can start the sequence: the rest is held until it drains.
+  assert.deepEqual(s.marking, final);
+  assert.equal(s.lastSeq, 39);
+});

@@ -1,0 +1,145 @@
+// Layout, folding, error branches, witness replay, geometry and chart axes.
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import { readFileSync } from 'node:fs';
+import { fileURLToPath } from 'node:url';
+import { layeredLayout } from '../src/core/autolayout.js';
+import { niceTicks, linearScale, chartFrame } from '../src/core/chart.js';
+import { concurrentRegion, errorBranches, makeFold, visibleGraph } from '../src/core/fold.js';
+import { boundaryPoint, fitView, snap, toScreen, toWorld, zoomAt, waypointInsertIndex, PLACE_RADIUS } from '../src/core/geometry.js';
+import { emptyDocument, newArc, newPlace, newTransition, normalizeDocument } from '../src/core/model.js';
+import { replayTrace } from '../src/core/replay.js';
+
+const example = (name) =>
+  normalizeDocument(JSON.parse(readFileSync(fileURLToPath(new URL(`../../nets/examples/${name}`, import.meta.url)), 'utf8')));
+
+/** Chain p0 -> t0 -> p1 -> t1 -> ... of n transitions, with a back arc closing a cycle. */
+function chain(n, cycle = true) {
+  const doc = emptyDocument();
+  for (let i = 0; i <= n; i += 1) doc.net.places.push(newPlace(`p${i}`, { initial_tokens: i === 0 ? 1 : 0 }));
+  for (let i = 0; i < n; i += 1) {
+    doc.net.transitions.push(newTransition(`t${i}`));
+    doc.net.arcs.push(newArc(`p${i}`, `t${i}`), newArc(`t${i}`, `p${i + 1}`));
+  }
+  if (cycle) {
+    doc.net.transitions.push(newTransition('back'));
+    doc.net.arcs.push(newArc(`p${n}`, 'back'), newArc('back', 'p0'));
+  }
+  return doc;
+}
+
+test('layered layout: a chain goes strictly left to right, every node placed, no two on one point', () => {
+  const doc = chain(20);
+  const pos = layeredLayout(doc);
+  const ids = [...doc.net.places, ...doc.net.transitions].map((x) => x.id);
+  assert.deepEqual(Object.keys(pos).sort(), ids.sort());
+  for (let i = 0; i < 20; i += 1) {
+    assert.ok(pos[`p${i}`].x < pos[`t${i}`].x && pos[`t${i}`].x < pos[`p${i + 1}`].x, `step ${i}`);
+  }
+  const keys = new Set(Object.values(pos).map((p) => `${p.x},${p.y}`));
+  assert.equal(keys.size, ids.length);
+});
+
+test('layered layout of the example nets: distinct points; forward arcs of the DFS tree point right', () => {
+  for (const name of ['puma_pick_and_place.json', 'dining_philosophers_5.json', 'producer_consumer.json', 'mutex.json']) {
+    const doc = example(name);
+    const pos = layeredLayout(doc);
+    const pts = Object.values(pos).map((p) => `${p.x},${p.y}`);
+    assert.equal(new Set(pts).size, pts.length, name);
+    assert.equal(pts.length, doc.net.places.length + doc.net.transitions.length);
+    // Layering: an arc goes right unless it closes a cycle; a net with cycles has some left arcs, but most go right.
+    const right = doc.net.arcs.filter((a) => pos[a.target].x > pos[a.source].x).length;
+    assert.ok(right >= doc.net.arcs.length / 2, `${name}: ${right}/${doc.net.arcs.length}`);
+  }
+});
+
+test('layered layout of a 1000+1000 net is deterministic', () => {
+  const a = layeredLayout(chain(1000));
+  const b = layeredLayout(chain(1000));
+  assert.deepEqual(a, b);
+  assert.equal(Object.keys(a).length, 2002);
+});
+
+test('error branches of the Puma example: the recovery place and its exits, nothing of the normal flow', () => {
+  const doc = example('puma_pick_and_place.json');
+  const branch = new Set(errorBranches(doc));
+  const exits = doc.interpretation.primitive_tasks.flatMap((t) => [...t.error_transitions, ...t.failure_transitions]);
+  assert.ok(exits.length > 0);
+  for (const e of exits) assert.ok(branch.has(e), e);
+  assert.ok(branch.has('recover'));
+  for (const task of doc.interpretation.primitive_tasks) {
+    if (task.place === 'recover') continue;
+    assert.ok(!branch.has(task.place), task.place);
+    for (const s of task.success_transitions) assert.ok(!branch.has(s), s);
+  }
+  // The document's own hidden list (written by the net's author) agrees with the computed branches.
+  if (doc.interpretation.hidden.length) assert.deepEqual([...doc.interpretation.hidden].sort(), [...branch].sort());
+});
+
+test('concurrent region between a fork and a join, folded into one macro node', () => {
+  // Fig. 1-like: t1 forks into p2 -> ta -> p4 and p3 -> tb -> p5, joined by t4.
+  const doc = emptyDocument();
+  for (const p of ['p1', 'p2', 'p3', 'p4', 'p5', 'p6']) doc.net.places.push(newPlace(p));
+  for (const t of ['t1', 'ta', 'tb', 't4']) doc.net.transitions.push(newTransition(t));
+  for (const [s, t] of [['p1', 't1'], ['t1', 'p2'], ['t1', 'p3'], ['p2', 'ta'], ['ta', 'p4'], ['p3', 'tb'], ['tb', 'p5'], ['p4', 't4'], ['p5', 't4'], ['t4', 'p6']])
+    doc.net.arcs.push(newArc(s, t));
+  for (const [i, id] of ['p1', 't1', 'p2', 'p3', 'ta', 'tb', 'p4', 'p5', 't4', 'p6'].entries()) doc.layout.nodes[id] = { x: i * 10, y: 0 };
+  const region = concurrentRegion(doc, 't1', 't4');
+  assert.deepEqual(region.sort(), ['p2', 'p3', 'p4', 'p5', 'ta', 'tb']);
+  const fold = makeFold(doc, region, 'm');
+  const g = visibleGraph(doc, { folds: [fold] });
+  assert.deepEqual(g.nodes.map((n) => n.id).sort(), ['m', 'p1', 'p6', 't1', 't4']);
+  assert.deepEqual(g.arcs.map((a) => `${a.source}>${a.target}`).sort(), ['m>t4', 'p1>t1', 't1>m', 't4>p6']);
+  assert.equal(fold.x, (20 + 30 + 40 + 50 + 60 + 70) / 6);
+});
+
+test('hiding: hidden nodes and their arcs leave the visible graph', () => {
+  const doc = example('puma_pick_and_place.json');
+  doc.interpretation.hidden = errorBranches(doc);
+  const g = visibleGraph(doc, { hideErrors: true });
+  const ids = new Set(g.nodes.map((n) => n.id));
+  for (const h of doc.interpretation.hidden) assert.ok(!ids.has(h));
+  for (const a of g.arcs) assert.ok(ids.has(a.source) && ids.has(a.target), a.id);
+  assert.equal(visibleGraph(doc, { hideErrors: false }).nodes.length, doc.net.places.length + doc.net.transitions.length);
+});
+
+test('replaying a trace applies the state equation; a trace foreign to the net is reported', () => {
+  const doc = chain(3, false);
+  doc.net.arcs[1].weight = 2; // t0 puts 2 tokens into p1
+  const { markings, error } = replayTrace(doc, ['t0', 't1', 't1']);
+  assert.equal(error, null);
+  assert.deepEqual(markings.at(-1), { p0: 0, p1: 0, p2: 2, p3: 0 });
+  // Token count check against the incidence: sum over the trace of (post - pre).
+  assert.equal(Object.values(markings.at(-1)).reduce((a, b) => a + b, 0), 1 - 1 + 2 - 1 + 1 - 1 + 1);
+  const bad = replayTrace(doc, ['t0', 't2']);
+  assert.match(bad.error, /step 2: t2 needs 1 token\(s\) in p2/);
+  assert.equal(bad.markings.length, 2);
+});
+
+test('geometry: snapping, zoom about a fixed point, fit, outlines', () => {
+  assert.equal(snap(29), 20);
+  assert.equal(snap(31), 40);
+  const v = zoomAt({ k: 1, x: 10, y: 20 }, 2, 100, 100);
+  const before = toWorld({ k: 1, x: 10, y: 20 }, 100, 100);
+  assert.deepEqual(toScreen(v, before.x, before.y), { x: 100, y: 100 });
+  const f = fitView({ minX: 0, minY: 0, maxX: 1000, maxY: 500 }, 540, 340, 20);
+  assert.deepEqual(toScreen(f, 500, 250), { x: 270, y: 170 });
+  assert.equal(f.k, 0.5);
+  const b = boundaryPoint('place', { x: 0, y: 0 }, { x: 30, y: 40 });
+  assert.ok(Math.abs(Math.hypot(b.x, b.y) - PLACE_RADIUS) < 1e-9);
+  assert.deepEqual(boundaryPoint('transition', { x: 0, y: 0 }, { x: 100, y: 0 }), { x: 5, y: 0 });
+  assert.equal(waypointInsertIndex([{ x: 0, y: 0 }, { x: 10, y: 0 }, { x: 10, y: 10 }], { x: 11, y: 6 }), 1);
+});
+
+test('chart axes: nice ticks of 1, 2, 5 x 10^k covering the data', () => {
+  assert.deepEqual(niceTicks(0, 1).ticks, [0, 0.2, 0.4, 0.6, 0.8, 1]);
+  assert.deepEqual(niceTicks(0, 97).ticks, [0, 20, 40, 60, 80, 100]);
+  const t = niceTicks(0.013, 0.0871);
+  assert.ok(t.min <= 0.013 && t.max >= 0.0871);
+  for (const v of t.ticks) assert.ok(Math.abs(v / t.step - Math.round(v / t.step)) < 1e-9);
+  const s = linearScale(0, 10, 100, 0);
+  assert.equal(s(2.5), 75);
+  const frame = chartFrame([{ points: [{ x: 0, y: 0 }, { x: 5, y: 1 }] }], { width: 200, height: 100, margin: { l: 0, r: 0, t: 0, b: 0 } });
+  assert.equal(frame.sx(5), 200);
+  assert.equal(frame.sy(1), 0);
+});
