@@ -36,10 +36,13 @@ class Conflict:
     second: str
     place: str
     witness: dict[str, bool]
+    status: str | None = None
 
     def describe(self) -> str:
         true = sorted(e for e, v in self.witness.items() if v)
         when = f"events {', '.join(true)} occurred" if true else "no event occurred"
+        if self.status is not None:
+            when += f" and the action ends with {self.status}"
         return (
             f"conflict on place {self.place}: their conditions are not mutually exclusive "
             f"(both hold when {when})"
@@ -64,6 +67,7 @@ def _pair_conflict(tables: ExecTables, a: int, b: int, shared: list[int]) -> Con
     same_sources = {i: w for i, (w, _) in ins_a.items()} == {i: w for i, (w, _) in ins_b.items()}
     shared_tasks = [i for i in shared if i in ins_a]
     witness: dict[str, bool] | None = None
+    status: str | None = None
     for i in shared_tasks:
         common = [s for s in STATUSES if s in ins_a[i][1] and s in ins_b[i][1]]
         if not common:
@@ -73,14 +77,17 @@ def _pair_conflict(tables: ExecTables, a: int, b: int, shared: list[int]) -> Con
             sats = [
                 satisfying_assignment(And((ca, cb, *_status_literals(place, s)))) for s in common
             ]
-            found = [w for w in sats if w is not None]
+            found = [(w, s) for w, s in zip(sats, common, strict=True) if w is not None]
             if not found:
                 return None
-            witness = witness or found[0]
+            if witness is None:
+                synthetic = {f"{place}.{s}" for s in STATUSES}
+                witness = {e: v for e, v in found[0][0].items() if e not in synthetic}
+                status = found[0][1]
     if witness is None:
         witness = satisfying_assignment(And((ca, cb))) or satisfying_assignment(ca) or {}
     place = tables.place_ids[(shared_tasks or shared)[0]]
-    return Conflict(tables.transition_ids[a], tables.transition_ids[b], place, witness)
+    return Conflict(tables.transition_ids[a], tables.transition_ids[b], place, witness, status)
 
 
 def find_conflicts(tables: ExecTables) -> list[Conflict]:

@@ -355,6 +355,14 @@ class Interpreter:
             unused_events=sorted(e for e in seen if e not in used),
             marking_after=self.marking_dict() if self.record_markings else None,
         )
+        if self.bp_places:
+            post = tb.compiled.post[:, j]
+            pidx = tb.compiled.place_index
+            entered = sorted(p for p in self.bp_places if post[pidx[p]])
+            if entered:
+                # Pause before the new primitive tasks start: they are queued.
+                self._emit(R.BreakpointHit, transition=None, place=entered[0])
+                self._pause("breakpoint", f"breakpoint on place {entered[0]}", False)
         for i, w in tb.post_tasks[j]:
             for _ in range(w):
                 self._new_instance(i)
@@ -387,17 +395,8 @@ class Interpreter:
             if self.max_firings is not None and self.firings >= self.max_firings:
                 self._finish("limit")
                 return
-            if self.bp_places:
-                post = tb.compiled.post[:, j]
-                entered = [
-                    p
-                    for p in tb.place_ids
-                    if p in self.bp_places and post[tb.compiled.place_index[p]]
-                ]
-                if entered:
-                    self._emit(R.BreakpointHit, transition=None, place=entered[0])
-                    self._pause("breakpoint", f"breakpoint on place {entered[0]}", False)
-                    return
+            if self.paused:  # a place breakpoint was hit by that firing
+                return
         if self.finished is None and not self._heap and not self.paused:
             if self._goal_reached():
                 self._finish("goal")

@@ -52,7 +52,7 @@ class Dispatched(_Record):
     type: Literal["dispatched"] = "dispatched"
     place: str
     action: str
-    server: str | None
+    server: str | None = None
     request_id: str
     parameters: dict[str, Any] = Field(default_factory=dict)
 
@@ -65,7 +65,7 @@ class ActionStarted(_Record):
 
 class EventRecord(_Record):
     type: Literal["event"] = "event"
-    place: str | None
+    place: str | None = None
     request_id: str
     event: str
     ignored: bool = False
@@ -74,9 +74,9 @@ class EventRecord(_Record):
 
 class ActionFinished(_Record):
     type: Literal["action_finished"] = "action_finished"
-    place: str | None
+    place: str | None = None
     request_id: str
-    action: str | None
+    action: str | None = None
     status: Status
     duration_s: float | None = None
     cost: float | None = None
@@ -178,7 +178,10 @@ def records_from_json_lines(lines: str | list[str]) -> list[BaseModel]:
             data = json.loads(line)
         except json.JSONDecodeError as err:
             raise NetError(f"line {i}", f"invalid JSON: {err.msg}") from None
-        out.append(record_from_dict(data))
+        try:
+            out.append(record_from_dict(data))
+        except NetError as err:
+            raise NetError(f"line {i}: {err.element}", err.problem) from None
     return out
 
 

@@ -39,6 +39,8 @@ def main() -> int:
     ap.add_argument("--ignore-term", action="store_true")
     ap.add_argument("--spawn-child", default=None, metavar="PIDFILE")
     ap.add_argument("--speed", type=float, default=None)
+    ap.add_argument("--touch", default=None, help="create this file once running")
+    ap.add_argument("--wait-file", default=None, help="finish only once this file exists")
     a = ap.parse_args()
     rid = os.environ.get("RTM_REQUEST_ID", "?")
     if a.log:
@@ -53,6 +55,10 @@ def main() -> int:
     for e in filter(None, a.events.split(",")):
         say({"event": e})
     say({"progress": 0.5, "message": "working"})
+    if a.touch:
+        open(a.touch, "w").close()
+    while a.wait_file and not os.path.exists(a.wait_file):
+        time.sleep(0.01)
     if a.hang:
         while True:
             time.sleep(0.05)
