@@ -20,10 +20,13 @@ Rules for a tree node (paper III.B):
   associated to a resource other than a primitive task");
 * several primitive-task places marked at once: the net is outside the
   class of the paper (concurrency left unreduced), a :class:`NetError`;
-* duplicate nodes are followed to the node they duplicate, at most
-  ``cycle_bound`` times per original node on one path ("the path may
-  include several visits to any duplicate node"); when the bound cuts a
-  cycle the string ends there and is marked ``truncated``.
+* duplicate nodes are followed to the node they duplicate ("the path may
+  include several visits to any duplicate node"). When that marking is
+  already on the path the duplicate closes a cycle, which one path may walk
+  at most ``cycle_bound`` times (a marking occurs at most cycle_bound + 1
+  times); when the bound cuts a cycle the string ends there and is marked
+  ``truncated``. A duplicate of a node of another branch is no cycle and is
+  followed freely; one of a terminal node ends the string normally.
 """
 
 from __future__ import annotations
@@ -224,36 +227,31 @@ def generate_language(
     symbols = [_node_symbol(reduced, n.marking.as_dict()) for n in tree.nodes]
     found: dict[tuple[Seq, bool], TaskString] = {}
     limit = False
-    # Depth-first, children in firing order; each stack entry carries its own
-    # path (items, transitions, visits per original node) as immutable tuples.
-    stack: list[tuple[int, tuple[Node, ...], tuple[str, ...], tuple[tuple[int, int], ...]]] = [
-        (0, (), (), ())
-    ]
+    # Depth-first, children in firing order. Each stack entry carries its own
+    # path: items, transitions, and how often each marking (by the id of the
+    # node that first holds it) occurs on the path, as immutable tuples.
+    Entry = tuple[int, tuple[Node, ...], tuple[str, ...], tuple[tuple[int, int], ...]]
+    stack: list[Entry] = [(0, (), (), ())]
     while stack:
-        node_id, items, fired, visits = stack.pop()
+        node_id, items, fired, on_path = stack.pop()
         node = tree.nodes[node_id]
         sym = symbols[node_id]
         if sym is not None:
             items = (*items, sym)
-        follow = node_id
+        canonical = node.duplicate_of if node.duplicate_of is not None else node_id
+        counts = dict(on_path)
+        seen = counts.get(canonical, 0)
+        counts[canonical] = seen + 1
+        on_path = tuple(sorted(counts.items()))
         ended: bool | None = None  # None: go on; else the string ends (truncated or not)
-        if node.kind is NodeClass.TERMINAL:
+        if tree.nodes[canonical].kind is NodeClass.TERMINAL:
             ended = False
-        elif node.kind is NodeClass.DUPLICATE:
-            assert node.duplicate_of is not None
-            if tree.nodes[node.duplicate_of].kind is NodeClass.TERMINAL:
-                ended = False  # another path to the same dead marking: no cycle here
-            counts = dict(visits)
-            seen = counts.get(node.duplicate_of, 0)
-            if ended is not None:
-                pass
-            elif seen >= cycle_bound:
-                ended = True
-            else:
-                counts[node.duplicate_of] = seen + 1
-                visits = tuple(sorted(counts.items()))
-                follow = node.duplicate_of
-        if ended is None and not tree.children[follow]:
+        elif node.kind is NodeClass.DUPLICATE and seen > cycle_bound:
+            # The marking is already on this path: a cycle, walked at most
+            # cycle_bound times. (A duplicate of a node of another branch is
+            # no cycle and is followed freely.)
+            ended = True
+        elif not tree.children[canonical]:
             ended = True  # a "new" node left unexpanded; cannot happen on a complete tree
         if ended is not None:
             key = (Seq(items), ended)
@@ -263,6 +261,6 @@ def generate_language(
                     limit = True
                     break
             continue
-        for t, child in reversed(tree.children[follow]):
-            stack.append((child, items, (*fired, t), visits))
+        for t, child in reversed(tree.children[canonical]):
+            stack.append((child, items, (*fired, t), on_path))
     return Language(tuple(found.values()), cycle_bound, limit, len(tree.nodes))

@@ -351,7 +351,9 @@ def _reduce_fork(
                     f"inside the concurrent branches of {fork} but also fed by transition {t} "
                     "from outside them (a loop into a branch cannot be reduced)",
                 )
-    taken = set(net.place_ids) | set(net.transition_ids)
+    # Removed transitions free their ids (a plain fork keeps its name); place
+    # numbers are never reused, so a macro-place gets the next p<n> of all places.
+    taken = set(net.place_ids) | (set(net.transition_ids) - removed)
     places = [p for p in net.places if p.id not in region]
     transitions = [t for t in net.transitions if t.id not in removed]
     arcs = [
