@@ -131,6 +131,18 @@ def friction(model: SerialModel, qd_rad_s: Any, smoothing_rad_s: float | None = 
     return viscous + coulomb
 
 
+def friction_slope(model: SerialModel, qd_rad_s: np.ndarray, smoothing_rad_s: float) -> np.ndarray:
+    """Derivative d friction / d qd of the smoothed model (n,), for implicit steps.
+
+    ``|G|^2 B + |G| Tc (1 - tanh^2(qd / v_s)) / v_s`` with Tc of the side of qd.
+    """
+    absG = np.abs(model.G)
+    qd = np.asarray(qd_rad_s, dtype=float)
+    tc = np.where(qd >= 0, model.Tc_pos_Nm, -model.Tc_neg_Nm)
+    sech2 = 1.0 - np.tanh(qd / smoothing_rad_s) ** 2
+    return absG * model.B_Nms * absG + absG * tc * sech2 / smoothing_rad_s
+
+
 def _gravity_rows(model: SerialModel, k: int, with_gravity: bool) -> np.ndarray:
     g = np.zeros((k, 3))
     if with_gravity:
@@ -378,8 +390,15 @@ def solve_qdd(
     with_friction: bool = True,
     coulomb_smoothing_rad_s: float | None = None,
     locked: np.ndarray | None = None,
+    implicit_step_s: float = 0.0,
 ) -> np.ndarray:
     """Solve ``M qdd = tau - c - g - friction`` for precomputed terms.
+
+    With ``implicit_step_s = h > 0`` the friction is taken at the end of the
+    step, linearised: ``(M + h D) qdd = tau - c - g - f(qd)`` with
+    ``D = d f / d qd`` (linearly implicit Euler, Hairer and Wanner, *Solving
+    ODEs II*, section IV.9). This keeps the stiff smoothed Coulomb slope
+    from making the explicit velocity update oscillate about qd = 0.
 
     Args:
         model: The arm.
@@ -390,14 +409,20 @@ def solve_qdd(
         coulomb_smoothing_rad_s: See :func:`friction`.
         locked: Optional mask of joints held at qdd = 0 (see
             :func:`forward_dynamics`).
+        implicit_step_s: Step h of a linearly implicit friction update (0: explicit).
 
     Returns:
-        (n,) joint accelerations.
+        (n,) joint accelerations (the step's mean acceleration when implicit).
     """
     M = terms.M
     rhs = tau - terms.c - terms.g
     if with_friction:
         rhs = rhs - friction(model, qd, coulomb_smoothing_rad_s)
+        if implicit_step_s > 0 and coulomb_smoothing_rad_s is not None:
+            M = M.copy()
+            M[np.diag_indices(model.n)] += implicit_step_s * friction_slope(
+                model, qd, coulomb_smoothing_rad_s
+            )
     if locked is None or not np.any(locked):
         return np.linalg.solve(M, rhs)
     free = ~np.asarray(locked, dtype=bool)

@@ -6,16 +6,21 @@ Numerical choices (documented because they shape the behaviour):
   (zero-order hold, as a DAC would) and the state is advanced by
   ``n_substeps`` steps of either semi-implicit (symplectic) Euler,
   ``qd += h qdd(q, qd); q += h qd`` (Hairer, Lubich and Wanner, *Geometric
-  Numerical Integration*, 2006, section I.1.2: bounded energy error on
-  conservative motion), or classical RK4.
+  Numerical Integration*, 2006, section I.1.2; first order, and since the
+  arm's velocity terms make the system non-separable in (q, qd) its energy
+  error is O(h), ~0.2 % of the kinetic energy over 1 s of free fall at
+  h = 1 ms), or classical RK4 (fourth order) for analysis.
 * **Coulomb friction without chatter.** The Toolbox's sign(qd) is replaced by
   ``tanh(qd / v_s)`` with ``v_s = 0.01 rad/s`` by default (a smoothed sign,
   e.g. Andersson, Soderberg and Bjorklund, "Friction models for sliding
-  dry, viscous and hydrodynamic lubricated contacts", 2007). The slope
-  ``|G| Tc / v_s`` divided by the smallest reflected joint inertia keeps
-  ``h * slope / J`` below 1 for the Puma at h = 1 ms (worst joint ~0.8),
-  so the explicit step neither chatters nor diverges; the price is a
-  creep velocity of at most ~v_s under sub-breakaway torque.
+  dry, viscous and hydrodynamic lubricated contacts", 2007). Its slope
+  ``|G| Tc / v_s`` is stiff: ``h * slope / M_jj`` reaches ~1.2 for joint 1
+  at qr with h = 1 ms, where an explicit velocity update would flip the
+  sign of qd every step (chatter). The semi-implicit step therefore takes
+  friction linearly implicitly, ``(M + h D) dqd = h (tau - c - g - f)``
+  with ``D = df/dqd``, which damps instead of overshooting for any slope.
+  The price of the smoothing is a creep velocity below ~v_s under
+  sub-breakaway torque.
 * **Joint limits** are hard stops: a joint reaching its limit is clamped
   there, its velocity into the stop is zeroed and a latched fault flag is
   raised.
@@ -128,7 +133,12 @@ class Plant:
         return dynamics_terms(self.model, self.q_rad, self.qd_rad_s, gravity=self.gravity)
 
     def _qdd(
-        self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, terms: DynamicsTerms | None = None
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        tau: np.ndarray,
+        terms: DynamicsTerms | None = None,
+        implicit_step_s: float = 0.0,
     ) -> np.ndarray:
         if terms is None:
             terms = dynamics_terms(self.model, q, qd, gravity=self.gravity)
@@ -141,6 +151,7 @@ class Plant:
             with_friction=self.with_friction,
             coulomb_smoothing_rad_s=self.coulomb_smoothing_rad_s,
             locked=locked,
+            implicit_step_s=implicit_step_s,
         )
 
     def clamp_torque(self, tau_cmd_Nm: np.ndarray) -> np.ndarray:
@@ -173,7 +184,7 @@ class Plant:
         for sub in range(self.n_substeps):
             first = terms if sub == 0 else None
             if self.integrator == "semi_implicit":
-                qd = qd + h * self._qdd(q, qd, tau, first)
+                qd = qd + h * self._qdd(q, qd, tau, first, implicit_step_s=h)
                 q = q + h * qd
             else:
                 k1q, k1v = qd, self._qdd(q, qd, tau, first)
