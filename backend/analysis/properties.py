@@ -60,6 +60,7 @@ class _Components:
     n: int
     bottom: np.ndarray  # (n,) bool: no edge leaves the component
     inner: np.ndarray  # (n_edges,) bool: edge joins two states of one SCC
+    label_src: np.ndarray  # (n_edges,) SCC of each edge's source
 
 
 _cache: weakref.WeakKeyDictionary[StateSpace, _Components] = weakref.WeakKeyDictionary()
@@ -73,11 +74,10 @@ def _require_complete(ss: StateSpace, what: str) -> None:
         )
 
 
-def _graph(ss: StateSpace, reverse: bool = False) -> scipy.sparse.csr_array:
-    a, b = (ss.dst, ss.src) if reverse else (ss.src, ss.dst)
-    data = np.ones(ss.n_edges, dtype=np.int8)
-    g = scipy.sparse.csr_array((data, (a, b)), shape=(ss.n_states, ss.n_states))
-    return g
+def _graph(ss: StateSpace) -> scipy.sparse.csr_array:
+    # float64 data: csgraph converts to it anyway, so this avoids a second copy.
+    data = np.ones(ss.n_edges, dtype=np.float64)
+    return scipy.sparse.csr_array((data, (ss.src, ss.dst)), shape=(ss.n_states, ss.n_states))
 
 
 def _components(ss: StateSpace) -> _Components:
@@ -85,11 +85,12 @@ def _components(ss: StateSpace) -> _Components:
     if hit is not None:
         return hit
     n, label = connected_components(_graph(ss), directed=True, connection="strong")
-    ls, ld = label[ss.src], label[ss.dst]
-    inner = ls == ld
+    label = label.astype(np.int32)
+    ls = label[ss.src]
+    inner = ls == label[ss.dst]
     bottom = np.ones(n, dtype=bool)
     bottom[ls[~inner]] = False
-    comp = _Components(label=label, n=int(n), bottom=bottom, inner=inner)
+    comp = _Components(label=label, n=int(n), bottom=bottom, inner=inner, label_src=ls)
     _cache[ss] = comp
     return comp
 
@@ -192,10 +193,17 @@ def liveness_levels(ss: StateSpace) -> dict[str, str]:
     fires = np.bincount(tr, minlength=n_t) > 0
     cyclic = np.bincount(tr[comp.inner], minlength=n_t) > 0
     n_bottom = int(comp.bottom.sum())
-    # For each (bottom SCC, transition) pair: is there an edge of t inside it?
-    in_bottom = comp.inner & comp.bottom[comp.label[ss.src]]
-    pairs = np.unique(comp.label[ss.src[in_bottom]].astype(np.int64) * n_t + tr[in_bottom])
-    per_t = np.bincount(pairs % n_t, minlength=n_t)
+    # For each transition: in how many bottom SCCs does it label an edge?
+    in_bottom = np.flatnonzero(comp.inner & comp.bottom[comp.label_src])
+    b_rank = np.cumsum(comp.bottom) - 1  # bottom SCCs numbered 0 .. n_bottom-1
+    which = b_rank[comp.label_src[in_bottom]]
+    if n_bottom * n_t <= 50_000_000:
+        seen = np.zeros((n_bottom, n_t), dtype=bool)
+        seen[which, tr[in_bottom]] = True
+        per_t = seen.sum(axis=0)
+    else:
+        pairs = np.unique(which.astype(np.int64) * n_t + tr[in_bottom])
+        per_t = np.bincount(pairs % n_t, minlength=n_t)
     live = per_t == n_bottom
     out = {}
     for j, name in enumerate(ss.net.transition_ids):
@@ -228,9 +236,12 @@ def reversibility(ss: StateSpace) -> tuple[bool, int, list[str] | None]:
     """Whether m0 can be reached back from every reachable marking.
 
     Returns:
-        ``(reversible, number of home markings, counterexample)``, where the
+        ``(reversible, number of home markings, counterexample)``. The
         counterexample (None when reversible) is a shortest firing sequence
-        from m0 to a marking from which m0 cannot be reached.
+        from m0 into a bottom SCC that does not hold m0: such a marking cannot
+        reach m0, since no edge leaves its SCC. One always exists when m0 is
+        not a home marking (m0 then lies outside the unique bottom SCC, or
+        there are several).
 
     Raises:
         IncompleteStateSpace: ``ss`` is partial.
@@ -240,10 +251,5 @@ def reversibility(ss: StateSpace) -> tuple[bool, int, list[str] | None]:
     comp = _components(ss)
     if homes.size and comp.label[homes[0]] == comp.label[0]:
         return True, int(homes.size), None
-    # States that can reach m0: a BFS from m0 on the reversed graph.
-    reach_m0 = breadth_first_order(
-        _graph(ss, reverse=True), 0, directed=True, return_predecessors=False
-    )
-    back = np.zeros(ss.n_states, dtype=bool)
-    back[reach_m0] = True
-    return False, int(homes.size), shortest_path(ss, ~back)
+    trapped = comp.bottom[comp.label] & (comp.label != comp.label[0])
+    return False, int(homes.size), shortest_path(ss, trapped)

@@ -78,6 +78,10 @@ class Brute:
     def cannot_return(self) -> set[tuple]:
         return {m for m in self.depth if self.m0 not in self.reach(m)}
 
+    def in_bottom_scc(self) -> set[tuple]:
+        """Markings that every marking reachable from them can reach back."""
+        return {m for m in self.depth if all(m in self.reach(r) for r in self.reach(m))}
+
 
 def replay(net: PetriNet, path: list[str]) -> tuple[int, ...]:
     m = Marking(net.initial_marking())
@@ -112,7 +116,9 @@ def check_against_brute(net: PetriNet) -> None:
     else:
         end = replay(net, witness)
         assert end in stuck
-        assert len(witness) == min(ref.depth[m] for m in stuck)
+        trapped = stuck & ref.in_bottom_scc()
+        assert end in trapped
+        assert len(witness) == min(ref.depth[m] for m in trapped)
 
     if dead:
         path = shortest_path(ss, dead_states(ss))
