@@ -35,6 +35,7 @@ from robot_sim.plant import Plant
 from robot_sim.puma560 import puma560_model
 from robot_sim.ringbuffer import ReadStatus, RingBuffer
 from robot_sim.trajectory import JointQuintic, Reference, SampledTrajectory, cartesian_line
+from robot_sim.workcell import Workcell
 
 
 class Clock(Protocol):
@@ -107,6 +108,8 @@ class Simulation:
         realtime_factor: None to run unpaced, else simulated seconds per
             clock second.
         clock: Time source for pacing (default :class:`WallClock`).
+        workcell: Optional workcell; an object held by its gripper follows
+            the end effector every period.
     """
 
     def __init__(
@@ -120,6 +123,7 @@ class Simulation:
         ring_capacity: int = 500,
         realtime_factor: float | None = None,
         clock: Clock | None = None,
+        workcell: Workcell | None = None,
     ) -> None:
         self.model = model if model is not None else puma560_model()
         if not (dt_s > 0 and math.isfinite(dt_s)):
@@ -141,6 +145,7 @@ class Simulation:
         self.ring = RingBuffer(self.model.n, ring_capacity, q_hold_rad=self.plant.q_rad)
         self.realtime_factor = realtime_factor
         self.clock: Clock = clock if clock is not None else WallClock()
+        self.workcell = workcell
         self.counters = StepCounters()
         self.last_read_status = ReadStatus.IDLE
         self.last_reference = Reference(
@@ -150,7 +155,7 @@ class Simulation:
         self._carry: Reference | None = None
         self._goal = self.plant.q_rad.copy()
         self._k = 0  # integer step count: t = k dt without float drift
-        self._pace_origin: tuple[float, int] | None = None
+        self._pace_origin: tuple[float, int, float] | None = None
 
     # -- time ---------------------------------------------------------------
     @property
@@ -176,6 +181,22 @@ class Simulation:
     def T_base_ee(self) -> np.ndarray:
         """Current end pose from the measured joints."""
         return fkine(self.model, self.plant.q_rad)
+
+    def close_gripper(self) -> str | None:
+        """Close the workcell gripper at the current pose; the grasped object's name."""
+        if self.workcell is None:
+            raise RobotSimError("workcell", "this simulation has no workcell")
+        return self.workcell.close_gripper(self.T_base_ee())
+
+    def open_gripper(self) -> str | None:
+        """Open the workcell gripper; the released object's name."""
+        if self.workcell is None:
+            raise RobotSimError("workcell", "this simulation has no workcell")
+        return self.workcell.open_gripper()
+
+    def stall_joint(self, j: int, stalled: bool = True) -> None:
+        """Fault switch "stall joint j" (0-based) of the plant."""
+        self.plant.stall_joint(j, stalled)
 
     # -- motions (the RSI side) -------------------------------------------------
     def submit(self, samples: Iterable[Reference]) -> None:
@@ -233,6 +254,11 @@ class Simulation:
         """Run n control periods (paced when ``realtime_factor`` is set)."""
         if int(n) != n or n < 0:
             raise RobotSimError("n", f"must be a non-negative integer, got {n!r}")
+        if self.realtime_factor is not None and (
+            self._pace_origin is None or self._pace_origin[2] != self.realtime_factor
+        ):
+            # Pacing restarts from now: step k is due (k - k0) dt / r later.
+            self._pace_origin = (self.clock.now(), self._k, self.realtime_factor)
         for _ in range(int(n)):
             self._feed()
             ref, status = self.ring.read()
@@ -248,6 +274,8 @@ class Simulation:
             terms = plant.terms()
             tau = self.controllers.command(plant.q_rad, plant.qd_rad_s, ref, terms.g)
             plant.advance(tau, self.dt_s, terms)
+            if self.workcell is not None and self.workcell.gripper.held is not None:
+                self.workcell.update(fkine(self.model, plant.q_rad))
             self._k += 1
             self.counters.steps += 1
             if self.realtime_factor is not None:
@@ -261,11 +289,14 @@ class Simulation:
         if target > self._k:
             self.step(target - self._k)
 
+    def reset_pacing(self) -> None:
+        """Forget the pacing origin (after a pause, so the loop does not catch up)."""
+        self._pace_origin = None
+
     def _pace(self) -> None:
+        assert self._pace_origin is not None
+        wall0, k0, factor = self._pace_origin
         now = self.clock.now()
-        if self._pace_origin is None:
-            self._pace_origin = (now - self.dt_s / self.realtime_factor, self._k - 1)
-        wall0, k0 = self._pace_origin
-        due = wall0 + (self._k - k0) * self.dt_s / self.realtime_factor
+        due = wall0 + (self._k - k0) * self.dt_s / factor
         if due > now:
             self.clock.sleep(due - now)
