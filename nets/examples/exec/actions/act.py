@@ -39,13 +39,20 @@ def main() -> int:
     ap.add_argument("--ignore-term", action="store_true")
     ap.add_argument("--spawn-child", default=None, metavar="PIDFILE")
     ap.add_argument("--speed", type=float, default=None)
+    ap.add_argument(
+        "--hang-first", default=None, metavar="STATEFILE", help="hang on the first run only"
+    )
     ap.add_argument("--touch", default=None, help="create this file once running")
     ap.add_argument("--wait-file", default=None, help="finish only once this file exists")
     a = ap.parse_args()
     rid = os.environ.get("RTM_REQUEST_ID", "?")
     if a.log:
         with open(a.log, "a", encoding="utf-8") as f:
-            f.write(f"{rid} {time.time():.3f}\n")
+            f.write(f"{rid} start {os.getpid()}\n")
+    if a.hang_first:
+        first = not os.path.exists(a.hang_first)
+        open(a.hang_first, "a").close()
+        a.hang = a.hang or first
     if a.ignore_term:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if a.spawn_child:
@@ -78,6 +85,9 @@ def main() -> int:
             with open(a.state, "w", encoding="utf-8") as f:
                 f.write(str(k + 1))
         status = seq[min(k, len(seq) - 1)]
+    if a.log:
+        with open(a.log, "a", encoding="utf-8") as f:
+            f.write(f"{rid} end {os.getpid()}\n")
     if status is not None:
         out = {"status": status}
         if a.cost is not None:

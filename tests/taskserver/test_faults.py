@@ -1,0 +1,197 @@
+"""Faults with the real executor, real client and real server processes:
+a server killed mid-action, a server cut off (frozen: heartbeats stop), a
+restarted server, and a run stopped / paused with actions running."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+from backend.executor.actions import RoutingBackend
+from backend.executor.driver import Driver
+from backend.executor.interpreter import Interpreter
+from backend.executor.records import ListSink
+from backend.petri.io import load_net_file
+from backend.taskserver.client import TaskServerClient
+
+EXEC = Path(__file__).resolve().parents[2] / "nets" / "examples" / "exec"
+ROUTES = {"locate_blob": "aux", "go_home": "aux", "grasp_object": "arm"}
+
+
+def start_pair(servers, tools, tmp_path, grasp_args):
+    log = tmp_path / "grasp.log"
+    arm = servers.start(
+        "arm",
+        [
+            {
+                "name": "grasp_object",
+                "primitive_task": "grasp",
+                "argv": tools.act("--log", str(log), *grasp_args),
+                "parameters": {"force": {"type": "float", "min": 0, "max": 1}},
+                "timeout_s": 60,
+            }
+        ],
+    )
+    aux = servers.start(
+        "aux",
+        [
+            {
+                "name": "locate_blob",
+                "argv": tools.act("--events", "object_seen", "--status", "success"),
+                "status_from": "json_lines",
+            },
+            {"name": "go_home", "argv": tools.act("--sleep", "0.2")},
+        ],
+    )
+    return arm, aux, log
+
+
+def make_driver(arm, aux, tools, *, max_firings=400):
+    doc = load_net_file(EXEC / "pick_place.json")
+    sink = ListSink()
+    interp = Interpreter(
+        doc, sink=sink, server_for=lambda p, a, d: ROUTES[a], max_firings=max_firings
+    )
+    clients = {
+        "arm": TaskServerClient("arm", arm.url, tools.TOKEN, reconnect_delay_s=0.05),
+        "aux": TaskServerClient("aux", aux.url, tools.TOKEN),
+    }
+    return Driver(interp, RoutingBackend(clients)), sink, clients
+
+
+def grasp_lines(log: Path) -> list[tuple[str, str, int]]:
+    return [(*ln.split()[:2], int(ln.split()[2])) for ln in log.read_text().splitlines()]
+
+
+def first_grasp_started(log: Path) -> bool:
+    return log.exists() and any(" start " in ln for ln in log.read_text().splitlines())
+
+
+def test_server_killed_mid_action_error_then_recovery_then_restart(servers, tools, tmp_path):
+    arm, aux, log = start_pair(servers, tools, tmp_path, ["--hang-first", str(tmp_path / "hung")])
+    driver, sink, clients = make_driver(arm, aux, tools)
+
+    async def chaos():
+        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
+        arm.kill()  # mid-action
+        await asyncio.to_thread(
+            tools.wait_until,
+            lambda: any(
+                r.type == "fired" and r.transition == "t_grasp_error" for r in sink.records
+            ),
+        )
+        await asyncio.to_thread(servers.restart, arm)
+
+    async def main():
+        task = asyncio.create_task(chaos())
+        reason = await driver.run(timeout_s=60)
+        await task
+        return reason
+
+    reason = asyncio.run(main())
+    assert reason == "goal", "\n".join(r.model_dump_json(exclude_none=True) for r in sink.records)
+    grasps = [r for r in sink.of_type("action_finished") if r.action == "grasp_object"]
+    first = grasps[0]
+    assert (
+        first.status == "error" and "task server 'arm'" in first.message and "lost" in first.message
+    )
+    after = sink.records[sink.records.index(first) + 1]
+    assert after.type == "fired" and after.transition == "t_grasp_error"  # the recovery branch
+    assert grasps[-1].status == "success"
+    starts = [rid for rid, kind, _ in grasp_lines(log) if kind == "start"]
+    assert len(starts) == len(set(starts))  # nothing executed twice
+    assert first.request_id in starts and starts.count(first.request_id) == 1
+    assert clients["arm"].connections >= 2  # reconnected to the restarted server
+
+
+def test_server_cut_off_is_detected_by_heartbeat_and_stale_action_cancelled(
+    servers, tools, tmp_path
+):
+    arm, aux, log = start_pair(servers, tools, tmp_path, ["--hang-first", str(tmp_path / "hung")])
+    driver, sink, clients = make_driver(arm, aux, tools)
+
+    async def chaos():
+        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
+        arm.freeze()  # the socket stays open: only the heartbeat can tell
+        await asyncio.to_thread(
+            tools.wait_until,
+            lambda: any(
+                r.type == "fired" and r.transition == "t_grasp_error" for r in sink.records
+            ),
+        )
+        arm.thaw()
+
+    async def main():
+        task = asyncio.create_task(chaos())
+        reason = await driver.run(timeout_s=60)
+        await task
+        return reason
+
+    assert asyncio.run(main()) == "goal"
+    grasps = [r for r in sink.of_type("action_finished") if r.action == "grasp_object"]
+    assert grasps[0].status == "error"
+    dead_after = clients["arm"].welcome.dead_after_s
+    assert f"no heartbeat for {dead_after:g} s" in grasps[0].message
+    # detected within the bound (dead_after) plus scheduling slack, far
+    # before the hung action could have ended on its own (it never does)
+    dispatched = next(r for r in sink.of_type("dispatched") if r.request_id == grasps[0].request_id)
+    assert grasps[0].t - dispatched.t < dead_after + 30
+    lines = grasp_lines(log)
+    stale_pid = next(pid for rid, kind, pid in lines if rid == grasps[0].request_id)
+    tools.wait_until(lambda: not tools.pid_alive(stale_pid), 15, "the stale action to be cancelled")
+    starts = [rid for rid, kind, _ in lines if kind == "start"]
+    assert len(starts) == len(set(starts))
+
+
+def test_stop_cancels_running_actions_on_their_server(servers, tools, tmp_path):
+    arm, aux, log = start_pair(servers, tools, tmp_path, ["--hang"])
+    driver, sink, _ = make_driver(arm, aux, tools)
+
+    async def operator():
+        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
+        driver.stop(who="op", why="emergency")
+
+    async def main():
+        task = asyncio.create_task(operator())
+        reason = await driver.run(timeout_s=60)
+        await task
+        return reason
+
+    assert asyncio.run(main()) == "stopped"
+    stopped = sink.of_type("stopped")[0]
+    assert stopped.who == "op" and len(stopped.cancelled) == 1
+    pid = grasp_lines(log)[0][2]
+    tools.wait_until(lambda: not tools.pid_alive(pid), 15, "the cancelled grasp to die")
+
+
+def test_pause_lets_running_action_finish_without_new_firings(servers, tools, tmp_path):
+    go = tmp_path / "go"
+    arm, aux, log = start_pair(servers, tools, tmp_path, ["--wait-file", str(go)])
+    driver, sink, _ = make_driver(arm, aux, tools)
+
+    async def operator():
+        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
+        driver.pause(who="op", why="inspect")
+        go.touch()
+        await asyncio.to_thread(
+            tools.wait_until,
+            lambda: any(
+                r.type == "action_finished" and r.action == "grasp_object" for r in sink.records
+            ),
+        )
+        n_fired = len(sink.of_type("fired"))
+        await asyncio.sleep(0.3)
+        assert len(sink.of_type("fired")) == n_fired  # paused: the finished grasp waits
+        driver.resume(who="op", why="done inspecting")
+
+    async def main():
+        task = asyncio.create_task(operator())
+        reason = await driver.run(timeout_s=60)
+        await task
+        return reason
+
+    assert asyncio.run(main()) == "goal"
+    kinds = [r.type for r in sink.records]
+    assert kinds.index("paused") < kinds.index("resumed")
+    last_fire = sink.of_type("fired")[-1]
+    assert last_fire.transition == "t_grasped" and last_fire.seq > sink.of_type("resumed")[0].seq
