@@ -41,6 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-firings", type=int, default=None, help="stop after N firings (exit 3)")
     p.add_argument("--timeout", type=float, default=None, help="stop after S seconds (exit 3)")
     p.add_argument(
+        "--markings", action="store_true", help="add marking_after to every firing record"
+    )
+    p.add_argument(
         "--connect-timeout", type=float, default=3.0, help="seconds to reach each task server"
     )
     p.set_defaults(func=run)
@@ -68,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
             accept_priority=args.accept_priority,
             server_for=locations.server_for,
             max_firings=args.max_firings,
+            record_markings=args.markings,
         )
     except NetError as err:
         raise UsageError(str(err)) from None

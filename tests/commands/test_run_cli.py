@@ -1,0 +1,269 @@
+"""``rtm run`` and ``rtm task-server`` as processes: exit codes, messages,
+JSON-lines records, and replay of a recorded run."""
+
+from __future__ import annotations
+
+import json
+import selectors
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from backend.executor.records import records_from_json_lines
+from backend.executor.replay import replay_markings
+from backend.petri.io import load_net_file
+from backend.petri.marking import Marking
+
+REPO = Path(__file__).resolve().parents[2]
+EXEC = REPO / "nets" / "examples" / "exec"
+ACT = str(EXEC / "actions" / "act.py")
+TOKEN = "cli-test-token-42"
+
+
+def rtm(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "backend.cli", *args],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def start_server(tmp: Path, name: str, actions_toml: str, token: str = TOKEN):
+    cfg = tmp / f"{name}.toml"
+    cfg.write_text(
+        f'[server]\nname = "{name}"\ntoken = "{token}"\nheartbeat_s = 0.2\ndead_after_missed = 5\n\n'
+        + actions_toml,
+        encoding="utf-8",
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "backend.cli", "task-server", "--config", str(cfg), "--port", "0"],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    deadline = time.monotonic() + 30
+    lines = []
+    while time.monotonic() < deadline and proc.poll() is None:
+        if sel.select(0.2):
+            line = proc.stdout.readline()
+            lines.append(line)
+            if " listening on " in line:
+                return proc, line.split(" listening on ")[1].strip(), lines
+    proc.kill()
+    raise AssertionError(f"server {name} did not start: {lines}")
+
+
+@pytest.fixture
+def pick_place_servers(tmp_path):
+    arm_actions = f"""
+[[action]]
+name = "grasp_object"
+primitive_task = "grasp"
+argv = ["{{python}}", "{ACT}", "--status-seq", "error,success", "--state", "{tmp_path / "n"}", "--cost", "{{force}}"]
+status_from = "both"
+[action.parameters]
+force = {{ type = "float", min = 0, max = 1 }}
+
+[[action]]
+name = "go_home"
+argv = ["{{python}}", "{ACT}"]
+"""
+    vision_actions = f"""
+[[action]]
+name = "locate_blob"
+argv = ["{{python}}", "{ACT}", "--events", "object_seen", "--status", "success"]
+status_from = "json_lines"
+"""
+    arm, arm_url, _ = start_server(tmp_path, "arm", arm_actions)
+    vis, vis_url, _ = start_server(tmp_path, "vision", vision_actions)
+    loc = tmp_path / "LOC.toml"
+    loc.write_text(
+        f'[servers.arm]\nurl = "{arm_url}"\ntoken = "{TOKEN}"\n'
+        f'[servers.vision]\nurl = "{vis_url}"\ntoken = "{TOKEN}"\n'
+        '[actions]\ngrasp_object = "arm"\ngo_home = "arm"\nlocate_blob = "vision"\n',
+        encoding="utf-8",
+    )
+    yield loc
+    for p in (arm, vis):
+        p.send_signal(signal.SIGKILL)
+        p.wait(10)
+        p.stdout.close()
+
+
+def test_run_reaches_goal_through_recovery_and_replays(pick_place_servers):
+    out = rtm(
+        "run",
+        str(EXEC / "pick_place.json"),
+        "--locations",
+        str(pick_place_servers),
+        "--json",
+        "--markings",
+        "--seed",
+        "3",
+    )
+    assert out.returncode == 0, out.stderr
+    records = records_from_json_lines(out.stdout)
+    assert records[0].type == "run_started" and records[0].seed == 3
+    assert records[-1].type == "run_finished" and records[-1].reason == "goal"
+    fired = [r.transition for r in records if r.type == "fired"]
+    assert fired == [
+        "t_start",
+        "t_located",
+        "t_grasp_error",
+        "t_homed",
+        "t_start",
+        "t_located",
+        "t_grasped",
+    ]
+    grasp = [r for r in records if r.type == "action_finished" and r.action == "grasp_object"]
+    assert [(g.status, g.cost) for g in grasp] == [("error", 0.5), ("success", 0.5)]
+    doc = load_net_file(EXEC / "pick_place.json")
+    replayed = dict(replay_markings(doc, records))
+    for r in records:
+        if r.type == "fired":
+            assert replayed[r.seq] == Marking(r.marking_after)
+    assert replayed[records[-1].seq] == Marking(records[-1].marking) == Marking({"done": 1})
+
+
+def test_human_output_without_json(pick_place_servers):
+    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(pick_place_servers))
+    assert out.returncode == 0, out.stderr
+    assert "run_finished" in out.stdout and "reason=goal" in out.stdout
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(out.stdout.splitlines()[0])
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_unreachable_server_exits_4_naming_it(tmp_path):
+    port = free_port()
+    loc = tmp_path / "LOC.toml"
+    loc.write_text(
+        f'[servers.vision]\nurl = "ws://127.0.0.1:{port}"\ntoken = "x"\n'
+        f'[servers.arm]\nurl = "ws://127.0.0.1:{port}"\ntoken = "x"\n'
+        '[actions]\ngrasp_object = "arm"\ngo_home = "arm"\nlocate_blob = "vision"\n'
+    )
+    out = rtm(
+        "run", str(EXEC / "pick_place.json"), "--locations", str(loc), "--connect-timeout", "2"
+    )
+    assert out.returncode == 4
+    assert f"task server 'arm' at ws://127.0.0.1:{port}: cannot connect" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_wrong_token_exits_4(tmp_path):
+    proc, url, _ = start_server(
+        tmp_path, "vision", '[[action]]\nname = "locate_blob"\nargv = ["true"]\n'
+    )
+    try:
+        loc = tmp_path / "LOC.toml"
+        loc.write_text(
+            f'[servers.vision]\nurl = "{url}"\ntoken = "wrong-token"\n[actions]\nscan_fast = "vision"\nscan_slow = "vision"\n'
+        )
+        out = rtm("run", str(EXEC / "conflict.json"), "--locations", str(loc))
+    finally:
+        proc.kill()
+        proc.wait(10)
+        proc.stdout.close()
+    assert out.returncode == 4 and "unauthorized: wrong token" in out.stderr
+
+
+def test_bad_inputs_exit_2(tmp_path):
+    loc = tmp_path / "LOC.toml"
+    loc.write_text(
+        '[servers.arm]\nurl = "ws://127.0.0.1:1"\ntoken = "x"\n[actions]\ngrasp_object = "arm"\n'
+    )
+    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(loc))
+    assert out.returncode == 2
+    assert (
+        "primitive task locate action locate_blob: no task server for it in the location file"
+        in out.stderr
+    )
+    out = rtm("run", str(tmp_path / "missing.json"), "--locations", str(loc))
+    assert out.returncode == 2 and "no such file" in out.stderr
+    bad_loc = tmp_path / "bad.toml"
+    bad_loc.write_text("[servers.arm]\nurl = 3\n")
+    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(bad_loc))
+    assert out.returncode == 2 and "servers.arm.url: must be a ws://" in out.stderr
+    race = tmp_path / "race.json"
+    race.write_text(
+        json.dumps(
+            {
+                "net": {
+                    "places": [{"id": "p", "initial_tokens": 1}, {"id": "a"}, {"id": "b"}],
+                    "transitions": [{"id": "ta"}, {"id": "tb"}],
+                    "arcs": [
+                        {"source": "p", "target": "ta"},
+                        {"source": "p", "target": "tb"},
+                        {"source": "ta", "target": "a"},
+                        {"source": "tb", "target": "b"},
+                    ],
+                }
+            }
+        )
+    )
+    empty_loc = tmp_path / "empty.toml"
+    empty_loc.write_text("")
+    out = rtm("run", str(race), "--locations", str(empty_loc))
+    assert out.returncode == 2 and "transitions ta, tb: conflict on place p" in out.stderr
+    out = rtm("run", str(race), "--locations", str(empty_loc), "--accept-priority", "--json")
+    assert out.returncode == 0
+    assert [r.transition for r in records_from_json_lines(out.stdout) if r.type == "fired"] == [
+        "ta"
+    ]
+    assert "Traceback" not in out.stderr
+
+
+def test_max_firings_exits_3(tmp_path):
+    loop = tmp_path / "loop.json"
+    loop.write_text(
+        json.dumps(
+            {
+                "net": {
+                    "places": [{"id": "p", "initial_tokens": 1}],
+                    "transitions": [{"id": "t"}],
+                    "arcs": [{"source": "p", "target": "t"}, {"source": "t", "target": "p"}],
+                }
+            }
+        )
+    )
+    empty_loc = tmp_path / "empty.toml"
+    empty_loc.write_text("")
+    out = rtm("run", str(loop), "--locations", str(empty_loc), "--max-firings", "10", "--json")
+    assert out.returncode == 3 and "limit" in out.stderr
+    assert records_from_json_lines(out.stdout)[-1].firings == 10
+
+
+def test_task_server_generates_and_prints_a_token_once(tmp_path):
+    cfg = tmp_path / "t.toml"
+    cfg.write_text('[server]\nname = "x"\n[[action]]\nname = "noop"\nargv = ["true"]\n')
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "backend.cli", "task-server", "--config", str(cfg), "--port", "0"],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        first = proc.stdout.readline()
+        second = proc.stdout.readline()
+    finally:
+        proc.kill()
+        proc.wait(10)
+        proc.stdout.close()
+    assert first.startswith("token: ") and len(first.split()[1]) >= 24
+    assert " listening on ws://127.0.0.1:" in second
