@@ -11,7 +11,8 @@ section VII).
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import Annotated
+from functools import cached_property
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -101,17 +102,27 @@ class PetriNet(_Model):
         check_structure(self)
         return self
 
+    @cached_property
+    def _index(self) -> _NetIndex:
+        return _NetIndex(self)
+
+    def model_copy(self, *, update: dict[str, Any] | None = None, deep: bool = False) -> PetriNet:
+        """Copy without the lookup tables, which ``update`` may have made stale."""
+        copy = super().model_copy(update=update, deep=deep)
+        copy.__dict__.pop("_index", None)
+        return copy
+
     def place(self, place_id: str) -> Place:
-        for p in self.places:
-            if p.id == place_id:
-                return p
-        raise NetError(place_id, "no such place")
+        try:
+            return self._index.places[place_id]
+        except KeyError:
+            raise NetError(place_id, "no such place") from None
 
     def transition(self, transition_id: str) -> Transition:
-        for t in self.transitions:
-            if t.id == transition_id:
-                return t
-        raise NetError(transition_id, "no such transition")
+        try:
+            return self._index.transitions[transition_id]
+        except KeyError:
+            raise NetError(transition_id, "no such transition") from None
 
     @property
     def place_ids(self) -> tuple[str, ...]:
@@ -126,26 +137,37 @@ class PetriNet(_Model):
 
     def preset(self, transition_id: str) -> dict[str, int]:
         """Input places of a transition with their (normal) arc weights."""
-        return {
-            a.source: a.weight
-            for a in self.arcs
-            if a.target == transition_id and a.kind is ArcKind.NORMAL
-        }
+        return dict(self._index.preset.get(transition_id, {}))
 
     def postset(self, transition_id: str) -> dict[str, int]:
-        return {a.target: a.weight for a in self.arcs if a.source == transition_id}
+        return dict(self._index.postset.get(transition_id, {}))
 
     def inhibitors(self, transition_id: str) -> dict[str, int]:
-        return {
-            a.source: a.weight
-            for a in self.arcs
-            if a.target == transition_id and a.kind is ArcKind.INHIBITOR
-        }
+        return dict(self._index.inhibitors.get(transition_id, {}))
 
     def output_transitions(self, place_id: str) -> tuple[str, ...]:
-        return tuple(
-            a.target for a in self.arcs if a.source == place_id and a.kind is ArcKind.NORMAL
-        )
+        return self._index.outputs.get(place_id, ())
+
+
+class _NetIndex:
+    """Lookup tables of a (frozen) net, built once on first use."""
+
+    def __init__(self, net: PetriNet) -> None:
+        self.places = {p.id: p for p in net.places}
+        self.transitions = {t.id: t for t in net.transitions}
+        self.preset: dict[str, dict[str, int]] = {}
+        self.postset: dict[str, dict[str, int]] = {}
+        self.inhibitors: dict[str, dict[str, int]] = {}
+        outputs: dict[str, list[str]] = {}
+        for a in net.arcs:
+            if a.source in self.places:
+                table = self.inhibitors if a.kind is ArcKind.INHIBITOR else self.preset
+                table.setdefault(a.target, {})[a.source] = a.weight
+                if a.kind is ArcKind.NORMAL:
+                    outputs.setdefault(a.source, []).append(a.target)
+            else:
+                self.postset.setdefault(a.source, {})[a.target] = a.weight
+        self.outputs = {p: tuple(ts) for p, ts in outputs.items()}
 
 
 def check_structure(net: PetriNet) -> None:

@@ -126,3 +126,11 @@ def test_state_equation_on_the_incidence_matrix() -> None:
     sigma[cn.transition_index["u"]] = 1
     end = cn.m0 + cn.incidence @ sigma
     assert cn.marking_from_vector(end) == Marking({"c": 3})
+
+
+def test_lookup_tables_follow_a_copy_with_changes() -> None:
+    net = _chain()
+    assert net.preset("t") == {"a": 2}
+    changed = net.model_copy(update={"arcs": (Arc(source="a", target="t", weight=1),)})
+    assert changed.preset("t") == {"a": 1}
+    assert net.preset("t") == {"a": 2}
