@@ -1,0 +1,76 @@
+// The run websocket with automatic reconnection. It reconnects with
+// ?after=<last seq applied> so the server sends exactly the missed records
+// (the reducer drops any doubles), backs off 0.25 s .. 4 s, and reports its
+// status ('connecting' | 'open' | 'closed') for the connection indicator.
+
+export class RunSocket {
+  /**
+   * @param {object} o
+   * @param {string} o.url websocket URL without the query (ws://host/ws/runs/ID)
+   * @param {() => number} o.lastSeq the seq of the last record applied (-1 for none)
+   * @param {(msg: object) => void} o.onMessage
+   * @param {(status: string) => void} o.onStatus
+   */
+  constructor({ url, lastSeq, onMessage, onStatus, WebSocketImpl = globalThis.WebSocket }) {
+    this.url = url;
+    this.lastSeq = lastSeq;
+    this.onMessage = onMessage;
+    this.onStatus = onStatus;
+    this.WS = WebSocketImpl;
+    this.ws = null;
+    this.closed = false;
+    this.delay = 250;
+    this.timer = null;
+    this.reconnects = 0;
+    this.connect();
+  }
+
+  connect() {
+    if (this.closed) return;
+    this.onStatus('connecting');
+    const seq = this.lastSeq();
+    const ws = new this.WS(seq >= 0 ? `${this.url}?after=${seq}` : this.url);
+    this.ws = ws;
+    ws.onopen = () => {
+      this.delay = 250;
+      this.onStatus('open');
+    };
+    ws.onmessage = (ev) => {
+      let msg;
+      try {
+        msg = JSON.parse(ev.data);
+      } catch {
+        return; // not ours
+      }
+      this.onMessage(msg);
+    };
+    ws.onclose = () => {
+      if (this.ws !== ws) return;
+      this.ws = null;
+      if (this.closed) {
+        this.onStatus('closed');
+        return;
+      }
+      this.onStatus('connecting');
+      this.reconnects += 1;
+      this.timer = setTimeout(() => this.connect(), this.delay);
+      this.delay = Math.min(4000, this.delay * 2);
+    };
+    ws.onerror = () => {
+      // onclose follows and schedules the reconnect
+    };
+  }
+
+  close() {
+    this.closed = true;
+    clearTimeout(this.timer);
+    if (this.ws) this.ws.close();
+    else this.onStatus('closed');
+  }
+}
+
+/** ws:// or wss:// URL of a path on the page's origin (or on an explicit http base). */
+export function wsUrl(path, base = '') {
+  const origin = base || globalThis.location.origin;
+  return origin.replace(/^http/, 'ws') + path;
+}

@@ -1,0 +1,337 @@
+// SVG renderer of the net. It only reads: the visible graph (core/fold.js),
+// the document (names, roles, weights) and a marking to show. Elements are
+// kept by id so that one command redraws only what it changed, a drag moves
+// only the dragged nodes and their arcs, and a marking update touches only
+// the places whose count changed (the 200 updates/s of the monitor).
+//
+// Contract for tests: every place and transition is an SVG <g> with data-id,
+// data-kind ('place' | 'transition') and, for places, data-tokens.
+
+import { arcPolyline, PLACE_RADIUS, TRANSITION_H, TRANSITION_W } from '../core/geometry.js';
+import { findPlace, findTransition } from '../core/model.js';
+
+const NS = 'http://www.w3.org/2000/svg';
+
+function el(name, attrs = {}, parent = null) {
+  const e = document.createElementNS(NS, name);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+  if (parent) parent.appendChild(e);
+  return e;
+}
+
+// Dot positions for 1..4 tokens inside a place (more are written as a number).
+const DOTS = [[], [[0, 0]], [[-5, 0], [5, 0]], [[-5, 4], [5, 4], [0, -5]], [[-5, -5], [5, -5], [-5, 5], [5, 5]]];
+
+export class Renderer {
+  /** @param {SVGSVGElement} svg */
+  constructor(svg) {
+    this.svg = svg;
+    svg.innerHTML = '';
+    const defs = el('defs', {}, svg);
+    const arrow = el('marker', { id: 'm-arrow', viewBox: '0 0 10 10', refX: '10', refY: '5', markerWidth: '8', markerHeight: '8', orient: 'auto-start-reverse' }, defs);
+    el('path', { d: 'M0 0 L10 5 L0 10 z', class: 'arrowhead' }, arrow);
+    const inhib = el('marker', { id: 'm-inhibit', viewBox: '0 0 10 10', refX: '9', refY: '5', markerWidth: '8', markerHeight: '8' }, defs);
+    el('circle', { cx: '5', cy: '5', r: '4', class: 'inhibit-head' }, inhib);
+    const grid = el('pattern', { id: 'm-grid', width: '20', height: '20', patternUnits: 'userSpaceOnUse' }, defs);
+    el('circle', { cx: '0.5', cy: '0.5', r: '0.7', class: 'grid-dot' }, grid);
+    this.background = el('rect', { class: 'background', x: '-100000', y: '-100000', width: '200000', height: '200000' }, svg);
+    this.viewport = el('g', { class: 'viewport' }, svg);
+    this.gridRect = el('rect', { class: 'grid', x: '-50000', y: '-50000', width: '100000', height: '100000', fill: 'url(#m-grid)' }, this.viewport);
+    this.arcLayer = el('g', { class: 'arcs' }, this.viewport);
+    this.nodeLayer = el('g', { class: 'nodes' }, this.viewport);
+    this.overlay = el('g', { class: 'overlay' }, this.viewport);
+    this.handleLayer = el('g', { class: 'handles' }, this.viewport);
+    this.ghost = el('path', { class: 'ghost' }, this.viewport);
+    this.band = el('rect', { class: 'band', width: 0, height: 0 }, this.viewport);
+    this.band.style.display = 'none';
+    this.nodes = new Map(); // id -> {g, kind, x, y, tokensG, label}
+    this.arcs = new Map(); // id -> {g, line, hit, label, arc}
+    this.arcsByNode = new Map();
+    this.tokens = new Map();
+    this.doc = null;
+    this.graph = null;
+    this.marking = null;
+  }
+
+  setView(view) {
+    this.viewport.setAttribute('transform', `matrix(${view.k} 0 0 ${view.k} ${view.x} ${view.y})`);
+  }
+
+  setGrid(on) {
+    this.gridRect.style.display = on ? '' : 'none';
+  }
+
+  /** Draw everything anew (open, import, undo of a big edit, fold). */
+  render(doc, graph, marking = null) {
+    this.doc = doc;
+    this.graph = graph;
+    this.marking = marking;
+    this.arcLayer.textContent = '';
+    this.nodeLayer.textContent = '';
+    this.nodes.clear();
+    this.arcs.clear();
+    this.arcsByNode.clear();
+    this.tokens.clear();
+    const nodeFrag = document.createDocumentFragment();
+    for (const n of graph.nodes) nodeFrag.appendChild(this.makeNode(n));
+    this.nodeLayer.appendChild(nodeFrag);
+    const arcFrag = document.createDocumentFragment();
+    for (const a of graph.arcs) arcFrag.appendChild(this.makeArc(a));
+    this.arcLayer.appendChild(arcFrag);
+  }
+
+  tokensOf(id) {
+    if (this.marking && id in this.marking) return this.marking[id];
+    return findPlace(this.doc, id)?.initial_tokens ?? 0;
+  }
+
+  makeNode(n) {
+    const g = document.createElementNS(NS, 'g');
+    g.setAttribute('data-id', n.id);
+    g.setAttribute('transform', `translate(${n.x} ${n.y})`);
+    let label = n.id;
+    if (n.kind === 'place') {
+      const p = findPlace(this.doc, n.id);
+      g.setAttribute('class', `node place role-${p.role}`);
+      g.setAttribute('data-kind', 'place');
+      el('circle', { r: PLACE_RADIUS, class: 'shape' }, g);
+      if (p.role === 'control') el('circle', { r: PLACE_RADIUS - 4, class: 'control-ring' }, g);
+      if (p.capacity !== null) el('text', { class: 'capacity', x: PLACE_RADIUS - 2, y: -PLACE_RADIUS + 2 }, g).textContent = `≤${p.capacity}`;
+      label = p.name || p.id;
+    } else if (n.kind === 'transition') {
+      const t = findTransition(this.doc, n.id);
+      const timing = this.doc.timing.transitions[n.id];
+      const immediate = timing?.kind === 'immediate';
+      g.setAttribute('class', `node transition${immediate ? ' immediate' : ''}`);
+      g.setAttribute('data-kind', 'transition');
+      const w = immediate ? 4 : TRANSITION_W;
+      el('rect', { x: -w / 2, y: -TRANSITION_H / 2, width: w, height: TRANSITION_H, class: 'shape' }, g);
+      el('rect', { x: -10, y: -TRANSITION_H / 2 - 2, width: 20, height: TRANSITION_H + 4, class: 'hit' }, g);
+      if (this.doc.interpretation.conditions[n.id])
+        el('text', { class: 'condition', y: -TRANSITION_H / 2 - 6 }, g).textContent = this.doc.interpretation.conditions[n.id];
+      label = t.name || t.id;
+    } else {
+      g.setAttribute('class', 'node macro');
+      g.setAttribute('data-kind', 'macro');
+      el('circle', { r: PLACE_RADIUS + 4, class: 'shape outer' }, g);
+      el('circle', { r: PLACE_RADIUS, class: 'shape' }, g);
+      label = `macro: ${n.members.length} nodes`;
+    }
+    const text = el('text', { class: 'label', y: n.kind === 'transition' ? TRANSITION_H / 2 + 14 : PLACE_RADIUS + 14 }, g);
+    text.textContent = label;
+    const rec = { g, kind: n.kind, x: n.x, y: n.y, tokensG: null };
+    this.nodes.set(n.id, rec);
+    if (n.kind === 'place') {
+      rec.tokensG = el('g', { class: 'tokens' }, g);
+      this.drawTokens(n.id, this.tokensOf(n.id));
+    }
+    return g;
+  }
+
+  drawTokens(id, n) {
+    const rec = this.nodes.get(id);
+    if (!rec || !rec.tokensG) return;
+    if (this.tokens.get(id) === n) return;
+    this.tokens.set(id, n);
+    rec.g.setAttribute('data-tokens', String(n));
+    const tg = rec.tokensG;
+    tg.textContent = '';
+    if (n === 'omega') {
+      el('text', { class: 'token-count omega', y: 5 }, tg).textContent = 'ω';
+    } else if (n >= 1 && n <= 4) {
+      for (const [dx, dy] of DOTS[n]) el('circle', { cx: dx, cy: dy, r: 3.2, class: 'token' }, tg);
+    } else if (n > 4) {
+      el('text', { class: 'token-count', y: 5 }, tg).textContent = String(n);
+    }
+  }
+
+  makeArc(a) {
+    const g = document.createElementNS(NS, 'g');
+    g.setAttribute('data-id', a.id);
+    g.setAttribute('data-kind', 'arc');
+    g.setAttribute('class', `arc ${a.kind}${a.folded ? ' folded' : ''}`);
+    const hit = el('path', { class: 'hit' }, g);
+    const line = el('path', { class: 'line', 'marker-end': a.kind === 'inhibitor' ? 'url(#m-inhibit)' : 'url(#m-arrow)' }, g);
+    const label = el('text', { class: 'weight' }, g);
+    const rec = { g, hit, line, label, arc: a, handles: null };
+    this.arcs.set(a.id, rec);
+    for (const end of [a.source, a.target]) {
+      if (!this.arcsByNode.has(end)) this.arcsByNode.set(end, new Set());
+      this.arcsByNode.get(end).add(a.id);
+    }
+    this.layoutArc(rec);
+    return g;
+  }
+
+  waypointsOf(arcId) {
+    return this.doc.layout.arcs[arcId] ?? [];
+  }
+
+  layoutArc(rec, override = null) {
+    const a = rec.arc;
+    const s = this.nodes.get(a.source);
+    const t = this.nodes.get(a.target);
+    if (!s || !t) return;
+    const kindOf = (r) => (r.kind === 'transition' ? 'transition' : 'place');
+    const wps = override ?? (a.folded ? [] : this.waypointsOf(a.id));
+    const pts = arcPolyline(kindOf(s), s, kindOf(t), t, wps);
+    const d = pts.map((p, i) => `${i ? 'L' : 'M'}${p.x.toFixed(1)} ${p.y.toFixed(1)}`).join(' ');
+    rec.line.setAttribute('d', d);
+    rec.hit.setAttribute('d', d);
+    rec.points = pts;
+    if (a.weight > 1) {
+      const mid = pts[Math.floor((pts.length - 1) / 2)];
+      const next = pts[Math.floor((pts.length - 1) / 2) + 1];
+      rec.label.setAttribute('x', ((mid.x + next.x) / 2 + 6).toFixed(1));
+      rec.label.setAttribute('y', ((mid.y + next.y) / 2 - 6).toFixed(1));
+      rec.label.textContent = String(a.weight);
+    } else rec.label.textContent = '';
+  }
+
+  /** Redraw the given elements after a command (ids of nodes and arcs; '*' = all). */
+  update(doc, graph, changed) {
+    this.doc = doc;
+    if (changed.has('*') || graph.nodes.length !== this.graph?.nodes.length || graph.arcs.length !== this.graph?.arcs.length) {
+      this.render(doc, graph, this.marking);
+      return;
+    }
+    const nodeIds = new Set(graph.nodes.map((n) => n.id));
+    const arcIds = new Set(graph.arcs.map((a) => a.id));
+    for (const id of this.nodes.keys()) if (!nodeIds.has(id)) return this.render(doc, graph, this.marking);
+    for (const id of this.arcs.keys()) if (!arcIds.has(id)) return this.render(doc, graph, this.marking);
+    this.graph = graph;
+    const byId = new Map(graph.nodes.map((n) => [n.id, n]));
+    const arcById = new Map(graph.arcs.map((a) => [a.id, a]));
+    const touchedArcs = new Set();
+    for (const id of changed) {
+      const n = byId.get(id);
+      if (n) {
+        const old = this.nodes.get(id);
+        const cls = old.g.getAttribute('class');
+        const fresh = this.makeNode(n);
+        for (const c of ['selected', 'enabled', 'highlight', 'running', 'breakpoint', 'conflict'])
+          if (cls.split(' ').includes(c)) fresh.classList.add(c);
+        old.g.replaceWith(fresh);
+        for (const a of this.arcsByNode.get(id) ?? []) touchedArcs.add(a);
+      }
+      if (arcById.has(id)) touchedArcs.add(id);
+    }
+    for (const id of touchedArcs) {
+      const rec = this.arcs.get(id);
+      if (!rec) continue;
+      const a = arcById.get(id);
+      const kindChanged = a.kind !== rec.arc.kind;
+      rec.arc = a;
+      if (kindChanged) rec.line.setAttribute('marker-end', a.kind === 'inhibitor' ? 'url(#m-inhibit)' : 'url(#m-arrow)');
+      rec.g.setAttribute('class', `arc ${a.kind}${a.folded ? ' folded' : ''}${rec.g.classList.contains('selected') ? ' selected' : ''}`);
+      this.layoutArc(rec);
+    }
+  }
+
+  /** Drag preview: move nodes by (dx, dy) without touching the document. */
+  previewMove(ids, origins, dx, dy) {
+    const arcs = new Set();
+    for (const id of ids) {
+      const rec = this.nodes.get(id);
+      if (!rec) continue;
+      const o = origins.get(id);
+      rec.x = o.x + dx;
+      rec.y = o.y + dy;
+      rec.g.setAttribute('transform', `translate(${rec.x} ${rec.y})`);
+      for (const a of this.arcsByNode.get(id) ?? []) arcs.add(a);
+    }
+    const moved = new Set(ids);
+    for (const id of arcs) {
+      const rec = this.arcs.get(id);
+      const wps = this.waypointsOf(id);
+      const both = moved.has(rec.arc.source) && moved.has(rec.arc.target);
+      this.layoutArc(rec, both ? wps.map((p) => ({ x: p.x + dx, y: p.y + dy })) : null);
+    }
+  }
+
+  previewWaypoints(arcId, points) {
+    const rec = this.arcs.get(arcId);
+    if (rec) this.layoutArc(rec, points);
+  }
+
+  /** Show a marking (monitor, witness replay); null = the document's initial marking. */
+  setMarking(marking) {
+    this.marking = marking;
+    for (const [id, rec] of this.nodes) if (rec.kind === 'place') this.drawTokens(id, this.tokensOf(id));
+  }
+
+  /** Apply only the places whose count differs (fast path for live updates). */
+  patchMarking(marking) {
+    this.marking = marking;
+    for (const [id, n] of Object.entries(marking)) if (this.tokens.get(id) !== n) this.drawTokens(id, n);
+  }
+
+  /** Set class `cls` on exactly the elements in ids (nodes and arcs). */
+  markSet(cls, ids) {
+    const want = ids instanceof Set ? ids : new Set(ids);
+    for (const e of this.svg.querySelectorAll(`.${cls}`)) if (!want.has(e.getAttribute('data-id'))) e.classList.remove(cls);
+    for (const id of want) {
+      const rec = this.nodes.get(id) ?? this.arcs.get(id);
+      if (rec) rec.g.classList.add(cls);
+    }
+  }
+
+  flash(ids, cls = 'firing', ms = 350) {
+    for (const id of ids) {
+      const rec = this.nodes.get(id);
+      if (!rec) continue;
+      rec.g.classList.add(cls);
+      setTimeout(() => rec.g.classList.remove(cls), ms);
+      for (const a of this.arcsByNode.get(id) ?? []) {
+        const ar = this.arcs.get(a);
+        ar.g.classList.add(cls);
+        setTimeout(() => ar.g.classList.remove(cls), ms);
+      }
+    }
+  }
+
+  /** Small text badges next to nodes ({id: text}), e.g. the running action and its task server. */
+  setBadges(badges) {
+    this.overlay.textContent = '';
+    for (const [id, text] of Object.entries(badges)) {
+      const rec = this.nodes.get(id);
+      if (!rec) continue;
+      const t = el('text', { class: 'badge', x: rec.x + PLACE_RADIUS + 4, y: rec.y - PLACE_RADIUS }, this.overlay);
+      t.textContent = text;
+    }
+  }
+
+  /** Arc waypoint handles of one selected arc (or none). */
+  showHandles(arcId) {
+    this.handleLayer.textContent = '';
+    if (!arcId) return;
+    const rec = this.arcs.get(arcId);
+    if (!rec) return;
+    this.waypointsOf(arcId).forEach((p, i) => {
+      el('circle', { class: 'handle', cx: p.x, cy: p.y, r: 5, 'data-arc': arcId, 'data-index': i }, this.handleLayer);
+    });
+  }
+
+  /** The line drawn while an arc is being created (null hides it). */
+  setGhost(points) {
+    if (!points) this.ghost.setAttribute('d', '');
+    else this.ghost.setAttribute('d', points.map((p, i) => `${i ? 'L' : 'M'}${p.x} ${p.y}`).join(' '));
+  }
+
+  /** The rubber band rectangle (null hides it). */
+  setBand(r) {
+    if (!r) {
+      this.band.style.display = 'none';
+      return;
+    }
+    this.band.style.display = '';
+    this.band.setAttribute('x', r.minX);
+    this.band.setAttribute('y', r.minY);
+    this.band.setAttribute('width', r.maxX - r.minX);
+    this.band.setAttribute('height', r.maxY - r.minY);
+  }
+
+  nodeAt(id) {
+    return this.nodes.get(id) ?? null;
+  }
+}

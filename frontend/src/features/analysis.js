@@ -1,0 +1,351 @@
+// The analyses from the editor: a job per run with progress and cancel;
+// the qualitative report with its witnesses replayed on the canvas
+// (deadlock trace, non-reversibility path, a non-exclusive conflict with its
+// event assignment); the coverability tree drawn as a tree, a click on a
+// node showing its marking on the net and the omega places marked; the
+// quantitative results (task strings with R, C and J, the optimal one
+// highlighted), distributions and learning curves as SVG charts.
+
+import { replayTrace } from '../core/replay.js';
+import { h } from '../editor/dom.js';
+import { lineChart } from './chart_view.js';
+
+const NS = 'http://www.w3.org/2000/svg';
+const KINDS = ['qualitative', 'coverability', 'evaluate', 'gspn', 'reliability', 'learn'];
+
+const yesNo = (v) => (v === true ? 'yes' : v === false ? 'no' : v === null || v === undefined ? 'unknown' : String(v));
+
+export class AnalysisPanel {
+  constructor(app, root) {
+    this.app = app;
+    this.root = root;
+    this.job = null;
+    this.result = null;
+    this.decor = { highlight: [], conflict: [], omega: [], marking: null };
+    this.build();
+  }
+
+  build() {
+    this.kind = h('select', { testid: 'analysis-kind' }, KINDS.map((k) => h('option', { value: k }, k)));
+    this.progress = h('span', { class: 'progress', testid: 'analysis-progress' });
+    this.cancelBtn = h('button', { type: 'button', testid: 'btn-cancel-analysis', disabled: true, onclick: () => this.cancel() }, 'Cancel');
+    this.out = h('div', { class: 'analysis-result', testid: 'analysis-result' });
+    this.root.append(h('div', { class: 'analysis-bar' }, this.kind, this.progress, this.cancelBtn), this.out);
+    this.app.$('btn-analyze').addEventListener('click', () => this.start(this.kind.value).catch((e) => this.app.notify(e)));
+  }
+
+  clear() {
+    this.result = null;
+    this.out.textContent = '';
+    this.progress.textContent = '';
+    this.decorate({});
+  }
+
+  /** Canvas decoration of the current witness / tree node; re-applied after every redraw. */
+  decorate({ highlight = [], conflict = [], omega = [], marking = null }) {
+    this.decor = { highlight, conflict, omega, marking };
+    this.redecorate();
+  }
+
+  redecorate() {
+    const r = this.app.renderer;
+    r.markSet('highlight', this.decor.highlight);
+    r.markSet('conflict', this.decor.conflict);
+    r.markSet('omega', this.decor.omega);
+    if (this.app.mode === 'edit') r.setMarking(this.decor.marking);
+  }
+
+  async start(kind) {
+    const app = this.app;
+    if (this.job) return;
+    if (!(await app.ensureSaved())) return;
+    this.clear();
+    app.$('btn-analyze').disabled = true;
+    this.cancelBtn.disabled = false;
+    this.progress.textContent = `${kind}: queued`;
+    try {
+      const { job_id: jobId } = await app.api.startJob(app.netId, kind, {});
+      this.job = jobId;
+      const job = await app.api.waitJob(jobId, {
+        onProgress: (j) => {
+          const p = j.progress ?? {};
+          this.progress.textContent = `${kind}: ${j.state}${p.stage ? ` · ${p.stage}` : ''}${p.count ? ` · ${p.count}` : ''}`;
+        },
+      });
+      if (job.state === 'done') {
+        this.progress.textContent = `${kind}: done`;
+        this.show(kind, job.result);
+      } else if (job.state === 'failed') {
+        this.progress.textContent = `${kind}: failed`;
+        app.notify(job.error?.message ?? 'analysis failed');
+      } else this.progress.textContent = `${kind}: ${job.state}`;
+    } finally {
+      this.job = null;
+      app.$('btn-analyze').disabled = false;
+      this.cancelBtn.disabled = true;
+    }
+  }
+
+  async cancel() {
+    if (!this.job) return;
+    try {
+      await this.app.api.cancelJob(this.job);
+      this.progress.textContent = 'cancelling…';
+    } catch (err) {
+      this.app.notify(err);
+    }
+  }
+
+  show(kind, result) {
+    this.result = { kind, result };
+    this.out.textContent = '';
+    if (kind === 'qualitative') this.showQualitative(result);
+    else if (kind === 'coverability') this.showTree(result);
+    else if (kind === 'evaluate') this.showEvaluation(result);
+    else if (kind === 'learn') this.showLearning(result);
+    else this.showDistribution(kind, result);
+  }
+
+  // ---- qualitative -----------------------------------------------------
+
+  showQualitative(r) {
+    const figures = [
+      ['bounded', yesNo(r.bounded)],
+      ['safe', yesNo(r.safe)],
+      ['live', yesNo(r.live)],
+      ['reversible', yesNo(r.reversible)],
+      ['reachable markings', r.reachable_markings ?? '—'],
+      ['deadlock markings', r.deadlock_markings ?? '—'],
+      ['home markings', r.home_markings ?? '—'],
+      ['coverability nodes', r.coverability_nodes ?? '—'],
+      ['max tokens in a marking', r.max_tokens_in_marking ?? '—'],
+      ['omega places', (r.omega_places ?? []).join(', ') || 'none'],
+      ['P-semiflows', (r.p_semiflows ?? []).length],
+      ['T-semiflows', (r.t_semiflows ?? []).length],
+    ];
+    const dead = Object.entries(r.transition_liveness ?? {}).filter(([, v]) => v === 'dead').map(([t]) => t);
+    this.out.append(
+      h('h4', {}, 'Qualitative report', r.partial ? ' (partial)' : ''),
+      h('table', { class: 'figures', testid: 'qualitative-figures' }, figures.map(([k, v]) => h('tr', { 'data-figure': k }, h('th', {}, k), h('td', {}, String(v))))),
+      dead.length ? h('p', {}, `dead transitions: ${dead.join(', ')}`) : null,
+      r.deadlock_trace ? this.witness('Deadlock trace', r.deadlock_trace, 'deadlock') : null,
+      r.reversibility_counterexample ? this.witness('Non-reversibility path (no way back to m0 from its end)', r.reversibility_counterexample, 'reversibility') : null,
+      this.conflicts(r.conflicts ?? []),
+      (r.notes ?? []).length ? h('ul', { class: 'notes' }, r.notes.map((n) => h('li', {}, n))) : null,
+    );
+    this.decorate({ omega: r.omega_places ?? [] });
+  }
+
+  /** A stepper replaying a trace on the canvas: step i shows the marking after i firings. */
+  witness(title, trace, name) {
+    const { markings, error } = replayTrace(this.app.doc, trace);
+    let i = 0;
+    const label = h('span', { testid: `witness-${name}-step` });
+    const show = () => {
+      label.textContent = `step ${i} / ${trace.length}${i ? `: fired ${trace[i - 1]}` : ' (m0)'}`;
+      this.decorate({ highlight: i ? [trace[i - 1]] : [], marking: markings[Math.min(i, markings.length - 1)], omega: this.result?.result?.omega_places ?? [] });
+    };
+    return h(
+      'div',
+      { class: 'witness', testid: `witness-${name}` },
+      h('h4', {}, `${title}: ${trace.length ? trace.join(' → ') : '(empty: m0 itself)'}`),
+      error ? h('p', { class: 'warning' }, `cannot replay on the current net: ${error}`) : null,
+      h('button', { type: 'button', testid: `witness-${name}-replay`, onclick: () => { i = 0; show(); } }, 'replay'),
+      h('button', { type: 'button', testid: `witness-${name}-prev`, onclick: () => { i = Math.max(0, i - 1); show(); } }, '◀'),
+      h('button', { type: 'button', testid: `witness-${name}-next`, onclick: () => { i = Math.min(markings.length - 1, i + 1); show(); } }, '▶'),
+      h('button', { type: 'button', onclick: () => this.decorate({ omega: this.result?.result?.omega_places ?? [] }) }, 'clear'),
+      label,
+    );
+  }
+
+  conflicts(list) {
+    if (!list.length) return h('p', {}, 'no structural conflicts');
+    return h(
+      'div',
+      { class: 'conflicts' },
+      h('h4', {}, 'Conflicts (paper II.A: at most one condition of a conflict set true at a time)'),
+      h(
+        'ul',
+        { testid: 'conflict-list' },
+        list.map((c) => {
+          const detail = c.witness
+            ? ` — ${c.witness.transitions.join(' and ')} both enabled when ${Object.entries(c.witness.events).map(([e, v]) => `${e}=${v}`).join(', ') || 'no events'}`
+            : '';
+          return h(
+            'li',
+            {
+              class: c.exclusive ? 'exclusive' : 'non-exclusive',
+              'data-place': c.place,
+              onclick: () => this.decorate({ conflict: [c.place, ...(c.witness ? c.witness.transitions : c.transitions)], omega: this.result?.result?.omega_places ?? [] }),
+            },
+            `${c.place}: ${c.transitions.join(', ')} ${c.exclusive ? '✓ exclusive' : '✗ not exclusive'}${detail}`,
+          );
+        }),
+      ),
+    );
+  }
+
+  // ---- coverability tree ------------------------------------------------
+
+  showTree(r) {
+    const nodes = r.nodes ?? [];
+    const kids = new Map();
+    for (const n of nodes) if (n.parent !== null && n.parent !== undefined) (kids.get(n.parent) ?? kids.set(n.parent, []).get(n.parent)).push(n);
+    // Tidy enough: leaves get consecutive columns, parents sit over their children.
+    const x = new Map();
+    let next = 0;
+    const place = (n) => {
+      const ch = kids.get(n.id) ?? [];
+      if (!ch.length) x.set(n.id, next++);
+      else {
+        ch.forEach(place);
+        x.set(n.id, (x.get(ch[0].id) + x.get(ch[ch.length - 1].id)) / 2);
+      }
+    };
+    const roots = nodes.filter((n) => n.parent === null || n.parent === undefined);
+    // Iterative guard against very deep trees: fall back to depth-first order numbering.
+    try {
+      roots.forEach(place);
+    } catch {
+      nodes.forEach((n, i) => x.set(n.id, i));
+    }
+    const dx = 46;
+    const dy = 56;
+    const maxDepth = Math.max(0, ...nodes.map((n) => n.depth ?? 0));
+    const width = Math.max(200, (next + 1) * dx);
+    const height = (maxDepth + 1) * dy + 30;
+    const svg = document.createElementNS(NS, 'svg');
+    svg.setAttribute('class', 'cov-tree');
+    svg.setAttribute('data-testid', 'coverability-tree');
+    svg.setAttribute('width', width);
+    svg.setAttribute('height', height);
+    const pos = (n) => ({ x: 24 + x.get(n.id) * dx, y: 20 + (n.depth ?? 0) * dy });
+    const byId = new Map(nodes.map((n) => [n.id, n]));
+    for (const n of nodes) {
+      if (n.parent === null || n.parent === undefined) continue;
+      const a = pos(byId.get(n.parent));
+      const b = pos(n);
+      const line = document.createElementNS(NS, 'line');
+      for (const [k, v] of Object.entries({ x1: a.x, y1: a.y, x2: b.x, y2: b.y, class: 'cov-edge' })) line.setAttribute(k, v);
+      svg.appendChild(line);
+      const t = document.createElementNS(NS, 'text');
+      t.setAttribute('x', (a.x + b.x) / 2 + 3);
+      t.setAttribute('y', (a.y + b.y) / 2);
+      t.setAttribute('class', 'cov-via');
+      t.textContent = n.via ?? '';
+      svg.appendChild(t);
+    }
+    const info = h('div', { class: 'cov-info', testid: 'coverability-info' }, 'click a node to show its marking on the net');
+    for (const n of nodes) {
+      const p = pos(n);
+      const g = document.createElementNS(NS, 'g');
+      g.setAttribute('class', `cov-node kind-${n.kind}`);
+      g.setAttribute('data-testid', `cov-node-${n.id}`);
+      g.setAttribute('data-kind', n.kind);
+      g.setAttribute('transform', `translate(${p.x} ${p.y})`);
+      const c = document.createElementNS(NS, 'circle');
+      c.setAttribute('r', 9);
+      g.appendChild(c);
+      const t = document.createElementNS(NS, 'text');
+      t.setAttribute('y', 4);
+      t.textContent = String(n.id);
+      g.appendChild(t);
+      g.addEventListener('click', () => {
+        const omega = Object.entries(n.marking).filter(([, v]) => v === 'omega').map(([k]) => k);
+        const m = Object.entries(n.marking).filter(([, v]) => v !== 0).map(([k, v]) => `${k}:${v === 'omega' ? 'ω' : v}`);
+        info.textContent = `node ${n.id} (${n.kind}${n.duplicate_of !== null && n.duplicate_of !== undefined ? ` of ${n.duplicate_of}` : ''}), depth ${n.depth}${n.via ? `, via ${n.via}` : ''}: ${m.join(' ') || 'empty marking'}`;
+        for (const other of svg.querySelectorAll('.cov-node.selected')) other.classList.remove('selected');
+        g.classList.add('selected');
+        this.decorate({ marking: n.marking, omega, highlight: n.via ? [n.via] : [] });
+      });
+      svg.appendChild(g);
+    }
+    this.out.append(
+      h('h4', {}, `Coverability tree: ${nodes.length} nodes${r.complete === false ? ' (incomplete)' : ''}; omega places: ${(r.omega_places ?? []).join(', ') || 'none'}`),
+      h('p', { class: 'legend' }, h('span', { class: 'kind-new' }, '● new '), h('span', { class: 'kind-duplicate' }, '● duplicate '), h('span', { class: 'kind-terminal' }, '● terminal')),
+      h('div', { class: 'tree-scroll' }, svg),
+      info,
+    );
+    this.decorate({ omega: r.omega_places ?? [] });
+  }
+
+  // ---- quantitative ------------------------------------------------------
+
+  showEvaluation(r) {
+    const strings = r.strings ?? [];
+    const best = r.best?.string ?? null;
+    this.out.append(
+      h('h4', {}, `Task strings (J = 1 - R + ρC, ρ = ${r.rho ?? '?'})`),
+      h(
+        'table',
+        { class: 'strings', testid: 'task-strings' },
+        h('tr', {}, h('th', {}, 'string'), h('th', {}, 'R'), h('th', {}, 'C'), h('th', {}, 'J')),
+        strings.map((s) =>
+          h(
+            'tr',
+            { class: s.string === best ? 'optimal' : null, 'data-string': s.string, onclick: () => this.decorate({ highlight: s.transitions ?? [] }) },
+            h('td', {}, s.string, s.string === best ? ' ★' : ''),
+            h('td', {}, fmt(s.R)),
+            h('td', {}, fmt(s.C)),
+            h('td', {}, fmt(s.J)),
+          ),
+        ),
+      ),
+      r.tasks
+        ? h(
+            'table',
+            { class: 'tasks' },
+            h('tr', {}, h('th', {}, 'primitive task'), h('th', {}, 'action'), h('th', {}, 'R'), h('th', {}, 'C'), h('th', {}, 'J')),
+            Object.entries(r.tasks).map(([p, t]) => h('tr', {}, h('td', {}, p), h('td', {}, t.action ?? ''), h('td', {}, fmt(t.R)), h('td', {}, fmt(t.C)), h('td', {}, fmt(t.J)))),
+          )
+        : null,
+    );
+  }
+
+  showDistribution(kind, r) {
+    const series = distributionSeries(r);
+    this.out.append(h('h4', {}, kind));
+    if (series.length) {
+      this.out.append(lineChart(series, { title: `${kind}: completion time`, xLabel: 'time (s)', yLabel: 'probability', yMin: 0, yMax: 1, testid: 'distribution-chart' }));
+    }
+    const scalars = Object.entries(r ?? {}).filter(([, v]) => typeof v === 'number' || typeof v === 'boolean' || typeof v === 'string');
+    if (scalars.length) this.out.append(h('table', { class: 'figures' }, scalars.map(([k, v]) => h('tr', {}, h('th', {}, k), h('td', {}, typeof v === 'number' ? fmt(v) : String(v))))));
+  }
+
+  showLearning(r) {
+    for (const [place, t] of Object.entries(r.tasks ?? {})) {
+      const names = (t.actions ?? []).map((a) => a.name);
+      const curve = (key) =>
+        names.map((name, i) => ({
+          name,
+          points: (t.curves ?? []).map((c) => ({ x: c.episode, y: Array.isArray(c[key]) ? c[key][i] : c[key]?.[name] })).filter((p) => Number.isFinite(p.y)),
+        }));
+      this.out.append(
+        h('h4', {}, `${place}: optimal ${t.optimal ?? '?'}, learned ${t.final_choice ?? '?'}`),
+        lineChart(curve('probabilities'), { title: `${place}: selection probabilities`, xLabel: 'episode', yLabel: 'probability', yMin: 0, yMax: 1, testid: `learning-probabilities-${place}` }),
+        lineChart(curve('estimates'), { title: `${place}: estimates`, xLabel: 'episode', yLabel: 'estimate', testid: `learning-estimates-${place}` }),
+      );
+    }
+  }
+}
+
+function fmt(v) {
+  return typeof v === 'number' ? (Math.abs(v) >= 1000 || (Math.abs(v) < 1e-3 && v !== 0) ? v.toExponential(3) : v.toFixed(4)) : String(v ?? '');
+}
+
+/** Series of a distribution result: {times|t, cdf|probabilities|reliability} arrays, top level or nested one deep. */
+export function distributionSeries(r) {
+  const out = [];
+  const tryObj = (name, o) => {
+    if (!o || typeof o !== 'object') return;
+    const xs = o.times ?? o.t ?? o.time_s ?? o.x;
+    for (const key of ['cdf', 'probabilities', 'reliability', 'pdf', 'y']) {
+      const ys = o[key];
+      if (Array.isArray(xs) && Array.isArray(ys) && xs.length === ys.length)
+        out.push({ name: `${name}${key}`, points: xs.map((x, i) => ({ x, y: ys[i] })) });
+    }
+  };
+  tryObj('', r);
+  for (const [k, v] of Object.entries(r ?? {})) tryObj(`${k} `, v);
+  return out;
+}

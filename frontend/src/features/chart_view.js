@@ -1,0 +1,53 @@
+// SVG line charts with axes, ticks, axis labels and a legend (reliability,
+// completion-time distribution, learning curves). Arithmetic in core/chart.js.
+
+import { chartFrame, linePath } from '../core/chart.js';
+
+const NS = 'http://www.w3.org/2000/svg';
+const COLORS = ['#1f77b4', '#d62728', '#2ca02c', '#9467bd', '#ff7f0e', '#17becf', '#8c564b', '#e377c2'];
+
+function s(name, attrs = {}, parent = null, text = null) {
+  const e = document.createElementNS(NS, name);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+  if (text !== null) e.textContent = text;
+  if (parent) parent.appendChild(e);
+  return e;
+}
+
+/**
+ * @param {Array<{name: string, points: Array<{x: number, y: number}>, step?: boolean}>} series
+ * @param {{title?: string, xLabel: string, yLabel: string, yMin?: number, yMax?: number, testid?: string}} o
+ */
+export function lineChart(series, o) {
+  const f = chartFrame(series, { yMin: o.yMin ?? null, yMax: o.yMax ?? null });
+  const svg = s('svg', { class: 'chart', viewBox: `0 0 ${f.width} ${f.height + 18}`, width: f.width, height: f.height + 18, role: 'img' });
+  if (o.testid) svg.setAttribute('data-testid', o.testid);
+  if (o.title) s('title', {}, svg, o.title);
+  const { l, r, t, b } = f.margin;
+  const axes = s('g', { class: 'axes' }, svg);
+  s('line', { x1: l, y1: f.height - b, x2: f.width - r, y2: f.height - b, class: 'axis' }, axes);
+  s('line', { x1: l, y1: t, x2: l, y2: f.height - b, class: 'axis' }, axes);
+  for (const v of f.xt.ticks) {
+    const x = f.sx(v);
+    s('line', { x1: x, y1: f.height - b, x2: x, y2: f.height - b + 4, class: 'tick' }, axes);
+    s('text', { x, y: f.height - b + 15, class: 'tick-label', 'text-anchor': 'middle' }, axes, String(v));
+  }
+  for (const v of f.yt.ticks) {
+    const y = f.sy(v);
+    s('line', { x1: l - 4, y1: y, x2: l, y2: y, class: 'tick' }, axes);
+    s('line', { x1: l, y1: y, x2: f.width - r, y2: y, class: 'gridline' }, axes);
+    s('text', { x: l - 6, y: y + 3, class: 'tick-label', 'text-anchor': 'end' }, axes, String(v));
+  }
+  s('text', { x: (l + f.width - r) / 2, y: f.height - 6, class: 'axis-label', 'text-anchor': 'middle' }, axes, o.xLabel);
+  s('text', { x: 12, y: (t + f.height - b) / 2, class: 'axis-label', 'text-anchor': 'middle', transform: `rotate(-90 12 ${(t + f.height - b) / 2})` }, axes, o.yLabel);
+  series.forEach((ser, i) => {
+    let pts = ser.points;
+    if (ser.step) pts = pts.flatMap((p, j) => (j ? [{ x: p.x, y: pts[j - 1].y }, p] : [p]));
+    s('path', { d: linePath(pts, f.sx, f.sy), class: 'series', stroke: COLORS[i % COLORS.length], fill: 'none', 'data-series': ser.name }, svg);
+    const lx = l + 8 + (i % 3) * 120;
+    const ly = f.height + 10 + 0;
+    s('rect', { x: lx, y: ly - 7, width: 10, height: 3, fill: COLORS[i % COLORS.length] }, svg);
+    s('text', { x: lx + 14, y: ly - 3, class: 'legend' }, svg, ser.name);
+  });
+  return svg;
+}

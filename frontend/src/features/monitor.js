@@ -1,0 +1,317 @@
+// The monitor (paper IV): a run's token flow live over the websocket, the
+// enabled transitions, the primitive actions running on their task servers,
+// the record log, the learned probabilities, and operator control (tokens
+// into or out of control places with a reason, step, pause, resume, stop,
+// breakpoints). The browser shows what the server says: every change of the
+// view comes from a snapshot or a record (core/reducer.js). Redraws are
+// coalesced to one per animation frame so 200 updates/s cause no backlog.
+
+import { wsUrl, RunSocket } from '../api/socket.js';
+import { findPlace } from '../core/model.js';
+import { describeRecord, initialRunState, reduceRun } from '../core/reducer.js';
+import { h, modal } from '../editor/dom.js';
+
+const LOG_DOM_LIMIT = 400;
+const GAP_RESYNC_MS = 1000;
+
+export class Monitor {
+  constructor(app, root) {
+    this.app = app;
+    this.root = root;
+    this.runId = null;
+    this.socket = null;
+    this.state = initialRunState();
+    this.frame = null;
+    this.renderedLast = -1;
+    this.renderedCount = 0;
+    this.status = 'idle';
+    this.gapSince = null;
+    this.clock = { t: null, at: 0 };
+    this.log = app.$('record-log');
+    this.conn = app.$('connection-status');
+    this.runState = h('span', { testid: 'run-state' }, 'no run');
+    this.runningList = h('ul', { class: 'running', testid: 'running-actions' });
+    this.learnedBox = h('div', { class: 'learned', testid: 'learned-probabilities' });
+    this.viser = h('div', { class: 'viser', testid: 'viser' });
+    root.append(h('div', { class: 'run-line' }, 'Run: ', this.runState), h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
+    const on = (id, fn) => app.$(id).addEventListener('click', () => Promise.resolve(fn()).catch((e) => app.notify(e)));
+    on('btn-run', () => this.startRun());
+    on('btn-step', () => this.control('step'));
+    on('btn-pause', () => this.control('pause'));
+    on('btn-resume', () => this.control('resume'));
+    on('btn-stop', () => this.control('stop'));
+    on('btn-edit', () => this.detach());
+    this.setConnection('idle');
+    this.ticker = setInterval(() => this.state.running.length && this.scheduleRender(), 250);
+  }
+
+  setConnection(status) {
+    this.status = status;
+    const label = { idle: 'no run', connecting: 'connecting…', open: 'connected', closed: 'disconnected' }[status] ?? status;
+    this.conn.textContent = label;
+    this.conn.dataset.state = status;
+  }
+
+  updateButtons() {
+    const app = this.app;
+    const inRun = app.mode === 'monitor' && this.runId !== null;
+    const rs = this.state.runState;
+    app.$('btn-run').disabled = app.mode === 'monitor';
+    app.$('btn-step').disabled = !inRun || rs === 'finished' || rs === 'stopped';
+    app.$('btn-pause').disabled = !inRun || rs !== 'running';
+    app.$('btn-resume').disabled = !inRun || rs !== 'paused';
+    app.$('btn-stop').disabled = !inRun || rs === 'finished' || rs === 'stopped';
+    app.$('btn-edit').disabled = app.mode !== 'monitor';
+    app.$('btn-save').disabled = app.mode !== 'edit';
+    app.$('btn-analyze').disabled = app.mode !== 'edit' || Boolean(app.analysis?.job);
+    document.body.dataset.mode = app.mode;
+  }
+
+  async startRun() {
+    const app = this.app;
+    if (!(await app.ensureSaved())) return;
+    const run = await app.api.createRun(app.netId);
+    await this.attach(run.id);
+    await this.control('start');
+  }
+
+  /** Open the monitor on a run (a fresh one, or a running one: late attach shows its state at once). */
+  async attach(runId) {
+    const app = this.app;
+    this.detachSocket();
+    this.runId = runId;
+    this.state = initialRunState();
+    this.renderedLast = -1;
+    this.renderedCount = 0;
+    this.log.textContent = '';
+    app.mode = 'monitor';
+    app.setTool('select');
+    try {
+      const run = await app.api.getRun(runId);
+      if (run.net_id && run.net_id !== app.netId) await app.openNet(run.net_id);
+      app.mode = 'monitor';
+      this.onMessage({ type: 'snapshot', marking: run.marking, enabled: run.enabled, running: run.running, last_seq: run.last_seq ?? -1, state: run.state, breakpoints: run.breakpoints });
+      this.showViser(run.viser_url ?? null);
+    } catch (err) {
+      app.notify(err);
+    }
+    const hash = new URLSearchParams(location.hash.slice(1));
+    hash.set('run', runId);
+    if (app.netId) hash.set('net', app.netId);
+    location.hash = hash.toString();
+    this.socket = new RunSocket({
+      url: wsUrl(`/ws/runs/${encodeURIComponent(runId)}`, app.api.base),
+      lastSeq: () => this.state.lastSeq,
+      onMessage: (m) => this.onMessage(m),
+      onStatus: (s) => this.setConnection(s),
+    });
+    app.updateButtons();
+    app.refresh();
+  }
+
+  detachSocket() {
+    if (this.socket) this.socket.close();
+    this.socket = null;
+  }
+
+  detach() {
+    const app = this.app;
+    this.detachSocket();
+    this.runId = null;
+    this.setConnection('idle');
+    app.mode = 'edit';
+    app.renderer.setMarking(null);
+    app.renderer.markSet('enabled', []);
+    app.renderer.markSet('running', []);
+    app.renderer.setBadges({});
+    const hash = new URLSearchParams(location.hash.slice(1));
+    hash.delete('run');
+    location.hash = hash.toString();
+    app.updateButtons();
+    app.refresh();
+  }
+
+  async control(verb) {
+    if (!this.runId) return;
+    await this.app.api.runControl(this.runId, verb);
+  }
+
+  onMessage(msg) {
+    if (msg.type === 'heartbeat') return;
+    if (msg.type === 'record' && typeof msg.record?.t === 'number') this.clock = { t: msg.record.t, at: performance.now() };
+    this.state = reduceRun(this.state, msg);
+    if (this.state.gap) {
+      this.gapSince ??= performance.now();
+      if (performance.now() - this.gapSince > GAP_RESYNC_MS) this.resync();
+    } else this.gapSince = null;
+    this.scheduleRender();
+  }
+
+  /** A gap that does not fill by itself (a lost message): fetch the missing records over REST. */
+  async resync() {
+    this.gapSince = performance.now();
+    try {
+      const recs = await this.app.api.records(this.runId, this.state.lastSeq);
+      this.onMessage({ type: 'records', records: recs });
+    } catch (err) {
+      this.app.notify(err);
+    }
+  }
+
+  scheduleRender() {
+    if (this.frame !== null) return;
+    this.frame = requestAnimationFrame(() => {
+      this.frame = null;
+      this.render();
+    });
+  }
+
+  /** Seconds since an action started, in the run's clock (record times), advanced locally between records. */
+  elapsed(startedAt) {
+    if (typeof startedAt !== 'number' || this.clock.t === null) return null;
+    return Math.max(0, this.clock.t + (performance.now() - this.clock.at) / 1000 - startedAt);
+  }
+
+  render() {
+    const app = this.app;
+    if (app.mode !== 'monitor') return;
+    const s = this.state;
+    const r = app.renderer;
+    r.patchMarking(s.marking);
+    r.markSet('enabled', s.enabled);
+    r.markSet('breakpoint', s.breakpoints);
+    r.markSet('running', s.running.map((x) => x.place));
+    if (s.fired.length) {
+      r.flash(s.fired);
+      this.state = reduceRun(this.state, { type: 'consumed_fired' });
+    }
+    const badges = {};
+    for (const x of s.running) {
+      const e = this.elapsed(x.started_at);
+      badges[x.place] = `${x.action}${x.server ? ` @ ${x.server}` : ''}${e !== null ? ` ${e.toFixed(1)} s` : ''}${x.status !== 'running' ? ` (${x.status})` : ''}`;
+    }
+    r.setBadges(badges);
+    this.runState.textContent = `${this.runId ?? ''} · ${s.runState ?? 'unknown'} · seq ${s.lastSeq}`;
+    this.runState.dataset.state = s.runState ?? '';
+    this.runningList.replaceChildren(...s.running.map((x) => h('li', { 'data-request': x.request_id }, `${x.place}: ${badges[x.place]}`)));
+    this.learnedBox.replaceChildren(
+      ...Object.entries(s.learned).map(([p, probs]) => h('div', {}, `${p}: `, Object.entries(probs).map(([a, q]) => `${a} ${Number(q).toFixed(3)}`).join(', '))),
+    );
+    this.renderLog();
+    this.updateButtons();
+  }
+
+  renderLog() {
+    const log = this.state.log;
+    const last = log.length ? log[log.length - 1].seq : -1;
+    if (last === this.renderedLast && log.length === this.renderedCount) return;
+    const line = (rec) => h('li', { 'data-seq': rec.seq, 'data-type': rec.type, class: `rec rec-${rec.type}` }, h('span', { class: 'seq' }, `#${rec.seq}`), ' ', describeRecord(rec));
+    const appendOnly = log.length >= this.renderedCount && log.length - this.renderedCount <= LOG_DOM_LIMIT && (this.renderedCount === 0 || log[this.renderedCount - 1]?.seq === this.renderedLast);
+    if (appendOnly) {
+      const frag = document.createDocumentFragment();
+      for (const rec of log.slice(this.renderedCount)) frag.appendChild(line(rec));
+      this.log.appendChild(frag);
+    } else {
+      this.log.replaceChildren(...log.slice(-LOG_DOM_LIMIT).map(line));
+    }
+    while (this.log.children.length > LOG_DOM_LIMIT) this.log.firstChild.remove();
+    this.renderedLast = last;
+    this.renderedCount = log.length;
+    this.log.scrollTop = this.log.scrollHeight;
+  }
+
+  /** After a full redraw of the canvas, put the run's decoration back. */
+  redecorate() {
+    if (this.app.mode !== 'monitor') return;
+    this.app.renderer.tokens.clear();
+    this.app.renderer.setMarking(this.state.marking);
+    this.scheduleRender();
+  }
+
+  // ---- operator control ------------------------------------------------
+
+  click(hit) {
+    const app = this.app;
+    if (hit.type === 'place' || hit.type === 'transition') app.select([hit.id]);
+    else app.select([]);
+    if (hit.type === 'place' && findPlace(app.doc, hit.id)?.role === 'control') this.tokenDialog(hit.id);
+  }
+
+  async tokenDialog(place, delta = null) {
+    if (!this.runId) return;
+    const n = this.state.marking[place] ?? 0;
+    const body = h(
+      'div',
+      {},
+      h('p', {}, `Control place ${place} holds ${n} token(s).`),
+      h('label', {}, 'Reason ', h('input', { name: 'reason', testid: 'token-reason', required: true, placeholder: 'why (goes into the log)' })),
+    );
+    const buttons = [{ label: 'Cancel', value: 'cancel' }];
+    if (delta !== 1) buttons.push({ label: 'Remove a token', value: '-1', testid: 'btn-token-remove' });
+    if (delta !== -1) buttons.push({ label: 'Insert a token', value: '1', testid: 'btn-token-insert', primary: true });
+    const res = await modal(`Operator: tokens of ${place}`, body, buttons, 'token-dialog');
+    if (!res) return;
+    try {
+      await this.app.api.changeTokens(this.runId, place, Number(res.value), res.fields.reason || 'operator');
+    } catch (err) {
+      this.app.notify(err);
+    }
+  }
+
+  async setBreakpoint(element, enabled) {
+    try {
+      await this.app.api.breakpoint(this.runId, element, enabled);
+      const bps = new Set(this.state.breakpoints);
+      if (enabled) bps.add(element);
+      else bps.delete(element);
+      this.state = reduceRun(this.state, { type: 'status', breakpoints: [...bps] });
+      this.scheduleRender();
+    } catch (err) {
+      this.app.notify(err);
+    }
+  }
+
+  breakpointRow(id) {
+    return h(
+      'label',
+      { class: 'row' },
+      h('span', { class: 'row-label' }, 'Breakpoint'),
+      h('input', { type: 'checkbox', testid: 'prop-breakpoint', checked: this.state.breakpoints.includes(id), onchange: (e) => this.setBreakpoint(id, e.target.checked) }),
+    );
+  }
+
+  placeControls(p) {
+    const n = this.state.marking[p.id] ?? 0;
+    return h(
+      'div',
+      { class: 'run-controls' },
+      h('h4', {}, 'In this run'),
+      h('p', { testid: 'run-tokens' }, `${n} token(s)`),
+      p.role === 'control'
+        ? [
+            h('button', { type: 'button', testid: 'prop-token-insert', onclick: () => this.tokenDialog(p.id, 1) }, 'insert a token…'),
+            h('button', { type: 'button', testid: 'prop-token-remove', onclick: () => this.tokenDialog(p.id, -1) }, 'remove a token…'),
+          ]
+        : null,
+      this.breakpointRow(p.id),
+    );
+  }
+
+  transitionControls(t) {
+    return h('div', { class: 'run-controls' }, h('h4', {}, 'In this run'), h('p', {}, this.state.enabled.includes(t.id) ? 'enabled' : 'not enabled'), this.breakpointRow(t.id));
+  }
+
+  learnedFor(place) {
+    return this.state.learned[place] ?? null;
+  }
+
+  showViser(url) {
+    this.viser.textContent = '';
+    if (!url) return;
+    this.viser.append(
+      h('h4', {}, '3D scene'),
+      h('a', { href: url, target: '_blank', rel: 'noopener', testid: 'viser-link' }, 'open the robot scene'),
+      h('iframe', { src: url, title: 'robot scene', class: 'viser-frame', loading: 'lazy' }),
+    );
+  }
+}
