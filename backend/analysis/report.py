@@ -1,0 +1,261 @@
+"""The qualitative report of a net (paper II.D and III.B): boundedness,
+safeness, deadlocks, liveness, reversibility (properness), invariants,
+conflicts, the coverability tree; the figures ``rtm analyze --json`` prints.
+
+How boundedness is decided, cheapest first:
+
+1. a net whose places are all covered by positive P-semiflows is
+   structurally bounded (Murata 1989, sec. V, Theorem 20), whatever m0;
+2. otherwise the Karp-Miller coverability tree is built (up to the state
+   limit); it has an omega exactly when the net is unbounded;
+3. when the tree does not finish within the limit, the reachability graph
+   is explored; if it completes, the net is bounded.
+
+For bounded nets every behavioural property comes from the reachability
+graph (strongly connected components for liveness and home markings). The
+coverability tree of a bounded net expands every distinct marking once and
+adds one child per enabled transition, so it has 1 + |E| nodes, |E| the edge
+count of the reachability graph; when the tree was not built, that identity
+gives ``coverability_nodes`` (tested against the built tree on small nets).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from backend.analysis.conflicts import conflict_sets
+from backend.analysis.coverability import CoverabilityTree, NodeClass, coverability_tree
+from backend.analysis.invariants import p_semiflows, t_semiflows
+from backend.analysis.properties import (
+    dead_states,
+    liveness_levels,
+    place_bounds,
+    reversibility,
+    shortest_path,
+)
+from backend.analysis.reachability import StateSpace, explore
+from backend.petri.compiled import CompiledNet
+from backend.petri.document import NetDocument
+from backend.petri.errors import NotEnabled
+from backend.petri.marking import OMEGA, Marking
+from backend.petri.semantics import enabled_transitions, fire
+
+ProgressFn = Callable[[str, int], None]
+
+DEFAULT_MAX_STATES = 5_000_000
+# Karp-Miller runs in Python on omega vectors; past this many nodes the
+# vectorised reachability search is the faster way to learn boundedness.
+TREE_BUDGET = 200_000
+SEMIFLOW_MAX_ROWS = 20_000
+
+
+@dataclass
+class QualitativeReport:
+    figures: dict[str, Any]
+    partial: bool
+    notes: list[str] = field(default_factory=list)
+    tree: CoverabilityTree | None = None
+    state_space: StateSpace | None = None
+
+
+def _semiflows(
+    cn: CompiledNet, notes: list[str]
+) -> tuple[list[dict[str, int]], list[dict[str, int]], bool]:
+    p = p_semiflows(cn, max_rows=SEMIFLOW_MAX_ROWS)
+    t = t_semiflows(cn, max_rows=SEMIFLOW_MAX_ROWS)
+    for label, res in (("P", p), ("T", t)):
+        if not res.complete:
+            notes.append(
+                f"{label}-semiflow enumeration stopped at {SEMIFLOW_MAX_ROWS} intermediate rows; "
+                f"the {label}-semiflows listed are a subset"
+            )
+    covered = cn.n_places > 0 and _covers_all_places(p.semiflows, cn)
+    return p.semiflows, t.semiflows, covered
+
+
+def _covers_all_places(flows: list[dict[str, int]], cn: CompiledNet) -> bool:
+    support: set[str] = set()
+    for f in flows:
+        support.update(f)
+    return support >= set(cn.place_ids)
+
+
+def _replayable_trace(doc: NetDocument, path: list[str]) -> bool:
+    """True when ``path`` fires from m0 with the exact firing rule and ends dead."""
+    m = Marking(doc.net.initial_marking())
+    try:
+        for t in path:
+            m = fire(doc.net, m, t)
+    except NotEnabled:
+        return False
+    return not enabled_transitions(doc.net, m)
+
+
+def _tree_path(tree: CoverabilityTree, node_id: int) -> list[str]:
+    path: list[str] = []
+    node = tree.nodes[node_id]
+    while node.parent is not None:
+        assert node.via is not None
+        path.append(node.via)
+        node = tree.nodes[node.parent]
+    return path[::-1]
+
+
+def _bounded_figures(doc: NetDocument, ss: StateSpace) -> dict[str, Any]:
+    cn = ss.net
+    bounds = place_bounds(ss)
+    dead = dead_states(ss)
+    trace = shortest_path(ss, dead) if len(dead) else None
+    reversible, homes, _counter = reversibility(ss)
+    levels = liveness_levels(ss)
+    totals = ss.markings.sum(axis=1, dtype=np.int64) if ss.n_states else np.zeros(1, np.int64)
+    return {
+        "bounded": True,
+        "safe": all(b <= 1 for b in bounds.values()),
+        "place_bounds": {p: int(bounds[p]) for p in cn.place_ids},
+        "max_tokens_in_marking": int(totals.max()),
+        "reachable_markings": int(ss.n_states),
+        "reachability_edges": int(ss.n_edges),
+        "deadlock_markings": len(dead),
+        "deadlock_trace": trace,
+        "transition_liveness": {t: levels[t] for t in cn.transition_ids},
+        "live": all(v == "live" for v in levels.values()),
+        "reversible": bool(reversible),
+        "home_markings": int(homes),
+        "reversibility_counterexample": _counter,
+        "omega_places": [],
+    }
+
+
+def _unbounded_figures(doc: NetDocument, tree: CoverabilityTree) -> dict[str, Any]:
+    cn_places = doc.net.place_ids
+    bounds: dict[str, int | str] = dict.fromkeys(cn_places, 0)
+    used: set[str] = set()
+    for node in tree.nodes:
+        if node.via is not None:
+            used.add(node.via)
+        for p, n in node.marking.items():
+            if n is OMEGA:
+                bounds[p] = "omega"
+            elif bounds[p] != "omega" and n > bounds[p]:
+                bounds[p] = n
+    trace = None
+    for node in tree.nodes:
+        if node.kind is NodeClass.TERMINAL and all(n is not OMEGA for n in node.marking.values()):
+            path = _tree_path(tree, node.id)
+            if _replayable_trace(doc, path):
+                trace = path
+                break
+    levels: dict[str, str | None] = {
+        t: ("dead" if t not in used else None) for t in doc.net.transition_ids
+    }
+    return {
+        "bounded": False,
+        "safe": False,
+        "place_bounds": bounds,
+        "max_tokens_in_marking": "omega",
+        "reachable_markings": None,
+        "deadlock_markings": None,
+        "deadlock_trace": trace,
+        "transition_liveness": levels,
+        "transition_liveness_lower_bound": {
+            t: ("dead" if t not in used else "L1") for t in doc.net.transition_ids
+        },
+        "live": False if any(v == "dead" for v in levels.values()) else None,
+        "reversible": None,
+        "home_markings": None,
+        "omega_places": list(tree.omega_places),
+    }
+
+
+def qualitative_report(
+    doc: NetDocument,
+    max_states: int = DEFAULT_MAX_STATES,
+    progress: ProgressFn | None = None,
+) -> QualitativeReport:
+    """Compute every figure of ``rtm analyze``; never runs past ``max_states``."""
+    cn = CompiledNet.from_net(doc.net)
+    notes: list[str] = []
+    say = progress or (lambda stage, n: None)
+    say("invariants", 0)
+    p_flows, t_flows, structurally_bounded = _semiflows(cn, notes)
+
+    tree: CoverabilityTree | None = None
+    bounded: bool | None = True if structurally_bounded else None
+    if structurally_bounded:
+        notes.append("every place is covered by a P-semiflow: the net is structurally bounded")
+    else:
+        say("coverability", 0)
+        tree = coverability_tree(cn, max_nodes=min(max_states, TREE_BUDGET))
+        if tree.complete:
+            bounded = tree.bounded
+    if tree is not None and tree.approximate:
+        notes.extend(tree.notes)
+
+    ss: StateSpace | None = None
+    partial = False
+    if bounded is not False:
+        say("reachability", 0)
+        ss = explore(cn, max_states=max_states, progress=lambda n, level: say("reachability", n))
+        if not ss.complete:
+            partial = True
+            notes.append(
+                f"state limit reached: {ss.n_states} markings explored (--max-states {max_states}); "
+                "figures below are partial"
+            )
+        else:
+            bounded = True
+
+    if bounded is True and ss is not None and ss.complete:
+        figures = _bounded_figures(doc, ss)
+        figures["coverability_nodes"] = len(tree.nodes) if tree is not None else 1 + ss.n_edges
+    elif bounded is False and tree is not None:
+        figures = _unbounded_figures(doc, tree)
+        figures["coverability_nodes"] = len(tree.nodes)
+    else:
+        figures = _partial_figures(ss, tree)
+
+    figures = {
+        "places": cn.n_places,
+        "transitions": cn.n_transitions,
+        **figures,
+        "p_semiflows": p_flows,
+        "t_semiflows": t_flows,
+        "conflicts": [c.to_dict() for c in conflict_sets(doc)],
+        "partial": partial,
+        "approximate": bool(tree.approximate) if tree is not None else cn.has_inhibitors,
+        "notes": notes,
+    }
+    return QualitativeReport(
+        figures=figures, partial=partial, notes=notes, tree=tree, state_space=ss
+    )
+
+
+def _partial_figures(ss: StateSpace | None, tree: CoverabilityTree | None) -> dict[str, Any]:
+    """Figures known when the state limit stopped every search."""
+    out: dict[str, Any] = {
+        "bounded": None,
+        "safe": None,
+        "place_bounds": None,
+        "max_tokens_in_marking": None,
+        "reachable_markings": None,
+        "deadlock_markings": None,
+        "deadlock_trace": None,
+        "transition_liveness": None,
+        "live": None,
+        "reversible": None,
+        "home_markings": None,
+        "omega_places": [],
+        "coverability_nodes": len(tree.nodes) if tree is not None else 0,
+    }
+    if ss is not None:
+        out["explored_markings"] = int(ss.n_states)
+        dead = dead_states(ss)
+        out["deadlock_markings_found"] = len(dead)
+        out["deadlock_trace"] = shortest_path(ss, dead) if len(dead) else None
+        out["place_bounds_lower"] = {p: int(v) for p, v in place_bounds(ss).items()}
+    return out

@@ -1,0 +1,138 @@
+"""``rtm analyze FILE [--json] [--max-states N]``: the qualitative report.
+
+Exit codes: 0 done, 2 bad input (message on stderr), 3 state limit reached
+(partial figures are still printed, with ``"partial": true``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from typing import Any
+
+from backend.analysis.report import DEFAULT_MAX_STATES, qualitative_report
+from backend.commands._common import EXIT_LIMIT, EXIT_OK, UsageError, load_document, print_json
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "analyze",
+        help="qualitative analysis: boundedness, liveness, reversibility, invariants, conflicts",
+        description="Qualitative analysis of a .pnml or .json net (paper II.D).",
+    )
+    p.add_argument("file", help="a .pnml or .json net")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument(
+        "--max-states",
+        type=int,
+        default=DEFAULT_MAX_STATES,
+        metavar="N",
+        help=f"stop exploring after N markings (default {DEFAULT_MAX_STATES:,}); exit code 3",
+    )
+    p.set_defaults(func=run)
+
+
+class _Progress:
+    """A one-line progress indicator on stderr, for terminals (or RTM_PROGRESS=1)."""
+
+    def __init__(self) -> None:
+        self.enabled = sys.stderr.isatty() or os.environ.get("RTM_PROGRESS") == "1"
+        self.start = time.monotonic()
+        self.last = 0.0
+        self.shown = False
+
+    def __call__(self, stage: str, n: int) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if now - self.last < 0.2 and n:
+            return
+        self.last = now
+        count = f" {n:,} markings" if n else ""
+        sys.stderr.write(f"\r[rtm] {stage}:{count} ({now - self.start:.1f} s)\x1b[K")
+        sys.stderr.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.max_states < 1:
+        raise UsageError("--max-states must be at least 1")
+    doc = load_document(args.file)
+    progress = _Progress()
+    try:
+        report = qualitative_report(doc, max_states=args.max_states, progress=progress)
+    finally:
+        progress.close()
+    if args.json:
+        print_json(report.figures)
+    else:
+        print(render_text(args.file, report.figures))
+    return EXIT_LIMIT if report.partial else EXIT_OK
+
+
+def _fmt_flow(flow: dict[str, int]) -> str:
+    return " + ".join(f"{c}*{k}" if c != 1 else k for k, c in flow.items())
+
+
+def render_text(name: str, f: dict[str, Any]) -> str:
+    lines = [f"{name}: {f['places']} places, {f['transitions']} transitions"]
+    if f["partial"]:
+        lines.append("PARTIAL: the state limit was reached; figures marked ? are unknown")
+
+    def yn(v: object) -> str:
+        return "?" if v is None else ("yes" if v else "no")
+
+    lines.append(f"  bounded           {yn(f['bounded'])}")
+    lines.append(f"  safe              {yn(f['safe'])}")
+    if f.get("place_bounds"):
+        omega = f.get("omega_places") or []
+        lines.append(f"  max tokens        {f['max_tokens_in_marking']}")
+        if omega:
+            lines.append(f"  unbounded places  {', '.join(omega)}")
+    lines.append(
+        f"  reachable         {f['reachable_markings'] if f['reachable_markings'] is not None else '?'}"
+    )
+    lines.append(f"  coverability tree {f['coverability_nodes']} nodes")
+    dl = f["deadlock_markings"]
+    lines.append(f"  deadlocks         {dl if dl is not None else '?'}")
+    if f.get("deadlock_trace") is not None:
+        lines.append(
+            f"    e.g. after      {' '.join(f['deadlock_trace']) or '(the initial marking)'}"
+        )
+    lines.append(f"  live              {yn(f['live'])}")
+    lines.append(f"  reversible        {yn(f['reversible'])}")
+    if f.get("home_markings") is not None:
+        lines.append(f"  home markings     {f['home_markings']}")
+    levels = f.get("transition_liveness") or {}
+    by_level: dict[str, list[str]] = {}
+    for t, lvl in levels.items():
+        by_level.setdefault(lvl or "undecided", []).append(t)
+    for lvl in ("dead", "L1", "L2", "L3", "live", "undecided"):
+        if lvl in by_level:
+            names = by_level[lvl]
+            shown = ", ".join(names[:12]) + (
+                f" ... (+{len(names) - 12})" if len(names) > 12 else ""
+            )
+            lines.append(f"    {lvl:<9} {shown}")
+    lines.append(f"  P-semiflows       {len(f['p_semiflows'])}")
+    for flow in f["p_semiflows"][:8]:
+        lines.append(f"    {_fmt_flow(flow)}")
+    lines.append(f"  T-semiflows       {len(f['t_semiflows'])}")
+    for flow in f["t_semiflows"][:8]:
+        lines.append(f"    {_fmt_flow(flow)}")
+    lines.append(f"  conflicts         {len(f['conflicts'])}")
+    for c in f["conflicts"][:12]:
+        status = "exclusive" if c["exclusive"] else "NOT exclusive"
+        lines.append(f"    {c['place']}: {', '.join(c['transitions'])} ({status})")
+        if c.get("witness"):
+            lines.append(f"      witness: {c['witness']}")
+    for note in f.get("notes", []):
+        lines.append(f"  note: {note}")
+    return "\n".join(lines)
