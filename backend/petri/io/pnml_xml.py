@@ -70,7 +70,6 @@ def parse_xml(data: bytes | str) -> XmlNode:
     parser.SetParamEntityParsing(expat.XML_PARAM_ENTITY_PARSING_NEVER)
 
     stack: list[XmlNode] = []
-    texts: list[list[str]] = []
     root: list[XmlNode] = []
     split_cache: dict[str, tuple[str, str]] = {}
 
@@ -85,17 +84,15 @@ def parse_xml(data: bytes | str) -> XmlNode:
         else:
             root.append(node)
         stack.append(node)
-        texts.append([])
 
     def end(_name: str) -> None:
-        node = stack.pop()
-        chunks = texts.pop()
-        if chunks:
-            node.text = "".join(chunks)
+        stack.pop()
 
     def chars(data: str) -> None:
-        if texts:
-            texts[-1].append(data)
+        # With buffer_text, an element's text arrives in one piece unless it
+        # is interrupted by a child or exceeds the buffer: += stays cheap.
+        if stack:
+            stack[-1].text += data
 
     def doctype(name: str, *_args: object) -> None:
         raise _Refused(parser.CurrentLineNumber, f"a DOCTYPE declaration (<!DOCTYPE {name}>)")
