@@ -34,7 +34,7 @@ from typing import Any
 
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
-from backend.petri.io.pnml_payload import RTM_TOOL, RtmPayload, parse_payload
+from backend.petri.io.pnml_payload import RTM_TOOL, PlaceExtra, RtmPayload, parse_payload
 from backend.petri.io.pnml_xml import XmlNode, parse_xml
 
 __all__ = ["read_pnml"]
@@ -47,6 +47,7 @@ _INT = re.compile(r"\+?[0-9]+")
 _NEG_INT = re.compile(r"-[0-9]+")
 _MAX_ID = 400
 _DEFAULT_CLASS = "Default"
+_DEFAULT_EXTRA = PlaceExtra()
 
 
 def read_pnml(data: bytes | str) -> NetDocument:
@@ -460,11 +461,13 @@ def _apply_payload(doc: dict[str, Any], payload: RtmPayload, arc_ids: set[str]) 
         if ident not in elements:
             raise NetError("toolspecific rtm", f"names: no place or transition {ident!r}")
         elements[ident]["name"] = name
-    for ident, extra in payload.places.items():
+    for ident in payload.places:
         if ident not in places:
             raise NetError("toolspecific rtm", f"places: no place {ident!r}")
-        places[ident]["role"] = extra.role.value
-        places[ident]["capacity"] = extra.capacity
+    for ident, place in places.items():
+        extra = payload.places.get(ident, _DEFAULT_EXTRA)
+        place["role"] = extra.role.value
+        place["capacity"] = extra.capacity
     for label, ids in (
         ("inhibitor_arcs", payload.inhibitor_arcs),
         ("empty_arc_paths", payload.empty_arc_paths),
@@ -474,6 +477,6 @@ def _apply_payload(doc: dict[str, Any], payload: RtmPayload, arc_ids: set[str]) 
                 raise NetError("toolspecific rtm", f"{label}: no arc {ident!r}")
     for ident in payload.empty_arc_paths:
         doc["layout"]["arcs"].setdefault(ident, [])
-    doc["layout"]["labels"] = payload.model_dump(mode="python")["labels"]
+    doc["layout"]["labels"] = {k: p.model_dump() for k, p in payload.labels.items()}
     doc["interpretation"] = payload.interpretation.model_dump(mode="python")
     doc["timing"] = payload.timing.model_dump(mode="python")
