@@ -13,6 +13,7 @@ from backend.petri import (
     NetDocument,
     PetriNet,
     Place,
+    PlaceRole,
     Point,
     ServerSemantics,
     Timing,
@@ -128,3 +129,26 @@ def test_edge_fixtures_round_trip() -> None:
     for name in ("nested_pages_references.pnml", "pipe_features.xml"):
         doc = load_net_file(FIXTURES / name)
         assert document_from_pnml(document_to_pnml(doc)) == doc
+
+
+def test_structure_edited_by_another_tool_wins_over_the_rtm_block() -> None:
+    """A tool that keeps the rtm block but adds a place and an arc: the
+    standard elements carry the structure, the block the rtm extras."""
+    doc = NetDocument(
+        name="edited",
+        net=PetriNet(
+            places=(Place(id="p", role=PlaceRole.CONTROL, capacity=2),),
+            transitions=(Transition(id="t"),),
+            arcs=(Arc(id="a", source="p", target="t"),),
+        ),
+    )
+    text = document_to_pnml(doc)
+    added = '<place id="q"><initialMarking><text>5</text></initialMarking></place>'
+    added += '<arc id="b" source="t" target="q"><inscription><text>2</text></inscription></arc>'
+    edited = document_from_pnml(text.replace("</page>", added + "</page>"))
+    assert edited.net.places == (
+        Place(id="p", role=PlaceRole.CONTROL, capacity=2),
+        Place(id="q", initial_tokens=5),
+    )
+    assert edited.net.arcs[1] == Arc(id="b", source="t", target="q", weight=2)
+    assert edited.name == "edited"
