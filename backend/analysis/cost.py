@@ -246,8 +246,9 @@ class StringEvaluation:
     figures: Figures
     cost_function: float
 
-    def to_dict(self) -> dict[str, object]:
-        return {
+    def to_dict(self, tree: bool = False) -> dict[str, object]:
+        """JSON-able row; ``tree`` adds the structured string (Seq/Par/Macro)."""
+        row: dict[str, object] = {
             "string": self.string.text,
             "compact": self.string.compact,
             "R": self.figures.reliability,
@@ -255,8 +256,10 @@ class StringEvaluation:
             "J": self.cost_function,
             "truncated": self.string.truncated,
             "transitions": list(self.string.transitions),
-            "tree": to_data(self.string.expr),
         }
+        if tree:
+            row["tree"] = to_data(self.string.expr)
+        return row
 
 
 @dataclass(frozen=True)

@@ -58,6 +58,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--state", help="learning state file (rtm learn --save-state) for --policy learned"
     )
     p.add_argument("--max-strings", type=_positive_int, default=10_000)
+    p.add_argument(
+        "--tree",
+        action="store_true",
+        help="add each string's structure (seq/par/macro) to the JSON",
+    )
     p.set_defaults(func=run)
 
 
@@ -76,7 +81,7 @@ def load_state(path: str) -> LearningState:
         raise UsageError(f"{path}: {err}") from None
 
 
-def evaluation_to_dict(ev: Evaluation, name: str) -> dict[str, object]:
+def evaluation_to_dict(ev: Evaluation, name: str, tree: bool = False) -> dict[str, object]:
     best = ev.best
     return {
         "net": name,
@@ -84,8 +89,8 @@ def evaluation_to_dict(ev: Evaluation, name: str) -> dict[str, object]:
         "policy": ev.policy,
         "cycle_bound": ev.language.cycle_bound,
         "limit_reached": ev.language.limit_reached,
-        "strings": [s.to_dict() for s in ev.strings],
-        "best": best.to_dict() if best else None,
+        "strings": [s.to_dict(tree) for s in ev.strings],
+        "best": best.to_dict(tree) if best else None,
         "tasks": {
             place: {
                 "R": f.reliability,
@@ -139,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
         )
     except NetError as err:
         raise UsageError(str(err)) from None
-    out = evaluation_to_dict(ev, doc.name or Path(args.file).name)
+    out = evaluation_to_dict(ev, doc.name or Path(args.file).name, args.tree)
     if args.json:
         print_json(out)
     else:

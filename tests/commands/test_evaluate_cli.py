@@ -226,3 +226,23 @@ def test_missing_file_and_negative_bound(capsys: pytest.CaptureFixture[str]) -> 
         main(["evaluate", str(FIG1A), "--cycle-bound", "-1"])
     assert exc.value.code == 2
     assert "must be >= 0" in capsys.readouterr().err
+
+
+def test_tree_option_adds_the_structured_strings(capsys: pytest.CaptureFixture[str]) -> None:
+    _, plain = run_json(capsys, str(FIG1A))
+    assert "tree" not in plain["strings"][0]
+    _, out = run_json(capsys, str(FIG1A), "--tree")
+    tree = out["best"]["tree"]
+    assert [item.get("symbol") or item.get("macro") for item in tree["seq"]] == ["p1", "p9", "p8"]
+    body = tree["seq"][1]["body"]
+    assert body == {
+        "par": [
+            {"seq": [{"symbol": "p2", "kind": "task"}, {"symbol": "p4", "kind": "task"}]},
+            {
+                "seq": [
+                    {"symbol": "p3", "kind": "task"},
+                    {"par": [{"symbol": "p5", "kind": "task"}, {"symbol": "p6", "kind": "task"}]},
+                ]
+            },
+        ]
+    }
