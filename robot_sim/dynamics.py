@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from robot_sim.errors import RobotSimError
-from robot_sim.kinematics import link_frames
+from robot_sim.kinematics import _frames, link_frames
 from robot_sim.model import SerialModel
 
 _EPS = np.zeros((3, 3, 3))
@@ -141,6 +141,18 @@ def friction_slope(model: SerialModel, qd_rad_s: np.ndarray, smoothing_rad_s: fl
     tc = np.where(qd >= 0, model.Tc_pos_Nm, -model.Tc_neg_Nm)
     sech2 = 1.0 - np.tanh(qd / smoothing_rad_s) ** 2
     return absG * model.B_Nms * absG + absG * tc * sech2 / smoothing_rad_s
+
+
+def _smoothed_friction_and_slope(
+    model: SerialModel, qd: np.ndarray, v_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    # friction() and friction_slope() in one pass sharing tanh (inner loop).
+    absG = np.abs(model.G)
+    th = np.tanh(qd / v_s)
+    pos = th >= 0
+    tc = np.where(pos, model.Tc_pos_Nm, -model.Tc_neg_Nm)
+    visc = absG * model.B_Nms * absG
+    return visc * qd + absG * tc * th, visc + absG * tc * (1.0 - th * th) / v_s
 
 
 def _gravity_rows(model: SerialModel, k: int, with_gravity: bool) -> np.ndarray:
@@ -257,7 +269,7 @@ def dynamics_terms(
         The :class:`DynamicsTerms`.
     """
     mask, sqrtI, sqrt_m = _consts(model)
-    T = link_frames(model, q) if frames is None else frames
+    T = _frames(model, q) if frames is None else frames
     R = T[:, :3, :3]
     o = T[:, :3, 3]
     z = R[:-1, :, 2]
@@ -417,12 +429,12 @@ def solve_qdd(
     M = terms.M
     rhs = tau - terms.c - terms.g
     if with_friction:
-        rhs = rhs - friction(model, qd, coulomb_smoothing_rad_s)
         if implicit_step_s > 0 and coulomb_smoothing_rad_s is not None:
-            M = M.copy()
-            M[np.diag_indices(model.n)] += implicit_step_s * friction_slope(
-                model, qd, coulomb_smoothing_rad_s
-            )
+            f, slope = _smoothed_friction_and_slope(model, qd, coulomb_smoothing_rad_s)
+            rhs = rhs - f
+            M = M + np.diag(implicit_step_s * slope)
+        else:
+            rhs = rhs - friction(model, qd, coulomb_smoothing_rad_s)
     if locked is None or not np.any(locked):
         return np.linalg.solve(M, rhs)
     free = ~np.asarray(locked, dtype=bool)

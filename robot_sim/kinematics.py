@@ -61,7 +61,11 @@ def link_frames(model: SerialModel, q_rad: Any) -> np.ndarray:
         (n + 1, 4, 4) array; index 0 is the base (identity), index i the frame
         attached to the end of link i.
     """
-    q = model.check_q(q_rad)
+    return _frames(model, model.check_q(q_rad))
+
+
+def _frames(model: SerialModel, q: np.ndarray) -> np.ndarray:
+    # Unchecked core of link_frames for the simulator's inner loop.
     n = model.n
     out = np.zeros((n + 1, 4, 4))
     out[:, 3, 3] = 1.0
@@ -71,9 +75,9 @@ def link_frames(model: SerialModel, q_rad: Any) -> np.ndarray:
     z0, z1, z2 = 0.0, 0.0, 1.0
     p0, p1, p2 = 0.0, 0.0, 0.0
     rows = [(x0, y0, z0, p0, x1, y1, z1, p1, x2, y2, z2, p2)]
-    for i, (ca, sa, a, d) in enumerate(_dh_consts(model)):
-        c = math.cos(q[i])
-        s = math.sin(q[i])
+    for qi, (ca, sa, a, d) in zip(q.tolist(), _dh_consts(model), strict=True):
+        c = math.cos(qi)
+        s = math.sin(qi)
         # New axes: x' = c x + s y; y' = ca(-s x + c y) + sa z; z' = sa(s x - c y) + ca z
         u0, u1, u2 = c * x0 + s * y0, c * x1 + s * y1, c * x2 + s * y2
         v0, v1, v2 = -s * x0 + c * y0, -s * x1 + c * y1, -s * x2 + c * y2

@@ -106,10 +106,12 @@ class JointQuintic:
     def samples(self, dt_s: float) -> Iterator[Reference]:
         """References at t = dt, 2 dt, ..., T (the first period moves off q0)."""
         m = _n_samples(self.duration_s, dt_s)
-        for k in range(1, m + 1):
-            t = min(k * dt_s, self.duration_s)
-            q, qd, qdd = self.evaluate(t)
-            yield Reference(q, qd, qdd, last=(k == m))
+        block = 256  # evaluated in vectorised blocks: one numpy pass per 256 samples
+        for start in range(1, m + 1, block):
+            ks = np.arange(start, min(start + block, m + 1))
+            q, qd, qdd = self.evaluate(np.minimum(ks * dt_s, self.duration_s))
+            for i, k in enumerate(ks):
+                yield Reference(q[i], qd[i], qdd[i], last=bool(k == m))
 
 
 def _rot_log(R: np.ndarray) -> np.ndarray:
