@@ -143,3 +143,14 @@ test('chart axes: nice ticks of 1, 2, 5 x 10^k covering the data', () => {
   assert.equal(frame.sx(5), 200);
   assert.equal(frame.sy(1), 0);
 });
+
+test('needsLayout: missing or degenerate positions ask for a layout, a drawn net does not', async () => {
+  const { needsLayout } = await import('../src/core/model.js');
+  const doc = chain(3, false);
+  assert.equal(needsLayout(doc), true);
+  Object.assign(doc.layout.nodes, layeredLayout(doc));
+  assert.equal(needsLayout(doc), false);
+  for (const id of Object.keys(doc.layout.nodes)) doc.layout.nodes[id] = { x: 100, y: 100 };
+  assert.equal(needsLayout(doc), true);
+  assert.equal(needsLayout(emptyDocument()), false);
+});

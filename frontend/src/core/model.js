@@ -211,9 +211,14 @@ export function initialMarking(doc) {
   return m;
 }
 
-/** True when no node has a position (an imported net to lay out). */
+/** True when the net has no usable positions: some node has none, or the
+ * positions are degenerate (many nodes on one point, as in Model Checking
+ * Contest files that put every node at (100, 100)). */
 export function needsLayout(doc) {
   const nodes = doc.layout.nodes;
   const all = [...doc.net.places, ...doc.net.transitions];
-  return all.length > 0 && all.every((n) => !nodes[n.id]);
+  if (all.length === 0) return false;
+  if (all.some((n) => !nodes[n.id])) return true;
+  const distinct = new Set(all.map((n) => `${nodes[n.id].x},${nodes[n.id].y}`));
+  return all.length > 1 && distinct.size < all.length / 2;
 }

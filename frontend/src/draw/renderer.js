@@ -123,6 +123,7 @@ export class Renderer {
     this.nodes.set(n.id, rec);
     if (n.kind === 'place') {
       rec.tokensG = el('g', { class: 'tokens' }, g);
+      this.tokens.delete(n.id); // a fresh element has no tokens drawn yet
       this.drawTokens(n.id, this.tokensOf(n.id));
     }
     return g;

@@ -1,0 +1,186 @@
+"""Real-browser end-to-end fixtures: the rtm service (``rtm serve``) on a free
+port with a fresh data directory, Debian's chromium driven by playwright,
+a page that fails its test on any console error, and screenshots in
+artifacts/ (gitignored)."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "artifacts"
+REFERENCE = ROOT / ".." / "shared" / "reference"
+CHROMIUM = os.environ.get("RTM_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def reference(*parts: str) -> Path:
+    """A net of ../shared/reference; fail (never skip) with the path when it is missing."""
+    path = REFERENCE.joinpath(*parts).resolve()
+    if not path.exists():
+        pytest.fail(
+            f"reference net missing: {path} (the folder ../shared/reference next to the repository)"
+        )
+    return path
+
+
+class Service:
+    """``python -m backend.cli serve`` in a subprocess; can be restarted on the same port and data."""
+
+    def __init__(self, data: Path, port: int | None = None) -> None:
+        self.data = data
+        self.port = port or free_port()
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.log = data.parent / f"serve-{self.port}.log"
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self) -> None:
+        self.data.mkdir(parents=True, exist_ok=True)
+        with self.log.open("ab") as out:
+            self.proc = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "backend.cli",
+                    "serve",
+                    "--port",
+                    str(self.port),
+                    "--data",
+                    str(self.data),
+                    "--no-robot",
+                ],
+                cwd=ROOT,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+            )
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                pytest.fail(
+                    f"rtm serve exited with {self.proc.returncode}: {self.log.read_text()[-2000:]}"
+                )
+            try:
+                with urllib.request.urlopen(f"{self.url}/api/health", timeout=2) as r:
+                    if json.load(r).get("status") == "ok":
+                        return
+            except (urllib.error.URLError, ConnectionError, TimeoutError, json.JSONDecodeError):
+                time.sleep(0.2)
+        pytest.fail(f"rtm serve did not answer /api/health in 60 s: {self.log.read_text()[-2000:]}")
+
+    def stop(self) -> None:
+        if self.proc is None:
+            return
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(timeout=15)
+        self.proc = None
+
+    def api(self, method: str, path: str, body: object | None = None) -> object:
+        data = None if body is None else json.dumps(body).encode()
+        req = urllib.request.Request(f"{self.url}{path}", data=data, method=method)
+        if data is not None:
+            req.add_header("Content-Type", "application/json")
+        with urllib.request.urlopen(req, timeout=30) as r:
+            text = r.read()
+        return json.loads(text) if text else None
+
+
+@pytest.fixture(scope="session")
+def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
+    svc = Service(tmp_path_factory.mktemp("rtm-e2e") / "data")
+    svc.start()
+    yield svc
+    svc.stop()
+
+
+@pytest.fixture(scope="session")
+def browser() -> Iterator[object]:
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.fail("playwright is not installed: pip install playwright==1.66.0 (the test extra)")
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} not found: apt-get install -y chromium")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+class ConsoleWatch:
+    def __init__(self) -> None:
+        self.errors: list[str] = []
+        self.allowed: list[str] = []
+
+    def allow(self, fragment: str) -> None:
+        """A console error this test provokes on purpose (e.g. the server going away)."""
+        self.allowed.append(fragment)
+
+    def unexpected(self) -> list[str]:
+        return [e for e in self.errors if not any(a in e for a in self.allowed)]
+
+
+@pytest.fixture
+def page(browser, request) -> Iterator[object]:
+    ctx = browser.new_context(viewport={"width": 1400, "height": 900}, accept_downloads=True)
+    pg = ctx.new_page()
+    pg.set_default_timeout(15_000)
+    watch = ConsoleWatch()
+    pg.on(
+        "console",
+        lambda m: watch.errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None,
+    )
+    pg.on("pageerror", lambda e: watch.errors.append(f"pageerror: {e}"))
+    pg.console_watch = watch
+    yield pg
+    ARTIFACTS.mkdir(exist_ok=True)
+    try:
+        pg.screenshot(path=str(ARTIFACTS / f"{request.node.name}.png"))
+    finally:
+        ctx.close()
+    assert watch.unexpected() == [], "console errors in the page"
+
+
+def open_editor(page, service: Service, hash_: str = "") -> None:
+    page.goto(f"{service.url}/{hash_}")
+    page.wait_for_selector('[data-testid="server-status"][data-state="online"]')
+
+
+def canvas_point(page, x: float, y: float) -> tuple[float, float]:
+    box = page.locator('[data-testid="canvas"]').bounding_box()
+    return box["x"] + x, box["y"] + y
+
+
+def node(page, node_id: str):
+    return page.locator(f'[data-testid="canvas"] [data-id="{node_id}"]')
