@@ -446,7 +446,12 @@ def reduce_concurrency(doc: NetDocument) -> ReducedNet:
         dist = _bfs_order(g)
         order = {t: i for i, t in enumerate(net.transition_ids)}
         fork = min(forks, key=lambda t: (dist.get(t, len(order) + 1), order[t]))
-        net, conditions, more = _reduce_fork(net, conditions, g, fork, macros, origin)
+        try:
+            net, conditions, more = _reduce_fork(net, conditions, g, fork, macros, origin)
+        except RecursionError:  # the branch walk recurses once per place
+            raise NetError(
+                f"transition {fork}", "its concurrent branches are too long to reduce"
+            ) from None
         dropped += more
     remaining = frozenset(p for p in original_tasks if p in net.place_ids)
     return ReducedNet(net, conditions, remaining, macros, origin, tuple(dropped))

@@ -67,6 +67,7 @@ def test_fig1a_reduces_to_fig1b() -> None:
     b = load_net_file(EXAMPLES / "fig1b.json")
     red = reduce_concurrency(a)
     assert structure(red.net) == structure(b.net)
+    assert red.net.initial_marking() == b.net.initial_marking()
     assert red.conditions == dict(b.interpretation.conditions) == {"t13": "e", "t15": "not e"}
     # The paper's strings: pi9 = (pi2 pi4) || (pi3 (pi5 || pi6)), pi10 = (pi2 pi4) || (pi3 pi7).
     assert {m.place: text(m.body) for m in red.macros.values()} == {
@@ -262,3 +263,13 @@ def test_conditions_of_the_fork_and_of_each_choice_are_merged() -> None:
         ("t1", "t5"): "go and not (a or b) and c",
         ("t1", "t7"): "go and not a and not b and not c",
     }
+
+
+def test_very_long_branches_are_a_clear_error_not_a_crash() -> None:
+    n = 3000
+    arcs = [("p1", "t1"), ("t1", "pa0"), ("t1", "pb"), ("pb", "tj")]
+    arcs += [(f"pa{i}", f"ta{i}") for i in range(n)] + [(f"ta{i}", f"pa{i + 1}") for i in range(n)]
+    arcs += [(f"pa{n}", "tj"), ("tj", "pz")]
+    doc = net_doc(arcs)
+    with pytest.raises(NetError, match="transition t1: its concurrent branches are too long"):
+        reduce_concurrency(doc)
