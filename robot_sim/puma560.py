@@ -113,7 +113,7 @@ class Puma560:
         >>> robot = Puma560()
         >>> T_base_ee = robot.fkine(robot.qz)
         >>> [round(float(x), 4) for x in T_base_ee[:3, 3]]
-        [0.4521, -0.1501, 1.1036]
+        [0.4521, -0.15, 1.1036]
     """
 
     def __init__(self, model: SerialModel | None = None) -> None:

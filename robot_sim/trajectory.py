@@ -51,6 +51,10 @@ def quintic_scaling(tau: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np
 
     Returns:
         (s, ds/dtau, d2s/dtau2).
+
+    Example:
+        >>> [float(x) for x in quintic_scaling(0.5)]
+        [0.5, 1.875, 0.0]
     """
     t = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
     t2 = t * t
