@@ -196,9 +196,7 @@ class Interpreter:
 
     # ------------------------------------------------------------------ output
     def _emit(self, cls: type[BaseModel], **fields: Any) -> None:
-        # model_construct: the fields are built here, validated by the types
-        # of this module; validation would cost a third of the hot loop.
-        record = cls.model_construct(seq=self._seq, t=self._clock() - self._t0, **fields)
+        record = R.build_record(cls, {"seq": self._seq, "t": self._clock() - self._t0, **fields})
         self._seq += 1
         self._sink(record)
 

@@ -153,6 +153,45 @@ Record = Annotated[
 
 _ADAPTER: TypeAdapter[Record] = TypeAdapter(Record)
 
+_DEFAULTS: dict[type[BaseModel], tuple[dict[str, Any], list[tuple[str, Callable[[], Any]]]]] = {}
+
+
+def _defaults(cls: type[BaseModel]) -> tuple[dict[str, Any], list[tuple[str, Callable[[], Any]]]]:
+    found = _DEFAULTS.get(cls)
+    if found is None:
+        static: dict[str, Any] = {}
+        factories: list[tuple[str, Callable[[], Any]]] = []
+        for name, info in cls.model_fields.items():
+            if info.default_factory is not None:
+                factories.append((name, info.default_factory))  # type: ignore[arg-type]
+            elif not info.is_required():
+                static[name] = info.default
+        found = _DEFAULTS[cls] = (static, factories)
+    return found
+
+
+def build_record(cls: type[BaseModel], fields: dict[str, Any]) -> BaseModel:
+    """Make a record from fields the executor built itself, without validation.
+
+    This is what ``model_construct`` does, with the defaults resolved once
+    per class instead of per record (per-record resolution cost 40 % of the
+    executor's hot loop). Tests check that every record equals its
+    validated form.
+    """
+    static, factories = _defaults(cls)
+    data = dict(static)
+    for name, factory in factories:
+        if name not in fields:
+            data[name] = factory()
+    data.update(fields)
+    obj = cls.__new__(cls)
+    object.__setattr__(obj, "__dict__", data)
+    object.__setattr__(obj, "__pydantic_fields_set__", set(fields))
+    object.__setattr__(obj, "__pydantic_extra__", None)
+    object.__setattr__(obj, "__pydantic_private__", None)
+    return obj
+
+
 EventSink = Callable[[BaseModel], None]
 """Anything that accepts records, one call per record, in ``seq`` order."""
 

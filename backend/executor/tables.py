@@ -81,7 +81,8 @@ class ExecTables:
         P, T = cn.n_places, cn.n_transitions
         capacity = tuple(int(c) for c in cn.capacity)
         interp = doc.interpretation
-        tasks = tuple(interp.task_for_place(p) for p in cn.place_ids)
+        by_place = {task.place: task for task in interp.primitive_tasks}
+        tasks = tuple(by_place.get(p) for p in cn.place_ids)
         targets: list[dict[str, frozenset[str]] | None] = [
             status_targets(task, net.output_transitions(task.place)) if task else None
             for task in tasks

@@ -90,6 +90,9 @@ def test_replay_equals_live_markings_and_reference_rule(name, data):
     doc = DOCS[name]
     replayed = replay_markings(doc, sink.records)
     assert replayed == sink.live
+    for rec in sink.records:  # the executor's unvalidated records are valid ones
+        assert type(rec).model_validate(rec.model_dump()) == rec
+        assert records_from_json_lines([rec.model_dump_json()])[0] == rec
     previous = Marking(doc.net.initial_marking())
     for (seq, marking), rec in zip(replayed, sink.records, strict=True):
         if rec.type == "fired":
