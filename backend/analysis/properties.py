@@ -75,9 +75,22 @@ def _require_complete(ss: StateSpace, what: str) -> None:
 
 
 def _graph(ss: StateSpace) -> scipy.sparse.csr_array:
-    # float64 data: csgraph converts to it anyway, so this avoids a second copy.
-    data = np.ones(ss.n_edges, dtype=np.float64)
-    return scipy.sparse.csr_array((data, (ss.src, ss.dst)), shape=(ss.n_states, ss.n_states))
+    """The graph as a CSR matrix whose data is a stride-0 view of ones.
+
+    csgraph converts the data to float64 and ignores it for searches; a
+    broadcast view keeps that from costing 8 bytes per edge. When the edges
+    come sorted by source (as explore() makes them) dst is used as is.
+    """
+    n = ss.n_states
+    data = np.broadcast_to(np.float64(1.0), (ss.n_edges,))
+    src, dst = ss.src, ss.dst
+    if ss.n_edges and not bool(np.all(src[1:] >= src[:-1])):
+        order = np.argsort(src, kind="stable")
+        src, dst = src[order], dst[order]
+    idx_t = np.int32 if ss.n_edges < 2**31 and n < 2**31 else np.int64
+    indptr = np.zeros(n + 1, dtype=idx_t)
+    np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
+    return scipy.sparse.csr_array((data, dst.astype(idx_t, copy=False), indptr), shape=(n, n))
 
 
 def _components(ss: StateSpace) -> _Components:

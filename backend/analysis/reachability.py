@@ -34,6 +34,7 @@ from typing import Literal
 import numpy as np
 
 from backend.analysis.statespace_keys import KeyCodec, key_places
+from backend.analysis.statespace_sort import group_keys
 from backend.petri.compiled import NO_CAPACITY, CompiledNet
 from backend.petri.marking import Marking
 
@@ -50,7 +51,9 @@ class StateSpace:
         net: the compiled net it belongs to.
         markings: (n_states, n_places) token counts, in the smallest unsigned
             dtype that holds them; row 0 is m0.
-        src, dst: (n_edges,) int32 state indices of each edge.
+        src, dst: (n_edges,) int32 state indices of each edge. Edges are
+            sorted by src (then by transition), so ``dst`` with the running
+            out-degree sum is the graph in CSR form.
         transition: (n_edges,) transition index of each edge.
         complete: False when ``max_states`` stopped the search.
         parent_edge: (n_states,) int64 index of the edge through which each
@@ -298,27 +301,18 @@ def explore(
             n_expanded = n_states
             break
         sizes = np.array([idx.size for _, idx in enabled], dtype=np.int64)
-        par = np.concatenate([idx for _, idx in enabled])
+        par = np.concatenate([idx for _, idx in enabled]).astype(np.int32)
         trs = np.repeat(np.array([t for t, _ in enabled], dtype=t_dtype), sizes)
-        # Each block f_keys[idx] + delta is sorted (f_keys is), so the stable
-        # sort (timsort) below only has to merge n_transitions runs.
-        succ = np.concatenate([codec.add(f_keys[idx], deltas[t]) for t, idx in enabled])
-        n_succ = succ.size
-
-        order = np.argsort(succ, kind="stable")
-        s_sorted = succ[order]
-        first = np.empty(n_succ, dtype=bool)
-        first[0] = True
         if codec.n_words == 1:
-            np.not_equal(s_sorted[1:], s_sorted[:-1], out=first[1:])
+            succ = np.empty(par.size, dtype=np.uint64)
+            at = 0
+            for t, idx in enabled:
+                np.add(f_keys[idx], deltas[t][0], out=succ[at : at + idx.size])
+                at += idx.size
         else:
-            w = s_sorted.view(np.uint64).reshape(-1, codec.n_words)
-            np.any(w[1:] != w[:-1], axis=1, out=first[1:])
-        del s_sorted
-        starts = np.flatnonzero(first)
-        del first
-        uniq = succ[order[starts]]
-        rep = order[starts]  # one edge reaching each distinct successor
+            succ = np.concatenate([codec.add(f_keys[idx], deltas[t]) for t, idx in enabled])
+        uniq, rep, spread = group_keys(succ, codec.key_bits)
+        del succ
         pos, found = visited.lookup(uniq)
         ids = np.empty(uniq.size, dtype=np.int32)
         ids[found] = visited.ids[pos[found]]
@@ -329,27 +323,46 @@ def explore(
             new = new[:room]
             ids[~found] = -1
         ids[new] = n_states + np.arange(new.size, dtype=np.int32)
-        dst = np.empty(n_succ, dtype=np.int32)
-        dst[order] = np.repeat(ids, np.diff(starts, append=n_succ))
-        del order
-        rep_edges = rep[new]
-        # Frontier ids are consecutive, so src is an offset, not a gather.
-        src = (par + int(f_ids[0])).astype(np.int32)
+        dst = spread(ids)
+        del spread
+        # Reorder the level's edges from (transition, source) to (source,
+        # transition) order with a counting sort, so that src is sorted and
+        # (indptr, dst) is the graph's CSR form for the property algorithms.
+        out_deg = np.bincount(par, minlength=k)
+        slot = np.zeros(k, dtype=np.int64)
+        np.cumsum(out_deg[:-1], out=slot[1:])
+        perm = np.empty(par.size, dtype=np.int64)
+        at = 0
+        for _, idx in enabled:
+            s_idx = slot[idx]
+            perm[at : at + idx.size] = s_idx
+            slot[idx] = s_idx + 1
+            at += idx.size
+        del enabled, par, slot
+        dst_s = np.empty_like(dst)
+        dst_s[perm] = dst
+        trs_s = np.empty_like(trs)
+        trs_s[perm] = trs
+        rep_edges = perm[rep[new]]
+        del perm, dst, trs
+        par = np.repeat(np.arange(k, dtype=np.int32), out_deg)
         if not complete:
             # Drop edges to the states that did not fit; renumber the kept ones.
-            keep = dst >= 0
+            keep = dst_s >= 0
             rep_edges = (np.cumsum(keep) - 1)[rep_edges]
-            par, trs, dst, src = par[keep], trs[keep], dst[keep], src[keep]
+            par, trs_s, dst_s = par[keep], trs_s[keep], dst_s[keep]
+        # Frontier ids are consecutive, so src is an offset, not a gather.
+        src = par + f_ids[0]
         parent_parts.append(n_edges + rep_edges)
         src_parts.append(src)
-        dst_parts.append(dst)
-        tr_parts.append(trs)
+        dst_parts.append(dst_s)
+        tr_parts.append(trs_s)
         n_edges += par.size
 
         # New states: parent column plus the incidence column, in wrapping
         # unsigned arithmetic (the true result is known to fit the dtype).
         c_wrap = (c % (1 << (8 * dtype.itemsize))).astype(dtype)
-        new_cols = frontier[:, par[rep_edges]] + c_wrap[:, trs[rep_edges]]
+        new_cols = frontier[:, par[rep_edges]] + c_wrap[:, trs_s[rep_edges]]
         n_expanded = n_states if complete else n_states - k
         visited.insert(pos[new], uniq[new], ids[new])
         chunks.append(new_cols)

@@ -110,6 +110,7 @@ class KeyCodec:
                 shift.append(0)
                 used.append(w)
         self.n_words = max(1, len(used))
+        self.key_bits = used[0] if len(used) == 1 else WORD_BITS  # bits a 1-word key uses
         self.word = np.zeros(self.places.size, dtype=np.int64)
         self.shift = np.zeros(self.places.size, dtype=np.uint64)
         for (i, k), s in zip(word, shift, strict=True):

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from backend.analysis.reachability import StateLimitReached, explore, find_state
 from backend.analysis.statespace_keys import KeyCodec, key_places
+from backend.analysis.statespace_sort import group_keys
 from backend.petri.compiled import CompiledNet
 from backend.petri.marking import Marking
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
@@ -263,3 +264,17 @@ def bounded_nets(draw) -> PetriNet:
 @given(bounded_nets())
 def test_random_bounded_nets_match_reference(net: PetriNet) -> None:
     assert_same_as_reference(net)
+
+
+@pytest.mark.parametrize(("key_bits", "n"), [(20, 5000), (46, 300_000), (60, 5000)])
+def test_group_keys_matches_numpy_unique(key_bits: int, n: int) -> None:
+    # Covers the packed sort, the chunked merge and the argsort fallback.
+    rng = np.random.default_rng(key_bits)
+    base = rng.integers(0, 2**key_bits, n // 2, dtype=np.uint64)
+    keys = np.concatenate([base, base[rng.integers(0, base.size, n - base.size)]])
+    uniq, rep, spread = group_keys(keys, key_bits)
+    ref_u, ref_first, ref_inv = np.unique(keys, return_index=True, return_inverse=True)
+    assert np.array_equal(uniq, ref_u)
+    assert np.array_equal(rep, ref_first)
+    assert np.array_equal(spread.inverse(), ref_inv)
+    assert np.array_equal(spread(uniq), keys)
