@@ -23,6 +23,7 @@ from backend.analysis.cost import (
     task_figures,
 )
 from backend.analysis.language import Macro, Par, Seq, Symbol
+from backend.analysis.reduction import reduce_concurrency
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
 from backend.petri.interpretation import PrimitiveAction, PrimitiveTask, ProblemElementTrial
@@ -197,10 +198,12 @@ def test_golden_c_pi9_of_the_paper_on_fig1() -> None:
     got = propagate(pi9, lambda s: ev.tasks[s.place][0])
     assert got.cost == pytest.approx(expected_c9, rel=1e-12)
     assert got.reliability == pytest.approx(math.prod(r[p] for p in ("p2", "p3", "p4", "p5", "p6")))
-    # The concrete numbers, worked by hand from the file: C2 = 2, C4 = 3,
-    # C3 = 1 (locate_avg1 at f* = image_a), C5 = 1, C6 = 4.
-    assert (c["p2"], c["p4"], c["p3"], c["p5"], c["p6"]) == (2.0, 3.0, 1.0, 1.0, 4.0)
-    assert got.cost == 2.5
+    # The concrete numbers, worked by hand from the file (rho = 1/4): C2 = 3
+    # (grasp_careful, J = 0.02 + 0.75 beats grasp_fast's 0.4 + 0.5), C4 = 3,
+    # C3 = 1 (locate_avg1 at f* = image_a), C5 = 1, C6 = 4:
+    # C(pi9) = max{(3 + 3)/2, (1 + 4)/2} = 3.
+    assert (c["p2"], c["p4"], c["p3"], c["p5"], c["p6"]) == (3.0, 3.0, 1.0, 1.0, 4.0)
+    assert got.cost == 3.0
     # The whole string p1 pi9 p8 is a sequence of three (eq. (7)).
     s9 = next(s for s in ev.strings if s.string.compact == "p1 p9 p8")
     assert s9.figures.cost == pytest.approx((c["p1"] + expected_c9 + c["p8"]) / 3)
@@ -291,3 +294,17 @@ def test_macro_figures_equal_the_figures_of_its_expansion() -> None:
         by_hand = Figures(inner.reliability * f["d"].reliability, (inner.cost + f["d"].cost) / 2)
         assert direct.reliability == pytest.approx(by_hand.reliability)
         assert direct.cost == pytest.approx(by_hand.cost)
+
+
+@settings(max_examples=100, deadline=None)
+@given(costs=st.lists(st.floats(0, 50, allow_nan=False), min_size=8, max_size=8))
+def test_c_pi9_formula_for_any_costs(costs: list[float]) -> None:
+    """The paper's closed form of C(pi9) holds for any primitive-task costs."""
+    macros = reduce_concurrency(load_net_file(FIG1A)).macros
+    c = {f"p{i + 1}": x for i, x in enumerate(costs)}
+    got9 = propagate(macros["p9"], lambda s: Figures(1.0, c[s.place])).cost
+    got10 = propagate(macros["p10"], lambda s: Figures(1.0, c[s.place])).cost
+    assert got9 == pytest.approx(
+        max(0.5 * (c["p2"] + c["p4"]), 0.5 * (c["p3"] + max(c["p5"], c["p6"])))
+    )
+    assert got10 == pytest.approx(max(0.5 * (c["p2"] + c["p4"]), 0.5 * (c["p3"] + c["p7"])))
