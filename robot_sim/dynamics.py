@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from robot_sim.errors import RobotSimError
-from robot_sim.kinematics import _frames, link_frames
+from robot_sim.kinematics import _frames34, link_frames
 from robot_sim.model import SerialModel
 
 _EPS = np.zeros((3, 3, 3))
@@ -263,15 +263,16 @@ def dynamics_terms(
         q: Joint angles (n,) (not re-validated: the simulator's inner loop).
         qd: Joint velocities (n,).
         gravity: Include gravity.
-        frames: Precomputed ``link_frames(model, q)``.
+        frames: Precomputed ``link_frames(model, q)`` (only the top three
+            rows are read).
 
     Returns:
         The :class:`DynamicsTerms`.
     """
     mask, sqrtI, sqrt_m = _consts(model)
-    T = _frames(model, q) if frames is None else frames
-    R = T[:, :3, :3]
-    o = T[:, :3, 3]
+    T = _frames34(model, q) if frames is None else np.asarray(frames)[:, :3, :]
+    R = T[:, :, :3]
+    o = T[:, :, 3]
     z = R[:-1, :, 2]
     o_prev = o[:-1]
     R_i = R[1:]

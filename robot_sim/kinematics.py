@@ -61,14 +61,17 @@ def link_frames(model: SerialModel, q_rad: Any) -> np.ndarray:
         (n + 1, 4, 4) array; index 0 is the base (identity), index i the frame
         attached to the end of link i.
     """
-    return _frames(model, model.check_q(q_rad))
-
-
-def _frames(model: SerialModel, q: np.ndarray) -> np.ndarray:
-    # Unchecked core of link_frames for the simulator's inner loop.
     n = model.n
     out = np.zeros((n + 1, 4, 4))
     out[:, 3, 3] = 1.0
+    out[:, :3, :] = _frames34(model, model.check_q(q_rad))
+    return out
+
+
+def _frames34(model: SerialModel, q: np.ndarray) -> np.ndarray:
+    # Unchecked core of link_frames for the simulator's inner loop: the top
+    # three rows [R | p] of every T_base_link, shape (n + 1, 3, 4).
+    n = model.n
     # Rows of R (x, y, z columns kept as tuples) and origin p of frame i-1.
     x0, x1, x2 = 1.0, 0.0, 0.0
     y0, y1, y2 = 0.0, 1.0, 0.0
@@ -86,8 +89,7 @@ def _frames(model: SerialModel, q: np.ndarray) -> np.ndarray:
         z0, z1, z2 = -sa * v0 + ca * z0, -sa * v1 + ca * z1, -sa * v2 + ca * z2
         x0, x1, x2 = u0, u1, u2
         rows.append((x0, y0, z0, p0, x1, y1, z1, p1, x2, y2, z2, p2))
-    out[:, :3, :] = np.array(rows).reshape(n + 1, 3, 4)
-    return out
+    return np.array(rows).reshape(n + 1, 3, 4)
 
 
 _DH_CACHE: dict[int, tuple[tuple[float, float, float, float], ...]] = {}
