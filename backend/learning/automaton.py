@@ -298,6 +298,9 @@ class ActionLearner:
         if not isinstance(task, str) or not task:
             raise LearningError("learning state", "task state without a 'task' name")
         where = f"learning state of {task}"
+        missing_keys = {"rho", "exploration", "steps", "actions"} - set(data)
+        if missing_keys:
+            raise LearningError(where, f"lacks {', '.join(sorted(missing_keys))}")
         rows = data.get("actions")
         if not isinstance(rows, list) or not rows:
             raise LearningError(where, "'actions' must be a non-empty list")
@@ -311,9 +314,9 @@ class ActionLearner:
             task,
             [r["name"] for r in rows],
             [r["cost"] for r in rows],
-            data.get("rho", float("nan")),
+            data["rho"],
             [r["estimate"] for r in rows],
-            data.get("exploration", float("nan")),
+            data["exploration"],
         )
         trials, errors = [], []
         for r in rows:

@@ -152,6 +152,7 @@ def _saved() -> dict:
         (lambda d: d["actions"][0].update(cost="x"), "cost must be a number"),
         (lambda d: d.update(rho=-1), "rho must be >= 0"),
         (lambda d: d.pop("task"), "without a 'task' name"),
+        (lambda d: d.pop("exploration"), "learning state of p1: lacks exploration"),
     ],
 )
 def test_bad_saved_states_are_clear_errors(mutate, message: str) -> None:  # type: ignore[no-untyped-def]
