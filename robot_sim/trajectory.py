@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from robot_sim.errors import RobotSimError
-from robot_sim.kinematics import ikine_puma, ikine_puma_config
+from robot_sim.kinematics import IK_CONFIGS, ikine_puma, ikine_puma_config
 from robot_sim.model import SerialModel
 
 
@@ -170,10 +170,12 @@ def cartesian_line(
     """Joint samples of a Cartesian straight line with quintic timing, via analytic IK.
 
     Each sample time t = k dt (k = 0..m) maps to s(t / T) and the pose
-    :func:`interpolate_pose`; the joint solution is the one of ``config``
-    when given, else the IK solution (within limits) nearest to the previous
-    sample, starting from ``q_start_rad`` (or the nearest to the first pose's
-    ``config`` solution).
+    :func:`interpolate_pose`. The joint solution is the one of ``config``
+    when given; otherwise the arm keeps the configuration (arm, elbow,
+    wrist) it starts in at ``q_start_rad``, falling back to the in-limit IK
+    solution nearest to the previous sample when that branch leaves the
+    limits or jumps (near a singularity). Angles are unwrapped to stay
+    continuous across +-pi.
 
     Args:
         model: A Puma-like model.
@@ -195,23 +197,26 @@ def cartesian_line(
     m = _n_samples(duration_s, dt_s)
     s_all, _, _ = quintic_scaling(np.arange(m + 1) / m)
     prev = None if q_start_rad is None else model.check_q(q_start_rad, "q_start_rad")
+    track = config
+    if track is None and prev is not None:
+        # Follow the configuration the arm starts in; one IK per sample
+        # instead of eight, with a nearest-solution fallback near singularities.
+        track = _config_of(model, T0, prev)
     out = np.empty((m + 1, model.n))
     for k, s in enumerate(s_all):
         T = interpolate_pose(T0, T1, float(s))
-        if config is not None:
-            q = ikine_puma_config(model, T, config)
+        q = None
+        if track is not None:
+            q = _continuous(ikine_puma_config(model, T, track), prev)
             if q is not None and not model.within_limits(q):
                 q = None
-            if q is not None and prev is not None:
-                # Keep joint angles continuous across the +-pi wrap.
-                q = prev + np.pi - np.mod(np.pi - (q - prev), 2 * np.pi)
-        else:
-            sols = ikine_puma(model, T)
-            if sols and prev is not None:
-                unwrapped = [prev + np.pi - np.mod(np.pi - (c - prev), 2 * np.pi) for c in sols]
-                q = min(unwrapped, key=lambda c: float(np.sum((c - prev) ** 2)))
-            else:
-                q = sols[0] if sols else None
+            if config is None and q is not None and prev is not None and _jump(q, prev) > 0.2:
+                q = None  # branch switch near a singularity: use the nearest instead
+        if q is None and config is None:
+            cands = [_continuous(c, prev) for c in ikine_puma(model, T)]
+            cands = [c for c in cands if c is not None and model.within_limits(c)]
+            if cands:
+                q = cands[0] if prev is None else min(cands, key=lambda c: _jump(c, prev))
         if q is None:
             raise RobotSimError(
                 "T_base_ee", f"Cartesian line sample {k} (t = {k * dt_s:.3f} s) is unreachable"
@@ -219,6 +224,26 @@ def cartesian_line(
         out[k] = q
         prev = q
     return out
+
+
+def _continuous(q: np.ndarray | None, prev: np.ndarray | None) -> np.ndarray | None:
+    # The representative of q (mod 2 pi per joint) nearest to prev.
+    if q is None or prev is None:
+        return q
+    return prev + np.pi - np.mod(np.pi - (q - prev), 2 * np.pi)
+
+
+def _jump(q: np.ndarray, prev: np.ndarray) -> float:
+    return float(np.max(np.abs(q - prev)))
+
+
+def _config_of(model: SerialModel, T: np.ndarray, q: np.ndarray) -> str | None:
+    """The configuration string whose IK solution at T is q (mod 2 pi), if any."""
+    for c in IK_CONFIGS:
+        s = _continuous(ikine_puma_config(model, T, c), q)
+        if s is not None and _jump(s, q) < 1e-6:
+            return c
+    return None
 
 
 class SampledTrajectory:
