@@ -31,7 +31,7 @@ from robot_sim.controller import JointControllers, default_gains
 from robot_sim.errors import RobotSimError
 from robot_sim.kinematics import fkine
 from robot_sim.model import SerialModel
-from robot_sim.plant import Plant
+from robot_sim.plant import Plant, PlantFaults
 from robot_sim.puma560 import puma560_model
 from robot_sim.ringbuffer import ReadStatus, RingBuffer
 from robot_sim.trajectory import JointQuintic, Reference, SampledTrajectory, cartesian_line
@@ -174,7 +174,7 @@ class Simulation:
         return self.plant.qd_rad_s.copy()
 
     @property
-    def faults(self):
+    def faults(self) -> PlantFaults:
         """Latched plant faults (joint limits, torque saturation, stalls)."""
         return self.plant.faults
 
