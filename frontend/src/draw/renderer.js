@@ -81,7 +81,8 @@ export class Renderer {
   }
 
   tokensOf(id) {
-    if (this.marking && id in this.marking) return this.marking[id];
+    // Server markings are sparse: a place it does not name holds no token.
+    if (this.marking) return this.marking[id] ?? 0;
     return findPlace(this.doc, id)?.initial_tokens ?? 0;
   }
 
@@ -264,7 +265,11 @@ export class Renderer {
   /** Apply only the places whose count differs (fast path for live updates). */
   patchMarking(marking) {
     this.marking = marking;
-    for (const [id, n] of Object.entries(marking)) if (this.tokens.get(id) !== n) this.drawTokens(id, n);
+    for (const [id, rec] of this.nodes) {
+      if (rec.kind !== 'place') continue;
+      const n = marking[id] ?? 0;
+      if (this.tokens.get(id) !== n) this.drawTokens(id, n);
+    }
   }
 
   /** Set class `cls` on exactly the elements in ids (nodes and arcs). */

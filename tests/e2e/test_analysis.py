@@ -1,0 +1,116 @@
+"""Analyses run from the editor: a job with progress, the qualitative report
+with its witnesses replayed on the canvas, the coverability tree with a
+click showing a node's marking and the omega places marked."""
+
+from __future__ import annotations
+
+from tests.e2e.conftest import node, open_editor
+
+
+def make_net(service, name, places, transitions, arcs, conditions=None, events=()):
+    doc = {
+        "format": "rtm-net",
+        "version": 1,
+        "name": name,
+        "net": {
+            "places": [{"id": p, "initial_tokens": m} for p, m in places],
+            "transitions": [{"id": t} for t in transitions],
+            "arcs": [{"source": s, "target": t, "weight": w} for s, t, w in arcs],
+        },
+        "interpretation": {"events": list(events), "conditions": conditions or {}},
+        "layout": {
+            "nodes": {
+                n: {"x": 80 + 110 * i, "y": 120 + 60 * (i % 2)}
+                for i, n in enumerate([p for p, _ in places] + list(transitions))
+            }
+        },
+    }
+    return service.api("POST", "/api/nets", doc)["id"]
+
+
+def run_analysis(page, kind):
+    page.get_by_test_id("analysis-kind").select_option(kind)
+    page.get_by_test_id("btn-analyze").click()
+    page.wait_for_selector(
+        f'[data-testid="analysis-progress"]:has-text("{kind}: done")', timeout=60_000
+    )
+
+
+def test_qualitative_report_replays_the_deadlock_trace(page, service):
+    net = make_net(
+        service,
+        "line",
+        [("p1", 1), ("p2", 0), ("p3", 0)],
+        ["t1", "t2"],
+        [("p1", "t1", 1), ("t1", "p2", 1), ("p2", "t2", 1), ("t2", "p3", 1)],
+    )
+    expected = service.api("POST", f"/api/nets/{net}/analysis/qualitative")
+    assert expected["deadlock_trace"] == ["t1", "t2"]
+    open_editor(page, service, f"#net={net}")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="p3"]')
+    run_analysis(page, "qualitative")
+    figures = page.get_by_test_id("qualitative-figures")
+    assert figures.locator('[data-figure="deadlock markings"] td').inner_text() == str(
+        expected["deadlock_markings"]
+    )
+    assert figures.locator('[data-figure="reachable markings"] td').inner_text() == "3"
+    tokens = lambda: [node(page, p).get_attribute("data-tokens") for p in ("p1", "p2", "p3")]  # noqa: E731
+    page.get_by_test_id("witness-deadlock-replay").click()
+    assert tokens() == ["1", "0", "0"]
+    page.get_by_test_id("witness-deadlock-next").click()
+    assert tokens() == ["0", "1", "0"]
+    assert "highlight" in node(page, "t1").get_attribute("class")
+    page.get_by_test_id("witness-deadlock-next").click()
+    assert tokens() == ["0", "0", "1"]
+    assert "step 2 / 2" in page.get_by_test_id("witness-deadlock-step").inner_text()
+
+
+def test_non_exclusive_conflict_is_highlighted_with_its_events(page, service):
+    net = make_net(
+        service,
+        "choice",
+        [("p", 1), ("q", 0), ("r", 0)],
+        ["ta", "tb"],
+        [("p", "ta", 1), ("p", "tb", 1), ("ta", "q", 1), ("tb", "r", 1)],
+        conditions={"ta": "a", "tb": "b or not a"},
+        events=["a", "b"],
+    )
+    open_editor(page, service, f"#net={net}")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="tb"]')
+    run_analysis(page, "qualitative")
+    item = page.locator('[data-testid="conflict-list"] li[data-place="p"]')
+    assert "not exclusive" in item.inner_text()
+    assert "a=true" in item.inner_text() and "b=true" in item.inner_text()
+    item.click()
+    for t in ("p", "ta", "tb"):
+        assert "conflict" in node(page, t).get_attribute("class")
+
+
+def test_coverability_tree_click_shows_the_marking_with_omega(page, service):
+    # t keeps its token in p0 and adds one to p1: p1 is unbounded.
+    net = make_net(
+        service,
+        "pump",
+        [("p0", 1), ("p1", 0)],
+        ["t"],
+        [("p0", "t", 1), ("t", "p0", 1), ("t", "p1", 1)],
+    )
+    tree = service.api("GET", f"/api/nets/{net}/analysis/coverability")
+    assert tree["omega_places"] == ["p1"]
+    open_editor(page, service, f"#net={net}")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="p1"]')
+    run_analysis(page, "coverability")
+    drawn = page.locator('[data-testid="coverability-tree"] .cov-node')
+    assert drawn.count() == len(tree["nodes"])
+    omega_node = next(n for n in tree["nodes"] if n["marking"].get("p1", 0) == "omega")
+    page.get_by_test_id(f"cov-node-{omega_node['id']}").click()
+    assert node(page, "p1").get_attribute("data-tokens") == "omega"
+    assert "omega" in node(page, "p1").get_attribute("class")
+    assert "ω" in node(page, "p1").text_content()
+    assert (
+        f"node {omega_node['id']} ({omega_node['kind']}"
+        in page.get_by_test_id("coverability-info").inner_text()
+    )
+    root = next(n for n in tree["nodes"] if n["parent"] is None)
+    page.get_by_test_id(f"cov-node-{root['id']}").click()
+    assert node(page, "p1").get_attribute("data-tokens") == "0"
