@@ -22,6 +22,10 @@ from backend.petri.errors import NetError
 # only rule is: non-empty, no surrounding whitespace.
 ID_PATTERN = r"^\S(.*\S)?$"
 
+# Token counts and weights stay far below 2**63 so that the int64 vectors of
+# the compiled form cannot overflow when weights are added along a search.
+MAX_TOKENS = 10**12
+
 ElementId = Annotated[str, Field(min_length=1, max_length=400, pattern=ID_PATTERN)]
 
 
@@ -45,8 +49,8 @@ class _Model(BaseModel):
 class Place(_Model):
     id: ElementId
     name: str = ""
-    initial_tokens: int = Field(default=0, ge=0)
-    capacity: int | None = Field(default=None, ge=1)
+    initial_tokens: int = Field(default=0, ge=0, le=MAX_TOKENS)
+    capacity: int | None = Field(default=None, ge=1, le=MAX_TOKENS)
     role: PlaceRole = PlaceRole.RESOURCE
 
     @model_validator(mode="after")
@@ -74,7 +78,7 @@ class Arc(_Model):
     id: ElementId
     source: ElementId
     target: ElementId
-    weight: int = Field(default=1, ge=1)
+    weight: int = Field(default=1, ge=1, le=MAX_TOKENS)
     kind: ArcKind = ArcKind.NORMAL
 
     @model_validator(mode="before")
