@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.linalg.lapack import dposv as _dposv
 
 from robot_sim.errors import RobotSimError
 from robot_sim.kinematics import _frames34, link_frames
@@ -43,6 +44,10 @@ from robot_sim.model import SerialModel
 _EPS = np.zeros((3, 3, 3))
 _EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
 _EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
+
+
+# _SKEW[j, 3 i + k] = eps_ijk, so (a @ _SKEW).reshape(3, 3) is the skew matrix of a.
+_SKEW = _EPS.transpose(1, 0, 2).reshape(3, 9).copy()
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -147,12 +152,24 @@ def _smoothed_friction_and_slope(
     model: SerialModel, qd: np.ndarray, v_s: float
 ) -> tuple[np.ndarray, np.ndarray]:
     # friction() and friction_slope() in one pass sharing tanh (inner loop).
-    absG = np.abs(model.G)
+    visc, tc_pos, tc_neg = _friction_consts(model)
     th = np.tanh(qd / v_s)
-    pos = th >= 0
-    tc = np.where(pos, model.Tc_pos_Nm, -model.Tc_neg_Nm)
-    visc = absG * model.B_Nms * absG
-    return visc * qd + absG * tc * th, visc + absG * tc * (1.0 - th * th) / v_s
+    tc = np.where(th >= 0, tc_pos, tc_neg)
+    return visc * qd + tc * th, visc + tc * (1.0 - th * th) / v_s
+
+
+_FRICTION_CONSTS: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _friction_consts(model: SerialModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # |G| B |G|, |G| Tc+ and -|G| Tc- of the immutable model, computed once.
+    key = id(model)
+    out = _FRICTION_CONSTS.get(key)
+    if out is None:
+        absG = np.abs(model.G)
+        out = (absG * model.B_Nms * absG, absG * model.Tc_pos_Nm, -absG * model.Tc_neg_Nm)
+        _FRICTION_CONSTS[key] = out
+    return out
 
 
 def _gravity_rows(model: SerialModel, k: int, with_gravity: bool) -> np.ndarray:
@@ -270,6 +287,7 @@ def dynamics_terms(
         The :class:`DynamicsTerms`.
     """
     mask, sqrtI, sqrt_m = _consts(model)
+    n = model.n
     T = _frames34(model, q) if frames is None else np.asarray(frames)[:, :3, :]
     R = T[:, :, :3]
     o = T[:, :, 3]
@@ -279,29 +297,37 @@ def dynamics_terms(
     rc = (R_i @ model.r_com_m[:, :, None])[..., 0]
     c_pos = o[1:] + rc
 
-    Jv = _cross(z[None, :, :], c_pos[:, None, :] - o_prev[None, :, :]) * mask  # (i, j, 3)
+    # Cross products as skew-matrix products: S(a) = (a @ _SKEW).reshape(3, 3)
+    # is one matmul, and S(a) @ B then handles many right operands at once.
+    Sz = (z @ _SKEW).reshape(n, 3, 3)
+    Jv = (Sz @ (c_pos[:, None, :] - o_prev[None, :, :])[..., None])[..., 0] * mask  # (i, j, 3)
     Jw = z[None, :, :] * mask
-    Av = Jv * sqrt_m[:, None, None]
     L = R_i @ sqrtI  # I0_i = L_i L_i^T
-    Aw = Jw @ L  # rows Jw_i[:, j]^T L_i
-    A = np.concatenate((Av, Aw), axis=-1).transpose(1, 0, 2).reshape(model.n, -1)
+    A = np.concatenate((Jv * sqrt_m[:, None, None], Jw @ L), axis=-1).transpose(1, 0, 2)
+    A = A.reshape(n, -1)
     M = A @ A.T
-    M[np.diag_indices(model.n)] += model.armature_kgm2
+    M.flat[:: n + 1] += model.armature_kgm2
 
-    g = -(model.mass_kg @ (Jv @ model.gravity_m_s2)) if gravity else np.zeros(model.n)
+    g = -(model.mass_kg @ (Jv @ model.gravity_m_s2)) if gravity else np.zeros(n)
 
     I0 = L @ L.transpose(0, 2, 1)
     wz = qd[:, None] * z
-    w = np.cumsum(wz, axis=0)
-    wd = np.cumsum(_cross(w - wz, wz), axis=0)
-    P = np.stack((o[1:] - o_prev, rc))  # (2, n, 3): D_i and r_i
-    WP = _cross(np.stack((wd, w))[:, None], P[None])  # (2, 2, n, 3)
-    Iw = (I0 @ w[:, :, None])[..., 0]
-    X = _cross(w[None], np.concatenate((WP[1], Iw[None])))  # w x (w x D), w x (w x r), w x Iw
-    a = np.cumsum(WP[0, 0] + X[0], axis=0)
-    F = model.mass_kg[:, None] * (a + WP[0, 1] + X[1])
-    N = (I0 @ wd[:, :, None])[..., 0] + X[2]
-    c = np.einsum("ijk,ik->j", Jv, F) + np.einsum("ijk,ik->j", Jw, N)
+    w = wz.cumsum(axis=0)
+    # w_{i-1} x (z_i qd_i) = -qd_i S(z_i) w_{i-1}
+    wd = (-qd[:, None] * (Sz @ (w - wz)[:, :, None])[..., 0]).cumsum(axis=0)
+    Sw = (w @ _SKEW).reshape(n, 3, 3)
+    Swd = (wd @ _SKEW).reshape(n, 3, 3)
+    P = np.concatenate(((o[1:] - o_prev)[:, :, None], rc[:, :, None]), axis=2)  # [D_i r_i]
+    Iw = I0 @ w[:, :, None]
+    wP = Sw @ P
+    X = Sw @ np.concatenate((wP, Iw), axis=2)  # w x (w x D), w x (w x r), w x I w
+    acc = Swd @ P + X[:, :, :2]  # origin and centre-of-mass terms
+    a = acc[:, :, 0].cumsum(axis=0)
+    F = model.mass_kg[:, None] * (a + acc[:, :, 1])
+    N = (I0 @ wd[:, :, None])[..., 0] + X[:, :, 2]
+    # Jw_i[:, j] = z_j for j <= i, so its projection is z_j . sum_{i>=j} N_i.
+    N_tail = N[::-1].cumsum(axis=0)[::-1]
+    c = (Jv @ F[:, :, None]).sum(axis=0)[:, 0] + (z * N_tail).sum(axis=1)
     return DynamicsTerms(M=M, c=c, g=g)
 
 
@@ -433,11 +459,15 @@ def solve_qdd(
         if implicit_step_s > 0 and coulomb_smoothing_rad_s is not None:
             f, slope = _smoothed_friction_and_slope(model, qd, coulomb_smoothing_rad_s)
             rhs = rhs - f
-            M = M + np.diag(implicit_step_s * slope)
+            M = M.copy()
+            M.flat[:: model.n + 1] += implicit_step_s * slope
         else:
             rhs = rhs - friction(model, qd, coulomb_smoothing_rad_s)
     if locked is None or not np.any(locked):
-        return np.linalg.solve(M, rhs)
+        # M (+ h D) is symmetric positive definite: LAPACK's Cholesky solve
+        # directly, without numpy.linalg's per-call checks.
+        _, x, info = _dposv(M, rhs)
+        return x if info == 0 else np.linalg.solve(M, rhs)
     free = ~np.asarray(locked, dtype=bool)
     qdd = np.zeros(model.n)
     if np.any(free):
