@@ -1,0 +1,317 @@
+"""Sparse continuous-time Markov chains: generator, classes, steady state,
+transient probabilities and absorption.
+
+Conventions: Q is an n x n scipy CSR generator with q_ij >= 0 (i != j) and
+rows summing to 0; distributions are row vectors, pi Q = 0 at steady state
+(Stewart 1994, ch. 1). Every steady-state answer carries its residual
+||pi Q||_1, and a solver that does not reach the tolerance raises instead of
+returning its last iterate.
+
+Steady-state solver (chosen by measurement on the Kanban GSPN, BENCHMARKS.md):
+BiCGSTAB (van der Vorst 1992; Barrett et al. 1994, Templates, section 2.3.8)
+on Q^T x = 0 with the equation of one state replaced by x_0 = 1 (Stewart 1994,
+section 2.3) and right Jacobi scaling folded into the matrix. Its iteration
+count stayed near 260 from N=3 to N=4 while power iteration grew from 1,800
+to 3,800; Gauss-Seidel needs fewer sweeps than power iteration but scipy's
+sparse triangular solve costs about 20 matrix-vector products per sweep. When
+BiCGSTAB stalls or returns entries below -tol, power iteration on the
+uniformised chain P = I + Q / Lambda (Lambda = 1.02 max |q_ii|, aperiodic,
+Stewart 1994, section 3.1) continues from its iterate until the residual is
+below the tolerance.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+from scipy.sparse.linalg import splu
+from scipy.stats import poisson
+
+
+class CtmcError(ValueError):
+    """The chain does not have the asked-for property (names the cause)."""
+
+
+def generator(src: np.ndarray, dst: np.ndarray, rate: np.ndarray, n: int) -> sp.csr_matrix:
+    """Q from rate edges i -> j (duplicates summed, self-loops cancel)."""
+    r = sp.csr_matrix((rate, (src, dst)), shape=(n, n))
+    r.sum_duplicates()
+    out = np.asarray(r.sum(axis=1)).ravel()
+    q = (r - sp.diags(out, format="csr")).tocsr()
+    q.sum_duplicates()
+    q.eliminate_zeros()
+    return q
+
+
+def residual(q: sp.spmatrix, pi: np.ndarray) -> float:
+    """||pi Q||_1."""
+    return float(np.abs(q.T @ pi).sum())
+
+
+def closed_classes(q: sp.spmatrix) -> list[np.ndarray]:
+    """Bottom strongly connected components (closed communicating classes)."""
+    n = q.shape[0]
+    if n == 0:
+        return []
+    k, label = csgraph.connected_components(q, directed=True, connection="strong")
+    coo = sp.coo_matrix(q)
+    leaving = coo.data > 0
+    leaving &= label[coo.row] != label[coo.col]
+    open_ = np.zeros(k, dtype=bool)
+    open_[label[coo.row[leaving]]] = True
+    order = np.argsort(label, kind="stable")
+    bounds = np.searchsorted(label[order], np.arange(k + 1))
+    return [order[bounds[c] : bounds[c + 1]] for c in range(k) if not open_[c]]
+
+
+@dataclass(frozen=True)
+class SteadyState:
+    """pi with the residual ||pi Q||_1 it satisfies and how it was found."""
+
+    pi: np.ndarray
+    residual: float
+    method: str
+    iterations: int
+
+
+def power_iteration(
+    q: sp.spmatrix, tol: float = 1e-10, max_iter: int = 1_000_000, x0: np.ndarray | None = None
+) -> tuple[np.ndarray, int]:
+    """Power iteration on the uniformised chain until ||pi Q||_1 < tol.
+
+    Returns:
+        (pi, iterations). Raises CtmcError when ``max_iter`` is exhausted.
+    """
+    a = q.T.tocsr()
+    n = q.shape[0]
+    lam = 1.02 * float(np.max(-q.diagonal(), initial=0.0))
+    if lam == 0.0:
+        raise CtmcError("the chain has no transitions")
+    pi = np.full(n, 1.0 / n) if x0 is None else np.array(x0, dtype=float)
+    pi /= pi.sum()
+    for k in range(1, max_iter + 1):
+        w = a @ pi
+        if np.abs(w).sum() < tol:
+            return pi, k - 1
+        w *= 1.0 / lam
+        pi += w
+        if k % 64 == 0:
+            pi /= pi.sum()  # rounding drift only; P is stochastic
+    raise CtmcError(f"power iteration did not reach residual {tol} in {max_iter} iterations")
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """Inner product without BLAS: on a loaded machine OpenBLAS threads made
+    ``a @ b`` 20x slower than this single-threaded loop (measured)."""
+    return float(np.einsum("i,i->", a, b))
+
+
+def _bicgstab(q: sp.spmatrix, tol: float, max_iter: int) -> tuple[np.ndarray | None, int]:
+    """BiCGSTAB on Q^T x = 0, x_0 = 1, right Jacobi scaling.
+
+    Returns:
+        (x, iterations, converged); x is the last iterate normalised to sum 1
+        (a warm start for power iteration when not converged), or None.
+    """
+    n = q.shape[0]
+    a = q.T.tocsr()
+    a.sort_indices()
+    # Replace row 0 by e_0: the system becomes nonsingular for an irreducible chain.
+    start = a.indptr[1]
+    indices = np.concatenate([[0], a.indices[start:]]).astype(a.indices.dtype)
+    data = np.concatenate([[1.0], a.data[start:]])
+    indptr = a.indptr.copy()
+    indptr[1:] -= start - 1
+    d = -a.diagonal()
+    d[0] = 1.0
+    if np.any(d <= 0):
+        return None, 0, False
+    dinv = 1.0 / d
+    data *= dinv[indices]  # right scaling: B = A' D^-1, solve B y = e_0, x = D^-1 y
+    b_mat = sp.csr_matrix((data, indices, indptr), shape=(n, n))
+    del a
+    # Start from the uniform distribution scaled to x_0 = 1: a dense initial
+    # residual (r = e_0 would make r_hat . r vanish after one step).
+    y = d * np.full(n, 1.0)
+    r = -(b_mat @ y)
+    r[0] += 1.0
+    r_hat = r.copy()
+    p = np.zeros(n)
+    v = np.zeros(n)
+    s = np.empty(n)
+    rho = alpha = omega = 1.0
+
+    def converged() -> np.ndarray | None:
+        x = dinv * y
+        total = x.sum()
+        if total <= 0:
+            return None
+        # Columns of Q^T sum to 0, so row 0 of A x is minus the sum of the others.
+        est = (np.abs(r[1:]).sum() + abs(r[1:].sum())) / total
+        return x / total if est < 0.05 * tol else None
+
+    if (done := converged()) is not None:
+        return done, 0, True
+
+    def last() -> np.ndarray | None:
+        x = dinv * y
+        total = x.sum()
+        return x / total if np.isfinite(total) and total > 0 else None
+
+    for k in range(1, max_iter + 1):
+        rho_new = _dot(r_hat, r)
+        if rho_new == 0.0 or omega == 0.0:
+            return last(), k, False
+        beta = (rho_new / rho) * (alpha / omega)
+        rho = rho_new
+        p -= omega * v
+        p *= beta
+        p += r
+        v = b_mat @ p
+        denom = _dot(r_hat, v)
+        if denom == 0.0:
+            return last(), k, False
+        alpha = rho / denom
+        np.multiply(v, -alpha, out=s)
+        s += r
+        t = b_mat @ s
+        tt = _dot(t, t)
+        omega = _dot(t, s) / tt if tt > 0 else 0.0
+        y += alpha * p
+        y += omega * s
+        np.multiply(t, -omega, out=r)
+        r += s
+        if (k % 4 == 0 or omega == 0.0) and (done := converged()) is not None:
+            return done, k, True
+    return last(), max_iter, False
+
+
+def steady_state(
+    q: sp.spmatrix, tol: float = 1e-10, max_iter: int = 5_000, max_power: int = 2_000_000
+) -> SteadyState:
+    """Stationary distribution of an irreducible CTMC, with its residual.
+
+    BiCGSTAB first (at most ``max_iter`` iterations); its answer is accepted
+    only when the true residual is below ``tol`` and no entry is below -tol.
+    Otherwise power iteration continues from the clipped iterate.
+
+    Raises:
+        CtmcError: when the solvers do not reach ``tol`` (never a silent answer).
+    """
+    n = q.shape[0]
+    if n == 1:
+        return SteadyState(np.ones(1), 0.0, "trivial", 0)
+    x, it, ok = _bicgstab(q, tol, max_iter)
+    if ok and x is not None and x.min() >= -tol:
+        x = np.clip(x, 0.0, None)
+        x /= x.sum()
+        res = residual(q, x)
+        if res < tol:
+            return SteadyState(x, res, "bicgstab", it)
+    start = None if x is None else np.clip(x, 0.0, None)
+    if start is not None and not start.sum() > 0:
+        start = None
+    pi, it_p = power_iteration(q, tol, max_iter=max_power, x0=start)
+    return SteadyState(pi, residual(q, pi), "bicgstab+power", it + it_p)
+
+
+def _poisson_window(lam_t: float, eps: float) -> tuple[int, np.ndarray]:
+    """Left truncation point and Poisson(lam_t) weights covering 1 - eps of the mass
+    (the truncation of Fox and Glynn 1988, with scipy's stable pmf)."""
+    if lam_t == 0.0:
+        return 0, np.ones(1)
+    lo = int(poisson.ppf(eps / 2, lam_t))
+    hi = int(poisson.isf(eps / 2, lam_t)) + 1
+    return lo, poisson.pmf(np.arange(lo, hi + 1), lam_t)
+
+
+def transient(
+    q: sp.spmatrix, p0: np.ndarray, times: Sequence[float], eps: float = 1e-12
+) -> np.ndarray:
+    """p(t) = p0 exp(Q t) for each t by uniformisation (Jensen 1953; Stewart 1994, 8.3).
+
+    Returns:
+        (len(times), n) array; the truncation error of each row is below ``eps`` in l1.
+    """
+    times = [float(t) for t in times]
+    if any(t < 0 for t in times):
+        raise CtmcError("a time is negative")
+    n = q.shape[0]
+    out = np.zeros((len(times), n))
+    lam = 1.02 * float(np.max(-q.diagonal(), initial=0.0))
+    if lam == 0.0:
+        out[:] = p0
+        return out
+    a = q.T.tocsr()
+    windows = [_poisson_window(lam * t, eps) for t in times]
+    k_max = max(lo + w.size - 1 for lo, w in windows)
+    v = np.array(p0, dtype=float)
+    for k in range(k_max + 1):
+        for i, (lo, w) in enumerate(windows):
+            if lo <= k < lo + w.size:
+                out[i] += w[k - lo] * v
+        v = v + (a @ v) / lam
+    return out
+
+
+@dataclass(frozen=True)
+class Absorption:
+    """Where and when a chain started from p0 is absorbed.
+
+    Attributes:
+        probability: {label: P(absorbed in that set of markings)}.
+        mean_time: E[time to absorption in any absorbing marking]; inf when
+            absorption is not certain.
+    """
+
+    probability: dict[str, float]
+    mean_time: float
+
+
+def absorption(q: sp.spmatrix, p0: np.ndarray, targets: dict[str, np.ndarray]) -> Absorption:
+    """Absorption probabilities and mean time to absorption (Kulkarni 1995, 6.5).
+
+    ``targets`` maps labels to index arrays of absorbing states (rows of Q
+    equal to 0). With T the states that can reach a target, h_S solves
+    (-Q_TT) h_S = Q_TS 1 and the mean time tau solves (-Q_TT) tau = 1.
+    """
+    n = q.shape[0]
+    absorbing = np.zeros(n, dtype=bool)
+    for idx in targets.values():
+        absorbing[idx] = True
+    q = sp.csr_matrix(q)
+    rows_nonzero = np.diff(q.indptr) > 0
+    if np.any(rows_nonzero[absorbing]):
+        raise CtmcError("a target state is not absorbing")
+    # States that can reach some target (reverse reachability).
+    can = absorbing.copy()
+    rev = q.T.tocsr()
+    frontier = np.flatnonzero(absorbing)
+    while frontier.size:
+        nxt = np.unique(rev[frontier].indices)
+        nxt = nxt[~can[nxt]]
+        can[nxt] = True
+        frontier = nxt
+    trans = np.flatnonzero(can & ~absorbing)
+    prob: dict[str, float] = {}
+    p0 = np.asarray(p0, dtype=float)
+    if trans.size == 0:
+        for label, idx in targets.items():
+            prob[label] = float(p0[idx].sum())
+        certain = bool(np.isclose(sum(prob.values()), 1.0))
+        return Absorption(prob, 0.0 if certain else float("inf"))
+    m = (-q[trans][:, trans]).tocsc()
+    lu = splu(m)
+    for label, idx in targets.items():
+        rhs = np.asarray(q[trans][:, idx].sum(axis=1)).ravel()
+        h = lu.solve(rhs)
+        prob[label] = float(p0[trans] @ h + p0[idx].sum())
+    total = sum(prob.values())
+    if total < 1.0 - 1e-9:
+        return Absorption(prob, float("inf"))
+    tau = lu.solve(np.ones(trans.size))
+    return Absorption(prob, float(p0[trans] @ tau))

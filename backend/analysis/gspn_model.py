@@ -1,0 +1,260 @@
+"""The GSPN of a net document: every transition resolved to timed or immediate.
+
+Two timing views live in a document (backend.petri.timing):
+
+* **Transition-timed GSPN** (Ajmone Marsan et al. 1995, ch. 2): a timed
+  transition fires after an exponential delay of rate ``rate_per_s``; with
+  *infinite server* semantics the rate is multiplied by the enabling degree
+  (min over input places of floor(m(p) / w(p, t))). Immediate transitions fire
+  in zero time; among the enabled immediate transitions of the highest
+  priority one is chosen with probability proportional to its weight.
+* **P-timed model of the paper (section II.C)**: a primitive-task place p has
+  an exponential sojourn of rate mu (``timing.places[p]``, else 1 / the mean
+  duration of the selected primitive action), then a *random switch* picks the
+  success exit with probability R (the primitive task's reliability) and a
+  failure/error exit with probability 1 - R.
+
+The mapping used here (documented in docs/gspn.md): every output transition t
+of a P-timed place p becomes a timed transition of rate ``mu * q_t`` with
+``q_t = R * w_t / sum_{success} w`` on success exits and
+``q_t = (1 - R) * w_t / sum_{failure+error} w`` on failure and error exits
+(``w_t`` the transition's weight if it has an immediate timing entry, else 1).
+A race of exponentials of rates mu*q_t is the same process as one exp(mu)
+sojourn followed by a switch with probabilities q_t (the minimum of
+independent exponentials is exponential with the summed rate and the winner is
+independent of the time, Ross 2014, section 5.2.3), so the mapping is exact
+whenever the exits of p are enabled together while p is marked (the usual
+free-choice primitive-task pattern). The mapped transitions use infinite-server
+semantics, so each token in p has its own sojourn.
+
+Transitions without a timing entry: when the net has P-timed places they are
+immediate with weight 1 and priority 1 (the control logic of a robotic task is
+timeless next to its primitive tasks); otherwise this is an error naming the
+transition ("has no rate").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from backend.petri.compiled import CompiledNet
+from backend.petri.document import NetDocument
+from backend.petri.errors import NetError
+from backend.petri.interpretation import PrimitiveTask
+from backend.petri.timing import ServerSemantics, TransitionKind
+
+
+class GspnError(NetError):
+    """Bad GSPN input or a model the analysis refuses (CLI exit code 2)."""
+
+
+@dataclass(frozen=True, eq=False)
+class GspnModel:
+    """A compiled net with one timing per transition (index order of ``net``).
+
+    Attributes:
+        net: the compiled structure.
+        timed: bool (T,), True for timed transitions.
+        rate: float (T,), exponential rate of timed transitions (0 for immediate).
+        infinite: bool (T,), infinite-server semantics (timed only).
+        weight: float (T,), random-switch weight of immediate transitions (0 for timed).
+        priority: int (T,), priority of immediate transitions (0 for timed).
+    """
+
+    net: CompiledNet
+    timed: np.ndarray
+    rate: np.ndarray
+    infinite: np.ndarray
+    weight: np.ndarray
+    priority: np.ndarray
+
+    @property
+    def has_immediate(self) -> bool:
+        return bool((~self.timed).any())
+
+    def enabled(self, m: np.ndarray) -> np.ndarray:
+        """Enabled mask (k, T) of a batch of markings (k, P): structure only.
+
+        Loops over transitions with column subsets instead of a (k, P, T)
+        broadcast, which keeps the memory of large batches at O(k * T).
+        """
+        net = self.net
+        m = np.atleast_2d(m)
+        out = np.ones((m.shape[0], net.n_transitions), dtype=bool)
+        for t in range(net.n_transitions):
+            col = out[:, t]
+            for p in np.flatnonzero(net.pre[:, t]):
+                col &= m[:, p] >= net.pre[p, t]
+            for p in np.flatnonzero(net.inhibit[:, t]):
+                col &= m[:, p] < net.inhibit[p, t]
+            for p in np.flatnonzero(net.capacity >= 0):
+                if net.incidence[p, t] > 0:
+                    col &= m[:, p] + net.incidence[p, t] <= net.capacity[p]
+        return out
+
+    def degree(self, m: np.ndarray, t: int) -> np.ndarray:
+        """Enabling degree of transition t in markings m (k, P) (infinite server)."""
+        ins = np.flatnonzero(self.net.pre[:, t])
+        if ins.size == 0:
+            return np.ones(m.shape[0], dtype=np.int64)
+        return np.min(m[:, ins] // self.net.pre[ins, t], axis=1)
+
+    def timed_rates(self, m: np.ndarray, t: int) -> np.ndarray:
+        """Firing rate of timed transition t in markings m (k, P), where enabled."""
+        if self.infinite[t]:
+            return self.rate[t] * self.degree(m, t)
+        return np.full(m.shape[0], self.rate[t])
+
+
+def action_reliability(
+    task: PrimitiveTask, policy: Mapping[str, float] | None = None
+) -> tuple[float, float | None]:
+    """Reliability and mean duration of a primitive task under a selection policy.
+
+    Without a policy the action minimising J = 1 - R + rho * C (paper eq. (5),
+    rho = 1 / max C) is selected; with a policy (action name -> probability)
+    the reliability is the mixture sum_a p_a R_a and the mean duration the
+    mixture of means.
+
+    Returns:
+        (R, mean duration in s or None when the actions give none).
+    """
+    actions = {a.name: a for a in task.actions}
+    where = f"primitive task {task.place}"
+    if policy:
+        total = 0.0
+        rel = 0.0
+        mean = 0.0
+        have_mean = True
+        for name, p in policy.items():
+            if name not in actions:
+                raise GspnError(where, f"policy names unknown action {name!r}")
+            if not 0.0 <= p <= 1.0:
+                raise GspnError(where, f"policy probability of {name!r} is {p}, not in [0, 1]")
+            total += p
+            rel += p * actions[name].reliability
+            d = actions[name].mean_duration_s
+            have_mean &= d is not None or p == 0.0
+            mean += p * (d or 0.0)
+        if abs(total - 1.0) > 1e-9:
+            raise GspnError(where, f"policy probabilities sum to {total}, not 1")
+        return rel, (mean if have_mean else None)
+    max_c = max(a.cost for a in task.actions)
+    rho = 1.0 / max_c if max_c > 0 else 0.0
+    best = min(task.actions, key=lambda a: 1.0 - a.reliability + rho * a.cost)
+    return best.reliability, best.mean_duration_s
+
+
+def build_model(
+    doc: NetDocument,
+    *,
+    reliability: Mapping[str, float] | None = None,
+    policy: Mapping[str, Mapping[str, float]] | None = None,
+) -> GspnModel:
+    """Resolve the timing of every transition of ``doc`` (see the module docstring).
+
+    Args:
+        doc: the net document.
+        reliability: optional override place -> R of P-timed places.
+        policy: optional place -> {action name: probability} selection policy.
+
+    Raises:
+        GspnError: naming the transition or place whose timing is missing or
+            contradictory.
+    """
+    net = CompiledNet.from_net(doc.net)
+    n_t = net.n_transitions
+    timed = np.zeros(n_t, dtype=bool)
+    rate = np.zeros(n_t)
+    infinite = np.zeros(n_t, dtype=bool)
+    weight = np.zeros(n_t)
+    priority = np.zeros(n_t, dtype=np.int64)
+    timing = doc.timing.transitions
+    interp = doc.interpretation
+
+    # P-timed places: explicit place timing, or a primitive task whose action has a duration.
+    ptimed: dict[str, tuple[float, float]] = {}
+    for task in interp.primitive_tasks:
+        rel, mean = action_reliability(task, (policy or {}).get(task.place))
+        place_timing = doc.timing.places.get(task.place)
+        if place_timing is not None:
+            ptimed[task.place] = (place_timing.rate_per_s, rel)
+        elif mean is not None:
+            ptimed[task.place] = (1.0 / mean, rel)
+    for p, pt in doc.timing.places.items():
+        if p not in ptimed:
+            ptimed[p] = (pt.rate_per_s, 1.0)
+    for p, r in (reliability or {}).items():
+        if p not in ptimed:
+            raise GspnError(f"place {p}", "reliability given for a place that is not P-timed")
+        if not 0.0 <= r <= 1.0:
+            raise GspnError(f"place {p}", f"reliability {r} is not in [0, 1]")
+        ptimed[p] = (ptimed[p][0], r)
+
+    mapped: dict[str, str] = {}
+    for p, (mu, rel) in ptimed.items():
+        i = net.place_index[p]
+        outs = [net.transition_ids[j] for j in np.flatnonzero(net.pre[i])]
+        if not outs:
+            raise GspnError(f"place {p}", "is P-timed but has no output transition")
+        task = interp.task_for_place(p)
+        success = set(task.success_transitions) if task else set()
+        failing = set(task.failure_transitions + task.error_transitions) if task else set()
+        if not success and not failing:
+            success = set(outs)  # a plain timed place: the switch is by weight alone
+        other = [t for t in outs if t not in success and t not in failing]
+        if other:
+            raise GspnError(
+                f"place {p}",
+                f"output transition(s) {', '.join(other)} are neither success nor failure exits",
+            )
+        if rel < 1.0 and not failing:
+            raise GspnError(
+                f"place {p}", f"reliability {rel} < 1 but the place has no failure/error exit"
+            )
+        for t in outs:
+            if t in mapped:
+                raise GspnError(
+                    f"transition {t}", f"is an exit of two P-timed places ({mapped[t]} and {p})"
+                )
+            mapped[t] = p
+            tt = timing.get(t)
+            if tt is not None and tt.kind is TransitionKind.TIMED:
+                raise GspnError(
+                    f"transition {t}",
+                    f"has its own rate but is an exit of P-timed place {p}; give one or the other",
+                )
+        for group, share in ((success, rel), (failing, 1.0 - rel)):
+            ws = {t: (timing[t].weight or 1.0) if t in timing else 1.0 for t in group}
+            total = sum(ws.values())
+            for t, w in ws.items():
+                j = net.transition_index[t]
+                timed[j] = True
+                infinite[j] = True
+                rate[j] = mu * share * w / total
+    for j, t in enumerate(net.transition_ids):
+        if t in mapped:
+            continue
+        tt = timing.get(t)
+        if tt is None:
+            if not ptimed:
+                raise GspnError(f"transition {t}", "has no rate (no timing entry)")
+            weight[j], priority[j] = 1.0, 1
+        elif tt.kind is TransitionKind.TIMED:
+            if tt.rate_per_s is None:
+                raise GspnError(f"transition {t}", "is timed but has no rate")
+            timed[j] = True
+            rate[j] = tt.rate_per_s
+            infinite[j] = tt.server is ServerSemantics.INFINITE
+            if infinite[j] and not net.pre[:, j].any():
+                raise GspnError(f"transition {t}", "infinite-server transition without input place")
+        else:
+            weight[j] = tt.weight if tt.weight is not None else 1.0
+            priority[j] = tt.priority
+    # Exits whose share is zero (R = 1 or R = 0) never fire: rate 0 means "disabled".
+    for arr in (timed, rate, infinite, weight, priority):
+        arr.setflags(write=False)
+    return GspnModel(net, timed, rate, infinite, weight, priority)

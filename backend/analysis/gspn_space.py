@@ -1,0 +1,225 @@
+"""Reachability graph of a GSPN with tangible and vanishing markings.
+
+A vectorised breadth-first search over :class:`GspnModel`: each frontier is a
+(k, P) batch; successors come from one numpy expression per batch. A marking
+is *vanishing* when an immediate transition is enabled (Ajmone Marsan et al.
+1995, section 6.1); then only the enabled immediate transitions of the highest
+priority fire, with probability weight / sum of weights. Otherwise it is
+*tangible* and its enabled timed transitions (rate > 0) fire with their rates.
+
+Visited markings are packed into uint64 keys (a few bits per place, widened on
+demand) and kept in sorted runs merged like a binary counter (an LSM tree), so
+a lookup costs O(log^2 n) numpy work and the whole search O(n log n).
+States get ids in discovery order, so edges come out sorted by source: the
+CSR form needs no sort.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from backend.analysis.gspn_model import GspnModel
+
+
+class StateLimitReached(Exception):
+    """More than ``max_states`` markings: the caller reports a partial result (exit 3)."""
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+        super().__init__(f"more than {limit} reachable markings (state limit)")
+
+
+@dataclass(frozen=True, eq=False)
+class GspnGraph:
+    """All reachable markings and the edges between them.
+
+    Attributes:
+        markings: (n, P) int32, in discovery (BFS) order; row 0 is m0.
+        vanishing: bool (n,).
+        src, dst: int32 (E,), edges sorted by ``src``.
+        value: float (E,), the rate (tangible source) or probability (vanishing source).
+        transition: int16 (E,), the transition index of each edge.
+    """
+
+    model: GspnModel
+    markings: np.ndarray
+    vanishing: np.ndarray
+    src: np.ndarray
+    dst: np.ndarray
+    value: np.ndarray
+    transition: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.markings.shape[0]
+
+
+class _KeySet:
+    """Sorted runs of (key, id) with binary-counter merging."""
+
+    def __init__(self) -> None:
+        self.runs: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def lookup(self, keys: np.ndarray) -> np.ndarray:
+        ids = np.full(keys.shape[0], -1, dtype=np.int64)
+        for rk, rid in self.runs:
+            pos = np.searchsorted(rk, keys)
+            pos[pos == rk.shape[0]] = 0
+            hit = rk[pos] == keys
+            ids[hit] = rid[pos[hit]]
+        return ids
+
+    def add(self, keys: np.ndarray, ids: np.ndarray) -> None:
+        order = np.argsort(keys, kind="stable")
+        run = (keys[order], ids[order])
+        while self.runs and self.runs[-1][0].shape[0] <= 2 * run[0].shape[0]:
+            k2, i2 = self.runs.pop()
+            k = np.concatenate([k2, run[0]])
+            i = np.concatenate([i2, run[1]])
+            o = np.argsort(k, kind="stable")
+            run = (k[o], i[o])
+        self.runs.append(run)
+
+
+class _Packer:
+    """Pack markings into uint64 keys with per-place bit widths, widened on demand."""
+
+    def __init__(self, n_places: int, m0: np.ndarray) -> None:
+        self.bits = np.array([max(2, int(v).bit_length() + 1) for v in m0], dtype=np.int64)
+        self._layout()
+
+    def _layout(self) -> None:
+        self.shift = np.concatenate([[0], np.cumsum(self.bits)[:-1]]).astype(np.uint64)
+        self.total = int(self.bits.sum())
+
+    def fits(self, m: np.ndarray) -> bool:
+        return bool((m.max(axis=0, initial=0) < (1 << self.bits)).all())
+
+    def widen(self, m: np.ndarray) -> None:
+        need = np.array([int(v).bit_length() + 1 for v in m.max(axis=0)], dtype=np.int64)
+        self.bits = np.maximum(self.bits, need)
+        self._layout()
+
+    def pack(self, m: np.ndarray) -> np.ndarray:
+        if self.total > 64:
+            # Fallback: compare whole rows as raw bytes.
+            mc = np.ascontiguousarray(m, dtype=np.int32)
+            return mc.view(np.dtype((np.void, mc.shape[1] * 4))).ravel()
+        key = np.zeros(m.shape[0], dtype=np.uint64)
+        for p in range(m.shape[1]):
+            key |= m[:, p].astype(np.uint64) << self.shift[p]
+        return key
+
+
+def explore(
+    model: GspnModel,
+    max_states: int | None = None,
+    stop: np.ndarray | None = None,
+    chunk: int = 1 << 17,
+) -> GspnGraph:
+    """Breadth-first reachability graph of ``model`` from m0.
+
+    Markings covering ``stop`` (a token vector) are not expanded: they are
+    tangible and absorbing (task completion).
+
+    Raises:
+        StateLimitReached: when more than ``max_states`` markings are found.
+    """
+    net = model.net
+    n_p = net.n_places
+    inc_t = np.ascontiguousarray(net.incidence.T.astype(np.int32))
+    imm = ~model.timed
+    live_timed = model.timed & (model.rate > 0)
+    prio = np.where(imm, model.priority, -1)
+
+    cap = 1024
+    states = np.zeros((cap, n_p), dtype=np.int32)
+    states[0] = net.m0
+    n = 1
+    packer = _Packer(n_p, net.m0)
+    seen = _KeySet()
+    seen.add(packer.pack(states[:1]), np.zeros(1, dtype=np.int64))
+    vanishing: list[np.ndarray] = []
+    out_src: list[np.ndarray] = []
+    out_dst: list[np.ndarray] = []
+    out_val: list[np.ndarray] = []
+    out_tr: list[np.ndarray] = []
+    head = 0
+    while head < n:
+        stop = min(n, head + chunk)
+        front = states[head:stop]
+        en = model.enabled(front)
+        if stop is not None:
+            en[np.all(front >= stop, axis=1)] = False
+        en_imm = en & imm
+        is_van = en_imm.any(axis=1)
+        vanishing.append(is_van)
+        if is_van.any():
+            top = np.where(en_imm, prio, -1).max(axis=1)
+            fire_v = en_imm & (prio[None, :] == top[:, None])
+        else:
+            fire_v = np.zeros_like(en)
+        fire = np.where(is_van[:, None], fire_v, en & live_timed)
+        rows, cols = np.nonzero(fire)
+        succ = front[rows] + inc_t[cols]
+        val = np.empty(rows.shape[0])
+        v_edge = is_van[rows]
+        if v_edge.any():
+            w = np.where(fire_v, model.weight[None, :], 0.0)
+            wsum = w.sum(axis=1)
+            val[v_edge] = model.weight[cols[v_edge]] / wsum[rows[v_edge]]
+        t_edge = ~v_edge
+        if t_edge.any():
+            r_rows, r_cols = rows[t_edge], cols[t_edge]
+            val_t = model.rate[r_cols].astype(float)
+            inf_cols = np.flatnonzero(model.infinite)
+            for t in inf_cols:
+                sel = r_cols == t
+                if sel.any():
+                    val_t[sel] *= model.degree(front[r_rows[sel]], t)
+            val[t_edge] = val_t
+        if succ.shape[0] and not packer.fits(succ):
+            packer.widen(succ)
+            seen = _KeySet()
+            seen.add(packer.pack(states[:n]), np.arange(n, dtype=np.int64))
+        keys = packer.pack(succ)
+        ids = seen.lookup(keys)
+        miss = ids < 0
+        if miss.any():
+            new_keys, first, inverse = np.unique(keys[miss], return_index=True, return_inverse=True)
+            k = new_keys.shape[0]
+            if max_states is not None and n + k > max_states:
+                raise StateLimitReached(max_states)
+            new_ids = np.arange(n, n + k, dtype=np.int64)
+            ids[np.flatnonzero(miss)] = new_ids[inverse]
+            # New ids follow key order within a batch: deterministic, and
+            # id n + j is the row of new_keys[j].
+            new_rows = succ[np.flatnonzero(miss)[first]]
+            while n + k > cap:
+                cap *= 2
+                grown = np.zeros((cap, n_p), dtype=np.int32)
+                grown[:n] = states[:n]
+                states = grown
+            states[n : n + k] = new_rows
+            n += k
+            seen.add(new_keys, new_ids)
+        out_src.append((rows + head).astype(np.int32))
+        out_dst.append(ids.astype(np.int32))
+        out_val.append(val)
+        out_tr.append(cols.astype(np.int16))
+        head = stop
+
+    def cat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
+        return np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros(0, dtype)
+
+    return GspnGraph(
+        model=model,
+        markings=states[:n].copy(),
+        vanishing=cat(vanishing, bool),
+        src=cat(out_src, np.int32),
+        dst=cat(out_dst, np.int32),
+        value=cat(out_val, float),
+        transition=cat(out_tr, np.int16),
+    )

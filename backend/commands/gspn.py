@@ -1,0 +1,93 @@
+"""``rtm gspn FILE [--json] [--max-states N] [--tol T]``: GSPN steady state.
+
+Prints the numbers of tangible and vanishing markings, the mean number of
+tokens per place and the throughput (firings per second) of every transition
+at steady state, with the residual ||pi Q||_1 of the solution (docs/gspn.md).
+
+Exit codes: 0 done, 2 bad input, timeless trap or no unique steady state
+(message on stderr naming the markings), 3 state limit reached, 1 the solver
+did not reach the tolerance.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from backend.analysis.ctmc import CtmcError
+from backend.analysis.gspn import analyze_steady_state
+from backend.analysis.gspn_model import GspnError
+from backend.analysis.gspn_space import StateLimitReached
+from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document, print_json
+
+DEFAULT_MAX_STATES = 5_000_000
+
+
+def add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", help="a .pnml or .json net with GSPN timing")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument(
+        "--max-states",
+        type=int,
+        default=DEFAULT_MAX_STATES,
+        metavar="N",
+        help=f"stop after N reachable markings (default {DEFAULT_MAX_STATES:,}); exit code 3",
+    )
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "gspn",
+        help="GSPN steady state: mean tokens per place, throughput per transition",
+        description="Steady state of the GSPN of a net (paper II.C; docs/gspn.md).",
+    )
+    add_common(p)
+    p.add_argument(
+        "--tol", type=float, default=1e-10, help="residual ||pi Q||_1 to reach (default 1e-10)"
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.max_states < 1:
+        raise UsageError("--max-states must be at least 1")
+    if not 0 < args.tol < 1:
+        raise UsageError("--tol must be in (0, 1)")
+    doc = load_document(args.file)
+    try:
+        res = analyze_steady_state(doc, max_states=args.max_states, tol=args.tol)
+    except GspnError as err:
+        raise UsageError(str(err)) from None
+    except StateLimitReached as err:
+        eprint(f"rtm gspn: {err}")
+        if args.json:
+            print_json({"partial": True, "max_states": err.limit})
+        return EXIT_LIMIT
+    except CtmcError as err:
+        eprint(f"rtm gspn: {err}")
+        return 1
+    figures = {
+        "tangible_markings": res.tangible_markings,
+        "vanishing_markings": res.vanishing_markings,
+        "mean_tokens": res.mean_tokens,
+        "throughput": res.throughput,
+        "residual": res.residual,
+        "method": res.method,
+        "iterations": res.iterations,
+    }
+    if args.json:
+        print_json(figures)
+        return 0
+    out = sys.stdout
+    out.write(f"{args.file}: GSPN steady state\n")
+    out.write(
+        f"  {res.tangible_markings} tangible, {res.vanishing_markings} vanishing markings; "
+        f"solver {res.method}, {res.iterations} iterations, residual {res.residual:.2e}\n"
+    )
+    out.write("  mean tokens:\n")
+    for p, v in res.mean_tokens.items():
+        out.write(f"    {p:<24} {v:.6g}\n")
+    out.write("  throughput (1/s):\n")
+    for t, v in res.throughput.items():
+        out.write(f"    {t:<24} {v:.6g}\n")
+    return 0

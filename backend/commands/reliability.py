@@ -1,0 +1,115 @@
+"""``rtm reliability FILE --deadline T ... [--success PLACE=N ...] [--json]``.
+
+Task reliability and completion time of the GSPN of a net (paper II.C):
+``p_success`` (the task reaches its success marking: the interpretation's
+goal marking, or the ``--success`` places), ``p_failure`` (it ends in another
+dead marking), ``mean_time`` (expected time to either; "inf" when the task
+may run forever) and ``cdf``, P(T <= t) for every deadline t, with
+``cdf_success`` = P(success by t). Primitive-task reliabilities come from the
+selected actions (J = 1 - R + rho C) or ``--reliability PLACE=R``.
+
+Exit codes: 0 done, 2 bad input or timeless trap, 3 state limit reached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from backend.analysis.ctmc import CtmcError
+from backend.analysis.gspn import analyze_reliability
+from backend.analysis.gspn_model import GspnError
+from backend.analysis.gspn_space import StateLimitReached
+from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document, print_json
+from backend.commands.gspn import add_common
+
+
+def _pairs(values: list[str], what: str, kind: type) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in values:
+        place, sep, num = item.rpartition("=")
+        if not sep or not place:
+            raise UsageError(f"--{what} {item!r}: expected PLACE=VALUE")
+        try:
+            out[place] = kind(num)
+        except ValueError:
+            raise UsageError(f"--{what} {item!r}: {num!r} is not a number") from None
+    return out
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "reliability",
+        help="task reliability, mean completion time, P(T <= deadline)",
+        description="Reliability and completion time of a task GSPN (paper II.C; docs/gspn.md).",
+    )
+    add_common(p)
+    p.add_argument(
+        "--deadline",
+        action="extend",
+        nargs="+",
+        type=float,
+        default=[],
+        metavar="T",
+        help="deadline(s) in seconds for P(T <= t); repeatable",
+    )
+    p.add_argument(
+        "--success",
+        action="append",
+        default=[],
+        metavar="PLACE=N",
+        help="success marking (default: interpretation.goal_marking); repeatable",
+    )
+    p.add_argument(
+        "--reliability",
+        action="append",
+        default=[],
+        metavar="PLACE=R",
+        help="reliability of a P-timed primitive-task place; repeatable",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.max_states < 1:
+        raise UsageError("--max-states must be at least 1")
+    success = {p: int(v) for p, v in _pairs(args.success, "success", int).items()}
+    rel = _pairs(args.reliability, "reliability", float)
+    doc = load_document(args.file)
+    try:
+        res = analyze_reliability(
+            doc,
+            args.deadline,
+            success=success or None,
+            reliability=rel or None,
+            max_states=args.max_states,
+        )
+    except GspnError as err:
+        raise UsageError(str(err)) from None
+    except StateLimitReached as err:
+        eprint(f"rtm reliability: {err}")
+        if args.json:
+            print_json({"partial": True, "max_states": err.limit})
+        return EXIT_LIMIT
+    except CtmcError as err:
+        eprint(f"rtm reliability: {err}")
+        return 1
+    figures = {
+        "p_success": res.p_success,
+        "p_failure": res.p_failure,
+        "mean_time": res.mean_time,
+        "cdf": [{"t": t, "p": p} for t, p in res.cdf],
+        "cdf_success": [{"t": t, "p": p} for t, p in res.cdf_success],
+        "tangible_markings": res.tangible_markings,
+        "vanishing_markings": res.vanishing_markings,
+    }
+    if args.json:
+        print_json(figures)
+        return 0
+    out = sys.stdout
+    out.write(f"{args.file}: task reliability\n")
+    out.write(f"  P(success) = {res.p_success:.6g}, P(failure) = {res.p_failure:.6g}\n")
+    out.write(f"  mean time to completion = {res.mean_time:.6g} s\n")
+    for (t, p), (_, ps) in zip(res.cdf, res.cdf_success, strict=True):
+        out.write(f"  P(T <= {t:g}) = {p:.6g}   P(success by {t:g}) = {ps:.6g}\n")
+    return 0

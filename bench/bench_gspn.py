@@ -1,0 +1,146 @@
+"""Benchmark: steady state of the Kanban GSPN (Ciardo and Tilgner 1996).
+
+The Kanban net of the MCC (Kanban-PT-0000N: 16 places, 16 transitions, N
+kanbans per cell) with the classic rates of Ciardo and Tilgner 1996 as given
+in the PRISM benchmark suite (kanban.sm: in 1.0, out 0.9, synch 0.4 and 0.5,
+back 0.3, redo 0.36/0.42/0.39/0.33, ok 0.84/0.98/0.91/0.77), mapped onto the
+MCC names by structure: the MCC net runs cell 4 -> cells 2, 3 -> cell 1, so
+PRISM's cell 1 is MCC cell 4 and PRISM's cell 4 is MCC cell 1.
+
+Run: ``python bench/bench_gspn.py [N ...] [--no-peer]``. For each N it builds
+the tangible state space, solves the steady state with rtm's solver and with
+plain power iteration (the peer) to the same residual ||pi Q||_1, and prints
+times, peak memory and the ratio. When the MCC file can be loaded (PNML
+loader present) its structure is compared with the generated net.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from backend.petri.document import NetDocument, document_from_dict  # noqa: E402
+
+TANGIBLE = {1: 160, 2: 4600, 3: 58400, 4: 454475, 5: 2546432}
+
+# (transition, inputs, outputs, rate) in MCC names.
+_KANBAN = [
+    ("tin4", ["P4"], ["Pm4"], 1.0),
+    ("tredo4", ["Pm4"], ["Pback4"], 0.36),
+    ("tok4", ["Pm4"], ["Pout4"], 0.84),
+    ("tback4", ["Pback4"], ["Pm4"], 0.3),
+    ("tsynch4_23", ["P2", "Pout4", "P3"], ["P4", "Pm3", "Pm2"], 0.4),
+    ("tredo2", ["Pm2"], ["Pback2"], 0.42),
+    ("tok2", ["Pm2"], ["Pout2"], 0.98),
+    ("tback2", ["Pback2"], ["Pm2"], 0.3),
+    ("tredo3", ["Pm3"], ["Pback3"], 0.39),
+    ("tok3", ["Pm3"], ["Pout3"], 0.91),
+    ("tback3", ["Pback3"], ["Pm3"], 0.3),
+    ("tsynch1_23", ["Pout2", "Pout3", "P1"], ["P3", "Pm1", "P2"], 0.5),
+    ("tredo1", ["Pm1"], ["Pback1"], 0.33),
+    ("tok1", ["Pm1"], ["Pout1"], 0.77),
+    ("tback1", ["Pback1"], ["Pm1"], 0.3),
+    ("tout1", ["Pout1"], ["P1"], 0.9),
+]
+KANBAN_RATES = {t: r for t, _, _, r in _KANBAN}
+
+
+def kanban_document(n: int) -> NetDocument:
+    """The Kanban GSPN with N kanbans per cell and the classic rates."""
+    places = [
+        {"id": f"{kind}{c}", "initial_tokens": n if kind == "P" else 0}
+        for c in (1, 2, 3, 4)
+        for kind in ("Pm", "Pback", "Pout", "P")
+    ]
+    arcs: list[dict[str, Any]] = []
+    for t, ins, outs, _ in _KANBAN:
+        arcs += [{"source": p, "target": t} for p in ins]
+        arcs += [{"source": t, "target": p} for p in outs]
+    return document_from_dict(
+        {
+            "name": f"Kanban-{n}",
+            "net": {
+                "places": places,
+                "transitions": [{"id": t} for t, *_ in _KANBAN],
+                "arcs": arcs,
+            },
+            "timing": {"transitions": {t: {"rate_per_s": r} for t, _, _, r in _KANBAN}},
+        }
+    )
+
+
+def _structure(doc: NetDocument) -> set[tuple[str, str, int]]:
+    return {(a.source, a.target, a.weight) for a in doc.net.arcs}
+
+
+def check_against_mcc(n: int) -> str:
+    path = ROOT / ".." / "shared" / "reference" / "mcc" / "Kanban-PT-00005.pnml"
+    try:
+        from backend.petri.io import load_net_file
+
+        mcc = load_net_file(path)
+    except Exception as err:  # loader not there yet, or the file is missing
+        return f"MCC structure check skipped ({type(err).__name__}: {err})"
+    ours = kanban_document(5)
+    same = _structure(mcc) == _structure(ours) and {
+        p.id: p.initial_tokens for p in mcc.net.places
+    } == {p.id: p.initial_tokens for p in ours.net.places}
+    return (
+        f"MCC Kanban-PT-00005 structure {'matches' if same else 'DIFFERS from'} the generated net"
+    )
+
+
+def _peak_rss_gib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+
+
+def run(n: int, peer: bool, tol: float) -> None:
+    from backend.analysis.ctmc import power_iteration, residual, steady_state
+    from backend.analysis.gspn import tangible_ctmc
+
+    t0 = time.perf_counter()
+    ctmc = tangible_ctmc(kanban_document(n))
+    t1 = time.perf_counter()
+    n_t = ctmc.n_tangible
+    ok = "ok" if TANGIBLE.get(n) in (None, n_t) else f"WRONG (expected {TANGIBLE[n]})"
+    print(f"N={n}: {n_t} tangible markings ({ok}), {ctmc.Q.nnz} nonzeros, space {t1 - t0:.1f} s")
+    sol = steady_state(ctmc.Q, tol=tol)
+    t2 = time.perf_counter()
+    print(
+        f"  rtm solver {sol.method}: {t2 - t1:.1f} s, {sol.iterations} iterations, "
+        f"residual {sol.residual:.2e}; total {t2 - t0:.1f} s, peak RSS {_peak_rss_gib():.2f} GiB"
+    )
+    if peer:
+        t3 = time.perf_counter()
+        pi_p, it_p = power_iteration(ctmc.Q, tol=sol.residual)
+        t4 = time.perf_counter()
+        print(
+            f"  peer power iteration: {t4 - t3:.1f} s, {it_p} iterations, residual "
+            f"{residual(ctmc.Q, pi_p):.2e}; ratio power/rtm = {(t4 - t3) / (t2 - t1):.1f}x; "
+            f"max |pi - pi_power| = {np.abs(pi_p - sol.pi).max():.1e}"
+        )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("n", nargs="*", type=int, default=[3, 4, 5])
+    ap.add_argument("--no-peer", action="store_true", help="skip the power-iteration peer")
+    ap.add_argument("--tol", type=float, default=1e-10)
+    args = ap.parse_args()
+    print(check_against_mcc(5))
+    for n in args.n:
+        run(n, not args.no_peer, args.tol)
+
+
+if __name__ == "__main__":
+    main()
