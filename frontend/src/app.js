@@ -20,6 +20,7 @@ import { AnalysisPanel } from './features/analysis.js';
 import { Monitor } from './features/monitor.js';
 
 const LOCAL_KEY = 'rtm-editor-local-net';
+const LOD_ZOOM = 0.45;
 
 export class App {
   constructor(root) {
@@ -177,6 +178,9 @@ export class App {
   setView(v) {
     this.view = v;
     this.renderer.setView(v);
+    // Level of detail: labels and the grid are unreadable when zoomed far out, and costly to paint.
+    const far = v.k < LOD_ZOOM;
+    if (this.svg.classList.contains('lod-far') !== far) this.svg.classList.toggle('lod-far', far);
   }
 
   fit() {

@@ -28,10 +28,6 @@ export class Renderer {
     this.svg = svg;
     svg.innerHTML = '';
     const defs = el('defs', {}, svg);
-    const arrow = el('marker', { id: 'm-arrow', viewBox: '0 0 10 10', refX: '10', refY: '5', markerWidth: '8', markerHeight: '8', orient: 'auto-start-reverse' }, defs);
-    el('path', { d: 'M0 0 L10 5 L0 10 z', class: 'arrowhead' }, arrow);
-    const inhib = el('marker', { id: 'm-inhibit', viewBox: '0 0 10 10', refX: '9', refY: '5', markerWidth: '8', markerHeight: '8' }, defs);
-    el('circle', { cx: '5', cy: '5', r: '4', class: 'inhibit-head' }, inhib);
     const grid = el('pattern', { id: 'm-grid', width: '20', height: '20', patternUnits: 'userSpaceOnUse' }, defs);
     el('circle', { cx: '0.5', cy: '0.5', r: '0.7', class: 'grid-dot' }, grid);
     this.background = el('rect', { class: 'background', x: '-100000', y: '-100000', width: '200000', height: '200000' }, svg);
@@ -153,9 +149,8 @@ export class Renderer {
     g.setAttribute('data-kind', 'arc');
     g.setAttribute('class', `arc ${a.kind}${a.folded ? ' folded' : ''}`);
     const hit = el('path', { class: 'hit' }, g);
-    const line = el('path', { class: 'line', 'marker-end': a.kind === 'inhibitor' ? 'url(#m-inhibit)' : 'url(#m-arrow)' }, g);
-    const label = el('text', { class: 'weight' }, g);
-    const rec = { g, hit, line, label, arc: a, handles: null };
+    const line = el('path', { class: 'line' }, g);
+    const rec = { g, hit, line, label: null, arc: a };
     this.arcs.set(a.id, rec);
     for (const end of [a.source, a.target]) {
       if (!this.arcsByNode.has(end)) this.arcsByNode.set(end, new Set());
@@ -169,6 +164,11 @@ export class Renderer {
     return this.doc.layout.arcs[arcId] ?? [];
   }
 
+  /**
+   * The arc's path, head included: an open chevron for a normal arc, a small
+   * circle for an inhibitor arc, drawn in the same <path> (SVG markers cost
+   * a separate render per instance, too much for thousands of arcs).
+   */
   layoutArc(rec, override = null) {
     const a = rec.arc;
     const s = this.nodes.get(a.source);
@@ -177,17 +177,41 @@ export class Renderer {
     const kindOf = (r) => (r.kind === 'transition' ? 'transition' : 'place');
     const wps = override ?? (a.folded ? [] : this.waypointsOf(a.id));
     const pts = arcPolyline(kindOf(s), s, kindOf(t), t, wps);
-    const d = pts.map((p, i) => `${i ? 'L' : 'M'}${p.x.toFixed(1)} ${p.y.toFixed(1)}`).join(' ');
-    rec.line.setAttribute('d', d);
-    rec.hit.setAttribute('d', d);
+    const tip = pts[pts.length - 1];
+    const prev = pts[pts.length - 2];
+    const len = Math.hypot(tip.x - prev.x, tip.y - prev.y) || 1;
+    const ux = (tip.x - prev.x) / len;
+    const uy = (tip.y - prev.y) / len;
+    const f = (v) => v.toFixed(1);
+    let body = pts.map((p, i) => `${i ? 'L' : 'M'}${f(p.x)} ${f(p.y)}`).join(' ');
+    let head;
+    if (a.kind === 'inhibitor') {
+      const r = 4;
+      const cx = tip.x - ux * r;
+      const cy = tip.y - uy * r;
+      const end = pts.length - 1;
+      body = pts.slice(0, end).map((p, i) => `${i ? 'L' : 'M'}${f(p.x)} ${f(p.y)}`).join(' ') + ` L${f(cx - ux * r)} ${f(cy - uy * r)}`;
+      head = ` M${f(cx - r)} ${f(cy)} a${r} ${r} 0 1 0 ${2 * r} 0 a${r} ${r} 0 1 0 ${-2 * r} 0`;
+    } else {
+      const back = 9;
+      const side = 4.5;
+      const bx = tip.x - ux * back;
+      const by = tip.y - uy * back;
+      head = ` M${f(bx - uy * side)} ${f(by + ux * side)} L${f(tip.x)} ${f(tip.y)} L${f(bx + uy * side)} ${f(by - ux * side)}`;
+    }
+    rec.line.setAttribute('d', body + head);
+    rec.hit.setAttribute('d', body);
     rec.points = pts;
     if (a.weight > 1) {
-      const mid = pts[Math.floor((pts.length - 1) / 2)];
-      const next = pts[Math.floor((pts.length - 1) / 2) + 1];
-      rec.label.setAttribute('x', ((mid.x + next.x) / 2 + 6).toFixed(1));
-      rec.label.setAttribute('y', ((mid.y + next.y) / 2 - 6).toFixed(1));
+      if (!rec.label) rec.label = el('text', { class: 'weight' }, rec.g);
+      const k = Math.floor((pts.length - 1) / 2);
+      rec.label.setAttribute('x', f((pts[k].x + pts[k + 1].x) / 2 + 6));
+      rec.label.setAttribute('y', f((pts[k].y + pts[k + 1].y) / 2 - 6));
       rec.label.textContent = String(a.weight);
-    } else rec.label.textContent = '';
+    } else if (rec.label) {
+      rec.label.remove();
+      rec.label = null;
+    }
   }
 
   /** Redraw the given elements after a command (ids of nodes and arcs; '*' = all). */
@@ -222,9 +246,7 @@ export class Renderer {
       const rec = this.arcs.get(id);
       if (!rec) continue;
       const a = arcById.get(id);
-      const kindChanged = a.kind !== rec.arc.kind;
       rec.arc = a;
-      if (kindChanged) rec.line.setAttribute('marker-end', a.kind === 'inhibitor' ? 'url(#m-inhibit)' : 'url(#m-arrow)');
       rec.g.setAttribute('class', `arc ${a.kind}${a.folded ? ' folded' : ''}${rec.g.classList.contains('selected') ? ' selected' : ''}`);
       this.layoutArc(rec);
     }

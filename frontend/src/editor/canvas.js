@@ -53,7 +53,11 @@ export class CanvasController {
     const app = this.app;
     const h = this.hit(e);
     const w = this.world(e);
-    this.svg.setPointerCapture?.(e.pointerId);
+    try {
+      this.svg.setPointerCapture?.(e.pointerId);
+    } catch {
+      // synthetic events (tests, benchmarks) have no active pointer to capture
+    }
     if (e.button === 1 || this.space || (h.type === 'empty' && e.altKey)) {
       this.gesture = { type: 'pan', start: this.screen(e), view: { ...app.view } };
       return;

@@ -64,7 +64,8 @@ export class Monitor {
     app.$('btn-edit').disabled = app.mode !== 'monitor';
     app.$('btn-save').disabled = app.mode !== 'edit';
     app.$('btn-analyze').disabled = app.mode !== 'edit' || Boolean(app.analysis?.job);
-    document.body.dataset.mode = app.mode;
+    // Only on change: this attribute is in a selector, so a write restyles the whole canvas.
+    if (document.body.dataset.mode !== app.mode) document.body.dataset.mode = app.mode;
   }
 
   async startRun() {
@@ -182,7 +183,7 @@ export class Monitor {
     r.markSet('breakpoint', s.breakpoints);
     r.markSet('running', s.running.map((x) => x.place));
     if (s.fired.length) {
-      r.flash(s.fired);
+      r.flash([...new Set(s.fired)]);
       this.state = reduceRun(this.state, { type: 'consumed_fired' });
     }
     const badges = {};
@@ -201,23 +202,21 @@ export class Monitor {
     this.updateButtons();
   }
 
+  /** The record log, newest first (prepending needs no scrolling, hence no forced layout per frame). */
   renderLog() {
     const log = this.state.log;
     const last = log.length ? log[log.length - 1].seq : -1;
     if (last === this.renderedLast && log.length === this.renderedCount) return;
     const line = (rec) => h('li', { 'data-seq': rec.seq, 'data-type': rec.type, class: `rec rec-${rec.type}` }, h('span', { class: 'seq' }, `#${rec.seq}`), ' ', describeRecord(rec));
     const appendOnly = log.length >= this.renderedCount && log.length - this.renderedCount <= LOG_DOM_LIMIT && (this.renderedCount === 0 || log[this.renderedCount - 1]?.seq === this.renderedLast);
-    if (appendOnly) {
-      const frag = document.createDocumentFragment();
-      for (const rec of log.slice(this.renderedCount)) frag.appendChild(line(rec));
-      this.log.appendChild(frag);
-    } else {
-      this.log.replaceChildren(...log.slice(-LOG_DOM_LIMIT).map(line));
-    }
-    while (this.log.children.length > LOG_DOM_LIMIT) this.log.firstChild.remove();
+    const fresh = appendOnly ? log.slice(this.renderedCount) : log.slice(-LOG_DOM_LIMIT);
+    const frag = document.createDocumentFragment();
+    for (let i = fresh.length - 1; i >= 0; i -= 1) frag.appendChild(line(fresh[i]));
+    if (appendOnly) this.log.prepend(frag);
+    else this.log.replaceChildren(frag);
+    while (this.log.children.length > LOG_DOM_LIMIT) this.log.lastChild.remove();
     this.renderedLast = last;
     this.renderedCount = log.length;
-    this.log.scrollTop = this.log.scrollHeight;
   }
 
   /** After a full redraw of the canvas, put the run's decoration back. */

@@ -1,0 +1,196 @@
+"""Frontend speed in headless Debian chromium (issue 6 targets).
+
+1. Open and render a net of 1,000 places and 1,000 transitions (the MCC
+   Philosophers net with n = 200, laid out on a grid as a saved net is):
+   JSON text -> document -> SVG drawn and one frame painted. Target < 1 s.
+   Also: the same net without positions, with the automatic layered layout.
+2. Drag a node in that net: pointer moves dispatched once per animation
+   frame for 3 s; frames per second and the time each move costs. Target > 30 fps.
+3. Marking updates: 200 run records per second (each a firing with the
+   full marking after it) for 5 s through the monitor's reducer and renderer;
+   the backlog (records received but not yet drawn) is sampled every frame.
+   Target: no growing backlog.
+
+Run: python bench/bench_frontend.py   (needs chromium and playwright==1.66.0)
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import statistics
+import sys
+import threading
+from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench.netgen import philosophers_arcs  # noqa: E402
+
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+
+
+def philosophers_document(n: int, positions: bool) -> dict:
+    places, m0, trans = philosophers_arcs(n)
+    arcs = [{"source": p, "target": t} for t, ins, _ in trans for p in ins]
+    arcs += [{"source": t, "target": p} for t, _, outs in trans for p in outs]
+    doc = {
+        "format": "rtm-net",
+        "version": 1,
+        "name": f"Philosophers n={n}",
+        "net": {
+            "places": [{"id": p, "initial_tokens": m0.get(p, 0)} for p in places],
+            "transitions": [{"id": t} for t, _, _ in trans],
+            "arcs": arcs,
+        },
+    }
+    if positions:
+        ids = places + [t for t, _, _ in trans]
+        cols = 50
+        doc["layout"] = {
+            "nodes": {
+                i: {"x": 60 + 80 * (k % cols), "y": 60 + 80 * (k // cols)}
+                for k, i in enumerate(ids)
+            }
+        }
+    return doc
+
+
+class Quiet(SimpleHTTPRequestHandler):
+    def log_message(self, *args):
+        pass
+
+
+OPEN_JS = """async (text) => {
+  const { normalizeDocument, needsLayout } = await import('./src/core/model.js');
+  const t0 = performance.now();
+  const doc = normalizeDocument(JSON.parse(text));
+  const lay = needsLayout(doc);
+  window.rtm.setDocument(doc, { netId: null, revision: null, fit: !lay });
+  if (lay) window.rtm.autoLayout();
+  await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+  return { ms: performance.now() - t0, drawn: document.querySelectorAll('[data-testid=canvas] [data-kind]').length };
+}"""
+
+DRAG_JS = """async (seconds) => {
+  const app = window.rtm;
+  app.setTool('select');
+  app.setView({ k: 1, x: 0, y: 0 });
+  const svg = document.querySelector('[data-testid=canvas]');
+  const target = svg.querySelector('[data-id="Eat_100"]');
+  const r = svg.getBoundingClientRect();
+  const n = app.renderer.nodeAt('Eat_100');
+  const x0 = r.left + n.x, y0 = r.top + n.y;
+  const opts = (x, y) => ({ bubbles: true, clientX: x, clientY: y, pointerId: 7, button: 0, buttons: 1 });
+  target.dispatchEvent(new PointerEvent('pointerdown', opts(x0, y0)));
+  const costs = [];
+  let frames = 0;
+  const t0 = performance.now();
+  await new Promise((done) => {
+    const step = () => {
+      const t = performance.now() - t0;
+      if (t > seconds * 1000) return done();
+      const a = performance.now();
+      const dx = 200 * Math.sin(t / 300), dy = 120 * Math.cos(t / 400);
+      svg.dispatchEvent(new PointerEvent('pointermove', opts(x0 + dx, y0 + dy)));
+      costs.push(performance.now() - a);
+      frames += 1;
+      requestAnimationFrame(step);
+    };
+    requestAnimationFrame(step);
+  });
+  const elapsed = performance.now() - t0;
+  svg.dispatchEvent(new PointerEvent('pointerup', opts(x0 + 10, y0 + 10)));
+  costs.sort((a, b) => a - b);
+  return { fps: frames / (elapsed / 1000), median_ms: costs[costs.length >> 1], p95_ms: costs[Math.floor(costs.length * 0.95)], undo_steps: app.stack.undoStack.length };
+}"""
+
+MARKING_JS = """async ([rate, seconds]) => {
+  const app = window.rtm;
+  const mon = app.monitor;
+  mon.runId = 'bench';
+  app.mode = 'monitor';
+  mon.onMessage({ type: 'snapshot', marking: {}, enabled: [], running: [], last_seq: -1, state: 'running' });
+  const places = app.doc.net.places.map((p) => p.id);
+  let marking = Object.fromEntries(app.doc.net.places.map((p) => [p.id, p.initial_tokens]));
+  let seq = 0;
+  const backlog = [];
+  const drawn = () => Number(document.querySelector('[data-testid=run-state]').textContent.split('seq ')[1]);
+  const t0 = performance.now();
+  let busy = 0;
+  await new Promise((done) => {
+    const tick = () => {
+      const t = performance.now() - t0;
+      const due = Math.min(Math.floor((t / 1000) * rate), rate * seconds);
+      const a = performance.now();
+      while (seq < due) {
+        const p = places[(seq * 7919) % places.length];
+        const q = places[(seq * 104729 + 13) % places.length];
+        marking = { ...marking, [p]: marking[p] + 1, [q]: Math.max(0, marking[q] - 1) };
+        mon.onMessage({ type: 'record', record: { seq, t: t / 1000, type: 'fired', transition: 'End_1', marking_after: marking } });
+        seq += 1;
+      }
+      busy += performance.now() - a;
+      backlog.push(seq - 1 - drawn());
+      if (seq >= rate * seconds) return setTimeout(done, 100);
+      requestAnimationFrame(tick);
+    };
+    requestAnimationFrame(tick);
+  });
+  await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+  const elapsed = (performance.now() - t0) / 1000;
+  const shown = Object.fromEntries(app.doc.net.places.map((p) => [p.id, Number(document.querySelector(`[data-testid=canvas] [data-id="${p.id}"]`).getAttribute('data-tokens'))]));
+  const same = app.doc.net.places.every((p) => shown[p.id] === marking[p.id]);
+  const half = backlog.length >> 1;
+  return { sent: seq, rate_per_s: seq / elapsed, final_drawn_equals_sent: same, last_drawn_seq: drawn(),
+           backlog_first_half_max: Math.max(...backlog.slice(0, half)), backlog_second_half_max: Math.max(...backlog.slice(half)),
+           reduce_ms_per_record: busy / seq };
+}"""
+
+
+def main() -> int:
+    from playwright.sync_api import sync_playwright
+
+    handler = functools.partial(Quiet, directory=str(ROOT / "frontend"))
+    httpd = ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    url = f"http://127.0.0.1:{httpd.server_address[1]}/index.html"
+    with_pos = json.dumps(philosophers_document(200, positions=True))
+    without = json.dumps(philosophers_document(200, positions=False))
+    out: dict[str, object] = {}
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.goto(url)
+        page.wait_for_function("window.rtm !== undefined")
+        page.wait_for_timeout(500)
+        runs = [page.evaluate(OPEN_JS, with_pos) for _ in range(5)]
+        net = json.loads(with_pos)["net"]
+        expected = len(net["places"]) + len(net["transitions"]) + len(net["arcs"])
+        assert all(r["drawn"] == expected for r in runs), (runs[0], expected)
+        out["elements_drawn"] = expected
+        out["open_render_ms_median"] = statistics.median(r["ms"] for r in runs)
+        out["open_render_ms_all"] = [round(r["ms"], 1) for r in runs]
+        runs = [page.evaluate(OPEN_JS, without) for _ in range(3)]
+        out["open_autolayout_render_ms_median"] = statistics.median(r["ms"] for r in runs)
+        page.evaluate(OPEN_JS, with_pos)
+        out["drag"] = page.evaluate(DRAG_JS, 3)
+        out["marking_updates"] = page.evaluate(MARKING_JS, [200, 5])
+        browser.close()
+    httpd.shutdown()
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
