@@ -38,6 +38,7 @@ from __future__ import annotations
 import heapq
 import random
 import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -120,7 +121,8 @@ class Interpreter:
         clock: returns seconds; records carry ``t = clock() - start``.
         accept_priority: accept non-exclusive conflicts, resolved by the
             declared priority order (GSPN priority, then declaration order).
-        run_id: prefix of request ids (``<run_id>:<n>``).
+        run_id: prefix of request ids (``<run_id>:<n>``); default a fresh
+            random id, since task servers remember request ids.
         server_for: resolves the task server of an action; default the
             ``location`` declared with the action in the document.
         max_firings: end the run with reason ``limit`` after that many firings.
@@ -142,7 +144,7 @@ class Interpreter:
         sink: R.EventSink | None = None,
         clock: Callable[[], float] | None = None,
         accept_priority: bool = False,
-        run_id: str = "run",
+        run_id: str | None = None,
         server_for: ServerResolver | None = None,
         max_firings: int | None = None,
         finish_on_dead: bool = True,
@@ -172,7 +174,9 @@ class Interpreter:
         self._sink = sink or (lambda record: None)
         self._clock = clock or time.monotonic
         self._t0 = self._clock()
-        self.run_id = run_id
+        # Task servers keep results by request id (idempotency), so ids must
+        # never repeat across runs: a fresh random run id unless one is given.
+        self.run_id = run_id or f"run-{uuid.uuid4().hex[:12]}"
         self._server_for = server_for or (lambda place, action, declared: declared)
         self.max_firings = max_firings
         self.finish_on_dead = finish_on_dead

@@ -181,7 +181,7 @@ def wait_until(predicate, timeout_s: float = 20.0, what: str = "condition") -> N
     raise AssertionError(f"timed out waiting for {what}")
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def tools():
     from types import SimpleNamespace
 
@@ -194,3 +194,10 @@ def tools():
         wait_until=wait_until,
         write_config=write_config,
     )
+
+
+@pytest.fixture(scope="module")
+def module_servers(tmp_path_factory):
+    s = Servers(tmp_path_factory.mktemp("servers"))
+    yield s
+    s.close()

@@ -7,6 +7,8 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
+import pytest
+
 from backend.executor.actions import RoutingBackend
 from backend.executor.driver import Driver
 from backend.executor.interpreter import Interpreter
@@ -18,7 +20,22 @@ EXEC = Path(__file__).resolve().parents[2] / "nets" / "examples" / "exec"
 ROUTES = {"locate_blob": "aux", "go_home": "aux", "grasp_object": "arm"}
 
 
-def start_pair(servers, tools, tmp_path, grasp_args):
+@pytest.fixture(scope="module")
+def aux(module_servers, tools):
+    return module_servers.start(
+        "aux",
+        [
+            {
+                "name": "locate_blob",
+                "argv": tools.act("--events", "object_seen", "--status", "success"),
+                "status_from": "json_lines",
+            },
+            {"name": "go_home", "argv": tools.act("--sleep", "0.2")},
+        ],
+    )
+
+
+def start_arm(servers, tools, tmp_path, grasp_args):
     log = tmp_path / "grasp.log"
     arm = servers.start(
         "arm",
@@ -32,18 +49,7 @@ def start_pair(servers, tools, tmp_path, grasp_args):
             }
         ],
     )
-    aux = servers.start(
-        "aux",
-        [
-            {
-                "name": "locate_blob",
-                "argv": tools.act("--events", "object_seen", "--status", "success"),
-                "status_from": "json_lines",
-            },
-            {"name": "go_home", "argv": tools.act("--sleep", "0.2")},
-        ],
-    )
-    return arm, aux, log
+    return arm, log
 
 
 def make_driver(arm, aux, tools, *, max_firings=400):
@@ -67,8 +73,8 @@ def first_grasp_started(log: Path) -> bool:
     return log.exists() and any(" start " in ln for ln in log.read_text().splitlines())
 
 
-def test_server_killed_mid_action_error_then_recovery_then_restart(servers, tools, tmp_path):
-    arm, aux, log = start_pair(servers, tools, tmp_path, ["--hang-first", str(tmp_path / "hung")])
+def test_server_killed_mid_action_error_then_recovery_then_restart(servers, aux, tools, tmp_path):
+    arm, log = start_arm(servers, tools, tmp_path, ["--hang-first", str(tmp_path / "hung")])
     driver, sink, clients = make_driver(arm, aux, tools)
 
     async def chaos():
@@ -105,9 +111,9 @@ def test_server_killed_mid_action_error_then_recovery_then_restart(servers, tool
 
 
 def test_server_cut_off_is_detected_by_heartbeat_and_stale_action_cancelled(
-    servers, tools, tmp_path
+    servers, aux, tools, tmp_path
 ):
-    arm, aux, log = start_pair(servers, tools, tmp_path, ["--hang-first", str(tmp_path / "hung")])
+    arm, log = start_arm(servers, tools, tmp_path, ["--hang-first", str(tmp_path / "hung")])
     driver, sink, clients = make_driver(arm, aux, tools)
 
     async def chaos():
@@ -143,8 +149,8 @@ def test_server_cut_off_is_detected_by_heartbeat_and_stale_action_cancelled(
     assert len(starts) == len(set(starts))
 
 
-def test_stop_cancels_running_actions_on_their_server(servers, tools, tmp_path):
-    arm, aux, log = start_pair(servers, tools, tmp_path, ["--hang"])
+def test_stop_cancels_running_actions_on_their_server(servers, aux, tools, tmp_path):
+    arm, log = start_arm(servers, tools, tmp_path, ["--hang"])
     driver, sink, _ = make_driver(arm, aux, tools)
 
     async def operator():
@@ -164,9 +170,9 @@ def test_stop_cancels_running_actions_on_their_server(servers, tools, tmp_path):
     tools.wait_until(lambda: not tools.pid_alive(pid), 15, "the cancelled grasp to die")
 
 
-def test_pause_lets_running_action_finish_without_new_firings(servers, tools, tmp_path):
+def test_pause_lets_running_action_finish_without_new_firings(servers, aux, tools, tmp_path):
     go = tmp_path / "go"
-    arm, aux, log = start_pair(servers, tools, tmp_path, ["--wait-file", str(go)])
+    arm, log = start_arm(servers, tools, tmp_path, ["--wait-file", str(go)])
     driver, sink, _ = make_driver(arm, aux, tools)
 
     async def operator():
