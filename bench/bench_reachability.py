@@ -60,22 +60,22 @@ def child_rtm(n: int, repeats: int) -> dict:
     cn = CompiledNet.from_net(philosophers(n))
     best = None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         ss = explore(cn)
         t1 = time.perf_counter()
         _rtm_props(ss)
-        t2 = time.perf_counter()
-        run = (t1 - t0, t2 - t1)
-        best = run if best is None or sum(run) < sum(best) else best
+        c2, t2 = time.process_time(), time.perf_counter()
+        run = {
+            "states": ss.n_states,
+            "edges": ss.n_edges,
+            "explore_s": t1 - t0,
+            "props_s": t2 - t1,
+            "cpu_s": c2 - c0,
+        }
+        if best is None or run["explore_s"] + run["props_s"] < best["explore_s"] + best["props_s"]:
+            best = run
         del ss
-    ss = explore(cn)
-    return {
-        "states": ss.n_states,
-        "edges": ss.n_edges,
-        "explore_s": best[0],
-        "props_s": best[1],
-        "peak_mib": _peak_mib(),
-    }
+    return {**best, "peak_mib": _peak_mib()}
 
 
 def child_peer(peer: str, n: int) -> dict:
@@ -167,7 +167,7 @@ def main() -> int:
         tot = r["explore_s"] + r["props_s"]
         print(
             f"{n:>3} {r['states']:>10} {r['edges']:>11} {r['explore_s']:>10.3f} "
-            f"{r['props_s']:>8.3f} {tot:>8.3f} {r['states'] / r['explore_s']:>12.0f} "
+            f"{r['props_s']:>8.3f} {tot:>8.3f} {r['cpu_s']:>7.3f} {r['states'] / r['explore_s']:>12.0f} "
             f"{r['peak_mib']:>9.0f}",
             flush=True,
         )

@@ -59,8 +59,20 @@ class _Components:
     label: np.ndarray  # (n_states,) SCC of each state
     n: int
     bottom: np.ndarray  # (n,) bool: no edge leaves the component
-    inner: np.ndarray  # (n_edges,) bool: edge joins two states of one SCC
-    label_src: np.ndarray  # (n_edges,) SCC of each edge's source
+
+
+# Edge arrays are walked in slices of this many edges, so that temporaries
+# stay a few tens of MiB even for graphs with 10**8 edges.
+_CHUNK = 1 << 22
+
+
+def _edge_chunks(ss: StateSpace, label: np.ndarray):
+    """Yield (slice, SCC of source, SCC of target, inner mask) per block of edges."""
+    for a in range(0, ss.n_edges, _CHUNK):
+        sl = slice(a, min(a + _CHUNK, ss.n_edges))
+        ls = label[ss.src[sl]]
+        ld = label[ss.dst[sl]]
+        yield sl, ls, ld, ls == ld
 
 
 _cache: weakref.WeakKeyDictionary[StateSpace, _Components] = weakref.WeakKeyDictionary()
@@ -99,11 +111,10 @@ def _components(ss: StateSpace) -> _Components:
         return hit
     n, label = connected_components(_graph(ss), directed=True, connection="strong")
     label = label.astype(np.int32)
-    ls = label[ss.src]
-    inner = ls == label[ss.dst]
     bottom = np.ones(n, dtype=bool)
-    bottom[ls[~inner]] = False
-    comp = _Components(label=label, n=int(n), bottom=bottom, inner=inner, label_src=ls)
+    for _, ls, _, inner in _edge_chunks(ss, label):
+        bottom[ls[~inner]] = False
+    comp = _Components(label=label, n=int(n), bottom=bottom)
     _cache[ss] = comp
     return comp
 
@@ -202,21 +213,30 @@ def liveness_levels(ss: StateSpace) -> dict[str, str]:
     _require_complete(ss, "liveness")
     n_t = ss.net.n_transitions
     comp = _components(ss)
-    tr = ss.transition.astype(np.int64)
-    fires = np.bincount(tr, minlength=n_t) > 0
-    cyclic = np.bincount(tr[comp.inner], minlength=n_t) > 0
     n_bottom = int(comp.bottom.sum())
+    b_rank = (np.cumsum(comp.bottom) - 1).astype(np.int64)  # bottom SCCs as 0..n_bottom-1
+    fires = np.zeros(n_t, dtype=bool)
+    cyclic = np.zeros(n_t, dtype=bool)
+    # (bottom SCC, transition) pairs of the edges inside bottom SCCs: a table
+    # when it is small (the usual case), else a list of distinct codes.
+    table = np.zeros((n_bottom, n_t), dtype=bool) if n_bottom * n_t <= 50_000_000 else None
+    pairs = []
+    for sl, ls, _, inner in _edge_chunks(ss, comp.label):
+        tr = ss.transition[sl].astype(np.intp)
+        fires |= np.bincount(tr, minlength=n_t) > 0
+        cyclic |= np.bincount(tr[inner], minlength=n_t) > 0
+        e = np.flatnonzero(inner & comp.bottom[ls])
+        if e.size and table is not None:
+            table[b_rank[ls[e]], tr[e]] = True
+        elif e.size:
+            pairs.append(np.unique(b_rank[ls[e]] * n_t + tr[e]))
     # For each transition: in how many bottom SCCs does it label an edge?
-    in_bottom = np.flatnonzero(comp.inner & comp.bottom[comp.label_src])
-    b_rank = np.cumsum(comp.bottom) - 1  # bottom SCCs numbered 0 .. n_bottom-1
-    which = b_rank[comp.label_src[in_bottom]]
-    if n_bottom * n_t <= 50_000_000:
-        seen = np.zeros((n_bottom, n_t), dtype=bool)
-        seen[which, tr[in_bottom]] = True
-        per_t = seen.sum(axis=0)
+    if table is not None:
+        per_t = table.sum(axis=0)
+    elif pairs:
+        per_t = np.bincount(np.unique(np.concatenate(pairs)) % n_t, minlength=n_t)
     else:
-        pairs = np.unique(which.astype(np.int64) * n_t + tr[in_bottom])
-        per_t = np.bincount(pairs % n_t, minlength=n_t)
+        per_t = np.zeros(n_t, dtype=np.int64)
     live = per_t == n_bottom
     out = {}
     for j, name in enumerate(ss.net.transition_ids):

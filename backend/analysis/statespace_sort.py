@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def group_keys(keys: np.ndarray, key_bits: int) -> tuple[np.ndarray, np.ndarray, Spread | _Gather]:
+def group_keys(keys: np.ndarray, key_bits: int) -> tuple[np.ndarray, np.ndarray, Spread | _Chained]:
     """Distinct keys, a representative index per key, and the group of each key.
 
     Args:
@@ -34,7 +34,11 @@ def group_keys(keys: np.ndarray, key_bits: int) -> tuple[np.ndarray, np.ndarray,
     """
     n = keys.size
     if n == 0:
-        return keys[:0], np.zeros(0, dtype=np.int64), _Gather(np.zeros(0, dtype=np.int64))
+        return (
+            keys[:0],
+            np.zeros(0, dtype=np.int64),
+            Spread(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)),
+        )
     if keys.dtype != np.uint64:
         return _group_argsort(keys)
     idx_bits = max(1, (n - 1).bit_length())
@@ -44,19 +48,18 @@ def group_keys(keys: np.ndarray, key_bits: int) -> tuple[np.ndarray, np.ndarray,
     if chunk_bits < 16:
         return _group_argsort(keys)
     size = 1 << chunk_bits
-    uniqs, reps, invs = [], [], []
+    uniqs, reps, spreads = [], [], []
     for start in range(0, n, size):
         u, r, spread = _group_packed(keys[start : start + size], chunk_bits)
-        invs.append(spread.inverse() + sum(x.size for x in uniqs))
         uniqs.append(u)
         reps.append(r + start)
+        spreads.append(spread)
     all_u = np.concatenate(uniqs)
     all_r = np.concatenate(reps)
     g_u, g_r, g_spread = _group_argsort(all_u)
     # The first occurrence among chunk representatives is the global first
     # one, since chunks are in edge order and the stable sort keeps that order.
-    inverse = g_spread.inverse()[np.concatenate(invs)]
-    return g_u, all_r[g_r], _Gather(inverse)
+    return g_u, all_r[g_r], _Chained(g_spread, spreads)
 
 
 class Spread:
@@ -83,21 +86,30 @@ class Spread:
         return self(np.arange(self.starts.size, dtype=np.int64))
 
 
-class _Gather:
-    """A Spread given as an explicit inverse index."""
+class _Chained:
+    """Spread to the chunks' distinct keys, then from each chunk to its keys."""
 
-    def __init__(self, inverse: np.ndarray) -> None:
-        self._inverse = inverse
+    def __init__(self, outer: Spread, inner: list[Spread]) -> None:
+        self.outer = outer
+        self.inner = inner
 
     @property
     def size(self) -> int:
-        return int(self._inverse.size)
+        return sum(sp.size for sp in self.inner)
 
     def __call__(self, values: np.ndarray) -> np.ndarray:
-        return values[self._inverse]
+        per_chunk_key = self.outer(values)
+        out = np.empty(self.size, dtype=values.dtype)
+        at = lo = 0
+        for sp in self.inner:
+            n_u = sp.starts.size
+            out[at : at + sp.size] = sp(per_chunk_key[lo : lo + n_u])
+            at += sp.size
+            lo += n_u
+        return out
 
     def inverse(self) -> np.ndarray:
-        return self._inverse
+        return self(np.arange(self.outer.starts.size, dtype=np.int64))
 
 
 def _group_packed(keys: np.ndarray, idx_bits: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
