@@ -142,6 +142,7 @@ def run_naive(
     for a, b, T in segments:
         refs.extend(JointQuintic(a, b, T).samples(DT))
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for k in range(steps):
         ref = refs[k]
         g = naive_rne(q, np.zeros(6), np.zeros(6), 9.81)
@@ -153,7 +154,7 @@ def run_naive(
         qdd = np.linalg.inv(M + np.diag(DT * slope)) @ (u - bias - f)
         qd = qd + DT * qdd
         q = np.clip(q + DT * qd, MODEL.qlim_rad[:, 0], MODEL.qlim_rad[:, 1])
-    return time.perf_counter() - t0, q, steps
+    return time.perf_counter() - t0, time.process_time() - c0, q, steps
 
 
 def run_fast(
@@ -168,8 +169,9 @@ def run_fast(
     for _, b, T in segments:
         sim.move_joints(b, T)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     sim.run_until(seconds)
-    return time.perf_counter() - t0, sim.q_rad, sim
+    return time.perf_counter() - t0, time.process_time() - c0, sim.q_rad, sim
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -180,25 +182,28 @@ def main(argv: list[str] | None = None) -> int:
     segs = _segments(max(args.seconds, args.peer_seconds))
 
     # Same physics: both start the same motion; compare after peer_seconds.
-    _, q_fast_short, _ = run_fast(segs, args.peer_seconds)
-    wall_naive, q_naive, steps_naive = run_naive(segs, args.peer_seconds)
+    _, _, q_fast_short, _ = run_fast(segs, args.peer_seconds)
+    wall_naive, cpu_naive, q_naive, steps_naive = run_naive(segs, args.peer_seconds)
     diff = float(np.max(np.abs(q_fast_short - q_naive)))
+    wall_fast, cpu_fast, _, sim = run_fast(segs, args.seconds)
+    steps_fast = round(args.seconds / DT)
 
-    wall_fast, _, sim = run_fast(segs, args.seconds)
-    rt_fast = args.seconds / wall_fast
-    rt_naive = args.peer_seconds / wall_naive
     print(f"robot_sim full dynamics, 1 kHz control, {args.seconds:g} s simulated")
+    print("  (realtime factor = simulated s / wall s; 'cpu' uses process CPU time,")
+    print("   which discounts waiting for a core on a shared machine)")
+    for name, wall, cpu, sim_s, steps in (
+        ("fast ", wall_fast, cpu_fast, args.seconds, steps_fast),
+        ("naive", wall_naive, cpu_naive, args.peer_seconds, steps_naive),
+    ):
+        print(
+            f"  {name}: {sim_s:5.1f} s sim  wall {wall:8.3f} s ({sim_s / wall:7.2f}x, "
+            f"{wall / steps * 1e6:8.1f} us/step)  cpu {cpu:8.3f} s ({sim_s / cpu:7.2f}x)"
+        )
+    ratio_wall = (args.seconds / wall_fast) / (args.peer_seconds / wall_naive)
+    ratio_cpu = (args.seconds / cpu_fast) / (args.peer_seconds / cpu_naive)
+    print(f"  ratio fast/naive speed: wall {ratio_wall:6.1f}x  cpu {ratio_cpu:6.1f}x")
     print(
-        f"  fast : {wall_fast:8.3f} s wall  realtime factor {rt_fast:7.2f}x  "
-        f"({wall_fast / (args.seconds / DT) * 1e6:6.1f} us/step)"
-    )
-    print(
-        f"  naive: {wall_naive:8.3f} s wall for {args.peer_seconds:g} s  realtime factor "
-        f"{rt_naive:7.2f}x  ({wall_naive / steps_naive * 1e6:6.1f} us/step)"
-    )
-    print(f"  ratio fast/naive speed: {rt_fast / rt_naive:6.1f}x")
-    print(
-        f"  same trajectory check: max |q_fast - q_naive| after {args.peer_seconds:g} s = {diff:.2e} rad"
+        f"  same trajectory: max |q_fast - q_naive| after {args.peer_seconds:g} s = {diff:.1e} rad"
     )
     print(f"  faults: {sim.faults.any}, underruns: {sim.counters.underruns}")
     return 0

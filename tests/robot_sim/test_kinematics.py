@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from robot_sim import IK_CONFIGS, Puma560, RobotSimError, ikine_puma_config, jacob0, link_frames
 from robot_sim.puma560 import PEDESTAL_HEIGHT_M
@@ -173,3 +175,28 @@ def test_bad_inputs_name_the_element() -> None:
         ikine_puma_config(MODEL, ROBOT.fkine(ROBOT.qz), "lx")
     with pytest.raises(RobotSimError, match="exclusive"):
         ikine_puma_config(MODEL, ROBOT.fkine(ROBOT.qz), "lr")
+
+
+@pytest.mark.parametrize("pose", ["qz", "qr", "qs"])
+def test_ik_at_wrist_singular_named_poses(pose: str) -> None:
+    # q5 = 0 aligns joints 4 and 6: only q4 + q6 is defined, IK must still
+    # reproduce the pose exactly.
+    T = ROBOT.fkine(MODEL.poses[pose])
+    sols = ROBOT.ikine(T)
+    assert sols
+    for s in sols:
+        np.testing.assert_allclose(ROBOT.fkine(s), T, atol=1e-10)
+
+
+_joint = st.floats(min_value=-2.5, max_value=2.5, allow_nan=False)
+
+
+@settings(derandomize=True, max_examples=60, deadline=None)
+@given(st.tuples(_joint, _joint, _joint, _joint, _joint, _joint))
+def test_property_every_configuration_round_trips(q_tuple: tuple[float, ...]) -> None:
+    q = np.array(q_tuple)
+    T = ROBOT.fkine(q)
+    for config in IK_CONFIGS:
+        s = ikine_puma_config(MODEL, T, config)
+        assert s is not None, config  # a pose of the arm is reachable in all 8 ways
+        np.testing.assert_allclose(ROBOT.fkine(s), T, atol=1e-8, err_msg=config)
