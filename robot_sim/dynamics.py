@@ -23,10 +23,12 @@ Motor effects follow the Robotics Toolbox ``DHRobot.rne`` exactly:
 supply ``|G| B |G| qd + |G| Tc+`` for qd > 0 and ``... + |G| Tc-`` for qd < 0
 (Corke 2017, section 9.1.4). :func:`friction` returns that supplied torque.
 
-The joint-space inertia M(q) comes from the same batched call with unit
-accelerations (Walker and Orin, "Efficient dynamic computer simulation of
-robotic mechanisms", 1982, method 1), and forward dynamics solves
-``M(q) qdd = tau - C(q, qd) qd - g(q) - friction(qd)`` (no inverse).
+The simulator's inner loop uses :func:`dynamics_terms` instead: M(q),
+C(q, qd) qd and g(q) from the centre-of-mass Jacobians (projection of the
+same Newton-Euler equations), sharing one set of frames; forward dynamics
+solves ``M(q) qdd = tau - C(q, qd) qd - g(q) - friction(qd)`` (Cholesky, no
+inverse). The tests check the two formulations against each other and
+against an independent link-frame recursion.
 """
 
 from __future__ import annotations
@@ -158,18 +160,14 @@ def _smoothed_friction_and_slope(
     return visc * qd + tc * th, visc + tc * (1.0 - th * th) / v_s
 
 
-_FRICTION_CONSTS: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-
-
 def _friction_consts(model: SerialModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # |G| B |G|, |G| Tc+ and -|G| Tc- of the immutable model, computed once.
-    key = id(model)
-    out = _FRICTION_CONSTS.get(key)
-    if out is None:
-        absG = np.abs(model.G)
-        out = (absG * model.B_Nms * absG, absG * model.Tc_pos_Nm, -absG * model.Tc_neg_Nm)
-        _FRICTION_CONSTS[key] = out
-    return out
+    return model.derived("friction_consts", _make_friction_consts)
+
+
+def _make_friction_consts(model: SerialModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    absG = np.abs(model.G)
+    return absG * model.B_Nms * absG, absG * model.Tc_pos_Nm, -absG * model.Tc_neg_Nm
 
 
 def _gravity_rows(model: SerialModel, k: int, with_gravity: bool) -> np.ndarray:
@@ -234,22 +232,17 @@ class DynamicsTerms:
     g: np.ndarray
 
 
-_MODEL_CONSTS: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-
-
 def _consts(model: SerialModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    # Immutable model, so per-model constants are computed once.
-    key = id(model)
-    cached = _MODEL_CONSTS.get(key)
-    if cached is None:
-        n = model.n
-        mask = np.tril(np.ones((n, n)))[:, :, None]  # link i depends on joints j <= i
-        # I = L L^T per link (Cholesky of the centroidal inertia, zero-safe).
-        evals, evecs = np.linalg.eigh(model.inertia_com_kgm2)
-        sqrtI = evecs * np.sqrt(np.clip(evals, 0.0, None))[:, None, :]
-        cached = (mask, sqrtI, np.sqrt(model.mass_kg))
-        _MODEL_CONSTS[key] = cached
-    return cached
+    return model.derived("dynamics_consts", _make_consts)
+
+
+def _make_consts(model: SerialModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n = model.n
+    mask = np.tril(np.ones((n, n)))[:, :, None]  # link i depends on joints j <= i
+    # I = L L^T per link from the eigen-decomposition (zero-safe, unlike Cholesky).
+    evals, evecs = np.linalg.eigh(model.inertia_com_kgm2)
+    sqrtI = evecs * np.sqrt(np.clip(evals, 0.0, None))[:, None, :]
+    return mask, sqrtI, np.sqrt(model.mass_kg)
 
 
 def dynamics_terms(

@@ -92,20 +92,15 @@ def _frames34(model: SerialModel, q: np.ndarray) -> np.ndarray:
     return np.array(rows).reshape(n + 1, 3, 4)
 
 
-_DH_CACHE: dict[int, tuple[tuple[float, float, float, float], ...]] = {}
-
-
 def _dh_consts(model: SerialModel) -> tuple[tuple[float, float, float, float], ...]:
-    # The model is immutable, so its trigonometric constants are cached by id.
-    key = id(model)
-    consts = _DH_CACHE.get(key)
-    if consts is None:
-        consts = tuple(
-            (math.cos(al), math.sin(al), float(a), float(d))
-            for al, a, d in zip(model.alpha_rad, model.a_m, model.d_m, strict=True)
-        )
-        _DH_CACHE[key] = consts
-    return consts
+    return model.derived("dh_consts", _make_dh_consts)
+
+
+def _make_dh_consts(model: SerialModel) -> tuple[tuple[float, float, float, float], ...]:
+    return tuple(
+        (math.cos(al), math.sin(al), float(a), float(d))
+        for al, a, d in zip(model.alpha_rad, model.a_m, model.d_m, strict=True)
+    )
 
 
 def fkine(model: SerialModel, q_rad: Any) -> np.ndarray:

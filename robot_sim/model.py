@@ -13,6 +13,7 @@ mass expressed in the link frame, motor-side friction and armature.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
@@ -109,6 +110,23 @@ class SerialModel:
             raise RobotSimError("tau_max_Nm", "torque limits must be positive")
         poses = {k: _frozen(f"poses[{k!r}]", v, vec) for k, v in dict(self.poses).items()}
         object.__setattr__(self, "poses", MappingProxyType(poses))
+        object.__setattr__(self, "_derived", {})
+
+    def derived(self, key: str, factory: Callable[[SerialModel], Any]) -> Any:
+        """Constants derived from this (immutable) model, computed once per key.
+
+        Algorithms use this for per-model precomputation (trigonometric DH
+        constants, square roots of inertias, reflected friction) so that the
+        1 kHz loop does not redo it.
+
+        Args:
+            key: Name of the derived quantity.
+            factory: Computes it from the model on first use.
+        """
+        cache: dict[str, Any] = self._derived  # type: ignore[attr-defined]
+        if key not in cache:
+            cache[key] = factory(self)
+        return cache[key]
 
     @property
     def n(self) -> int:
