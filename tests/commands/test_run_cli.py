@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -63,8 +64,9 @@ def start_server(tmp: Path, name: str, actions_toml: str, token: str = TOKEN):
     raise AssertionError(f"server {name} did not start: {lines}")
 
 
-@pytest.fixture
-def pick_place_servers(tmp_path):
+@pytest.fixture(scope="module")
+def pick_place_servers(tmp_path_factory):
+    tmp_path = tmp_path_factory.mktemp("servers")
     arm_actions = f"""
 [[action]]
 name = "grasp_object"
@@ -93,7 +95,7 @@ status_from = "json_lines"
         '[actions]\ngrasp_object = "arm"\ngo_home = "arm"\nlocate_blob = "vision"\n',
         encoding="utf-8",
     )
-    yield loc
+    yield SimpleNamespace(loc=loc, grasp_state=tmp_path / "n")
     for p in (arm, vis):
         p.send_signal(signal.SIGKILL)
         p.wait(10)
@@ -101,11 +103,12 @@ status_from = "json_lines"
 
 
 def test_run_reaches_goal_through_recovery_and_replays(pick_place_servers):
+    pick_place_servers.grasp_state.unlink(missing_ok=True)  # first grasp: error
     out = rtm(
         "run",
         str(EXEC / "pick_place.json"),
         "--locations",
-        str(pick_place_servers),
+        str(pick_place_servers.loc),
         "--json",
         "--markings",
         "--seed",
@@ -135,8 +138,9 @@ def test_run_reaches_goal_through_recovery_and_replays(pick_place_servers):
     assert replayed[records[-1].seq] == Marking(records[-1].marking) == Marking({"done": 1})
 
 
+@pytest.mark.slow
 def test_human_output_without_json(pick_place_servers):
-    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(pick_place_servers))
+    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(pick_place_servers.loc))
     assert out.returncode == 0, out.stderr
     assert "run_finished" in out.stdout and "reason=goal" in out.stdout
     with pytest.raises(json.JSONDecodeError):
@@ -165,40 +169,45 @@ def test_unreachable_server_exits_4_naming_it(tmp_path):
     assert "Traceback" not in out.stderr
 
 
-def test_wrong_token_exits_4(tmp_path):
-    proc, url, _ = start_server(
-        tmp_path, "vision", '[[action]]\nname = "locate_blob"\nargv = ["true"]\n'
-    )
-    try:
-        loc = tmp_path / "LOC.toml"
-        loc.write_text(
-            f'[servers.vision]\nurl = "{url}"\ntoken = "wrong-token"\n[actions]\nscan_fast = "vision"\nscan_slow = "vision"\n'
-        )
-        out = rtm("run", str(EXEC / "conflict.json"), "--locations", str(loc))
-    finally:
-        proc.kill()
-        proc.wait(10)
-        proc.stdout.close()
+def test_wrong_token_exits_4(pick_place_servers, tmp_path):
+    text = pick_place_servers.loc.read_text()
+    loc = tmp_path / "LOC.toml"
+    loc.write_text(text.replace(f'token = "{TOKEN}"', 'token = "wrong-token"', 1))
+    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(loc))
     assert out.returncode == 4 and "unauthorized: wrong token" in out.stderr
+    assert "task server 'arm' at ws://127.0.0.1:" in out.stderr
 
 
-def test_bad_inputs_exit_2(tmp_path):
+def in_process(capsys, *args: str) -> tuple[int, str, str]:
+    """The same entry point without a process (for the many bad-input cases)."""
+    from backend.cli import main
+
+    code = main(list(args))
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_bad_inputs_exit_2(tmp_path, capsys):
     loc = tmp_path / "LOC.toml"
     loc.write_text(
         '[servers.arm]\nurl = "ws://127.0.0.1:1"\ntoken = "x"\n[actions]\ngrasp_object = "arm"\n'
     )
-    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(loc))
+    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(loc))  # one real process
     assert out.returncode == 2
     assert (
         "primitive task locate action locate_blob: no task server for it in the location file"
         in out.stderr
     )
-    out = rtm("run", str(tmp_path / "missing.json"), "--locations", str(loc))
-    assert out.returncode == 2 and "no such file" in out.stderr
+    code, _, err = in_process(
+        capsys, "run", str(tmp_path / "missing.json"), "--locations", str(loc)
+    )
+    assert code == 2 and "no such file" in err
     bad_loc = tmp_path / "bad.toml"
     bad_loc.write_text("[servers.arm]\nurl = 3\n")
-    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(bad_loc))
-    assert out.returncode == 2 and "servers.arm.url: must be a ws://" in out.stderr
+    code, _, err = in_process(
+        capsys, "run", str(EXEC / "pick_place.json"), "--locations", str(bad_loc)
+    )
+    assert code == 2 and "servers.arm.url: must be a ws://" in err
     race = tmp_path / "race.json"
     race.write_text(
         json.dumps(
@@ -218,17 +227,17 @@ def test_bad_inputs_exit_2(tmp_path):
     )
     empty_loc = tmp_path / "empty.toml"
     empty_loc.write_text("")
-    out = rtm("run", str(race), "--locations", str(empty_loc))
-    assert out.returncode == 2 and "transitions ta, tb: conflict on place p" in out.stderr
-    out = rtm("run", str(race), "--locations", str(empty_loc), "--accept-priority", "--json")
-    assert out.returncode == 0
-    assert [r.transition for r in records_from_json_lines(out.stdout) if r.type == "fired"] == [
-        "ta"
-    ]
-    assert "Traceback" not in out.stderr
+    code, _, err = in_process(capsys, "run", str(race), "--locations", str(empty_loc))
+    assert code == 2 and "transitions ta, tb: conflict on place p" in err
+    code, out, err = in_process(
+        capsys, "run", str(race), "--locations", str(empty_loc), "--accept-priority", "--json"
+    )
+    assert code == 0
+    assert [r.transition for r in records_from_json_lines(out) if r.type == "fired"] == ["ta"]
+    assert "Traceback" not in err
 
 
-def test_max_firings_exits_3(tmp_path):
+def test_max_firings_exits_3(tmp_path, capsys):
     loop = tmp_path / "loop.json"
     loop.write_text(
         json.dumps(
@@ -243,9 +252,11 @@ def test_max_firings_exits_3(tmp_path):
     )
     empty_loc = tmp_path / "empty.toml"
     empty_loc.write_text("")
-    out = rtm("run", str(loop), "--locations", str(empty_loc), "--max-firings", "10", "--json")
-    assert out.returncode == 3 and "limit" in out.stderr
-    assert records_from_json_lines(out.stdout)[-1].firings == 10
+    code, out, err = in_process(
+        capsys, "run", str(loop), "--locations", str(empty_loc), "--max-firings", "10", "--json"
+    )
+    assert code == 3 and "limit" in err
+    assert records_from_json_lines(out)[-1].firings == 10
 
 
 def test_task_server_generates_and_prints_a_token_once(tmp_path):

@@ -16,6 +16,9 @@ from backend.executor.records import ListSink
 from backend.petri.io import load_net_file
 from backend.taskserver.client import TaskServerClient
 
+# Each test starts and kills real server processes and waits on heartbeats.
+pytestmark = pytest.mark.slow
+
 EXEC = Path(__file__).resolve().parents[2] / "nets" / "examples" / "exec"
 ROUTES = {"locate_blob": "aux", "go_home": "aux", "grasp_object": "arm"}
 
