@@ -293,3 +293,10 @@ test('dirty tracking follows undo/redo around the saved state; listeners see cha
   s.execute('tokens.set', { id: 'p1', tokens: 1 });
   assert.equal(s.undoStack.length, n);
 });
+
+test('hidden.set given the hidden list itself unhides all of it', () => {
+  const s = sample();
+  s.execute('hidden.set', { ids: ['t2', 't3', 'p2'], hidden: true });
+  s.execute('hidden.set', { ids: s.doc.interpretation.hidden, hidden: false });
+  assert.deepEqual(s.doc.interpretation.hidden, []);
+});

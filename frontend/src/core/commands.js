@@ -354,14 +354,15 @@ export const HANDLERS = {
 
   'hidden.set': (doc, p, j) => {
     const list = doc.interpretation.hidden;
-    for (const id of p.ids) {
+    const ids = [...p.ids]; // p.ids may be the hidden list itself
+    for (const id of ids) {
       if (!findPlace(doc, id) && !doc.net.transitions.some((t) => t.id === id))
         throw new RuleError(`hidden element ${id}`, 'no such place or transition');
       const has = list.includes(id);
       if (p.hidden && !has) j.push(list, id);
       if (!p.hidden && has) removeFromList(j, list, id);
     }
-    return { changed: [...p.ids] };
+    return { changed: ids };
   },
 
   'document.update': (doc, p, j) => {

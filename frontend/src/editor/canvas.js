@@ -40,10 +40,12 @@ export class CanvasController {
     return this.app.snapOn ? { x: snap(p.x), y: snap(p.y) } : { x: Math.round(p.x), y: Math.round(p.y) };
   }
 
+  /** What is under the pointer. Not e.target: with pointer capture that is the canvas itself. */
   hit(e) {
-    const handle = e.target.closest?.('.handle');
+    const under = document.elementFromPoint(e.clientX, e.clientY) ?? e.target;
+    const handle = under.closest?.('.handle');
     if (handle) return { type: 'handle', arc: handle.getAttribute('data-arc'), index: Number(handle.getAttribute('data-index')) };
-    const g = e.target.closest?.('[data-id]');
+    const g = under.closest?.('[data-id]');
     if (!g || !this.svg.contains(g)) return { type: 'empty' };
     return { type: g.getAttribute('data-kind'), id: g.getAttribute('data-id') };
   }

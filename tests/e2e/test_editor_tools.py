@@ -1,0 +1,134 @@
+"""More editor gestures: inhibitor and weighted arcs, waypoints, zoom about
+the cursor, fold/unfold into a macro-place, marking the error-recovery
+branches, keyboard tools; and the static page without the service."""
+
+from __future__ import annotations
+
+import functools
+import threading
+from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+
+from tests.e2e.conftest import ROOT, canvas_point, node, open_editor, reference
+from tests.e2e.test_editor import draw_chain
+
+
+def test_inhibitor_weight_and_waypoints(page, service):
+    open_editor(page, service)
+    draw_chain(page)
+    # An inhibitor arc p2 -o t1 drawn with a waypoint clicked on empty canvas on the way.
+    page.get_by_test_id("tool-inhibitor").click()
+    node(page, "p2").click()
+    page.mouse.click(*canvas_point(page, 380, 300))
+    node(page, "t1").click()
+    arc = page.evaluate("window.rtm.doc.net.arcs.find((a) => a.kind === 'inhibitor')")
+    assert arc["id"] == "p2->t1-o" and arc["source"] == "p2" and arc["target"] == "t1"
+    assert page.evaluate("window.rtm.doc.layout.arcs['p2->t1-o']") == [{"x": 380, "y": 300}]
+    # An inhibitor arc from a transition is refused with a message naming the rule.
+    node(page, "t1").click()
+    node(page, "p1").click()
+    assert (
+        "inhibitor arc must go from a place" in page.get_by_test_id("msg-error").first.inner_text()
+    )
+    # Weight through the properties panel; drawn as a label.
+    page.get_by_test_id("tool-select").click()
+    page.locator('[data-id="p1->t1"] .hit').click(force=True)
+    page.get_by_test_id("prop-weight").fill("3")
+    page.get_by_test_id("prop-weight").press("Enter")
+    assert page.locator('[data-id="p1->t1"] .weight').text_content() == "3"
+    # Double-click on an arc adds a waypoint where clicked; on the waypoint removes it.
+    a, b = canvas_point(page, 260, 200)
+    page.mouse.dblclick(a, b)
+    pts = page.evaluate("window.rtm.doc.layout.arcs['p1->t1']")
+    assert pts == [{"x": 260, "y": 200}]
+    page.mouse.dblclick(a, b)
+    assert page.evaluate("window.rtm.doc.layout.arcs['p1->t1'] ?? null") is None
+
+
+def test_wheel_zoom_keeps_the_point_under_the_cursor_and_fit_shows_all(page, service):
+    open_editor(page, service)
+    draw_chain(page)
+    x, y = canvas_point(page, 440, 200)  # p2's centre
+    before = node(page, "p2").locator(".shape").bounding_box()
+    page.mouse.move(x, y)
+    page.mouse.wheel(0, -400)
+    page.wait_for_function("window.rtm.view.k > 1.2")
+    after = node(page, "p2").locator(".shape").bounding_box()
+    assert after["width"] > before["width"] * 1.2
+    assert (
+        abs(after["x"] + after["width"] / 2 - x) < 3
+        and abs(after["y"] + after["height"] / 2 - y) < 3
+    )
+    page.keyboard.press("f")
+    canvas = page.get_by_test_id("canvas").bounding_box()
+    for n in ("p1", "t1", "p2"):
+        bb = node(page, n).bounding_box()
+        assert canvas["x"] <= bb["x"] and bb["x"] + bb["width"] <= canvas["x"] + canvas["width"]
+
+
+def test_fold_a_concurrent_branch_into_a_macro_place_and_unfold(page, service):
+    open_editor(page, service)
+    draw_chain(page)
+    # Select t1 and p2 with shift-clicks and fold them.
+    node(page, "t1").click()
+    node(page, "p2").click(modifiers=["Shift"])
+    page.get_by_test_id("btn-fold").click()
+    macro = page.locator('[data-testid="canvas"] [data-kind="macro"]')
+    assert macro.count() == 1
+    assert node(page, "t1").count() == 0 and node(page, "p2").count() == 0
+    # p1's arc now goes into the macro-place.
+    assert page.locator('[data-testid="canvas"] [data-kind="arc"]').count() == 1
+    page.get_by_test_id("btn-unfold").click()
+    assert node(page, "t1").count() == 1 and macro.count() == 0
+    # Folding is a view: the document never changed.
+    assert page.evaluate("window.rtm.stack.undoStack.length") == 5
+
+
+def test_mark_and_hide_error_branches_of_the_puma_net(page, service):
+    open_editor(page, service, "#net=puma_pick_and_place")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="recover"]')
+    page.evaluate(
+        "window.rtm.stack.execute('hidden.set', {ids: window.rtm.doc.interpretation.hidden, hidden: false})"
+    )
+    assert page.evaluate("window.rtm.doc.interpretation.hidden") == []
+    page.get_by_test_id("btn-mark-errors").click()
+    hidden = set(page.evaluate("window.rtm.doc.interpretation.hidden"))
+    tasks = page.evaluate("window.rtm.doc.interpretation.primitive_tasks")
+    errors = {t for task in tasks for t in task["error_transitions"] + task["failure_transitions"]}
+    # The recovery task's own exits belong to the branch; the other tasks' successes do not.
+    successes = {
+        t for task in tasks if task["place"] not in hidden for t in task["success_transitions"]
+    }
+    assert errors <= hidden and "recover" in hidden and not (successes & hidden)
+    page.keyboard.press("h")
+    assert node(page, "recover").count() == 0 and node(page, "locate").count() == 1
+
+
+def test_static_page_without_the_service_imports_pnml_locally(page):
+    page.console_watch.allow("404")  # the health probe of a static server
+    handler = functools.partial(SimpleHTTPRequestHandler, directory=str(ROOT / "frontend"))
+    handler.log_message = lambda *a: None
+    httpd = ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    try:
+        page.goto(f"http://127.0.0.1:{httpd.server_address[1]}/index.html")
+        page.wait_for_selector('[data-testid="server-status"][data-state="offline"]')
+        path = reference("mcc", "Philosophers-PT-000005.pnml")
+        page.get_by_test_id("import-file").set_input_files(str(path))
+        page.wait_for_selector('[data-testid="canvas"] [data-kind="place"]')
+        text = path.read_text()
+        assert page.locator('[data-testid="canvas"] [data-kind="place"]').count() == text.count(
+            "<place "
+        )
+        assert page.locator('[data-testid="canvas"] [data-kind="arc"]').count() == text.count(
+            "<arc "
+        )
+        # Saved in the browser; a reload finds it again.
+        page.get_by_test_id("btn-save").click()
+        page.reload()
+        page.wait_for_selector('[data-testid="canvas"] [data-kind="place"]')
+        assert page.locator('[data-testid="canvas"] [data-kind="place"]').count() == text.count(
+            "<place "
+        )
+    finally:
+        httpd.shutdown()
+        httpd.server_close()
