@@ -64,6 +64,9 @@ class _Components:
 # Edge arrays are walked in slices of this many edges, so that temporaries
 # stay a few tens of MiB even for graphs with 10**8 edges.
 _CHUNK = 1 << 22
+# Largest (bottom SCCs x transitions) boolean table liveness builds; beyond
+# it, distinct (SCC, transition) codes are collected instead.
+_TABLE_LIMIT = 50_000_000
 
 
 def _edge_chunks(ss: StateSpace, label: np.ndarray):
@@ -219,7 +222,7 @@ def liveness_levels(ss: StateSpace) -> dict[str, str]:
     cyclic = np.zeros(n_t, dtype=bool)
     # (bottom SCC, transition) pairs of the edges inside bottom SCCs: a table
     # when it is small (the usual case), else a list of distinct codes.
-    table = np.zeros((n_bottom, n_t), dtype=bool) if n_bottom * n_t <= 50_000_000 else None
+    table = np.zeros((n_bottom, n_t), dtype=bool) if n_bottom * n_t <= _TABLE_LIMIT else None
     pairs = []
     for sl, ls, _, inner in _edge_chunks(ss, comp.label):
         tr = ss.transition[sl].astype(np.intp)

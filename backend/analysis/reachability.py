@@ -27,6 +27,7 @@ Marking({b: 1})
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
@@ -41,6 +42,7 @@ from backend.petri.marking import Marking
 __all__ = ["StateLimitReached", "StateSpace", "explore", "find_state"]
 
 _DTYPES = (np.uint8, np.uint16, np.uint32, np.uint64)
+_BATCH_EDGES = 1 << 22  # edges expanded at once: bounds the temporaries
 
 
 @dataclass(frozen=True, eq=False)
@@ -300,78 +302,78 @@ def explore(
         if not enabled:
             n_expanded = n_states
             break
-        sizes = np.array([idx.size for _, idx in enabled], dtype=np.int64)
-        par = np.concatenate([idx for _, idx in enabled]).astype(np.int32)
-        trs = np.repeat(np.array([t for t, _ in enabled], dtype=t_dtype), sizes)
-        if codec.n_words == 1:
-            succ = np.empty(par.size, dtype=np.uint64)
-            at = 0
-            for t, idx in enabled:
-                np.add(f_keys[idx], deltas[t][0], out=succ[at : at + idx.size])
-                at += idx.size
-        else:
-            succ = np.concatenate([codec.add(f_keys[idx], deltas[t]) for t, idx in enabled])
-        uniq, rep, spread = group_keys(succ, codec.key_bits)
-        del succ
-        pos, found = visited.lookup(uniq)
-        ids = np.empty(uniq.size, dtype=np.int32)
-        ids[found] = visited.ids[pos[found]]
-        new = np.flatnonzero(~found)
-        room = max_states - n_states
-        if new.size > room:
-            complete = False
-            new = new[:room]
-            ids[~found] = -1
-        ids[new] = n_states + np.arange(new.size, dtype=np.int32)
-        dst = spread(ids)
-        del spread
-        # Reorder the level's edges from (transition, source) to (source,
-        # transition) order with a counting sort, so that src is sorted and
-        # (indptr, dst) is the graph's CSR form for the property algorithms.
-        out_deg = np.bincount(par, minlength=k)
-        slot = np.zeros(k, dtype=np.int64)
-        np.cumsum(out_deg[:-1], out=slot[1:])
-        perm = np.empty(par.size, dtype=np.int64)
-        at = 0
+        # Expand the level in batches of rows holding at most `cap` edges: the
+        # edge index then packs beside the key in one word (statespace_sort),
+        # and temporaries stay bounded. States found by one batch are in the
+        # visited set before the next batch looks its successors up.
+        cap = _BATCH_EDGES
+        if codec.n_words == 1 and codec.key_bits + 16 <= 64:
+            cap = min(cap, 1 << (64 - codec.key_bits))
+        deg = np.zeros(k, dtype=np.int64)
         for _, idx in enabled:
-            s_idx = slot[idx]
-            perm[at : at + idx.size] = s_idx
-            slot[idx] = s_idx + 1
-            at += idx.size
-        del enabled, par, slot
-        dst_s = np.empty_like(dst)
-        dst_s[perm] = dst
-        trs_s = np.empty_like(trs)
-        trs_s[perm] = trs
-        rep_edges = perm[rep[new]]
-        del perm, dst, trs
-        par = np.repeat(np.arange(k, dtype=np.int32), out_deg)
+            deg[idx] += 1
+        cum = np.cumsum(deg)
+        bounds = [0]
+        while bounds[-1] < k:
+            base = cum[bounds[-1] - 1] if bounds[-1] else 0
+            nxt = int(np.searchsorted(cum, base + cap, side="right"))
+            bounds.append(min(k, max(nxt, bounds[-1] + 1)))
+        f_base = int(f_ids[0])
+        level_start = n_states
+        new_cols_parts, new_keys_parts = [], []
+        for r0, r1 in itertools.pairwise(bounds):
+            batch = []
+            for t, idx in enabled:
+                lo, hi = np.searchsorted(idx, (r0, r1))
+                if hi > lo:
+                    batch.append((t, idx[lo:hi]))
+            if not batch:
+                continue
+            cols, keys, edges, truncated = _expand_batch(
+                frontier,
+                f_keys,
+                batch,
+                r0,
+                r1,
+                codec,
+                deltas,
+                visited,
+                n_states,
+                max_states - n_states,
+                c,
+                dtype,
+                t_dtype,
+            )
+            src, dst, trs, rep_edges = edges
+            parent_parts.append(n_edges + rep_edges)
+            src_parts.append(src + f_base)
+            dst_parts.append(dst)
+            tr_parts.append(trs)
+            n_edges += src.size
+            new_cols_parts.append(cols)
+            new_keys_parts.append(keys)
+            chunks.append(cols)
+            n_states += cols.shape[1]
+            if truncated:
+                complete = False
+                # Rows before this batch are fully expanded; the rest are not.
+                n_expanded = f_base + r0
+                break
+        del enabled
         if not complete:
-            # Drop edges to the states that did not fit; renumber the kept ones.
-            keep = dst_s >= 0
-            rep_edges = (np.cumsum(keep) - 1)[rep_edges]
-            par, trs_s, dst_s = par[keep], trs_s[keep], dst_s[keep]
-        # Frontier ids are consecutive, so src is an offset, not a gather.
-        src = par + f_ids[0]
-        parent_parts.append(n_edges + rep_edges)
-        src_parts.append(src)
-        dst_parts.append(dst_s)
-        tr_parts.append(trs_s)
-        n_edges += par.size
-
-        # New states: parent column plus the incidence column, in wrapping
-        # unsigned arithmetic (the true result is known to fit the dtype).
-        c_wrap = (c % (1 << (8 * dtype.itemsize))).astype(dtype)
-        new_cols = frontier[:, par[rep_edges]] + c_wrap[:, trs_s[rep_edges]]
-        n_expanded = n_states if complete else n_states - k
-        visited.insert(pos[new], uniq[new], ids[new])
-        chunks.append(new_cols)
-        n_states += new.size
-        frontier, f_keys, f_ids = new_cols, uniq[new], ids[new]
+            if progress is not None:
+                progress(n_states, n_edges)
+            break
+        n_expanded = level_start
+        if new_cols_parts:
+            frontier = np.concatenate(new_cols_parts, axis=1)
+            f_keys = np.concatenate(new_keys_parts)
+        else:
+            frontier = frontier[:, :0]
+            f_keys = f_keys[:0]
+        f_ids = np.arange(level_start, n_states, dtype=np.int32)
         if progress is not None:
             progress(n_states, n_edges)
-        if not complete:
-            break
     else:
         n_expanded = n_states
 
@@ -394,6 +396,91 @@ def explore(
     if not complete and on_limit == "raise":
         raise StateLimitReached(ss, max_states)
     return ss
+
+
+def _expand_batch(
+    frontier: np.ndarray,
+    f_keys: np.ndarray,
+    batch: list[tuple[int, np.ndarray]],
+    r0: int,
+    r1: int,
+    codec: KeyCodec,
+    deltas: list[np.ndarray],
+    visited: _Visited,
+    n_states: int,
+    room: int,
+    c: np.ndarray,
+    dtype: np.dtype,
+    t_dtype: type,
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...], bool]:
+    """Successors of frontier rows r0..r1-1 along the enabled (t, rows) pairs in ``batch``.
+
+    New states get the indices n_states, n_states+1, ... (at most ``room`` of
+    them) and are added to ``visited``.
+
+    Returns:
+        (columns of the new markings, their keys, (src rows relative to the
+        frontier, dst, transition, batch-local index of each new state's
+        first edge), whether new states had to be dropped for lack of room).
+    """
+    sizes = np.array([idx.size for _, idx in batch], dtype=np.int64)
+    par = np.concatenate([idx for _, idx in batch]).astype(np.int32)
+    trs = np.repeat(np.array([t for t, _ in batch], dtype=t_dtype), sizes)
+    if codec.n_words == 1:
+        succ = np.empty(par.size, dtype=np.uint64)
+        at = 0
+        for t, idx in batch:
+            np.add(f_keys[idx], deltas[t][0], out=succ[at : at + idx.size])
+            at += idx.size
+    else:
+        succ = np.concatenate([codec.add(f_keys[idx], deltas[t]) for t, idx in batch])
+    uniq, rep, spread = group_keys(succ, codec.key_bits)
+    del succ
+    pos, found = visited.lookup(uniq)
+    ids = np.empty(uniq.size, dtype=np.int32)
+    ids[found] = visited.ids[pos[found]]
+    new = np.flatnonzero(~found)
+    truncated = new.size > room
+    if truncated:
+        new = new[:room]
+        ids[~found] = -1
+    ids[new] = n_states + np.arange(new.size, dtype=np.int32)
+    dst = spread(ids)
+    del spread
+    # Reorder the edges from (transition, source) to (source, transition)
+    # order with a counting sort, so that src is sorted and (indptr, dst) is
+    # the graph's CSR form for the property algorithms.
+    k = r1 - r0
+    out_deg = np.bincount(par - r0, minlength=k)
+    slot = np.zeros(k, dtype=np.int64)
+    np.cumsum(out_deg[:-1], out=slot[1:])
+    perm = np.empty(par.size, dtype=np.int64)
+    at = 0
+    for _, idx in batch:
+        s_idx = slot[idx - r0]
+        perm[at : at + idx.size] = s_idx
+        slot[idx - r0] = s_idx + 1
+        at += idx.size
+    del par, slot
+    dst_s = np.empty_like(dst)
+    dst_s[perm] = dst
+    trs_s = np.empty_like(trs)
+    trs_s[perm] = trs
+    rep_edges = perm[rep[new]]
+    del perm, dst, trs
+    par = np.repeat(np.arange(r0, r1, dtype=np.int32), out_deg)
+    if truncated:
+        # Drop edges to the states that did not fit; renumber the kept ones.
+        keep = dst_s >= 0
+        rep_edges = (np.cumsum(keep) - 1)[rep_edges]
+        par, trs_s, dst_s = par[keep], trs_s[keep], dst_s[keep]
+    # New states: parent column plus the incidence column, in wrapping
+    # unsigned arithmetic (the true result is known to fit the dtype).
+    c_wrap = (c % (1 << (8 * dtype.itemsize))).astype(dtype)
+    new_cols = frontier[:, par[rep_edges]] + c_wrap[:, trs_s[rep_edges]]
+    keys = uniq[new]
+    visited.insert(pos[new], keys, ids[new])
+    return new_cols, keys, (par, dst_s, trs_s, rep_edges), truncated
 
 
 def _cat(parts: list[np.ndarray], dtype: type) -> np.ndarray:

@@ -13,6 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from backend.analysis import properties
 from backend.analysis.properties import (
     IncompleteStateSpace,
     dead_states,
@@ -251,6 +252,17 @@ def test_partial_state_space_is_refused_where_it_would_mislead() -> None:
     assert dead_states(ss).size == 0  # the unexpanded frontier is not a deadlock
     assert place_bounds(ss)["q"] == 49  # a lower bound
     assert len(shortest_path(ss, [49])) == 49
+
+
+@pytest.mark.parametrize("limit", [0, 10**9])
+def test_liveness_table_and_code_paths_agree(limit: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Philosophers have two bottom SCCs (the deadlocks), cycles one; the
+    # boolean table and the distinct-code paths, and tiny edge slices, agree.
+    monkeypatch.setattr(properties, "_TABLE_LIMIT", limit)
+    for net in (netgen.philosophers(3), netgen.cycles(3)):
+        check_against_brute(net)
+    monkeypatch.setattr(properties, "_CHUNK", 5)
+    check_against_brute(netgen.philosophers(3))
 
 
 @st.composite

@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from backend.analysis import reachability
 from backend.analysis.reachability import StateLimitReached, explore, find_state
 from backend.analysis.statespace_keys import KeyCodec, key_places
 from backend.analysis.statespace_sort import group_keys
@@ -47,6 +48,7 @@ def assert_same_as_reference(net: PetriNet) -> None:
     assert rows[0] == tuple(int(v) for v in CompiledNet.from_net(net).m0)
     assert ss.n_edges == len(edges)
     assert edge_triples(ss) == Counter(edges)
+    assert np.all(np.diff(ss.src) >= 0), "edges must come in CSR (source) order"
     # BFS numbering: depth never decreases with the state index, and the
     # parent tree reproduces the reference depths.
     depths = [depth[r] for r in rows]
@@ -278,3 +280,29 @@ def test_group_keys_matches_numpy_unique(key_bits: int, n: int) -> None:
     assert np.array_equal(rep, ref_first)
     assert np.array_equal(spread.inverse(), ref_inv)
     assert np.array_equal(spread(uniq), keys)
+
+
+@pytest.mark.parametrize("batch", [1, 7, 64])
+def test_small_batches_give_the_same_graph(batch: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Levels are expanded in row batches of at most `batch` edges (one row at
+    # least); states found by one batch must be seen by the next.
+    monkeypatch.setattr(reachability, "_BATCH_EDGES", batch)
+    assert_same_as_reference(netgen.philosophers(3))
+    assert_same_as_reference(netgen.ring(70))
+    ss = explore(CompiledNet.from_net(netgen.philosophers(4)), max_states=50)
+    assert ss.n_states == 50 and not ss.complete
+    m = ss.markings.astype(np.int64)
+    inc = ss.net.incidence[:, ss.transition.astype(np.int64)].T
+    assert (m[ss.dst] == m[ss.src] + inc).all()
+    assert np.all(np.diff(ss.src) >= 0)
+    # Every state below n_expanded has all its reference successors recorded.
+    net = netgen.philosophers(4)
+    _, edges = netgen.reference_graph(net)
+    rows = [tuple(r) for r in m.tolist()]
+    expected = Counter((a, t, b) for a, t, b in edges if a in set(rows[: ss.n_expanded]))
+    got = Counter(
+        (rows[s], ss.net.transition_ids[t], rows[d])
+        for s, t, d in zip(ss.src.tolist(), ss.transition.tolist(), ss.dst.tolist(), strict=True)
+        if s < ss.n_expanded
+    )
+    assert got == expected
