@@ -37,13 +37,36 @@ class CtmcError(ValueError):
 
 
 def generator(src: np.ndarray, dst: np.ndarray, rate: np.ndarray, n: int) -> sp.csr_matrix:
-    """Q from rate edges i -> j (duplicates summed, self-loops cancel)."""
-    r = sp.csr_matrix((rate, (src, dst)), shape=(n, n))
-    r.sum_duplicates()
-    out = np.asarray(r.sum(axis=1)).ravel()
-    q = (r - sp.diags(out, format="csr")).tocsr()
-    q.sum_duplicates()
-    q.eliminate_zeros()
+    """Q from rate edges i -> j (duplicates summed, self-loops cancel).
+
+    When ``src`` is sorted (the reachability graph's edges are), the CSR
+    arrays are written directly with the diagonal first in each row: no
+    COO conversion, so the peak memory is the matrix itself.
+    """
+    src = np.asarray(src)
+    dst = np.asarray(dst)
+    rate = np.asarray(rate, dtype=float)
+    if src.size and np.any(src[1:] < src[:-1]):
+        order = np.argsort(src, kind="stable")
+        src, dst, rate = src[order], dst[order], rate[order]
+    counts = np.bincount(src, minlength=n)
+    idx_dtype = np.int32 if src.size + n < 2**31 else np.int64
+    indptr = np.zeros(n + 1, dtype=idx_dtype)
+    np.cumsum(counts + 1, out=indptr[1:])
+    pos = np.arange(src.size, dtype=idx_dtype)
+    pos += src.astype(idx_dtype, copy=False)
+    pos += 1
+    indices = np.empty(src.size + n, dtype=idx_dtype)
+    data = np.empty(src.size + n)
+    indices[pos] = dst
+    data[pos] = rate
+    del pos
+    diag = indptr[:-1]
+    indices[diag] = np.arange(n, dtype=idx_dtype)
+    data[diag] = -np.bincount(src, weights=rate, minlength=n)
+    q = sp.csr_matrix((data, indices, indptr), shape=(n, n))
+    q.sum_duplicates()  # self-loops land on the diagonal and cancel there
+    q.eliminate_zeros()  # an absorbing state keeps an empty row
     return q
 
 
@@ -118,22 +141,21 @@ def _bicgstab(q: sp.spmatrix, tol: float, max_iter: int) -> tuple[np.ndarray | N
         (a warm start for power iteration when not converged), or None.
     """
     n = q.shape[0]
-    a = q.T.tocsr()
-    a.sort_indices()
-    # Replace row 0 by e_0: the system becomes nonsingular for an irreducible chain.
-    start = a.indptr[1]
-    indices = np.concatenate([[0], a.indices[start:]]).astype(a.indices.dtype)
-    data = np.concatenate([[1.0], a.data[start:]])
-    indptr = a.indptr.copy()
-    indptr[1:] -= start - 1
-    d = -a.diagonal()
+    a = q.T.tocsr()  # our own copy: modified in place below
+    # Replace row 0 by e_0 (zeros stay stored): the system becomes nonsingular
+    # for an irreducible chain (Stewart 1994, section 2.3).
+    row0 = slice(a.indptr[0], a.indptr[1])
+    a.data[row0] = np.where(a.indices[row0] == 0, 1.0, 0.0)
+    d = -q.diagonal()
     d[0] = 1.0
-    if np.any(d <= 0):
+    if np.any(d <= 0) or not np.any(a.indices[row0] == 0):
         return None, 0, False
     dinv = 1.0 / d
-    data *= dinv[indices]  # right scaling: B = A' D^-1, solve B y = e_0, x = D^-1 y
-    b_mat = sp.csr_matrix((data, indices, indptr), shape=(n, n))
-    del a
+    # Right scaling B = A' D^-1 (solve B y = e_0, x = D^-1 y), in place, in blocks.
+    for lo in range(0, a.data.size, 1 << 22):
+        blk = slice(lo, lo + (1 << 22))
+        a.data[blk] *= dinv[a.indices[blk]]
+    b_mat = a
     # Start from the uniform distribution scaled to x_0 = 1: a dense initial
     # residual (r = e_0 would make r_hat . r vanish after one step).
     y = d * np.full(n, 1.0)

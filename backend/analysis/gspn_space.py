@@ -137,10 +137,30 @@ def explore(
     cap = 1024
     states = np.zeros((cap, n_p), dtype=np.int32)
     states[0] = net.m0
+    keys_all = np.zeros(cap, dtype=np.uint64)
     n = 1
     packer = _Packer(n_p, net.m0)
     seen = _KeySet()
-    seen.add(packer.pack(states[:1]), np.zeros(1, dtype=np.int64))
+    inc_pos = np.clip(net.incidence, 0, None).max(axis=1, initial=0)
+
+    def rekey() -> tuple[_KeySet, np.ndarray | None]:
+        """Keys of all states in the current layout, and the per-transition key delta."""
+        ks = _KeySet()
+        keys = packer.pack(states[:n])
+        ks.add(keys, np.arange(n, dtype=np.int64))
+        if packer.total > 64:
+            return ks, None
+        keys_all[:n] = keys
+        # Packing is linear while no field overflows, so a firing adds a fixed
+        # key delta (mod 2^64: negative token changes wrap and come back).
+        shifts = [1 << int(sh) for sh in packer.shift]
+        d = [
+            sum(int(net.incidence[p, t]) * shifts[p] for p in range(n_p)) % (1 << 64)
+            for t in range(net.n_transitions)
+        ]
+        return ks, np.array(d, dtype=np.uint64)
+
+    seen, dkey = rekey()
     vanishing: list[np.ndarray] = []
     out_src: list[np.ndarray] = []
     out_dst: list[np.ndarray] = []
@@ -148,8 +168,8 @@ def explore(
     out_tr: list[np.ndarray] = []
     head = 0
     while head < n:
-        stop = min(n, head + chunk)
-        front = states[head:stop]
+        end = min(n, head + chunk)
+        front = states[head:end]
         en = model.enabled(front)
         if stop is not None:
             en[np.all(front >= stop, axis=1)] = False
@@ -159,64 +179,73 @@ def explore(
         if is_van.any():
             top = np.where(en_imm, prio, -1).max(axis=1)
             fire_v = en_imm & (prio[None, :] == top[:, None])
+            fire = np.where(is_van[:, None], fire_v, en & live_timed)
         else:
-            fire_v = np.zeros_like(en)
-        fire = np.where(is_van[:, None], fire_v, en & live_timed)
+            fire = en & live_timed
         rows, cols = np.nonzero(fire)
-        succ = front[rows] + inc_t[cols]
-        val = np.empty(rows.shape[0])
+        val = model.rate[cols]
         v_edge = is_van[rows]
         if v_edge.any():
             w = np.where(fire_v, model.weight[None, :], 0.0)
             wsum = w.sum(axis=1)
             val[v_edge] = model.weight[cols[v_edge]] / wsum[rows[v_edge]]
-        t_edge = ~v_edge
-        if t_edge.any():
-            r_rows, r_cols = rows[t_edge], cols[t_edge]
-            val_t = model.rate[r_cols].astype(float)
-            inf_cols = np.flatnonzero(model.infinite)
-            for t in inf_cols:
-                sel = r_cols == t
-                if sel.any():
-                    val_t[sel] *= model.degree(front[r_rows[sel]], t)
-            val[t_edge] = val_t
-        if succ.shape[0] and not packer.fits(succ):
-            packer.widen(succ)
-            seen = _KeySet()
-            seen.add(packer.pack(states[:n]), np.arange(n, dtype=np.int64))
-        keys = packer.pack(succ)
+        for t in np.flatnonzero(model.infinite):
+            sel = np.flatnonzero((cols == t) & ~v_edge)
+            if sel.size:
+                val[sel] *= model.degree(front[rows[sel]], t)
+        # Widen the key fields first if a successor may not fit (conservative test).
+        if rows.size and (front.max(axis=0) + inc_pos >= (1 << packer.bits)).any():
+            succ = front[rows] + inc_t[cols]
+            if not packer.fits(succ):
+                packer.widen(succ)
+                seen, dkey = rekey()
+            del succ
+        if dkey is not None:
+            keys = keys_all[head:end][rows] + dkey[cols]
+        else:
+            keys = packer.pack(front[rows] + inc_t[cols])
         ids = seen.lookup(keys)
-        miss = ids < 0
-        if miss.any():
+        miss = np.flatnonzero(ids < 0)
+        if miss.size:
             new_keys, first, inverse = np.unique(keys[miss], return_index=True, return_inverse=True)
             k = new_keys.shape[0]
             if max_states is not None and n + k > max_states:
                 raise StateLimitReached(max_states)
             new_ids = np.arange(n, n + k, dtype=np.int64)
-            ids[np.flatnonzero(miss)] = new_ids[inverse]
+            ids[miss] = new_ids[inverse]
             # New ids follow key order within a batch: deterministic, and
-            # id n + j is the row of new_keys[j].
-            new_rows = succ[np.flatnonzero(miss)[first]]
+            # id n + j is the marking of new_keys[j].
+            pick = miss[first]
             while n + k > cap:
                 cap *= 2
                 grown = np.zeros((cap, n_p), dtype=np.int32)
                 grown[:n] = states[:n]
                 states = grown
-            states[n : n + k] = new_rows
+                grown_keys = np.zeros(cap, dtype=np.uint64)
+                grown_keys[:n] = keys_all[:n]
+                keys_all = grown_keys
+                front = states[head:end]
+            states[n : n + k] = front[rows[pick]] + inc_t[cols[pick]]
+            if dkey is not None:
+                keys_all[n : n + k] = new_keys
             n += k
             seen.add(new_keys, new_ids)
         out_src.append((rows + head).astype(np.int32))
         out_dst.append(ids.astype(np.int32))
         out_val.append(val)
         out_tr.append(cols.astype(np.int16))
-        head = stop
+        head = end
 
     def cat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
-        return np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros(0, dtype)
+        out = np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros(0, dtype)
+        parts.clear()  # one field at a time keeps the peak at one extra field
+        return out
 
+    if cap > n + n // 4:
+        states = states[:n].copy()
     return GspnGraph(
         model=model,
-        markings=states[:n].copy(),
+        markings=states[:n],
         vanishing=cat(vanishing, bool),
         src=cat(out_src, np.int32),
         dst=cat(out_dst, np.int32),
