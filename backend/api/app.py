@@ -15,7 +15,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend import __version__
 from backend.api.errors import error_body, install_error_handlers
-from backend.api.routes import analysis, health, nets
+from backend.api.routes import analysis, health, learning, nets, runs, servers
 from backend.services import Services, Settings
 
 SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
@@ -110,10 +110,15 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         own = services is None
         app.state.services = services or Services.open(settings)
+        runs.get_hub(app)
+        if own:
+            # local processes and health probes belong to a served app only
+            app.state.services.start_background()
         try:
             yield
         finally:
             if own:
+                await app.state.services.stop_background()
                 app.state.services.close()
 
     app = FastAPI(
@@ -124,10 +129,14 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
     )
     if services is not None:
         app.state.services = services
+        runs.get_hub(app)
     install_error_handlers(app)
     app.include_router(health.router)
     app.include_router(nets.router)
     app.include_router(analysis.router)
+    app.include_router(runs.router)
+    app.include_router(learning.router)
+    app.include_router(servers.router)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

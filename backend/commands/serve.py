@@ -28,6 +28,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--locations", default=None, help="location file of the primitive actions")
     p.add_argument(
+        "--local",
+        default=None,
+        metavar="LOCAL.toml",
+        help="local processes to start with the service (default nets/examples/local.toml)",
+    )
+    p.add_argument(
         "--no-task-servers", action="store_true", help="do not start the local task servers"
     )
     p.add_argument(
@@ -55,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
             data=args.data,
             api_token=args.api_token,
             locations=args.locations,
+            local_processes=args.local,
             start_task_servers=False if args.no_task_servers else None,
             start_robot=False if args.no_robot else None,
             viser_port=args.viser_port,

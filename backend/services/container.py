@@ -1,5 +1,6 @@
-"""The service container: one store, one net service, one job manager, and
-the run manager once it is started; built once per server process."""
+"""The service container: one store, one net service, one job manager, the
+run manager, and (once the server's event loop runs) the local processes and
+the task-server health probes; built once per server process."""
 
 from __future__ import annotations
 
@@ -7,9 +8,13 @@ import logging
 from dataclasses import dataclass, field
 from typing import Any
 
+from backend.executor import LocationMap, load_locations
 from backend.services.jobs import JobManager
 from backend.services.nets import NetService
-from backend.services.settings import Settings
+from backend.services.processes import Supervisor, load_local, merge_locations
+from backend.services.runs import RunManager
+from backend.services.runs_health import HealthMonitor
+from backend.services.settings import REPO_ROOT, Settings
 from backend.store import Store
 
 log = logging.getLogger("rtm.services")
@@ -23,16 +28,58 @@ class Services:
     store: Store
     nets: NetService
     jobs: JobManager
+    runs: RunManager = field(init=False)
+    supervisor: Supervisor | None = None
+    health: HealthMonitor | None = None
+    configured_locations: LocationMap | None = None
     extras: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def open(cls, settings: Settings) -> Services:
         settings.data.mkdir(parents=True, exist_ok=True)
+        # Bad configuration fails here, before anything is started.
+        configured = load_locations(settings.locations) if settings.locations else None
+        local = None
+        if settings.local_processes is not None and settings.local_processes.is_file():
+            local = load_local(settings.local_processes)
         store = Store(settings.data / DB_NAME)
         nets = NetService(store)
-        services = cls(settings, store, nets, JobManager())
+        services = cls(settings, store, nets, JobManager(), configured_locations=configured)
+        if local is not None:
+            services.supervisor = Supervisor(
+                local,
+                settings.data,
+                REPO_ROOT,
+                viser_port=settings.viser_port,
+                start_robot=settings.start_robot,
+                start_task_servers=settings.start_task_servers,
+            )
+        services.runs = RunManager(store, services.locations)
+        services.runs.recover()
         services._first_start()
         return services
+
+    def locations(self) -> LocationMap:
+        """The location map runs use: the local task servers that are up, with
+        the configured location file (``--locations``) taking precedence."""
+        local = self.supervisor.location_map() if self.supervisor else LocationMap()
+        return merge_locations(local, self.configured_locations)
+
+    def start_background(self) -> None:
+        """Start the local processes (blocking until ready) and the health
+        probes; called from the server's lifespan, in the main thread."""
+        if self.supervisor is not None:
+            self.supervisor.start()
+        self.health = HealthMonitor(self.locations)
+        self.health.start()
+
+    async def stop_background(self) -> None:
+        """Interrupt live runs, stop the probes, then the local processes."""
+        await self.runs.shutdown()
+        if self.health is not None:
+            await self.health.stop()
+        if self.supervisor is not None:
+            self.supervisor.stop()
 
     def _first_start(self) -> None:
         if self.store.meta("seeded") is None:
@@ -43,5 +90,7 @@ class Services:
             log.info("first start: loaded %d example nets", len(created))
 
     def close(self) -> None:
+        if self.supervisor is not None:
+            self.supervisor.stop()
         self.jobs.shutdown()
         self.store.close()

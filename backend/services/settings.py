@@ -25,6 +25,9 @@ class Settings:
     cors_origins: tuple[str, ...] = ()
     max_body_bytes: int = 8 * 1024 * 1024
     locations: Path | None = None
+    local_processes: Path | None = field(
+        default_factory=lambda: REPO_ROOT / "nets" / "examples" / "local.toml"
+    )
     start_task_servers: bool = True
     viser_port: int = 8080
     start_robot: bool = True
@@ -41,7 +44,7 @@ class Settings:
 
 def _coerce(name: str, value: Any, default: Any) -> Any:
     try:
-        if name in ("data", "examples", "frontend", "locations"):
+        if name in ("data", "examples", "frontend", "locations", "local_processes"):
             return None if value in (None, "") else Path(value)
         if name in ("port", "max_body_bytes", "viser_port"):
             return int(value)

@@ -322,14 +322,80 @@ class Store:
             ):
                 raise NotFound("run", run_id)
 
+    def set_run_state_if(self, run_id: str, state: str, allowed_from: tuple[str, ...]) -> str:
+        """Move a run to ``state`` only from one of ``allowed_from``; return the
+        state found (the move happened when it is in ``allowed_from``)."""
+        with self.transaction() as c:
+            row = c.execute("SELECT state FROM runs WHERE id = ?", (run_id,)).fetchone()
+            if row is None:
+                raise NotFound("run", run_id)
+            if row["state"] in allowed_from:
+                c.execute(
+                    "UPDATE runs SET state = ?, updated_at = ? WHERE id = ?",
+                    (state, self._clock(), run_id),
+                )
+            return str(row["state"])
+
+    def set_run_options(self, run_id: str, options: dict[str, Any]) -> None:
+        with self.transaction() as c:
+            if (
+                c.execute(
+                    "UPDATE runs SET options = ?, updated_at = ? WHERE id = ?",
+                    (json.dumps(options), self._clock(), run_id),
+                ).rowcount
+                == 0
+            ):
+                raise NotFound("run", run_id)
+
+    def interrupt_active_runs(self, active: tuple[str, ...] = ("running", "paused")) -> list[str]:
+        """After a restart: runs left running or paused by a dead server become
+        ``interrupted`` (their marking and records are kept as they are)."""
+        marks = ",".join("?" for _ in active)
+        with self.transaction() as c:
+            ids = [
+                r["id"] for r in c.execute(f"SELECT id FROM runs WHERE state IN ({marks})", active)
+            ]
+            c.execute(
+                f"UPDATE runs SET state = 'interrupted', updated_at = ? WHERE state IN ({marks})",
+                (self._clock(), *active),
+            )
+        return ids
+
+    def delete_run(self, run_id: str) -> None:
+        with self.transaction() as c:
+            if c.execute("DELETE FROM runs WHERE id = ?", (run_id,)).rowcount == 0:
+                raise NotFound("run", run_id)
+
     def append_records(
-        self, run_id: str, records: list[dict[str, Any]], marking: dict[str, int] | None
+        self,
+        run_id: str,
+        records: list[dict[str, Any]],
+        marking: dict[str, int] | None,
+        *,
+        learned: list[tuple[str, str, dict[str, Any]]] | None = None,
+        state: str | None = None,
     ) -> None:
         """Append records (each with a strictly increasing ``seq``) and the
-        marking after them, in one transaction."""
-        if not records:
+        marking after them, in one transaction; with ``learned`` (net id,
+        task, state) rows and a new run ``state`` in the same transaction."""
+        if not records and not learned and state is None:
             return
         with self.transaction() as c:
+            if learned:
+                now = self._clock()
+                c.executemany(
+                    "INSERT INTO learned(net_id, task, state, updated_at) VALUES (?, ?, ?, ?) "
+                    "ON CONFLICT(net_id, task) DO UPDATE SET state = excluded.state, "
+                    "updated_at = excluded.updated_at",
+                    [(n, t, json.dumps(st), now) for n, t, st in learned],
+                )
+            if state is not None:
+                c.execute(
+                    "UPDATE runs SET state = ?, updated_at = ? WHERE id = ?",
+                    (state, self._clock(), run_id),
+                )
+            if not records:
+                return
             row = c.execute("SELECT last_seq FROM runs WHERE id = ?", (run_id,)).fetchone()
             if row is None:
                 raise NotFound("run", run_id)
@@ -354,11 +420,15 @@ class Store:
                     (last, json.dumps(marking), self._clock(), run_id),
                 )
 
-    def records(self, run_id: str, after: int = 0, limit: int = 1000) -> list[dict[str, Any]]:
+    def records(
+        self, run_id: str, after: int = 0, limit: int = 1000, upto: int | None = None
+    ) -> list[dict[str, Any]]:
+        """Records with ``after < seq`` (and ``seq <= upto``), in order, at most ``limit``."""
         self.get_run(run_id)
         rows = self._query(
-            "SELECT record FROM run_records WHERE run_id = ? AND seq > ? ORDER BY seq LIMIT ?",
-            (run_id, after, limit),
+            "SELECT record FROM run_records WHERE run_id = ? AND seq > ? AND seq <= ? "
+            "ORDER BY seq LIMIT ?",
+            (run_id, after, (1 << 62) if upto is None else upto, limit),
         )
         return [json.loads(r["record"]) for r in rows]
 

@@ -1,0 +1,125 @@
+"""Fan-out of run records to websocket clients.
+
+Each client is a :class:`Subscriber` with its own cursor (the last ``seq``
+it was sent), its own bounded queue of live records and one slot for the
+newest ``state`` message. :meth:`Hub.publish` is called by the run manager
+right after records are written to the store; it only appends to queues and
+never waits, so a slow client cannot slow the run or other clients. When a
+client's queue overflows, its live records are discarded and it catches up
+from the store instead (records are written before they are published, so
+the store has everything up to the newest published ``seq``): records are
+never dropped, memory stays bounded, and a reconnect with ``after=SEQ``
+uses the same path. ``state`` messages coalesce: a client gets the newest.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+from backend.services import Services
+
+
+class Subscriber:
+    def __init__(self, run_id: str, cursor: int, high: int, max_queue: int) -> None:
+        self.run_id = run_id
+        self.cursor = cursor
+        self.high = high  # newest seq known to be in the store
+        self.queue: deque[dict[str, Any]] = deque()
+        self.max_queue = max_queue
+        self.state: dict[str, Any] | None = None
+        self.wake = asyncio.Event()
+        self.overflows = 0
+
+    def offer(self, records: list[dict[str, Any]], state: dict[str, Any] | None) -> None:
+        if records:
+            self.high = max(self.high, records[-1]["seq"])
+            if len(self.queue) + len(records) > self.max_queue:
+                self.queue.clear()  # catch up from the store instead
+                self.overflows += 1
+            else:
+                self.queue.extend(records)
+        if state is not None:
+            self.state = state
+        self.wake.set()
+
+
+class Hub:
+    """Subscribers per run; registered with the run manager as a listener."""
+
+    def __init__(
+        self, services: Services, max_queue: int = 5000, heartbeat_s: float = 5.0, page: int = 500
+    ) -> None:
+        self.services = services
+        self.max_queue = max_queue
+        self.heartbeat_s = heartbeat_s
+        self.page = page
+        self.subscribers: dict[str, set[Subscriber]] = {}
+        services.runs.add_listener(self.publish)
+
+    def publish(
+        self, run_id: str, records: list[dict[str, Any]], state: dict[str, Any] | None
+    ) -> None:
+        for sub in self.subscribers.get(run_id, ()):
+            sub.offer(records, state)
+
+    def subscribe(self, run_id: str, after: int | None) -> tuple[Subscriber, dict[str, Any]]:
+        """Register a client and take its snapshot in one step (no await in
+        between, so no record can fall between the snapshot and the stream)."""
+        snap = self.services.runs.state_message(run_id)
+        snap["type"] = "snapshot"
+        last = snap["last_seq"]
+        cursor = last if after is None else max(0, min(after, last))
+        sub = Subscriber(run_id, cursor, last, self.max_queue)
+        self.subscribers.setdefault(run_id, set()).add(sub)
+        return sub, snap
+
+    def unsubscribe(self, sub: Subscriber) -> None:
+        subs = self.subscribers.get(sub.run_id)
+        if subs is not None:
+            subs.discard(sub)
+            if not subs:
+                del self.subscribers[sub.run_id]
+
+    async def stream(self, sub: Subscriber, send: Callable[[str], Any]) -> None:
+        """Send records after the cursor in order, then the newest state, and a
+        heartbeat when idle, until ``send`` raises (the client went away)."""
+        store = self.services.store
+        while True:
+            # Cleared before draining: a publish during one of the sends below
+            # sets it again, so the wait at the end cannot miss it.
+            sub.wake.clear()
+            while True:
+                if sub.cursor < sub.high and (
+                    not sub.queue or sub.queue[0]["seq"] > sub.cursor + 1
+                ):
+                    page = store.records(sub.run_id, after=sub.cursor, limit=self.page)
+                    if not page:  # defensive: never spin on a store that has less
+                        sub.high = sub.cursor
+                    for rec in page:
+                        await send(json.dumps({"type": "record", "record": rec}))
+                        sub.cursor = rec["seq"]
+                    continue
+                if sub.queue:
+                    rec = sub.queue.popleft()
+                    if rec["seq"] <= sub.cursor:
+                        continue
+                    if rec["seq"] != sub.cursor + 1:  # a gap: the store fills it first
+                        sub.queue.appendleft(rec)
+                        continue
+                    await send(json.dumps({"type": "record", "record": rec}))
+                    sub.cursor = rec["seq"]
+                    continue
+                if sub.state is not None:
+                    state, sub.state = sub.state, None
+                    await send(json.dumps(state))
+                    continue
+                break
+            try:
+                await asyncio.wait_for(sub.wake.wait(), self.heartbeat_s)
+            except TimeoutError:
+                await send(json.dumps({"type": "heartbeat", "t": time.time()}))

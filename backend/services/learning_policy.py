@@ -1,0 +1,152 @@
+"""The learning automaton (paper III.C, eqs. 8-10) as the executor's
+selection policy, with its state shared by every run of a net and persisted.
+
+Each primitive task of a net has one :class:`~backend.learning.ActionLearner`
+whose costs C_i are the a-priori figures of eqs. (1)-(4)
+(:func:`backend.analysis.cost.all_action_figures`) and whose rho is the
+paper's default 1 / max C (III.A). The learners of a net live in one
+:class:`NetLearners`, shared by all its runs, so repeated runs converge; every
+update marks the task dirty and the run manager writes the dirty states in
+the same store transaction as the ``action_finished`` record that caused them.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Sequence
+from typing import Any
+
+from backend.analysis.cost import all_action_figures
+from backend.learning import ActionLearner, LearningError
+from backend.petri.document import NetDocument
+from backend.petri.errors import NetError
+from backend.petri.interpretation import PrimitiveAction
+
+
+def _a_priori(doc: NetDocument) -> dict[str, list[tuple[str, float, float]]]:
+    """task -> [(action, R, C)] by eqs. (1)-(4); the declared figures when the
+    trial tables cannot be evaluated (the run still needs a learner)."""
+    try:
+        figs = all_action_figures(doc)
+        return {t: [(f.action, f.reliability, f.cost) for f in fs] for t, fs in figs.items()}
+    except NetError:
+        return {
+            t.place: [(a.name, a.reliability, a.cost) for a in t.actions]
+            for t in doc.interpretation.primitive_tasks
+        }
+
+
+class NetLearners:
+    """The learners of every primitive task of one net.
+
+    Args:
+        net_id: the net, the key of its rows in the ``learned`` table.
+        doc: the net document (its primitive tasks and their actions).
+        stored: task -> state saved earlier (``ActionLearner.to_dict``); a
+            state whose actions no longer match the net is started afresh.
+        exploration: c of the learner's decaying exploration.
+    """
+
+    def __init__(
+        self,
+        net_id: str,
+        doc: NetDocument,
+        stored: dict[str, dict[str, Any]] | None = None,
+        exploration: float = 1.0,
+    ) -> None:
+        self.net_id = net_id
+        self.figures = _a_priori(doc)
+        self.rho = default_rho_of(self.figures)
+        self.learners: dict[str, ActionLearner] = {}
+        self.dirty: set[str] = set()
+        stored = stored or {}
+        for task, rows in self.figures.items():
+            names = [r[0] for r in rows]
+            learner = None
+            if task in stored:
+                try:
+                    learner = ActionLearner.from_dict(stored[task])
+                except LearningError:
+                    learner = None
+                if learner is not None and list(learner.actions) != names:
+                    learner = None
+            if learner is None:
+                learner = ActionLearner(
+                    task, names, [r[2] for r in rows], self.rho, exploration=exploration
+                )
+            self.learners[task] = learner
+
+    def matches(self, doc: NetDocument) -> bool:
+        """Whether ``doc`` has the same tasks and actions as these learners."""
+        now = {t.place: [a.name for a in t.actions] for t in doc.interpretation.primitive_tasks}
+        return now == {t: list(a.actions) for t, a in self.learners.items()}
+
+    def take_dirty(self) -> list[tuple[str, str, dict[str, Any]]]:
+        """(net id, task, state) of every task updated since the last call."""
+        out = [(self.net_id, t, self.learners[t].to_dict()) for t in sorted(self.dirty)]
+        self.dirty.clear()
+        return out
+
+    def public(self) -> dict[str, Any]:
+        """Estimates and probabilities per primitive task and action, with the
+        a-priori R, C and J = 1 - R + rho C of eq. (5) beside the learned
+        J_hat = 1 - R_hat + rho C."""
+        tasks = {}
+        for task, learner in self.learners.items():
+            prior = {name: (r, c) for name, r, c in self.figures[task]}
+            j_hat = learner.cost_estimates()
+            tasks[task] = {
+                "steps": learner.steps,
+                "best": learner.best_action(),
+                "actions": [
+                    {
+                        "name": name,
+                        "reliability": prior[name][0],
+                        "cost": prior[name][1],
+                        "J": 1.0 - prior[name][0] + self.rho * prior[name][1],
+                        "estimate": learner.estimates[i],
+                        "J_hat": j_hat[i],
+                        "trials": learner.trials[i],
+                        "errors": learner.errors[i],
+                        "probability": learner.probabilities[i],
+                    }
+                    for i, name in enumerate(learner.actions)
+                ],
+            }
+        return {"net_id": self.net_id, "rho": self.rho, "tasks": tasks}
+
+
+def default_rho_of(figures: dict[str, list[tuple[str, float, float]]]) -> float:
+    """rho = 1 / max C over every primitive action (paper III.A), as
+    :func:`backend.analysis.cost.default_rho`, on (action, R, C) rows."""
+    top = max((c for rows in figures.values() for _, _, c in rows), default=0.0)
+    return 1.0 / top if top > 0 else 0.0
+
+
+class LearningPolicy:
+    """:class:`~backend.executor.SelectionPolicy` backed by :class:`NetLearners`.
+
+    ``choose`` samples the learner's distribution with the interpreter's
+    seeded ``random.Random`` (so a run is reproducible from its seed and the
+    stored state); ``update`` applies eqs. (8)-(10) and marks the task dirty.
+    """
+
+    def __init__(self, learners: NetLearners) -> None:
+        self.net = learners
+
+    def choose(
+        self, task_place: str, actions: Sequence[PrimitiveAction], rng: random.Random
+    ) -> str:
+        learner = self.net.learners.get(task_place)
+        if learner is None:
+            return actions[0].name
+        return learner.choose(rng)  # type: ignore[arg-type]  # needs only .random()
+
+    def update(
+        self, task_place: str, action_name: str, status: str, measured_cost: float | None
+    ) -> None:
+        learner = self.net.learners.get(task_place)
+        if learner is None or action_name not in learner.actions:
+            return
+        learner.update(action_name, status)
+        self.net.dirty.add(task_place)

@@ -1,0 +1,486 @@
+"""The local processes ``rtm serve`` starts and stops with itself.
+
+The file (``nets/examples/local.toml`` by default; format in docs/service.md)
+lists processes -- the simulated robot's driver, the PN Task Servers -- and
+the location map of the default nets. The :class:`Supervisor` starts them in
+file order, each in its own process group, waits for its readiness line,
+and never restarts one silently: a process that exits is shown as exited
+(with its last output lines) in ``GET /api/servers``. On shutdown it sends
+SIGTERM to every group it started, then SIGKILL after a grace period.
+
+A ``kill -9`` of the service cannot run that shutdown, so (1) children get
+SIGTERM from the kernel when the service dies (Linux ``PR_SET_PDEATHSIG``),
+(2) the groups started are written to ``<data>/processes.json`` and the next
+start kills any that survive, (3) ports are picked free at each start and
+stale socket files named in ``stale`` are removed before a process starts.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import json
+import logging
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import tomllib
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from backend.executor import LocationMap, ServerAddress
+from backend.petri.errors import NetError
+
+log = logging.getLogger("rtm.processes")
+
+KINDS = ("robot", "task_server", "other")
+PIDFILE = "processes.json"
+_KEYS = {
+    "name",
+    "kind",
+    "argv",
+    "env",
+    "cwd",
+    "ready",
+    "ready_timeout_s",
+    "requires",
+    "after",
+    "stale",
+    "server",
+    "stop_timeout_s",
+}
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One local process of the file."""
+
+    name: str
+    kind: str
+    argv: tuple[str, ...]
+    env: dict[str, str] = field(default_factory=dict)
+    cwd: str = "{root}"
+    ready: str | None = None
+    ready_timeout_s: float = 30.0
+    requires: tuple[str, ...] = ()
+    after: tuple[str, ...] = ()
+    stale: tuple[str, ...] = ()
+    server: dict[str, str] | None = None
+    stop_timeout_s: float = 5.0
+
+
+@dataclass(frozen=True)
+class LocalConfig:
+    processes: tuple[ProcessSpec, ...]
+    actions: dict[str, str]
+    source: str
+
+
+def _strs(value: Any, where: str) -> tuple[str, ...]:
+    if isinstance(value, str):
+        return (value,)
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise NetError(where, "must be a string or a list of strings")
+    return tuple(value)
+
+
+def parse_local(data: dict[str, Any], source: str = "local.toml") -> LocalConfig:
+    """Validate a parsed local-process file; NetError names the element."""
+    unknown = sorted(set(data) - {"process", "actions"})
+    if unknown:
+        raise NetError(
+            f"{source}: {unknown[0]}", "unknown section (expected [[process]], [actions])"
+        )
+    raw = data.get("process", [])
+    if not isinstance(raw, list):
+        raise NetError(f"{source}: process", "must be an array of tables [[process]]")
+    specs: list[ProcessSpec] = []
+    names: set[str] = set()
+    for k, entry in enumerate(raw):
+        where = f"{source}: process[{k}]"
+        if not isinstance(entry, dict):
+            raise NetError(where, "must be a table")
+        extra = sorted(set(entry) - _KEYS)
+        if extra:
+            raise NetError(f"{where}.{extra[0]}", "unknown key")
+        name = entry.get("name")
+        if not isinstance(name, str) or not name:
+            raise NetError(f"{where}.name", "a non-empty name is required")
+        where = f"{source}: process {name}"
+        if name in names:
+            raise NetError(where, "two processes have this name")
+        names.add(name)
+        kind = entry.get("kind", "other")
+        if kind not in KINDS:
+            raise NetError(f"{where}.kind", f"must be one of {', '.join(KINDS)}")
+        argv = _strs(entry.get("argv"), f"{where}.argv")
+        if not argv:
+            raise NetError(f"{where}.argv", "must not be empty")
+        env = entry.get("env", {})
+        if not isinstance(env, dict) or not all(isinstance(v, str) for v in env.values()):
+            raise NetError(f"{where}.env", "must be a table of strings")
+        after = _strs(entry.get("after", []), f"{where}.after")
+        for dep in after:
+            if dep not in names - {name}:
+                raise NetError(f"{where}.after", f"{dep!r} is not a process listed before it")
+        server = entry.get("server")
+        if server is not None:
+            if kind != "task_server":
+                raise NetError(f"{where}.server", "only a task_server has a server address")
+            if (
+                not isinstance(server, dict)
+                or set(server) - {"url", "token"}
+                or "url" not in server
+            ):
+                raise NetError(f"{where}.server", "must be a table with url and token")
+        elif kind == "task_server":
+            raise NetError(f"{where}.server", "a task_server needs server = {url, token}")
+        timeouts = {}
+        for key in ("ready_timeout_s", "stop_timeout_s"):
+            v = entry.get(key, ProcessSpec.__dataclass_fields__[key].default)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v <= 600:
+                raise NetError(f"{where}.{key}", "must be a number of seconds in (0, 600]")
+            timeouts[key] = float(v)
+        ready = entry.get("ready")
+        if ready is not None and (not isinstance(ready, str) or not ready):
+            raise NetError(f"{where}.ready", "must be a non-empty string")
+        cwd = entry.get("cwd", "{root}")
+        if not isinstance(cwd, str):
+            raise NetError(f"{where}.cwd", "must be a string")
+        specs.append(
+            ProcessSpec(
+                name=name,
+                kind=kind,
+                argv=argv,
+                env=dict(env),
+                cwd=cwd,
+                ready=ready,
+                requires=_strs(entry.get("requires", []), f"{where}.requires"),
+                after=after,
+                stale=_strs(entry.get("stale", []), f"{where}.stale"),
+                server=dict(server) if server else None,
+                **timeouts,
+            )
+        )
+    actions = data.get("actions", {})
+    if not isinstance(actions, dict) or not all(isinstance(v, str) for v in actions.values()):
+        raise NetError(f"{source}: actions", "must be a table action = server")
+    servers = {s.name for s in specs if s.kind == "task_server"}
+    for key, server in actions.items():
+        if server not in servers:
+            raise NetError(f"{source}: actions.{key}", f"{server!r} is not a task_server process")
+    return LocalConfig(tuple(specs), dict(actions), source)
+
+
+def load_local(path: str | Path) -> LocalConfig:
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as err:
+        raise NetError(str(p), f"cannot read the local process file: {err.strerror}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise NetError(str(p), f"invalid TOML: {err}") from None
+    return parse_local(data, str(p))
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    """A port nobody listens on right now (the kernel's choice)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child
+    # PR_SET_PDEATHSIG = 1: SIGTERM when the parent dies, also by kill -9.
+    with contextlib.suppress(Exception):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)
+
+
+@dataclass
+class Child:
+    """A started (or skipped) local process and what is known about it."""
+
+    spec: ProcessSpec
+    state: str = "pending"  # pending|skipped|starting|running|failed|exited|stopped
+    message: str = ""
+    pid: int | None = None
+    port: int | None = None
+    url: str | None = None
+    token: str | None = None
+    started_at: float | None = None
+    exit_code: int | None = None
+    tail: deque[str] = field(default_factory=lambda: deque(maxlen=40))
+    proc: subprocess.Popen[str] | None = None
+    ready: threading.Event = field(default_factory=threading.Event)
+
+    def public(self) -> dict[str, Any]:
+        return {
+            "name": self.spec.name,
+            "kind": self.spec.kind,
+            "state": self.state,
+            "message": self.message,
+            "pid": self.pid,
+            "url": self.url,
+            "started_at": self.started_at,
+            "exit_code": self.exit_code,
+            "output_tail": list(self.tail)[-10:],
+        }
+
+
+class Supervisor:
+    """Starts, watches and stops the local processes of one service.
+
+    Args:
+        config: the parsed local-process file.
+        data: the service's data directory ({data}; the pid file lives there).
+        root: the repository root ({root}).
+        viser_port: {viser_port}.
+        start_robot: start processes of kind ``robot``.
+        start_task_servers: start processes of kind ``task_server``.
+    """
+
+    def __init__(
+        self,
+        config: LocalConfig,
+        data: Path,
+        root: Path,
+        viser_port: int = 8080,
+        start_robot: bool = True,
+        start_task_servers: bool = True,
+    ) -> None:
+        self.config = config
+        self.data = Path(data)
+        self.root = Path(root)
+        self.viser_port = viser_port
+        self.start_robot = start_robot
+        self.start_task_servers = start_task_servers
+        self.children: dict[str, Child] = {s.name: Child(s) for s in config.processes}
+        self._lock = threading.Lock()
+        self._stopping = False
+
+    # -------------------------------------------------------------- start
+    def _subst(self, text: str, child: Child) -> str:
+        values = {
+            "python": sys.executable,
+            "root": str(self.root),
+            "data": str(self.data.resolve()),
+            "config_dir": str(Path(self.config.source).resolve().parent),
+            "viser_port": str(self.viser_port),
+            "port": str(child.port or ""),
+            "token": child.token or "",
+        }
+        out = text
+        for k, v in values.items():
+            out = out.replace("{" + k + "}", v)
+        return out
+
+    def kill_stale(self) -> list[int]:
+        """Kill the process groups a previous, killed service left behind."""
+        path = self.data / PIDFILE
+        killed: list[int] = []
+        try:
+            entries = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return killed
+        for entry in entries.values() if isinstance(entries, dict) else []:
+            pgid, cmd = entry.get("pgid"), entry.get("cmdline", "")
+            if not isinstance(pgid, int) or pgid <= 1:
+                continue
+            try:
+                with open(f"/proc/{pgid}/cmdline", "rb") as fh:
+                    alive_cmd = fh.read().replace(b"\0", b" ").decode(errors="replace").strip()
+            except OSError:
+                continue
+            if alive_cmd != cmd:  # the pid was reused by something else: leave it
+                continue
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(pgid, signal.SIGKILL)
+                killed.append(pgid)
+        with contextlib.suppress(OSError):
+            path.unlink()
+        if killed:
+            log.warning("killed stale local process groups %s", killed)
+        return killed
+
+    def _write_pidfile(self) -> None:
+        entries = {}
+        for name, c in self.children.items():
+            if c.proc is not None and c.state in ("starting", "running"):
+                entries[name] = {"pgid": c.pid, "cmdline": " ".join(c.proc.args)}  # type: ignore[arg-type]
+        path = self.data / PIDFILE
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(entries), encoding="utf-8")
+        os.replace(tmp, path)
+
+    def start(self) -> None:
+        """Start every process in file order; blocks until each is ready,
+        failed or timed out (a failure is reported, never fatal).
+
+        Call it from the thread that lives as long as the service (the main
+        thread): the kernel's parent-death signal follows the creating
+        thread, so children started from a short-lived thread would die
+        with it.
+        """
+        self.data.mkdir(parents=True, exist_ok=True)
+        self.kill_stale()
+        for spec in self.config.processes:
+            child = self.children[spec.name]
+            if self._stopping:
+                break
+            if spec.kind == "robot" and not self.start_robot:
+                child.state, child.message = "skipped", "not started (--no-robot)"
+                continue
+            if spec.kind == "task_server" and not self.start_task_servers:
+                child.state, child.message = "skipped", "not started (--no-task-servers)"
+                continue
+            missing = [r for r in spec.requires if not Path(self._subst(r, child)).exists()]
+            if missing:
+                child.state, child.message = "skipped", f"not started: {missing[0]} is missing"
+                log.warning("%s: %s", spec.name, child.message)
+                continue
+            down = [d for d in spec.after if self.children[d].state != "running"]
+            if down:
+                child.state = "skipped"
+                child.message = f"not started: {down[0]} is not running"
+                log.warning("%s: %s", spec.name, child.message)
+                continue
+            self._start_one(child)
+
+    def _start_one(self, child: Child) -> None:
+        spec = child.spec
+        child.port = free_port()
+        child.token = secrets.token_urlsafe(24)
+        for pattern in spec.stale:
+            stale = Path(self._subst(pattern, child))
+            if stale.exists() and not stale.is_dir():
+                stale.unlink()
+        argv = [self._subst(a, child) for a in spec.argv]
+        env = {**os.environ, **{k: self._subst(v, child) for k, v in spec.env.items()}}
+        env["PYTHONUNBUFFERED"] = "1"
+        if spec.server:
+            child.url = self._subst(spec.server["url"], child)
+        try:
+            proc = subprocess.Popen(
+                argv,
+                cwd=self._subst(spec.cwd, child),
+                env=env,
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+                bufsize=1,
+                start_new_session=True,  # its own process group, killed as one
+                preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+            )
+        except OSError as err:
+            child.state, child.message = "failed", f"cannot start: {err}"
+            log.error("%s: %s", spec.name, child.message)
+            return
+        child.proc, child.pid = proc, proc.pid
+        child.state, child.started_at = "starting", time.time()
+        self._write_pidfile()
+        threading.Thread(target=self._read, args=(child,), daemon=True).start()
+        ok = child.ready.wait(spec.ready_timeout_s) if spec.ready else True
+        if child.state == "starting":
+            if ok:
+                child.state, child.message = "running", "ready"
+                log.info("%s ready (pid %d)", spec.name, proc.pid)
+            else:
+                child.state = "failed"
+                child.message = f"no readiness line {spec.ready!r} in {spec.ready_timeout_s:g} s"
+                log.error("%s: %s", spec.name, child.message)
+                self._kill(child)
+
+    def _read(self, child: Child) -> None:
+        proc = child.proc
+        assert proc is not None and proc.stdout is not None
+        for line in proc.stdout:
+            line = line.rstrip("\n")
+            child.tail.append(line)
+            if child.spec.ready and child.spec.ready in line:
+                child.ready.set()
+        code = proc.wait()
+        child.exit_code = code
+        if child.state in ("starting", "running"):
+            if self._stopping:
+                child.state = "stopped"
+            else:
+                was = child.state
+                child.state = "exited" if was == "running" else "failed"
+                child.message = f"exited with code {code}" + (
+                    f": {child.tail[-1]}" if child.tail else ""
+                )
+                log.error("%s %s (not restarted)", child.spec.name, child.message)
+        child.ready.set()
+
+    # --------------------------------------------------------------- stop
+    def _kill(self, child: Child) -> None:
+        proc = child.proc
+        if proc is None or proc.poll() is not None:
+            return
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(child.spec.stop_timeout_s)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(5)
+        # the group may still hold grandchildren (a task server's actions)
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(proc.pid, signal.SIGKILL)
+
+    def stop(self) -> None:
+        """SIGTERM every started group in reverse order, SIGKILL after the grace."""
+        self._stopping = True
+        for child in reversed(list(self.children.values())):
+            if child.proc is not None:
+                self._kill(child)
+                if child.state in ("starting", "running"):
+                    child.state = "stopped"
+        with contextlib.suppress(OSError):
+            (self.data / PIDFILE).unlink()
+
+    # ------------------------------------------------------------ queries
+    def location_map(self) -> LocationMap:
+        """Servers of the running task-server processes and the [actions] map."""
+        servers = {
+            c.spec.name: ServerAddress(
+                c.spec.name, c.url or "", self._subst(c.spec.server.get("token", "{token}"), c)
+            )
+            for c in self.children.values()
+            if c.spec.kind == "task_server" and c.spec.server and c.state == "running"
+        }
+        actions = {k: v for k, v in self.config.actions.items() if v in servers}
+        return LocationMap(servers, actions)
+
+    def public(self) -> list[dict[str, Any]]:
+        return [c.public() for c in self.children.values()]
+
+
+def merge_locations(local: LocationMap, configured: LocationMap | None) -> LocationMap:
+    """The configured location file wins over the local processes' map."""
+    if configured is None:
+        return local
+    return LocationMap(
+        {**local.servers, **configured.servers}, {**local.actions, **configured.actions}
+    )
+
+
+__all__ = [
+    "Child",
+    "LocalConfig",
+    "ProcessSpec",
+    "Supervisor",
+    "free_port",
+    "load_local",
+    "merge_locations",
+    "parse_local",
+]

@@ -1,0 +1,592 @@
+"""Runs: the executor wired to the store, the task servers and the learner.
+
+A :class:`RunManager` owns every run of one service process. A run is a row
+in the store (state, marking, last sequence number, options) plus its
+append-only record stream; while it runs it also has a *live* executor
+(:class:`~backend.executor.Interpreter` + :class:`~backend.executor.Driver`)
+in the server's event loop.
+
+Durability and order: the interpreter's records are collected as it emits
+them and written, with the marking after them, the run state they imply and
+the learner states they updated, in **one** store transaction (a *flush*),
+scheduled right after the interpreter call that produced them and forced
+before any operator command returns. Only then are they handed to the
+listeners (the websocket hub): records are written before they are
+broadcast, and what an HTTP call acknowledged is on disk.
+
+Sequence numbers: the stored ``seq`` is 1-based and continues across
+incarnations of a run (a resumed run gets a new interpreter whose records
+are numbered after the stored ones), so ``?after=SEQ`` is exact.
+
+Interrupted runs (docs/service.md): at start the manager marks runs left
+``running`` or ``paused`` by a dead server as ``interrupted``. ``start`` or
+``resume`` continues one from its stored marking with a new interpreter
+(a new ``run_started`` record carries that marking, so replay stays exact).
+Actions that were running when the server died are **re-dispatched**: their
+tokens are still in the primitive-task places, and the task servers
+cancelled the orphaned actions when the executor's connection dropped
+(docs/taskserver-protocol.md), so each such token starts a fresh action
+instance with a new request id (``<run>-<incarnation>:<n>``, never a
+reused id a task server could answer from its idempotency cache).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import Callable
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from backend.executor import (
+    Driver,
+    FirstActionPolicy,
+    HighestReliabilityPolicy,
+    Interpreter,
+    LocationMap,
+    RoutingBackend,
+    record_from_dict,
+    replay_marking,
+)
+from backend.petri.compiled import CompiledNet
+from backend.petri.document import NetDocument, document_from_dict
+from backend.petri.errors import NetError
+from backend.services.api_errors import ApiError
+from backend.services.learning_policy import LearningPolicy, NetLearners
+from backend.services.runs_sim import SimulatedBackend
+from backend.services.runs_state import FINAL, LIVE, STARTABLE, RunState
+from backend.store import NotFound, RunRow, Store
+from backend.taskserver import TaskServerClient
+
+log = logging.getLogger("rtm.runs")
+
+Listener = Callable[[str, list[dict[str, Any]], dict[str, Any]], None]
+"""(run id, records just written, state message) -> None; must not block."""
+
+MAX_PAGE = 10_000
+
+
+class RunOptions(BaseModel):
+    """How a run executes (stored with the run)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="seed of the action selection")
+    policy: Literal["learned", "highest_reliability", "first"] = Field(
+        default="learned",
+        description="learned: the automaton of eqs. 8-10, shared by the net's runs",
+    )
+    backend: Literal["servers", "simulated"] = Field(
+        default="servers",
+        description="servers: the task servers of the location map; simulated: in process",
+    )
+    time_scale: float = Field(
+        default=1.0, ge=0.0, le=1000.0, description="simulated durations = mean_duration_s * this"
+    )
+    accept_priority: bool = False
+    max_firings: int = Field(default=10_000, ge=1, le=10_000_000)
+    finish_on_dead: bool | None = Field(
+        default=None, description="end at a dead marking (default: unless the net has a step place)"
+    )
+    exploration: float = Field(default=1.0, ge=0.0, le=100.0)
+
+
+def _refused(err: NetError) -> ApiError:
+    return ApiError(409, "refused", str(err), element=err.element, problem=err.problem)
+
+
+def _with_marking(doc: NetDocument, marking: dict[str, int]) -> NetDocument:
+    """The document with ``marking`` as its initial marking."""
+    data = doc.model_dump(mode="json")
+    for p in data["net"]["places"]:
+        p["initial_tokens"] = int(marking.get(p["id"], 0))
+    return document_from_dict(data)
+
+
+class LiveRun:
+    """One executing incarnation of a run."""
+
+    def __init__(
+        self,
+        manager: RunManager,
+        row: RunRow,
+        doc: NetDocument,
+        start_doc: NetDocument,
+        options: RunOptions,
+        backend: Any,
+        server_for: Any,
+        incarnation: int,
+    ) -> None:
+        self.manager = manager
+        self.id = row.id
+        self.net_id = row.net_id
+        self.revision = row.net_revision
+        self.doc = doc
+        self.base = row.last_seq
+        self.last_seq = row.last_seq
+        self.state = RunState.RUNNING
+        self.pending: list[dict[str, Any]] = []
+        self.running: dict[str, dict[str, Any]] = {}
+        self.reason: str | None = None
+        self.shutting_down = False
+        self._scheduled = False
+        self.learners: NetLearners | None = None
+        if options.policy == "learned":
+            self.learners = manager.learners_for(row.net_id, doc, options.exploration)
+            policy: Any = LearningPolicy(self.learners)
+        elif options.policy == "first":
+            policy = FirstActionPolicy()
+        else:
+            policy = HighestReliabilityPolicy()
+        finish_on_dead = options.finish_on_dead
+        if finish_on_dead is None:
+            finish_on_dead = doc.interpretation.step_place is None
+        self.interp = Interpreter(
+            start_doc,
+            policy=policy,
+            seed=options.seed,
+            sink=self._sink,
+            accept_priority=options.accept_priority,
+            run_id=f"{row.id}-{incarnation}",
+            server_for=server_for,
+            max_firings=options.max_firings,
+            finish_on_dead=finish_on_dead,
+        )
+        bps = row.options.get("breakpoints", {})
+        for t in bps.get("transitions", []):
+            self.interp.set_breakpoint(transition=t)
+        for p in bps.get("places", []):
+            self.interp.set_breakpoint(place=p)
+        self.driver = Driver(self.interp, backend)
+        self.task: asyncio.Task[None] | None = None
+
+    # ------------------------------------------------------------- records
+    def _sink(self, record: BaseModel) -> None:
+        d = record.model_dump(mode="json")
+        d["seq"] = self.base + d["seq"] + 1
+        kind = d["type"]
+        if kind == "dispatched":
+            self.running[d["request_id"]] = {
+                "place": d["place"],
+                "action": d["action"],
+                "server": d["server"],
+                "request_id": d["request_id"],
+                "started_at": None,
+            }
+        elif kind == "action_started":
+            info = self.running.get(d["request_id"])
+            if info is not None:
+                info["started_at"] = time.time()
+        elif (kind == "action_finished" and not d.get("ignored")) or kind == "action_cancelled":
+            self.running.pop(d["request_id"], None)
+        self.pending.append(d)
+        if not self._scheduled:
+            self._scheduled = True
+            asyncio.get_running_loop().call_soon(self._scheduled_flush)
+
+    def _scheduled_flush(self) -> None:
+        self._scheduled = False
+        self.flush()
+
+    def flush(self) -> None:
+        """Write pending records, marking, implied state and dirty learners in
+        one transaction, then broadcast them."""
+        dirty = self.learners is not None and self.learners.dirty
+        if not self.pending and not dirty:
+            return
+        records, self.pending = self.pending, []
+        learned = self.learners.take_dirty() if self.learners is not None else []
+        new_state: RunState | None = None
+        for r in records:
+            kind = r["type"]
+            if kind == "paused":
+                new_state = RunState.PAUSED
+            elif kind == "resumed":
+                new_state = RunState.RUNNING
+            elif kind == "run_finished":
+                self.reason = r["reason"]
+                new_state = RunState.STOPPED if r["reason"] == "stopped" else RunState.FINISHED
+        self.manager.store.append_records(
+            self.id,
+            records,
+            self.interp.marking_dict(),
+            learned=learned,
+            state=None if new_state is None else new_state.value,
+        )
+        if new_state is not None:
+            self.state = new_state
+        if records:
+            self.last_seq = records[-1]["seq"]
+            self.manager.publish(self.id, records)
+
+
+class RunManager:
+    """Every run of the service: create, start, operator control, views.
+
+    Args:
+        store: the SQLite store.
+        locations: returns the current location map (the local task servers
+            the supervisor started, merged with the configured location file).
+        connect_timeout_s: how long ``start`` waits for each task server.
+    """
+
+    def __init__(
+        self,
+        store: Store,
+        locations: Callable[[], LocationMap] | None = None,
+        connect_timeout_s: float = 3.0,
+    ) -> None:
+        self.store = store
+        self.locations = locations or LocationMap
+        self.connect_timeout_s = connect_timeout_s
+        self.live: dict[str, LiveRun] = {}
+        self.listeners: list[Listener] = []
+        self._learners: dict[str, NetLearners] = {}
+        self._docs: dict[tuple[str, int], tuple[NetDocument, CompiledNet]] = {}
+        self._starting: set[str] = set()
+
+    # ------------------------------------------------------------ plumbing
+    def recover(self) -> list[str]:
+        """Mark runs left running/paused by a dead server as interrupted."""
+        ids = self.store.interrupt_active_runs(tuple(s.value for s in LIVE))
+        if ids:
+            log.warning("runs interrupted by the last shutdown: %s", ", ".join(ids))
+        return ids
+
+    def add_listener(self, listener: Listener) -> None:
+        if listener not in self.listeners:
+            self.listeners.append(listener)
+
+    def publish(self, run_id: str, records: list[dict[str, Any]]) -> None:
+        if not self.listeners:
+            return
+        state = self.state_message(run_id)
+        for listener in list(self.listeners):
+            try:
+                listener(run_id, records, state)
+            except Exception:  # a listener bug must not stop the run
+                log.exception("run listener failed")
+
+    def _doc(self, net_id: str, revision: int) -> tuple[NetDocument, CompiledNet]:
+        key = (net_id, revision)
+        found = self._docs.get(key)
+        if found is None:
+            doc = document_from_dict(self.store.get_net(net_id, revision).document)
+            found = self._docs[key] = (doc, CompiledNet.from_net(doc.net))
+            if len(self._docs) > 256:
+                self._docs.pop(next(iter(self._docs)))
+        return found
+
+    def learners_for(self, net_id: str, doc: NetDocument, exploration: float = 1.0) -> NetLearners:
+        """The learners shared by every run of ``net_id`` (loaded from the store)."""
+        found = self._learners.get(net_id)
+        if found is None or not found.matches(doc):
+            found = NetLearners(net_id, doc, self.store.learned(net_id), exploration)
+            self._learners[net_id] = found
+        return found
+
+    # ---------------------------------------------------------------- create
+    def create(self, net_id: str, options: RunOptions) -> dict[str, Any]:
+        rec = self.store.get_net(net_id)
+        doc, _ = self._doc(net_id, rec.revision)
+        self._check(doc, options)
+        m0 = {p.id: p.initial_tokens for p in doc.net.places if p.initial_tokens}
+        row = self.store.create_run(
+            net_id,
+            rec.revision,
+            m0,
+            {**options.model_dump(), "breakpoints": {"transitions": [], "places": []}},
+        )
+        return self.view(row.id)
+
+    def _check(self, doc: NetDocument, options: RunOptions) -> None:
+        """Refuse at once what the executor would refuse at start."""
+        Interpreter(doc, accept_priority=options.accept_priority)
+        if options.backend == "servers" and doc.interpretation.primitive_tasks:
+            try:
+                self.locations().check(doc)
+            except NetError as err:
+                raise NetError(
+                    err.element,
+                    f"{err.problem}; start rtm serve with a location file that names it "
+                    '(--locations) or create the run with "backend": "simulated"',
+                ) from None
+
+    # ----------------------------------------------------------------- start
+    async def start(self, run_id: str) -> dict[str, Any]:
+        """Start a created run, or continue an interrupted one."""
+        if run_id in self.live or run_id in self._starting:
+            raise ApiError(409, "conflict", f"run {run_id!r} is already running")
+        row = self.store.get_run(run_id)
+        if row.state not in STARTABLE:
+            raise ApiError(
+                409,
+                "conflict",
+                f"run {run_id!r} is {row.state}; only created or interrupted runs can start",
+                element=f"run {run_id}",
+            )
+        options = RunOptions.model_validate(
+            {k: v for k, v in row.options.items() if k in RunOptions.model_fields}
+        )
+        doc, _ = self._doc(row.net_id, row.net_revision)
+        self._check(doc, options)
+        start_doc = doc if row.state == RunState.CREATED else _with_marking(doc, row.marking)
+        incarnation = int(row.options.get("incarnation", 0)) + 1
+        backend, server_for = self._backend(doc, options)
+        live = LiveRun(self, row, doc, start_doc, options, backend, server_for, incarnation)
+        self._starting.add(run_id)
+        try:
+            try:
+                await live.driver.connect()
+            except ConnectionError as err:
+                with contextlib.suppress(Exception):
+                    await backend.close()
+                raise ApiError(
+                    503,
+                    "task_server_unreachable",
+                    str(err),
+                    element=f"task server {getattr(err, 'name', '?')}",
+                ) from None
+            self.store.set_run_options(run_id, {**row.options, "incarnation": incarnation})
+            self.store.set_run_state(run_id, RunState.RUNNING.value)
+            self.live[run_id] = live
+        finally:
+            self._starting.discard(run_id)
+        live.task = asyncio.create_task(self._drive(live))
+        started = asyncio.ensure_future(live.driver.started.wait())
+        await asyncio.wait({live.task, started}, return_when=asyncio.FIRST_COMPLETED)
+        started.cancel()
+        live.flush()
+        return self.view(run_id)
+
+    def _backend(self, doc: NetDocument, options: RunOptions) -> tuple[Any, Any]:
+        if options.backend == "simulated":
+            return SimulatedBackend(doc, options.seed, options.time_scale), None
+        locations = self.locations()
+        used = {
+            locations.server_for(t.place, a.name, a.location)
+            for t in doc.interpretation.primitive_tasks
+            for a in t.actions
+        }
+        clients = {
+            name: TaskServerClient(
+                name, addr.url, addr.token, connect_timeout_s=self.connect_timeout_s
+            )
+            for name, addr in sorted(locations.servers.items())
+            if name in used
+        }
+        return RoutingBackend(clients), locations.server_for
+
+    async def _drive(self, live: LiveRun) -> None:
+        failure: str | None = None
+        try:
+            await live.driver.run(connect=False)
+        except asyncio.CancelledError:
+            if not live.shutting_down:
+                failure = "the run's task was cancelled"
+        except Exception as err:  # reported on the run, never lost silently
+            log.exception("run %s failed", live.id)
+            failure = f"{type(err).__name__}: {err}"
+        finally:
+            with contextlib.suppress(Exception):
+                live.flush()
+            self.live.pop(live.id, None)
+            if live.shutting_down:
+                self.store.set_run_state(live.id, RunState.INTERRUPTED.value)
+            elif failure is not None:
+                row = self.store.get_run(live.id)
+                self.store.set_run_options(live.id, {**row.options, "error": failure})
+                self.store.set_run_state(live.id, RunState.FAILED.value)
+            self.publish(live.id, [])
+
+    async def shutdown(self) -> None:
+        """Interrupt every live run (resumable after the next start)."""
+        for live in list(self.live.values()):
+            live.shutting_down = True
+            if live.task is not None:
+                live.task.cancel()
+        for live in list(self.live.values()):
+            if live.task is not None:
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await live.task
+
+    # ------------------------------------------------------ operator control
+    def _live(self, run_id: str, what: str) -> LiveRun:
+        live = self.live.get(run_id)
+        if live is None:
+            state = self.store.get_run(run_id).state
+            raise ApiError(
+                409,
+                "conflict",
+                f"run {run_id!r} is {state}: {what} needs a running or paused run",
+                element=f"run {run_id}",
+            )
+        return live
+
+    def _operate(self, live: LiveRun, command: Callable[[], None]) -> dict[str, Any]:
+        try:
+            command()
+        except NetError as err:
+            live.flush()
+            raise _refused(err) from None
+        live.flush()
+        return self.view(live.id)
+
+    def pause(self, run_id: str, who: str, why: str, suspend: bool = False) -> dict[str, Any]:
+        live = self._live(run_id, "pause")
+        return self._operate(live, lambda: live.driver.pause(who=who, why=why, suspend=suspend))
+
+    async def resume(self, run_id: str, who: str, why: str) -> dict[str, Any]:
+        if run_id not in self.live:
+            row = self.store.get_run(run_id)
+            if row.state in STARTABLE:
+                return await self.start(run_id)
+        live = self._live(run_id, "resume")
+        return self._operate(live, lambda: live.driver.resume(who=who, why=why))
+
+    def stop(self, run_id: str, who: str, why: str) -> dict[str, Any]:
+        live = self.live.get(run_id)
+        if live is None:
+            row = self.store.get_run(run_id)
+            if row.state in FINAL:
+                raise ApiError(409, "conflict", f"run {run_id!r} is already {row.state}")
+            self.store.set_run_state(run_id, RunState.STOPPED.value)
+            self.publish(run_id, [])
+            return self.view(run_id)
+        return self._operate(live, lambda: live.driver.stop(who=who, why=why))
+
+    def step(self, run_id: str, who: str) -> dict[str, Any]:
+        live = self._live(run_id, "step")
+        return self._operate(live, lambda: live.driver.step(who=who))
+
+    def tokens(
+        self, run_id: str, place: str, delta: int, who: str, why: str, force: bool = False
+    ) -> dict[str, Any]:
+        live = self._live(run_id, "a token change")
+        if delta > 0:
+            return self._operate(
+                live, lambda: live.driver.insert_tokens(place, delta, who=who, why=why, force=force)
+            )
+        return self._operate(
+            live, lambda: live.driver.remove_tokens(place, -delta, who=who, why=why, force=force)
+        )
+
+    def breakpoint(self, run_id: str, element: str, enabled: bool) -> dict[str, Any]:
+        row = self.store.get_run(run_id)
+        _, cn = self._doc(row.net_id, row.net_revision)
+        if element in cn.transition_index:
+            kind = "transitions"
+        elif element in cn.place_index:
+            kind = "places"
+        else:
+            raise NetError(f"element {element}", "no such place or transition in the run's net")
+        bps = {k: list(v) for k, v in row.options.get("breakpoints", {}).items()}
+        current = set(bps.get(kind, []))
+        (current.add if enabled else current.discard)(element)
+        bps[kind] = sorted(current)
+        bps.setdefault("transitions", [])
+        bps.setdefault("places", [])
+        self.store.set_run_options(run_id, {**row.options, "breakpoints": bps})
+        live = self.live.get(run_id)
+        if live is not None:
+            if kind == "transitions":
+                live.interp.set_breakpoint(transition=element, on=enabled)
+            else:
+                live.interp.set_breakpoint(place=element, on=enabled)
+        return self.view(run_id)
+
+    # ------------------------------------------------------------------ views
+    def _enabled(self, net_id: str, revision: int, marking: dict[str, int]) -> list[str]:
+        """Transitions the marking enables (the firing rule without conditions)."""
+        try:
+            _, cn = self._doc(net_id, revision)
+        except NotFound:
+            return []
+        vec = [int(marking.get(p, 0)) for p in cn.place_ids]
+        mask = cn.enabled_mask(vec)
+        return [t for t, ok in zip(cn.transition_ids, mask.tolist(), strict=True) if ok]
+
+    def view(self, run_id: str) -> dict[str, Any]:
+        """The public view: state, marking, last seq, enabled, running actions."""
+        live = self.live.get(run_id)
+        if live is not None:
+            live.flush()
+        row = self.store.get_run(run_id)
+        marking = live.interp.marking_dict() if live is not None else row.marking
+        return {
+            "id": row.id,
+            "net_id": row.net_id,
+            "net_revision": row.net_revision,
+            "state": row.state,
+            "marking": marking,
+            "last_seq": row.last_seq,
+            "enabled": self._enabled(row.net_id, row.net_revision, marking),
+            "running": list(live.running.values()) if live is not None else [],
+            "paused": row.state == RunState.PAUSED,
+            "created_at": row.created_at,
+            "updated_at": row.updated_at,
+            "options": {k: v for k, v in row.options.items() if k != "breakpoints"},
+            "breakpoints": row.options.get("breakpoints", {"transitions": [], "places": []}),
+        }
+
+    def state_message(self, run_id: str) -> dict[str, Any]:
+        """The coalescable ``state`` websocket message of a run."""
+        live = self.live.get(run_id)
+        if live is not None:
+            marking, state, last_seq = live.interp.marking_dict(), live.state.value, live.last_seq
+            net_id, revision = live.net_id, live.revision
+        else:
+            row = self.store.get_run(run_id)
+            marking, state, last_seq = row.marking, row.state, row.last_seq
+            net_id, revision = row.net_id, row.net_revision
+        return {
+            "type": "state",
+            "run_id": run_id,
+            "state": state,
+            "marking": marking,
+            "last_seq": last_seq,
+            "enabled": self._enabled(net_id, revision, marking),
+            "running": list(live.running.values()) if live is not None else [],
+        }
+
+    def list(self, net_id: str | None = None) -> list[dict[str, Any]]:
+        return [
+            {
+                "id": r.id,
+                "net_id": r.net_id,
+                "net_revision": r.net_revision,
+                "state": r.state,
+                "last_seq": r.last_seq,
+                "created_at": r.created_at,
+                "updated_at": r.updated_at,
+            }
+            for r in self.store.list_runs(net_id)
+        ]
+
+    def records(self, run_id: str, after: int = 0, limit: int = 1000) -> list[dict[str, Any]]:
+        live = self.live.get(run_id)
+        if live is not None:
+            live.flush()
+        return self.store.records(run_id, after=max(0, after), limit=max(1, min(limit, MAX_PAGE)))
+
+    def marking_at(self, run_id: str, seq: int) -> dict[str, Any]:
+        """The marking right after record ``seq``, rebuilt from the records
+        alone (state equation, :func:`backend.executor.replay_marking`)."""
+        row = self.store.get_run(run_id)
+        if seq < 1 or seq > row.last_seq:
+            raise NetError(f"seq {seq}", f"no such step (the run has steps 1..{row.last_seq})")
+        doc, _ = self._doc(row.net_id, row.net_revision)
+        records = [record_from_dict(r) for r in self.store.records(run_id, 0, 1 << 62, upto=seq)]
+        marking = replay_marking(doc, records, seq)
+        return {"run_id": run_id, "seq": seq, "marking": dict(marking.items())}
+
+    def learning(self, net_id: str) -> dict[str, Any]:
+        rec = self.store.get_net(net_id)
+        doc, _ = self._doc(net_id, rec.revision)
+        live = self._learners.get(net_id)
+        if live is not None and live.matches(doc):
+            return live.public()
+        return NetLearners(net_id, doc, self.store.learned(net_id)).public()

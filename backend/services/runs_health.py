@@ -1,0 +1,129 @@
+"""Health of the task servers of the location map, for ``GET /api/servers``.
+
+One probe connection per server (the protocol's ``hello``, then heartbeats
+both ways, docs/taskserver-protocol.md): ``connected`` is whether the
+session is open, ``last_heartbeat`` the wall-clock time of the last frame
+received. A lost server is retried every ``retry_s``. The probe runs no
+actions; the server treats it as an executor session without requests.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from websockets.asyncio.client import connect
+from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidURI
+
+from backend.executor import LocationMap, ServerAddress
+from backend.taskserver import PROTOCOL_VERSION, ProtocolError, encode, parse_message
+from backend.taskserver.protocol import Heartbeat, Hello, Welcome
+
+
+@dataclass
+class ServerHealth:
+    name: str
+    url: str
+    connected: bool = False
+    last_heartbeat: float | None = None
+    problem: str | None = None
+    actions: tuple[str, ...] = ()
+
+    def public(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "url": self.url,
+            "connected": self.connected,
+            "last_heartbeat": self.last_heartbeat,
+            "problem": self.problem,
+            "actions": list(self.actions),
+        }
+
+
+class HealthMonitor:
+    """Keeps one probe per server of ``locations()`` (re-read every ``retry_s``)."""
+
+    def __init__(self, locations: Callable[[], LocationMap], retry_s: float = 1.0) -> None:
+        self.locations = locations
+        self.retry_s = retry_s
+        self.health: dict[str, ServerHealth] = {}
+        self._probes: dict[str, asyncio.Task[None]] = {}
+        self._main: asyncio.Task[None] | None = None
+
+    def start(self) -> None:
+        self._main = asyncio.create_task(self._watch())
+
+    async def _watch(self) -> None:
+        while True:
+            servers = self.locations().servers
+            for name, addr in servers.items():
+                h = self.health.get(name)
+                if h is None or h.url != addr.url:
+                    if name in self._probes:
+                        self._probes.pop(name).cancel()
+                    self.health[name] = ServerHealth(name, addr.url)
+                    self._probes[name] = asyncio.create_task(self._probe(addr))
+            for name in list(self.health):
+                if name not in servers:
+                    self.health.pop(name)
+                    if name in self._probes:
+                        self._probes.pop(name).cancel()
+            await asyncio.sleep(self.retry_s)
+
+    async def _probe(self, addr: ServerAddress) -> None:
+        h = self.health[addr.name]
+        while True:
+            try:
+                async with connect(addr.url, open_timeout=2.0, ping_interval=None) as ws:
+                    await ws.send(encode(Hello(version=PROTOCOL_VERSION, token=addr.token)))
+                    reply = parse_message(await asyncio.wait_for(ws.recv(), 2.0))
+                    if not isinstance(reply, Welcome):
+                        h.connected = False
+                        h.problem = f"refused: {getattr(reply, 'message', reply)}"
+                    else:
+                        h.connected, h.problem = True, None
+                        h.last_heartbeat = time.time()
+                        h.actions = tuple(a.name for a in reply.actions)
+                        await self._session(ws, h, reply)
+            except (OSError, TimeoutError, InvalidHandshake, InvalidURI, ProtocolError) as err:
+                h.problem = f"cannot connect: {err}"
+            except ConnectionClosed as err:
+                h.problem = f"connection closed ({err})"
+            h.connected = False
+            await asyncio.sleep(self.retry_s)
+
+    async def _session(self, ws: Any, h: ServerHealth, welcome: Welcome) -> None:
+        async def beat() -> None:
+            while True:
+                await asyncio.sleep(welcome.heartbeat_s)
+                await ws.send(encode(Heartbeat()))
+
+        beater = asyncio.create_task(beat())
+        try:
+            while True:
+                await asyncio.wait_for(ws.recv(), welcome.dead_after_s)
+                h.last_heartbeat = time.time()
+        except TimeoutError:
+            h.problem = f"no heartbeat for {welcome.dead_after_s:g} s"
+        finally:
+            beater.cancel()
+
+    def public(self) -> list[dict[str, Any]]:
+        known = self.locations().servers
+        out = []
+        for name, addr in sorted(known.items()):
+            h = self.health.get(name) or ServerHealth(name, addr.url, problem="not probed yet")
+            out.append(h.public())
+        return out
+
+    async def stop(self) -> None:
+        tasks = [t for t in (self._main, *self._probes.values()) if t is not None]
+        for t in tasks:
+            t.cancel()
+        for t in tasks:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await t

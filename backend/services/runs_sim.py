@@ -1,0 +1,105 @@
+"""A simulated action backend: primitive actions played in process.
+
+For nets whose actions have no task server (the paper's Fig. 1), for demos
+and for benchmarks. Each request "runs" for the action's declared
+``mean_duration_s`` (times ``time_scale``; 0 when none is declared), then
+ends with ``success`` with probability equal to its a-priori reliability
+(eqs. (1)-(4)), else ``failure`` -- or ``error`` when the task declares only
+error exits. A success reports the events of a satisfying assignment of the
+condition of the first transition its success routes to, so the net can
+proceed. Draws come from ``random.Random(seed)``: a simulated run is
+reproducible from its seed.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import random
+from typing import Any
+
+from backend.executor import ActionListener, status_targets
+from backend.petri.conditions import satisfying_assignment
+from backend.petri.document import NetDocument
+from backend.services.learning_policy import _a_priori
+
+
+class SimulatedBackend:
+    """``ActionBackend`` that plays actions with asyncio timers."""
+
+    def __init__(self, doc: NetDocument, seed: int = 0, time_scale: float = 1.0) -> None:
+        self.rng = random.Random(seed)
+        self.time_scale = time_scale
+        self._listener: ActionListener | None = None
+        self._tasks: dict[str, asyncio.Task[None]] = {}
+        prior = _a_priori(doc)
+        conditions = doc.conditions()
+        net = doc.net
+        self._spec: dict[tuple[str, str], tuple[float, float, str, list[str]]] = {}
+        for task in doc.interpretation.primitive_tasks:
+            outputs = tuple(
+                a.target for a in net.arcs if a.source == task.place and a.kind.value == "normal"
+            )
+            targets = status_targets(task, outputs)
+            unsuccessful = "failure"
+            if not task.failure_transitions and task.error_transitions:
+                unsuccessful = "error"
+            events: list[str] = []
+            for t in outputs:
+                if t in targets["success"]:
+                    found = satisfying_assignment(conditions[t])
+                    if found is not None:
+                        events = sorted(e for e, v in found.items() if v)
+                        break
+            rel = {name: r for name, r, _ in prior.get(task.place, [])}
+            for a in task.actions:
+                self._spec[(task.place, a.name)] = (
+                    (a.mean_duration_s or 0.0) * time_scale,
+                    rel.get(a.name, a.reliability),
+                    unsuccessful,
+                    events,
+                )
+
+    async def start(self, listener: ActionListener) -> None:
+        self._listener = listener
+
+    async def submit(self, request: Any) -> None:
+        spec = self._spec.get((request.task, request.action))
+        if spec is None:
+            raise ConnectionError(f"no simulated action {request.action!r} in {request.task!r}")
+        # Draw at dispatch, in dispatch order, so the outcome sequence depends on
+        # the seed only, not on how the timers interleave.
+        ok = self.rng.random() < spec[1]
+        self._tasks[request.request_id] = asyncio.create_task(
+            self._play(request.request_id, spec, ok)
+        )
+
+    async def _play(self, rid: str, spec: tuple[float, float, str, list[str]], ok: bool) -> None:
+        lst = self._listener
+        assert lst is not None
+        duration, _, unsuccessful, events = spec
+        lst.action_started(rid)
+        await asyncio.sleep(duration)
+        self._tasks.pop(rid, None)
+        if ok:
+            for e in events:
+                lst.action_event(rid, e)
+        lst.action_finished(rid, "success" if ok else unsuccessful, duration, None, "simulated")
+
+    async def cancel(self, request_id: str) -> None:
+        task = self._tasks.pop(request_id, None)
+        if task is not None:
+            task.cancel()
+
+    async def suspend(self, request_id: str) -> bool:
+        return False
+
+    async def resume(self, request_id: str) -> bool:
+        return False
+
+    async def close(self) -> None:
+        for task in list(self._tasks.values()):
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        self._tasks.clear()
