@@ -71,26 +71,27 @@ def ring(n: int, k: int, tasks: bool = True):
     )
 
 
-def bench_core(n: int, k: int, firings: int) -> float:
+def bench_core(n: int, k: int, firings: int) -> tuple[float, float]:
+    """(firings per wall second, firings per CPU second)."""
     doc = ring(n, k)
     it = Interpreter(doc, max_firings=firings)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     it.start()
     while it.finished is None:
         for e in it.take_effects():
             if isinstance(e, Dispatch):
                 it.action_started(e.request_id)
                 it.action_finished(e.request_id, "success", 0.0)
-    return it.firings / (time.perf_counter() - t0)
+    return it.firings / (time.perf_counter() - t0), it.firings / (time.process_time() - c0)
 
 
-def bench_driver(n: int, k: int, firings: int) -> float:
+def bench_driver(n: int, k: int, firings: int) -> tuple[float, float]:
     doc = ring(n, k)
     it = Interpreter(doc, max_firings=firings)
     backend = InProcessBackend({"noop": lambda r: InstantOutcome()})
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     asyncio.run(Driver(it, backend).run())
-    return it.firings / (time.perf_counter() - t0)
+    return it.firings / (time.perf_counter() - t0), it.firings / (time.process_time() - c0)
 
 
 def bench_reference(n: int, k: int, firings: int) -> float:
@@ -222,10 +223,14 @@ def main() -> None:
     core = bench_core(n, k, firings)
     drv = bench_driver(n, k, firings)
     ref = bench_reference(n, k, min(firings, 2000))
-    print(f"interpreter core (instant actions): {core:10.0f} firings/s")
-    print(f"asyncio driver + in-process backend: {drv:10.0f} firings/s")
-    print(f"reference rule, name-keyed (peer):   {ref:10.0f} firings/s")
-    print(f"ratio core/peer: {core / ref:.1f}x   driver/peer: {drv / ref:.1f}x")
+    print(
+        f"interpreter core (instant actions): {core[0]:8.0f} firings/s wall, {core[1]:8.0f} /s cpu"
+    )
+    print(
+        f"asyncio driver + in-process backend: {drv[0]:8.0f} firings/s wall, {drv[1]:8.0f} /s cpu"
+    )
+    print(f"reference rule, name-keyed (peer):   {ref:8.0f} firings/s wall")
+    print(f"ratio (wall) core/peer: {core[0] / ref:.1f}x   driver/peer: {drv[0] / ref:.1f}x")
 
     rounds = 100 if args.quick else 400
     with tempfile.TemporaryDirectory() as tmp:

@@ -147,10 +147,10 @@ class ActionRun:
 
     async def _read_stdout(self) -> None:
         assert self.proc is not None and self.proc.stdout is not None
-        watch = self.spec.status_from in ("json_lines", "both")
+        # Events and progress are always read; the status only when the
+        # action's status comes from JSON lines.
+        watch_status = self.spec.status_from in ("json_lines", "both")
         async for raw in self.proc.stdout:
-            if not watch:
-                continue
             try:
                 obj = json.loads(raw)
             except (json.JSONDecodeError, UnicodeDecodeError):
@@ -166,7 +166,7 @@ class ActionRun:
                     float(frac) if isinstance(frac, int | float) else None,
                     msg if isinstance(msg, str) else None,
                 )
-            if obj.get("status") in STATUSES:
+            if watch_status and obj.get("status") in STATUSES:
                 self._status = obj["status"]
             cost = obj.get("cost")
             if isinstance(cost, int | float) and not isinstance(cost, bool) and cost >= 0:

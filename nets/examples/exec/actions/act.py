@@ -42,6 +42,8 @@ def main() -> int:
     ap.add_argument(
         "--hang-first", default=None, metavar="STATEFILE", help="hang on the first run only"
     )
+    ap.add_argument("--events-seq", default=None, help="k-th run reports the k-th '|' group")
+    ap.add_argument("--event-from-env", default=None, metavar="VAR", help="report $VAR as an event")
     ap.add_argument("--touch", default=None, help="create this file once running")
     ap.add_argument("--wait-file", default=None, help="finish only once this file exists")
     a = ap.parse_args()
@@ -59,7 +61,20 @@ def main() -> int:
         child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"])
         with open(a.spawn_child, "w", encoding="utf-8") as f:
             f.write(str(child.pid))
-    for e in filter(None, a.events.split(",")):
+    events = a.events
+    if a.events_seq:
+        groups = a.events_seq.split("|")
+        k = 0
+        if a.state and os.path.exists(a.state + ".events"):
+            with open(a.state + ".events", encoding="utf-8") as f:
+                k = int(f.read() or 0)
+        if a.state:
+            with open(a.state + ".events", "w", encoding="utf-8") as f:
+                f.write(str(k + 1))
+        events = groups[min(k, len(groups) - 1)]
+    if a.event_from_env:
+        events = ",".join(filter(None, [events, os.environ.get(a.event_from_env, "")]))
+    for e in filter(None, events.split(",")):
         say({"event": e})
     say({"progress": 0.5, "message": "working"})
     if a.touch:
