@@ -139,10 +139,10 @@ class Plant:
         tau: np.ndarray,
         terms: DynamicsTerms | None = None,
         implicit_step_s: float = 0.0,
+        locked: np.ndarray | None = None,
     ) -> np.ndarray:
         if terms is None:
             terms = dynamics_terms(self.model, q, qd, gravity=self.gravity)
-        locked = self.faults.stalled if self.faults.stalled.any() else None
         return solve_qdd(
             self.model,
             terms,
@@ -181,20 +181,25 @@ class Plant:
         self.last_tau_Nm = tau
         h = dt_s / self.n_substeps
         q, qd = self.q_rad, self.qd_rad_s
+        stalled = self.faults.stalled
+        locked = stalled.copy() if stalled.any() else None
         for sub in range(self.n_substeps):
             first = terms if sub == 0 else None
             if self.integrator == "semi_implicit":
-                qd = qd + h * self._qdd(q, qd, tau, first, implicit_step_s=h)
+                qd = qd + h * self._qdd(q, qd, tau, first, implicit_step_s=h, locked=locked)
                 q = q + h * qd
             else:
-                k1q, k1v = qd, self._qdd(q, qd, tau, first)
-                k2q, k2v = qd + 0.5 * h * k1v, self._qdd(q + 0.5 * h * k1q, qd + 0.5 * h * k1v, tau)
-                k3q, k3v = qd + 0.5 * h * k2v, self._qdd(q + 0.5 * h * k2q, qd + 0.5 * h * k2v, tau)
-                k4q, k4v = qd + h * k3v, self._qdd(q + h * k3q, qd + h * k3v, tau)
+                k1q, k1v = qd, self._qdd(q, qd, tau, first, locked=locked)
+                k2q = qd + 0.5 * h * k1v
+                k2v = self._qdd(q + 0.5 * h * k1q, k2q, tau, locked=locked)
+                k3q = qd + 0.5 * h * k2v
+                k3v = self._qdd(q + 0.5 * h * k2q, k3q, tau, locked=locked)
+                k4q = qd + h * k3v
+                k4v = self._qdd(q + h * k3q, k4q, tau, locked=locked)
                 q = q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
                 qd = qd + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
-            if self.faults.stalled.any():
-                qd = np.where(self.faults.stalled, 0.0, qd)
+            if locked is not None:
+                qd = np.where(locked, 0.0, qd)
             if self.enforce_limits:
                 q, qd = self._stop_at_limits(q, qd)
         self.q_rad, self.qd_rad_s = q, qd
@@ -205,8 +210,9 @@ class Plant:
         hi = self.model.qlim_rad[:, 1]
         below = q < lo
         above = q > hi
-        if below.any() or above.any():
-            self.faults.joint_limit |= below | above
+        out = below | above
+        if out.any():
+            self.faults.joint_limit |= out
             q = np.clip(q, lo, hi)
             qd = np.where((below & (qd < 0)) | (above & (qd > 0)), 0.0, qd)
         return q, qd
