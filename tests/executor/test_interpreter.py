@@ -477,3 +477,22 @@ def test_inhibitor_and_capacity_respected():
     # move fires twice (capacity 2), drain once (its inhibitor then holds), move once more
     assert it.marking == Marking({"src": 2, "dst": 2, "block": 1})
     assert fired(sink).count("drain") == 1
+
+
+def _scripted_run(seed: int):
+    it, sink = make(load("pick_place.json"), seed=seed, run_id="fixed")
+    it.start()
+    statuses = iter(["error", "success"])
+    while it.finished is None:
+        effects = [e for e in it.take_effects() if isinstance(e, Dispatch)]
+        assert effects, "the run stalled"
+        for d in effects:
+            status = next(statuses) if d.task == "grasp" else "success"
+            finish(it, d.request_id, status, events=("object_seen",) if d.task == "locate" else ())
+    return [r.model_dump() for r in sink.records]
+
+
+def test_same_inputs_give_identical_records():
+    assert _scripted_run(1) == _scripted_run(1)
+    first = _scripted_run(1)
+    assert first[0]["run_id"] == "fixed" and first[-1]["reason"] == "goal"

@@ -1,0 +1,94 @@
+"""The static exclusivity check against brute-force enumeration."""
+
+from __future__ import annotations
+
+import itertools
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from backend.executor.conflicts import find_conflicts
+from backend.executor.tables import ExecTables
+from backend.petri.conditions import parse_condition
+from backend.petri.document import document_from_dict
+
+EVENTS = ["a", "b", "c"]
+
+
+def conditions():
+    leaf = st.sampled_from([*EVENTS, "true", "false"])
+    return st.recursive(
+        leaf,
+        lambda inner: st.one_of(
+            st.builds(lambda x: f"not ({x})", inner),
+            st.builds(lambda x, y: f"({x}) and ({y})", inner, inner),
+            st.builds(lambda x, y: f"({x}) or ({y})", inner, inner),
+        ),
+        max_leaves=6,
+    )
+
+
+def two_exit_net(c1: str, c2: str, *, task: bool = True, groups: dict | None = None):
+    interpretation = {"events": EVENTS, "conditions": {"t1": c1, "t2": c2}}
+    if task:
+        interpretation["primitive_tasks"] = [
+            {"place": "p", "actions": [{"name": "act"}], **(groups or {})}
+        ]
+    return document_from_dict(
+        {
+            "net": {
+                "places": [
+                    {
+                        "id": "p",
+                        "role": "primitive_task" if task else "resource",
+                        "initial_tokens": 1,
+                    },
+                    {"id": "x"},
+                    {"id": "y"},
+                ],
+                "transitions": [{"id": "t1"}, {"id": "t2"}],
+                "arcs": [
+                    {"source": "p", "target": "t1"},
+                    {"source": "p", "target": "t2"},
+                    {"source": "t1", "target": "x"},
+                    {"source": "t2", "target": "y"},
+                ],
+            },
+            "interpretation": interpretation,
+        }
+    )
+
+
+def both_can_hold(c1: str, c2: str) -> bool:
+    e1, e2 = parse_condition(c1), parse_condition(c2)
+    for values in itertools.product([False, True], repeat=len(EVENTS)):
+        truth = dict(zip(EVENTS, values, strict=True))
+        if e1.evaluate(truth) and e2.evaluate(truth):
+            return True
+    return False
+
+
+@settings(max_examples=150, derandomize=True, deadline=None)
+@given(c1=conditions(), c2=conditions())
+def test_conflict_reported_iff_some_assignment_makes_both_true(c1, c2):
+    conflicts = find_conflicts(ExecTables.from_document(two_exit_net(c1, c2)))
+    assert bool(conflicts) == both_can_hold(c1, c2)
+    if conflicts:
+        witness = conflicts[0].witness
+        truth = {e: witness.get(e, False) for e in EVENTS}
+        assert parse_condition(c1).evaluate(truth) and parse_condition(c2).evaluate(truth)
+
+
+def test_disjoint_status_routing_is_exclusive_whatever_the_conditions():
+    doc = two_exit_net(
+        "a", "a", groups={"success_transitions": ["t1"], "error_transitions": ["t2"]}
+    )
+    assert find_conflicts(ExecTables.from_document(doc)) == []
+    same = two_exit_net("a", "a", groups={"success_transitions": ["t1", "t2"]})
+    assert len(find_conflicts(ExecTables.from_document(same))) == 1
+
+
+def test_resource_place_conflict_without_conditions():
+    doc = two_exit_net("true", "true", task=False)
+    (c,) = find_conflicts(ExecTables.from_document(doc))
+    assert (c.first, c.second, c.place) == ("t1", "t2", "p")
