@@ -34,6 +34,8 @@ class ActionListener(Protocol):
 
 
 class ActionRequestLike(Protocol):
+    """What a backend needs of a request (the interpreter's ``Dispatch``)."""
+
     request_id: str
     task: str
     action: str

@@ -32,6 +32,8 @@ from backend.petri.conditions import And, Const, Event, Expr, Not, satisfying_as
 
 @dataclass(frozen=True)
 class Conflict:
+    """Two transitions in a structural conflict whose conditions can both hold (witness)."""
+
     first: str
     second: str
     place: str

@@ -63,6 +63,8 @@ class OperatorRefused(NetError):
 
 @dataclass(frozen=True)
 class Dispatch:
+    """Effect: send this request to its task server."""
+
     request_id: str
     task: str
     action: str
@@ -72,18 +74,24 @@ class Dispatch:
 
 @dataclass(frozen=True)
 class Cancel:
+    """Effect: cancel a running request."""
+
     request_id: str
     server: str | None
 
 
 @dataclass(frozen=True)
 class Suspend:
+    """Effect: ask the task server to suspend a running request."""
+
     request_id: str
     server: str | None
 
 
 @dataclass(frozen=True)
 class Resume:
+    """Effect: resume a suspended request."""
+
     request_id: str
     server: str | None
 

@@ -31,6 +31,8 @@ from backend.petri.errors import NetError
 
 @dataclass(frozen=True)
 class ServerAddress:
+    """A task server of the location file: name, websocket URL, shared token."""
+
     name: str
     url: str
     token: str
@@ -38,6 +40,8 @@ class ServerAddress:
 
 @dataclass(frozen=True)
 class LocationMap:
+    """Task servers and the action -> server map of one location file."""
+
     servers: dict[str, ServerAddress] = field(default_factory=dict)
     actions: dict[str, str] = field(default_factory=dict)
 
@@ -108,6 +112,7 @@ def parse_locations(data: dict[str, Any], source: str = "locations") -> Location
 
 
 def load_locations(path: str | Path) -> LocationMap:
+    """Read and validate a location file; raise NetError naming the element."""
     p = Path(path)
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))

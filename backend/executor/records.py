@@ -29,6 +29,8 @@ class _Record(BaseModel):
 
 
 class RunStarted(_Record):
+    """The run begins: net name, seed, initial marking, accepted conflicts."""
+
     type: Literal["run_started"] = "run_started"
     run_id: str
     net: str
@@ -38,6 +40,8 @@ class RunStarted(_Record):
 
 
 class Fired(_Record):
+    """A transition fired, consuming the listed action instances and their events."""
+
     type: Literal["fired"] = "fired"
     transition: str
     consumed: list[str] = Field(default_factory=list, description="request ids of action instances")
@@ -49,6 +53,8 @@ class Fired(_Record):
 
 
 class Dispatched(_Record):
+    """A primitive action was chosen for a token and sent to its task server."""
+
     type: Literal["dispatched"] = "dispatched"
     place: str
     action: str
@@ -58,12 +64,16 @@ class Dispatched(_Record):
 
 
 class ActionStarted(_Record):
+    """The task server started the action."""
+
     type: Literal["action_started"] = "action_started"
     place: str
     request_id: str
 
 
 class EventRecord(_Record):
+    """An event reported by an action; ``ignored`` with a ``reason`` when it does not count."""
+
     type: Literal["event"] = "event"
     place: str | None = None
     request_id: str
@@ -73,6 +83,8 @@ class EventRecord(_Record):
 
 
 class ActionFinished(_Record):
+    """The action ended with a status (``ignored`` for a request no longer live)."""
+
     type: Literal["action_finished"] = "action_finished"
     place: str | None = None
     request_id: str
@@ -85,6 +97,8 @@ class ActionFinished(_Record):
 
 
 class ActionCancelled(_Record):
+    """A live action instance was dropped (stop, goal, operator removal)."""
+
     type: Literal["action_cancelled"] = "action_cancelled"
     place: str
     request_id: str
@@ -93,6 +107,8 @@ class ActionCancelled(_Record):
 
 
 class TokenChanged(_Record):
+    """An operator added (delta > 0) or removed tokens."""
+
     type: Literal["token_changed"] = "token_changed"
     place: str
     delta: int
@@ -102,6 +118,8 @@ class TokenChanged(_Record):
 
 
 class Paused(_Record):
+    """No new firings or dispatches from here on."""
+
     type: Literal["paused"] = "paused"
     who: str
     why: str
@@ -109,18 +127,24 @@ class Paused(_Record):
 
 
 class Resumed(_Record):
+    """Firing and dispatching resume."""
+
     type: Literal["resumed"] = "resumed"
     who: str
     why: str
 
 
 class BreakpointHit(_Record):
+    """A breakpoint on a transition (before it fires) or a place (a token entered)."""
+
     type: Literal["breakpoint_hit"] = "breakpoint_hit"
     transition: str | None = None
     place: str | None = None
 
 
 class Stopped(_Record):
+    """The run was stopped; the listed requests were cancelled."""
+
     type: Literal["stopped"] = "stopped"
     who: str
     why: str
@@ -128,6 +152,8 @@ class Stopped(_Record):
 
 
 class RunFinished(_Record):
+    """The run ended: dead, goal, stopped or limit."""
+
     type: Literal["run_finished"] = "run_finished"
     reason: FinishReason
     marking: dict[str, int]

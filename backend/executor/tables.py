@@ -51,6 +51,8 @@ def status_targets(task: PrimitiveTask, outputs: tuple[str, ...]) -> dict[str, f
 
 @dataclass(frozen=True, eq=False)
 class ExecTables:
+    """Index tables of one net document, built once per run (``from_document``)."""
+
     doc: NetDocument
     compiled: CompiledNet
     place_ids: tuple[str, ...]

@@ -28,6 +28,8 @@ from backend.taskserver import protocol as M
 
 
 class Listener(Protocol):
+    """Receives action reports (the executor's ActionListener, structurally)."""
+
     def action_started(self, request_id: str) -> None: ...
 
     def action_event(self, request_id: str, event: str) -> None: ...

@@ -57,6 +57,8 @@ class _M(BaseModel):
 
 
 class ParamSpec(_M):
+    """A declared parameter: type and bounds, choices or pattern, default."""
+
     type: Literal["float", "int", "str", "bool"]
     min: float | None = None
     max: float | None = None
@@ -66,6 +68,8 @@ class ParamSpec(_M):
 
 
 class ActionSpec(_M):
+    """One primitive action: its command, parameters, timeout, cwd, env and status detection."""
+
     name: str = Field(min_length=1)
     primitive_task: str = ""
     argv: list[str] = Field(min_length=1)
@@ -89,6 +93,8 @@ class ActionSpec(_M):
 
 
 class ServerSpec(_M):
+    """The ``[server]`` table: name, token, heartbeat settings."""
+
     name: str = "task-server"
     token: str | None = Field(default=None, min_length=8)
     heartbeat_s: float = Field(default=0.5, gt=0)
@@ -101,6 +107,8 @@ class ServerSpec(_M):
 
 
 class TaskConfig(_M):
+    """A whole task description file."""
+
     server: ServerSpec = Field(default_factory=ServerSpec)
     action: list[ActionSpec] = Field(default_factory=list)
     config_dir: str = "."
@@ -132,6 +140,7 @@ def _where(data: Any, loc: tuple[Any, ...]) -> str:
 
 
 def parse_config(data: dict[str, Any], source: str = "tasks", config_dir: str = ".") -> TaskConfig:
+    """Validate a parsed task description; raise ConfigError naming the element."""
     try:
         return TaskConfig.model_validate({**data, "config_dir": config_dir})
     except ValidationError as err:
@@ -141,6 +150,7 @@ def parse_config(data: dict[str, Any], source: str = "tasks", config_dir: str = 
 
 
 def load_config(path: str | Path) -> TaskConfig:
+    """Read and validate a task description file."""
     p = Path(path)
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))

@@ -38,6 +38,8 @@ class _Msg(BaseModel):
 
 
 class Hello(_Msg):
+    """Client, first message: protocol version and shared token."""
+
     type: Literal["hello"] = "hello"
     version: int
     token: str
@@ -45,6 +47,8 @@ class Hello(_Msg):
 
 
 class ActionInfo(_Msg):
+    """One action the server hosts, as announced in ``welcome``."""
+
     name: str
     task: str
     suspendable: bool = False
@@ -52,6 +56,8 @@ class ActionInfo(_Msg):
 
 
 class Welcome(_Msg):
+    """Server: the session is open; heartbeat settings and hosted actions."""
+
     type: Literal["welcome"] = "welcome"
     version: int = PROTOCOL_VERSION
     server: str
@@ -61,6 +67,8 @@ class Welcome(_Msg):
 
 
 class Execute(_Msg):
+    """Client: run an action (idempotent by ``id``)."""
+
     type: Literal["execute"] = "execute"
     id: RequestId
     task: str = ""
@@ -69,37 +77,51 @@ class Execute(_Msg):
 
 
 class Cancel(_Msg):
+    """Client: kill a running action."""
+
     type: Literal["cancel"] = "cancel"
     id: RequestId
 
 
 class Suspend(_Msg):
+    """Client: SIGSTOP a suspendable action."""
+
     type: Literal["suspend"] = "suspend"
     id: RequestId
 
 
 class Resume(_Msg):
+    """Client: SIGCONT a suspended action."""
+
     type: Literal["resume"] = "resume"
     id: RequestId
 
 
 class Heartbeat(_Msg):
+    """Both ways: liveness."""
+
     type: Literal["heartbeat"] = "heartbeat"
 
 
 class Started(_Msg):
+    """Server: the command runs (``duplicate``: it already did)."""
+
     type: Literal["started"] = "started"
     id: RequestId
     duplicate: bool = False
 
 
 class EventMsg(_Msg):
+    """Server: an event reported while the action runs."""
+
     type: Literal["event"] = "event"
     id: RequestId
     event: str
 
 
 class Progress(_Msg):
+    """Server: progress of a running action."""
+
     type: Literal["progress"] = "progress"
     id: RequestId
     fraction: float | None = None
@@ -107,6 +129,8 @@ class Progress(_Msg):
 
 
 class Finished(_Msg):
+    """Server: the action ended (exactly once per request)."""
+
     type: Literal["finished"] = "finished"
     id: RequestId
     status: FinishStatus
@@ -118,6 +142,8 @@ class Finished(_Msg):
 
 
 class Ack(_Msg):
+    """Server: answer to cancel, suspend or resume."""
+
     type: Literal["ack"] = "ack"
     id: RequestId
     op: Literal["cancel", "suspend", "resume"]
@@ -126,6 +152,8 @@ class Ack(_Msg):
 
 
 class Error(_Msg):
+    """Server: a refusal or a protocol error, with the request id when it concerns one."""
+
     type: Literal["error"] = "error"
     code: ErrorCode
     message: str
@@ -177,4 +205,5 @@ def parse_message(frame: str | bytes) -> BaseModel:
 
 
 def encode(message: BaseModel) -> str:
+    """One frame for ``message`` (None fields left out)."""
     return message.model_dump_json(exclude_none=True)

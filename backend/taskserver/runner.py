@@ -34,6 +34,8 @@ STATUSES = ("success", "failure", "error")
 
 @dataclass(frozen=True)
 class RunResult:
+    """How one execution ended."""
+
     status: str  # success | failure | error | cancelled
     duration_s: float
     cost: float | None = None
