@@ -7,8 +7,8 @@ ends with ``success`` with probability equal to its a-priori reliability
 (eqs. (1)-(4)), else ``failure`` -- or ``error`` when the task declares only
 error exits. A success reports the events of a satisfying assignment of the
 condition of the first transition its success routes to, so the net can
-proceed. Draws come from ``random.Random(seed)``: a simulated run is
-reproducible from its seed.
+proceed. Draws come from a ``random.Random`` seeded from the run's seed (a
+stream apart from the selection's): a simulated run is reproducible.
 """
 
 from __future__ import annotations
@@ -28,7 +28,9 @@ class SimulatedBackend:
     """``ActionBackend`` that plays actions with asyncio timers."""
 
     def __init__(self, doc: NetDocument, seed: int = 0, time_scale: float = 1.0) -> None:
-        self.rng = random.Random(seed)
+        # Not Random(seed): the interpreter's selection uses that one, and the
+        # same stream would correlate the choice of an action with its outcome.
+        self.rng = random.Random(f"simulated-outcomes-{seed}")
         self.time_scale = time_scale
         self._listener: ActionListener | None = None
         self._tasks: dict[str, asyncio.Task[None]] = {}

@@ -1,0 +1,339 @@
+"""Runs through the REST API (httpx against the ASGI app): lifecycle, operator
+control, breakpoints, paged records, replayed markings checked against an
+independent state-equation replay written here, interrupted runs resumed
+from the store, and learning shared by the runs of a net."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from backend.api.app import create_app
+from backend.learning import ActionLearner
+from backend.services import Services, Settings
+
+pytestmark = pytest.mark.anyio
+
+ROOT = Path(__file__).resolve().parents[2]
+EXEC = ROOT / "nets" / "examples" / "exec"
+
+
+def _doc(name: str) -> dict[str, Any]:
+    return json.loads((EXEC / name).read_text(encoding="utf-8"))
+
+
+CHOICE = {
+    "name": "two grasps",
+    "net": {
+        "places": [
+            {"id": "ready", "initial_tokens": 1},
+            {"id": "work", "role": "primitive_task"},
+            {"id": "done"},
+            {"id": "failed"},
+        ],
+        "transitions": [{"id": "t_go"}, {"id": "t_ok"}, {"id": "t_fail"}],
+        "arcs": [
+            {"source": "ready", "target": "t_go"},
+            {"source": "t_go", "target": "work"},
+            {"source": "work", "target": "t_ok"},
+            {"source": "t_ok", "target": "done"},
+            {"source": "work", "target": "t_fail"},
+            {"source": "t_fail", "target": "failed"},
+        ],
+    },
+    "interpretation": {
+        "primitive_tasks": [
+            {
+                "place": "work",
+                "actions": [
+                    {"name": "grasp_rough", "reliability": 0.3, "cost": 1.0},
+                    {"name": "grasp_fine", "reliability": 0.95, "cost": 2.0},
+                ],
+                "success_transitions": ["t_ok"],
+                "failure_transitions": ["t_fail"],
+            }
+        ]
+    },
+}
+
+
+async def _wait_state(
+    c: httpx.AsyncClient, run_id: str, states: set[str], timeout: float = 10.0
+) -> dict[str, Any]:
+    deadline = asyncio.get_running_loop().time() + timeout
+    while True:
+        view = (await c.get(f"/api/runs/{run_id}")).json()
+        if view["state"] in states:
+            return view
+        if asyncio.get_running_loop().time() > deadline:
+            pytest.fail(f"run {run_id} stayed {view['state']}, expected one of {states}")
+        await asyncio.sleep(0.01)
+
+
+async def _new_run(c: httpx.AsyncClient, doc: dict[str, Any], **options: Any) -> str:
+    net = (await c.post("/api/nets", json=doc)).json()
+    r = await c.post("/api/runs", json={"net_id": net["id"], "backend": "simulated", **options})
+    assert r.status_code == 201, r.text
+    return r.json()["id"]
+
+
+def _replay(doc: dict[str, Any], records: list[dict[str, Any]]) -> dict[int, dict[str, int]]:
+    """Marking after every record, by the state equation on the arcs (a second
+    method, independent of backend.executor.replay)."""
+    pre: dict[str, dict[str, int]] = {}
+    post: dict[str, dict[str, int]] = {}
+    for a in doc["net"]["arcs"]:
+        if a.get("kind", "normal") != "normal":
+            continue
+        w = int(a.get("weight", 1))
+        if a["target"] in {t["id"] for t in doc["net"]["transitions"]}:
+            pre.setdefault(a["target"], {})[a["source"]] = w
+        else:
+            post.setdefault(a["source"], {})[a["target"]] = w
+    m: dict[str, int] = {}
+    out = {}
+    for r in records:
+        if r["type"] == "run_started":
+            m = dict(r["marking"])
+        elif r["type"] == "fired":
+            for p, w in pre.get(r["transition"], {}).items():
+                m[p] = m.get(p, 0) - w
+            for p, w in post.get(r["transition"], {}).items():
+                m[p] = m.get(p, 0) + w
+        elif r["type"] == "token_changed":
+            m[r["place"]] = m.get(r["place"], 0) + r["delta"]
+        assert min(m.values(), default=0) >= 0
+        out[r["seq"]] = {p: n for p, n in m.items() if n}
+    return out
+
+
+async def test_a_run_goes_to_its_goal_and_its_records_replay(client: httpx.AsyncClient) -> None:
+    doc = _doc("pick_place.json")
+    run_id = await _new_run(client, doc, time_scale=0.0)
+    created = (await client.get(f"/api/runs/{run_id}")).json()
+    assert created["state"] == "created" and created["marking"] == {"ready": 1}
+    assert created["enabled"] == ["t_start"] and created["last_seq"] == 0
+    assert (await client.post(f"/api/runs/{run_id}/start")).status_code == 200
+    view = await _wait_state(client, run_id, {"finished"})
+    assert view["marking"] == {"done": 1} and view["running"] == []
+
+    records = (await client.get(f"/api/runs/{run_id}/records")).json()
+    assert [r["seq"] for r in records] == list(range(1, len(records) + 1))
+    assert view["last_seq"] == records[-1]["seq"]
+    assert records[0]["type"] == "run_started" and records[-1]["type"] == "run_finished"
+    assert records[-1]["reason"] == "goal"
+    fired = [r["transition"] for r in records if r["type"] == "fired"]
+    assert fired == ["t_start", "t_located", "t_grasped"]
+
+    # paging: after/limit pages concatenate to the whole stream
+    paged, after = [], 0
+    while True:
+        page = (await client.get(f"/api/runs/{run_id}/records?after={after}&limit=5")).json()
+        if not page:
+            break
+        assert len(page) <= 5
+        paged += page
+        after = page[-1]["seq"]
+    assert paged == records
+    assert (await client.get(f"/api/runs/{run_id}/records?after=7")).json() == records[7:]
+
+    # the marking at step k equals an independent replay of the records
+    expected = _replay(doc, records)
+    for seq, marking in expected.items():
+        got = (await client.get(f"/api/runs/{run_id}/marking?seq={seq}")).json()
+        assert got["marking"] == marking, seq
+    assert expected[records[-1]["seq"]] == view["marking"] == records[-1]["marking"]
+    r = await client.get(f"/api/runs/{run_id}/marking?seq={len(records) + 1}")
+    assert r.status_code == 422 and "no such step" in r.json()["error"]["message"]
+
+    listed = (await client.get("/api/runs")).json()
+    assert run_id in {r["id"] for r in listed}
+    # a finished run cannot start again
+    r = await client.post(f"/api/runs/{run_id}/start")
+    assert r.status_code == 409 and "finished" in r.json()["error"]["message"]
+
+
+async def test_operator_step_tokens_pause_resume_stop(client: httpx.AsyncClient) -> None:
+    run_id = await _new_run(client, _doc("stepped.json"))
+    assert (await client.post(f"/api/runs/{run_id}/step")).status_code == 409  # not started
+    view = (await client.post(f"/api/runs/{run_id}/start")).json()
+    assert view["state"] == "running" and view["marking"] == {"p0": 1}
+
+    view = (await client.post(f"/api/runs/{run_id}/step")).json()
+    assert view["marking"] == {"m1": 1}
+    # the control place by the tokens endpoint, with the operator's reason
+    r = await client.post(
+        f"/api/runs/{run_id}/tokens", json={"place": "step", "delta": 1, "reason": "manual go"}
+    )
+    assert r.status_code == 200
+    view = await _wait_state(client, run_id, {"running"})
+    # m1's simulated action finishes at once, so t1 fired
+    assert view["marking"] == {"m2": 1}
+
+    r = await client.post(
+        f"/api/runs/{run_id}/tokens", json={"place": "step", "delta": -1, "reason": "x"}
+    )
+    assert r.status_code == 409 and r.json()["error"]["element"] == "place step"
+    r = await client.post(
+        f"/api/runs/{run_id}/tokens", json={"place": "p3", "delta": 1, "reason": "cheat"}
+    )
+    assert r.status_code == 409 and "not a control place" in r.json()["error"]["message"]
+    r = await client.post(
+        f"/api/runs/{run_id}/tokens", json={"place": "nowhere", "delta": 1, "reason": "x"}
+    )
+    assert r.status_code == 409 and r.json()["error"]["element"] == "place nowhere"
+    r = await client.post(
+        f"/api/runs/{run_id}/tokens", json={"place": "step", "delta": 0, "reason": "x"}
+    )
+    assert r.status_code == 422 and r.json()["error"]["element"] == "delta"
+
+    view = (await client.post(f"/api/runs/{run_id}/pause", json={"reason": "look"})).json()
+    assert view["state"] == "paused"
+    view = (await client.post(f"/api/runs/{run_id}/step")).json()
+    assert view["marking"] == {"m2": 1, "step": 1}  # paused: the token waits
+    view = (await client.post(f"/api/runs/{run_id}/resume")).json()
+    assert view["state"] == "finished" and view["marking"] == {"p3": 1}  # goal
+
+    records = (await client.get(f"/api/runs/{run_id}/records")).json()
+    changes = [(r["place"], r["delta"], r["why"]) for r in records if r["type"] == "token_changed"]
+    assert changes == [("step", 1, "step"), ("step", 1, "manual go"), ("step", 1, "step")]
+    assert [r["why"] for r in records if r["type"] == "paused"] == ["look"]
+    assert records[-1] == {**records[-1], "type": "run_finished", "reason": "goal"}
+
+    other = await _new_run(client, _doc("stepped.json"))
+    await client.post(f"/api/runs/{other}/start")
+    view = (await client.post(f"/api/runs/{other}/stop", json={"reason": "enough"})).json()
+    assert view["state"] == "stopped"
+    stops = [r for r in (await client.get(f"/api/runs/{other}/records")).json()]
+    assert [r["why"] for r in stops if r["type"] == "stopped"] == ["enough"]
+    assert (await client.post(f"/api/runs/{other}/resume")).status_code == 409
+
+
+async def test_breakpoint_pauses_before_the_transition(client: httpx.AsyncClient) -> None:
+    run_id = await _new_run(client, _doc("pick_place.json"), time_scale=0.0)
+    r = await client.post(f"/api/runs/{run_id}/breakpoints", json={"element": "t_grasped"})
+    assert r.status_code == 200 and r.json()["breakpoints"]["transitions"] == ["t_grasped"]
+    r = await client.post(f"/api/runs/{run_id}/breakpoints", json={"element": "zzz"})
+    assert r.status_code == 422 and r.json()["error"]["element"] == "element zzz"
+    await client.post(f"/api/runs/{run_id}/start")
+    view = await _wait_state(client, run_id, {"paused"})
+    assert view["marking"] == {"grasp": 1}
+    records = (await client.get(f"/api/runs/{run_id}/records")).json()
+    assert records[-2]["type"] == "breakpoint_hit" and records[-2]["transition"] == "t_grasped"
+    await client.post(
+        f"/api/runs/{run_id}/breakpoints", json={"element": "t_grasped", "enabled": False}
+    )
+    view = (await client.post(f"/api/runs/{run_id}/resume")).json()
+    view = await _wait_state(client, run_id, {"finished"})
+    assert view["marking"] == {"done": 1}
+
+
+async def test_unknown_run_and_bad_bodies(client: httpx.AsyncClient) -> None:
+    r = await client.get("/api/runs/nope")
+    assert r.status_code == 404 and r.json()["error"]["element"] == "run nope"
+    r = await client.post("/api/runs", json={"net_id": "nope"})
+    assert r.status_code == 404 and r.json()["error"]["element"] == "net nope"
+    r = await client.post("/api/runs", json={"net_id": "mutex", "seed": -1})
+    assert r.status_code == 422 and r.json()["error"]["element"] == "body.seed"
+    r = await client.post("/api/runs", json={"net_id": "mutex", "colour": "red"})
+    assert r.status_code == 422 and r.json()["error"]["element"] == "body.colour"
+    r = await client.post(
+        "/api/runs", content=b"{not json", headers={"content-type": "application/json"}
+    )
+    assert r.status_code == 422
+    # actions with no task server: refused at creation, with the way out named
+    r = await client.post("/api/runs", json={"net_id": "fig1a"})
+    assert r.status_code == 422 and r.json()["error"]["element"] == "transitions t4, t6"
+    r = await client.post("/api/runs", json={"net_id": "fig1a", "accept_priority": True})
+    assert r.status_code == 422
+    assert "no task server" in r.json()["error"]["message"]
+    assert "simulated" in r.json()["error"]["message"]
+
+
+async def test_learning_is_shared_by_runs_and_equals_eqs_8_to_10_on_the_records(
+    client: httpx.AsyncClient, services: Services, tmp_path: Path
+) -> None:
+    net_id = (await client.post("/api/nets", json=CHOICE)).json()["id"]
+    finished: list[dict[str, Any]] = []
+    for seed in range(40):
+        r = await client.post(
+            "/api/runs", json={"net_id": net_id, "backend": "simulated", "seed": seed}
+        )
+        run_id = r.json()["id"]
+        await client.post(f"/api/runs/{run_id}/start")
+        await _wait_state(client, run_id, {"finished"})
+        finished += [
+            rec
+            for rec in (await client.get(f"/api/runs/{run_id}/records")).json()
+            if rec["type"] == "action_finished"
+        ]
+    assert len(finished) == 40
+    # second method: feed the recorded outcomes, in order, to a fresh learner
+    rho = 1.0 / 2.0  # 1 / max C (paper III.A)
+    ref = ActionLearner("work", ["grasp_rough", "grasp_fine"], [1.0, 2.0], rho)
+    for rec in finished:
+        ref.update(rec["action"], rec["status"])
+    got = (await client.get(f"/api/nets/{net_id}/learning")).json()
+    assert got["rho"] == rho
+    task = got["tasks"]["work"]
+    assert task["steps"] == 40
+    assert [a["probability"] for a in task["actions"]] == list(ref.probabilities)
+    assert [a["estimate"] for a in task["actions"]] == list(ref.estimates)
+    assert [a["trials"] for a in task["actions"]] == list(ref.trials)
+    # J = 1 - R + rho C: 1.2 for rough, 0.05 + 1 = 1.05 for fine -> fine is optimal
+    assert [a["J"] for a in task["actions"]] == pytest.approx([1.2, 1.05])
+    assert task["best"] == "grasp_fine"
+    assert task["actions"][1]["probability"] > 0.9  # repeated runs converge
+    # persisted: what the store holds is the same state
+    assert services.store.learned(net_id)["work"] == ref.to_dict()
+
+
+async def test_an_interrupted_run_resumes_from_the_stored_marking(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    first = Services.open(Settings(data=data, local_processes=None))
+    app = create_app(services=first)
+    async with httpx.AsyncClient(
+        transport=httpx.ASGITransport(app=app), base_url="http://rtm.test"
+    ) as c:
+        run_id = await _new_run(c, _doc("stepped.json"))
+        await c.post(f"/api/runs/{run_id}/start")
+        await c.post(f"/api/runs/{run_id}/step")
+        before = (await c.get(f"/api/runs/{run_id}")).json()
+        records_before = (await c.get(f"/api/runs/{run_id}/records")).json()
+    assert before["state"] == "running" and before["marking"] == {"m1": 1}
+    # the process "dies": nothing is shut down, the store is simply reopened
+    first.store.close()
+    second = Services.open(Settings(data=data, local_processes=None))
+    try:
+        app = create_app(services=second)
+        async with httpx.AsyncClient(
+            transport=httpx.ASGITransport(app=app), base_url="http://rtm.test"
+        ) as c:
+            view = (await c.get(f"/api/runs/{run_id}")).json()
+            assert view["state"] == "interrupted"
+            assert view["marking"] == before["marking"]
+            assert view["last_seq"] == before["last_seq"]
+            assert (await c.get(f"/api/runs/{run_id}/records")).json() == records_before
+            view = (await c.post(f"/api/runs/{run_id}/resume")).json()
+            assert view["state"] == "running"
+            new = (await c.get(f"/api/runs/{run_id}/records?after={before['last_seq']}")).json()
+            assert new[0]["type"] == "run_started" and new[0]["marking"] == before["marking"]
+            assert new[0]["seq"] == before["last_seq"] + 1
+            # the token in m1 is re-dispatched under a new incarnation's request id
+            again = [r for r in new if r["type"] == "dispatched"]
+            assert again and again[0]["place"] == "m1"
+            assert again[0]["request_id"].startswith(f"{run_id}-2:")
+            await c.post(f"/api/runs/{run_id}/step")
+            await c.post(f"/api/runs/{run_id}/step")
+            view = await _wait_state(c, run_id, {"finished"})
+            assert view["marking"] == {"p3": 1}
+            records = (await c.get(f"/api/runs/{run_id}/records")).json()
+            assert [r["seq"] for r in records] == list(range(1, len(records) + 1))
+            assert _replay(_doc("stepped.json"), records)[records[-1]["seq"]] == {"p3": 1}
+    finally:
+        second.close()
