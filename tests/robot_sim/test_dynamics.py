@@ -244,3 +244,18 @@ def test_bad_dynamic_inputs() -> None:
         rne(MODEL, np.zeros(6), np.zeros(5), np.zeros(6))
     with pytest.raises(RobotSimError, match="smoothing"):
         friction(MODEL, np.zeros(6), smoothing_rad_s=0.0)
+
+
+def test_integrators_agree_on_a_damped_free_swing() -> None:
+    # Two independent integrations of the full model (friction, gravity):
+    # semi-implicit Euler at 1 ms vs RK4 with 2 sub-steps per period.
+    q0 = np.array([0.3, 0.5, -0.4, 0.6, 0.8, -0.3])
+    coarse = Plant(MODEL, q0, enforce_limits=False)
+    fine = Plant(MODEL, q0, integrator="rk4", n_substeps=2, enforce_limits=False)
+    for _ in range(200):
+        coarse.advance(np.zeros(6), 1e-3)
+        fine.advance(np.zeros(6), 1e-3)
+    moved = np.max(np.abs(fine.q_rad - q0))
+    assert moved > 0.05
+    # First-order Euler error over 0.2 s: well under 1 % of the motion.
+    assert np.max(np.abs(coarse.q_rad - fine.q_rad)) < 0.01 * moved
