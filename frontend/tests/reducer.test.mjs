@@ -144,3 +144,49 @@ test('a REST catch-up page goes through the same path', () => {
   assert.deepEqual(s.marking, final);
   assert.equal(s.lastSeq, 39);
 });
+
+test('state messages: applied when they describe the records seen, ignored when stale, held when ahead', () => {
+  const { recs } = makeRecords(10);
+  let s = reduceRun(initialRunState(), { type: 'snapshot', marking: { p: 2, q: 0 }, enabled: [], running: [], last_seq: 0, state: 'running' });
+  s = feed(s, recs.slice(1, 5));
+  const seen = { ...s.marking };
+  const stale = reduceRun(s, { type: 'state', state: 'running', marking: { p: 99 }, enabled: ['x'], running: [], last_seq: 2 });
+  assert.deepEqual(stale.marking, seen);
+  const ahead = reduceRun(s, { type: 'state', state: 'paused', marking: { p: 99 }, enabled: ['x'], running: [], last_seq: 7 });
+  assert.deepEqual(ahead.marking, seen);
+  assert.equal(ahead.runState, 'paused');
+  const now = reduceRun(s, { type: 'state', state: 'running', marking: seen, enabled: ['t1', 't2'], running: [{ place: 'p', action: 'a', request_id: 'r', started_at: 5 }], last_seq: 4 });
+  assert.deepEqual(now.enabled, ['t1', 't2']);
+  assert.equal(now.running[0].started_at, 5);
+  const bp = reduceRun(now, { type: 'snapshot', marking: seen, enabled: [], running: [], last_seq: 4, breakpoints: { transitions: ['t1'], places: ['p'] } });
+  assert.deepEqual(bp.breakpoints, ['t1', 'p']);
+});
+
+test('records numbered from 1 after a snapshot at 0 (the service numbers records from 1)', () => {
+  const recs = [1, 2, 3].map((seq) => ({ seq, type: 'token_changed', place: 'c', delta: 1, who: 'op', why: 'x' }));
+  let s = reduceRun(initialRunState(), { type: 'snapshot', marking: { c: 0 }, enabled: [], running: [], last_seq: 0, state: 'created' });
+  s = feed(s, [recs[2], recs[0], recs[1], recs[1]]);
+  assert.equal(s.marking.c, 3);
+  assert.deepEqual(s.log.map((r) => r.seq), [1, 2, 3]);
+});
+
+test('firings reported without marking_after are applied with the net incidence (checked against replayTrace)', async () => {
+  const { incidenceOf } = await import('../src/core/reducer.js');
+  const { replayTrace } = await import('../src/core/replay.js');
+  const { emptyDocument, newArc, newPlace, newTransition } = await import('../src/core/model.js');
+  // p <-> q loop with weight 2 out of t1, and an operator control place c feeding t3.
+  const doc = emptyDocument();
+  doc.net.places.push(newPlace('p', { initial_tokens: 2 }), newPlace('q'), newPlace('c', { role: 'control' }));
+  doc.net.transitions.push(newTransition('t1'), newTransition('t2'), newTransition('t3'));
+  doc.net.arcs.push(newArc('p', 't1'), newArc('t1', 'q', { weight: 2 }), newArc('q', 't2', { weight: 2 }), newArc('t2', 'p'), newArc('c', 't3'), newArc('t3', 'p'));
+  const trace = ['t1', 't2', 't1', 't1', 't2', 't2'];
+  const recs = trace.map((t, i) => ({ seq: i + 1, type: 'fired', transition: t, marking_after: null }));
+  let s = reduceRun(initialRunState(incidenceOf(doc)), { type: 'snapshot', marking: { p: 2 }, enabled: [], running: [], last_seq: 0, state: 'running' });
+  s = feed(s, [recs[3], recs[0], recs[5], recs[1], recs[2], recs[4], recs[2]]);
+  const expected = replayTrace(doc, trace).markings.at(-1);
+  for (const p of ['p', 'q', 'c']) assert.equal(s.marking[p] ?? 0, expected[p], p);
+  // An operator token into c, then t3: marking follows.
+  s = feed(s, [{ seq: 8, type: 'fired', transition: 't3', marking_after: null }, { seq: 7, type: 'token_changed', place: 'c', delta: 1, who: 'api', why: 'go' }]);
+  assert.equal(s.marking.c, 0);
+  assert.equal(s.marking.p, expected.p + 1);
+});

@@ -134,6 +134,10 @@ export class ApiClient {
     return this.request('POST', `/api/runs/${encodeURIComponent(runId)}/breakpoints`, { json: { element, enabled } });
   }
 
+  learning(netId) {
+    return this.request('GET', `/api/nets/${encodeURIComponent(netId)}/learning`);
+  }
+
   getRun(runId) {
     return this.request('GET', `/api/runs/${encodeURIComponent(runId)}`);
   }

@@ -44,9 +44,11 @@ export class RunSocket {
       }
       this.onMessage(msg);
     };
-    ws.onclose = () => {
+    ws.onclose = (ev) => {
       if (this.ws !== ws) return;
       this.ws = null;
+      // 4404: no such run; 1008: the request was refused. Retrying cannot help.
+      if (ev.code === 4404 || ev.code === 1008) this.closed = true;
       if (this.closed) {
         this.onStatus('closed');
         return;

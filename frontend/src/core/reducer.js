@@ -1,16 +1,39 @@
 // The monitor's message reducer: websocket messages in, the run view state
 // out. The server owns the firing rule; the browser shows what it says: the
-// marking comes from the snapshot and from the records (`marking_after` of a
-// firing, `delta` of an operator token change, `marking` of run_started /
-// run_finished). Records carry a strictly increasing `seq`
+// marking comes from the snapshot and the `state` messages, and in between
+// from the records: `marking_after` of a firing when the server sends it,
+// else the state equation m' = m - Pre(., t) + Post(., t) (Murata 1989,
+// eq. 6) applied to the transition the server reports fired (no enabling
+// decision is taken here), `delta` of an operator token change, `marking`
+// of run_started / run_finished. Records carry a strictly increasing `seq`
 // (backend/executor/records.py): a duplicate (seq already seen) is dropped,
 // an early one (a gap before it) is held back until the gap is filled, so
 // the log and the marking never double or skip a record. DOM-free and pure.
 
 export const LOG_LIMIT = 5000;
 
-export function initialRunState() {
+/** {t: {pre: {p: w}, post: {p: w}}} of a net document, for applying reported firings. */
+export function incidenceOf(doc) {
+  const inc = {};
+  for (const t of doc.net.transitions) inc[t.id] = { pre: {}, post: {} };
+  for (const a of doc.net.arcs) {
+    if (a.kind !== 'normal') continue;
+    if (inc[a.target]) inc[a.target].pre[a.source] = (inc[a.target].pre[a.source] ?? 0) + a.weight;
+    if (inc[a.source]) inc[a.source].post[a.target] = (inc[a.source].post[a.target] ?? 0) + a.weight;
+  }
+  return inc;
+}
+
+function fireReported(marking, inc) {
+  const m = { ...marking };
+  for (const [p, w] of Object.entries(inc.pre)) m[p] = (m[p] ?? 0) - w;
+  for (const [p, w] of Object.entries(inc.post)) m[p] = (m[p] ?? 0) + w;
+  return m;
+}
+
+export function initialRunState(incidence = null) {
   return {
+    incidence,
     runState: null,
     marking: {},
     enabled: [],
@@ -23,6 +46,7 @@ export function initialRunState() {
     breakpoints: [],
     learned: {},
     snapshotSeq: null,
+    error: null,
   };
 }
 
@@ -52,6 +76,7 @@ function applyRecord(state, record) {
       break;
     case 'fired':
       if (record.marking_after) marking = { ...record.marking_after };
+      else if (state.incidence?.[record.transition]) marking = fireReported(marking, state.incidence[record.transition]);
       fired.push(record.transition);
       if (record.consumed?.length) running = running.filter((r) => !record.consumed.includes(r.request_id));
       break;
@@ -98,6 +123,32 @@ function drain(state) {
   return { ...s, gap: Object.keys(s.pending).length > 0 };
 }
 
+/** Breakpoints come as {transitions: [...], places: [...]} from the service; the view keeps one list of ids. */
+export function flatBreakpoints(b) {
+  if (!b) return null;
+  if (Array.isArray(b)) return [...b];
+  return [...(b.transitions ?? []), ...(b.places ?? [])];
+}
+
+/**
+ * A coalescable `state` message (backend/api/messages.py StateMsg): the run's
+ * state, marking, enabled transitions and running actions as of its
+ * last_seq. It is applied whole only when it describes exactly the records
+ * already applied; an older one is stale, a newer one waits for its records.
+ */
+function applyState(state, msg) {
+  const seq = msg.last_seq ?? -1;
+  if (seq < state.lastSeq) return state;
+  if (seq > state.lastSeq) return msg.state ? { ...state, runState: msg.state } : state;
+  return {
+    ...state,
+    runState: msg.state ?? state.runState,
+    marking: msg.marking ? { ...msg.marking } : state.marking,
+    enabled: Array.isArray(msg.enabled) ? [...msg.enabled] : state.enabled,
+    running: Array.isArray(msg.running) ? msg.running.map((r) => ({ status: 'running', ...r })) : state.running,
+  };
+}
+
 function applySnapshot(state, msg) {
   const seq = msg.last_seq ?? -1;
   // An older snapshot than what we already show (a stale reconnect) changes nothing.
@@ -110,7 +161,7 @@ function applySnapshot(state, msg) {
     enabled: [...(msg.enabled ?? [])],
     running: (msg.running ?? []).map((r) => ({ status: 'running', ...r })),
     runState: msg.state ?? state.runState,
-    breakpoints: msg.breakpoints ? [...msg.breakpoints] : state.breakpoints,
+    breakpoints: flatBreakpoints(msg.breakpoints) ?? state.breakpoints,
     learned: msg.learned ? { ...msg.learned } : state.learned,
     lastSeq: seq,
     snapshotSeq: seq,
@@ -127,9 +178,10 @@ function backfill(state, record) {
 }
 
 /**
- * The reducer. Messages: {type: 'snapshot', ...}, {type: 'record', record},
- * {type: 'records', records} (a REST catch-up page), {type: 'heartbeat'},
- * {type: 'status', ...} (a state change the server pushes without a record),
+ * The reducer. Messages of the service (docs/ws-messages.schema.json):
+ * snapshot, record, state, heartbeat, error; and of the view itself:
+ * {type: 'records', records} (a REST catch-up page), {type: 'status', ...}
+ * (a change made through REST, e.g. a breakpoint),
  * {type: 'consumed_fired'} (the view has animated the firings).
  */
 export function reduceRun(state, msg) {
@@ -140,15 +192,19 @@ export function reduceRun(state, msg) {
       return reduceRecord(state, msg.record);
     case 'records':
       return msg.records.reduce(reduceRecord, state);
+    case 'state':
+      return applyState(state, msg);
     case 'status': {
+      // A view-local change (e.g. a breakpoint just set through REST).
       const s = { ...state };
       if (msg.state) s.runState = msg.state;
-      if (Array.isArray(msg.enabled)) s.enabled = [...msg.enabled];
-      if (msg.breakpoints) s.breakpoints = [...msg.breakpoints];
+      if (msg.breakpoints) s.breakpoints = flatBreakpoints(msg.breakpoints);
       return s;
     }
     case 'consumed_fired':
       return state.fired.length ? { ...state, fired: [] } : state;
+    case 'error':
+      return { ...state, error: { code: msg.code, message: msg.message } };
     default:
       return state;
   }

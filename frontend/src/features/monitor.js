@@ -8,11 +8,12 @@
 
 import { wsUrl, RunSocket } from '../api/socket.js';
 import { findPlace } from '../core/model.js';
-import { describeRecord, initialRunState, reduceRun } from '../core/reducer.js';
+import { describeRecord, incidenceOf, initialRunState, reduceRun } from '../core/reducer.js';
 import { h, modal } from '../editor/dom.js';
 
 const LOG_DOM_LIMIT = 400;
 const GAP_RESYNC_MS = 1000;
+const LEARNING_REFRESH_MS = 1000;
 
 export class Monitor {
   constructor(app, root) {
@@ -26,14 +27,19 @@ export class Monitor {
     this.renderedCount = 0;
     this.status = 'idle';
     this.gapSince = null;
-    this.clock = { t: null, at: 0 };
+    this.serverOffset = 0; // server wall clock - browser wall clock, from heartbeats (s)
+    this.seenAt = new Map(); // request id -> browser time it was first seen (s)
+    this.learned = null;
+    this.learnedAt = 0;
     this.log = app.$('record-log');
     this.conn = app.$('connection-status');
     this.runState = h('span', { testid: 'run-state' }, 'no run');
+    this.backend = h('select', { testid: 'run-backend', title: 'where primitive actions run' }, h('option', { value: 'servers' }, 'task servers'), h('option', { value: 'simulated' }, 'simulated'));
     this.runningList = h('ul', { class: 'running', testid: 'running-actions' });
     this.learnedBox = h('div', { class: 'learned', testid: 'learned-probabilities' });
     this.viser = h('div', { class: 'viser', testid: 'viser' });
-    root.append(h('div', { class: 'run-line' }, 'Run: ', this.runState), h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
+    this.timeScale = h('input', { testid: 'run-time-scale', type: 'number', min: 0, step: 'any', value: '1', title: 'simulated durations = mean duration x this', style: 'width: 5em' });
+    root.append(h('div', { class: 'run-line' }, 'Actions on ', this.backend, ' time scale ', this.timeScale), h('div', { class: 'run-line' }, 'Run: ', this.runState), h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
     const on = (id, fn) => app.$(id).addEventListener('click', () => Promise.resolve(fn()).catch((e) => app.notify(e)));
     on('btn-run', () => this.startRun());
     on('btn-step', () => this.control('step'));
@@ -71,7 +77,9 @@ export class Monitor {
   async startRun() {
     const app = this.app;
     if (!(await app.ensureSaved())) return;
-    const run = await app.api.createRun(app.netId);
+    const options = { backend: this.backend.value };
+    if (options.backend === 'simulated') options.time_scale = Number(this.timeScale.value) || 0;
+    const run = await app.api.createRun(app.netId, options);
     await this.attach(run.id);
     await this.control('start');
   }
@@ -81,18 +89,24 @@ export class Monitor {
     const app = this.app;
     this.detachSocket();
     this.runId = runId;
-    this.state = initialRunState();
     this.renderedLast = -1;
     this.renderedCount = 0;
     this.log.textContent = '';
+    this.seenAt.clear();
+    this.learned = null;
     app.mode = 'monitor';
     app.setTool('select');
+    this.state = initialRunState(incidenceOf(app.doc));
     try {
       const run = await app.api.getRun(runId);
-      if (run.net_id && run.net_id !== app.netId) await app.openNet(run.net_id);
-      app.mode = 'monitor';
+      if (run.net_id && run.net_id !== app.netId) {
+        await app.openNet(run.net_id);
+        app.mode = 'monitor';
+        this.state = initialRunState(incidenceOf(app.doc));
+      }
       this.onMessage({ type: 'snapshot', marking: run.marking, enabled: run.enabled, running: run.running, last_seq: run.last_seq ?? -1, state: run.state, breakpoints: run.breakpoints });
       this.showViser(run.viser_url ?? null);
+      this.refreshLearning(true);
     } catch (err) {
       app.notify(err);
     }
@@ -138,9 +152,18 @@ export class Monitor {
   }
 
   onMessage(msg) {
-    if (msg.type === 'heartbeat') return;
-    if (msg.type === 'record' && typeof msg.record?.t === 'number') this.clock = { t: msg.record.t, at: performance.now() };
+    if (msg.type === 'heartbeat') {
+      if (typeof msg.t === 'number') this.serverOffset = msg.t - Date.now() / 1000;
+      return;
+    }
+    if (msg.type === 'error') {
+      this.app.notify(`run ${this.runId}: ${msg.message}`);
+      this.detachSocket();
+      this.setConnection('closed');
+    }
+    if (msg.type === 'record' && msg.record?.type === 'action_finished') this.refreshLearning();
     this.state = reduceRun(this.state, msg);
+    for (const r of this.state.running) if (!this.seenAt.has(r.request_id)) this.seenAt.set(r.request_id, Date.now() / 1000);
     if (this.state.gap) {
       this.gapSince ??= performance.now();
       if (performance.now() - this.gapSince > GAP_RESYNC_MS) this.resync();
@@ -167,10 +190,30 @@ export class Monitor {
     });
   }
 
-  /** Seconds since an action started, in the run's clock (record times), advanced locally between records. */
-  elapsed(startedAt) {
-    if (typeof startedAt !== 'number' || this.clock.t === null) return null;
-    return Math.max(0, this.clock.t + (performance.now() - this.clock.at) / 1000 - startedAt);
+  /** Seconds a primitive action has been running: from its task server's start time (server wall clock) when known, else since the browser first saw it. */
+  elapsed(action) {
+    const now = Date.now() / 1000;
+    if (typeof action.started_at === 'number' && action.started_at > 1e9) return Math.max(0, now + this.serverOffset - action.started_at);
+    const seen = this.seenAt.get(action.request_id);
+    return seen === undefined ? null : Math.max(0, now - seen);
+  }
+
+  /** The learned estimates and selection probabilities of the net's primitive tasks (eqs. 8-10), at most once a second. */
+  async refreshLearning(force = false) {
+    const app = this.app;
+    if (!app.server || app.netId === null) return;
+    const now = performance.now();
+    if (!force && now - this.learnedAt < LEARNING_REFRESH_MS) {
+      if (!this.learnTimer) this.learnTimer = setTimeout(() => { this.learnTimer = null; this.refreshLearning(true); }, LEARNING_REFRESH_MS);
+      return;
+    }
+    this.learnedAt = now;
+    try {
+      this.learned = await app.api.learning(app.netId);
+      this.scheduleRender();
+    } catch {
+      this.learned = null; // a net without primitive tasks, or an older service
+    }
   }
 
   render() {
@@ -188,7 +231,7 @@ export class Monitor {
     }
     const badges = {};
     for (const x of s.running) {
-      const e = this.elapsed(x.started_at);
+      const e = this.elapsed(x);
       badges[x.place] = `${x.action}${x.server ? ` @ ${x.server}` : ''}${e !== null ? ` ${e.toFixed(1)} s` : ''}${x.status !== 'running' ? ` (${x.status})` : ''}`;
     }
     r.setBadges(badges);
@@ -196,7 +239,15 @@ export class Monitor {
     this.runState.dataset.state = s.runState ?? '';
     this.runningList.replaceChildren(...s.running.map((x) => h('li', { 'data-request': x.request_id }, `${x.place}: ${badges[x.place]}`)));
     this.learnedBox.replaceChildren(
-      ...Object.entries(s.learned).map(([p, probs]) => h('div', {}, `${p}: `, Object.entries(probs).map(([a, q]) => `${a} ${Number(q).toFixed(3)}`).join(', '))),
+      ...Object.entries(this.learned?.tasks ?? {}).map(([p, t]) =>
+        h(
+          'div',
+          { 'data-task': p },
+          h('strong', {}, p),
+          ` (${t.steps} steps, best ${t.best ?? '?'}): `,
+          (t.actions ?? []).map((a) => `${a.name} p=${Number(a.probability).toFixed(3)} R̂=${Number(a.estimate).toFixed(3)}`).join('; '),
+        ),
+      ),
     );
     this.renderLog();
     this.updateButtons();
@@ -301,7 +352,8 @@ export class Monitor {
   }
 
   learnedFor(place) {
-    return this.state.learned[place] ?? null;
+    const t = this.learned?.tasks?.[place];
+    return t ? Object.fromEntries(t.actions.map((a) => [a.name, a.probability])) : null;
   }
 
   showViser(url) {

@@ -1,0 +1,177 @@
+"""The monitor in a real browser against the real service: live token flow,
+operator tokens with a reason, step mode, pause/resume/stop, late attach,
+and reconnection after the service restarts with no lost or doubled records."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.e2e.conftest import ARTIFACTS, Service, node, open_editor
+
+SIM = {"backend": "simulated", "time_scale": 0.0}
+
+
+def post_net(service, name, places, transitions, arcs, step_place=None):
+    doc = {
+        "format": "rtm-net",
+        "version": 1,
+        "name": name,
+        "net": {
+            "places": [{"id": p, "initial_tokens": m, "role": r} for p, m, r in places],
+            "transitions": [{"id": t} for t in transitions],
+            "arcs": [{"source": s, "target": t} for s, t in arcs],
+        },
+        "interpretation": {"step_place": step_place},
+        "layout": {
+            "nodes": {
+                n: {"x": 80 + 120 * i, "y": 160 + 80 * (i % 2)}
+                for i, n in enumerate([p for p, _, _ in places] + list(transitions))
+            }
+        },
+    }
+    return service.api("POST", "/api/nets", doc)["id"]
+
+
+def log_seqs(page):
+    return sorted(
+        int(s)
+        for s in page.locator('[data-testid="record-log"] li').evaluate_all(
+            "(els) => els.map((e) => e.dataset.seq)"
+        )
+    )
+
+
+def wait_tokens(page, place, n):
+    page.wait_for_selector(f'[data-testid="canvas"] [data-id="{place}"][data-tokens="{n}"]')
+
+
+def test_run_the_puma_net_from_the_editor(page, service):
+    open_editor(page, service, "#net=puma_pick_and_place")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
+    page.get_by_test_id("run-backend").select_option("simulated")
+    page.get_by_test_id("run-time-scale").fill("0.05")
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    page.wait_for_selector('[data-testid="record-log"] li[data-type="dispatched"]')
+    page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=60_000)
+    run_id = page.evaluate("window.rtm.monitor.runId")
+    run = service.api("GET", f"/api/runs/{run_id}")
+    # The canvas shows the server's final marking, and the log every record once, in order.
+    for p in service.api("GET", "/api/nets/puma_pick_and_place")["document"]["net"]["places"]:
+        assert node(page, p["id"]).get_attribute("data-tokens") == str(
+            run["marking"].get(p["id"], 0)
+        ), p["id"]
+    records = service.api("GET", f"/api/runs/{run_id}/records?after=0&limit=10000")
+    assert log_seqs(page) == [r["seq"] for r in records]
+    assert page.locator('[data-testid="learned-probabilities"] [data-task="locate"]').count() == 1
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "monitor.png"))
+
+
+def test_late_attach_and_an_operator_token_into_a_control_place(page, service):
+    net = post_net(
+        service,
+        "operator",
+        [("c", 0, "control"), ("p", 0, "resource")],
+        ["t"],
+        [("c", "t"), ("t", "p")],
+    )
+    run = service.api("POST", "/api/runs", {"net_id": net, **SIM, "finish_on_dead": False})
+    service.api("POST", f"/api/runs/{run['id']}/start")
+    service.api(
+        "POST",
+        f"/api/runs/{run['id']}/tokens",
+        {"place": "c", "delta": 1, "reason": "before attach"},
+    )
+    # Opening the monitor on a running run shows its current state at once.
+    open_editor(page, service, f"#net={net}&run={run['id']}")
+    wait_tokens(page, "p", 1)
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    node(page, "c").click()
+    page.get_by_test_id("token-reason").fill("e2e operator")
+    page.get_by_test_id("btn-token-insert").click()
+    wait_tokens(page, "p", 2)
+    line = page.locator('[data-testid="record-log"] li[data-type="token_changed"]').first
+    assert "e2e operator" in line.inner_text()
+    assert service.api("GET", f"/api/runs/{run['id']}")["marking"].get("p") == 2
+    # Removing from an empty place is refused by the server, and said so.
+    page.console_watch.allow("409")
+    node(page, "c").click()
+    page.get_by_test_id("token-reason").fill("nothing to remove")
+    page.get_by_test_id("btn-token-remove").click()
+    page.get_by_test_id("msg-error").first.wait_for()
+
+
+def chain_with_step_place(service):
+    return post_net(
+        service,
+        "stepper",
+        [("s", 0, "control"), ("p1", 1, "resource"), ("p2", 0, "resource"), ("p3", 0, "resource")],
+        ["t1", "t2"],
+        [("s", "t1"), ("s", "t2"), ("p1", "t1"), ("t1", "p2"), ("p2", "t2"), ("t2", "p3")],
+        step_place="s",
+    )
+
+
+def test_step_mode_pause_resume_and_stop(page, service):
+    net = chain_with_step_place(service)
+    open_editor(page, service, f"#net={net}")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="p3"]')
+    page.get_by_test_id("run-backend").select_option("simulated")
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    page.wait_for_selector('[data-testid="run-state"][data-state="running"]')
+    assert node(page, "p1").get_attribute("data-tokens") == "1"
+    page.get_by_test_id("btn-step").click()
+    wait_tokens(page, "p2", 1)
+    assert node(page, "p1").get_attribute("data-tokens") == "0"
+    page.get_by_test_id("btn-step").click()
+    wait_tokens(page, "p3", 1)
+    page.get_by_test_id("btn-pause").click()
+    page.wait_for_selector('[data-testid="run-state"][data-state="paused"]')
+    page.get_by_test_id("btn-resume").click()
+    page.wait_for_selector('[data-testid="run-state"][data-state="running"]')
+    page.get_by_test_id("btn-stop").click()
+    page.wait_for_selector('[data-testid="run-state"][data-state="stopped"]')
+    kinds = page.locator('[data-testid="record-log"] li').evaluate_all(
+        "(els) => els.map((e) => e.dataset.type)"
+    )
+    for k in ("token_changed", "fired", "paused", "resumed", "stopped"):
+        assert k in kinds, k
+    assert kinds.count("fired") == 2
+
+
+@pytest.fixture
+def own_service(tmp_path):
+    svc = Service(tmp_path / "data")
+    svc.start()
+    yield svc
+    svc.stop()
+
+
+def test_reconnect_after_the_service_restarts(page, own_service):
+    page.console_watch.allow("WebSocket")  # the socket fails while the service is down
+    page.console_watch.allow("ERR_CONNECTION_REFUSED")
+    service = own_service
+    net = chain_with_step_place(service)
+    open_editor(page, service, f"#net={net}")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="p3"]')
+    page.get_by_test_id("run-backend").select_option("simulated")
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    page.get_by_test_id("btn-step").click()
+    wait_tokens(page, "p2", 1)
+    run_id = page.evaluate("window.rtm.monitor.runId")
+    service.stop()
+    page.wait_for_selector('[data-testid="connection-status"][data-state="connecting"]')
+    service.start()
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]', timeout=30_000)
+    # The run goes on after the restart (resume restarts an interrupted run) and steps again.
+    service.api("POST", f"/api/runs/{run_id}/resume")
+    page.wait_for_selector('[data-testid="run-state"][data-state="running"]')
+    page.get_by_test_id("btn-step").click()
+    wait_tokens(page, "p3", 1)
+    records = service.api("GET", f"/api/runs/{run_id}/records?after=0&limit=10000")
+    page.wait_for_function(f"window.rtm.monitor.state.lastSeq >= {records[-1]['seq']}")
+    assert log_seqs(page) == [r["seq"] for r in records]  # none lost, none doubled
+    assert page.evaluate("window.rtm.monitor.socket.reconnects") >= 1
