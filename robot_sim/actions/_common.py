@@ -1,0 +1,164 @@
+"""Plumbing shared by the primitive actions: reporting, cancellation, motions.
+
+Status words and exit codes follow the task server's ``exit_codes``
+(0 success, 1 failure, 2 error; docs/taskserver-protocol.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import signal
+import sys
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from robot_sim.rsi import Rsi, RsiError
+
+EXIT_CODES = {"success": 0, "failure": 1, "error": 2}
+EXIT_CANCELLED = 143  # 128 + SIGTERM
+
+
+class Cancelled(Exception):
+    """Raised in the main thread by SIGTERM/SIGINT."""
+
+
+class Report:
+    """JSON lines on stdout for the task server's Wait Execution."""
+
+    def __init__(self) -> None:
+        self.events: list[str] = []
+
+    @staticmethod
+    def _say(obj: dict[str, Any]) -> None:
+        sys.stdout.write(json.dumps(obj) + "\n")
+        sys.stdout.flush()
+
+    def event(self, name: str) -> None:
+        """Report an event of the net's interpretation."""
+        self.events.append(name)
+        self._say({"event": name})
+
+    def progress(self, fraction: float, message: str) -> None:
+        """Report progress (0..1) with a message."""
+        self._say({"progress": round(float(fraction), 3), "message": message})
+
+    def finish(self, status: str, cost: float | None, message: str | None = None) -> int:
+        """Report the end; the message (why, for failure and error) goes to stderr."""
+        line: dict[str, Any] = {"status": status}
+        if cost is not None:
+            line["cost"] = round(max(float(cost), 0.0), 6)
+        if message:
+            print(message, file=sys.stderr, flush=True)
+        self._say(line)
+        return EXIT_CODES[status]
+
+
+def parser(name: str, doc: str) -> argparse.ArgumentParser:
+    """Argument parser with the options every action takes."""
+    ap = argparse.ArgumentParser(prog=f"python -m robot_sim.actions.{name}", description=doc)
+    ap.add_argument("--socket", default=None, help="driver socket (default $RTM_PUMA_SOCKET)")
+    ap.add_argument(
+        "--timeout-s",
+        type=float,
+        default=None,
+        help="simulated seconds a motion may take beyond its duration (default 3)",
+    )
+    return ap
+
+
+def _raise_cancelled(signum: int, frame: Any) -> None:
+    raise Cancelled(signal.Signals(signum).name)
+
+
+Body = Callable[[Rsi, Report, argparse.Namespace], tuple[str, float | None, str | None]]
+
+
+def run(name: str, args: argparse.Namespace, body: Body) -> int:
+    """Connect, label the scene, run ``body`` and report its outcome.
+
+    ``body`` returns (status, cost, message). A cancel (SIGTERM) aborts the
+    motion through a fresh RSI connection, so the robot stops even while a
+    call of this process is blocked waiting on the driver.
+    """
+    report = Report()
+    signal.signal(signal.SIGTERM, _raise_cancelled)
+    signal.signal(signal.SIGINT, _raise_cancelled)
+    rsi: Rsi | None = None
+    try:
+        rsi = Rsi(args.socket)
+        rsi.set_label(getattr(args, "label", None) or name)
+        status, cost, message = body(rsi, report, args)
+    except Cancelled:
+        if rsi is not None:
+            with contextlib.suppress(RsiError):
+                Rsi(rsi.socket_path).abort()
+                Rsi(rsi.socket_path).set_label(f"{name}: cancelled")
+        print(f"{name}: cancelled, robot stopped", file=sys.stderr, flush=True)
+        return EXIT_CANCELLED
+    except RsiError as err:
+        return report.finish("error", None, f"{name}: {err}")
+    with contextlib.suppress(RsiError, Cancelled):
+        rsi.set_label(f"{name}: {status}")
+    return report.finish(status, cost, message)
+
+
+class MotionFailed(Exception):
+    """A motion ended in error (fault, timeout, unreachable): the message says why."""
+
+
+def move(
+    rsi: Rsi, kind: str, target: Any, duration_s: float, timeout_s: float | None
+) -> dict[str, Any]:
+    """Queue one motion and wait for it (simulated time).
+
+    Args:
+        rsi: The RSI.
+        kind: "pose" (joint move to the IK of a TCP pose), "line" (Cartesian
+            line) or "joints".
+        target: 4 x 4 TCP pose, or joint vector for "joints".
+        duration_s: Motion time.
+        timeout_s: Extra simulated time allowed to finish and settle (default 3 s).
+
+    Returns:
+        The driver's wait result (``tcp_error_m``, ``q_error_rad``, ...).
+
+    Raises:
+        MotionFailed: Unreachable or out-of-limit goal, fault, timeout.
+    """
+    try:
+        if kind == "pose":
+            rsi.move_pose(target, duration_s)
+        elif kind == "line":
+            rsi.move_line(target, duration_s)
+        else:
+            rsi.move_joints(target, duration_s)
+    except RsiError as err:
+        if err.element.startswith("puma driver"):
+            raise
+        raise MotionFailed(f"limit: {err}") from None
+    extra = 3.0 if timeout_s is None else timeout_s
+    res = rsi.wait(timeout_s=duration_s + extra)
+    if res.get("timeout"):
+        rsi.abort()
+        raise MotionFailed(f"timeout: motion not finished {extra:g} s after its {duration_s:g} s")
+    if res["state"] == "fault":
+        raise MotionFailed(f"fault: {res['fault']}")
+    if res["state"] == "aborted":
+        raise MotionFailed("aborted by another RSI client")
+    return res
+
+
+def lifted(T: Any, dz_m: float) -> np.ndarray:
+    """The pose translated by dz along world z."""
+    out = np.array(T, dtype=float)
+    out[2, 3] += dz_m
+    return out
+
+
+def elapsed(rsi: Rsi, t0_s: float) -> float:
+    """Simulated seconds since t0 (the measured cost of a motion action)."""
+    return float(rsi.state()["t_s"]) - t0_s

@@ -1,0 +1,58 @@
+"""approach: move the gripper above the located object and descend onto it.
+
+A joint move to ``--height-m`` above the estimate from ``locate_object``,
+then a Cartesian line down to the grasp pose. Ends with ``at_object``:
+success when the TCP settles within ``--tolerance-m`` of the grasp pose,
+failure (still ``at_object``) when farther. Error with ``fault``: nothing
+located, goal out of reach, a joint fault (stall, limit) or a timeout.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from robot_sim.actions import _common
+
+
+def _body(rsi, report, args):
+    st = rsi.state()
+    t0 = st["t_s"]
+    if st["located"] is None:
+        report.event("fault")
+        return "error", 0.0, "approach: no located object (run locate_object first)"
+    T_grasp = np.array(st["located"]["T_world_tcp"])
+    try:
+        report.progress(0.0, "moving above the object")
+        _common.move(
+            rsi, "pose", _common.lifted(T_grasp, args.height_m), args.duration_s, args.timeout_s
+        )
+        report.progress(0.6, "descending")
+        res = _common.move(rsi, "line", T_grasp, args.descend_s, args.timeout_s)
+    except _common.MotionFailed as err:
+        report.event("fault")
+        return "error", _common.elapsed(rsi, t0), f"approach: {err}"
+    report.event("at_object")
+    cost = _common.elapsed(rsi, t0)
+    if res["tcp_error_m"] > args.tolerance_m:
+        return (
+            "failure",
+            cost,
+            f"approach: TCP {res['tcp_error_m'] * 1000:.1f} mm from the grasp pose",
+        )
+    return "success", cost, None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    ap = _common.parser("approach", __doc__.splitlines()[0])
+    ap.add_argument("--height-m", type=float, default=0.08, help="approach height above the object")
+    ap.add_argument("--duration-s", type=float, default=1.2)
+    ap.add_argument("--descend-s", type=float, default=0.6)
+    ap.add_argument("--tolerance-m", type=float, default=0.01)
+    return _common.run("approach", ap.parse_args(argv), _body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
