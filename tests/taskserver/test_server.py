@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import subprocess
-import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -311,16 +309,12 @@ def test_cancel_kills_the_action_and_suspend_resume(arm, tools, tmp_path):
     tools.wait_until(lambda: not tools.pid_alive(hung), 10, "the cancelled action to die")
 
 
-def test_bad_task_description_is_refused_with_exit_2(tools, tmp_path):
+def test_bad_task_description_is_refused_with_exit_2(tools, tmp_path, capsys):
+    from backend.cli import main
+
     cfg = tools.write_config(
         tmp_path / "bad.toml", "arm", [{"name": "x", "argv": ["run", "{nope}"]}]
     )
-    out = subprocess.run(
-        [sys.executable, "-m", "backend.cli", "task-server", "--config", str(cfg), "--port", "0"],
-        cwd=tools.REPO,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert out.returncode == 2
-    assert "bad.toml: action[x]: argv uses {nope}, which is not a declared parameter" in out.stderr
+    assert main(["task-server", "--config", str(cfg), "--port", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml: action[x]: argv uses {nope}, which is not a declared parameter" in err
