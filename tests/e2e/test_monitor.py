@@ -149,6 +149,7 @@ def own_service(tmp_path):
     svc.stop()
 
 
+@pytest.mark.slow
 def test_reconnect_after_the_service_restarts(page, own_service):
     page.console_watch.allow("WebSocket")  # the socket fails while the service is down
     page.console_watch.allow("ERR_CONNECTION_REFUSED")
