@@ -189,7 +189,13 @@ class TaskServerClient:
             except M.ProtocolError as err:
                 print(f"task server {self.name}: bad message: {err}", file=sys.stderr)
                 continue
-            self._dispatch(msg)
+            try:
+                self._dispatch(msg)
+            except Exception as err:  # a listener bug must not end supervision silently
+                print(
+                    f"task server {self.name}: listener failed on {msg.type}: {err!r}",  # type: ignore[attr-defined]
+                    file=sys.stderr,
+                )
 
     def _dispatch(self, msg: BaseModel) -> None:
         lst = self._listener
