@@ -52,11 +52,15 @@ class Hub:
     """Subscribers per run; registered with the run manager as a listener."""
 
     def __init__(
-        self, services: Services, max_queue: int = 5000, heartbeat_s: float = 5.0, page: int = 500
+        self,
+        services: Services,
+        max_queue: int = 5000,
+        heartbeat_s: float | None = None,
+        page: int = 500,
     ) -> None:
         self.services = services
         self.max_queue = max_queue
-        self.heartbeat_s = heartbeat_s
+        self.heartbeat_s = heartbeat_s or services.settings.ws_heartbeat_s
         self.page = page
         self.subscribers: dict[str, set[Subscriber]] = {}
         services.runs.add_listener(self.publish)

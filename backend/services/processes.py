@@ -321,7 +321,9 @@ class Supervisor:
 
     def start(self) -> None:
         """Start every process in file order; blocks until each is ready,
-        failed or timed out (a failure is reported, never fatal).
+        failed or timed out (a failure is reported, never fatal). Processes
+        start concurrently, except that one waits for the readiness of the
+        processes named in its ``after``.
 
         Call it from the thread that lives as long as the service (the main
         thread): the kernel's parent-death signal follows the creating
@@ -330,6 +332,7 @@ class Supervisor:
         """
         self.data.mkdir(parents=True, exist_ok=True)
         self.kill_stale()
+        launched: list[Child] = []
         for spec in self.config.processes:
             child = self.children[spec.name]
             if self._stopping:
@@ -345,15 +348,20 @@ class Supervisor:
                 child.state, child.message = "skipped", f"not started: {missing[0]} is missing"
                 log.warning("%s: %s", spec.name, child.message)
                 continue
+            for dep in spec.after:
+                self._await_ready(self.children[dep])
             down = [d for d in spec.after if self.children[d].state != "running"]
             if down:
                 child.state = "skipped"
                 child.message = f"not started: {down[0]} is not running"
                 log.warning("%s: %s", spec.name, child.message)
                 continue
-            self._start_one(child)
+            if self._launch(child):
+                launched.append(child)
+        for child in launched:
+            self._await_ready(child)
 
-    def _start_one(self, child: Child) -> None:
+    def _launch(self, child: Child) -> bool:
         spec = child.spec
         child.port = free_port()
         child.token = secrets.token_urlsafe(24)
@@ -382,16 +390,26 @@ class Supervisor:
         except OSError as err:
             child.state, child.message = "failed", f"cannot start: {err}"
             log.error("%s: %s", spec.name, child.message)
-            return
+            return False
         child.proc, child.pid = proc, proc.pid
         child.state, child.started_at = "starting", time.time()
         self._write_pidfile()
         threading.Thread(target=self._read, args=(child,), daemon=True).start()
-        ok = child.ready.wait(spec.ready_timeout_s) if spec.ready else True
+        return True
+
+    def _await_ready(self, child: Child) -> None:
+        spec = child.spec
+        if child.state != "starting" or child.proc is None:
+            return
+        if spec.ready:
+            left = spec.ready_timeout_s - (time.time() - (child.started_at or time.time()))
+            ok = child.ready.wait(max(0.0, left))
+        else:
+            ok = True
         if child.state == "starting":
             if ok:
                 child.state, child.message = "running", "ready"
-                log.info("%s ready (pid %d)", spec.name, proc.pid)
+                log.info("%s ready (pid %d)", spec.name, child.proc.pid)
             else:
                 child.state = "failed"
                 child.message = f"no readiness line {spec.ready!r} in {spec.ready_timeout_s:g} s"

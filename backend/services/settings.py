@@ -31,6 +31,7 @@ class Settings:
     start_task_servers: bool = True
     viser_port: int = 8080
     start_robot: bool = True
+    ws_heartbeat_s: float = 5.0
 
     @property
     def loopback(self) -> bool:
@@ -48,6 +49,11 @@ def _coerce(name: str, value: Any, default: Any) -> Any:
             return None if value in (None, "") else Path(value)
         if name in ("port", "max_body_bytes", "viser_port"):
             return int(value)
+        if name == "ws_heartbeat_s":
+            v = float(value)
+            if not 0.01 <= v <= 3600:
+                raise ValueError
+            return v
         if name in ("start_task_servers", "start_robot"):
             if isinstance(value, str):
                 return value.strip().lower() in ("1", "true", "yes", "on")

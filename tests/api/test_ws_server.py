@@ -1,0 +1,232 @@
+"""The run websocket against a real ``rtm serve`` process (uvicorn) that
+starts the exec example task servers itself: snapshot, every record in order
+exactly once, reconnect with the last sequence number, late joiners,
+heartbeats, and every message valid against backend.api.messages."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from websockets.asyncio.client import connect
+
+from backend.api.messages import parse_ws_message
+
+pytestmark = pytest.mark.anyio
+
+ROOT = Path(__file__).resolve().parents[2]
+EXEC = ROOT / "nets" / "examples" / "exec"
+
+LOCAL = """
+[[process]]
+name = "arm"
+kind = "task_server"
+argv = ["{python}", "-m", "backend.cli", "task-server", "--config", "{root}/nets/examples/exec/tasks_arm.toml", "--port", "{port}"]
+ready = "listening on"
+server = { url = "ws://127.0.0.1:{port}", token = "change-me-arm-token" }
+
+[[process]]
+name = "vision"
+kind = "task_server"
+argv = ["{python}", "-m", "backend.cli", "task-server", "--config", "{root}/nets/examples/exec/tasks_vision.toml", "--port", "{port}"]
+ready = "listening on"
+server = { url = "ws://127.0.0.1:{port}", token = "change-me-vision-token" }
+
+[actions]
+grasp_object = "arm"
+go_home = "arm"
+locate_blob = "vision"
+"""
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    """``python -m backend.cli serve`` in its own process group."""
+
+    def __init__(self, data: Path, local: Path, env: dict[str, str] | None = None) -> None:
+        self.data, self.local = data, local
+        self.env = {**os.environ, "RTM_WS_HEARTBEAT_S": "0.3", **(env or {})}
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.log = data.parent / f"serve-{self.port}.log"
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    def start(self, timeout: float = 90.0) -> Server:
+        cmd = [sys.executable, "-m", "backend.cli", "serve", "--port", str(self.port)]
+        cmd += ["--data", str(self.data), "--no-robot", "--local", str(self.local)]
+        with open(self.log, "ab") as out:
+            self.proc = subprocess.Popen(
+                cmd,
+                cwd=ROOT,
+                env=self.env,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                pytest.fail(f"rtm serve exited {self.proc.returncode}: {self.log.read_text()}")
+            try:
+                if httpx.get(self.url + "/api/health", timeout=1).status_code == 200:
+                    return self
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.2)
+        pytest.fail(f"rtm serve did not come up in {timeout} s: {self.log.read_text()}")
+
+    def stop(self) -> int | None:
+        if self.proc is None or self.proc.poll() is not None:
+            return None if self.proc is None else self.proc.returncode
+        self.proc.send_signal(signal.SIGTERM)
+        try:
+            return self.proc.wait(30)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            return self.proc.wait(10)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    tmp = tmp_path_factory.mktemp("ws")
+    local = tmp / "local.toml"
+    local.write_text(LOCAL, encoding="utf-8")
+    srv = Server(tmp / "data", local).start()
+    try:
+        yield srv
+    finally:
+        srv.stop()
+
+
+def looping_pick_place(cycles: int) -> dict[str, Any]:
+    """pick_place.json with the success branch back to the start: each cycle
+    runs locate_blob (vision) and grasp_object (arm) on the real task servers."""
+    doc = json.loads((EXEC / "pick_place.json").read_text(encoding="utf-8"))
+    for arc in doc["net"]["arcs"]:
+        if arc == {"source": "t_grasped", "target": "done"}:
+            arc["target"] = "ready"
+    doc["interpretation"].pop("goal_marking")
+    doc["name"] = f"pick and place, {cycles} cycles"
+    return doc
+
+
+def new_run(srv: Server, cycles: int) -> str:
+    with httpx.Client(base_url=srv.url, timeout=30) as c:
+        net = c.post("/api/nets", json=looping_pick_place(cycles)).json()
+        r = c.post("/api/runs", json={"net_id": net["id"], "max_firings": 3 * cycles})
+    assert r.status_code == 201, r.text
+    return r.json()["id"]
+
+
+async def read_until_finished(ws: Any, into: list[dict[str, Any]], kinds: list[str]) -> None:
+    async for frame in ws:
+        msg = parse_ws_message(frame)  # every frame is one of the declared messages
+        kinds.append(msg.type)  # type: ignore[attr-defined]
+        data = json.loads(frame)
+        if data["type"] == "record":
+            into.append(data["record"])
+            if data["record"]["type"] == "run_finished":
+                return
+
+
+async def test_snapshot_then_every_record_once_in_order(server: Server) -> None:
+    run_id = new_run(server, cycles=3)
+    ws_url = server.url.replace("http", "ws") + f"/ws/runs/{run_id}"
+    async with connect(ws_url) as a, connect(ws_url + "?after=0") as b:
+        snap = json.loads(await a.recv())
+        assert snap["type"] == "snapshot" and snap["state"] == "created"
+        assert snap["marking"] == {"ready": 1} and snap["enabled"] == ["t_start"]
+        assert snap["last_seq"] == 0 and snap["running"] == []
+        assert json.loads(await b.recv())["type"] == "snapshot"
+        async with httpx.AsyncClient(base_url=server.url, timeout=30) as c:
+            r = await c.post(f"/api/runs/{run_id}/start")
+            assert r.status_code == 200, r.text
+        got_a: list[dict[str, Any]] = []
+        got_b: list[dict[str, Any]] = []
+        kinds_a: list[str] = []
+        await asyncio.wait_for(
+            asyncio.gather(
+                read_until_finished(a, got_a, kinds_a), read_until_finished(b, got_b, [])
+            ),
+            60,
+        )
+    stored = httpx.get(f"{server.url}/api/runs/{run_id}/records").json()
+    assert got_a == got_b == stored
+    assert [r["seq"] for r in stored] == list(range(1, len(stored) + 1))
+    assert stored[-1]["reason"] == "limit"
+    dispatched = {r["server"] for r in stored if r["type"] == "dispatched"}
+    assert dispatched == {"arm", "vision"}  # the real task servers ran the actions
+    assert "state" in kinds_a
+
+
+async def test_reconnect_with_the_last_seq_gets_exactly_what_was_missed(server: Server) -> None:
+    run_id = new_run(server, cycles=3)
+    ws_url = server.url.replace("http", "ws") + f"/ws/runs/{run_id}"
+    first: list[dict[str, Any]] = []
+    async with connect(ws_url + "?after=0") as ws:
+        await ws.recv()  # snapshot
+        async with httpx.AsyncClient(base_url=server.url, timeout=30) as c:
+            await c.post(f"/api/runs/{run_id}/start")
+        while len(first) < 5:
+            data = json.loads(await asyncio.wait_for(ws.recv(), 30))
+            if data["type"] == "record":
+                first.append(data["record"])
+    # gone for a while: the run goes on without us
+    await asyncio.sleep(0.5)
+    rest: list[dict[str, Any]] = []
+    async with connect(ws_url + f"?after={first[-1]['seq']}") as ws:
+        snap = json.loads(await ws.recv())
+        assert snap["type"] == "snapshot" and snap["last_seq"] >= first[-1]["seq"]
+        await asyncio.wait_for(read_until_finished(ws, rest, []), 60)
+    stored = httpx.get(f"{server.url}/api/runs/{run_id}/records").json()
+    assert first + rest == stored  # no gap, no duplicate
+
+    # a late joiner after the end gets the whole stream from the store
+    late: list[dict[str, Any]] = []
+    async with connect(ws_url + "?after=0") as ws:
+        snap = json.loads(await ws.recv())
+        assert snap["state"] == "finished" and snap["last_seq"] == stored[-1]["seq"]
+        await asyncio.wait_for(read_until_finished(ws, late, []), 30)
+        # then only heartbeats (the server's interval is 0.3 s here)
+        beat = json.loads(await asyncio.wait_for(ws.recv(), 5))
+        assert beat["type"] == "heartbeat"
+    assert late == stored
+
+
+async def test_unknown_run_and_bad_after_are_refused(server: Server) -> None:
+    base = server.url.replace("http", "ws")
+    async with connect(base + "/ws/runs/nope") as ws:
+        msg = json.loads(await ws.recv())
+        assert msg["type"] == "error" and msg["code"] == "not_found"
+    async with connect(base + "/ws/runs/nope?after=x") as ws:
+        msg = json.loads(await ws.recv())
+        assert msg["type"] == "error" and "after" in msg["message"]
+
+
+def test_servers_are_started_and_healthy(server: Server) -> None:
+    deadline = time.monotonic() + 20
+    while True:
+        rows = httpx.get(server.url + "/api/servers").json()
+        if all(r["connected"] for r in rows) or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    assert {r["name"] for r in rows} == {"arm", "vision"}
+    for r in rows:
+        assert r["connected"] and r["last_heartbeat"] > time.time() - 5
+        assert r["process"]["state"] == "running" and r["url"].startswith("ws://127.0.0.1:")
