@@ -138,6 +138,13 @@ def scene_primitives(state: SceneState) -> list[Primitive]:
             ((x0 + x1) / 2, (y0 + y1) / 2, h - 0.02),
         )
     )
+    for i, (lx, ly) in enumerate(((x0, y0), (x0, y1), (x1, y0), (x1, y1))):
+        leg = (lx + (0.03 if lx == x0 else -0.03), ly + (0.03 if ly == y0 else -0.03))
+        prims.append(
+            Primitive(
+                f"/table_leg{i}", "box", (0.04, 0.04, h - 0.04), TABLE_RGB, (*leg, (h - 0.04) / 2)
+            )
+        )
     for name, p0, p1 in link_segments(state):
         width = 0.16 if name == "link1d" else (0.11 if name[4] in "123" else 0.07)
         prims.append(segment_box(f"/robot/{name}", p0, p1, width, LINK_RGB))

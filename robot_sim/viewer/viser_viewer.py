@@ -46,8 +46,8 @@ class ViserViewer:
         scene.set_up_direction("+z")
         scene.add_grid("/floor", width=3.0, height=3.0, cell_size=0.25, section_size=1.0)
         cam = self.server.initial_camera
-        cam.position = (1.9, -1.7, 1.35)
-        cam.look_at = (0.35, 0.0, 0.55)
+        cam.position = (1.55, -1.35, 1.15)
+        cam.look_at = (0.35, 0.0, 0.5)
 
     def _create(self, p: Primitive) -> Any:
         scene = self.server.scene
