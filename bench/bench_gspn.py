@@ -104,30 +104,45 @@ def _peak_rss_gib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
 
 
+def _cpu() -> float:
+    """User + system CPU seconds of this process: on a shared machine it is
+    closer to the unloaded wall time than the wall clock is."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def run(n: int, peer: bool, tol: float) -> None:
     from backend.analysis.ctmc import power_iteration, residual, steady_state
     from backend.analysis.gspn import tangible_ctmc
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _cpu()
     ctmc = tangible_ctmc(kanban_document(n))
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), _cpu()
     n_t = ctmc.n_tangible
     ok = "ok" if TANGIBLE.get(n) in (None, n_t) else f"WRONG (expected {TANGIBLE[n]})"
-    print(f"N={n}: {n_t} tangible markings ({ok}), {ctmc.Q.nnz} nonzeros, space {t1 - t0:.1f} s")
-    sol = steady_state(ctmc.Q, tol=tol)
-    t2 = time.perf_counter()
     print(
-        f"  rtm solver {sol.method}: {t2 - t1:.1f} s, {sol.iterations} iterations, "
-        f"residual {sol.residual:.2e}; total {t2 - t0:.1f} s, peak RSS {_peak_rss_gib():.2f} GiB"
+        f"N={n}: {n_t} tangible markings ({ok}), {ctmc.Q.nnz} nonzeros, "
+        f"space {t1 - t0:.1f} s wall / {c1 - c0:.1f} s CPU",
+        flush=True,
+    )
+    sol = steady_state(ctmc.Q, tol=tol)
+    t2, c2 = time.perf_counter(), _cpu()
+    print(
+        f"  rtm solver {sol.method}: {t2 - t1:.1f} s wall / {c2 - c1:.1f} s CPU, "
+        f"{sol.iterations} iterations, residual {sol.residual:.2e}; "
+        f"total {t2 - t0:.1f} s wall / {c2 - c0:.1f} s CPU, peak RSS {_peak_rss_gib():.2f} GiB",
+        flush=True,
     )
     if peer:
-        t3 = time.perf_counter()
+        t3, c3 = time.perf_counter(), _cpu()
         pi_p, it_p = power_iteration(ctmc.Q, tol=sol.residual)
-        t4 = time.perf_counter()
+        t4, c4 = time.perf_counter(), _cpu()
         print(
-            f"  peer power iteration: {t4 - t3:.1f} s, {it_p} iterations, residual "
-            f"{residual(ctmc.Q, pi_p):.2e}; ratio power/rtm = {(t4 - t3) / (t2 - t1):.1f}x; "
-            f"max |pi - pi_power| = {np.abs(pi_p - sol.pi).max():.1e}"
+            f"  peer power iteration: {t4 - t3:.1f} s wall / {c4 - c3:.1f} s CPU, {it_p} "
+            f"iterations, residual {residual(ctmc.Q, pi_p):.2e}; ratio power/rtm = "
+            f"{(t4 - t3) / (t2 - t1):.1f}x wall, {(c4 - c3) / (c2 - c1):.1f}x CPU; "
+            f"max |pi - pi_power| = {np.abs(pi_p - sol.pi).max():.1e}",
+            flush=True,
         )
 
 
