@@ -22,6 +22,13 @@ import { Monitor } from './features/monitor.js';
 const LOCAL_KEY = 'rtm-editor-local-net';
 const LOD_ZOOM = 0.45;
 
+/** A service time (epoch seconds or ISO text) for people. */
+function when(t) {
+  if (t === null || t === undefined) return '';
+  const d = typeof t === 'number' ? new Date(t * 1000) : new Date(t);
+  return Number.isNaN(d.getTime()) ? String(t) : d.toLocaleString();
+}
+
 export class App {
   constructor(root) {
     this.root = root;
@@ -63,7 +70,7 @@ export class App {
 
   async start() {
     try {
-      await this.api.health();
+      this.health = await this.api.health();
       this.server = true;
     } catch {
       this.server = false;
@@ -354,7 +361,7 @@ export class App {
         'ul',
         { class: 'net-list', testid: 'net-list' },
         nets.map((n) =>
-          h('li', {}, h('button', { type: 'submit', value: `open:${n.id}`, testid: `open-net-${n.id}`, 'data-name': n.name }, `${n.name || n.id}`), h('small', {}, ` rev ${n.revision} · ${n.updated_at ?? ''}`)),
+          h('li', {}, h('button', { type: 'submit', value: `open:${n.id}`, testid: `open-net-${n.id}`, 'data-name': n.name }, `${n.name || n.id}`), h('small', {}, ` rev ${n.revision} · ${when(n.updated_at)}`)),
         ),
       );
       const res = await modal('Open a net', nets.length ? list : h('p', {}, 'no nets on the server yet'), [{ label: 'Cancel', value: 'cancel' }], 'open-dialog');
@@ -459,7 +466,7 @@ export class App {
         'ul',
         { class: 'history', testid: 'history-list' },
         revs.map((r) =>
-          h('li', {}, `revision ${r.revision} · ${r.saved_at ?? ''} · ${r.name ?? ''} `, r.revision === this.revision ? h('em', {}, '(open)') : h('button', { type: 'submit', value: `restore:${r.revision}`, testid: `restore-${r.revision}` }, 'restore')),
+          h('li', {}, `revision ${r.revision} · ${when(r.saved_at)} · ${r.name ?? ''} `, r.revision === this.revision ? h('em', {}, '(open)') : h('button', { type: 'submit', value: `restore:${r.revision}`, testid: `restore-${r.revision}` }, 'restore')),
         ),
       );
       const res = await modal('History', list, [{ label: 'Close', value: 'cancel' }], 'history-dialog');

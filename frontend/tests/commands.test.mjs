@@ -300,3 +300,20 @@ test('hidden.set given the hidden list itself unhides all of it', () => {
   s.execute('hidden.set', { ids: s.doc.interpretation.hidden, hidden: false });
   assert.deepEqual(s.doc.interpretation.hidden, []);
 });
+
+test('task.set checks action parameters and the trial table (eqs. 1-4 rows)', () => {
+  const s = sample();
+  const base = { success_transitions: ['t2'], error_transitions: ['t3'] };
+  roundTrip('task.set', { place: 'p2', task: { ...base, actions: [{ name: 'a', parameters: { pictures: 4 }, trials: [{ element: 'f1', reliability: 0.8, cost: 2 }] }] } }, (doc) => {
+    assert.deepEqual(findTask(doc, 'p2').actions[0].trials, [{ element: 'f1', reliability: 0.8, cost: 2 }]);
+    assert.deepEqual(findTask(doc, 'p2').actions[0].parameters, { pictures: 4 });
+  });
+  for (const [action, re] of [
+    [{ name: 'a', parameters: [1] }, /parameters must be a JSON object/],
+    [{ name: 'a', trials: [{ element: '', reliability: 1, cost: 0 }] }, /needs an element/],
+    [{ name: 'a', trials: [{ element: 'f', reliability: 2, cost: 0 }] }, /reliability/],
+    [{ name: 'a', trials: [{ element: 'f', reliability: 1, cost: -1 }] }, /cost/],
+    [{ name: 'a', trials: [{ element: 'f', reliability: 1, cost: 0, x: 1 }] }, /unknown field x/],
+  ])
+    assert.throws(() => s.execute('task.set', { place: 'p2', task: { ...base, actions: [action] } }), re);
+});

@@ -4,6 +4,8 @@ click showing a node's marking and the omega places marked."""
 
 from __future__ import annotations
 
+import pytest
+
 from tests.e2e.conftest import node, open_editor
 
 
@@ -114,3 +116,25 @@ def test_coverability_tree_click_shows_the_marking_with_omega(page, service):
     root = next(n for n in tree["nodes"] if n["parent"] is None)
     page.get_by_test_id(f"cov-node-{root['id']}").click()
     assert node(page, "p1").get_attribute("data-tokens") == "0"
+
+
+@pytest.mark.slow
+def test_a_long_analysis_shows_progress_and_can_be_cancelled(page, service):
+    from tests.e2e.conftest import reference
+
+    path = reference("mcc", "Kanban-PT-00005.pnml")  # millions of reachable markings
+    open_editor(page, service)
+    page.get_by_test_id("import-file").set_input_files(str(path))
+    page.wait_for_selector('[data-testid="canvas"] [data-kind="place"]')
+    page.get_by_test_id("analysis-kind").select_option("qualitative")
+    page.get_by_test_id("btn-analyze").click()
+    page.wait_for_selector(
+        '[data-testid="analysis-progress"]:has-text("reachability")', timeout=60_000
+    )
+    job_id = page.evaluate("window.rtm.analysis.job")
+    page.get_by_test_id("btn-cancel-analysis").click()
+    page.wait_for_selector(
+        '[data-testid="analysis-progress"]:has-text("qualitative: cancelled")', timeout=30_000
+    )
+    assert service.api("GET", f"/api/jobs/{job_id}")["state"] == "cancelled"
+    assert page.get_by_test_id("btn-analyze").is_enabled()

@@ -80,6 +80,18 @@ export function checkAction(action) {
     return no('reliability must be between 0 and 1');
   if (action.mean_duration_s !== null && !(Number.isFinite(action.mean_duration_s) && action.mean_duration_s > 0))
     return no('mean duration must be > 0 or empty');
+  const params = action.parameters ?? {};
+  if (typeof params !== 'object' || params === null || Array.isArray(params)) return no('parameters must be a JSON object');
+  const trials = action.trials ?? [];
+  if (!Array.isArray(trials)) return no('trials must be a list');
+  for (const [i, t] of trials.entries()) {
+    // interpretation.py ProblemElementTrial: one row of the trial table of eqs. (1)-(4).
+    if (typeof t !== 'object' || t === null || typeof t.element !== 'string' || t.element === '') return no(`trial ${i + 1} needs an element name`);
+    if (!(Number.isFinite(t.reliability) && t.reliability >= 0 && t.reliability <= 1)) return no(`trial ${t.element}: reliability must be between 0 and 1`);
+    if (!(Number.isFinite(t.cost) && t.cost >= 0)) return no(`trial ${t.element}: cost must be >= 0`);
+    const extra = Object.keys(t).filter((k) => !['element', 'reliability', 'cost'].includes(k));
+    if (extra.length) return no(`trial ${t.element}: unknown field ${extra[0]}`);
+  }
   return ok();
 }
 

@@ -148,6 +148,25 @@ export class PropertiesPanel {
         h('td', {}, h('button', { type: 'button', title: 'remove', disabled: task.actions.length < 2, onclick: () => save({ ...task, actions: task.actions.filter((_, j) => j !== i) }) }, '×')),
       ),
     );
+    const jsonField = (i, key, label) =>
+      h(
+        'details',
+        { class: 'json-field' },
+        h('summary', {}, `${task.actions[i].name}: ${label}`),
+        h('textarea', {
+          testid: `action-${key}-${i}`,
+          rows: 3,
+          spellcheck: 'false',
+          onchange: (e) => {
+            try {
+              setAction(i, key, JSON.parse(e.target.value || (key === 'trials' ? '[]' : '{}')));
+            } catch (err) {
+              this.app.notify(`primitive task ${p.id} action ${task.actions[i].name}: ${key} is not valid JSON (${err.message})`);
+            }
+          },
+        }, JSON.stringify(task.actions[i][key] ?? (key === 'trials' ? [] : {}))),
+      );
+    const extras = task.actions.map((_, i) => [jsonField(i, 'parameters', 'parameters (JSON object)'), jsonField(i, 'trials', 'trials [{element, reliability, cost}]')]);
     const outs = outputTransitions(doc, p.id);
     const exitOf = (t) =>
       task.success_transitions.includes(t) ? 'success' : task.failure_transitions.includes(t) ? 'failure' : task.error_transitions.includes(t) ? 'error' : '';
@@ -168,6 +187,7 @@ export class PropertiesPanel {
         h('tr', {}, ['name', 'cost', 'R', 'mean s', 'where', ''].map((c) => h('th', {}, c))),
         rows,
       ),
+      extras,
       h('button', { type: 'button', testid: 'action-add', onclick: () => {
         let n = task.actions.length + 1;
         while (task.actions.some((a) => a.name === `action${n}`)) n += 1;

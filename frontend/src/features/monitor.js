@@ -105,7 +105,7 @@ export class Monitor {
         this.state = initialRunState(incidenceOf(app.doc));
       }
       this.onMessage({ type: 'snapshot', marking: run.marking, enabled: run.enabled, running: run.running, last_seq: run.last_seq ?? -1, state: run.state, breakpoints: run.breakpoints });
-      this.showViser(run.viser_url ?? null);
+      this.showViser(run.viser_url ?? app.health?.viser_url ?? null);
       this.refreshLearning(true);
     } catch (err) {
       app.notify(err);
