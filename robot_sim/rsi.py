@@ -97,7 +97,8 @@ class Rsi:
             sock.settimeout(None if wait else self.timeout_s)
             try:
                 sock.sendall(protocol.request(op, **args))
-                line = sock.makefile("rb").readline(protocol.MAX_LINE_BYTES)
+                with sock.makefile("rb") as f:
+                    line = f.readline(protocol.MAX_LINE_BYTES)
             except TimeoutError:
                 raise RsiError(
                     f"puma driver at {self.socket_path}",

@@ -1,0 +1,213 @@
+"""The RSI against a real driver process: connection errors, protocol, life cycle."""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robot_sim import protocol
+from robot_sim.errors import RobotSimError
+from robot_sim.rsi import Rsi, RsiError
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def sock_path() -> str:
+    # Unix socket paths must stay short (108 bytes): not under pytest's tmp_path.
+    return os.path.join(tempfile.mkdtemp(prefix="rtm-puma-", dir="/tmp"), "d.sock")
+
+
+def start_driver(path: str, *extra: str) -> subprocess.Popen[str]:
+    proc = subprocess.Popen(
+        [
+            *(sys.executable, "-m", "robot_sim.driver", "--socket", path, "--no-viewer"),
+            *("--realtime-factor", "0", "--seed", "3", *extra),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None
+    ready, _, _ = select.select([proc.stdout], [], [], 90)
+    line = proc.stdout.readline() if ready else ""
+    if "ready" not in line:
+        proc.kill()
+        pytest.fail(
+            f"driver did not get ready: {line!r} {proc.stderr.read() if proc.stderr else ''}"
+        )
+    return proc
+
+
+def stop_driver(proc: subprocess.Popen[str]) -> int:
+    proc.send_signal(signal.SIGTERM)
+    try:
+        proc.communicate(timeout=20)  # also closes the pipes
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail("driver did not stop on SIGTERM")
+    return proc.returncode
+
+
+@pytest.fixture(scope="module")
+def driver() -> Iterator[tuple[subprocess.Popen[str], str]]:
+    path = sock_path()
+    proc = start_driver(path)
+    yield proc, path
+    stop_driver(proc)
+
+
+def test_not_running_is_a_clear_error(tmp_path: Path) -> None:
+    path = str(tmp_path / "nobody.sock")
+    with pytest.raises(RsiError) as err:
+        Rsi(path).state()
+    assert str(err.value) == (
+        f"puma driver not running at {path}: start it with python -m robot_sim.driver --socket {path}"
+    )
+
+
+def test_socket_from_environment(monkeypatch: pytest.MonkeyPatch, driver) -> None:
+    monkeypatch.delenv("RTM_PUMA_SOCKET", raising=False)
+    with pytest.raises(RsiError, match="RTM_PUMA_SOCKET: not set"):
+        Rsi()
+    monkeypatch.setenv("RTM_PUMA_SOCKET", driver[1])
+    assert Rsi().ping()["version"] == protocol.PROTOCOL_VERSION
+
+
+def test_state_and_motion_through_the_socket(driver) -> None:
+    rsi = Rsi(driver[1])
+    st = rsi.state()
+    assert len(st["q_rad"]) == 6 and st["gripper"]["held"] is None
+    q = np.array(st["home_q_rad"])
+    q[0] += 0.2
+    rsi.move_joints(q, 0.5)
+    res = rsi.wait(timeout_s=5)
+    assert res["state"] == "done" and res["q_error_rad"] < 0.02
+    assert rsi.state()["t_s"] >= st["t_s"] + 0.5
+    rsi.move_joints(st["home_q_rad"], 0.5)
+    assert rsi.wait(5)["state"] == "done"
+
+
+def test_refusals_name_the_element(driver) -> None:
+    rsi = Rsi(driver[1])
+    with pytest.raises(RsiError, match=r"^op: unknown operation 'fly'"):
+        rsi.call("fly")
+    with pytest.raises(RsiError, match=r"^move_joints\.speed: is not an argument"):
+        rsi.call("move_joints", speed=1)
+    with pytest.raises(RsiError, match=r"^move_joints\.q_rad: expected 6 joint values"):
+        rsi.move_joints([0.0, 1.0], 1.0)
+    with pytest.raises(RsiError, match=r"^locate\.pictures: 0 is below the minimum 1"):
+        rsi.call("locate", pictures=0)
+    with pytest.raises(RsiError, match=r"^gripper\.close: must be true or false"):
+        rsi.call("gripper", close="yes")
+
+
+def test_garbage_lines_get_an_error_reply_and_the_connection_survives(driver) -> None:
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+        s.connect(driver[1])
+        f = s.makefile("rwb")
+        f.write(b"this is not json\n")
+        f.write(b'{"op": "ping", "args": {}}\n')
+        f.write(b"[1, 2]\n")
+        f.flush()
+        replies = [json.loads(f.readline()) for _ in range(3)]
+    assert replies[0]["ok"] is False and replies[0]["element"] == "request"
+    assert replies[1]["ok"] is True and replies[1]["result"]["version"] == 1
+    assert replies[2]["ok"] is False and "op" in replies[2]["problem"]
+
+
+def test_parse_request_and_reply_round_trip() -> None:
+    op, args = protocol.parse_request(protocol.request("wait", timeout_s=2.5))
+    assert (op, args) == ("wait", {"timeout_s": 2.5})
+    with pytest.raises(RobotSimError, match=r"request: unknown fields \['x'\]"):
+        protocol.parse_request(b'{"op": "ping", "args": {}, "x": 1}')
+    assert protocol.parse_reply(protocol.reply_ok({"a": 1})) == {"a": 1}
+    with pytest.raises(RobotSimError, match=r"^fault\.kind: bad$"):
+        protocol.parse_reply(protocol.reply_error("fault.kind", "bad"))
+
+
+def test_rsi_command_line(driver) -> None:
+    def cli(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [sys.executable, "-m", "robot_sim.rsi", "--socket", driver[1], *args],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+
+    out = cli("fault", "blind_camera")
+    assert out.returncode == 0 and json.loads(out.stdout)["camera_blind"] is True
+    out = cli("fault", "clear")
+    assert json.loads(out.stdout) == {"stalled": [], "camera_blind": False}
+    bad = subprocess.run(
+        [sys.executable, "-m", "robot_sim.rsi", "--socket", "/tmp/none-here.sock", "state"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert bad.returncode == 2 and "puma driver not running at /tmp/none-here.sock" in bad.stderr
+
+
+def test_life_cycle_stale_socket_live_socket_and_sigterm() -> None:
+    path = sock_path()
+    # A socket file left behind by a killed driver: bound, never unlinked.
+    stale = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    stale.bind(path)
+    stale.close()
+    assert os.path.exists(path)
+    proc = start_driver(path)
+    try:
+        assert Rsi(path).ping()["pid"] == proc.pid
+        second = subprocess.run(
+            [sys.executable, "-m", "robot_sim.driver", "--socket", path, "--no-viewer"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=90,
+        )
+        assert second.returncode == 2
+        assert f"a puma driver is already running at {path}" in second.stderr
+        assert Rsi(path).ping()["pid"] == proc.pid  # the first one is untouched
+    finally:
+        code = stop_driver(proc)
+    assert code == 0
+    assert not os.path.exists(path)
+    with pytest.raises(RsiError, match="not running"):
+        Rsi(path).ping()
+
+
+def test_bad_driver_arguments_exit_2() -> None:
+    out = subprocess.run(
+        [
+            *(sys.executable, "-m", "robot_sim.driver", "--socket", sock_path()),
+            *("--no-viewer", "--realtime-factor", "-1"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=90,
+    )
+    assert out.returncode == 2 and "--realtime-factor must be >= 0" in out.stderr
+    long_path = "/tmp/" + "x" * 120 + ".sock"
+    out = subprocess.run(
+        [sys.executable, "-m", "robot_sim.driver", "--socket", long_path, "--no-viewer"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=90,
+    )
+    assert out.returncode == 2 and "too long for a Unix socket" in out.stderr
