@@ -42,7 +42,7 @@ from backend.petri.marking import Marking
 __all__ = ["StateLimitReached", "StateSpace", "explore", "find_state"]
 
 _DTYPES = (np.uint8, np.uint16, np.uint32, np.uint64)
-_BATCH_EDGES = 1 << 22  # edges expanded at once: bounds the temporaries
+_BATCH_EDGES = 1 << 20  # edges expanded at once: bounds the temporaries
 
 
 @dataclass(frozen=True, eq=False)
@@ -252,11 +252,14 @@ def explore(
     codec = KeyCodec.initial(key_places(net), m0)
     deltas = [codec.delta(c[:, t]) for t in range(n_t)]
 
-    frontier = m0.astype(dtype).reshape(n_p, 1)
+    # The frontier is kept twice: by place (rows contiguous) for the per-place
+    # enabling tests, and by state (rows contiguous) for gathering parents.
+    f_rows = m0.astype(dtype).reshape(1, n_p)
+    frontier = _by_place(f_rows)
     f_keys = codec.encode(frontier)
     f_ids = np.zeros(1, dtype=np.int32)
     visited = _Visited(f_keys, f_ids)
-    chunks: list[np.ndarray] = [frontier]  # (n_places, k) column blocks, state order
+    chunks: list[np.ndarray] = [f_rows]  # (k, n_places) blocks of markings, state order
     src_parts: list[np.ndarray] = []
     dst_parts: list[np.ndarray] = []
     tr_parts: list[np.ndarray] = []
@@ -291,12 +294,13 @@ def explore(
             if top > np.iinfo(dtype).max:
                 dtype = _dtype_for(2 * top)
                 frontier = frontier.astype(dtype)
+                f_rows = f_rows.astype(dtype)
             wider = codec.widened(need)
             if wider.n_words != codec.n_words or not np.array_equal(wider.widths, codec.widths):
                 codec = wider
                 deltas = [codec.delta(c[:, t]) for t in range(n_t)]
                 f_keys = codec.encode(frontier)
-                all_keys = np.concatenate([codec.encode(ch) for ch in chunks])
+                all_keys = np.concatenate([codec.encode(ch.T) for ch in chunks])
                 visited = _Visited(all_keys, np.arange(n_states, dtype=np.int32))
 
         if not enabled:
@@ -320,7 +324,7 @@ def explore(
             bounds.append(min(k, max(nxt, bounds[-1] + 1)))
         f_base = int(f_ids[0])
         level_start = n_states
-        new_cols_parts, new_keys_parts = [], []
+        new_rows_parts, new_keys_parts = [], []
         for r0, r1 in itertools.pairwise(bounds):
             batch = []
             for t, idx in enabled:
@@ -329,8 +333,8 @@ def explore(
                     batch.append((t, idx[lo:hi]))
             if not batch:
                 continue
-            cols, keys, edges, truncated = _expand_batch(
-                frontier,
+            rows, keys, edges, truncated = _expand_batch(
+                f_rows,
                 f_keys,
                 batch,
                 r0,
@@ -350,10 +354,10 @@ def explore(
             dst_parts.append(dst)
             tr_parts.append(trs)
             n_edges += src.size
-            new_cols_parts.append(cols)
+            new_rows_parts.append(rows)
             new_keys_parts.append(keys)
-            chunks.append(cols)
-            n_states += cols.shape[1]
+            chunks.append(rows)
+            n_states += rows.shape[0]
             if truncated:
                 complete = False
                 # Rows before this batch are fully expanded; the rest are not.
@@ -365,12 +369,13 @@ def explore(
                 progress(n_states, n_edges)
             break
         n_expanded = level_start
-        if new_cols_parts:
-            frontier = np.concatenate(new_cols_parts, axis=1)
+        if new_rows_parts:
+            f_rows = np.concatenate(new_rows_parts, axis=0)
             f_keys = np.concatenate(new_keys_parts)
         else:
-            frontier = frontier[:, :0]
+            f_rows = f_rows[:0]
             f_keys = f_keys[:0]
+        frontier = _by_place(f_rows)
         f_ids = np.arange(level_start, n_states, dtype=np.int32)
         if progress is not None:
             progress(n_states, n_edges)
@@ -381,8 +386,8 @@ def explore(
     row = 0
     while chunks:
         ch = chunks.pop(0)
-        markings[row : row + ch.shape[1]] = ch.T
-        row += ch.shape[1]
+        markings[row : row + ch.shape[0]] = ch
+        row += ch.shape[0]
     ss = StateSpace(
         net=net,
         markings=markings,
@@ -399,7 +404,7 @@ def explore(
 
 
 def _expand_batch(
-    frontier: np.ndarray,
+    f_rows: np.ndarray,
     f_keys: np.ndarray,
     batch: list[tuple[int, np.ndarray]],
     r0: int,
@@ -419,7 +424,7 @@ def _expand_batch(
     them) and are added to ``visited``.
 
     Returns:
-        (columns of the new markings, their keys, (src rows relative to the
+        (the new markings as (n_new, n_places) rows, their keys, (src rows relative to the
         frontier, dst, transition, batch-local index of each new state's
         first edge), whether new states had to be dropped for lack of room).
     """
@@ -476,11 +481,21 @@ def _expand_batch(
         par, trs_s, dst_s = par[keep], trs_s[keep], dst_s[keep]
     # New states: parent column plus the incidence column, in wrapping
     # unsigned arithmetic (the true result is known to fit the dtype).
-    c_wrap = (c % (1 << (8 * dtype.itemsize))).astype(dtype)
-    new_cols = frontier[:, par[rep_edges]] + c_wrap[:, trs_s[rep_edges]]
+    c_wrap = (c.T % (1 << (8 * dtype.itemsize))).astype(dtype)
+    new_rows = f_rows[par[rep_edges]] + c_wrap[trs_s[rep_edges]]
     keys = uniq[new]
     visited.insert(pos[new], keys, ids[new])
-    return new_cols, keys, (par, dst_s, trs_s, rep_edges), truncated
+    return new_rows, keys, (par, dst_s, trs_s, rep_edges), truncated
+
+
+def _by_place(rows: np.ndarray) -> np.ndarray:
+    """(k, n_places) -> C-contiguous (n_places, k), transposed in cache-sized blocks
+    (several times faster than numpy's plain transposing copy for large k)."""
+    k = rows.shape[0]
+    out = np.empty((rows.shape[1], k), dtype=rows.dtype)
+    for a in range(0, k, 4096):
+        out[:, a : a + 4096] = rows[a : a + 4096].T
+    return out
 
 
 def _cat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
