@@ -37,11 +37,13 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser with every subcommand, or with just ``only`` (start-up
+    speed: a command's module imports its engine, scipy included)."""
     parser = _Parser(prog="rtm", description="Petri net models of robotic tasks")
     parser.add_argument("--version", action="version", version=f"rtm {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in COMMAND_MODULES:
+    for name in [only] if only else COMMAND_MODULES:
         try:
             module = importlib.import_module(f"backend.commands.{name}")
         except ModuleNotFoundError as err:
@@ -52,8 +54,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _chosen_module(argv: Sequence[str]) -> str | None:
+    first = next((a for a in argv if not a.startswith("-")), None)
+    if first is None:
+        return None
+    name = first.replace("-", "_")
+    return name if name in COMMAND_MODULES else None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(_chosen_module(argv))
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
