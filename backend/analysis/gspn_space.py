@@ -83,11 +83,77 @@ class _KeySet:
         self.runs.append(run)
 
 
+_EMPTY = np.uint64(0xFFFFFFFFFFFFFFFF)
+_FIB = np.uint64(0x9E3779B97F4A7C15)  # 2^64 / golden ratio (Knuth 1998, 6.4)
+
+
+class _HashSet:
+    """Open addressing with linear probing on uint64 keys, probed for a whole
+    batch at once: about 1.5 random reads per lookup at load <= 1/2, where
+    the sorted runs cost a binary search per run."""
+
+    def __init__(self, bits: int = 16) -> None:
+        self._alloc(bits)
+        self.count = 0
+
+    def _alloc(self, bits: int) -> None:
+        self.bits = bits
+        self.mask = np.uint64((1 << bits) - 1)
+        self.keys = np.full(1 << bits, _EMPTY, dtype=np.uint64)
+        self.ids = np.zeros(1 << bits, dtype=np.int64)
+
+    def _slot(self, keys: np.ndarray) -> np.ndarray:
+        return (keys * _FIB) >> np.uint64(64 - self.bits)
+
+    def lookup(self, keys: np.ndarray) -> np.ndarray:
+        ids = np.full(keys.shape[0], -1, dtype=np.int64)
+        pending = np.arange(keys.shape[0])
+        slot = self._slot(keys)
+        while pending.size:
+            s = slot[pending]
+            found = self.keys[s]
+            hit = found == keys[pending]
+            ids[pending[hit]] = self.ids[s[hit]]
+            go_on = ~hit & (found != _EMPTY)
+            pending = pending[go_on]
+            slot[pending] = (slot[pending] + np.uint64(1)) & self.mask
+        return ids
+
+    def add(self, keys: np.ndarray, ids: np.ndarray) -> None:
+        """Insert keys known to be absent and distinct."""
+        if 2 * (self.count + keys.shape[0]) > (1 << self.bits):
+            old_k, old_i = self.keys, self.ids
+            live = old_k != _EMPTY
+            bits = self.bits
+            while 2 * (self.count + keys.shape[0]) > (1 << bits):
+                bits += 1
+            self._alloc(bits)
+            self._insert(old_k[live], old_i[live])
+        self._insert(keys, ids)
+        self.count += keys.shape[0]
+
+    def _insert(self, keys: np.ndarray, ids: np.ndarray) -> None:
+        pending = np.arange(keys.shape[0])
+        slot = self._slot(keys)
+        while pending.size:
+            s = slot[pending]
+            free = self.keys[s] == _EMPTY
+            cand, cs = pending[free], s[free]
+            taken, first = np.unique(cs, return_index=True)  # one winner per free slot
+            win = cand[first]
+            self.keys[taken] = keys[win]
+            self.ids[taken] = ids[win]
+            placed = np.zeros(keys.shape[0], dtype=bool)
+            placed[win] = True
+            pending = pending[~placed[pending]]
+            slot[pending] = (slot[pending] + np.uint64(1)) & self.mask
+
+
 class _Packer:
     """Pack markings into uint64 keys with per-place bit widths, widened on demand."""
 
     def __init__(self, n_places: int, m0: np.ndarray) -> None:
-        self.bits = np.array([max(2, int(v).bit_length() + 1) for v in m0], dtype=np.int64)
+        self.bits = np.array([max(1, int(v).bit_length()) for v in m0], dtype=np.int64)
         self._layout()
 
     def _layout(self) -> None:
@@ -98,12 +164,15 @@ class _Packer:
         return bool((m.max(axis=0, initial=0) < (1 << self.bits)).all())
 
     def widen(self, m: np.ndarray) -> None:
-        need = np.array([int(v).bit_length() + 1 for v in m.max(axis=0)], dtype=np.int64)
-        self.bits = np.maximum(self.bits, need)
+        """Grow the fields that overflow; one spare bit each while 63 bits suffice."""
+        need = np.array([int(v).bit_length() for v in m.max(axis=0)], dtype=np.int64)
+        over = need > self.bits
+        roomy = np.where(over, need + 1, self.bits)
+        self.bits = roomy if roomy.sum() <= 63 else np.maximum(self.bits, need)
         self._layout()
 
     def pack(self, m: np.ndarray) -> np.ndarray:
-        if self.total > 64:
+        if self.total > 63:
             # Fallback: compare whole rows as raw bytes.
             mc = np.ascontiguousarray(m, dtype=np.int32)
             return mc.view(np.dtype((np.void, mc.shape[1] * 4))).ravel()
@@ -140,16 +209,17 @@ def explore(
     keys_all = np.zeros(cap, dtype=np.uint64)
     n = 1
     packer = _Packer(n_p, net.m0)
-    seen = _KeySet()
     inc_pos = np.clip(net.incidence, 0, None).max(axis=1, initial=0)
 
-    def rekey() -> tuple[_KeySet, np.ndarray | None]:
+    def rekey() -> tuple[_KeySet | _HashSet, np.ndarray | None]:
         """Keys of all states in the current layout, and the per-transition key delta."""
-        ks = _KeySet()
         keys = packer.pack(states[:n])
-        ks.add(keys, np.arange(n, dtype=np.int64))
-        if packer.total > 64:
+        if packer.total > 63:  # raw-byte keys: sorted runs
+            ks: _KeySet | _HashSet = _KeySet()
+            ks.add(keys, np.arange(n, dtype=np.int64))
             return ks, None
+        ks = _HashSet()
+        ks.add(keys, np.arange(n, dtype=np.int64))
         keys_all[:n] = keys
         # Packing is linear while no field overflows, so a firing adds a fixed
         # key delta (mod 2^64: negative token changes wrap and come back).

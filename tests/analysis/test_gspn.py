@@ -394,3 +394,90 @@ def test_kanban_tangible_counts(n, count):
     for c in "1234":
         cell = tok[f"Pm{c}"] + tok[f"Pback{c}"] + tok[f"Pout{c}"] + tok[f"P{c}"]
         assert cell == pytest.approx(n, rel=1e-9)
+
+
+def test_ring_wider_than_64_key_bits():
+    # 70 places, one token: keys do not fit in 63 bits and fall back to raw bytes.
+    # Cycle of exponential stages: pi_i ~ 1 / rate_i (renewal reward).
+    n = 70
+    rates = [0.5 + (i % 7) for i in range(n)]
+    doc = gspn(
+        {f"p{i}": int(i == 0) for i in range(n)},
+        {f"t{i}": ({f"p{i}": 1}, {f"p{(i + 1) % n}": 1}, rate(rates[i])) for i in range(n)},
+    )
+    res = analyze_steady_state(doc)
+    inv = np.array([1 / r for r in rates])
+    assert res.tangible_markings == n
+    assert [res.mean_tokens[f"p{i}"] for i in range(n)] == pytest.approx(inv / inv.sum(), rel=1e-8)
+
+
+@st.composite
+def random_timed_net(draw):
+    """Small nets with weights, inhibitor arcs and capacities, all transitions timed."""
+    n_p = draw(st.integers(1, 4))
+    n_t = draw(st.integers(1, 4))
+    places = [
+        {
+            "id": f"p{i}",
+            "initial_tokens": draw(st.integers(0, 2)),
+            "capacity": draw(st.sampled_from([None, 3, 4])),
+        }
+        for i in range(n_p)
+    ]
+    for p in places:
+        if p["capacity"] is None:
+            del p["capacity"]
+    arcs = []
+    for j in range(n_t):
+        for i in range(n_p):
+            kind = draw(st.sampled_from(["none", "none", "in", "out", "inh"]))
+            w = draw(st.integers(1, 2))
+            if kind == "in":
+                arcs.append({"source": f"p{i}", "target": f"t{j}", "weight": w})
+            elif kind == "out":
+                arcs.append({"source": f"t{j}", "target": f"p{i}", "weight": w})
+            elif kind == "inh":
+                arcs.append(
+                    {"source": f"p{i}", "target": f"t{j}", "weight": w, "kind": "inhibitor"}
+                )
+    return document_from_dict(
+        {
+            "net": {
+                "places": places,
+                "transitions": [{"id": f"t{j}"} for j in range(n_t)],
+                "arcs": arcs,
+            },
+            "timing": {"transitions": {f"t{j}": {"rate_per_s": 1.0 + j} for j in range(n_t)}},
+        }
+    )
+
+
+@settings(max_examples=80, deadline=None, derandomize=True)
+@given(random_timed_net())
+def test_explore_matches_reference_firing_rule(doc):
+    """Second method: plain BFS with backend.petri.semantics on the name-keyed net."""
+    from backend.petri.marking import Marking
+    from backend.petri.semantics import enabled_transitions, fire
+
+    net = doc.net
+    try:
+        g = explore(build_model(doc), max_states=3000)
+    except StateLimitReached:
+        return
+    start = Marking(net.initial_marking())
+    seen = {start}
+    todo = [start]
+    edges = 0
+    while todo and len(seen) <= 3000:
+        m = todo.pop()
+        for t in enabled_transitions(net, m):
+            edges += 1
+            m2 = fire(net, m, t)
+            if m2 not in seen:
+                seen.add(m2)
+                todo.append(m2)
+    ids = net.place_ids
+    ours = {Marking({ids[i]: int(v) for i, v in enumerate(row) if v}) for row in g.markings}
+    assert ours == seen
+    assert g.src.size == edges
+    assert not g.vanishing.any()
