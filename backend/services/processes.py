@@ -343,7 +343,8 @@ class Supervisor:
             if spec.kind == "task_server" and not self.start_task_servers:
                 child.state, child.message = "skipped", "not started (--no-task-servers)"
                 continue
-            missing = [r for r in spec.requires if not Path(self._subst(r, child)).exists()]
+            needed = [self._subst(r, child) for r in spec.requires]
+            missing = [r for r in needed if not Path(r).exists()]
             if missing:
                 child.state, child.message = "skipped", f"not started: {missing[0]} is missing"
                 log.warning("%s: %s", spec.name, child.message)
@@ -360,6 +361,7 @@ class Supervisor:
                 launched.append(child)
         for child in launched:
             self._await_ready(child)
+        self._write_pidfile()
 
     def _launch(self, child: Child) -> bool:
         spec = child.spec
@@ -424,6 +426,7 @@ class Supervisor:
             child.tail.append(line)
             if child.spec.ready and child.spec.ready in line:
                 child.ready.set()
+        proc.stdout.close()
         code = proc.wait()
         child.exit_code = code
         if child.state in ("starting", "running"):

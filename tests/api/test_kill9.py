@@ -58,7 +58,6 @@ def test_kill_9_loses_nothing_acknowledged_and_the_run_resumes(tmp_path: Path) -
         _wait(lambda: c.get(f"/api/runs/{run_id}").json()["last_seq"] >= 12, 60, "12 records")
         children = [p["pid"] for p in c.get("/api/processes").json()]
         assert len(children) == 2 and all(_alive(p) for p in children)
-        ports = {p["url"] for p in c.get("/api/processes").json()}
 
         # acknowledged writes, then kill -9 without waiting
         changed = doc | {"description": "edited just before the crash"}
@@ -96,10 +95,10 @@ def test_kill_9_loses_nothing_acknowledged_and_the_run_resumes(tmp_path: Path) -
         # the stored marking is the replay of the stored records
         replayed = c.get(f"/api/runs/{run_id}/marking?seq={view['last_seq']}").json()
         assert replayed["marking"] == view["marking"]
-        # fresh task servers, on ports picked at this start
+        # fresh task servers (new processes, ports picked at this start)
         procs = c.get("/api/processes").json()
         assert all(p["state"] == "running" for p in procs)
-        assert {p["url"] for p in procs}.isdisjoint(ports) or len(ports) == 2
+        assert {p["pid"] for p in procs}.isdisjoint(children)
 
         r = c.post(f"/api/runs/{run_id}/resume")
         assert r.status_code == 200, r.text
