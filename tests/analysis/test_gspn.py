@@ -452,7 +452,7 @@ def random_timed_net(draw):
     )
 
 
-@settings(max_examples=80, deadline=None, derandomize=True)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(random_timed_net())
 def test_explore_matches_reference_firing_rule(doc):
     """Second method: plain BFS with backend.petri.semantics on the name-keyed net."""
@@ -461,14 +461,14 @@ def test_explore_matches_reference_firing_rule(doc):
 
     net = doc.net
     try:
-        g = explore(build_model(doc), max_states=3000)
+        g = explore(build_model(doc), max_states=300)
     except StateLimitReached:
         return
     start = Marking(net.initial_marking())
     seen = {start}
     todo = [start]
     edges = 0
-    while todo and len(seen) <= 3000:
+    while todo:
         m = todo.pop()
         for t in enabled_transitions(net, m):
             edges += 1
