@@ -288,6 +288,14 @@ def analyze_steady_state(
     return steady_state_measures(tangible_ctmc(doc, max_states=max_states), tol=tol)
 
 
+def transient_mean_tokens(ctmc: TangibleCTMC, times: Sequence[float]) -> list[dict[str, float]]:
+    """E[m(p) at time t] for each t, by uniformisation from the initial distribution."""
+    pt = transient(ctmc.Q, ctmc.p0, list(times))
+    tokens = pt @ ctmc.markings
+    ids = ctmc.model.net.place_ids
+    return [{p: float(row[i]) for i, p in enumerate(ids)} for row in tokens]
+
+
 @dataclass(frozen=True)
 class ReliabilityResult:
     """Task reliability and completion time (paper II.C).

@@ -140,6 +140,7 @@ def simulate_steady(
     warmup: float = 0.0,
     batches: int = 20,
     confidence: float = 0.95,
+    max_immediate: int = _MAX_IMMEDIATE_RUN,
 ) -> SteadySimulation:
     """Time averages of tokens and firing rates by batch means.
 
@@ -148,6 +149,7 @@ def simulate_steady(
         horizon: simulated time after the warm-up, split into ``batches`` batches.
         rng: seeded generator.
         warmup: simulated time discarded first.
+        max_immediate: consecutive immediate firings taken as a timeless trap.
     """
     if batches < 2 or horizon <= 0:
         raise GspnError("simulation", "needs horizon > 0 and at least 2 batches")
@@ -167,7 +169,7 @@ def simulate_steady(
             raise GspnError("simulation", "reached a dead marking: there is no steady state")
         if vanishing:
             run += 1
-            if run > _MAX_IMMEDIATE_RUN:
+            if run > max_immediate:
                 raise GspnError("simulation", "immediate transitions fire forever (timeless trap)")
             t = cand[_pick(rng, w)]
         else:
@@ -231,6 +233,7 @@ def simulate_task(
     deadlines: Sequence[float] = (),
     t_max: float = math.inf,
     confidence: float = 0.95,
+    max_immediate: int = _MAX_IMMEDIATE_RUN,
 ) -> TaskSimulation:
     """Independent replications from m0 until success, a dead marking, or ``t_max``.
 
@@ -261,7 +264,7 @@ def simulate_task(
                 break
             if vanishing:
                 run += 1
-                if run > _MAX_IMMEDIATE_RUN:
+                if run > max_immediate:
                     raise GspnError(
                         "simulation", "immediate transitions fire forever (timeless trap)"
                     )
@@ -288,3 +291,62 @@ def simulate_task(
         runs=runs,
         censored=censored,
     )
+
+
+def simulate_transient(
+    model: GspnModel,
+    times: Sequence[float],
+    runs: int,
+    rng: np.random.Generator,
+    *,
+    confidence: float = 0.95,
+    max_immediate: int = _MAX_IMMEDIATE_RUN,
+) -> list[dict[str, Estimate]]:
+    """E[m(p) at time t] for each t by independent replications from m0.
+
+    A run that reaches a dead marking stays there. Vanishing markings take
+    no time, so the marking at t is the tangible one current at t.
+    """
+    if runs < 2:
+        raise GspnError("simulation", "needs at least 2 runs")
+    if any(t < 0 for t in times):
+        raise GspnError("simulation", "a time is negative")
+    step = _Stepper(model)
+    net = model.net
+    order = sorted(range(len(times)), key=lambda i: times[i])
+    samples = np.zeros((len(times), runs, net.n_places))
+    for r in range(runs):
+        m = [int(x) for x in net.m0]
+        clock = 0.0
+        k = 0
+        run = 0
+        while k < len(order):
+            vanishing, cand, w = step.choices(m)
+            if vanishing:
+                run += 1
+                if run > max_immediate:
+                    raise GspnError(
+                        "simulation", "immediate transitions fire forever (timeless trap)"
+                    )
+                step.fire(m, cand[_pick(rng, w)])
+                continue
+            run = 0
+            nxt = clock + rng.exponential(1.0 / sum(w)) if cand else math.inf
+            while k < len(order) and times[order[k]] < nxt:
+                samples[order[k], r] = m
+                k += 1
+            if cand:
+                clock = nxt
+                step.fire(m, cand[_pick(rng, w)])
+    z = float(norm.ppf(0.5 + confidence / 2))
+    out = []
+    for i in range(len(times)):
+        mean = samples[i].mean(axis=0)
+        half = z * samples[i].std(axis=0, ddof=1) / math.sqrt(runs)
+        out.append(
+            {
+                p: Estimate(float(mean[j]), float(mean[j] - half[j]), float(mean[j] + half[j]))
+                for j, p in enumerate(net.place_ids)
+            }
+        )
+    return out

@@ -13,9 +13,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from backend.analysis.gspn import analyze_reliability, analyze_steady_state
+from backend.analysis.gspn import (
+    analyze_reliability,
+    analyze_steady_state,
+    tangible_ctmc,
+    transient_mean_tokens,
+)
 from backend.analysis.gspn_model import GspnError, build_model
-from backend.analysis.simulate import Estimate, simulate_steady, simulate_task
+from backend.analysis.simulate import (
+    Estimate,
+    simulate_steady,
+    simulate_task,
+    simulate_transient,
+)
 
 CONF = 0.999
 
@@ -145,7 +155,7 @@ def test_simulator_refuses_timeless_traps_and_dead_markings():
         },
     )
     with pytest.raises(GspnError, match="timeless trap"):
-        simulate_steady(build_model(trap), 10.0, np.random.default_rng(0))
+        simulate_steady(build_model(trap), 10.0, np.random.default_rng(0), max_immediate=1000)
     dead = gspn_tests.gspn({"a": 1, "end": 0}, {"t": ({"a": 1}, {"end": 1}, gspn_tests.rate(1.0))})
     with pytest.raises(GspnError, match="dead marking"):
         simulate_steady(build_model(dead), 10.0, np.random.default_rng(0))
@@ -156,3 +166,27 @@ def test_simulation_is_reproducible_with_a_seed():
     a = simulate_steady(model, 500.0, np.random.default_rng(42))
     b = simulate_steady(model, 500.0, np.random.default_rng(42))
     assert a == b
+
+
+def test_transient_mean_tokens_agree_with_simulation():
+    # Vanishing initial marking, a switch and an M/M/1/K-like queue; times out of order.
+    doc = gspn_tests.gspn(
+        {"choice": 1, "a": 0, "b": 0, "free": 3, "queue": 0},
+        {
+            "pick_a": ({"choice": 1}, {"a": 1}, gspn_tests.imm(1.0)),
+            "pick_b": ({"choice": 1}, {"b": 1}, gspn_tests.imm(3.0)),
+            "ab": ({"a": 1}, {"b": 1}, gspn_tests.rate(0.7)),
+            "ba": ({"b": 1}, {"a": 1}, gspn_tests.rate(0.4)),
+            "arrive": ({"free": 1}, {"queue": 1}, gspn_tests.rate(1.5)),
+            "serve": ({"queue": 1}, {"free": 1}, gspn_tests.rate(1.0)),
+        },
+    )
+    times = [2.0, 0.0, 0.5, 6.0]
+    analytic = transient_mean_tokens(tangible_ctmc(doc), times)
+    sim = simulate_transient(
+        build_model(doc), times, 6000, np.random.default_rng(9), confidence=CONF
+    )
+    for exact, est in zip(analytic, sim, strict=True):
+        for p, v in exact.items():
+            check(est[p], v, rel_width=0.2, abs_width=0.06)
+    assert analytic[1] == pytest.approx({"choice": 0, "a": 0.25, "b": 0.75, "free": 3, "queue": 0})
