@@ -44,6 +44,7 @@ def _wait(cond: Any, timeout: float, what: str) -> None:
         time.sleep(0.1)
 
 
+@pytest.mark.slow
 def test_kill_9_loses_nothing_acknowledged_and_the_run_resumes(tmp_path: Path) -> None:
     local = tmp_path / "local.toml"
     local.write_text(LOCAL, encoding="utf-8")
