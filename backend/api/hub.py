@@ -24,20 +24,25 @@ from typing import Any
 from backend.services import Services
 
 
+def _record_message(record: dict[str, Any]) -> str:
+    """The ``record`` message (backend.api.messages.RecordMsg), encoded."""
+    return json.dumps({"type": "record", "record": record})
+
+
 class Subscriber:
     def __init__(self, run_id: str, cursor: int, high: int, max_queue: int) -> None:
         self.run_id = run_id
         self.cursor = cursor
         self.high = high  # newest seq known to be in the store
-        self.queue: deque[dict[str, Any]] = deque()
+        self.queue: deque[tuple[int, str]] = deque()  # (seq, encoded record message)
         self.max_queue = max_queue
         self.state: dict[str, Any] | None = None
         self.wake = asyncio.Event()
         self.overflows = 0
 
-    def offer(self, records: list[dict[str, Any]], state: dict[str, Any] | None) -> None:
+    def offer(self, records: list[tuple[int, str]], state: dict[str, Any] | None) -> None:
         if records:
-            self.high = max(self.high, records[-1]["seq"])
+            self.high = max(self.high, records[-1][0])
             if len(self.queue) + len(records) > self.max_queue:
                 self.queue.clear()  # catch up from the store instead
                 self.overflows += 1
@@ -68,8 +73,12 @@ class Hub:
     def publish(
         self, run_id: str, records: list[dict[str, Any]], state: dict[str, Any] | None
     ) -> None:
-        for sub in self.subscribers.get(run_id, ()):
-            sub.offer(records, state)
+        subs = self.subscribers.get(run_id)
+        if not subs:
+            return
+        encoded = [(r["seq"], _record_message(r)) for r in records]  # once, for every client
+        for sub in subs:
+            sub.offer(encoded, state)
 
     def subscribe(self, run_id: str, after: int | None) -> tuple[Subscriber, dict[str, Any]]:
         """Register a client and take its snapshot in one step (no await in
@@ -98,25 +107,23 @@ class Hub:
             # sets it again, so the wait at the end cannot miss it.
             sub.wake.clear()
             while True:
-                if sub.cursor < sub.high and (
-                    not sub.queue or sub.queue[0]["seq"] > sub.cursor + 1
-                ):
+                if sub.cursor < sub.high and (not sub.queue or sub.queue[0][0] > sub.cursor + 1):
                     page = store.records(sub.run_id, after=sub.cursor, limit=self.page)
                     if not page:  # defensive: never spin on a store that has less
                         sub.high = sub.cursor
                     for rec in page:
-                        await send(json.dumps({"type": "record", "record": rec}))
+                        await send(_record_message(rec))
                         sub.cursor = rec["seq"]
                     continue
                 if sub.queue:
-                    rec = sub.queue.popleft()
-                    if rec["seq"] <= sub.cursor:
+                    seq, text = sub.queue.popleft()
+                    if seq <= sub.cursor:
                         continue
-                    if rec["seq"] != sub.cursor + 1:  # a gap: the store fills it first
-                        sub.queue.appendleft(rec)
+                    if seq != sub.cursor + 1:  # a gap: the store fills it first
+                        sub.queue.appendleft((seq, text))
                         continue
-                    await send(json.dumps({"type": "record", "record": rec}))
-                    sub.cursor = rec["seq"]
+                    await send(text)
+                    sub.cursor = seq
                     continue
                 if sub.state is not None:
                     state, sub.state = sub.state, None

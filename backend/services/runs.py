@@ -144,8 +144,12 @@ class LiveRun:
         finish_on_dead = options.finish_on_dead
         if finish_on_dead is None:
             finish_on_dead = doc.interpretation.step_place is None
+        # t of a record is seconds after this CLOCK_MONOTONIC instant, which
+        # other processes on the machine can read too (latency benchmarks).
+        self.t_origin = time.monotonic()
         self.interp = Interpreter(
             start_doc,
+            clock=lambda: time.monotonic() - self.t_origin,
             policy=policy,
             seed=options.seed,
             sink=self._sink,
@@ -530,6 +534,7 @@ class RunManager:
             "updated_at": row.updated_at,
             "options": {k: v for k, v in row.options.items() if k != "breakpoints"},
             "breakpoints": row.options.get("breakpoints", {"transitions": [], "places": []}),
+            "t_origin_monotonic": live.t_origin if live is not None else None,
         }
 
     def state_message(self, run_id: str) -> dict[str, Any]:
