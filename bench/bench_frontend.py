@@ -17,6 +17,7 @@ Run: python bench/bench_frontend.py   (needs chromium and playwright==1.66.0)
 from __future__ import annotations
 
 import functools
+import os
 import json
 import statistics
 import sys
@@ -183,11 +184,18 @@ def main() -> int:
         out["open_render_ms_all"] = [round(r["ms"], 1) for r in runs]
         runs = [page.evaluate(OPEN_JS, without) for _ in range(3)]
         out["open_autolayout_render_ms_median"] = statistics.median(r["ms"] for r in runs)
+        # Baseline: the same drag in a net of 5 philosophers (25 places), to
+        # separate what the machine allows (frames under load) from what the
+        # big net costs.
+        page.evaluate(OPEN_JS, json.dumps(philosophers_document(20, positions=True)))
+        out["drag_baseline_100_nodes"] = page.evaluate(DRAG_JS.replace("Eat_100", "Eat_10"), 3)
         page.evaluate(OPEN_JS, with_pos)
         out["drag"] = page.evaluate(DRAG_JS, 3)
         out["marking_updates"] = page.evaluate(MARKING_JS, [200, 5])
         browser.close()
     httpd.shutdown()
+    out["load_average_1min"] = os.getloadavg()[0]
+    out["cpus"] = os.cpu_count()
     print(json.dumps(out, indent=2))
     return 0
 

@@ -184,10 +184,10 @@ export class App {
 
   setView(v) {
     this.view = v;
-    this.renderer.setView(v);
     // Level of detail: labels and the grid are unreadable when zoomed far out, and costly to paint.
     const far = v.k < LOD_ZOOM;
     if (this.svg.classList.contains('lod-far') !== far) this.svg.classList.toggle('lod-far', far);
+    this.renderer.setView(v);
   }
 
   fit() {

@@ -23,18 +23,33 @@ function el(name, attrs = {}, parent = null) {
 const DOTS = [[], [[0, 0]], [[-5, 0], [5, 0]], [[-5, 4], [5, 4], [0, -5]], [[-5, -5], [5, -5], [-5, 5], [5, 5]]];
 
 export class Renderer {
-  /** @param {SVGSVGElement} svg */
-  constructor(svg) {
-    this.svg = svg;
-    svg.innerHTML = '';
-    const defs = el('defs', {}, svg);
+  /**
+   * @param {HTMLElement} container the canvas element; the renderer fills it
+   *   with three stacked SVG layers: arcs (and the grid) at the bottom, nodes
+   *   and overlays above, and a small layer for what is being dragged. Each is
+   *   its own compositing layer, so a marking update repaints the nodes only
+   *   and a drag repaints the dragged elements only, not thousands of arcs.
+   */
+  constructor(container) {
+    this.svg = container;
+    container.textContent = '';
+    const layer = (cls) => el('svg', { class: `layer ${cls}` }, container);
+    this.arcSvg = layer('layer-arcs');
+    const defs = el('defs', {}, this.arcSvg);
     const grid = el('pattern', { id: 'm-grid', width: '20', height: '20', patternUnits: 'userSpaceOnUse' }, defs);
     el('circle', { cx: '0.5', cy: '0.5', r: '0.7', class: 'grid-dot' }, grid);
-    this.background = el('rect', { class: 'background', x: '-100000', y: '-100000', width: '200000', height: '200000' }, svg);
-    this.viewport = el('g', { class: 'viewport' }, svg);
-    this.gridRect = el('rect', { class: 'grid', x: '-50000', y: '-50000', width: '100000', height: '100000', fill: 'url(#m-grid)' }, this.viewport);
-    this.arcLayer = el('g', { class: 'arcs' }, this.viewport);
+    this.arcViewport = el('g', { class: 'viewport' }, this.arcSvg);
+    this.gridRect = el('rect', { class: 'grid', x: '-50000', y: '-50000', width: '100000', height: '100000', fill: 'url(#m-grid)' }, this.arcViewport);
+    this.arcLayer = el('g', { class: 'arcs' }, this.arcViewport);
+    this.nodeSvg = layer('layer-nodes');
+    this.viewport = el('g', { class: 'viewport' }, this.nodeSvg);
     this.nodeLayer = el('g', { class: 'nodes' }, this.viewport);
+    this.dragSvg = layer('layer-drag');
+    this.dragSvg.setAttribute('aria-hidden', 'true');
+    this.dragViewport = el('g', { class: 'viewport' }, this.dragSvg);
+    this.dragArcs = el('g', { class: 'drag-arcs' }, this.dragViewport);
+    this.dragNodes = el('g', { class: 'drag-nodes' }, this.dragViewport);
+    this.dragging = null;
     this.overlay = el('g', { class: 'overlay' }, this.viewport);
     this.handleLayer = el('g', { class: 'handles' }, this.viewport);
     this.ghost = el('path', { class: 'ghost' }, this.viewport);
@@ -50,7 +65,10 @@ export class Renderer {
   }
 
   setView(view) {
-    this.viewport.setAttribute('transform', `matrix(${view.k} 0 0 ${view.k} ${view.x} ${view.y})`);
+    const m = `matrix(${view.k} 0 0 ${view.k} ${view.x} ${view.y})`;
+    this.arcViewport.setAttribute('transform', m);
+    this.viewport.setAttribute('transform', m);
+    this.dragViewport.setAttribute('transform', m);
   }
 
   setGrid(on) {
@@ -64,6 +82,9 @@ export class Renderer {
     this.marking = marking;
     this.arcLayer.textContent = '';
     this.nodeLayer.textContent = '';
+    this.dragArcs.textContent = '';
+    this.dragNodes.textContent = '';
+    this.dragging = null;
     this.nodes.clear();
     this.arcs.clear();
     this.arcsByNode.clear();
@@ -254,6 +275,7 @@ export class Renderer {
 
   /** Drag preview: move nodes by (dx, dy) without touching the document. */
   previewMove(ids, origins, dx, dy) {
+    if (!this.dragging) this.beginDrag(ids);
     const arcs = new Set();
     for (const id of ids) {
       const rec = this.nodes.get(id);
@@ -271,6 +293,35 @@ export class Renderer {
       const both = moved.has(rec.arc.source) && moved.has(rec.arc.target);
       this.layoutArc(rec, both ? wps.map((p) => ({ x: p.x + dx, y: p.y + dy })) : null);
     }
+  }
+
+  beginDrag(ids) {
+    const arcs = new Set();
+    for (const id of ids) for (const a of this.arcsByNode.get(id) ?? []) arcs.add(a);
+    for (const id of ids) {
+      const rec = this.nodes.get(id);
+      if (rec) this.dragNodes.appendChild(rec.g);
+    }
+    for (const a of arcs) this.dragArcs.appendChild(this.arcs.get(a).g);
+    this.dragging = { ids: [...ids], arcs: [...arcs] };
+  }
+
+  /** Put dragged elements back into their layers (after the move command, or a cancelled drag). */
+  endDrag() {
+    if (!this.dragging) return;
+    const nodes = document.createDocumentFragment();
+    for (const id of this.dragging.ids) {
+      const rec = this.nodes.get(id);
+      if (rec) nodes.appendChild(rec.g);
+    }
+    const arcs = document.createDocumentFragment();
+    for (const id of this.dragging.arcs) {
+      const rec = this.arcs.get(id);
+      if (rec) arcs.appendChild(rec.g);
+    }
+    this.nodeLayer.appendChild(nodes);
+    this.arcLayer.appendChild(arcs);
+    this.dragging = null;
   }
 
   previewWaypoints(arcId, points) {

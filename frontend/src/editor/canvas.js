@@ -169,8 +169,12 @@ export class CanvasController {
         const h = this.hit(e);
         if ((h.type === 'place' || h.type === 'transition') && h.id !== this.pendingArc?.source) this.finishArc(h.id);
       } else if (g.type === 'drag') {
-        if (g.moved && (g.dx || g.dy)) app.stack.execute('elements.move', { ids: g.ids, dx: g.dx, dy: g.dy });
-        else if (g.moved) app.refresh(new Set(g.ids));
+        try {
+          if (g.moved && (g.dx || g.dy)) app.stack.execute('elements.move', { ids: g.ids, dx: g.dx, dy: g.dy });
+          else if (g.moved) app.refresh(new Set(g.ids));
+        } finally {
+          app.renderer.endDrag();
+        }
       } else if (g.type === 'band') {
         app.renderer.setBand(null);
         if (!g.moved) {
