@@ -14,14 +14,17 @@ positive entry in column j is combined with each row with a negative entry,
 ``|a_qj| row_p + a_pj row_q``, rows with a zero entry are kept, rows with a
 nonzero entry are dropped. The rows kept after each step are the extreme
 rays of the cone {y >= 0 : y^T A[:, eliminated] = 0}, which are exactly its
-minimal-support elements, so a new row is dropped as soon as its support
-(in the I part) contains the support of another row of the new table.
+minimal-support elements. Only *adjacent* pairs are combined (the
+combinatorial test of the double description method, Fukuda and Prodon
+1996: no third row's support lies inside the union of the two supports), so
+the table never holds a non-minimal row.
 
 Two standard measures keep the table small: the next column is the one
 that adds the fewest rows (``n_pos * n_neg - n_pos - n_neg``), and rows are
 divided by the gcd of their coefficients at every step. Coefficients are
 Python ints, so nothing overflows. When a step would leave more than
-``max_rows`` rows the elimination stops: the result is flagged incomplete
+``max_rows`` rows, or its adjacency tests (pairs x table rows) would exceed
+50_000 x ``max_rows``, the elimination stops: the result is flagged incomplete
 and holds the semiflows found so far (rows whose A part is already zero,
 which are minimal-support semiflows of the net, though not all of them).
 """
@@ -38,6 +41,9 @@ import numpy as np
 from backend.petri.compiled import CompiledNet
 
 DEFAULT_MAX_ROWS = 20_000
+# Budget of one elimination step, in (pair, table row) containment tests per
+# allowed table row: 20_000 rows allow 1e9 tests, some seconds of numpy work.
+_WORK_PER_ROW = 50_000
 
 
 @dataclass(frozen=True)
@@ -88,17 +94,25 @@ def minimal_semiflows(
         ([int(v) for v in a[i]], [int(i == k) for k in range(n)], 1 << i) for i in range(n)
     ]
     remaining = set(range(m))
+    eliminated: list[int] = []
     complete = True
     while remaining:
         j = _cheapest_column(rows, remaining)
         remaining.discard(j)
+        eliminated.append(j)
         keep = [r for r in rows if r[0][j] == 0]
         pos = [r for r in rows if r[0][j] > 0]
         neg = [r for r in rows if r[0][j] < 0]
         if not pos or not neg:
             rows = keep
             continue
-        candidates = _minimal_pairs(keep, pos, neg)
+        if len(pos) * len(neg) * len(rows) > _WORK_PER_ROW * max_rows:
+            # The adjacency tests alone would cost too much; such a step
+            # would also very likely overflow max_rows.
+            complete = False
+            remaining.add(j)
+            break
+        candidates = _minimal_pairs(keep, pos, neg, n, _rank(a[:, eliminated]) + 1)
         if len(keep) + len(candidates) > max_rows:
             complete = False
             remaining.add(j)
@@ -114,6 +128,13 @@ def minimal_semiflows(
     done = [tuple(r[1]) for r in rows if not any(r[0][k] for k in remaining)]
     done.sort(key=lambda y: (tuple(i for i, v in enumerate(y) if v), y))
     return done, complete
+
+
+def _rank(b: np.ndarray) -> int:
+    """Rank of a small-integer matrix. The tolerance is far below any
+    nonzero singular value such matrices have in practice; erring high would
+    only weaken the support-size filter it feeds, never drop a semiflow."""
+    return int(np.linalg.matrix_rank(b.astype(np.float64), tol=1e-8))
 
 
 def _cheapest_column(rows: list[tuple[list[int], list[int], int]], remaining: set[int]) -> int:
@@ -132,35 +153,62 @@ def _minimal_pairs(
     keep: list[tuple[list[int], list[int], int]],
     pos: list[tuple[list[int], list[int], int]],
     neg: list[tuple[list[int], list[int], int]],
+    n: int,
+    max_support: int,
 ) -> list[tuple[int, int]]:
-    """Pairs (p, q) whose combined support contains no other support of the
-    new table, one pair per support (equal supports give proportional rows
-    when they are minimal)."""
-    union_of: dict[int, tuple[int, int]] = {}
-    for p, rp in enumerate(pos):
-        for q, rq in enumerate(neg):
-            union_of.setdefault(rp[2] | rq[2], (p, q))
-    masks = [r[2] for r in keep] + list(union_of)
-    by_size: dict[int, list[int]] = {}
-    for mask in masks:
-        by_size.setdefault(mask.bit_count(), []).append(mask)
-    sizes = sorted(by_size)
-    kept_masks = {r[2] for r in keep}
+    """Pairs (p, q) that combine into an extreme ray of the next cone.
+
+    A pair whose combined support exceeds ``max_support`` is skipped at
+    once: a minimal-support y of {y >= 0 : y^T B = 0} has
+    |supp y| = rank(B restricted to supp y) + 1 <= rank(B) + 1.
+
+    The combinatorial adjacency test of the double description method
+    (Fukuda and Prodon 1996, the combinatorial test): rows p and q of the current table are
+    adjacent when no third row of the table has a support contained in
+    supp(p) | supp(q). Combining exactly the adjacent pairs yields every
+    minimal support of the next table and nothing else, so no later
+    filtering is needed. One pair is kept per combined support (two minimal
+    rows with equal supports are proportional).
+
+    Supports are bit masks packed into uint64 words, so that the containment
+    test runs on whole blocks of pairs at once.
+    """
+    n_words = max(1, (n + 63) // 64)
+    table = _pack([r[2] for r in keep + pos + neg], n_words)  # (W, R)
+    negs = _pack([r[2] for r in neg], n_words)  # (W, |neg|)
+    block = max(1, _BLOCK_ELEMENTS // max(1, table.shape[1]))
+    seen: set[int] = set()
     chosen: list[tuple[int, int]] = []
-    for mask, pair in union_of.items():
-        if mask in kept_masks:
-            continue
-        size = mask.bit_count()
-        dominated = False
-        for s in sizes:
-            if s >= size:
-                break
-            if any(other & mask == other for other in by_size[s]):
-                dominated = True
-                break
-        if not dominated:
-            chosen.append(pair)
+    for p, rp in enumerate(pos):
+        mp = _pack([rp[2]], n_words)[:, 0]
+        unions = negs | mp[:, None]  # (W, |neg|)
+        sizes = np.bitwise_count(unions).sum(axis=0)
+        candidates = np.flatnonzero(sizes <= max_support)
+        for start in range(0, len(candidates), block):
+            qs = candidates[start : start + block]
+            union = unions[:, qs]  # (W, b)
+            inside = np.ones((len(qs), table.shape[1]), dtype=bool)
+            for w in range(n_words):
+                inside &= (table[w][None, :] & ~union[w][:, None]) == 0
+            # rows p and q themselves always lie inside their union
+            for q in qs[inside.sum(axis=1) == 2].tolist():
+                mask = rp[2] | neg[q][2]
+                if mask not in seen:
+                    seen.add(mask)
+                    chosen.append((p, q))
     return chosen
+
+
+_BLOCK_ELEMENTS = 1 << 22
+
+
+def _pack(masks: list[int], n_words: int) -> np.ndarray:
+    """Bit masks as an (n_words, len(masks)) uint64 array, low word first."""
+    low = (1 << 64) - 1
+    out = np.empty((n_words, len(masks)), dtype=np.uint64)
+    for w in range(n_words):
+        out[w] = [(mask >> (64 * w)) & low for mask in masks]
+    return out
 
 
 def _as_dicts(ids: tuple[str, ...], vectors: list[tuple[int, ...]]) -> tuple[dict[str, int], ...]:
@@ -196,8 +244,8 @@ def _result(
     notes = ()
     if not complete:
         notes = (
-            f"the Farkas elimination stopped at max_rows={max_rows}: the {kind}-semiflows "
-            "listed are minimal, but others may be missing",
+            f"the Farkas elimination stopped (table limit max_rows={max_rows}): the "
+            f"{kind}-semiflows listed are minimal, but others may be missing",
         )
     return Semiflows(kind, _as_dicts(ids, vectors), complete, notes)
 
