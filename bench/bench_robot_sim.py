@@ -3,7 +3,9 @@
 Runs the driver-structured :class:`robot_sim.Simulation` (ring buffer, PD +
 gravity controllers, plant with friction, semi-implicit Euler at 1 ms) over a
 sequence of quintic moves qz -> qr -> qs -> qn' -> qz for ``--seconds``
-simulated seconds and prints the realtime factor (simulated / wall time).
+simulated seconds and prints the realtime factor (simulated / wall time),
+once with the plant's default compiled kernel (:mod:`robot_sim.dynamics_fast`,
+numba) and once with the numpy reference kernel (``fast_dynamics=False``).
 
 The peer is a naive implementation of the same physics measured in the same
 run: per-link Python objects, the classic link-frame Newton-Euler recursion
@@ -13,7 +15,8 @@ feedforward from another, and ``np.linalg.inv(M + h D) @ rhs`` instead of a
 solve. It is checked to follow the same trajectory (max joint difference is
 printed), then the ratio of the two speeds is reported.
 
-Run: ``python bench/bench_robot_sim.py [--seconds 10] [--peer-seconds 2]``.
+Run: ``python bench/bench_robot_sim.py [--seconds 10] [--reference-seconds 3]
+[--peer-seconds 1]``.
 """
 
 from __future__ import annotations
@@ -132,7 +135,7 @@ def naive_friction(qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def run_naive(
     segments: list[tuple[np.ndarray, np.ndarray, float]], seconds: float
-) -> tuple[float, np.ndarray, int]:
+) -> tuple[float, float, np.ndarray, int]:
     gains = default_gains(MODEL)
     arm = np.array([lk.G**2 * lk.Jm for lk in LINKS])
     q = segments[0][0].copy()
@@ -158,13 +161,15 @@ def run_naive(
 
 
 def run_fast(
-    segments: list[tuple[np.ndarray, np.ndarray, float]], seconds: float
-) -> tuple[float, np.ndarray, Simulation]:
+    segments: list[tuple[np.ndarray, np.ndarray, float]],
+    seconds: float,
+    fast_dynamics: bool = True,
+) -> tuple[float, float, np.ndarray, Simulation]:
     sim = Simulation(
         MODEL,
         q0_rad=segments[0][0],
         controllers=JointControllers(MODEL, default_gains(MODEL), dt_s=DT),
-        plant=Plant(MODEL, segments[0][0]),
+        plant=Plant(MODEL, segments[0][0], fast_dynamics=fast_dynamics),
     )
     for _, b, T in segments:
         sim.move_joints(b, T)
@@ -177,33 +182,50 @@ def run_fast(
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds (fast)")
-    ap.add_argument("--peer-seconds", type=float, default=2.0, help="simulated seconds (naive)")
+    ap.add_argument(
+        "--reference-seconds", type=float, default=3.0, help="simulated seconds (numpy kernel)"
+    )
+    ap.add_argument("--peer-seconds", type=float, default=1.0, help="simulated seconds (naive)")
     args = ap.parse_args(argv)
-    segs = _segments(max(args.seconds, args.peer_seconds))
+    segs = _segments(max(args.seconds, args.reference_seconds, args.peer_seconds))
 
-    # Same physics: both start the same motion; compare after peer_seconds.
+    # Same physics: all start the same motion; compare after peer_seconds.
+    # (The first run also loads the compiled kernel, outside every timing.)
     _, _, q_fast_short, _ = run_fast(segs, args.peer_seconds)
-    wall_naive, cpu_naive, q_naive, steps_naive = run_naive(segs, args.peer_seconds)
-    diff = float(np.max(np.abs(q_fast_short - q_naive)))
+    _, _, q_ref_short, _ = run_fast(segs, args.peer_seconds, fast_dynamics=False)
+    wall_naive, cpu_naive, q_naive, _ = run_naive(segs, args.peer_seconds)
+    diff_naive = float(np.max(np.abs(q_fast_short - q_naive)))
+    diff_ref = float(np.max(np.abs(q_fast_short - q_ref_short)))
+    wall_ref, cpu_ref, _, _ = run_fast(segs, args.reference_seconds, fast_dynamics=False)
     wall_fast, cpu_fast, _, sim = run_fast(segs, args.seconds)
-    steps_fast = round(args.seconds / DT)
+
+    import numba
 
     print(f"robot_sim full dynamics, 1 kHz control, {args.seconds:g} s simulated")
+    print(f"  kernel: {sim.plant.dynamics_kernel} (numba {numba.__version__})")
     print("  (realtime factor = simulated s / wall s; 'cpu' uses process CPU time,")
     print("   which discounts waiting for a core on a shared machine)")
-    for name, wall, cpu, sim_s, steps in (
-        ("fast ", wall_fast, cpu_fast, args.seconds, steps_fast),
-        ("naive", wall_naive, cpu_naive, args.peer_seconds, steps_naive),
-    ):
+    rows = (
+        ("numba kernel", wall_fast, cpu_fast, args.seconds),
+        ("numpy kernel", wall_ref, cpu_ref, args.reference_seconds),
+        ("naive peer  ", wall_naive, cpu_naive, args.peer_seconds),
+    )
+    for name, wall, cpu, sim_s in rows:
+        steps = round(sim_s / DT)
         print(
             f"  {name}: {sim_s:5.1f} s sim  wall {wall:8.3f} s ({sim_s / wall:7.2f}x, "
-            f"{wall / steps * 1e6:8.1f} us/step)  cpu {cpu:8.3f} s ({sim_s / cpu:7.2f}x)"
+            f"{wall / steps * 1e6:8.1f} us/step)  cpu {cpu:8.3f} s ({sim_s / cpu:7.2f}x, "
+            f"{cpu / steps * 1e6:8.1f} us/step)"
         )
     ratio_wall = (args.seconds / wall_fast) / (args.peer_seconds / wall_naive)
     ratio_cpu = (args.seconds / cpu_fast) / (args.peer_seconds / cpu_naive)
-    print(f"  ratio fast/naive speed: wall {ratio_wall:6.1f}x  cpu {ratio_cpu:6.1f}x")
+    print(f"  ratio numba/naive speed: wall {ratio_wall:6.1f}x  cpu {ratio_cpu:6.1f}x")
+    ratio_wall = (args.seconds / wall_fast) / (args.reference_seconds / wall_ref)
+    ratio_cpu = (args.seconds / cpu_fast) / (args.reference_seconds / cpu_ref)
+    print(f"  ratio numba/numpy speed: wall {ratio_wall:6.1f}x  cpu {ratio_cpu:6.1f}x")
     print(
-        f"  same trajectory: max |q_fast - q_naive| after {args.peer_seconds:g} s = {diff:.1e} rad"
+        f"  same trajectory after {args.peer_seconds:g} s: max |q_numba - q_naive| = "
+        f"{diff_naive:.1e} rad, max |q_numba - q_numpy| = {diff_ref:.1e} rad"
     )
     print(f"  faults: {sim.faults.any}, underruns: {sim.counters.underruns}")
     return 0

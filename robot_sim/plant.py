@@ -28,11 +28,18 @@ Numerical choices (documented because they shape the behaviour):
   latched flag.
 * **Stalled joint** (fault injection): the joint is locked (qd = qdd = 0)
   whatever the torque; the other joints move under the reduced dynamics.
+* **Kernel.** By default the dynamics and the whole integration period run
+  in the compiled kernel of :mod:`robot_sim.dynamics_fast` (numba), which
+  implements exactly the steps above; ``fast_dynamics=False`` selects the
+  numpy reference of :mod:`robot_sim.dynamics` (also used, silently, when
+  numba is not installed; :attr:`Plant.dynamics_kernel` tells which runs).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -83,6 +90,7 @@ class Plant:
         with_friction: Simulate friction.
         gravity: Simulate gravity.
         enforce_limits: Clamp at the joint limits (off only for analysis).
+        fast_dynamics: Use the compiled kernel (False: the numpy reference).
     """
 
     model: SerialModel
@@ -94,8 +102,10 @@ class Plant:
     with_friction: bool = True
     gravity: bool = True
     enforce_limits: bool = True
+    fast_dynamics: bool = True
     faults: PlantFaults = field(init=False)
     last_tau_Nm: np.ndarray = field(init=False)
+    _fast: ModuleType | None = field(init=False, repr=False, default=None)
 
     def __post_init__(self) -> None:
         n = self.model.n
@@ -115,6 +125,16 @@ class Plant:
             raise RobotSimError("coulomb_smoothing_rad_s", "must be positive")
         self.faults = PlantFaults(np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool))
         self.last_tau_Nm = np.zeros(n)
+        self._fast = _fast_module() if self.fast_dynamics else None
+        if self._fast is not None:
+            self._params = self._fast.model_params(self.model)
+            self._no_terms = (np.zeros((n, n)), np.zeros(n), np.zeros(n))
+            self._code = self._fast.INTEGRATOR_CODES[self.integrator]
+
+    @property
+    def dynamics_kernel(self) -> str:
+        """Which kernel runs: "numba" (compiled) or "numpy" (the reference)."""
+        return "numpy" if self._fast is None else "numba"
 
     def _joint(self, j: int) -> int:
         if not (isinstance(j, int | np.integer) and 0 <= j < self.model.n):
@@ -130,6 +150,10 @@ class Plant:
 
     def terms(self) -> DynamicsTerms:
         """Dynamics terms at the current state (shared with the controllers)."""
+        if self._fast is not None:
+            return self._fast.dynamics_terms_fast(
+                self.model, self.q_rad, self.qd_rad_s, gravity=self.gravity
+            )
         return dynamics_terms(self.model, self.q_rad, self.qd_rad_s, gravity=self.gravity)
 
     def _qdd(
@@ -177,6 +201,8 @@ class Plant:
         Returns:
             The torques actually applied (after clamping).
         """
+        if self._fast is not None:
+            return self._advance_fast(tau_cmd_Nm, dt_s, terms)
         tau = self.clamp_torque(np.asarray(tau_cmd_Nm, dtype=float))
         self.last_tau_Nm = tau
         h = dt_s / self.n_substeps
@@ -205,6 +231,45 @@ class Plant:
         self.q_rad, self.qd_rad_s = q, qd
         return tau
 
+    def _advance_fast(
+        self, tau_cmd_Nm: Any, dt_s: float, terms: DynamicsTerms | None
+    ) -> np.ndarray:
+        # The same period as the reference path of advance(), in one call.
+        n = self.model.n
+        tau_cmd = np.ascontiguousarray(tau_cmd_Nm, dtype=float)
+        if tau_cmd.shape != (n,):
+            raise RobotSimError(
+                "tau_cmd_Nm", f"expected {n} joint torques, got shape {tau_cmd.shape}"
+            )
+        M0, c0, g0 = self._no_terms if terms is None else (terms.M, terms.c, terms.g)
+        q, qd, tau = np.empty(n), np.empty(n), np.empty(n)
+        f = self.faults
+        self._fast.advance_kernel(
+            self._params,
+            np.ascontiguousarray(self.q_rad, dtype=float),
+            np.ascontiguousarray(self.qd_rad_s, dtype=float),
+            tau_cmd,
+            float(dt_s),
+            int(self.n_substeps),
+            self._code,
+            bool(self.gravity),
+            bool(self.with_friction),
+            float(self.coulomb_smoothing_rad_s),
+            bool(self.enforce_limits),
+            terms is not None,
+            np.ascontiguousarray(M0, dtype=float),
+            np.ascontiguousarray(c0, dtype=float),
+            np.ascontiguousarray(g0, dtype=float),
+            f.stalled,
+            f.torque_saturated,
+            f.joint_limit,
+            q,
+            qd,
+            tau,
+        )
+        self.q_rad, self.qd_rad_s, self.last_tau_Nm = q, qd, tau
+        return tau
+
     def _stop_at_limits(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         lo = self.model.qlim_rad[:, 0]
         hi = self.model.qlim_rad[:, 1]
@@ -216,3 +281,13 @@ class Plant:
             q = np.clip(q, lo, hi)
             qd = np.where((below & (qd < 0)) | (above & (qd > 0)), 0.0, qd)
         return q, qd
+
+
+def _fast_module() -> ModuleType | None:
+    # Imported on first use so that numba (and its compiled-code cache) is
+    # only loaded by programs that simulate.
+    try:
+        from robot_sim import dynamics_fast
+    except ImportError:
+        return None
+    return dynamics_fast

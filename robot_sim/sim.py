@@ -104,6 +104,10 @@ class Simulation:
         controllers: Joint controllers (default: :func:`default_gains`, gravity
             feedforward on).
         plant: The simulated arm (default: semi-implicit Euler, 1 sub-step).
+        fast_dynamics: Kernel of the default plant: True (the default) for
+            the compiled :mod:`robot_sim.dynamics_fast`, False for the numpy
+            reference. A given ``plant`` carries its own choice, so passing
+            both is an error unless they agree.
         ring_capacity: Ring buffer size in samples (default 0.5 s).
         realtime_factor: None to run unpaced, else simulated seconds per
             clock second.
@@ -124,6 +128,7 @@ class Simulation:
         realtime_factor: float | None = None,
         clock: Clock | None = None,
         workcell: Workcell | None = None,
+        fast_dynamics: bool | None = None,
     ) -> None:
         self.model = model if model is not None else puma560_model()
         if not (dt_s > 0 and math.isfinite(dt_s)):
@@ -136,7 +141,14 @@ class Simulation:
             )
         self.dt_s = float(dt_s)
         q0 = self.model.poses.get("qz", np.zeros(self.model.n)) if q0_rad is None else q0_rad
-        self.plant = plant if plant is not None else Plant(self.model, q0)
+        if plant is None:
+            fast = True if fast_dynamics is None else bool(fast_dynamics)
+            plant = Plant(self.model, q0, fast_dynamics=fast)
+        elif fast_dynamics is not None and bool(fast_dynamics) != plant.fast_dynamics:
+            raise RobotSimError(
+                "fast_dynamics", "disagrees with the given plant's fast_dynamics; set it there"
+            )
+        self.plant = plant
         self.controllers = (
             controllers
             if controllers is not None
