@@ -36,11 +36,12 @@ class Subscriber:
         self.high = high  # newest seq known to be in the store
         self.queue: deque[tuple[int, str]] = deque()  # (seq, encoded record message)
         self.max_queue = max_queue
-        self.state: dict[str, Any] | None = None
+        self.state: str | None = None  # the newest state message, encoded
+        self.state_sent_at = 0.0
         self.wake = asyncio.Event()
         self.overflows = 0
 
-    def offer(self, records: list[tuple[int, str]], state: dict[str, Any] | None) -> None:
+    def offer(self, records: list[tuple[int, str]], state: str | None) -> None:
         if records:
             self.high = max(self.high, records[-1][0])
             if len(self.queue) + len(records) > self.max_queue:
@@ -62,23 +63,27 @@ class Hub:
         max_queue: int = 5000,
         heartbeat_s: float | None = None,
         page: int = 500,
+        state_interval_s: float = 0.1,
     ) -> None:
         self.services = services
         self.max_queue = max_queue
+        self.state_interval_s = state_interval_s
         self.heartbeat_s = heartbeat_s or services.settings.ws_heartbeat_s
         self.page = page
         self.subscribers: dict[str, set[Subscriber]] = {}
         services.runs.add_listener(self.publish)
 
     def publish(
-        self, run_id: str, records: list[dict[str, Any]], state: dict[str, Any] | None
+        self, run_id: str, records: list[dict[str, Any]], state: Callable[[], dict[str, Any]]
     ) -> None:
         subs = self.subscribers.get(run_id)
         if not subs:
             return
-        encoded = [(r["seq"], _record_message(r)) for r in records]  # once, for every client
+        # encoded once for every client
+        encoded = [(r["seq"], _record_message(r)) for r in records]
+        state_text = json.dumps(state())
         for sub in subs:
-            sub.offer(encoded, state)
+            sub.offer(encoded, state_text)
 
     def subscribe(self, run_id: str, after: int | None) -> tuple[Subscriber, dict[str, Any]]:
         """Register a client and take its snapshot in one step (no await in
@@ -99,9 +104,12 @@ class Hub:
                 del self.subscribers[sub.run_id]
 
     async def stream(self, sub: Subscriber, send: Callable[[str], Any]) -> None:
-        """Send records after the cursor in order, then the newest state, and a
-        heartbeat when idle, until ``send`` raises (the client went away)."""
+        """Send records after the cursor in order, then the newest state (at
+        most one every ``state_interval_s``), and a heartbeat when idle,
+        until ``send`` raises (the client went away)."""
         store = self.services.store
+        loop = asyncio.get_running_loop()
+        last_sent = loop.time()
         while True:
             # Cleared before draining: a publish during one of the sends below
             # sets it again, so the wait at the end cannot miss it.
@@ -114,6 +122,7 @@ class Hub:
                     for rec in page:
                         await send(_record_message(rec))
                         sub.cursor = rec["seq"]
+                    last_sent = loop.time()
                     continue
                 if sub.queue:
                     seq, text = sub.queue.popleft()
@@ -124,13 +133,22 @@ class Hub:
                         continue
                     await send(text)
                     sub.cursor = seq
-                    continue
-                if sub.state is not None:
-                    state, sub.state = sub.state, None
-                    await send(json.dumps(state))
+                    last_sent = loop.time()
                     continue
                 break
+            now = loop.time()
+            if sub.state is not None and now - sub.state_sent_at >= self.state_interval_s:
+                state, sub.state = sub.state, None
+                sub.state_sent_at = last_sent = now
+                await send(state)
+                continue
+            if sub.state is not None:
+                timeout = sub.state_sent_at + self.state_interval_s - now
+            else:
+                timeout = last_sent + self.heartbeat_s - now
             try:
-                await asyncio.wait_for(sub.wake.wait(), self.heartbeat_s)
+                await asyncio.wait_for(sub.wake.wait(), max(0.0, timeout))
             except TimeoutError:
-                await send(json.dumps({"type": "heartbeat", "t": time.time()}))
+                if sub.state is None:
+                    await send(json.dumps({"type": "heartbeat", "t": time.time()}))
+                    last_sent = loop.time()

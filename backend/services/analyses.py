@@ -19,6 +19,15 @@ from backend.petri.marking import OMEGA
 Progress = Callable[[str, int], None]
 
 
+def _lower_priority() -> None:
+    """Job processes yield the CPU to the web server (nice 10, once)."""
+    import multiprocessing
+    import os
+
+    if multiprocessing.parent_process() is not None and os.nice(0) < 10:
+        os.nice(10 - os.nice(0))
+
+
 def qualitative(doc: NetDocument, params: dict[str, Any], progress: Progress) -> dict[str, Any]:
     from backend.analysis.report import DEFAULT_MAX_STATES, qualitative_report
 
@@ -252,6 +261,8 @@ ANALYSES: dict[str, Callable[[NetDocument, dict[str, Any], Progress], dict[str, 
 def run_analysis(
     kind: str, document: dict[str, Any], params: dict[str, Any], progress: Progress
 ) -> dict[str, Any]:
+    """Entry point of a job process (:mod:`backend.services.jobs`)."""
+    _lower_priority()
     if kind not in ANALYSES:
         raise NetError(
             "kind", f"unknown analysis {kind!r}; choose one of {', '.join(sorted(ANALYSES))}"

@@ -63,8 +63,9 @@ from backend.taskserver import TaskServerClient
 
 log = logging.getLogger("rtm.runs")
 
-Listener = Callable[[str, list[dict[str, Any]], dict[str, Any]], None]
-"""(run id, records just written, state message) -> None; must not block."""
+Listener = Callable[[str, list[dict[str, Any]], Callable[[], dict[str, Any]]], None]
+"""(run id, records just written, the state message on demand) -> None; must
+not block."""
 
 MAX_PAGE = 10_000
 
@@ -267,7 +268,13 @@ class RunManager:
     def publish(self, run_id: str, records: list[dict[str, Any]]) -> None:
         if not self.listeners:
             return
-        state = self.state_message(run_id)
+        cached: list[dict[str, Any]] = []
+
+        def state() -> dict[str, Any]:
+            if not cached:
+                cached.append(self.state_message(run_id))
+            return cached[0]
+
         for listener in list(self.listeners):
             try:
                 listener(run_id, records, state)
