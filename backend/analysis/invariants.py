@@ -44,6 +44,7 @@ DEFAULT_MAX_ROWS = 20_000
 # Budget of one elimination step, in (pair, table row) containment tests per
 # allowed table row: 20_000 rows allow 1e9 tests, some seconds of numpy work.
 _WORK_PER_ROW = 50_000
+_RANK_FILTER_WORK = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -112,7 +113,10 @@ def minimal_semiflows(
             complete = False
             remaining.add(j)
             break
-        candidates = _minimal_pairs(keep, pos, neg, n, _rank(a[:, eliminated]) + 1)
+        # The rank filter only pays off on big steps (an SVD per step).
+        big = len(pos) * len(neg) * len(rows) > _RANK_FILTER_WORK
+        max_support = _rank(a[:, eliminated]) + 1 if big else n
+        candidates = _minimal_pairs(keep, pos, neg, n, max_support)
         if len(keep) + len(candidates) > max_rows:
             complete = False
             remaining.add(j)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import math
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from backend.analysis.invariants import (
     t_semiflows,
 )
 from backend.petri.compiled import CompiledNet
+from backend.petri.io.pnml import document_from_pnml
 from backend.petri.net import Arc, PetriNet, Place, Transition
 
 
@@ -255,3 +257,96 @@ def test_brute_force_on_a_net_with_many_overlapping_semiflows():
 )
 def test_brute_force_on_random_matrices(rows):
     check_against_brute_force(np.array(rows, dtype=np.int64), bound=4)
+
+
+# --- reference nets of the Model Checking Contest ----------------------------
+
+REFERENCE = Path(__file__).resolve().parents[2] / ".." / "shared" / "reference" / "mcc"
+
+MCC_NETS = [
+    "BridgeAndVehicles-PT-V04P05N02",
+    "CircadianClock-PT-000001",
+    "CircularTrains-PT-012",
+    "DatabaseWithMutex-PT-02",
+    "Dekker-PT-010",
+    "DoubleExponent-PT-001",
+    "DrinkVendingMachine-PT-02",
+    "ERK-PT-000001",
+    "Eratosthenes-PT-010",
+    "FMS-PT-00002",
+    "GPPP-PT-C0001N0000000001",
+    "HouseConstruction-PT-00002",
+    "JoinFreeModules-PT-0003",
+    "Kanban-PT-00005",
+    "Philosophers-PT-000010",
+    "Railroad-PT-005",
+    "Referendum-PT-0010",
+    "RefineWMG-PT-002002",
+    "ResAllocation-PT-R003C002",
+    "RobotManipulation-PT-00001",
+    "SharedMemory-PT-000005",
+    "ShieldRVt-PT-001A",
+    "SimpleLoadBal-PT-02",
+    "Sudoku-PT-AN02",
+    "SwimmingPool-PT-01",
+    "TokenRing-PT-005",
+]
+
+
+def load_mcc(name: str) -> CompiledNet:
+    path = REFERENCE / f"{name}.pnml"
+    if not path.is_file():
+        pytest.fail(
+            f"reference net missing: {path.resolve()} (see /work/shared/reference/README.md)"
+        )
+    return CompiledNet.from_net(document_from_pnml(path.read_bytes()).net)
+
+
+def random_walk(net: CompiledNet, rng: np.random.Generator, steps: int) -> list[np.ndarray]:
+    """Markings along a random firing walk by the compiled firing rule."""
+    m = net.m0.copy()
+    out = [m]
+    for _ in range(steps):
+        enabled = np.flatnonzero(net.enabled_mask(m))
+        if enabled.size == 0:
+            break
+        m = net.fire(m, int(rng.choice(enabled)))
+        assert (m >= 0).all()
+        out.append(m)
+    return out
+
+
+@pytest.mark.parametrize("name", MCC_NETS)
+def test_semiflows_of_mcc_nets(name):
+    net = load_mcc(name)
+    c = net.incidence.astype(object)
+    p = p_semiflows(net)
+    t = t_semiflows(net)
+    assert p.complete and t.complete
+    index_p, index_t = net.place_index, net.transition_index
+    vectors = []
+    for y in p.semiflows:
+        check_p_flow(net, y)
+        vec = np.zeros(net.n_places, dtype=np.int64)
+        for place, v in y.items():
+            vec[index_p[place]] = v
+        vectors.append(vec)
+    for x in t.semiflows:
+        check_t_flow(net, x)
+    # minimal supports: the rows of C in the support have rank |support| - 1
+    for y in p.semiflows[:40]:
+        rows = [[int(v) for v in c[index_p[place]]] for place in y]
+        assert exact_rank(rows) == len(y) - 1
+    for x in t.semiflows[:40]:
+        cols = [[int(v) for v in c[:, index_t[tr]]] for tr in x]
+        assert exact_rank(cols) == len(x) - 1
+    # token sums y . m stay constant along random firing walks
+    rng = np.random.default_rng(20261213)
+    y_matrix = np.array(vectors, dtype=np.int64).reshape(len(vectors), net.n_places)
+    bounds = place_bounds_from_p_semiflows(net, p)
+    for _ in range(3):
+        walk = np.array(random_walk(net, rng, 300))
+        sums = walk @ y_matrix.T
+        assert (sums == sums[0]).all()
+        for place, b in bounds.items():
+            assert walk[:, index_p[place]].max() <= b
