@@ -23,8 +23,8 @@ Two standard measures keep the table small: the next column is the one
 that adds the fewest rows (``n_pos * n_neg - n_pos - n_neg``), and rows are
 divided by the gcd of their coefficients at every step. Coefficients are
 Python ints, so nothing overflows. When a step would leave more than
-``max_rows`` rows, or its adjacency tests (pairs x table rows) would exceed
-50_000 x ``max_rows``, the elimination stops: the result is flagged incomplete
+``max_rows`` rows, or its adjacency tests (pairs x table rows x 64-bit words
+of a support) would exceed 50_000 x ``max_rows``, the elimination stops: the result is flagged incomplete
 and holds the semiflows found so far (rows whose A part is already zero,
 which are minimal-support semiflows of the net, though not all of them).
 """
@@ -41,8 +41,8 @@ import numpy as np
 from backend.petri.compiled import CompiledNet
 
 DEFAULT_MAX_ROWS = 20_000
-# Budget of one elimination step, in (pair, table row) containment tests per
-# allowed table row: 20_000 rows allow 1e9 tests, some seconds of numpy work.
+# Budget of one elimination step, in (pair, table row, 64-bit word) containment
+# tests per allowed table row: 20_000 rows allow 1e9 tests, seconds of numpy work.
 _WORK_PER_ROW = 50_000
 _RANK_FILTER_WORK = 1_000_000
 
@@ -107,7 +107,8 @@ def minimal_semiflows(
         if not pos or not neg:
             rows = keep
             continue
-        if len(pos) * len(neg) * len(rows) > _WORK_PER_ROW * max_rows:
+        n_words = max(1, (n + 63) // 64)
+        if len(pos) * len(neg) * len(rows) * n_words > _WORK_PER_ROW * max_rows:
             # The adjacency tests alone would cost too much; such a step
             # would also very likely overflow max_rows.
             complete = False
