@@ -4,6 +4,7 @@ and checked node by node, plus the graph, the bounds and the limits."""
 from __future__ import annotations
 
 from collections import deque
+from pathlib import Path
 
 import pytest
 
@@ -14,7 +15,9 @@ from backend.analysis.coverability import (
     coverability_tree,
     place_bounds_from_tree,
 )
+from backend.analysis.invariants import p_semiflows
 from backend.petri.compiled import CompiledNet
+from backend.petri.io.pnml import document_from_pnml
 from backend.petri.marking import OMEGA, Marking
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
 from backend.petri.semantics import enabled_transitions, fire
@@ -303,3 +306,123 @@ def test_node_count_identity_on_a_mutual_exclusion_net():
     assert len(tree.nodes) == 1 + edges
     assert {n.marking for n in tree.nodes} == markings
     assert sum(n.kind is not DUP for n in tree.nodes) == len(markings)
+
+
+# --- nets written by others ---------------------------------------------------
+
+REFERENCE = Path(__file__).resolve().parents[2] / ".." / "shared" / "reference"
+
+SMALL_BOUNDED_MCC = [
+    "CircadianClock-PT-000001",
+    "CircularTrains-PT-012",
+    "DatabaseWithMutex-PT-02",
+    "DoubleExponent-PT-001",
+    "ERK-PT-000001",
+    "Eratosthenes-PT-010",
+    "LamportFastMutEx-PT-2",
+    "NeoElection-PT-2",
+    "Philosophers-PT-000005",
+    "ResAllocation-PT-R003C002",
+    "RobotManipulation-PT-00001",
+    "ShieldRVt-PT-001A",
+    "Sudoku-PT-AN02",
+    "TokenRing-PT-005",
+]
+
+
+def load_reference(folder: str, name: str) -> PetriNet:
+    path = REFERENCE / folder / name
+    if not path.is_file():
+        pytest.fail(
+            f"reference net missing: {path.resolve()} (see /work/shared/reference/README.md)"
+        )
+    return document_from_pnml(path.read_bytes()).net
+
+
+def plain_bfs(net: PetriNet, limit: int = 100_000) -> tuple[set[tuple[int, ...]], int]:
+    """Reachable markings (tuples in net place order) and the number of
+    (marking, enabled transition) edges, by a firing rule written here from
+    the arcs (no capacities or inhibitors in these nets)."""
+    assert all(p.capacity is None for p in net.places)
+    assert all(a.kind is ArcKind.NORMAL for a in net.arcs)
+    index = {p: i for i, p in enumerate(net.place_ids)}
+    pre = {t: [] for t in net.transition_ids}
+    delta = {t: [0] * len(index) for t in net.transition_ids}
+    for a in net.arcs:
+        if a.source in index:
+            pre[a.target].append((index[a.source], a.weight))
+            delta[a.target][index[a.source]] -= a.weight
+        else:
+            delta[a.source][index[a.target]] += a.weight
+    m0 = tuple(p.initial_tokens for p in net.places)
+    seen, queue, edges = {m0}, deque([m0]), 0
+    while queue:
+        m = queue.popleft()
+        for t in net.transition_ids:
+            if all(m[i] >= w for i, w in pre[t]):
+                edges += 1
+                m2 = tuple(x + d for x, d in zip(m, delta[t], strict=True))
+                if m2 not in seen:
+                    seen.add(m2)
+                    assert len(seen) <= limit
+                    queue.append(m2)
+    return seen, edges
+
+
+@pytest.mark.parametrize("name", SMALL_BOUNDED_MCC)
+def test_bounded_mcc_nets_tree_equals_reachability(name):
+    net = load_reference("mcc", f"{name}.pnml")
+    cn = CompiledNet.from_net(net)
+    tree = coverability_tree(cn)
+    assert tree.complete and tree.bounded and not tree.approximate
+    markings, edges = plain_bfs(net)
+    as_tuples = {tuple(n.marking[p] for p in net.place_ids) for n in tree.nodes}
+    assert as_tuples == markings
+    assert len(tree.nodes) == 1 + edges
+    # consistency with the structural analysis: P-semiflow sums are constant
+    for y in p_semiflows(cn).semiflows:
+        assert len({sum(c * n.marking[p] for p, c in y.items()) for n in tree.nodes}) == 1
+    bounds = place_bounds_from_tree(tree)
+    assert bounds == {p: max(m[i] for m in markings) for i, p in enumerate(net.place_ids)}
+
+
+@pytest.mark.parametrize(
+    "name", ["Mailbox.pnml", "MailboxUnbounded.pnml", "MinimalCoverabilitySet.pnml"]
+)
+def test_unbounded_woped_nets_have_sound_omega_places(name):
+    net = load_reference("woped", name)
+    tree = coverability_tree(CompiledNet.from_net(net))
+    assert tree.complete and not tree.bounded and tree.omega_places
+    # Soundness of every omega place, by a search written here: a marking with
+    # at least 8 tokens in that place is reachable.
+    index = {p: i for i, p in enumerate(net.place_ids)}
+    m0 = Marking(net.initial_marking())
+    for place in tree.omega_places:
+        seen, queue, found = {m0}, deque([m0]), False
+        while queue and not found:
+            m = queue.popleft()
+            for t in enabled_transitions(net, m):
+                m2 = fire(net, m, t)
+                if m2[place] >= 8:
+                    found = True
+                    break
+                if m2 not in seen:
+                    seen.add(m2)
+                    queue.append(m2)
+        assert found, place
+    # and every other place is bounded by its tree bound along the search
+    bounds = place_bounds_from_tree(tree)
+    for m in seen:
+        for p, b in bounds.items():
+            if b is not OMEGA:
+                assert m[p] <= b
+    assert set(index) == set(bounds)
+
+
+def test_bounded_woped_net_tree_equals_reachability():
+    net = load_reference("woped", "MailboxBounded.pnml")
+    tree = coverability_tree(CompiledNet.from_net(net))
+    markings, edges = reachability_bfs(net)
+    assert tree.complete and tree.bounded
+    assert {n.marking for n in tree.nodes} == markings
+    assert len(tree.nodes) == 1 + edges
