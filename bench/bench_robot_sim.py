@@ -45,6 +45,7 @@ from robot_sim import (  # noqa: E402
 MODEL = puma560_model()
 DT = 1e-3
 V_S = 0.01  # smoothed-sign velocity, as the plant's default
+BATCH = 100  # control periods per timed batch (see run_fast)
 
 
 def _waypoints() -> list[np.ndarray]:
@@ -164,7 +165,7 @@ def run_fast(
     segments: list[tuple[np.ndarray, np.ndarray, float]],
     seconds: float,
     fast_dynamics: bool = True,
-) -> tuple[float, float, np.ndarray, Simulation]:
+) -> tuple[float, float, np.ndarray, Simulation, float]:
     sim = Simulation(
         MODEL,
         q0_rad=segments[0][0],
@@ -173,10 +174,17 @@ def run_fast(
     )
     for _, b, T in segments:
         sim.move_joints(b, T)
+    steps = round(seconds / DT)
+    best = math.inf
     t0 = time.perf_counter()
     c0 = time.process_time()
-    sim.run_until(seconds)
-    return time.perf_counter() - t0, time.process_time() - c0, sim.q_rad, sim
+    # In batches of BATCH periods: the fastest batch (a few ms, shorter than
+    # a scheduler time slice) estimates the cost on an unloaded core.
+    for start in range(0, steps, BATCH):
+        tb = time.perf_counter()
+        sim.step(min(BATCH, steps - start))
+        best = min(best, (time.perf_counter() - tb) / min(BATCH, steps - start))
+    return time.perf_counter() - t0, time.process_time() - c0, sim.q_rad, sim, best
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -191,13 +199,13 @@ def main(argv: list[str] | None = None) -> int:
 
     # Same physics: all start the same motion; compare after peer_seconds.
     # (The first run also loads the compiled kernel, outside every timing.)
-    _, _, q_fast_short, _ = run_fast(segs, args.peer_seconds)
-    _, _, q_ref_short, _ = run_fast(segs, args.peer_seconds, fast_dynamics=False)
+    q_fast_short = run_fast(segs, args.peer_seconds)[2]
+    q_ref_short = run_fast(segs, args.peer_seconds, fast_dynamics=False)[2]
     wall_naive, cpu_naive, q_naive, _ = run_naive(segs, args.peer_seconds)
     diff_naive = float(np.max(np.abs(q_fast_short - q_naive)))
     diff_ref = float(np.max(np.abs(q_fast_short - q_ref_short)))
-    wall_ref, cpu_ref, _, _ = run_fast(segs, args.reference_seconds, fast_dynamics=False)
-    wall_fast, cpu_fast, _, sim = run_fast(segs, args.seconds)
+    wall_ref, cpu_ref, _, _, best_ref = run_fast(segs, args.reference_seconds, fast_dynamics=False)
+    wall_fast, cpu_fast, _, sim, best_fast = run_fast(segs, args.seconds)
 
     import numba
 
@@ -216,6 +224,11 @@ def main(argv: list[str] | None = None) -> int:
             f"  {name}: {sim_s:5.1f} s sim  wall {wall:8.3f} s ({sim_s / wall:7.2f}x, "
             f"{wall / steps * 1e6:8.1f} us/step)  cpu {cpu:8.3f} s ({sim_s / cpu:7.2f}x, "
             f"{cpu / steps * 1e6:8.1f} us/step)"
+        )
+    for name, best in (("numba kernel", best_fast), ("numpy kernel", best_ref)):
+        print(
+            f"  {name}: fastest {BATCH}-period batch {best * 1e6:8.1f} us/step "
+            f"({DT / best:7.2f}x real time: the unloaded-core estimate)"
         )
     ratio_wall = (args.seconds / wall_fast) / (args.peer_seconds / wall_naive)
     ratio_cpu = (args.seconds / cpu_fast) / (args.peer_seconds / cpu_naive)

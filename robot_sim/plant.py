@@ -37,6 +37,7 @@ Numerical choices (documented because they shape the behaviour):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any
@@ -105,7 +106,7 @@ class Plant:
     fast_dynamics: bool = True
     faults: PlantFaults = field(init=False)
     last_tau_Nm: np.ndarray = field(init=False)
-    _fast: ModuleType | None = field(init=False, repr=False, default=None)
+    _fast: ModuleType | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
         n = self.model.n
@@ -126,15 +127,20 @@ class Plant:
         self.faults = PlantFaults(np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool))
         self.last_tau_Nm = np.zeros(n)
         self._fast = _fast_module() if self.fast_dynamics else None
-        if self._fast is not None:
-            self._params = self._fast.model_params(self.model)
-            self._no_terms = (np.zeros((n, n)), np.zeros(n), np.zeros(n))
-            self._code = self._fast.INTEGRATOR_CODES[self.integrator]
+
+    def _kernel(self) -> ModuleType | None:
+        # Read per call, like the other settings, so that changing
+        # fast_dynamics, integrator or model on a live plant takes effect.
+        if not self.fast_dynamics:
+            return None
+        if self._fast is None:
+            self._fast = _fast_module()
+        return self._fast
 
     @property
     def dynamics_kernel(self) -> str:
         """Which kernel runs: "numba" (compiled) or "numpy" (the reference)."""
-        return "numpy" if self._fast is None else "numba"
+        return "numpy" if self._kernel() is None else "numba"
 
     def _joint(self, j: int) -> int:
         if not (isinstance(j, int | np.integer) and 0 <= j < self.model.n):
@@ -150,10 +156,21 @@ class Plant:
 
     def terms(self) -> DynamicsTerms:
         """Dynamics terms at the current state (shared with the controllers)."""
-        if self._fast is not None:
-            return self._fast.dynamics_terms_fast(
-                self.model, self.q_rad, self.qd_rad_s, gravity=self.gravity
+        fast = self._kernel()
+        if fast is not None:
+            # dynamics_terms_fast without its argument handling (inner loop).
+            n = self.model.n
+            M, c, g = np.empty((n, n)), np.empty(n), np.empty(n)
+            fast.terms_kernel(
+                fast.model_params(self.model),
+                np.ascontiguousarray(self.q_rad, dtype=float),
+                np.ascontiguousarray(self.qd_rad_s, dtype=float),
+                bool(self.gravity),
+                M,
+                c,
+                g,
             )
+            return DynamicsTerms(M=M, c=c, g=g)
         return dynamics_terms(self.model, self.q_rad, self.qd_rad_s, gravity=self.gravity)
 
     def _qdd(
@@ -201,8 +218,9 @@ class Plant:
         Returns:
             The torques actually applied (after clamping).
         """
-        if self._fast is not None:
-            return self._advance_fast(tau_cmd_Nm, dt_s, terms)
+        fast = self._kernel()
+        if fast is not None:
+            return self._advance_fast(fast, tau_cmd_Nm, dt_s, terms)
         tau = self.clamp_torque(np.asarray(tau_cmd_Nm, dtype=float))
         self.last_tau_Nm = tau
         h = dt_s / self.n_substeps
@@ -232,7 +250,7 @@ class Plant:
         return tau
 
     def _advance_fast(
-        self, tau_cmd_Nm: Any, dt_s: float, terms: DynamicsTerms | None
+        self, fast: ModuleType, tau_cmd_Nm: Any, dt_s: float, terms: DynamicsTerms | None
     ) -> np.ndarray:
         # The same period as the reference path of advance(), in one call.
         n = self.model.n
@@ -241,17 +259,20 @@ class Plant:
             raise RobotSimError(
                 "tau_cmd_Nm", f"expected {n} joint torques, got shape {tau_cmd.shape}"
             )
-        M0, c0, g0 = self._no_terms if terms is None else (terms.M, terms.c, terms.g)
+        if terms is None:
+            M0, c0, g0 = np.empty((n, n)), np.empty(n), np.empty(n)  # not read
+        else:
+            M0, c0, g0 = terms.M, terms.c, terms.g
         q, qd, tau = np.empty(n), np.empty(n), np.empty(n)
         f = self.faults
-        self._fast.advance_kernel(
-            self._params,
+        fast.advance_kernel(
+            fast.model_params(self.model),
             np.ascontiguousarray(self.q_rad, dtype=float),
             np.ascontiguousarray(self.qd_rad_s, dtype=float),
             tau_cmd,
             float(dt_s),
             int(self.n_substeps),
-            self._code,
+            fast.INTEGRATOR_CODES[self.integrator],
             bool(self.gravity),
             bool(self.with_friction),
             float(self.coulomb_smoothing_rad_s),
@@ -283,6 +304,7 @@ class Plant:
         return q, qd
 
 
+@functools.cache
 def _fast_module() -> ModuleType | None:
     # Imported on first use so that numba (and its compiled-code cache) is
     # only loaded by programs that simulate.

@@ -188,7 +188,10 @@ def test_simulation_uses_the_kernel_by_default_and_matches_the_reference() -> No
         sim.move_joints([0.5, 0.2, -1.0, 0.4, 0.6, -0.2], 0.8)
         sim.step(2000)
         sims.append(sim)
-    assert Simulation(PUMA).plant.dynamics_kernel == "numba"
+    live = Simulation(PUMA).plant
+    assert live.dynamics_kernel == "numba"
+    live.fast_dynamics = False  # settings are read per period
+    assert live.dynamics_kernel == "numpy"
     assert [s.plant.dynamics_kernel for s in sims] == ["numba", "numpy"]
     np.testing.assert_allclose(sims[0].q_rad, sims[1].q_rad, rtol=0, atol=1e-10)
     np.testing.assert_allclose(sims[0].qd_rad_s, sims[1].qd_rad_s, rtol=0, atol=1e-9)
