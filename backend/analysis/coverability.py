@@ -172,6 +172,35 @@ def _enabled(net: CompiledNet, m: np.ndarray) -> np.ndarray:
     return np.flatnonzero(net.enabled_mask(m))
 
 
+# Largest (successors x ancestors x places) block compared at once.
+_BLOCK = 1 << 21
+
+
+def _omega_places(
+    succ: np.ndarray, data: np.ndarray, path: list[int], exact: np.ndarray | None
+) -> np.ndarray | None:
+    """The omega rule for the successors ``succ`` (k, P) of one node.
+
+    Returns a (k, P) mask of the entries to set to omega, or None: entry
+    (i, p) is set when some ancestor y in ``path`` has succ[i] >= y,
+    succ[i] == y on the ``exact`` places, and succ[i, p] > y(p).
+    """
+    k, n_places = succ.shape
+    step = max(1, _BLOCK // max(1, k * n_places))
+    result: np.ndarray | None = None
+    for start in range(0, len(path), step):
+        diff = succ[:, None, :] - data[path[start : start + step]][None, :, :]  # (k, d, P)
+        covers = (diff >= 0).all(axis=2)
+        if exact is not None:
+            covers &= (diff[:, :, exact] == 0).all(axis=2)
+        greater = diff > 0
+        strict = covers & greater.any(axis=2)
+        if strict.any():
+            mask = (greater & strict[:, :, None]).any(axis=1)
+            result = mask if result is None else result | mask
+    return result
+
+
 def coverability_tree(
     net: CompiledNet,
     max_nodes: int = 200_000,
@@ -238,14 +267,8 @@ def coverability_tree(
         path = [x]
         while parent[path[-1]] >= 0:
             path.append(parent[path[-1]])
-        diff = succ[:, None, :] - store.data[path][None, :, :]  # (k, d, P)
-        covers = (diff >= 0).all(axis=2)
-        if any_exact:
-            covers &= (diff[:, :, exact] == 0).all(axis=2)
-        greater = diff > 0
-        strict = covers & greater.any(axis=2)
-        if strict.any():
-            raise_to_omega = (greater & strict[:, :, None]).any(axis=1)
+        raise_to_omega = _omega_places(succ, store.data, path, exact if any_exact else None)
+        if raise_to_omega is not None:
             succ[raise_to_omega] = _W
 
         kids = children[x]
