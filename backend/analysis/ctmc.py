@@ -167,14 +167,28 @@ def _bicgstab(q: sp.spmatrix, tol: float, max_iter: int) -> tuple[np.ndarray | N
     s = np.empty(n)
     rho = alpha = omega = 1.0
 
+    target = 0.5 * tol
+
     def converged() -> np.ndarray | None:
+        """The normalised iterate once its true residual is below tol.
+
+        The recursive residual r drifts from the true one, so a small
+        estimate is confirmed with one product by Q^T; if that fails the
+        estimate's target is tightened and the iteration goes on."""
+        nonlocal target
         x = dinv * y
         total = x.sum()
         if total <= 0:
             return None
         # Columns of Q^T sum to 0, so row 0 of A x is minus the sum of the others.
         est = (np.abs(r[1:]).sum() + abs(r[1:].sum())) / total
-        return x / total if est < 0.05 * tol else None
+        if est >= target:
+            return None
+        x /= total
+        if residual(q, x) < tol:
+            return x
+        target *= 0.1
+        return None
 
     if (done := converged()) is not None:
         return done, 0, True

@@ -36,7 +36,8 @@ class GspnGraph:
     """All reachable markings and the edges between them.
 
     Attributes:
-        markings: (n, P) int32, in discovery (BFS) order; row 0 is m0.
+        markings: (n, P) int8 (token counts below 128) or int32, in discovery
+            (BFS) order; row 0 is m0.
         vanishing: bool (n,).
         src, dst: int32 (E,), edges sorted by ``src``.
         value: float (E,), the rate (tangible source) or probability (vanishing source).
@@ -100,7 +101,7 @@ class _HashSet:
         self.bits = bits
         self.mask = np.uint64((1 << bits) - 1)
         self.keys = np.full(1 << bits, _EMPTY, dtype=np.uint64)
-        self.ids = np.zeros(1 << bits, dtype=np.int64)
+        self.ids = np.zeros(1 << bits, dtype=np.int32)
 
     def _slot(self, keys: np.ndarray) -> np.ndarray:
         return (keys * _FIB) >> np.uint64(64 - self.bits)
@@ -204,11 +205,12 @@ def explore(
     prio = np.where(imm, model.priority, -1)
 
     cap = 1024
-    states = np.zeros((cap, n_p), dtype=np.int32)
+    packer = _Packer(n_p, net.m0)
+    # Token counts below 128 (the usual case) are stored as int8: a quarter of the memory.
+    states = np.zeros((cap, n_p), dtype=np.int8 if packer.bits.max() <= 7 else np.int32)
     states[0] = net.m0
     keys_all = np.zeros(cap, dtype=np.uint64)
     n = 1
-    packer = _Packer(n_p, net.m0)
     inc_pos = np.clip(net.incidence, 0, None).max(axis=1, initial=0)
 
     def rekey() -> tuple[_KeySet | _HashSet, np.ndarray | None]:
@@ -268,6 +270,9 @@ def explore(
             succ = front[rows] + inc_t[cols]
             if not packer.fits(succ):
                 packer.widen(succ)
+                if packer.bits.max() > 7 and states.dtype != np.int32:
+                    states = states.astype(np.int32)
+                    front = states[head:end]
                 seen, dkey = rekey()
             del succ
         if dkey is not None:
@@ -288,7 +293,7 @@ def explore(
             pick = miss[first]
             while n + k > cap:
                 cap *= 2
-                grown = np.zeros((cap, n_p), dtype=np.int32)
+                grown = np.zeros((cap, n_p), dtype=states.dtype)
                 grown[:n] = states[:n]
                 states = grown
                 grown_keys = np.zeros(cap, dtype=np.uint64)

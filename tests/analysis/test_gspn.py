@@ -79,13 +79,18 @@ def mm1k_closed_form(lam: float, mu: float, k: int) -> tuple[np.ndarray, float]:
     return p, float(p @ np.arange(k + 1))
 
 
-@pytest.mark.parametrize(("lam", "mu", "k"), [(1.0, 2.0, 5), (3.0, 1.5, 8), (1.0, 1.0, 4)])
+# k = 300: token counts beyond int8 and key fields widened several times.
+@pytest.mark.parametrize(
+    ("lam", "mu", "k"), [(1.0, 2.0, 5), (3.0, 1.5, 8), (1.0, 1.0, 4), (0.9, 1.0, 300)]
+)
 def test_mm1k_queue(lam, mu, k):
-    res = analyze_steady_state(mm1k(lam, mu, k))
+    # A residual of 1e-10 bounds sum |pi Q|, not the error of the mean of a
+    # 300-state tail; ask for 1e-13 to compare to 1e-9.
+    res = analyze_steady_state(mm1k(lam, mu, k), tol=1e-13)
     p, mean = mm1k_closed_form(lam, mu, k)
     assert res.tangible_markings == k + 1
     assert res.vanishing_markings == 0
-    assert res.residual < 1e-10
+    assert res.residual < 1e-13
     assert res.mean_tokens["queue"] == pytest.approx(mean, rel=1e-9)
     assert res.mean_tokens["free"] == pytest.approx(k - mean, rel=1e-9)
     assert res.throughput["arrive"] == pytest.approx(lam * (1 - p[-1]), rel=1e-9)
