@@ -17,8 +17,8 @@ Run: python bench/bench_frontend.py   (needs chromium and playwright==1.66.0)
 from __future__ import annotations
 
 import functools
-import os
 import json
+import os
 import statistics
 import sys
 import threading
@@ -142,20 +142,25 @@ MARKING_JS = """async ([rate, seconds]) => {
         seq += 1;
       }
       busy += performance.now() - a;
-      backlog.push(seq - 1 - drawn());
+      backlog.push([t / 1000, seq - 1 - drawn()]);
       if (seq >= rate * seconds) return setTimeout(done, 100);
       requestAnimationFrame(tick);
     };
     requestAnimationFrame(tick);
   });
   await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
-  const elapsed = (performance.now() - t0) / 1000;
   const shown = Object.fromEntries(app.doc.net.places.map((p) => [p.id, Number(document.querySelector(`[data-testid=canvas] [data-id="${p.id}"]`).getAttribute('data-tokens'))]));
   const same = app.doc.net.places.every((p) => shown[p.id] === marking[p.id]);
-  const half = backlog.length >> 1;
-  return { sent: seq, rate_per_s: seq / elapsed, final_drawn_equals_sent: same, last_drawn_seq: drawn(),
-           backlog_first_half_max: Math.max(...backlog.slice(0, half)), backlog_second_half_max: Math.max(...backlog.slice(half)),
-           reduce_ms_per_record: busy / seq };
+  // Growth of the backlog: least-squares slope of backlog against time (records/s); ~0 = no backlog building up.
+  const n = backlog.length;
+  const mt = backlog.reduce((a, [t]) => a + t, 0) / n;
+  const mb = backlog.reduce((a, [, b]) => a + b, 0) / n;
+  const slope = backlog.reduce((a, [t, b]) => a + (t - mt) * (b - mb), 0) / backlog.reduce((a, [t]) => a + (t - mt) ** 2, 0);
+  const half = n >> 1;
+  const maxOf = (xs) => Math.max(...xs.map(([, b]) => b));
+  return { sent: seq, seconds: seconds, final_drawn_equals_sent: same, last_drawn_seq: drawn(), frames_per_s: n / seconds,
+           backlog_mean: mb, backlog_first_half_max: maxOf(backlog.slice(0, half)), backlog_second_half_max: maxOf(backlog.slice(half)),
+           backlog_growth_records_per_s: slope, reduce_ms_per_record: busy / seq };
 }"""
 
 

@@ -108,7 +108,7 @@ def test_coverability_tree_click_shows_the_marking_with_omega(page, service):
     page.get_by_test_id(f"cov-node-{omega_node['id']}").click()
     assert node(page, "p1").get_attribute("data-tokens") == "omega"
     assert "omega" in node(page, "p1").get_attribute("class")
-    assert "ω" in node(page, "p1").text_content()
+    assert "ω" in page.locator('[data-testid="canvas"] .tokens[data-place="p1"]').text_content()
     assert (
         f"node {omega_node['id']} ({omega_node['kind']}"
         in page.get_by_test_id("coverability-info").inner_text()

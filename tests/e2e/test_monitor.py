@@ -32,6 +32,13 @@ def post_net(service, name, places, transitions, arcs, step_place=None):
     return service.api("POST", "/api/nets", doc)["id"]
 
 
+def wait_log(page, n):
+    """The log panel is refreshed a few times a second: wait until it shows n records."""
+    page.wait_for_function(
+        f"document.querySelectorAll('[data-testid=record-log] li').length >= {n}"
+    )
+
+
 def log_seqs(page):
     return sorted(
         int(s)
@@ -62,6 +69,7 @@ def test_run_the_puma_net_from_the_editor(page, service):
             run["marking"].get(p["id"], 0)
         ), p["id"]
     records = service.api("GET", f"/api/runs/{run_id}/records?after=0&limit=10000")
+    wait_log(page, len(records))
     assert log_seqs(page) == [r["seq"] for r in records]
     assert page.locator('[data-testid="learned-probabilities"] [data-task="locate"]').count() == 1
     ARTIFACTS.mkdir(exist_ok=True)
@@ -91,6 +99,9 @@ def test_late_attach_and_an_operator_token_into_a_control_place(page, service):
     page.get_by_test_id("token-reason").fill("e2e operator")
     page.get_by_test_id("btn-token-insert").click()
     wait_tokens(page, "p", 2)
+    page.wait_for_selector(
+        '[data-testid="record-log"] li[data-type="token_changed"]:has-text("e2e operator")'
+    )
     line = page.locator('[data-testid="record-log"] li[data-type="token_changed"]').first
     assert "e2e operator" in line.inner_text()
     assert service.api("GET", f"/api/runs/{run['id']}")["marking"].get("p") == 2
@@ -133,6 +144,7 @@ def test_step_mode_pause_resume_and_stop(page, service):
     page.wait_for_selector('[data-testid="run-state"][data-state="running"]')
     page.get_by_test_id("btn-stop").click()
     page.wait_for_selector('[data-testid="run-state"][data-state="stopped"]')
+    page.wait_for_selector('[data-testid="record-log"] li[data-type="stopped"]')
     kinds = page.locator('[data-testid="record-log"] li').evaluate_all(
         "(els) => els.map((e) => e.dataset.type)"
     )
@@ -174,5 +186,6 @@ def test_reconnect_after_the_service_restarts(page, own_service):
     wait_tokens(page, "p3", 1)
     records = service.api("GET", f"/api/runs/{run_id}/records?after=0&limit=10000")
     page.wait_for_function(f"window.rtm.monitor.state.lastSeq >= {records[-1]['seq']}")
+    wait_log(page, len(records))
     assert log_seqs(page) == [r["seq"] for r in records]  # none lost, none doubled
     assert page.evaluate("window.rtm.monitor.socket.reconnects") >= 1

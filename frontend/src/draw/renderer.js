@@ -8,7 +8,6 @@
 // data-kind ('place' | 'transition') and, for places, data-tokens.
 
 import { arcPolyline, PLACE_RADIUS, TRANSITION_H, TRANSITION_W } from '../core/geometry.js';
-import { findPlace, findTransition } from '../core/model.js';
 
 const NS = 'http://www.w3.org/2000/svg';
 
@@ -44,6 +43,12 @@ export class Renderer {
     this.nodeSvg = layer('layer-nodes');
     this.viewport = el('g', { class: 'viewport' }, this.nodeSvg);
     this.nodeLayer = el('g', { class: 'nodes' }, this.viewport);
+    // Tokens have a layer of their own: a marking update (the monitor's 200/s)
+    // then repaints a few dots, not the shapes of every node.
+    this.tokenSvg = layer('layer-tokens');
+    this.tokenSvg.setAttribute('aria-hidden', 'true');
+    this.tokenViewport = el('g', { class: 'viewport' }, this.tokenSvg);
+    this.tokenLayer = el('g', { class: 'token-layer' }, this.tokenViewport);
     this.dragSvg = layer('layer-drag');
     this.dragSvg.setAttribute('aria-hidden', 'true');
     this.dragViewport = el('g', { class: 'viewport' }, this.dragSvg);
@@ -68,6 +73,7 @@ export class Renderer {
     const m = `matrix(${view.k} 0 0 ${view.k} ${view.x} ${view.y})`;
     this.arcViewport.setAttribute('transform', m);
     this.viewport.setAttribute('transform', m);
+    this.tokenViewport.setAttribute('transform', m);
     this.dragViewport.setAttribute('transform', m);
   }
 
@@ -78,29 +84,40 @@ export class Renderer {
   /** Draw everything anew (open, import, undo of a big edit, fold). */
   render(doc, graph, marking = null) {
     this.doc = doc;
+    this.index(doc);
     this.graph = graph;
     this.marking = marking;
     this.arcLayer.textContent = '';
     this.nodeLayer.textContent = '';
     this.dragArcs.textContent = '';
     this.dragNodes.textContent = '';
+    this.tokenLayer.textContent = '';
     this.dragging = null;
     this.nodes.clear();
     this.arcs.clear();
     this.arcsByNode.clear();
     this.tokens.clear();
     const nodeFrag = document.createDocumentFragment();
+    this.tokenFrag = document.createDocumentFragment();
     for (const n of graph.nodes) nodeFrag.appendChild(this.makeNode(n));
     this.nodeLayer.appendChild(nodeFrag);
+    this.tokenLayer.appendChild(this.tokenFrag);
+    this.tokenFrag = null;
     const arcFrag = document.createDocumentFragment();
     for (const a of graph.arcs) arcFrag.appendChild(this.makeArc(a));
     this.arcLayer.appendChild(arcFrag);
   }
 
+  /** Id look-ups for one pass over the document (linear finds would make a redraw quadratic). */
+  index(doc) {
+    this.placeById = new Map(doc.net.places.map((p) => [p.id, p]));
+    this.transitionById = new Map(doc.net.transitions.map((t) => [t.id, t]));
+  }
+
   tokensOf(id) {
     // Server markings are sparse: a place it does not name holds no token.
     if (this.marking) return this.marking[id] ?? 0;
-    return findPlace(this.doc, id)?.initial_tokens ?? 0;
+    return this.placeById.get(id)?.initial_tokens ?? 0;
   }
 
   makeNode(n) {
@@ -109,7 +126,7 @@ export class Renderer {
     g.setAttribute('transform', `translate(${n.x} ${n.y})`);
     let label = n.id;
     if (n.kind === 'place') {
-      const p = findPlace(this.doc, n.id);
+      const p = this.placeById.get(n.id);
       g.setAttribute('class', `node place role-${p.role}`);
       g.setAttribute('data-kind', 'place');
       el('circle', { r: PLACE_RADIUS, class: 'shape' }, g);
@@ -117,7 +134,7 @@ export class Renderer {
       if (p.capacity !== null) el('text', { class: 'capacity', x: PLACE_RADIUS - 2, y: -PLACE_RADIUS + 2 }, g).textContent = `≤${p.capacity}`;
       label = p.name || p.id;
     } else if (n.kind === 'transition') {
-      const t = findTransition(this.doc, n.id);
+      const t = this.transitionById.get(n.id);
       const timing = this.doc.timing.transitions[n.id];
       const immediate = timing?.kind === 'immediate';
       g.setAttribute('class', `node transition${immediate ? ' immediate' : ''}`);
@@ -140,7 +157,7 @@ export class Renderer {
     const rec = { g, kind: n.kind, x: n.x, y: n.y, tokensG: null };
     this.nodes.set(n.id, rec);
     if (n.kind === 'place') {
-      rec.tokensG = el('g', { class: 'tokens' }, g);
+      rec.tokensG = el('g', { class: 'tokens', 'data-place': n.id, transform: `translate(${n.x} ${n.y})` }, this.tokenFrag ?? this.tokenLayer);
       this.tokens.delete(n.id); // a fresh element has no tokens drawn yet
       this.drawTokens(n.id, this.tokensOf(n.id));
     }
@@ -238,6 +255,7 @@ export class Renderer {
   /** Redraw the given elements after a command (ids of nodes and arcs; '*' = all). */
   update(doc, graph, changed) {
     this.doc = doc;
+    this.index(doc);
     if (changed.has('*') || graph.nodes.length !== this.graph?.nodes.length || graph.arcs.length !== this.graph?.arcs.length) {
       this.render(doc, graph, this.marking);
       return;
@@ -259,6 +277,7 @@ export class Renderer {
         for (const c of ['selected', 'enabled', 'highlight', 'running', 'breakpoint', 'conflict'])
           if (cls.split(' ').includes(c)) fresh.classList.add(c);
         old.g.replaceWith(fresh);
+        old.tokensG?.remove();
         for (const a of this.arcsByNode.get(id) ?? []) touchedArcs.add(a);
       }
       if (arcById.has(id)) touchedArcs.add(id);
@@ -284,6 +303,7 @@ export class Renderer {
       rec.x = o.x + dx;
       rec.y = o.y + dy;
       rec.g.setAttribute('transform', `translate(${rec.x} ${rec.y})`);
+      rec.tokensG?.setAttribute('transform', `translate(${rec.x} ${rec.y})`);
       for (const a of this.arcsByNode.get(id) ?? []) arcs.add(a);
     }
     const moved = new Set(ids);
@@ -302,6 +322,10 @@ export class Renderer {
       const rec = this.nodes.get(id);
       if (rec) this.dragNodes.appendChild(rec.g);
     }
+    for (const id of ids) {
+      const rec = this.nodes.get(id);
+      if (rec?.tokensG) this.dragNodes.appendChild(rec.tokensG);
+    }
     for (const a of arcs) this.dragArcs.appendChild(this.arcs.get(a).g);
     this.dragging = { ids: [...ids], arcs: [...arcs] };
   }
@@ -310,10 +334,13 @@ export class Renderer {
   endDrag() {
     if (!this.dragging) return;
     const nodes = document.createDocumentFragment();
+    const tokens = document.createDocumentFragment();
     for (const id of this.dragging.ids) {
       const rec = this.nodes.get(id);
       if (rec) nodes.appendChild(rec.g);
+      if (rec?.tokensG) tokens.appendChild(rec.tokensG);
     }
+    this.tokenLayer.appendChild(tokens);
     const arcs = document.createDocumentFragment();
     for (const id of this.dragging.arcs) {
       const rec = this.arcs.get(id);

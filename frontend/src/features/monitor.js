@@ -14,6 +14,7 @@ import { h, modal } from '../editor/dom.js';
 const LOG_DOM_LIMIT = 400;
 const GAP_RESYNC_MS = 1000;
 const LEARNING_REFRESH_MS = 1000;
+const LOG_REFRESH_MS = 200; // the log is read by people: 5 updates/s; the canvas follows every frame
 
 export class Monitor {
   constructor(app, root) {
@@ -62,14 +63,19 @@ export class Monitor {
     const app = this.app;
     const inRun = app.mode === 'monitor' && this.runId !== null;
     const rs = this.state.runState;
-    app.$('btn-run').disabled = app.mode === 'monitor';
-    app.$('btn-step').disabled = !inRun || rs === 'finished' || rs === 'stopped';
-    app.$('btn-pause').disabled = !inRun || rs !== 'running';
-    app.$('btn-resume').disabled = !inRun || rs !== 'paused';
-    app.$('btn-stop').disabled = !inRun || rs === 'finished' || rs === 'stopped';
-    app.$('btn-edit').disabled = app.mode !== 'monitor';
-    app.$('btn-save').disabled = app.mode !== 'edit';
-    app.$('btn-analyze').disabled = app.mode !== 'edit' || Boolean(app.analysis?.job);
+    const ended = ['finished', 'stopped', 'failed', 'interrupted'].includes(rs);
+    const set = (id, off) => {
+      const b = app.$(id);
+      if (b.disabled !== off) b.disabled = off;
+    };
+    set('btn-run', app.mode === 'monitor');
+    set('btn-step', !inRun || ended);
+    set('btn-pause', !inRun || rs !== 'running');
+    set('btn-resume', !inRun || (rs !== 'paused' && rs !== 'interrupted'));
+    set('btn-stop', !inRun || ended);
+    set('btn-edit', app.mode !== 'monitor');
+    set('btn-save', app.mode !== 'edit');
+    set('btn-analyze', app.mode !== 'edit' || Boolean(app.analysis?.job));
     // Only on change: this attribute is in a selector, so a write restyles the whole canvas.
     if (document.body.dataset.mode !== app.mode) document.body.dataset.mode = app.mode;
   }
@@ -235,21 +241,39 @@ export class Monitor {
       badges[x.place] = `${x.action}${x.server ? ` @ ${x.server}` : ''}${e !== null ? ` ${e.toFixed(1)} s` : ''}${x.status !== 'running' ? ` (${x.status})` : ''}`;
     }
     r.setBadges(badges);
-    this.runState.textContent = `${this.runId ?? ''} · ${s.runState ?? 'unknown'} · seq ${s.lastSeq}`;
-    this.runState.dataset.state = s.runState ?? '';
-    this.runningList.replaceChildren(...s.running.map((x) => h('li', { 'data-request': x.request_id }, `${x.place}: ${badges[x.place]}`)));
-    this.learnedBox.replaceChildren(
-      ...Object.entries(this.learned?.tasks ?? {}).map(([p, t]) =>
-        h(
-          'div',
-          { 'data-task': p },
-          h('strong', {}, p),
-          ` (${t.steps} steps, best ${t.best ?? '?'}): `,
-          (t.actions ?? []).map((a) => `${a.name} p=${Number(a.probability).toFixed(3)} R̂=${Number(a.estimate).toFixed(3)}`).join('; '),
+    // Touch the side panel only where something changed: every write there relayouts it.
+    const stateText = `${this.runId ?? ''} · ${s.runState ?? 'unknown'} · seq ${s.lastSeq}`;
+    if (this.runState.textContent !== stateText) this.runState.textContent = stateText;
+    if (this.runState.dataset.state !== (s.runState ?? '')) this.runState.dataset.state = s.runState ?? '';
+    const runningKey = s.running.map((x) => `${x.request_id}:${badges[x.place]}`).join('|');
+    if (runningKey !== this.runningKey) {
+      this.runningKey = runningKey;
+      this.runningList.replaceChildren(...s.running.map((x) => h('li', { 'data-request': x.request_id }, `${x.place}: ${badges[x.place]}`)));
+    }
+    if (this.learnedShown !== this.learned) {
+      this.learnedShown = this.learned;
+      this.learnedBox.replaceChildren(
+        ...Object.entries(this.learned?.tasks ?? {}).map(([p, t]) =>
+          h(
+            'div',
+            { 'data-task': p },
+            h('strong', {}, p),
+            ` (${t.steps} steps, best ${t.best ?? '?'}): `,
+            (t.actions ?? []).map((a) => `${a.name} p=${Number(a.probability).toFixed(3)} R̂=${Number(a.estimate).toFixed(3)}`).join('; '),
+          ),
         ),
-      ),
-    );
-    this.renderLog();
+      );
+    }
+    const now = performance.now();
+    if (now - (this.logAt ?? 0) >= LOG_REFRESH_MS) {
+      this.logAt = now;
+      this.renderLog();
+    } else if (!this.logTimer) {
+      this.logTimer = setTimeout(() => {
+        this.logTimer = null;
+        this.scheduleRender();
+      }, LOG_REFRESH_MS);
+    }
     this.updateButtons();
   }
 
