@@ -13,6 +13,14 @@ without a condition has the condition ``true``, so two unconditioned
 transitions of one conflict set are never exclusive. When a set is not
 exclusive, the witness names the first offending pair (in net order) and an
 assignment of the events of both conditions that makes both true.
+
+Given the net's coverability tree, only pairs that are enabled together at
+some marking of the tree are checked (an *effective* conflict): a structural
+conflict whose transitions are never enabled at the same time, like the join
+place of two alternative branches, then counts as exclusive. The witness
+also names a tree node where both transitions are enabled. An incomplete
+tree is not used (the check stays structural), since the enabled sets of
+its unexpanded nodes are unknown.
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from backend.analysis.coverability import CoverabilityTree, NodeClass
 from backend.petri.conditions import And, Expr, satisfying_assignment
 from backend.petri.document import NetDocument
 
@@ -60,12 +69,31 @@ def _both_true(ci: Expr, cj: Expr) -> dict[str, bool] | None:
     return satisfying_assignment(both)
 
 
-def conflict_sets(doc: NetDocument) -> list[ConflictSet]:
+def _enabled_together(tree: CoverabilityTree) -> dict[frozenset[str], int]:
+    """Pairs of transitions enabled at the same tree node -> first such node.
+
+    An expanded node's children are exactly its enabled transitions.
+    """
+    pairs: dict[frozenset[str], int] = {}
+    for node in tree.nodes:
+        if node.kind is not NodeClass.NEW:
+            continue
+        enabled = sorted({t for t, _ in tree.children[node.id]})
+        for i, ti in enumerate(enabled):
+            for tj in enabled[i + 1 :]:
+                pairs.setdefault(frozenset((ti, tj)), node.id)
+    return pairs
+
+
+def conflict_sets(doc: NetDocument, *, tree: CoverabilityTree | None = None) -> list[ConflictSet]:
     """Every structural conflict of the net, with the exclusivity of its conditions.
 
     Args:
         doc: the net document; conditions come from its interpretation
             (transitions without one have ``true``).
+        tree: optional complete coverability tree of ``doc.net``; when given,
+            only pairs enabled together at some node are checked, and the
+            witness carries that node's id under ``"node"``.
 
     Returns:
         One :class:`ConflictSet` per place with two or more output
@@ -82,6 +110,7 @@ def conflict_sets(doc: NetDocument) -> list[ConflictSet]:
     """
     conditions = doc.conditions()
     order = {t: i for i, t in enumerate(doc.net.transition_ids)}
+    together = _enabled_together(tree) if tree is not None and tree.complete else None
     result: list[ConflictSet] = []
     for place in doc.net.place_ids:
         outputs = sorted(set(doc.net.output_transitions(place)), key=order.__getitem__)
@@ -90,9 +119,16 @@ def conflict_sets(doc: NetDocument) -> list[ConflictSet]:
         witness = None
         for i, ti in enumerate(outputs):
             for tj in outputs[i + 1 :]:
+                node = None
+                if together is not None:
+                    node = together.get(frozenset((ti, tj)))
+                    if node is None:
+                        continue  # never enabled at the same time
                 events = _both_true(conditions[ti], conditions[tj])
                 if events is not None:
                     witness = {"transitions": [ti, tj], "events": events}
+                    if node is not None:
+                        witness["node"] = node
                     break
             if witness is not None:
                 break

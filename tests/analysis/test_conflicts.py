@@ -4,12 +4,17 @@ against brute-force enumeration of every event assignment."""
 from __future__ import annotations
 
 import itertools
+from collections import deque
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from backend.analysis.conflicts import ConflictSet, conflict_sets
+from backend.analysis.coverability import coverability_tree
+from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument, document_from_dict
+from backend.petri.marking import Marking
+from backend.petri.semantics import enabled_transitions, fire
 
 
 def conflict_doc(
@@ -151,3 +156,127 @@ def test_exclusivity_matches_brute_force(conds):
     assert cs.transitions == tuple(names)
     assert cs.exclusive == brute_exclusive(doc, cs.transitions)
     check_witness(doc, cs)
+
+
+# --- effective conflicts: pairs enabled together in the coverability tree ----
+
+
+def tree_for(doc: NetDocument, **kw):
+    return coverability_tree(CompiledNet.from_net(doc.net), **kw)
+
+
+def enabled_together_bfs(doc: NetDocument) -> set[frozenset[str]]:
+    """Pairs of transitions enabled at a common reachable marking, by a plain
+    BFS with the reference firing rule."""
+    net = doc.net
+    m0 = Marking(net.initial_marking())
+    seen, queue, pairs = {m0}, deque([m0]), set()
+    while queue:
+        m = queue.popleft()
+        enabled = enabled_transitions(net, m)
+        pairs |= {frozenset(p) for p in itertools.combinations(enabled, 2)}
+        for t in enabled:
+            m2 = fire(net, m, t)
+            if m2 not in seen:
+                seen.add(m2)
+                queue.append(m2)
+    return pairs
+
+
+FIG1A_LIKE = {
+    "net": {
+        "places": [{"id": "p1", "initial_tokens": 1}]
+        + [{"id": f"p{i}"} for i in range(2, 9)],
+        "transitions": [{"id": t} for t in ("t1", "t2", "t3", "t4", "t5", "t6")],
+        "arcs": [
+            {"source": s, "target": t}
+            for s, t in [
+                ("p1", "t1"), ("t1", "p2"), ("t1", "p3"), ("p2", "t2"), ("t2", "p4"),
+                ("p3", "t3"), ("t3", "p5"), ("t3", "p6"), ("p3", "t5"), ("t5", "p7"),
+                ("p4", "t4"), ("p5", "t4"), ("p6", "t4"), ("t4", "p8"),
+                ("p4", "t6"), ("p7", "t6"), ("t6", "p8"),
+            ]
+        ],
+    },
+    "interpretation": {"events": ["e"], "conditions": {"t3": "e", "t5": "not e"}},
+}  # fmt: skip
+
+
+def test_join_of_alternative_branches_is_not_an_effective_conflict():
+    # p4 feeds the joins t4 (after t3) and t6 (after t5): a structural
+    # conflict without conditions, but t4 and t6 are never enabled together.
+    doc = document_from_dict(FIG1A_LIKE)
+    structural = {cs.place: cs for cs in conflict_sets(doc)}
+    assert not structural["p4"].exclusive and structural["p3"].exclusive
+    tree = tree_for(doc)
+    effective = {cs.place: cs for cs in conflict_sets(doc, tree=tree)}
+    assert effective["p4"] == ConflictSet("p4", ("t4", "t6"), True, None)
+    assert effective["p3"].exclusive
+    assert frozenset(("t4", "t6")) not in enabled_together_bfs(doc)
+
+
+def test_effective_witness_names_a_node_where_both_are_enabled():
+    doc = conflict_doc({"p": ["a", "b"]}, {"a": "e", "b": "f"})
+    tree = tree_for(doc)
+    (cs,) = conflict_sets(doc, tree=tree)
+    assert not cs.exclusive and cs.witness["node"] == 0
+    enabled_at = {t for t, _ in tree.children[cs.witness["node"]]}
+    assert {"a", "b"} <= enabled_at
+    # an incomplete tree is not used: the answer stays structural
+    doc2 = document_from_dict(FIG1A_LIKE)
+    cut = tree_for(doc2, max_nodes=2)
+    assert not cut.complete
+    assert conflict_sets(doc2, tree=cut) == conflict_sets(doc2)
+
+
+@st.composite
+def random_docs(draw) -> NetDocument:
+    """A random bounded net (every place has capacity 2) with random conditions."""
+    n_p, n_t = draw(st.integers(1, 4)), draw(st.integers(2, 4))
+    places = [{"id": f"p{i}", "initial_tokens": draw(st.integers(0, 2)), "capacity": 2}
+              for i in range(n_p)]  # fmt: skip
+    arcs = []
+    for j in range(n_t):
+        for i in range(n_p):
+            if draw(st.booleans()):
+                arcs.append({"source": f"p{i}", "target": f"t{j}"})
+            if draw(st.booleans()):
+                arcs.append({"source": f"t{j}", "target": f"p{i}"})
+    conds = {}
+    for j in range(n_t):
+        c = draw(st.one_of(st.none(), conditions_strategy()))
+        if c is not None:
+            conds[f"t{j}"] = c
+    return document_from_dict(
+        {
+            "net": {
+                "places": places,
+                "transitions": [{"id": f"t{j}"} for j in range(n_t)],
+                "arcs": arcs,
+            },
+            "interpretation": {"events": list(EVENTS), "conditions": conds},
+        }
+    )
+
+
+@settings(max_examples=100, deadline=None, derandomize=True)
+@given(random_docs())
+def test_effective_exclusivity_matches_reachability_and_brute_force(doc):
+    tree = tree_for(doc)
+    assert tree.complete
+    together = enabled_together_bfs(doc)
+    conds = doc.conditions()
+    for cs in conflict_sets(doc, tree=tree):
+        pairs = [(a, b) for a, b in itertools.combinations(cs.transitions, 2) if {a, b} in together]
+        expected = all(
+            not (conds[a].evaluate(truth) and conds[b].evaluate(truth))
+            for a, b in pairs
+            for truth in (
+                dict(zip(EVENTS, values, strict=True))
+                for values in itertools.product((False, True), repeat=len(EVENTS))
+            )
+        )
+        assert cs.exclusive == expected
+        check_witness(doc, cs)
+        if not cs.exclusive:
+            assert set(cs.witness["transitions"]) in together
