@@ -94,7 +94,9 @@ def _graph(ss: StateSpace) -> scipy.sparse.csr_array:
 
     csgraph converts the data to float64 and ignores it for searches; a
     broadcast view keeps that from costing 8 bytes per edge. When the edges
-    come sorted by source (as explore() makes them) dst is used as is.
+    come sorted by source (as explore() makes them) dst is used as is. Only
+    nets with two transitions of equal incidence can have parallel edges;
+    those get a merged (canonical) matrix instead.
     """
     n = ss.n_states
     data = np.broadcast_to(np.float64(1.0), (ss.n_edges,))
@@ -105,6 +107,16 @@ def _graph(ss: StateSpace) -> scipy.sparse.csr_array:
     idx_t = np.int32 if ss.n_edges < 2**31 and n < 2**31 else np.int64
     indptr = np.zeros(n + 1, dtype=idx_t)
     np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
+    inc = np.asarray(ss.net.incidence)
+    if inc.shape[1] > 1 and np.unique(inc.T, axis=0).shape[0] < inc.shape[1]:
+        # Two transitions with the same column C[:, t] can give parallel edges,
+        # and csgraph's strong components do not terminate on a CSR matrix
+        # with duplicate entries (seen with scipy 1.17): merge them first.
+        g = scipy.sparse.csr_array(
+            (np.ones(ss.n_edges), dst.astype(idx_t), indptr.copy()), shape=(n, n)
+        )
+        g.sum_duplicates()
+        return g
     return scipy.sparse.csr_array((data, dst.astype(idx_t, copy=False), indptr), shape=(n, n))
 
 

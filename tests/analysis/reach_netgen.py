@@ -5,6 +5,7 @@ independent of bench/)."""
 from __future__ import annotations
 
 from collections import deque
+from pathlib import Path
 
 from backend.petri.marking import Marking
 from backend.petri.net import Arc, PetriNet, Place, Transition
@@ -91,4 +92,59 @@ def reference_graph(net: PetriNet, limit: int = 100_000):
                     raise RuntimeError("reference BFS limit")
                 depth[k2] = depth[km] + 1
                 queue.append(m2)
+    return depth, edges
+
+
+REFERENCE = Path(__file__).resolve().parents[2] / ".." / "shared" / "reference"
+
+
+def mcc_net(name: str) -> PetriNet:
+    """A net of the MCC reference folder (read with rtm's PNML loader)."""
+    import pytest
+
+    from backend.petri.io import load_net_file
+
+    path = REFERENCE / "mcc" / f"{name}.pnml"
+    if not path.is_file():
+        pytest.fail(f"reference net missing: {path} (the shared reference folder is required)")
+    return load_net_file(path).net
+
+
+def reference_graph_plain(net: PetriNet):
+    """Like reference_graph, but with its own firing rule on tuples (fast enough
+    for a few thousand markings): enabled when every input place holds the arc
+    weight, every inhibitor place holds less than its weight, and no capacity
+    is exceeded after firing (the strict rule)."""
+    ids = net.place_ids
+    col = {p: i for i, p in enumerate(ids)}
+    cap = [p.capacity for p in net.places]
+    rules = []
+    for t in net.transition_ids:
+        pre = [(col[p], w) for p, w in net.preset(t).items()]
+        inh = [(col[p], w) for p, w in net.inhibitors(t).items()]
+        change = [0] * len(ids)
+        for i, w in pre:
+            change[i] -= w
+        for p, w in net.postset(t).items():
+            change[col[p]] += w
+        rules.append((t, pre, inh, [(i, d) for i, d in enumerate(change) if d]))
+    start = tuple(p.initial_tokens for p in net.places)
+    depth = {start: 0}
+    edges = []
+    queue = deque([start])
+    while queue:
+        m = queue.popleft()
+        for t, pre, inh, change in rules:
+            if any(m[i] < w for i, w in pre) or any(m[i] >= w for i, w in inh):
+                continue
+            m2 = list(m)
+            for i, d in change:
+                m2[i] += d
+            if any(cap[i] is not None and m2[i] > cap[i] for i, d in change if d > 0):
+                continue
+            k2 = tuple(m2)
+            edges.append((m, t, k2))
+            if k2 not in depth:
+                depth[k2] = depth[m] + 1
+                queue.append(k2)
     return depth, edges

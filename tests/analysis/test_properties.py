@@ -41,21 +41,26 @@ SETTINGS = settings(max_examples=120, deadline=None, derandomize=True)
 class Brute:
     """The reachability graph as dicts, with properties straight from their definitions."""
 
-    def __init__(self, net: PetriNet) -> None:
+    def __init__(self, net: PetriNet, plain: bool = False) -> None:
         self.net = net
-        self.depth, edges = netgen.reference_graph(net)
+        graph = netgen.reference_graph_plain if plain else netgen.reference_graph
+        self.depth, edges = graph(net)
+        self._reach: dict[tuple, set[tuple]] = {}
         self.m0 = next(iter(self.depth))
         self.succ: dict[tuple, list[tuple[str, tuple]]] = {m: [] for m in self.depth}
         for a, t, b in edges:
             self.succ[a].append((t, b))
 
     def reach(self, m: tuple) -> set[tuple]:
+        if m in self._reach:
+            return self._reach[m]
         seen, queue = {m}, deque([m])
         while queue:
             for _, b in self.succ[queue.popleft()]:
                 if b not in seen:
                     seen.add(b)
                     queue.append(b)
+        self._reach[m] = seen
         return seen
 
     def level(self, t: str) -> str:
@@ -85,15 +90,16 @@ class Brute:
 
 
 def replay(net: PetriNet, path: list[str]) -> tuple[int, ...]:
+    """Fire ``path`` from m0 with the reference rule (backend.petri.semantics)."""
     m = Marking(net.initial_marking())
     for t in path:
         m = fire(net, m, t)
     return tuple(int(m[p]) for p in net.place_ids)
 
 
-def check_against_brute(net: PetriNet) -> None:
+def check_against_brute(net: PetriNet, plain: bool = False) -> None:
     ss = explore(CompiledNet.from_net(net))
-    ref = Brute(net)
+    ref = Brute(net, plain)
     rows = [tuple(r) for r in ss.markings.astype(np.int64).tolist()]
 
     assert place_bounds(ss) == {
@@ -292,4 +298,54 @@ def small_nets(draw) -> PetriNet:
 @SETTINGS
 @given(small_nets())
 def test_random_nets_against_brute_force(net: PetriNet) -> None:
+    check_against_brute(net)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "CircadianClock-PT-000001",
+        "CircularTrains-PT-012",
+        "DatabaseWithMutex-PT-02",
+        "DoubleExponent-PT-001",
+        "ERK-PT-000001",
+        "Eratosthenes-PT-010",
+        "LamportFastMutEx-PT-2",
+        "NeoElection-PT-2",
+        "Philosophers-PT-000005",
+        "ResAllocation-PT-R003C002",
+        "RobotManipulation-PT-00001",
+        "ShieldRVt-PT-001A",
+        "Sudoku-PT-AN02",
+        "TokenRing-PT-005",
+    ],
+)
+def test_mcc_reference_nets_against_brute_force(name: str) -> None:
+    check_against_brute(netgen.mcc_net(name), plain=True)
+
+
+def test_parallel_edges_from_transitions_with_equal_incidence() -> None:
+    # t and u move the token alike (u also needs q, which is marked), so every
+    # edge of t has a parallel edge of u; "stay" is a self-loop twice over.
+    net = PetriNet(
+        places=[Place(id="p", initial_tokens=1), Place(id="r"), Place(id="q", initial_tokens=1)],
+        transitions=[Transition(id=x) for x in ("t", "u", "back", "stay", "stay2")],
+        arcs=[
+            Arc(source="p", target="t"),
+            Arc(source="t", target="r"),
+            Arc(source="p", target="u"),
+            Arc(source="q", target="u"),
+            Arc(source="u", target="r"),
+            Arc(source="u", target="q"),
+            Arc(source="r", target="back"),
+            Arc(source="back", target="p"),
+            Arc(source="r", target="stay"),
+            Arc(source="stay", target="r"),
+            Arc(source="r", target="stay2"),
+            Arc(source="stay2", target="r"),
+        ],
+    )
+    ss = explore(CompiledNet.from_net(net))
+    assert ss.n_edges == 5 and ss.n_states == 2
+    assert set(liveness_levels(ss).values()) == {"live"}
     check_against_brute(net)

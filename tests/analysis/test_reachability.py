@@ -306,3 +306,46 @@ def test_small_batches_give_the_same_graph(batch: int, monkeypatch: pytest.Monke
         if s < ss.n_expanded
     )
     assert got == expected
+
+
+MCC_SMALL = [
+    "BridgeAndVehicles-PT-V04P05N02",
+    "CircadianClock-PT-000001",
+    "CircularTrains-PT-012",
+    "DatabaseWithMutex-PT-02",
+    "DoubleExponent-PT-001",
+    "DrinkVendingMachine-PT-02",
+    "ERK-PT-000001",
+    "Eratosthenes-PT-010",
+    "FMS-PT-00002",
+    "HouseConstruction-PT-00002",
+    "LamportFastMutEx-PT-2",
+    "NeoElection-PT-2",
+    "Philosophers-PT-000005",
+    "Railroad-PT-005",
+    "ResAllocation-PT-R003C002",
+    "RobotManipulation-PT-00001",
+    "SharedMemory-PT-000005",
+    "ShieldRVt-PT-001A",
+    "SimpleLoadBal-PT-02",
+    "Sudoku-PT-AN02",
+    "TokenRing-PT-005",
+]
+
+
+@pytest.mark.parametrize("name", MCC_SMALL)
+def test_mcc_reference_nets_match_plain_bfs(name: str) -> None:
+    net = netgen.mcc_net(name)
+    ss = explore(CompiledNet.from_net(net))
+    depth, edges = netgen.reference_graph_plain(net)
+    rows = [tuple(r) for r in ss.markings.astype(np.int64).tolist()]
+    assert ss.complete
+    assert len(set(rows)) == len(rows)
+    assert set(rows) == set(depth)
+    assert edge_triples(ss) == Counter(edges)
+    assert [depth[r] for r in rows] == sorted(depth[r] for r in rows)
+
+
+def test_mcc_philosophers_10_has_three_to_the_ten_markings() -> None:
+    ss = explore(CompiledNet.from_net(netgen.mcc_net("Philosophers-PT-000010")))
+    assert ss.complete and ss.n_states == 3**10
