@@ -44,6 +44,9 @@ class ViserViewer:
         # No HDRI download: the first frame renders at once, offline too.
         scene.configure_environment_map(hdri=None)
         scene.set_up_direction("+z")
+        # Without an environment map the sides away from the default lights
+        # render black; an ambient term keeps the links recognisably orange.
+        scene.add_light_ambient("/ambient", intensity=0.9)
         scene.add_grid("/floor", width=3.0, height=3.0, cell_size=0.25, section_size=1.0)
         cam = self.server.initial_camera
         cam.position = (1.55, -1.35, 1.15)
