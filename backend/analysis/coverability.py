@@ -64,6 +64,7 @@ from enum import StrEnum
 import numpy as np
 
 from backend.petri.compiled import NO_CAPACITY, CompiledNet
+from backend.petri.errors import NetError
 from backend.petri.marking import OMEGA, Marking, TokenCount
 
 # Omega as an int64: larger than any reachable count, and far enough from the
@@ -219,7 +220,7 @@ def coverability_tree(
         count identity 1 + |edges of the reachability graph| on bounded nets).
 
     Raises:
-        ValueError: ``max_nodes`` is smaller than 1.
+        NetError: ``max_nodes`` is smaller than 1.
 
     >>> from backend.petri.net import PetriNet, Place, Transition, Arc
     >>> pn = PetriNet(places=[Place(id="p1", initial_tokens=1), Place(id="p2")],
@@ -231,7 +232,7 @@ def coverability_tree(
     [('new', 0), ('new', OMEGA), ('duplicate', OMEGA)]
     """
     if max_nodes < 1:
-        raise ValueError(f"max_nodes must be at least 1, got {max_nodes}")
+        raise NetError("max_nodes", f"must be at least 1, got {max_nodes}")
     n_places = net.n_places
     incidence = np.ascontiguousarray(net.incidence.T)  # (T, P): row t is C[:, t]
     exact = (net.capacity != NO_CAPACITY) | (net.inhibit > 0).any(axis=1)

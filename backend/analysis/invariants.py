@@ -39,6 +39,7 @@ from typing import Literal
 import numpy as np
 
 from backend.petri.compiled import CompiledNet
+from backend.petri.errors import NetError
 
 DEFAULT_MAX_ROWS = 20_000
 # Budget of one elimination step, in (pair, table row, 64-bit word) containment
@@ -89,7 +90,7 @@ def minimal_semiflows(
         raise ValueError(f"expected a 2-d matrix, got shape {a.shape}")
     n, m = a.shape
     if max_rows < 1:
-        raise ValueError(f"max_rows must be at least 1, got {max_rows}")
+        raise NetError("max_rows", f"must be at least 1, got {max_rows}")
     # A row: (A part as a list of ints, I part as a list of ints, support mask).
     rows: list[tuple[list[int], list[int], int]] = [
         ([int(v) for v in a[i]], [int(i == k) for k in range(n)], 1 << i) for i in range(n)

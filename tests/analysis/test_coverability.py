@@ -17,6 +17,7 @@ from backend.analysis.coverability import (
 )
 from backend.analysis.invariants import p_semiflows
 from backend.petri.compiled import CompiledNet
+from backend.petri.errors import NetError
 from backend.petri.io.pnml import document_from_pnml
 from backend.petri.marking import OMEGA, Marking
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
@@ -277,7 +278,7 @@ def test_max_nodes_marks_incomplete_and_keeps_true_classes():
     assert not cut.complete and len(cut.nodes) == 3
     assert [n.marking for n in cut.nodes] == [n.marking for n in full.nodes[:3]]
     assert place_bounds_from_tree(cut) == {"a": 4, "b": 2}
-    with pytest.raises(ValueError, match="max_nodes"):
+    with pytest.raises(NetError, match="max_nodes: must be at least 1"):
         tree_of(net, max_nodes=0)
 
 

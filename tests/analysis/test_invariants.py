@@ -21,6 +21,7 @@ from backend.analysis.invariants import (
     t_semiflows,
 )
 from backend.petri.compiled import CompiledNet
+from backend.petri.errors import NetError
 from backend.petri.io.pnml import document_from_pnml
 from backend.petri.net import Arc, PetriNet, Place, Transition
 
@@ -167,7 +168,7 @@ def test_max_rows_stops_with_flag_and_sound_partial_result():
     for y in cut.semiflows:
         check_p_flow(net, y)
     assert set(map(frozenset, (y.items() for y in cut.semiflows))) <= as_set(p.semiflows)
-    with pytest.raises(ValueError, match="max_rows"):
+    with pytest.raises(NetError, match="max_rows: must be at least 1"):
         p_semiflows(net, max_rows=0)
 
 
