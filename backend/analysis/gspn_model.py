@@ -40,6 +40,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from backend.analysis.cost import (
+    ActionFigures,
+    all_action_figures,
+    default_rho,
+    task_action_figures,
+    task_figures,
+)
 from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
@@ -110,42 +117,35 @@ class GspnModel:
 
 
 def action_reliability(
-    task: PrimitiveTask, policy: Mapping[str, float] | None = None
+    task: PrimitiveTask,
+    policy: Mapping[str, float] | None = None,
+    rho: float | None = None,
+    figures: tuple[ActionFigures, ...] | None = None,
 ) -> tuple[float, float | None]:
     """Reliability and mean duration of a primitive task under a selection policy.
 
-    Without a policy the action minimising J = 1 - R + rho * C (paper eq. (5),
-    rho = 1 / max C) is selected; with a policy (action name -> probability)
-    the reliability is the mixture sum_a p_a R_a and the mean duration the
-    mixture of means.
+    The actions' R and C come from backend.analysis.cost (eqs. (1)-(4), trial
+    tables included). Without a policy the action minimising J = 1 - R + rho C
+    (eq. (5); rho = 1 / max C over the given actions unless passed, the whole
+    net's actions in :func:`build_model`) is selected; with a policy (action
+    name -> probability) the reliability is the mixture sum_a p_a R_a and the
+    mean duration the mixture of means.
 
     Returns:
-        (R, mean duration in s or None when the actions give none).
+        (R, mean duration in s, or None when the selected actions give none).
     """
+    figs = figures if figures is not None else task_action_figures(task)
+    if rho is None:
+        rho = default_rho(figs)
     actions = {a.name: a for a in task.actions}
-    where = f"primitive task {task.place}"
-    if policy:
-        total = 0.0
-        rel = 0.0
-        mean = 0.0
-        have_mean = True
-        for name, p in policy.items():
-            if name not in actions:
-                raise GspnError(where, f"policy names unknown action {name!r}")
-            if not 0.0 <= p <= 1.0:
-                raise GspnError(where, f"policy probability of {name!r} is {p}, not in [0, 1]")
-            total += p
-            rel += p * actions[name].reliability
-            d = actions[name].mean_duration_s
-            have_mean &= d is not None or p == 0.0
-            mean += p * (d or 0.0)
-        if abs(total - 1.0) > 1e-9:
-            raise GspnError(where, f"policy probabilities sum to {total}, not 1")
-        return rel, (mean if have_mean else None)
-    max_c = max(a.cost for a in task.actions)
-    rho = 1.0 / max_c if max_c > 0 else 0.0
-    best = min(task.actions, key=lambda a: 1.0 - a.reliability + rho * a.cost)
-    return best.reliability, best.mean_duration_s
+    if not policy:
+        fig, chosen = task_figures(figs, rho, "best")
+        return fig.reliability, actions[str(chosen)].mean_duration_s
+    fig, _ = task_figures(figs, rho, "learned", policy)
+    durations = [(p, actions[name].mean_duration_s) for name, p in policy.items() if p > 0]
+    if any(d is None for _, d in durations):
+        return fig.reliability, None
+    return fig.reliability, sum(p * float(d) for p, d in durations if d is not None)
 
 
 def build_model(
@@ -177,8 +177,12 @@ def build_model(
 
     # P-timed places: explicit place timing, or a primitive task whose action has a duration.
     ptimed: dict[str, tuple[float, float]] = {}
+    figures = all_action_figures(doc)
+    rho = default_rho(f for figs in figures.values() for f in figs)  # A: all actions (eq. 5)
     for task in interp.primitive_tasks:
-        rel, mean = action_reliability(task, (policy or {}).get(task.place))
+        rel, mean = action_reliability(
+            task, (policy or {}).get(task.place), rho, figures[task.place]
+        )
         place_timing = doc.timing.places.get(task.place)
         if place_timing is not None:
             ptimed[task.place] = (place_timing.rate_per_s, rel)

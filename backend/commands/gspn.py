@@ -16,9 +16,9 @@ import sys
 
 from backend.analysis.ctmc import CtmcError
 from backend.analysis.gspn import analyze_steady_state
-from backend.analysis.gspn_model import GspnError
 from backend.analysis.gspn_space import StateLimitReached
 from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document, print_json
+from backend.petri.errors import NetError
 
 DEFAULT_MAX_STATES = 5_000_000
 
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     doc = load_document(args.file)
     try:
         res = analyze_steady_state(doc, max_states=args.max_states, tol=args.tol)
-    except GspnError as err:
+    except NetError as err:  # GspnError included
         raise UsageError(str(err)) from None
     except StateLimitReached as err:
         eprint(f"rtm gspn: {err}")

@@ -18,10 +18,10 @@ import sys
 
 from backend.analysis.ctmc import CtmcError
 from backend.analysis.gspn import analyze_reliability
-from backend.analysis.gspn_model import GspnError
 from backend.analysis.gspn_space import StateLimitReached
 from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document, print_json
 from backend.commands.gspn import add_common
+from backend.petri.errors import NetError
 
 
 def _pairs(values: list[str], what: str, kind: type) -> dict[str, float]:
@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
             reliability=rel or None,
             max_states=args.max_states,
         )
-    except GspnError as err:
+    except NetError as err:  # GspnError included
         raise UsageError(str(err)) from None
     except StateLimitReached as err:
         eprint(f"rtm reliability: {err}")

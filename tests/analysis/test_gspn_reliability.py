@@ -15,6 +15,7 @@ import pytest
 from backend.analysis.gspn import analyze_reliability, tangible_ctmc
 from backend.analysis.gspn_model import GspnError, action_reliability, build_model
 from backend.petri.document import NetDocument, document_from_dict
+from backend.petri.errors import NetError
 
 MU1, MU2, R1, R2 = 2.0, 0.5, 0.9, 0.8
 DEADLINES = [0.0, 0.3, 1.0, 2.5, 6.0, 20.0]
@@ -199,9 +200,9 @@ def test_action_selection_by_cost_function_and_policy():
     assert res.mean_time == pytest.approx(1.25)
     res = analyze_reliability(doc, [], reliability={"p1": 0.99})
     assert res.p_success == pytest.approx(0.99)
-    with pytest.raises(GspnError, match=r"sum to 0\.9"):
+    with pytest.raises(NetError, match="do not form a probability distribution"):
         analyze_reliability(doc, [], policy={"p1": {"fast": 0.5, "careful": 0.4}})
-    with pytest.raises(GspnError, match="unknown action 'slow'"):
+    with pytest.raises(NetError, match="are for actions slow"):
         analyze_reliability(doc, [], policy={"p1": {"slow": 1.0}})
 
 
