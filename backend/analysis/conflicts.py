@@ -62,11 +62,7 @@ class ConflictSet:
 
 def _both_true(ci: Expr, cj: Expr) -> dict[str, bool] | None:
     """An event assignment making ci and cj true together, or None."""
-    both = And((ci, cj))
-    if not both.events():
-        # satisfying_assignment needs at least one event to branch on.
-        return {} if both.evaluate({}) else None
-    return satisfying_assignment(both)
+    return satisfying_assignment(And((ci, cj)))
 
 
 def _enabled_together(tree: CoverabilityTree) -> dict[frozenset[str], int]:
