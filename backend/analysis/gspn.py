@@ -28,6 +28,7 @@ from backend.analysis.ctmc import (
     absorption,
     closed_classes,
     generator,
+    residual,
     steady_state,
     transient,
 )
@@ -263,8 +264,6 @@ def steady_state_measures(ctmc: TangibleCTMC, tol: float = 1e-10) -> SteadyState
         sub = sub - sp.diags(np.asarray(sub.sum(axis=1)).ravel())
         sol = steady_state(sub.tocsr(), tol=tol)
         pi[cls] = sol.pi
-    from backend.analysis.ctmc import residual
-
     res = residual(ctmc.Q, pi)
     net = ctmc.model.net
     tokens = ctmc.mean_tokens(pi)
@@ -326,6 +325,9 @@ def success_marking(doc: NetDocument, success: Mapping[str, int] | None) -> dict
             "success marking",
             "the net has no interpretation.goal_marking; give the success marking (PLACE=N)",
         )
+    for p, k in goal.items():
+        if k < 0:
+            raise GspnError(f"success marking place {p}", f"token count {k} is negative")
     return goal
 
 

@@ -245,6 +245,8 @@ def test_reliability_errors_name_the_element():
         analyze_reliability(own_rate)
     with pytest.raises(GspnError, match="deadline -1"):
         analyze_reliability(sequential(), [-1.0])
+    with pytest.raises(GspnError, match="token count -1 is negative"):
+        analyze_reliability(sequential(), [], success={"done": -1})
     with pytest.raises(GspnError, match="place nowhere"):
         analyze_reliability(sequential(), [], success={"nowhere": 1})
     with pytest.raises(GspnError, match="not P-timed"):
