@@ -54,6 +54,7 @@ export class Renderer {
     this.dragViewport = el('g', { class: 'viewport' }, this.dragSvg);
     this.dragArcs = el('g', { class: 'drag-arcs' }, this.dragViewport);
     this.dragNodes = el('g', { class: 'drag-nodes' }, this.dragViewport);
+    this.flashLayer = el('g', { class: 'flash-layer' }, this.dragViewport);
     this.dragging = null;
     this.overlay = el('g', { class: 'overlay' }, this.viewport);
     this.handleLayer = el('g', { class: 'handles' }, this.viewport);
@@ -382,22 +383,33 @@ export class Renderer {
     }
   }
 
+  /**
+   * Show a firing: copies of the transition and its arcs, highlighted, in the
+   * small top layer for `ms`. The originals are left alone, so the big layers
+   * are not repainted for an animation (at most 20 flashes at a time).
+   */
   flash(ids, cls = 'firing', ms = 350) {
     for (const id of ids) {
+      if (this.flashLayer.childElementCount >= 20) break;
       const rec = this.nodes.get(id);
       if (!rec) continue;
-      rec.g.classList.add(cls);
-      setTimeout(() => rec.g.classList.remove(cls), ms);
+      const g = el('g', { class: `flash ${cls}`, 'data-flash': id }, this.flashLayer);
       for (const a of this.arcsByNode.get(id) ?? []) {
         const ar = this.arcs.get(a);
-        ar.g.classList.add(cls);
-        setTimeout(() => ar.g.classList.remove(cls), ms);
+        if (ar) g.appendChild(el('path', { class: 'line', d: ar.line.getAttribute('d') }));
       }
+      const copy = el('g', { class: `node ${rec.kind}`, transform: `translate(${rec.x} ${rec.y})` }, g);
+      const shape = rec.g.querySelector('.shape');
+      if (shape) copy.appendChild(shape.cloneNode(false));
+      setTimeout(() => g.remove(), ms);
     }
   }
 
   /** Small text badges next to nodes ({id: text}), e.g. the running action and its task server. */
   setBadges(badges) {
+    const key = JSON.stringify(badges);
+    if (key === this.badgeKey) return; // an unchanged overlay is not rewritten (no repaint)
+    this.badgeKey = key;
     this.overlay.textContent = '';
     for (const [id, text] of Object.entries(badges)) {
       const rec = this.nodes.get(id);
