@@ -12,6 +12,22 @@
 
 export const LOG_LIMIT = 5000;
 
+/**
+ * What this reducer reads of each service message (backend/api/messages.py,
+ * published as docs/ws-messages.schema.json): frontend/tests/ws.test.mjs
+ * checks every field named here exists there, and every message type there
+ * is handled here, so a change of the protocol fails a test.
+ */
+export const WS_FIELDS = Object.freeze({
+  snapshot: ['type', 'state', 'marking', 'enabled', 'running', 'last_seq'],
+  state: ['type', 'state', 'marking', 'enabled', 'running', 'last_seq'],
+  record: ['type', 'record'],
+  heartbeat: ['type', 't'],
+  error: ['type', 'code', 'message'],
+});
+export const RUNNING_ACTION_FIELDS = Object.freeze(['place', 'action', 'server', 'request_id', 'started_at']);
+export const RECORD_FIELDS = Object.freeze(['seq', 'type']);
+
 /** {t: {pre: {p: w}, post: {p: w}}} of a net document, for applying reported firings. */
 export function incidenceOf(doc) {
   const inc = {};
