@@ -117,7 +117,9 @@ def minimal_semiflows(
             break
         # The rank filter only pays off on big steps (an SVD per step).
         big = len(pos) * len(neg) * len(rows) > _RANK_FILTER_WORK
-        max_support = _rank(a[:, eliminated]) + 1 if big else n
+        widest = max(r[2].bit_count() for r in pos) + max(r[2].bit_count() for r in neg)
+        useful = min(n, len(eliminated)) + 1 < widest  # rank <= both dimensions
+        max_support = _rank(a[:, eliminated]) + 1 if big and useful else n
         candidates = _minimal_pairs(keep, pos, neg, n, max_support)
         if len(keep) + len(candidates) > max_rows:
             complete = False
@@ -145,14 +147,20 @@ def _rank(b: np.ndarray) -> int:
 
 def _cheapest_column(rows: list[tuple[list[int], list[int], int]], remaining: set[int]) -> int:
     """The column whose elimination adds the fewest rows (ties: lowest index)."""
-    best, best_cost = -1, None
-    for j in sorted(remaining):
-        n_pos = sum(1 for r in rows if r[0][j] > 0)
-        n_neg = sum(1 for r in rows if r[0][j] < 0)
-        cost = n_pos * n_neg - n_pos - n_neg
-        if best_cost is None or cost < best_cost:
-            best, best_cost = j, cost
-    return best
+    cols = sorted(remaining)
+    if not rows:
+        return cols[0]
+    try:
+        signs = np.sign(np.array([r[0] for r in rows], dtype=np.int64)[:, cols])
+    except OverflowError:  # coefficients beyond int64: only the signs matter
+        signs = np.array(
+            [[(v > 0) - (v < 0) for v in (r[0][j] for j in cols)] for r in rows], dtype=np.int8
+        )
+    signs = signs.reshape(len(rows), len(cols))
+    n_pos = (signs > 0).sum(axis=0, dtype=np.int64)
+    n_neg = (signs < 0).sum(axis=0, dtype=np.int64)
+    cost = n_pos * n_neg - n_pos - n_neg
+    return cols[int(np.argmin(cost))]
 
 
 def _minimal_pairs(
