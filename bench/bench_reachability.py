@@ -152,9 +152,10 @@ def main() -> int:
     peer_timeout = a.peer_timeout or (10.0 if a.quick else 60.0)
     print(f"# reachability benchmark, {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores")
     print("## rtm: philosophers N (explore + properties, single process)")
+    print("(wall-clock seconds; 'cpu s' = process CPU time of explore + properties)")
     print(
         f"{'N':>3} {'markings':>10} {'edges':>11} {'explore s':>10} {'props s':>8} "
-        f"{'total s':>8} {'markings/s':>12} {'peak MiB':>9}"
+        f"{'total s':>8} {'cpu s':>7} {'markings/s':>12} {'peak MiB':>9}"
     )
     rtm: dict[int, dict] = {}
     for n in sizes:

@@ -6,12 +6,17 @@ sec. IV-A and eq. (6)). The search runs level by level: for the whole
 frontier at once it computes which transitions are enabled (one numpy pass
 per transition over the columns its arcs touch), packs every successor into
 an exact bit-packed key (:mod:`backend.analysis.statespace_keys`) by adding
-the packed incidence column to the parent's key, dedupes the level's keys
-with a sort and looks them up in the sorted array of visited keys with
-``np.searchsorted``. No Python code runs per state or per edge.
+the packed incidence column to the parent's key, dedupes the keys with a
+sort (:mod:`backend.analysis.statespace_sort`) and looks them up in the
+sorted array of visited keys with ``np.searchsorted``. A level is expanded in
+batches of at most ~10**6 edges, which bounds the temporaries. No Python code
+runs per state or per edge; the Python loops are per level, batch and
+transition.
 
 States are numbered in discovery order, level by level, so state indices grow
-with BFS depth and ``parent_edge`` gives a shortest-path tree from m0.
+with BFS depth and ``parent_edge`` gives a shortest-path tree from m0. Edges
+are stored sorted by source state (then transition): ``dst`` with the
+cumulative out-degrees is the graph's CSR form.
 
 >>> from backend.petri.net import PetriNet, Place, Transition, Arc
 >>> net = PetriNet(places=[Place(id="a", initial_tokens=1), Place(id="b")],
@@ -237,8 +242,8 @@ def explore(
         ValueError: ``max_states`` < 1 or ``on_limit`` unknown.
         StateLimitReached: the limit was hit and ``on_limit == "raise"``.
     """
-    if int(max_states) < 1:
-        raise ValueError(f"max_states must be at least 1, got {max_states}")
+    if not 1 <= int(max_states) < 2**31:
+        raise ValueError(f"max_states must be between 1 and 2**31 - 1, got {max_states}")
     if on_limit not in ("raise", "partial"):
         raise ValueError(f"on_limit must be 'raise' or 'partial', got {on_limit!r}")
     max_states = int(max_states)
@@ -259,11 +264,12 @@ def explore(
     f_keys = codec.encode(frontier)
     f_ids = np.zeros(1, dtype=np.int32)
     visited = _Visited(f_keys, f_ids)
-    chunks: list[np.ndarray] = [f_rows]  # (k, n_places) blocks of markings, state order
-    src_parts: list[np.ndarray] = []
-    dst_parts: list[np.ndarray] = []
-    tr_parts: list[np.ndarray] = []
-    parent_parts: list[np.ndarray] = [np.full(1, -1, dtype=np.int64)]
+    # Results grow in place (realloc), so no second copy of them is ever held.
+    mk = _Buffer(dtype, n_p)
+    mk.append(f_rows)
+    src_buf, dst_buf = _Buffer(np.int32), _Buffer(np.int32)
+    tr_buf, parent_buf = _Buffer(t_dtype), _Buffer(np.int64)
+    parent_buf.append(np.full(1, -1, dtype=np.int64))
     n_states, n_edges = 1, 0
     n_expanded = 0
     complete = True
@@ -295,12 +301,13 @@ def explore(
                 dtype = _dtype_for(2 * top)
                 frontier = frontier.astype(dtype)
                 f_rows = f_rows.astype(dtype)
+                mk.astype(dtype)
             wider = codec.widened(need)
             if wider.n_words != codec.n_words or not np.array_equal(wider.widths, codec.widths):
                 codec = wider
                 deltas = [codec.delta(c[:, t]) for t in range(n_t)]
                 f_keys = codec.encode(frontier)
-                all_keys = np.concatenate([codec.encode(ch.T) for ch in chunks])
+                all_keys = _encode_rows(codec, mk.a[: mk.n])
                 visited = _Visited(all_keys, np.arange(n_states, dtype=np.int32))
 
         if not enabled:
@@ -349,14 +356,14 @@ def explore(
                 t_dtype,
             )
             src, dst, trs, rep_edges = edges
-            parent_parts.append(n_edges + rep_edges)
-            src_parts.append(src + f_base)
-            dst_parts.append(dst)
-            tr_parts.append(trs)
+            parent_buf.append(n_edges + rep_edges)
+            src_buf.append(src + f_base)
+            dst_buf.append(dst)
+            tr_buf.append(trs)
             n_edges += src.size
             new_rows_parts.append(rows)
             new_keys_parts.append(keys)
-            chunks.append(rows)
+            mk.append(rows)
             n_states += rows.shape[0]
             if truncated:
                 complete = False
@@ -382,20 +389,15 @@ def explore(
     else:
         n_expanded = n_states
 
-    markings = np.empty((n_states, n_p), dtype=dtype)
-    row = 0
-    while chunks:
-        ch = chunks.pop(0)
-        markings[row : row + ch.shape[0]] = ch
-        row += ch.shape[0]
+    del frontier, f_rows, f_keys, visited
     ss = StateSpace(
         net=net,
-        markings=markings,
-        src=_cat(src_parts, np.int32),
-        dst=_cat(dst_parts, np.int32),
-        transition=_cat(tr_parts, t_dtype),
+        markings=mk.take(),
+        src=src_buf.take(),
+        dst=dst_buf.take(),
+        transition=tr_buf.take(),
         complete=complete,
-        parent_edge=_cat(parent_parts, np.int64),
+        parent_edge=parent_buf.take(),
         n_expanded=n_expanded,
     )
     if not complete and on_limit == "raise":
@@ -498,13 +500,42 @@ def _by_place(rows: np.ndarray) -> np.ndarray:
     return out
 
 
-def _cat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
-    """Concatenate and free the parts one by one, so peak memory stays near one copy."""
-    out = np.empty(sum(p.size for p in parts), dtype=dtype)
-    at = 0
-    parts.reverse()
-    while parts:
-        part = parts.pop()
-        out[at : at + part.size] = part
-        at += part.size
-    return out
+class _Buffer:
+    """A growing array (rows appended at the end) that resizes in place.
+
+    ``ndarray.resize`` reallocates, which for large blocks moves pages
+    (mremap) instead of copying them; growth by 1/4 keeps the over-allocation
+    small, and :meth:`take` trims it.
+    """
+
+    def __init__(self, dtype: type | np.dtype, width: int = 0) -> None:
+        self.width = width
+        self.n = 0
+        self.a = np.empty(self._shape(1 << 12), dtype=dtype)
+
+    def _shape(self, rows: int) -> tuple[int, ...]:
+        return (rows, self.width) if self.width else (rows,)
+
+    def append(self, x: np.ndarray) -> None:
+        m = x.shape[0]
+        if self.n + m > self.a.shape[0]:
+            cap = max(self.n + m, self.a.shape[0] + self.a.shape[0] // 4)
+            self.a.resize(self._shape(cap), refcheck=False)
+        self.a[self.n : self.n + m] = x
+        self.n += m
+
+    def astype(self, dtype: np.dtype) -> None:
+        self.a = self.a[: self.n].astype(dtype)
+
+    def take(self) -> np.ndarray:
+        self.a.resize(self._shape(self.n), refcheck=False)
+        out, self.a = self.a, np.empty(self._shape(0), dtype=self.a.dtype)
+        return out
+
+
+def _encode_rows(codec: KeyCodec, rows: np.ndarray) -> np.ndarray:
+    """Keys of markings given as (k, n_places) rows, in blocks."""
+    parts = [
+        codec.encode(_by_place(rows[a : a + (1 << 18)])) for a in range(0, rows.shape[0], 1 << 18)
+    ]
+    return np.concatenate(parts) if parts else codec.encode(_by_place(rows))
