@@ -7,9 +7,10 @@
 2. Drag a node in that net: pointer moves dispatched once per animation
    frame for 3 s; frames per second and the time each move costs. Target > 30 fps.
 3. Marking updates: 200 run records per second (each a firing with the
-   full marking after it) for 5 s through the monitor's reducer and renderer;
-   the backlog (records received but not yet drawn) is sampled every frame.
-   Target: no growing backlog.
+   full marking after it) for 5 s through the monitor's reducer and renderer,
+   the whole net in view (fit) and at zoom 1; the backlog (records received
+   but not yet drawn) is sampled every frame and its growth fitted by least
+   squares. Target: no growing backlog.
 
 Run: python bench/bench_frontend.py   (needs chromium and playwright==1.66.0)
 """
@@ -116,10 +117,16 @@ DRAG_JS = """async (seconds) => {
   return { fps: frames / (elapsed / 1000), median_ms: costs[costs.length >> 1], p95_ms: costs[Math.floor(costs.length * 0.95)], undo_steps: app.stack.undoStack.length };
 }"""
 
-MARKING_JS = """async ([rate, seconds]) => {
+MARKING_JS = """async ([rate, seconds, view]) => {
   const app = window.rtm;
+  if (view === 'fit') app.fit();
+  else app.setView({ k: 1, x: 0, y: 0 });
   const mon = app.monitor;
   mon.runId = 'bench';
+  mon.state = (await import('./src/core/reducer.js')).initialRunState();
+  mon.renderedLast = -1;
+  mon.renderedCount = 0;
+  mon.log.textContent = '';
   app.mode = 'monitor';
   mon.onMessage({ type: 'snapshot', marking: {}, enabled: [], running: [], last_seq: -1, state: 'running' });
   const places = app.doc.net.places.map((p) => p.id);
@@ -196,7 +203,11 @@ def main() -> int:
         out["drag_baseline_100_nodes"] = page.evaluate(DRAG_JS.replace("Eat_100", "Eat_10"), 3)
         page.evaluate(OPEN_JS, with_pos)
         out["drag"] = page.evaluate(DRAG_JS, 3)
-        out["marking_updates"] = page.evaluate(MARKING_JS, [200, 5])
+        # The monitor's default view shows the whole net (fit: labels hidden by
+        # the level of detail); at zoom 1 about a quarter of it shows, labelled.
+        out["marking_updates_fit"] = page.evaluate(MARKING_JS, [200, 5, "fit"])
+        page.evaluate(OPEN_JS, with_pos)
+        out["marking_updates_zoom1"] = page.evaluate(MARKING_JS, [200, 5, "zoom1"])
         browser.close()
     httpd.shutdown()
     out["load_average_1min"] = os.getloadavg()[0]
