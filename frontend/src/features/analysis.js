@@ -7,6 +7,7 @@
 // highlighted), distributions and learning curves as SVG charts.
 
 import { replayTrace } from '../core/replay.js';
+import { RuleError } from '../core/rules.js';
 import { h } from '../editor/dom.js';
 import { lineChart } from './chart_view.js';
 
@@ -27,10 +28,11 @@ export class AnalysisPanel {
 
   build() {
     this.kind = h('select', { testid: 'analysis-kind' }, KINDS.map((k) => h('option', { value: k }, k)));
+    this.params = h('input', { testid: 'analysis-params', placeholder: 'params (JSON), e.g. {"deadlines": [1, 2, 5]}', spellcheck: 'false' });
     this.progress = h('span', { class: 'progress', testid: 'analysis-progress' });
     this.cancelBtn = h('button', { type: 'button', testid: 'btn-cancel-analysis', disabled: true, onclick: () => this.cancel() }, 'Cancel');
     this.out = h('div', { class: 'analysis-result', testid: 'analysis-result' });
-    this.root.append(h('div', { class: 'analysis-bar' }, this.kind, this.progress, this.cancelBtn), this.out);
+    this.root.append(h('div', { class: 'analysis-bar' }, this.kind, this.cancelBtn, this.progress), this.params, this.out);
     this.app.$('btn-analyze').addEventListener('click', () => this.start(this.kind.value).catch((e) => this.app.notify(e)));
   }
 
@@ -55,23 +57,36 @@ export class AnalysisPanel {
     if (this.app.mode === 'edit') r.setMarking(this.decor.marking);
   }
 
+  /** The params of the params field; a bad one is refused here, naming the field. */
+  readParams() {
+    const text = this.params.value.trim();
+    if (!text) return {};
+    let v;
+    try {
+      v = JSON.parse(text);
+    } catch (err) {
+      throw new RuleError('analysis params', `not valid JSON (${err.message})`);
+    }
+    if (typeof v !== 'object' || v === null || Array.isArray(v)) throw new RuleError('analysis params', 'must be a JSON object');
+    return v;
+  }
+
   async start(kind) {
     const app = this.app;
     if (this.job) return;
+    const params = this.readParams();
     if (!(await app.ensureSaved())) return;
     this.clear();
     app.$('btn-analyze').disabled = true;
     this.cancelBtn.disabled = false;
     this.progress.textContent = `${kind}: queued`;
     try {
-      const { job_id: jobId } = await app.api.startJob(app.netId, kind, {});
-      this.job = jobId;
-      const job = await app.api.waitJob(jobId, {
-        onProgress: (j) => {
-          const p = j.progress ?? {};
-          this.progress.textContent = `${kind}: ${j.state}${p.stage ? ` · ${p.stage}` : ''}${p.count ? ` · ${p.count}` : ''}`;
-        },
-      });
+      let job = await this.runJob(kind, params);
+      // P(T <= t) needs times: without deadlines given, ask again on a grid up to 4x the mean completion time.
+      if (kind === 'reliability' && job.state === 'done' && !params.deadlines && job.result?.mean_time > 0) {
+        const top = 4 * job.result.mean_time;
+        job = await this.runJob(kind, { ...params, deadlines: Array.from({ length: 41 }, (_, i) => (top * i) / 40) });
+      }
       if (job.state === 'done') {
         this.progress.textContent = `${kind}: done`;
         this.show(kind, job.result);
@@ -84,6 +99,17 @@ export class AnalysisPanel {
       app.$('btn-analyze').disabled = false;
       this.cancelBtn.disabled = true;
     }
+  }
+
+  async runJob(kind, params) {
+    const { job_id: jobId } = await this.app.api.startJob(this.app.netId, kind, params);
+    this.job = jobId;
+    return this.app.api.waitJob(jobId, {
+      onProgress: (j) => {
+        const p = j.progress ?? {};
+        this.progress.textContent = `${kind}: ${j.state}${p.stage ? ` · ${p.stage}` : ''}${p.count ? ` · ${p.count}` : ''}`;
+      },
+    });
   }
 
   async cancel() {
@@ -103,6 +129,7 @@ export class AnalysisPanel {
     else if (kind === 'coverability') this.showTree(result);
     else if (kind === 'evaluate') this.showEvaluation(result);
     else if (kind === 'learn') this.showLearning(result);
+    else if (kind === 'gspn') this.showSteadyState(result);
     else this.showDistribution(kind, result);
   }
 
@@ -272,10 +299,11 @@ export class AnalysisPanel {
   // ---- quantitative ------------------------------------------------------
 
   showEvaluation(r) {
-    const strings = r.strings ?? [];
+    const all = r.strings ?? [];
+    const strings = all.slice(0, 200); // ranked by J: the best first
     const best = r.best?.string ?? null;
     this.out.append(
-      h('h4', {}, `Task strings (J = 1 - R + ρC, ρ = ${r.rho ?? '?'})`),
+      h('h4', {}, `Task strings (J = 1 - R + ρC, eq. 5; ρ = ${fmt(r.rho)})${all.length > strings.length ? `: best ${strings.length} of ${all.length}` : ''}`),
       h(
         'table',
         { class: 'strings', testid: 'task-strings' },
@@ -304,27 +332,50 @@ export class AnalysisPanel {
 
   showDistribution(kind, r) {
     const series = distributionSeries(r);
-    this.out.append(h('h4', {}, kind));
-    if (series.length) {
-      this.out.append(lineChart(series, { title: `${kind}: completion time`, xLabel: 'time (s)', yLabel: 'probability', yMin: 0, yMax: 1, testid: 'distribution-chart' }));
-    }
-    const scalars = Object.entries(r ?? {}).filter(([, v]) => typeof v === 'number' || typeof v === 'boolean' || typeof v === 'string');
-    if (scalars.length) this.out.append(h('table', { class: 'figures' }, scalars.map(([k, v]) => h('tr', {}, h('th', {}, k), h('td', {}, typeof v === 'number' ? fmt(v) : String(v))))));
+    this.out.append(
+      h('h4', {}, 'Task reliability and completion time'),
+      h(
+        'table',
+        { class: 'figures', testid: 'reliability-figures' },
+        [['P(success)', r.p_success], ['P(failure)', r.p_failure], ['mean completion time (s)', r.mean_time], ['tangible markings', r.tangible_markings]]
+          .filter(([, v]) => v !== undefined)
+          .map(([k, v]) => h('tr', { 'data-figure': k }, h('th', {}, k), h('td', {}, v === null ? '—' : fmt(v)))),
+      ),
+    );
+    if (series.length)
+      this.out.append(lineChart(series, { title: 'P(T ≤ t): completion-time distribution', xLabel: 'time t (s)', yLabel: 'P(T ≤ t)', yMin: 0, yMax: 1, testid: 'distribution-chart' }));
+  }
+
+  showSteadyState(r) {
+    const table = (title, obj, testid) =>
+      h('div', {}, h('h4', {}, title), h('table', { class: 'figures', testid }, Object.entries(obj ?? {}).map(([k, v]) => h('tr', { 'data-id': k }, h('th', {}, k), h('td', {}, fmt(v))))));
+    this.out.append(
+      h('p', {}, `${r.tangible_markings} tangible, ${r.vanishing_markings} vanishing markings; ${r.method ?? ''} residual ${fmt(r.residual)}`),
+      table('Mean tokens in steady state', r.mean_tokens, 'gspn-mean-tokens'),
+      table('Throughput (firings/s)', r.throughput, 'gspn-throughput'),
+    );
   }
 
   showLearning(r) {
     for (const [place, t] of Object.entries(r.tasks ?? {})) {
-      const names = (t.actions ?? []).map((a) => a.name);
+      const names = (t.final?.actions ?? t.actions ?? []).map((a) => a.name);
+      const rows = t.curve ?? t.curves ?? [];
       const curve = (key) =>
         names.map((name, i) => ({
           name,
-          points: (t.curves ?? []).map((c) => ({ x: c.episode, y: Array.isArray(c[key]) ? c[key][i] : c[key]?.[name] })).filter((p) => Number.isFinite(p.y)),
+          points: rows.map((c) => ({ x: c.episode, y: Array.isArray(c[key]) ? c[key][i] : c[key]?.[name] })).filter((p) => Number.isFinite(p.y)),
         }));
       this.out.append(
-        h('h4', {}, `${place}: optimal ${t.optimal ?? '?'}, learned ${t.final_choice ?? '?'}`),
-        lineChart(curve('probabilities'), { title: `${place}: selection probabilities`, xLabel: 'episode', yLabel: 'probability', yMin: 0, yMax: 1, testid: `learning-probabilities-${place}` }),
-        lineChart(curve('estimates'), { title: `${place}: estimates`, xLabel: 'episode', yLabel: 'estimate', testid: `learning-estimates-${place}` }),
+        h('h4', { 'data-task': place }, `${place}: optimal ${t.optimal ?? '?'}, learned ${t.final_choice ?? '?'}`),
+        lineChart(curve('probabilities'), { title: `${place}: selection probabilities (eq. 10)`, xLabel: 'episode', yLabel: 'probability', yMin: 0, yMax: 1, testid: `learning-probabilities-${place}` }),
       );
+      if (rows.some((c) => c.estimates))
+        this.out.append(lineChart(curve('estimates'), { title: `${place}: reliability estimates (eq. 8)`, xLabel: 'episode', yLabel: 'estimate', yMin: 0, yMax: 1, testid: `learning-estimates-${place}` }));
+      const fin = t.final?.actions ?? [];
+      if (fin.length)
+        this.out.append(
+          h('table', { class: 'figures' }, h('tr', {}, ['action', 'p', 'estimate', 'trials', 'errors'].map((c) => h('th', {}, c))), fin.map((a) => h('tr', { class: a.name === t.optimal ? 'optimal' : null }, h('td', {}, a.name), h('td', {}, fmt(a.probability)), h('td', {}, fmt(a.estimate)), h('td', {}, String(a.trials)), h('td', {}, String(a.errors))))),
+        );
     }
   }
 }
@@ -333,19 +384,18 @@ function fmt(v) {
   return typeof v === 'number' ? (Math.abs(v) >= 1000 || (Math.abs(v) < 1e-3 && v !== 0) ? v.toExponential(3) : v.toFixed(4)) : String(v ?? '');
 }
 
-/** Series of a distribution result: {times|t, cdf|probabilities|reliability} arrays, top level or nested one deep. */
+/** Series of a distribution result: [{t, p}] lists (cdf, cdf_success), or parallel arrays {times|t, cdf|...}. */
 export function distributionSeries(r) {
   const out = [];
-  const tryObj = (name, o) => {
-    if (!o || typeof o !== 'object') return;
-    const xs = o.times ?? o.t ?? o.time_s ?? o.x;
-    for (const key of ['cdf', 'probabilities', 'reliability', 'pdf', 'y']) {
-      const ys = o[key];
-      if (Array.isArray(xs) && Array.isArray(ys) && xs.length === ys.length)
-        out.push({ name: `${name}${key}`, points: xs.map((x, i) => ({ x, y: ys[i] })) });
-    }
-  };
-  tryObj('', r);
-  for (const [k, v] of Object.entries(r ?? {})) tryObj(`${k} `, v);
+  for (const [key, name] of [['cdf', 'P(T ≤ t)'], ['cdf_success', 'P(T ≤ t, success)']]) {
+    const v = r?.[key];
+    if (Array.isArray(v) && v.length && typeof v[0] === 'object') out.push({ name, points: v.map((q) => ({ x: q.t, y: q.p })), step: false });
+  }
+  if (out.length) return out;
+  const xs = r?.times ?? r?.t;
+  for (const key of ['cdf', 'probabilities', 'reliability']) {
+    const ys = r?.[key];
+    if (Array.isArray(xs) && Array.isArray(ys) && xs.length === ys.length) out.push({ name: key, points: xs.map((x, i) => ({ x, y: ys[i] })) });
+  }
   return out;
 }

@@ -1,0 +1,123 @@
+"""Quantitative results in the editor for the Puma example: the task strings
+with R, C and J and the optimal one highlighted, the completion-time
+distribution as an SVG chart, the learning curves."""
+
+from __future__ import annotations
+
+import math
+
+from tests.e2e.conftest import open_editor
+
+
+def run(page, kind, params=""):
+    page.get_by_test_id("analysis-kind").select_option(kind)
+    page.get_by_test_id("analysis-params").fill(params)
+    page.get_by_test_id("btn-analyze").click()
+    page.wait_for_selector(
+        f'[data-testid="analysis-progress"]:has-text("{kind}: done")', timeout=90_000
+    )
+
+
+def test_task_strings_with_the_optimal_one_highlighted(page, service):
+    open_editor(page, service, "#net=puma_pick_and_place")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
+    run(page, "evaluate")
+    rows = page.locator('[data-testid="task-strings"] tr[data-string]')
+    assert rows.count() >= 1
+    js = [float(rows.nth(i).locator("td").nth(3).inner_text()) for i in range(rows.count())]
+    optimal = page.locator('[data-testid="task-strings"] tr.optimal')
+    assert optimal.count() == 1
+    # The highlighted string has the least J of the table (J = 1 - R + rho C, eq. 5) ...
+    j_opt = float(optimal.locator("td").nth(3).inner_text())
+    assert j_opt == min(js)
+    # ... and J = 1 - R + rho C holds on every row shown, with the rho reported.
+    rho = page.evaluate("window.rtm.analysis.result.result.rho")
+    for i in range(rows.count()):
+        r, c, j = (float(rows.nth(i).locator("td").nth(k).inner_text()) for k in (1, 2, 3))
+        assert abs(j - (1 - r + rho * c)) < 2e-4
+
+
+ONE_TASK = {
+    "format": "rtm-net",
+    "version": 1,
+    "name": "one primitive task",
+    "net": {
+        "places": [
+            {"id": "s", "initial_tokens": 1, "role": "control"},
+            {"id": "work", "role": "primitive_task"},
+            {"id": "ok"},
+            {"id": "bad"},
+        ],
+        "transitions": [{"id": "t_go"}, {"id": "t_ok"}, {"id": "t_err"}],
+        "arcs": [
+            {"source": "s", "target": "t_go"},
+            {"source": "t_go", "target": "work"},
+            {"source": "work", "target": "t_ok"},
+            {"source": "t_ok", "target": "ok"},
+            {"source": "work", "target": "t_err"},
+            {"source": "t_err", "target": "bad"},
+        ],
+    },
+    "interpretation": {
+        "primitive_tasks": [
+            {
+                "place": "work",
+                "actions": [{"name": "a", "reliability": 0.8, "cost": 1}],
+                "success_transitions": ["t_ok"],
+                "error_transitions": ["t_err"],
+            }
+        ],
+        "goal_marking": {"ok": 1},
+    },
+    "timing": {
+        "places": {"work": {"rate_per_s": 2.0}},
+        "transitions": {"t_go": {"kind": "immediate", "weight": 1}},
+    },
+    "layout": {
+        "nodes": {
+            "s": {"x": 60, "y": 100},
+            "t_go": {"x": 160, "y": 100},
+            "work": {"x": 260, "y": 100},
+            "t_ok": {"x": 360, "y": 60},
+            "t_err": {"x": 360, "y": 140},
+            "ok": {"x": 460, "y": 60},
+            "bad": {"x": 460, "y": 140},
+        }
+    },
+}
+
+
+def test_completion_time_distribution_chart(page, service):
+    # One primitive task with an exponential sojourn of rate 2/s and reliability 0.8:
+    # T ~ Exp(2), so P(T <= t) = 1 - exp(-2 t) and P(success) = 0.8 (closed forms).
+    net = service.api("POST", "/api/nets", ONE_TASK)["id"]
+    open_editor(page, service, f"#net={net}")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="work"]')
+    run(page, "reliability")
+    chart = page.get_by_test_id("distribution-chart")
+    chart.wait_for()
+    assert chart.locator(".axis-label").count() == 2
+    assert chart.locator(".tick-label").count() >= 6
+    figures = page.get_by_test_id("reliability-figures")
+    assert float(figures.locator('[data-figure="P(success)"] td').inner_text()) == 0.8
+    assert float(figures.locator('[data-figure="mean completion time (s)"] td').inner_text()) == 0.5
+    result = page.evaluate("window.rtm.analysis.result.result")
+    assert len(result["cdf"]) == 41  # the grid up to 4 x the mean the editor asked for
+    for q in result["cdf"]:
+        assert abs(q["p"] - (1 - math.exp(-2 * q["t"]))) < 1e-6
+    # The drawn curve has one vertex per grid point, for both series.
+    paths = chart.locator("path.series")
+    assert paths.count() == 2
+    assert paths.first.get_attribute("d").count("L") == 40
+
+
+def test_learning_curves(page, service):
+    open_editor(page, service, "#net=puma_pick_and_place")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
+    run(page, "learn", '{"episodes": 100, "seed": 3}')
+    chart = page.get_by_test_id("learning-probabilities-locate")
+    chart.wait_for()
+    # One curve per alternative primitive action of the task.
+    assert chart.locator("path.series").count() == 3
+    final = page.evaluate("window.rtm.analysis.result.result.tasks.locate.final.actions")
+    assert abs(sum(a["probability"] for a in final) - 1) < 1e-9
