@@ -105,12 +105,16 @@ async def follow(url: str, times: list[tuple[float, float]], seqs: list[int]) ->
         async for frame in ws:
             now = time.monotonic()
             msg = json.loads(frame)
-            if msg["type"] != "record":
+            if msg["type"] == "record":
+                batch = [msg["record"]]
+            elif msg["type"] == "records":
+                batch = msg["records"]
+            else:
                 continue
-            rec = msg["record"]
-            seqs.append(rec["seq"])
-            times.append((now, rec["t"]))
-            if rec["type"] == "run_finished":
+            for rec in batch:
+                seqs.append(rec["seq"])
+                times.append((now, rec["t"]))
+            if batch[-1]["type"] == "run_finished":
                 return
 
 
@@ -132,7 +136,13 @@ def client_process(url: str, n: int, barrier: Any, out: Any) -> None:
 
 
 async def fanout(
-    base: str, clients: int, seconds: float, loops: int, duration: float, procs: int
+    base: str,
+    clients: int,
+    seconds: float,
+    loops: int,
+    duration: float,
+    procs: int,
+    batch: int = 0,
 ) -> dict[str, Any]:
     import multiprocessing as mp
 
@@ -141,7 +151,7 @@ async def fanout(
         net = (await api.post("/api/nets", json=loop_net(loops, duration))).json()["id"]
         body = {"net_id": net, "backend": "simulated", "max_firings": 10_000_000, "policy": "first"}
         run = (await api.post("/api/runs", json=body)).json()["id"]
-        ws_url = base.replace("http", "ws") + f"/ws/runs/{run}?after=0"
+        ws_url = base.replace("http", "ws") + f"/ws/runs/{run}?after=0&batch={batch}"
         barrier = ctx.Barrier(procs + 1)
         out = ctx.Queue()
         shares = [clients // procs + (1 if i < clients % procs else 0) for i in range(procs)]
@@ -176,6 +186,7 @@ async def fanout(
     return {
         "clients": clients,
         "client_processes": procs,
+        "batch": batch,
         "records": len(stored),
         "firings_per_s": fired / elapsed,
         "records_per_s": len(stored) / elapsed,
@@ -233,10 +244,11 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--clients", type=int, default=None)
     ap.add_argument("--seconds", type=float, default=None)
-    ap.add_argument("--loops", type=int, default=2)
-    ap.add_argument("--duration", type=float, default=0.0085, help="simulated action seconds")
+    ap.add_argument("--loops", type=int, default=10)
+    ap.add_argument("--duration", type=float, default=0.09, help="simulated action seconds")
     ap.add_argument("--cycles", type=int, default=20, help="two-place cycles of the heavy net")
     ap.add_argument("--procs", type=int, default=2, help="processes the clients are spread over")
+    ap.add_argument("--batch", type=int, default=0, help="clients ask ?batch=N (records messages)")
     args = ap.parse_args()
     clients = args.clients or (10 if args.quick else 50)
     seconds = args.seconds or (4.0 if args.quick else 10.0)
@@ -276,7 +288,9 @@ def main() -> int:
                     print("rtm serve did not start", file=sys.stderr)
                     return 1
                 time.sleep(0.2)
-            fan = asyncio.run(fanout(base, clients, seconds, args.loops, args.duration, args.procs))
+            fan = asyncio.run(
+                fanout(base, clients, seconds, args.loops, args.duration, args.procs, args.batch)
+            )
             print(
                 f"1. fan-out: {clients} websocket clients in {args.procs} processes, "
                 f"{fan['firings_per_s']:.0f} firings/s "

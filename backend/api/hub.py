@@ -24,17 +24,21 @@ from typing import Any
 from backend.services import Services
 
 
-def _record_message(record: dict[str, Any]) -> str:
-    """The ``record`` message (backend.api.messages.RecordMsg), encoded."""
-    return json.dumps({"type": "record", "record": record})
+def _message(encoded: list[str], batch: bool) -> str:
+    """``record`` (one) or ``records`` (``batch``) message of encoded records
+    (backend.api.messages.RecordMsg / RecordsMsg), built by concatenation."""
+    if batch:
+        return '{"type": "records", "records": [' + ", ".join(encoded) + "]}"
+    return '{"type": "record", "record": ' + encoded[0] + "}"
 
 
 class Subscriber:
-    def __init__(self, run_id: str, cursor: int, high: int, max_queue: int) -> None:
+    def __init__(self, run_id: str, cursor: int, high: int, max_queue: int, batch: int = 0) -> None:
         self.run_id = run_id
+        self.batch = batch  # 0: one record per message; n: up to n per ``records`` message
         self.cursor = cursor
         self.high = high  # newest seq known to be in the store
-        self.queue: deque[tuple[int, str]] = deque()  # (seq, encoded record message)
+        self.queue: deque[tuple[int, str]] = deque()  # (seq, encoded record)
         self.max_queue = max_queue
         self.state: str | None = None  # the newest state message, encoded
         self.state_sent_at = 0.0
@@ -80,19 +84,21 @@ class Hub:
         if not subs:
             return
         # encoded once for every client
-        encoded = [(r["seq"], _record_message(r)) for r in records]
+        encoded = [(r["seq"], json.dumps(r)) for r in records]
         state_text = json.dumps(state())
         for sub in subs:
             sub.offer(encoded, state_text)
 
-    def subscribe(self, run_id: str, after: int | None) -> tuple[Subscriber, dict[str, Any]]:
+    def subscribe(
+        self, run_id: str, after: int | None, batch: int = 0
+    ) -> tuple[Subscriber, dict[str, Any]]:
         """Register a client and take its snapshot in one step (no await in
         between, so no record can fall between the snapshot and the stream)."""
         snap = self.services.runs.state_message(run_id)
         snap["type"] = "snapshot"
         last = snap["last_seq"]
         cursor = last if after is None else max(0, min(after, last))
-        sub = Subscriber(run_id, cursor, last, self.max_queue)
+        sub = Subscriber(run_id, cursor, last, self.max_queue, batch)
         self.subscribers.setdefault(run_id, set()).add(sub)
         return sub, snap
 
@@ -119,9 +125,11 @@ class Hub:
                     page = store.records(sub.run_id, after=sub.cursor, limit=self.page)
                     if not page:  # defensive: never spin on a store that has less
                         sub.high = sub.cursor
-                    for rec in page:
-                        await send(_record_message(rec))
-                        sub.cursor = rec["seq"]
+                    step = sub.batch or 1
+                    for i in range(0, len(page), step):
+                        chunk = page[i : i + step]
+                        await send(_message([json.dumps(r) for r in chunk], sub.batch > 0))
+                        sub.cursor = chunk[-1]["seq"]
                     last_sent = loop.time()
                     continue
                 if sub.queue:
@@ -131,7 +139,11 @@ class Hub:
                     if seq != sub.cursor + 1:  # a gap: the store fills it first
                         sub.queue.appendleft((seq, text))
                         continue
-                    await send(text)
+                    texts = [text]
+                    while len(texts) < sub.batch and sub.queue and sub.queue[0][0] == seq + 1:
+                        seq, text = sub.queue.popleft()
+                        texts.append(text)
+                    await send(_message(texts, sub.batch > 0))
                     sub.cursor = seq
                     last_sent = loop.time()
                     continue

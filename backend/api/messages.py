@@ -6,6 +6,8 @@ Server to client on ``/ws/runs/{id}?after=SEQ``:
   actions and the last sequence number at connect time;
 * ``record`` -- every run record with ``seq`` > ``after`` (or > the
   snapshot's ``last_seq`` when no ``after`` is given), in order, exactly once;
+  with ``?batch=N`` consecutive records come as ``records`` messages of up
+  to N records instead (fewer frames for busy runs);
 * ``state`` -- the run's state after some records; coalescable (a client
   that falls behind gets only the newest);
 * ``heartbeat`` -- when nothing else was sent for a while;
@@ -60,6 +62,14 @@ class RecordMsg(_Msg):
     record: RecordBody
 
 
+class RecordsMsg(_Msg):
+    """Several consecutive records in one frame, for clients that connect
+    with ``?batch=N`` (N records at most per message)."""
+
+    type: Literal["records"] = "records"
+    records: list[RecordBody] = Field(min_length=1)
+
+
 class StateMsg(_Msg):
     type: Literal["state"] = "state"
     run_id: str
@@ -82,7 +92,8 @@ class ErrorMsg(_Msg):
 
 
 WsMessage = Annotated[
-    Snapshot | RecordMsg | StateMsg | Heartbeat | ErrorMsg, Field(discriminator="type")
+    Snapshot | RecordMsg | RecordsMsg | StateMsg | Heartbeat | ErrorMsg,
+    Field(discriminator="type"),
 ]
 
 ADAPTER: TypeAdapter[Any] = TypeAdapter(WsMessage)

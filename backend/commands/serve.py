@@ -71,6 +71,15 @@ def run(args: argparse.Namespace) -> int:
     print("rtm serve settings: " + json.dumps(settings.public(), sort_keys=True), flush=True)
     app = create_app(settings)
     print(f"rtm serve: listening on http://{settings.host}:{settings.port}/", flush=True)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning", lifespan="on")
+    # No permessage-deflate: on loopback and LAN, compressing every record
+    # message for every client costs more CPU than the bytes it saves.
+    uvicorn.run(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level="warning",
+        lifespan="on",
+        ws_per_message_deflate=False,
+    )
     sys.stdout.flush()
     return 0

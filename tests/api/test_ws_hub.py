@@ -54,6 +54,8 @@ async def test_a_blocked_client_neither_slows_the_run_nor_loses_records(tmp_path
         gate = asyncio.Event()
         slow: list[dict[str, Any]] = []
         fast: list[dict[str, Any]] = []
+        batched: list[dict[str, Any]] = []
+        sizes: list[int] = []
 
         def sender(into: list[dict[str, Any]], blocked: bool) -> Any:
             async def send(text: str) -> None:
@@ -61,19 +63,29 @@ async def test_a_blocked_client_neither_slows_the_run_nor_loses_records(tmp_path
                     await gate.wait()
                 msg = json.loads(text)
                 parse_ws_message(text)
-                if msg["type"] == "record":
-                    into.append(msg["record"])
-                    if msg["record"]["type"] == "run_finished":
+                batch = msg["records"] if msg["type"] == "records" else [msg.get("record")]
+                if msg["type"] in ("record", "records"):
+                    into.extend(batch)
+                    if batch[-1]["type"] == "run_finished":
                         raise asyncio.CancelledError  # done: leave the stream
 
             return send
 
         sub_slow, snap = hub.subscribe(run["id"], after=0)
         sub_fast, _ = hub.subscribe(run["id"], after=0)
+        sub_batch, _ = hub.subscribe(run["id"], after=0, batch=7)
+
+        async def batch_send(text: str) -> None:
+            msg = json.loads(text)
+            if msg["type"] == "records":
+                sizes.append(len(msg["records"]))
+            await sender(batched, False)(text)
+
         assert snap["type"] == "snapshot" and snap["state"] == "created"
         streams = [
             asyncio.create_task(hub.stream(sub_slow, sender(slow, True))),
             asyncio.create_task(hub.stream(sub_fast, sender(fast, False))),
+            asyncio.create_task(hub.stream(sub_batch, batch_send)),
         ]
         await services.runs.start(run["id"])
         while services.runs.view(run["id"])["state"] != "finished":
@@ -85,7 +97,8 @@ async def test_a_blocked_client_neither_slows_the_run_nor_loses_records(tmp_path
         await asyncio.wait_for(asyncio.gather(*streams, return_exceptions=True), 20)
         stored = services.store.records(run["id"], limit=100_000)
         assert len(stored) > 400
-        assert slow == stored and fast == stored
+        assert slow == stored and fast == stored and batched == stored
+        assert max(sizes) <= 7 and max(sizes) > 1  # consecutive records share frames
     finally:
         services.close()
 

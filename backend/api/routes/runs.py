@@ -149,8 +149,16 @@ async def run_socket(websocket: WebSocket, run_id: str) -> None:
         except ValueError:
             await _refuse(websocket, "invalid_request", f"after={raw!r}: must be an integer >= 0")
             return
+    raw_batch = websocket.query_params.get("batch", "0")
     try:
-        sub, snapshot = hub.subscribe(run_id, after)
+        batch = int(raw_batch)
+        if not 0 <= batch <= 1000:
+            raise ValueError
+    except ValueError:
+        await _refuse(websocket, "invalid_request", f"batch={raw_batch!r}: must be in 0..1000")
+        return
+    try:
+        sub, snapshot = hub.subscribe(run_id, after, batch)
     except NotFound as err:
         await _refuse(websocket, "not_found", str(err), close=4404)
         return
