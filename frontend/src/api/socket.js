@@ -11,8 +11,9 @@ export class RunSocket {
    * @param {(msg: object) => void} o.onMessage
    * @param {(status: string) => void} o.onStatus
    */
-  constructor({ url, lastSeq, onMessage, onStatus, WebSocketImpl = globalThis.WebSocket }) {
+  constructor({ url, lastSeq, onMessage, onStatus, batch = 100, WebSocketImpl = globalThis.WebSocket }) {
     this.url = url;
+    this.batch = batch;
     this.lastSeq = lastSeq;
     this.onMessage = onMessage;
     this.onStatus = onStatus;
@@ -29,7 +30,10 @@ export class RunSocket {
     if (this.closed) return;
     this.onStatus('connecting');
     const seq = this.lastSeq();
-    const ws = new this.WS(seq >= 0 ? `${this.url}?after=${seq}` : this.url);
+    // batch: a busy run's records arrive several to a frame ('records' messages).
+    const query = new URLSearchParams({ batch: String(this.batch) });
+    if (seq >= 0) query.set('after', String(seq));
+    const ws = new this.WS(`${this.url}?${query}`);
     this.ws = ws;
     ws.onopen = () => {
       this.delay = 250;

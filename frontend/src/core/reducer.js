@@ -22,6 +22,7 @@ export const WS_FIELDS = Object.freeze({
   snapshot: ['type', 'state', 'marking', 'enabled', 'running', 'last_seq'],
   state: ['type', 'state', 'marking', 'enabled', 'running', 'last_seq'],
   record: ['type', 'record'],
+  records: ['type', 'records'],
   heartbeat: ['type', 't'],
   error: ['type', 'code', 'message'],
 });

@@ -168,6 +168,7 @@ export class Monitor {
       this.setConnection('closed');
     }
     if (msg.type === 'record' && msg.record?.type === 'action_finished') this.refreshLearning();
+    if (msg.type === 'records' && msg.records?.some((r) => r.type === 'action_finished')) this.refreshLearning();
     this.state = reduceRun(this.state, msg);
     for (const r of this.state.running) if (!this.seenAt.has(r.request_id)) this.seenAt.set(r.request_id, Date.now() / 1000);
     if (this.state.gap) {
