@@ -189,3 +189,33 @@ def test_reconnect_after_the_service_restarts(page, own_service):
     wait_log(page, len(records))
     assert log_seqs(page) == [r["seq"] for r in records]  # none lost, none doubled
     assert page.evaluate("window.rtm.monitor.socket.reconnects") >= 1
+
+
+def test_breakpoint_on_a_transition_pauses_the_run(page, service):
+    net = post_net(
+        service,
+        "breakpoint",
+        [("c", 0, "control"), ("p", 0, "resource")],
+        ["t"],
+        [("c", "t"), ("t", "p")],
+    )
+    run = service.api("POST", "/api/runs", {"net_id": net, **SIM, "finish_on_dead": False})
+    service.api("POST", f"/api/runs/{run['id']}/start")
+    open_editor(page, service, f"#net={net}&run={run['id']}")
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    node(page, "t").click()
+    page.get_by_test_id("prop-breakpoint").check()
+    page.wait_for_function("window.rtm.monitor.state.breakpoints.includes('t')")
+    assert "breakpoint" in node(page, "t").get_attribute("class")
+    stored = service.api("GET", f"/api/runs/{run['id']}")["breakpoints"]
+    assert "t" in stored["transitions"]
+    node(page, "c").click()
+    page.get_by_test_id("token-reason").fill("go")
+    page.get_by_test_id("btn-token-insert").click()
+    page.wait_for_selector('[data-testid="run-state"][data-state="paused"]')
+    page.wait_for_selector('[data-testid="record-log"] li[data-type="breakpoint_hit"]')
+    assert node(page, "p").get_attribute("data-tokens") == "0"
+    node(page, "t").click()
+    page.get_by_test_id("prop-breakpoint").uncheck()
+    page.get_by_test_id("btn-resume").click()
+    wait_tokens(page, "p", 1)
