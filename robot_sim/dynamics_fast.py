@@ -35,10 +35,14 @@ through ``o_{i-1}``):
   definite.
 
 Compilation uses ``cache=True`` so the machine code is compiled once and
-loaded from numba's cache afterwards; when no cache directory is writable
-(read-only installs) the kernels are compiled in memory instead. Every
-kernel has an explicit signature and is therefore compiled (or loaded) when
-this module is imported, never in the middle of a control period.
+loaded from numba's cache afterwards (first compile ~13 s CPU, a cached
+import ~1 s); when no cache directory is writable (read-only installs) the
+kernels are compiled in memory instead. The three entry points
+(:func:`terms_kernel`, :func:`rne_kernel`, :func:`advance_kernel`) have
+explicit signatures, so they are compiled or loaded when this module is
+imported, never in the middle of a control period. Flags are passed as
+plain booleans or floats (never literal constants) so that each helper is
+compiled once.
 """
 
 from __future__ import annotations
@@ -177,6 +181,13 @@ def _frames(P, n, q, R, o):
 
 
 @_jit()
+def _gravity(P, n):
+    # The model's gravity vector (base frame).
+    g0 = _O_GRAV * n
+    return P[g0], P[g0 + 1], P[g0 + 2]
+
+
+@_jit()
 def _link_inertia(P, n, R, i, I0):
     # I0 = R Ic R^T of link i (frame i + 1) in the base frame.
     base = _O_I * n + 9 * i
@@ -247,7 +258,7 @@ def _crba(P, n, R, o, I0s, M):
 
 
 @_jit()
-def _rne(P, n, R, o, I0s, qd, qdd, with_gravity, tau):
+def _rne(P, n, R, o, I0s, qd, qdd, a0x, a0y, a0z, tau):
     # Base-frame Newton-Euler (the recursion of dynamics.rne_rigid_batch)
     # for one (qd, qdd); gravity enters as the base acceleration -g.
     F = np.empty((n, 3))
@@ -255,11 +266,7 @@ def _rne(P, n, R, o, I0s, qd, qdd, with_gravity, tau):
     rc = np.empty(3)
     wx = wy = wz = 0.0
     dx = dy = dz = 0.0  # angular acceleration
-    if with_gravity:
-        g0 = _O_GRAV * n
-        ax, ay, az = -P[g0], -P[g0 + 1], -P[g0 + 2]
-    else:
-        ax = ay = az = 0.0
+    ax, ay, az = a0x, a0y, a0z  # base acceleration
     for i in range(n):
         zx, zy, zz = R[i, 0, 2], R[i, 1, 2], R[i, 2, 2]
         s = qd[i]
@@ -328,9 +335,10 @@ def _terms(P, n, q, qd, with_gravity, M, c, g):
     for j in range(n):
         M[j, j] += P[_O_ARM * n + j]
     zero = np.zeros(n)
-    _rne(P, n, R, o, I0s, qd, zero, False, c)
+    _rne(P, n, R, o, I0s, qd, zero, 0.0, 0.0, 0.0, c)
     if with_gravity:
-        _rne(P, n, R, o, I0s, zero, zero, True, g)
+        gx, gy, gz = _gravity(P, n)
+        _rne(P, n, R, o, I0s, zero, zero, -gx, -gy, -gz, g)
     else:
         g[:] = 0.0
 
@@ -342,10 +350,11 @@ def terms_kernel(P, q, qd, with_gravity, M, c, g):
 
 
 @_jit()
-def _friction(P, n, qd, smoothing, v_s, f):
-    # Torque the motors supply against friction (dynamics.friction).
+def _friction(P, n, qd, v_s, f):
+    # Torque the motors supply against friction (dynamics.friction); the
+    # smoothed sign tanh(qd / v_s), or for v_s = 0 the discontinuous one.
     for j in range(n):
-        if smoothing:
+        if v_s > 0.0:
             s = math.tanh(qd[j] / v_s)
         elif qd[j] > 0:
             s = 1.0
@@ -357,8 +366,8 @@ def _friction(P, n, qd, smoothing, v_s, f):
         f[j] = P[_O_VISC * n + j] * qd[j] + tc * s
 
 
-@_jit(nb.void(_PARAMS, _VEC, _VEC, _VEC, *(nb.boolean,) * 4, nb.float64, _VEC))
-def rne_kernel(P, q, qd, qdd, with_gravity, motor, with_friction, smoothing, v_s, tau):
+@_jit(nb.void(_PARAMS, _VEC, _VEC, _VEC, *(nb.boolean,) * 3, nb.float64, _VEC))
+def rne_kernel(P, q, qd, qdd, with_gravity, motor, with_friction, v_s, tau):
     """Inverse dynamics with armature and friction into ``tau`` (dynamics.rne)."""
     n = q.shape[0]
     R = np.empty((n + 1, 3, 3))
@@ -367,13 +376,14 @@ def rne_kernel(P, q, qd, qdd, with_gravity, motor, with_friction, smoothing, v_s
     I0s = np.empty((n, 3, 3))
     for i in range(n):
         _link_inertia(P, n, R, i, I0s[i])
-    _rne(P, n, R, o, I0s, qd, qdd, with_gravity, tau)
+    gx, gy, gz = _gravity(P, n) if with_gravity else (0.0, 0.0, 0.0)
+    _rne(P, n, R, o, I0s, qd, qdd, -gx, -gy, -gz, tau)
     if motor:
         for j in range(n):
             tau[j] += P[_O_ARM * n + j] * qdd[j]
     if with_friction:
         f = np.empty(n)
-        _friction(P, n, qd, smoothing, v_s, f)
+        _friction(P, n, qd, v_s, f)
         for j in range(n):
             tau[j] += f[j]
 
@@ -450,7 +460,7 @@ def _qdd(P, n, qd, tau, M, c, g, opts, implicit_h, locked, qdd):
         rhs[j] = tau[j] - c[j] - g[j]
     if with_friction:
         f = np.empty(n)
-        _friction(P, n, qd, True, v_s, f)
+        _friction(P, n, qd, v_s, f)
         for j in range(n):
             rhs[j] -= f[j]
             if implicit_h > 0.0:
@@ -596,9 +606,10 @@ def advance_kernel(
             torque_saturated[j] = True
             t = lim if t > 0 else -lim
         tau_out[j] = t
-    any_locked = False
+    n_locked = 0
     for j in range(n):
-        any_locked = any_locked or stalled[j]
+        n_locked += stalled[j]
+    any_locked = n_locked > 0
     opts = (with_gravity, with_friction, v_s, any_locked)
     h = dt / n_substeps
     q = q_out
@@ -682,8 +693,7 @@ def rne_fast(
     q = _vec(model, q_rad, "q_rad")
     qd = _vec(model, qd_rad_s, "qd_rad_s")
     qdd = _vec(model, qdd_rad_s2, "qdd_rad_s2")
-    smoothing = coulomb_smoothing_rad_s is not None
-    if smoothing and not coulomb_smoothing_rad_s > 0:
+    if coulomb_smoothing_rad_s is not None and not coulomb_smoothing_rad_s > 0:
         raise RobotSimError("smoothing_rad_s", "must be positive or None")
     tau = np.empty(model.n)
     rne_kernel(
@@ -694,8 +704,7 @@ def rne_fast(
         bool(gravity),
         bool(motor),
         bool(with_friction),
-        smoothing,
-        float(coulomb_smoothing_rad_s) if smoothing else 1.0,
+        0.0 if coulomb_smoothing_rad_s is None else float(coulomb_smoothing_rad_s),
         tau,
     )
     return tau
