@@ -138,3 +138,33 @@ def test_a_long_analysis_shows_progress_and_can_be_cancelled(page, service):
     )
     assert service.api("GET", f"/api/jobs/{job_id}")["state"] == "cancelled"
     assert page.get_by_test_id("btn-analyze").is_enabled()
+
+
+def test_non_reversibility_path_is_replayed(page, service):
+    # t1 leaves m0 for good; t2 loops on p2, so there is no deadlock but no way back.
+    net = make_net(
+        service,
+        "one way",
+        [("p1", 1), ("p2", 0)],
+        ["t1", "t2"],
+        [("p1", "t1", 1), ("t1", "p2", 1), ("p2", "t2", 1), ("t2", "p2", 1)],
+    )
+    expected = service.api("POST", f"/api/nets/{net}/analysis/qualitative")
+    assert expected["reversible"] is False and expected["deadlock_markings"] == 0
+    open_editor(page, service, f"#net={net}")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="p2"]')
+    run_analysis(page, "qualitative")
+    assert page.get_by_test_id("witness-deadlock").count() == 0
+    trace = expected["reversibility_counterexample"]
+    page.get_by_test_id("witness-reversibility-replay").click()
+    for _ in trace:
+        page.get_by_test_id("witness-reversibility-next").click()
+    # The end of the path: the token is in p2, from where m0 (p1 = 1) cannot come back.
+    assert node(page, "p1").get_attribute("data-tokens") == "0"
+    assert node(page, "p2").get_attribute("data-tokens") == "1"
+    assert (
+        page.get_by_test_id("qualitative-figures")
+        .locator('[data-figure="reversible"] td')
+        .inner_text()
+        == "no"
+    )

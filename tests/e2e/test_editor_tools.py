@@ -7,6 +7,7 @@ from __future__ import annotations
 import functools
 import threading
 from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
 
 from tests.e2e.conftest import ROOT, canvas_point, node, open_editor, reference
 from tests.e2e.test_editor import draw_chain
@@ -132,3 +133,37 @@ def test_static_page_without_the_service_imports_pnml_locally(page):
     finally:
         httpd.shutdown()
         httpd.server_close()
+
+
+def test_export_json_and_pnml(page, service):
+    import json
+    import xml.etree.ElementTree as ET
+
+    open_editor(page, service)
+    draw_chain(page)
+    node(page, "p1").click()
+    page.get_by_test_id("prop-tokens").fill("2")
+    page.get_by_test_id("prop-tokens").press("Enter")
+    with page.expect_download() as d:
+        page.get_by_test_id("btn-export-json").click()
+    doc = json.loads(Path(d.value.path()).read_text(encoding="utf-8"))
+    assert doc == page.evaluate("window.rtm.doc")
+    # The service accepts the exported document as it is.
+    assert service.api("POST", "/api/validate", doc)["valid"] is True
+    page.get_by_test_id("btn-save").click()
+    page.wait_for_selector('[data-testid="net-title"]:has-text("revision 1")')
+    with page.expect_download() as d:
+        page.get_by_test_id("btn-export-pnml").click()
+    root = ET.parse(d.value.path()).getroot()
+    places = [e for e in root.iter() if e.tag.endswith("place")]
+    arcs = [e for e in root.iter() if e.tag.endswith("arc")]
+    assert sorted(p.get("id") for p in places) == ["p1", "p2"]
+    assert len(arcs) == 2
+    marking = [
+        e
+        for p in places
+        if p.get("id") == "p1"
+        for e in p.iter()
+        if e.tag.endswith("initialMarking")
+    ]
+    assert "".join(marking[0].itertext()).strip() == "2"
