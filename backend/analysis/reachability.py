@@ -280,6 +280,7 @@ def explore(
         enabled: list[tuple[int, np.ndarray]] = []
         need: dict[int, int] = {}
         cache: dict[tuple[int, int, int], np.ndarray] = {}
+        dtype_max = int(np.iinfo(dtype).max)
         for t in range(n_t):
             idx = _enabled_rows(frontier, arcs, t, cache)
             if idx is None:
@@ -288,7 +289,7 @@ def explore(
                 continue
             enabled.append((t, idx))
             for p, inc in arcs.grow[t]:
-                limit = min(codec.max_value.get(p, np.iinfo(dtype).max), np.iinfo(dtype).max)
+                limit = min(codec.max_value.get(p, dtype_max), dtype_max)
                 if fmax[p] + inc > limit:
                     v = int(frontier[p, idx].max()) + inc
                     if v > limit:

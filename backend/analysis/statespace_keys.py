@@ -60,7 +60,16 @@ def key_places(net: CompiledNet) -> np.ndarray:
     keep = [int(p) for p in basis]
     if rest.size:
         coef, *_ = np.linalg.lstsq(c[basis].astype(np.float64).T, c[rest].astype(np.float64).T)
+        # Usual case: integer coefficients (e.g. +-1), checked exactly in one
+        # matrix product; the others go through exact rational arithmetic.
+        rounded = np.rint(coef)
+        integral = np.all(np.abs(coef - rounded) < 1e-9, axis=0) & np.all(
+            np.abs(rounded) < 2**20, axis=0
+        )
+        exact = np.all(rounded.astype(np.int64).T @ c[basis] == c[rest], axis=1)
         for j, q in enumerate(rest):
+            if integral[j] and exact[j]:
+                continue
             if not _relation_holds(c, basis, int(q), coef[:, j]):
                 keep.append(int(q))
     return np.array(sorted(keep), dtype=np.int64)

@@ -349,3 +349,22 @@ def test_mcc_reference_nets_match_plain_bfs(name: str) -> None:
 def test_mcc_philosophers_10_has_three_to_the_ten_markings() -> None:
     ss = explore(CompiledNet.from_net(netgen.mcc_net("Philosophers-PT-000010")))
     assert ss.complete and ss.n_states == 3**10
+
+
+def test_key_places_with_a_fractional_invariant() -> None:
+    # t takes 2 from a and gives 1 to b: 2 b + a is invariant, so one key place
+    # is enough, but writing the dropped place needs a coefficient 1/2 or 2.
+    net = PetriNet(
+        places=[Place(id="a", initial_tokens=6), Place(id="b")],
+        transitions=[Transition(id="t"), Transition(id="u")],
+        arcs=[
+            Arc(source="a", target="t", weight=2),
+            Arc(source="t", target="b"),
+            Arc(source="b", target="u"),
+            Arc(source="u", target="a", weight=2),
+        ],
+    )
+    cn = CompiledNet.from_net(net)
+    assert key_places(cn).size == 1
+    assert_same_as_reference(net)
+    assert explore(cn).n_states == 4
