@@ -2,7 +2,9 @@
 
 One process holds the nets, the analysis engine and the executor; on first
 start it creates its data directory, loads nets/examples and starts the
-local task servers of its default location file. Settings come from flags,
+local processes of its local-process file (--local, default
+nets/examples/local.toml: the simulated Puma driver and its task server;
+--no-robot / --no-task-servers skip them; docs/service.md). Settings come from flags,
 the environment (RTM_HOST, RTM_PORT, RTM_DATA, ...) or a TOML config file
 (--config or RTM_CONFIG); the effective settings are printed at start.
 """
@@ -66,6 +68,18 @@ def run(args: argparse.Namespace) -> int:
             start_robot=False if args.no_robot else None,
             viser_port=args.viser_port,
         )
+        # Refuse bad files here, with a message, before the server starts.
+        if settings.locations is not None:
+            from backend.executor import load_locations
+
+            load_locations(settings.locations)
+        if settings.local_processes is not None:
+            from backend.services.processes import load_local
+
+            if settings.local_processes.is_file():
+                load_local(settings.local_processes)
+            elif args.local is not None:
+                raise NetError(str(settings.local_processes), "no such local-process file")
     except NetError as err:
         raise UsageError(str(err)) from None
     print("rtm serve settings: " + json.dumps(settings.public(), sort_keys=True), flush=True)

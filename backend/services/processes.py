@@ -262,17 +262,32 @@ class Supervisor:
         self.start_robot = start_robot
         self.start_task_servers = start_task_servers
         self.children: dict[str, Child] = {s.name: Child(s) for s in config.processes}
+        self._viser_checked = False
         self._lock = threading.Lock()
         self._stopping = False
 
     # -------------------------------------------------------------- start
+    def _viser(self) -> int:
+        """The configured viser port, or a free one when it is taken (another
+        service on this machine) -- logged, and visible in the driver's output."""
+        if not self._viser_checked:
+            self._viser_checked = True
+            with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+                try:
+                    s.bind(("127.0.0.1", self.viser_port))
+                except OSError:
+                    taken = self.viser_port
+                    self.viser_port = free_port()
+                    log.warning("viser port %d is taken; using %d", taken, self.viser_port)
+        return self.viser_port
+
     def _subst(self, text: str, child: Child) -> str:
         values = {
             "python": sys.executable,
             "root": str(self.root),
             "data": str(self.data.resolve()),
             "config_dir": str(Path(self.config.source).resolve().parent),
-            "viser_port": str(self.viser_port),
+            "viser_port": str(self._viser()) if "{viser_port}" in text else "",
             "port": str(child.port or ""),
             "token": child.token or "",
         }
