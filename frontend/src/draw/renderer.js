@@ -153,7 +153,9 @@ export class Renderer {
       el('circle', { r: PLACE_RADIUS, class: 'shape' }, g);
       label = `macro: ${n.members.length} nodes`;
     }
-    const text = el('text', { class: 'label', y: n.kind === 'transition' ? TRANSITION_H / 2 + 14 : PLACE_RADIUS + 14 }, g);
+    // layout.labels holds a label's offset from its node; by default it sits below.
+    const off = this.doc.layout.labels[n.id];
+    const text = el('text', off ? { class: 'label', x: off.x, y: off.y } : { class: 'label', y: n.kind === 'transition' ? TRANSITION_H / 2 + 14 : PLACE_RADIUS + 14 }, g);
     text.textContent = label;
     const rec = { g, kind: n.kind, x: n.x, y: n.y, tokensG: null };
     this.nodes.set(n.id, rec);
