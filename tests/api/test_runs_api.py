@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import socket
 from pathlib import Path
 from typing import Any
 
@@ -337,3 +338,35 @@ async def test_an_interrupted_run_resumes_from_the_stored_marking(tmp_path: Path
             assert _replay(_doc("stepped.json"), records)[records[-1]["seq"]] == {"p3": 1}
     finally:
         second.close()
+
+
+async def test_an_unreachable_task_server_is_a_503_naming_it(tmp_path: Path) -> None:
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    loc = tmp_path / "locations.toml"
+    loc.write_text(
+        f'[servers.arm]\nurl = "ws://127.0.0.1:{port}"\ntoken = "t"\n'
+        '[actions]\nlocate_blob = "arm"\ngrasp_object = "arm"\ngo_home = "arm"\n',
+        encoding="utf-8",
+    )
+    services = Services.open(Settings(data=tmp_path / "data", locations=loc, local_processes=None))
+    try:
+        app = create_app(services=services)
+        async with httpx.AsyncClient(
+            transport=httpx.ASGITransport(app=app), base_url="http://rtm.test"
+        ) as c:
+            net = (await c.post("/api/nets", json=_doc("pick_place.json"))).json()["id"]
+            r = await c.post("/api/runs", json={"net_id": net})
+            assert r.status_code == 201, r.text
+            run_id = r.json()["id"]
+            r = await c.post(f"/api/runs/{run_id}/start")
+            assert r.status_code == 503
+            assert r.json()["error"]["element"] == "task server arm"
+            assert f"127.0.0.1:{port}" in r.json()["error"]["message"]
+            assert (await c.get(f"/api/runs/{run_id}")).json()["state"] == "created"
+            assert (await c.get(f"/api/runs/{run_id}/records")).json() == []
+            # stopping a run that never started needs no executor
+            assert (await c.post(f"/api/runs/{run_id}/stop")).json()["state"] == "stopped"
+    finally:
+        services.close()
