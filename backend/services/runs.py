@@ -202,8 +202,12 @@ class LiveRun:
         dirty = self.learners is not None and self.learners.dirty
         if not self.pending and not dirty:
             return
-        records, self.pending = self.pending, []
-        learned = self.learners.take_dirty() if self.learners is not None else []
+        records = list(self.pending)
+        learned = (
+            [(self.net_id, t, self.learners.learners[t].to_dict()) for t in sorted(dirty)]
+            if self.learners is not None
+            else []
+        )
         new_state: RunState | None = None
         for r in records:
             kind = r["type"]
@@ -221,6 +225,10 @@ class LiveRun:
             learned=learned,
             state=None if new_state is None else new_state.value,
         )
+        # Forgotten only once written: a failed write is retried by the next flush.
+        del self.pending[: len(records)]
+        if self.learners is not None:
+            self.learners.dirty.difference_update(t for _, t, _ in learned)
         if new_state is not None:
             self.state = new_state
         if records:
