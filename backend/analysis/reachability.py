@@ -509,13 +509,13 @@ class _Buffer:
     small, and :meth:`take` trims it.
     """
 
-    def __init__(self, dtype: type | np.dtype, width: int = 0) -> None:
+    def __init__(self, dtype: type | np.dtype, width: int | None = None) -> None:
         self.width = width
         self.n = 0
         self.a = np.empty(self._shape(1 << 12), dtype=dtype)
 
     def _shape(self, rows: int) -> tuple[int, ...]:
-        return (rows, self.width) if self.width else (rows,)
+        return (rows,) if self.width is None else (rows, self.width)
 
     def append(self, x: np.ndarray) -> None:
         m = x.shape[0]

@@ -368,3 +368,21 @@ def test_key_places_with_a_fractional_invariant() -> None:
     assert key_places(cn).size == 1
     assert_same_as_reference(net)
     assert explore(cn).n_states == 4
+
+
+def test_net_without_places() -> None:
+    # A transition with no arcs is always enabled and changes nothing: one
+    # state with a self-loop.
+    ss = explore(CompiledNet.from_net(PetriNet(transitions=[Transition(id="t")])))
+    assert (ss.n_states, ss.n_edges, ss.markings.shape) == (1, 1, (1, 0))
+    assert (int(ss.src[0]), int(ss.dst[0])) == (0, 0)
+
+
+def test_unbounded_counter_upgrades_dtype_under_the_limit() -> None:
+    net = PetriNet(
+        places=[Place(id="p")], transitions=[Transition(id="t")], arcs=[Arc(source="t", target="p")]
+    )
+    ss = explore(CompiledNet.from_net(net), max_states=70_000)
+    assert not ss.complete and ss.n_states == 70_000
+    assert ss.markings.dtype == np.uint32
+    assert np.array_equal(ss.markings[:, 0], np.arange(70_000))

@@ -167,3 +167,34 @@ def test_export_json_and_pnml(page, service):
         if e.tag.endswith("initialMarking")
     ]
     assert "".join(marking[0].itertext()).strip() == "2"
+
+
+def test_drag_to_connect_and_move_a_multi_selection(page, service):
+    open_editor(page, service)
+    page.get_by_test_id("tool-place").click()
+    page.mouse.click(*canvas_point(page, 200, 200))
+    page.get_by_test_id("tool-transition").click()
+    page.mouse.click(*canvas_point(page, 360, 200))
+    # Arc by dragging from the place to the transition (press, move, release).
+    page.get_by_test_id("tool-arc").click()
+    page.mouse.move(*canvas_point(page, 200, 200))
+    page.mouse.down()
+    page.mouse.move(*canvas_point(page, 300, 210), steps=4)
+    page.mouse.move(*canvas_point(page, 360, 200), steps=2)
+    page.mouse.up()
+    assert page.evaluate("window.rtm.doc.net.arcs.map((a) => a.id)") == ["p1->t1"]
+    # Select both (shift-click), drag one: both move by the same snapped offset, one undo step.
+    page.get_by_test_id("tool-select").click()
+    node(page, "p1").click()
+    node(page, "t1").click(modifiers=["Shift"])
+    steps = page.evaluate("window.rtm.stack.undoStack.length")
+    page.mouse.move(*canvas_point(page, 360, 200))
+    page.mouse.down()
+    page.mouse.move(*canvas_point(page, 400, 260), steps=6)
+    page.mouse.up()
+    layout = page.evaluate("window.rtm.doc.layout.nodes")
+    assert layout["p1"] == {"x": 240, "y": 260} and layout["t1"] == {"x": 400, "y": 260}
+    assert page.evaluate("window.rtm.stack.undoStack.length") == steps + 1
+    # Arrow keys nudge the selection by one grid step.
+    page.keyboard.press("ArrowUp")
+    assert page.evaluate("window.rtm.doc.layout.nodes.p1") == {"x": 240, "y": 240}
