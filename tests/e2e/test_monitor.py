@@ -4,6 +4,8 @@ and reconnection after the service restarts with no lost or doubled records."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from tests.e2e.conftest import ARTIFACTS, Service, node, open_editor
@@ -56,9 +58,13 @@ def test_run_the_puma_net_from_the_editor(page, service):
     open_editor(page, service, "#net=puma_pick_and_place")
     page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
     page.get_by_test_id("run-backend").select_option("simulated")
-    page.get_by_test_id("run-time-scale").fill("0.05")
+    page.get_by_test_id("run-time-scale").fill("0.3")
     page.get_by_test_id("btn-run").click()
     page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    # A running primitive action is shown with its chosen action, task server and elapsed time.
+    running = page.locator('[data-testid="running-actions"] li').first
+    running.wait_for()
+    assert re.search(r"^\w+: \w+ @ puma \d+\.\d s", running.inner_text()), running.inner_text()
     page.wait_for_selector('[data-testid="record-log"] li[data-type="dispatched"]')
     page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=60_000)
     run_id = page.evaluate("window.rtm.monitor.runId")
