@@ -31,7 +31,7 @@ from robot_sim import (
     puma560_model,
     rne,
 )
-from robot_sim.dynamics_fast import dynamics_terms_fast, rne_fast
+from robot_sim.dynamics_fast import _solve_lu, _solve_spd, dynamics_terms_fast, rne_fast
 
 PUMA = puma560_model()
 ROOT = Path(__file__).resolve().parents[2]
@@ -120,6 +120,26 @@ def test_crba_inertia_equals_newton_euler_columns(model: SerialModel) -> None:
         np.testing.assert_allclose(M, np.stack(cols, axis=1), **TOL)
         np.testing.assert_allclose(M, M.T, rtol=0, atol=1e-14)
         assert np.all(np.linalg.eigvalsh(M) > 0)
+
+
+def test_linear_solvers_equal_numpy_and_cholesky_refuses_indefinite() -> None:
+    rng = np.random.default_rng(13)
+    for m in (1, 3, 6):
+        A = rng.normal(size=(m, m))
+        b = rng.normal(size=m)
+        spd = A @ A.T + m * np.eye(m)
+        x = np.zeros(m)
+        assert _solve_spd(spd, b, x)
+        np.testing.assert_allclose(x, np.linalg.solve(spd, b), rtol=1e-12, atol=1e-12)
+        # The fallback path: with a zero (m > 1) or negative first pivot the
+        # matrix is not positive definite; LU with pivoting solves it.
+        indef = spd.copy()
+        indef[0, 0] = 0.0 if m > 1 else -2.0
+        x[:] = 7.0
+        assert not _solve_spd(indef, b, x)
+        assert np.all(x == 7.0)  # untouched on refusal
+        _solve_lu(indef, b, x)
+        np.testing.assert_allclose(x, np.linalg.solve(indef, b), rtol=1e-10, atol=1e-12)
 
 
 def _plant_pair(**kw: object) -> tuple[Plant, Plant]:
