@@ -127,6 +127,11 @@ def power_iteration(
     raise CtmcError(f"power iteration did not reach residual {tol} in {max_iter} iterations")
 
 
+# BiCGSTAB gives up when its residual estimate has not halved in this many
+# checks (4 iterations each); the Kanban runs halve it about every 7 iterations.
+_STALL_CHECKS = 100
+
+
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
     """Inner product without BLAS: on a loaded machine OpenBLAS threads made
     ``a @ b`` 20x slower than this single-threaded loop (measured)."""
@@ -168,6 +173,7 @@ def _bicgstab(q: sp.spmatrix, tol: float, max_iter: int) -> tuple[np.ndarray | N
     rho = alpha = omega = 1.0
 
     target = 0.5 * tol
+    progress = {"best": np.inf, "stalled": 0}  # checks since the estimate last halved
 
     def converged() -> np.ndarray | None:
         """The normalised iterate once its true residual is below tol.
@@ -182,6 +188,10 @@ def _bicgstab(q: sp.spmatrix, tol: float, max_iter: int) -> tuple[np.ndarray | N
             return None
         # Columns of Q^T sum to 0, so row 0 of A x is minus the sum of the others.
         est = (np.abs(r[1:]).sum() + abs(r[1:].sum())) / total
+        if est < 0.5 * progress["best"]:
+            progress["best"], progress["stalled"] = est, 0
+        else:
+            progress["stalled"] += 1
         if est >= target:
             return None
         x /= total
@@ -223,6 +233,8 @@ def _bicgstab(q: sp.spmatrix, tol: float, max_iter: int) -> tuple[np.ndarray | N
         r += s
         if (k % 4 == 0 or omega == 0.0) and (done := converged()) is not None:
             return done, k, True
+        if progress["stalled"] > _STALL_CHECKS:
+            return last(), k, False  # no progress: hand over to power iteration
     return last(), max_iter, False
 
 

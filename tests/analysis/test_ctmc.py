@@ -147,3 +147,16 @@ def test_steady_state_never_returns_unconverged_answer():
     except CtmcError:
         return
     assert sol.residual < 1e-10  # if an answer comes back it is a true solution
+
+
+def test_power_iteration_takes_over_when_bicgstab_stops_early():
+    lam, mu, k = 1.0, 1.5, 30
+    src = np.r_[np.arange(k), np.arange(1, k + 1)]
+    dst = np.r_[np.arange(1, k + 1), np.arange(k)]
+    q = generator(src, dst, np.r_[np.full(k, lam), np.full(k, mu)], k + 1)
+    sol = steady_state(q, max_iter=1)
+    assert sol.method == "bicgstab+power"
+    assert sol.residual < 1e-10
+    rho = lam / mu
+    ref = rho ** np.arange(k + 1)
+    assert np.allclose(sol.pi, ref / ref.sum(), atol=1e-9)

@@ -105,6 +105,8 @@ def test_bad_inputs_exit_2(tmp_path, capsys):
     path = write_net(tmp_path, {"a": 1}, {"t": (["a"], ["a"])}, {})
     code, _, err = run_json(capsys, "gspn", str(path))
     assert code == 2 and "transition t: has no rate" in err
+    code, _, err = run_json(capsys, "gspn", str(mm1k(tmp_path)), "--tol", "2")
+    assert code == 2 and "--tol" in err
     code, _, err = run_json(capsys, "gspn", str(tmp_path / "missing.json"))
     assert code == 2 and "no such file" in err
     code, _, err = run_json(capsys, "reliability", str(mm1k(tmp_path)), "--success", "queue")
