@@ -8,10 +8,14 @@ priority fire, with probability weight / sum of weights. Otherwise it is
 *tangible* and its enabled timed transitions (rate > 0) fire with their rates.
 
 Visited markings are packed into uint64 keys (a few bits per place, widened on
-demand) and kept in sorted runs merged like a binary counter (an LSM tree), so
-a lookup costs O(log^2 n) numpy work and the whole search O(n log n).
-States get ids in discovery order, so edges come out sorted by source: the
-CSR form needs no sort.
+demand). Packing is linear, so a firing adds a fixed key delta and successor
+keys come without building the successor markings; only new markings are
+materialised. Keys live in a vectorised open-addressing hash set (linear
+probing, Fibonacci hashing; Knuth 1998, 6.4). Nets whose fields need more
+than 63 bits fall back to raw-byte keys kept in sorted runs merged like a
+binary counter. States get ids in discovery order, so edges come out sorted
+by source: the CSR form needs no sort. Token counts are stored as int8 while
+they stay below 128.
 """
 
 from __future__ import annotations
