@@ -1,6 +1,7 @@
 """Simulated Puma 560 (issue 7): model, kinematics, dynamics, the 1 kHz driver loop.
 
-robot_sim depends on numpy only and never imports backend.
+robot_sim depends on numpy, scipy (a LAPACK solve) and numba (the compiled
+dynamics kernel of dynamics_fast.py) and never imports backend.
 """
 
 from robot_sim.controller import JointControllers, PIDGains, default_gains
