@@ -379,9 +379,13 @@ def reliability_measures(
         for t, row in zip(deadlines, pt, strict=True):
             cdf.append((float(t), float(min(1.0, row[dead].sum()))))
             cdf_s.append((float(t), float(min(1.0, row[succ_idx].sum()))))
+
+    def prob(x: float) -> float:
+        return min(1.0, max(0.0, x))  # rounding of the linear solves only
+
     return ReliabilityResult(
-        p_success=ab.probability["success"],
-        p_failure=ab.probability["failure"],
+        p_success=prob(ab.probability["success"]),
+        p_failure=prob(ab.probability["failure"]),
         mean_time=ab.mean_time,
         cdf=cdf,
         cdf_success=cdf_s,
