@@ -500,6 +500,17 @@ class Supervisor:
     def public(self) -> list[dict[str, Any]]:
         return [c.public() for c in self.children.values()]
 
+    def viser_url(self) -> str | None:
+        """Address of the 3D scene when a running robot process serves one."""
+        for child in self.children.values():
+            if (
+                child.spec.kind == "robot"
+                and child.state == "running"
+                and any("{viser_port}" in a for a in child.spec.argv)
+            ):
+                return f"http://127.0.0.1:{self.viser_port}/"
+        return None
+
 
 def merge_locations(local: LocationMap, configured: LocationMap | None) -> LocationMap:
     """The configured location file wins over the local processes' map."""
