@@ -109,7 +109,12 @@ class StateLimitReached(Exception):
 
 def find_state(ss: StateSpace, marking: Marking | np.ndarray) -> int | None:
     """Index of ``marking`` in ``ss``, or None when it is not among its states."""
-    v = ss.net.marking_vector(marking) if isinstance(marking, Marking) else np.asarray(marking)
+    if isinstance(marking, Marking):
+        if any(p not in ss.net.place_index for p in marking):
+            return None
+        v = ss.net.marking_vector(marking)
+    else:
+        v = np.asarray(marking)
     if v.shape != (ss.net.n_places,) or (v < 0).any():
         return None
     hits = np.flatnonzero(np.all(ss.markings == v, axis=1))

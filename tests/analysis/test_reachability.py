@@ -97,6 +97,7 @@ def test_row_zero_is_m0_and_markings_are_name_keyed() -> None:
     assert ss.marking(0) == Marking(net.initial_marking())
     assert find_state(ss, Marking(net.initial_marking())) == 0
     assert find_state(ss, Marking({"Eat_1": 5})) is None
+    assert find_state(ss, Marking({"nowhere": 1})) is None
     for i in (1, ss.n_states - 1):
         assert find_state(ss, ss.marking(i)) == i
 
