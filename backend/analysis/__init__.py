@@ -14,6 +14,7 @@ from typing import Any
 _EXPORTS: dict[str, tuple[str, ...]] = {
     "reachability": ("StateSpace", "StateLimitReached", "explore", "find_state"),
     "properties": (
+        "IncompleteStateSpace",
         "place_bounds",
         "dead_states",
         "shortest_path",
