@@ -49,7 +49,7 @@ from robot_sim.kinematics import ikine_puma, link_frames
 from robot_sim.model import SerialModel
 from robot_sim.protocol import as_list, grasp_pose
 from robot_sim.puma560 import puma560_model
-from robot_sim.sim import Simulation
+from robot_sim.sim import Clock, Simulation, WallClock
 from robot_sim.viewer import SceneState, SceneViewer
 from robot_sim.vision import Camera, LocateAlgorithm, expected_reliability
 from robot_sim.workcell import Table, Workcell, WorkObject
@@ -168,6 +168,8 @@ class PumaDriver:
         realtime_factor: Simulated seconds per wall second; 0 = unpaced.
         viewer: Scene viewer fed at 30 Hz of simulated time (None: none).
         layout: The workcell layout.
+        clock: Time source of the pacing (default the wall clock; tests
+            inject :class:`~robot_sim.sim.ManualClock`).
     """
 
     def __init__(
@@ -177,6 +179,7 @@ class PumaDriver:
         realtime_factor: float = 1.0,
         viewer: SceneViewer | None = None,
         layout: CellLayout = DEMO_LAYOUT,
+        clock: Clock | None = None,
     ) -> None:
         if not (math.isfinite(realtime_factor) and realtime_factor >= 0):
             raise RobotSimError("realtime_factor", f"must be >= 0, got {realtime_factor!r}")
@@ -184,6 +187,7 @@ class PumaDriver:
         self.seed = int(seed)
         self.realtime_factor = float(realtime_factor)
         self.viewer = viewer
+        self.clock: Clock = clock if clock is not None else WallClock()
         self.workcell = Workcell(
             layout.table,
             [WorkObject(OBJECT_NAME, layout.object_pose(self.seed), layout.object_size_m)],
@@ -276,12 +280,13 @@ class PumaDriver:
                 continue
             r = self.realtime_factor
             if r > 0:
-                now = time.monotonic()
+                now = self.clock.now()
                 if origin is None:
-                    origin = (now, k)
+                    # A busy period starts: its first step is due one chunk from now.
+                    origin = (now, k - CHUNK_STEPS)
                 due = origin[0] + (k - origin[1]) * self.sim.dt_s / r
                 if due > now:
-                    time.sleep(due - now)
+                    self.clock.sleep(due - now)
                 elif now - due > 0.25:
                     origin = (now, k)  # fell behind (loaded machine): do not catch up
             else:
@@ -312,11 +317,13 @@ class PumaDriver:
             slow = np.abs(sim.plant.qd_rad_s).max() < SETTLE_QD_RAD_S
             if (close and slow) or sim.t_s >= m.settle_until_s:
                 m.state = "done"
+                self._frame_dirty = True  # the viewer gets the final pose
 
     def _fault(self, m: Motion, why: str) -> None:
         self.sim.abort()
         m.state = "fault"
         m.fault = why
+        self._frame_dirty = True
 
     def _frame(self, force: bool = False) -> SceneState | None:
         if self.viewer is None:

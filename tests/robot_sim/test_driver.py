@@ -17,6 +17,7 @@ from robot_sim import fkine, ikine_puma, puma560_model
 from robot_sim.driver import DEMO_LAYOUT, OBJECT_NAME, PumaDriver, nearest_ik
 from robot_sim.errors import RobotSimError
 from robot_sim.protocol import as_list, grasp_pose
+from robot_sim.sim import ManualClock
 from robot_sim.viewer import RecordingViewer
 from robot_sim.vision import expected_reliability
 
@@ -249,4 +250,40 @@ def test_frames_at_30_hz_of_simulated_time(driver: PumaDriver) -> None:
     last = moving[-1]
     np.testing.assert_allclose(
         last.T_world_links[-1], fkine(MODEL, np.array(driver.op_state()["q_rad"])), atol=1e-3
+    )
+
+
+@pytest.mark.parametrize("factor", [1.0, 4.0])
+def test_pacing_follows_the_realtime_factor(factor: float) -> None:
+    """With an injected clock, clock time spent = simulated time / factor, exactly
+    (each busy period is paced from its start; idle periods take no steps)."""
+    clock = ManualClock()
+    d = PumaDriver(realtime_factor=factor, clock=clock)
+    d.start()
+    try:
+        q = list(d.home_q)
+        q[0] += 0.2
+        d.op_move_joints(q, 0.4)
+        d.op_wait(5)
+        d.op_wait_sim(0.1)
+        t_sim = d.op_state()["t_s"]
+    finally:
+        d.stop()
+    assert t_sim >= 0.5
+    assert clock.t_s == pytest.approx(t_sim / factor, rel=1e-9)
+
+
+def test_final_pose_is_sent_when_a_motion_ends(driver: PumaDriver) -> None:
+    q = list(driver.home_q)
+    q[1] += 0.15
+    driver.op_move_joints(q, 0.37)
+    driver.op_wait(5)
+    t_end = driver.op_state()["t_s"]
+    deadline = time.monotonic() + 30  # the sim thread hands over the idle frame
+    while driver.viewer.frames[-1][0].t_s != t_end and time.monotonic() < deadline:
+        time.sleep(0.01)
+    last = driver.viewer.frames[-1][0]
+    assert last.t_s == t_end
+    np.testing.assert_allclose(
+        last.T_world_links[-1], fkine(MODEL, np.array(driver.op_state()["q_rad"])), atol=1e-12
     )
