@@ -78,7 +78,7 @@ def quat_wxyz(R: np.ndarray) -> tuple[float, float, float, float]:
     if w < 0:
         w, x, y, z = -w, -x, -y, -z
     n = math.sqrt(w * w + x * x + y * y + z * z)
-    return (w / n, x / n, y / n, z / n)
+    return (float(w / n), float(x / n), float(y / n), float(z / n))
 
 
 def _z_to(u: np.ndarray) -> np.ndarray:

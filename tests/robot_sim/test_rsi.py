@@ -211,3 +211,26 @@ def test_bad_driver_arguments_exit_2() -> None:
         timeout=90,
     )
     assert out.returncode == 2 and "too long for a Unix socket" in out.stderr
+
+
+def test_protocol_docstring_examples() -> None:
+    import doctest
+
+    result = doctest.testmod(protocol)
+    assert result.attempted > 0 and result.failed == 0
+
+
+def test_grasp_pose_is_a_rotation_facing_away_from_the_base() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x, y, z = rng.uniform(0.2, 0.8), rng.uniform(-0.5, 0.5), rng.uniform(0.2, 0.6)
+        T = protocol.grasp_pose(x, y, z)
+        R = T[:3, :3]
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        radial = np.array([x, y, 0.0]) / np.hypot(x, y)
+        tool_z = R[:, 2]
+        # 55 deg outward from straight down: cos = z-component, sin = radial part.
+        assert -tool_z[2] == pytest.approx(np.cos(np.radians(55)))
+        assert tool_z @ radial == pytest.approx(np.sin(np.radians(55)))
+        assert abs(R[2, 1]) < 1e-12  # jaws close horizontally

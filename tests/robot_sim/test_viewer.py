@@ -142,3 +142,12 @@ def test_driver_closes_its_viewer_on_stop() -> None:
     d.stop()
     assert v.closed
     assert any(s.label == "home" for s, _ in v.frames)
+
+
+def test_scene_docstring_examples() -> None:
+    import doctest
+
+    import robot_sim.viewer.scene
+
+    result = doctest.testmod(robot_sim.viewer.scene)
+    assert result.attempted > 0 and result.failed == 0
