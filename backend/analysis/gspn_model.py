@@ -191,6 +191,18 @@ def build_model(
     for p, pt in doc.timing.places.items():
         if p not in ptimed:
             ptimed[p] = (pt.rate_per_s, 1.0)
+    for task in interp.primitive_tasks:
+        exits = [
+            net.transition_ids[j] for j in np.flatnonzero(net.pre[net.place_index[task.place]])
+        ]
+        untimed = [t for t in exits if t not in timing]
+        if task.place not in ptimed and untimed:
+            # Silently making its exits immediate would ignore R and the duration.
+            raise GspnError(
+                f"primitive task {task.place}",
+                "has no duration: give timing.places or a mean_duration_s for its actions "
+                f"(or timing for {', '.join(untimed)})",
+            )
     for p, r in (reliability or {}).items():
         if p not in ptimed:
             raise GspnError(f"place {p}", "reliability given for a place that is not P-timed")

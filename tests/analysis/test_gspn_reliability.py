@@ -243,6 +243,25 @@ def test_reliability_errors_name_the_element():
     )
     with pytest.raises(GspnError, match="transition ok1: has its own rate"):
         analyze_reliability(own_rate)
+    no_time = task_doc(
+        [
+            ("p1", 1, "primitive_task"),
+            ("p2", 0, "primitive_task"),
+            ("done", 0, "resource"),
+            ("failed", 0, "resource"),
+        ],
+        {
+            "ok1": (["p1"], ["p2"]),
+            "fail1": (["p1"], ["failed"]),
+            "ok2": (["p2"], ["done"]),
+            "fail2": (["p2"], ["failed"]),
+        },
+        [prim("p1", R1, "ok1", "fail1"), prim("p2", R2, "ok2", "fail2")],
+        place_rates={"p1": MU1},
+        goal={"done": 1},
+    )
+    with pytest.raises(GspnError, match="primitive task p2: has no duration"):
+        analyze_reliability(no_time)
     with pytest.raises(GspnError, match="deadline -1"):
         analyze_reliability(sequential(), [-1.0])
     with pytest.raises(GspnError, match="token count -1 is negative"):
