@@ -8,13 +8,17 @@ rows summing to 0; distributions are row vectors, pi Q = 0 at steady state
 returning its last iterate.
 
 Steady-state solver (chosen by measurement on the Kanban GSPN, BENCHMARKS.md):
-BiCGSTAB (van der Vorst 1992; Barrett et al. 1994, Templates, section 2.3.8)
-on Q^T x = 0 with the equation of one state replaced by x_0 = 1 (Stewart 1994,
-section 2.3) and right Jacobi scaling folded into the matrix. Its iteration
-count stayed near 260 from N=3 to N=4 while power iteration grew from 1,800
-to 3,800; Gauss-Seidel needs fewer sweeps than power iteration but scipy's
-sparse triangular solve costs about 20 matrix-vector products per sweep. When
-BiCGSTAB stalls or returns entries below -tol, power iteration on the
+SOR with omega = 1.2 on Q^T x = 0 (Stewart 1994, section 3.3) with a sweep
+compiled by numba, normalised after every sweep: 51 sweeps at N = 4 and 81 at
+N = 5 (Gauss-Seidel, omega = 1, needs 191 and 271; scipy's sparse triangular
+solve made a sweep cost about 20 matrix-vector products, hence the compiled
+sweep). Over-relaxation can diverge (omega = 1.3 did at N = 3), so SOR is
+watched every 10 sweeps and abandoned when its residual is not finite or
+stops halving. Then BiCGSTAB (van der Vorst 1992; Barrett et al. 1994,
+Templates, section 2.3.8) on Q^T x = 0 with the equation of one state
+replaced by x_0 = 1 (Stewart 1994, section 2.3) and right Jacobi scaling
+folded into the matrix (about 260 iterations of two products at N = 5).
+When BiCGSTAB stalls or returns entries below -tol, power iteration on the
 uniformised chain P = I + Q / Lambda (Lambda = 1.02 max |q_ii|, aperiodic,
 Stewart 1994, section 3.1) continues from its iterate until the residual is
 below the tolerance.
@@ -238,14 +242,80 @@ def _bicgstab(q: sp.spmatrix, tol: float, max_iter: int) -> tuple[np.ndarray | N
     return last(), max_iter, False
 
 
+def _sor_sweeps_py(indptr, indices, data, diag, x, omega, k):
+    """k SOR sweeps on A x = 0 (A = Q^T, diag = -a_ii), normalising after each."""
+    n = x.shape[0]
+    for _ in range(k):
+        for i in range(n):
+            acc = 0.0
+            for ptr in range(indptr[i], indptr[i + 1]):
+                j = indices[ptr]
+                if j != i:
+                    acc += data[ptr] * x[j]
+            x[i] = (1.0 - omega) * x[i] + omega * (acc / diag[i])
+        total = x.sum()
+        for i in range(n):
+            x[i] /= total
+
+
+try:  # numba compiles the sweep; without it the SOR stage is skipped
+    from numba import njit
+
+    _sor_sweeps = njit(cache=True, nogil=True)(_sor_sweeps_py)
+except ImportError:  # numba is a project dependency; keep working without it
+    _sor_sweeps = None
+
+
+def _sor(
+    q: sp.spmatrix, tol: float, omega: float, max_sweeps: int
+) -> tuple[np.ndarray | None, int, bool]:
+    """SOR (Stewart 1994, section 3.3) with a compiled sweep, checked every 10 sweeps.
+
+    Gives up (returns not converged) when the residual is not finite or has
+    not halved in 10 checks: over-relaxation can diverge, and the caller
+    then moves on to BiCGSTAB.
+    """
+    if _sor_sweeps is None:
+        return None, 0, False
+    a = q.T.tocsr()
+    a.sort_indices()
+    d = -a.diagonal()
+    if np.any(d <= 0):
+        return None, 0, False
+    x = np.full(q.shape[0], 1.0 / q.shape[0])
+    best, stalled, done = np.inf, 0, 0
+    while done < max_sweeps:
+        _sor_sweeps(a.indptr, a.indices, a.data, d, x, omega, 10)
+        done += 10
+        if not np.all(np.isfinite(x)):
+            return None, done, False
+        res = residual(q, x)
+        if res < tol:
+            return x, done, True
+        if res < 0.5 * best:
+            best, stalled = res, 0
+        else:
+            stalled += 1
+            if stalled >= 10:
+                break
+    return None, done, False
+
+
 def steady_state(
-    q: sp.spmatrix, tol: float = 1e-10, max_iter: int = 5_000, max_power: int = 2_000_000
+    q: sp.spmatrix,
+    tol: float = 1e-10,
+    max_iter: int = 5_000,
+    max_power: int = 2_000_000,
+    omega: float = 1.2,
 ) -> SteadyState:
     """Stationary distribution of an irreducible CTMC, with its residual.
 
-    BiCGSTAB first (at most ``max_iter`` iterations); its answer is accepted
-    only when the true residual is below ``tol`` and no entry is below -tol.
-    Otherwise power iteration continues from the clipped iterate.
+    SOR with relaxation ``omega`` first (compiled sweeps; at N = 5 of the
+    Kanban GSPN 81 sweeps against 256 BiCGSTAB iterations of two products
+    each), then BiCGSTAB (at most ``max_iter`` iterations) if SOR stalls or
+    diverges, then power iteration from the clipped iterate. An answer is
+    accepted only when the true residual is below ``tol`` and no entry is
+    below -tol.
 
     Raises:
         CtmcError: when the solvers do not reach ``tol`` (never a silent answer).
@@ -253,6 +323,14 @@ def steady_state(
     n = q.shape[0]
     if n == 1:
         return SteadyState(np.ones(1), 0.0, "trivial", 0)
+    if omega > 0:
+        x, sweeps, ok = _sor(q, tol, omega, max_sweeps=max_iter)
+        if ok and x is not None and x.min() >= -tol:
+            x = np.clip(x, 0.0, None)
+            x /= x.sum()
+            res = residual(q, x)
+            if res < tol:
+                return SteadyState(x, res, f"sor(omega={omega:g})", sweeps)
     x, it, ok = _bicgstab(q, tol, max_iter)
     if ok and x is not None and x.min() >= -tol:
         x = np.clip(x, 0.0, None)

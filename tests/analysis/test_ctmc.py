@@ -154,9 +154,36 @@ def test_power_iteration_takes_over_when_bicgstab_stops_early():
     src = np.r_[np.arange(k), np.arange(1, k + 1)]
     dst = np.r_[np.arange(1, k + 1), np.arange(k)]
     q = generator(src, dst, np.r_[np.full(k, lam), np.full(k, mu)], k + 1)
-    sol = steady_state(q, max_iter=1)
+    sol = steady_state(q, max_iter=1, omega=0.0)
     assert sol.method == "bicgstab+power"
     assert sol.residual < 1e-10
     rho = lam / mu
     ref = rho ** np.arange(k + 1)
     assert np.allclose(sol.pi, ref / ref.sum(), atol=1e-9)
+
+
+@pytest.mark.parametrize(("omega", "method"), [(1.2, "sor(omega=1.2)"), (1.0, "sor(omega=1)")])
+def test_sor_is_the_first_stage(omega, method):
+    lam, mu, k = 1.0, 1.5, 30
+    src = np.r_[np.arange(k), np.arange(1, k + 1)]
+    dst = np.r_[np.arange(1, k + 1), np.arange(k)]
+    q = generator(src, dst, np.r_[np.full(k, lam), np.full(k, mu)], k + 1)
+    sol = steady_state(q, omega=omega)
+    assert sol.method == method
+    ref = (lam / mu) ** np.arange(k + 1)
+    assert np.allclose(sol.pi, ref / ref.sum(), atol=1e-9)
+
+
+def test_diverging_sor_hands_over_to_bicgstab():
+    # omega = 1.99 over-relaxes far too much on this chain; the answer must
+    # still be right, from the next stage.
+    rng = np.random.default_rng(3)
+    n = 40
+    src = np.r_[np.arange(n), rng.integers(0, n, 120)]
+    dst = np.r_[(np.arange(n) + 1) % n, rng.integers(0, n, 120)]
+    q = generator(src, dst, rng.uniform(0.1, 5.0, src.size), n)
+    sol = steady_state(q, omega=1.99)
+    assert sol.method == "bicgstab"
+    ns = la.null_space(q.toarray().T)[:, 0]
+    assert np.allclose(sol.pi, ns / ns.sum(), atol=1e-9)
+    assert sol.residual < 1e-10
