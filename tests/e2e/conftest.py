@@ -124,8 +124,11 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
     svc.stop()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser() -> Iterator[object]:
+    """One chromium per test module. Playwright's sync API keeps an asyncio
+    loop running in the main thread while it lives, so a session-wide browser
+    would break every later test that calls asyncio.run()."""
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
