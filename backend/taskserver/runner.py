@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import ctypes
 import json
 import os
 import signal
+import sys
 import time
 from collections import deque
 from collections.abc import Callable
@@ -30,6 +32,13 @@ from dataclasses import dataclass
 from backend.taskserver.config import ActionSpec
 
 STATUSES = ("success", "failure", "error")
+
+
+def _die_with_server() -> None:  # pragma: no cover - runs in the child
+    """Linux PR_SET_PDEATHSIG = 1: the action gets SIGTERM when its task
+    server dies, even by kill -9, so a robot command never outlives it."""
+    with contextlib.suppress(Exception):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)
 
 
 @dataclass(frozen=True)
@@ -80,6 +89,7 @@ class ActionRun:
                 stdout=asyncio.subprocess.PIPE,
                 stderr=asyncio.subprocess.PIPE,
                 start_new_session=True,  # own process group: kill reaches children
+                preexec_fn=_die_with_server if sys.platform.startswith("linux") else None,
             )
         except OSError as err:
             return RunResult("error", time.monotonic() - t0, message=f"cannot start: {err}")

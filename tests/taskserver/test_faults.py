@@ -111,6 +111,9 @@ def test_server_killed_mid_action_error_then_recovery_then_restart(servers, aux,
     assert len(starts) == len(set(starts))  # nothing executed twice
     assert first.request_id in starts and starts.count(first.request_id) == 1
     assert clients["arm"].connections >= 2  # reconnected to the restarted server
+    # the hung action did not outlive its killed server (PR_SET_PDEATHSIG)
+    hung_pid = next(pid for rid, kind, pid in grasp_lines(log) if rid == first.request_id)
+    tools.wait_until(lambda: not tools.pid_alive(hung_pid), 15, "the orphaned action to die")
 
 
 def test_server_cut_off_is_detected_by_heartbeat_and_stale_action_cancelled(
