@@ -38,6 +38,7 @@ import socketserver
 import sys
 import threading
 import time
+import traceback
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -255,9 +256,20 @@ class PumaDriver:
         )
 
     def _loop(self) -> None:
+        try:
+            self._run_loop()
+        except Exception:  # a dead sim thread must not leave requests waiting forever
+            traceback.print_exc(file=sys.stderr)
+            with self.cond:
+                self._stopping = True
+                self.cond.notify_all()
+
+    def _run_loop(self) -> None:
         origin: tuple[float, int] | None = None
+        k = self.sim.counters.steps
         while True:
             frame = None
+            stepped = False
             with self.cond:
                 if self._stopping:
                     return
@@ -273,10 +285,14 @@ class PumaDriver:
                     self.cond.notify_all()
                     frame = self._frame()
                     k = self.sim.counters.steps
+                    stepped = True
             if frame is not None and self.viewer is not None:
                 self.viewer.update(frame)
                 self.frames_sent += 1
-            if frame is not None and not self._busy():
+            if not stepped:
+                # Only frames were sent; pacing applies to simulation steps
+                # (a request may have made the driver busy meanwhile: the next
+                # pass steps and starts a new paced period).
                 continue
             r = self.realtime_factor
             if r > 0:

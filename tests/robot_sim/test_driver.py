@@ -287,3 +287,40 @@ def test_final_pose_is_sent_when_a_motion_ends(driver: PumaDriver) -> None:
     np.testing.assert_allclose(
         last.T_world_links[-1], fkine(MODEL, np.array(driver.op_state()["q_rad"])), atol=1e-12
     )
+
+
+class _ViewerThatStartsAMotion(RecordingViewer):
+    """Issues a motion from inside the first frame update, i.e. between the
+    simulation thread's 'idle, send a frame' pass and its next pass: the
+    interleaving that once killed the thread (pacing read a step count it
+    had not taken yet) and left every later wait hanging."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.driver: PumaDriver | None = None
+        self.fired = False
+
+    def update(self, state) -> None:  # type: ignore[no-untyped-def]
+        super().update(state)
+        if not self.fired and self.driver is not None:
+            self.fired = True
+            q = np.array(self.driver.home_q) + np.array([0.1, 0, 0, 0, 0, 0])
+            self.driver.op_move_joints(q.tolist(), 0.2)
+
+
+@pytest.mark.parametrize("factor", [0.0, 5.0])
+def test_a_request_arriving_while_a_frame_is_sent_is_served(factor: float) -> None:
+    viewer = _ViewerThatStartsAMotion()
+    d = PumaDriver(seed=1, realtime_factor=factor, viewer=viewer)
+    viewer.driver = d
+    d.start()
+    try:
+        deadline = time.monotonic() + 20
+        while not viewer.fired and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert viewer.fired
+        result = d.op_wait(5.0)
+        assert result["state"] == "done" and result["timeout"] is False, result
+        assert d._thread is not None and d._thread.is_alive()
+    finally:
+        d.stop()
