@@ -212,7 +212,11 @@ def test_breakpoint_on_a_transition_pauses_the_run(page, service):
     node(page, "t").click()
     page.get_by_test_id("prop-breakpoint").check()
     page.wait_for_function("window.rtm.monitor.state.breakpoints.includes('t')")
-    assert "breakpoint" in node(page, "t").get_attribute("class")
+    # the renderer marks the node on its next frame: wait for it, do not race it
+    page.wait_for_function(
+        """() => document.querySelector('[data-testid="canvas"] [data-id="t"]')
+                 .classList.contains('breakpoint')"""
+    )
     stored = service.api("GET", f"/api/runs/{run['id']}")["breakpoints"]
     assert "t" in stored["transitions"]
     node(page, "c").click()
