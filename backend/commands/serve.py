@@ -94,6 +94,9 @@ def run(args: argparse.Namespace) -> int:
         log_level="warning",
         lifespan="on",
         ws_per_message_deflate=False,
+        # A stop must not wait forever on open connections (a monitor tab, a
+        # websocket client): after 5 s they are closed and shutdown proceeds.
+        timeout_graceful_shutdown=5,
     )
     sys.stdout.flush()
     return 0
