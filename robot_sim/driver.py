@@ -13,7 +13,9 @@ Run::
 It prints one line containing ``ready`` once it accepts connections; SIGTERM
 or SIGINT stop it (viewer closed, socket removed). ``--realtime-factor 1``
 paces simulated time to the wall clock (demo), ``0`` runs as fast as it can
-(tests, learning).
+(tests, learning); without the flag the factor comes from the environment
+variable ``RTM_PUMA_REALTIME_FACTOR`` (default 1), so ``rtm serve`` can run
+its robot fast for repeated learning runs without editing the local file.
 
 Time only flows while something happens: the simulation steps while a motion
 is queued or settling, or while a request waits on simulated time (camera
@@ -54,6 +56,9 @@ from robot_sim.sim import Clock, Simulation, WallClock
 from robot_sim.viewer import SceneState, SceneViewer
 from robot_sim.vision import Camera, LocateAlgorithm, expected_reliability
 from robot_sim.workcell import Table, Workcell, WorkObject
+
+REALTIME_FACTOR_ENV = "RTM_PUMA_REALTIME_FACTOR"
+"""Environment variable giving the default of ``--realtime-factor``."""
 
 TRACKING_LIMIT_RAD = 0.05
 """Largest |q - q_ref| on any joint during a motion before it is aborted."""
@@ -726,8 +731,9 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument(
         "--realtime-factor",
         type=float,
-        default=1.0,
-        help="simulated seconds per wall second (0 = as fast as possible)",
+        default=None,
+        help="simulated seconds per wall second (0 = as fast as possible; default "
+        f"${REALTIME_FACTOR_ENV} or 1)",
     )
     ap.add_argument("--seed", type=int, default=0)
     return ap.parse_args(argv)
@@ -736,6 +742,12 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; exit 0 on SIGTERM/SIGINT, 2 on bad arguments."""
     args = _parse_args(argv)
+    if args.realtime_factor is None:
+        try:
+            args.realtime_factor = float(os.environ.get(REALTIME_FACTOR_ENV, "1"))
+        except ValueError:
+            print(f"error: ${REALTIME_FACTOR_ENV} must be a number >= 0", file=sys.stderr)
+            return 2
     if not (math.isfinite(args.realtime_factor) and args.realtime_factor >= 0):
         print("error: --realtime-factor must be >= 0", file=sys.stderr)
         return 2

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 
 from backend.commands._common import UsageError
@@ -46,6 +48,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--viser-port", type=int, default=None, help="port of the viser 3D scene (default 8080)"
     )
+    p.add_argument(
+        "--robot-realtime-factor",
+        type=float,
+        default=None,
+        metavar="X",
+        help="simulated seconds per wall second of the simulated Puma "
+        "(default 1: paced to the clock; 0: as fast as it can, for repeated learning runs)",
+    )
     p.set_defaults(func=run)
 
 
@@ -55,6 +65,13 @@ def run(args: argparse.Namespace) -> int:
     from backend.api.app import create_app
     from backend.services import load_settings
 
+    if args.robot_realtime_factor is not None:
+        factor = args.robot_realtime_factor
+        if not (math.isfinite(factor) and factor >= 0):
+            raise UsageError(f"--robot-realtime-factor: must be a number >= 0, got {factor}")
+        # The driver is a child process: it reads its default pace from the
+        # environment it inherits (robot_sim.driver.REALTIME_FACTOR_ENV).
+        os.environ["RTM_PUMA_REALTIME_FACTOR"] = repr(factor)
     try:
         settings = load_settings(
             config=args.config,

@@ -1,0 +1,48 @@
+"""``rtm serve`` refuses bad settings with exit code 2 and a message, before
+anything starts; the simulated Puma's pace reaches the driver through the
+environment it inherits."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _run(args: list[str], env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, **(env or {})},
+    )
+
+
+def test_serve_refuses_a_negative_robot_realtime_factor(tmp_path: Path) -> None:
+    r = _run(
+        ["-m", "backend.cli", "serve", "--data", str(tmp_path), "--robot-realtime-factor", "-1"]
+    )
+    assert r.returncode == 2, r.stderr
+    assert "--robot-realtime-factor" in r.stderr and ">= 0" in r.stderr
+    assert "Traceback" not in r.stderr
+    assert not any(tmp_path.iterdir()), "nothing may be created before the settings are valid"
+
+
+def test_driver_reads_its_default_pace_from_the_environment(tmp_path: Path) -> None:
+    sock = str(tmp_path / "puma.sock")
+    bad = _run(
+        ["-m", "robot_sim.driver", "--socket", sock, "--no-viewer"],
+        env={"RTM_PUMA_REALTIME_FACTOR": "fast"},
+    )
+    assert bad.returncode == 2
+    assert "RTM_PUMA_REALTIME_FACTOR" in bad.stderr and "Traceback" not in bad.stderr
+    negative = _run(
+        ["-m", "robot_sim.driver", "--socket", sock, "--no-viewer"],
+        env={"RTM_PUMA_REALTIME_FACTOR": "-3"},
+    )
+    assert negative.returncode == 2 and ">= 0" in negative.stderr
