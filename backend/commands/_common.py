@@ -1,7 +1,9 @@
-"""Helpers shared by the subcommands: loading nets, printing JSON, exit codes."""
+"""Helpers shared by the subcommands: loading nets, printing JSON, exit codes,
+argparse value types."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
@@ -50,3 +52,33 @@ def print_json(obj: Any) -> None:
 
 def eprint(*parts: object) -> None:
     print(*parts, file=sys.stderr)
+
+
+def non_negative_int(value: str) -> int:
+    """argparse type: an integer >= 0 (argparse turns the error into exit 2)."""
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {value!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {n}")
+    return n
+
+
+def positive_int(value: str) -> int:
+    """argparse type: an integer >= 1."""
+    n = non_negative_int(value)
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
+    return n
+
+
+def fraction(value: str) -> float:
+    """argparse type: a number in [0, 1]."""
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {value!r}") from None
+    if not 0.0 <= x <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {value}")
+    return x

@@ -15,26 +15,16 @@ from pathlib import Path
 
 from backend.analysis.cost import Evaluation, evaluate_document
 from backend.analysis.language import text
-from backend.commands._common import EXIT_LIMIT, UsageError, load_document, print_json
+from backend.commands._common import (
+    EXIT_LIMIT,
+    UsageError,
+    load_document,
+    non_negative_int,
+    positive_int,
+    print_json,
+)
 from backend.learning.automaton import LearningError, LearningState
 from backend.petri.errors import NetError
-
-
-def _non_negative_int(value: str) -> int:
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {value!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {n}")
-    return n
-
-
-def _positive_int(value: str) -> int:
-    n = _non_negative_int(value)
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
-    return n
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -49,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rho", type=float, default=None, help="weight of eq. (5) (default 1/max C)")
     p.add_argument(
         "--cycle-bound",
-        type=_non_negative_int,
+        type=non_negative_int,
         default=2,
         help="times a path may re-enter a node through its duplicates (default 2)",
     )
@@ -57,7 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--state", help="learning state file (rtm learn --save-state) for --policy learned"
     )
-    p.add_argument("--max-strings", type=_positive_int, default=10_000)
+    p.add_argument("--max-strings", type=positive_int, default=10_000)
     p.add_argument(
         "--tree",
         action="store_true",

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
+from typing import TypeVar
 
 from backend.analysis.ctmc import CtmcError
 from backend.analysis.gspn import analyze_steady_state
@@ -21,6 +23,30 @@ from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_docume
 from backend.petri.errors import NetError
 
 DEFAULT_MAX_STATES = 5_000_000
+
+T = TypeVar("T")
+
+
+def solve(command: str, json_out: bool, compute: Callable[[], T]) -> T | int:
+    """Run a GSPN solution with the exit-code contract of the GSPN commands.
+
+    Returns the result, or the exit code when there is none: a bad net
+    (GspnError included) is a UsageError (2); the state limit prints
+    ``{"partial": true, "max_states": N}`` under --json and gives 3; a solver
+    that misses its tolerance gives 1.
+    """
+    try:
+        return compute()
+    except NetError as err:
+        raise UsageError(str(err)) from None
+    except StateLimitReached as err:
+        eprint(f"rtm {command}: {err}")
+        if json_out:
+            print_json({"partial": True, "max_states": err.limit})
+        return EXIT_LIMIT
+    except CtmcError as err:
+        eprint(f"rtm {command}: {err}")
+        return 1
 
 
 def add_common(p: argparse.ArgumentParser) -> None:
@@ -54,18 +80,13 @@ def run(args: argparse.Namespace) -> int:
     if not 0 < args.tol < 1:
         raise UsageError("--tol must be in (0, 1)")
     doc = load_document(args.file)
-    try:
-        res = analyze_steady_state(doc, max_states=args.max_states, tol=args.tol)
-    except NetError as err:  # GspnError included
-        raise UsageError(str(err)) from None
-    except StateLimitReached as err:
-        eprint(f"rtm gspn: {err}")
-        if args.json:
-            print_json({"partial": True, "max_states": err.limit})
-        return EXIT_LIMIT
-    except CtmcError as err:
-        eprint(f"rtm gspn: {err}")
-        return 1
+    res = solve(
+        "gspn",
+        args.json,
+        lambda: analyze_steady_state(doc, max_states=args.max_states, tol=args.tol),
+    )
+    if isinstance(res, int):
+        return res
     figures = {
         "tangible_markings": res.tangible_markings,
         "vanishing_markings": res.vanishing_markings,

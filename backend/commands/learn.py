@@ -18,7 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from backend.analysis.cost import all_action_figures, check_rho, default_rho, task_figures
-from backend.commands._common import UsageError, load_document, print_json
+from backend.commands._common import (
+    UsageError,
+    fraction,
+    load_document,
+    non_negative_int,
+    print_json,
+)
 from backend.commands.evaluate import load_state
 from backend.learning.automaton import ActionLearner, LearningError, LearningState
 from backend.learning.qlearning import QLearner, TaskOutcome, decision_points, train
@@ -29,26 +35,6 @@ from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
 
 
-def _count(value: str) -> int:
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {value!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {n}")
-    return n
-
-
-def _fraction(value: str) -> float:
-    try:
-        x = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {value!r}") from None
-    if not 0.0 <= x <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {value}")
-    return x
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "learn",
@@ -57,7 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("file", help="net document (JSON) or PNML file")
-    p.add_argument("--episodes", type=_count, required=True, help="runs of each primitive task")
+    p.add_argument(
+        "--episodes", type=non_negative_int, required=True, help="runs of each primitive task"
+    )
     p.add_argument("--seed", type=int, required=True, help="seed of the simulation")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--rho", type=float, default=None, help="weight of eq. (5) (default 1/max C)")
@@ -69,17 +57,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--error-share",
-        type=_fraction,
+        type=fraction,
         default=0.0,
         help="share of unsuccessful runs reported as error",
     )
     p.add_argument(
-        "--every", type=_count, default=1, help="keep every k-th curve point (default 1)"
+        "--every", type=non_negative_int, default=1, help="keep every k-th curve point (default 1)"
     )
     p.add_argument("--state", help="continue from this learning state")
     p.add_argument("--save-state", help="write the final learning state here")
     p.add_argument(
-        "--q-episodes", type=_count, default=0, help="also run Q-learning at decision points"
+        "--q-episodes",
+        type=non_negative_int,
+        default=0,
+        help="also run Q-learning at decision points",
     )
     p.set_defaults(func=run)
 

@@ -16,12 +16,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from backend.analysis.ctmc import CtmcError
 from backend.analysis.gspn import analyze_reliability
-from backend.analysis.gspn_space import StateLimitReached
-from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document, print_json
-from backend.commands.gspn import add_common
-from backend.petri.errors import NetError
+from backend.commands._common import UsageError, load_document, print_json
+from backend.commands.gspn import add_common, solve
 
 
 def _pairs(values: list[str], what: str, kind: type) -> dict[str, float]:
@@ -76,24 +73,19 @@ def run(args: argparse.Namespace) -> int:
     success = {p: int(v) for p, v in _pairs(args.success, "success", int).items()}
     rel = _pairs(args.reliability, "reliability", float)
     doc = load_document(args.file)
-    try:
-        res = analyze_reliability(
+    res = solve(
+        "reliability",
+        args.json,
+        lambda: analyze_reliability(
             doc,
             args.deadline,
             success=success or None,
             reliability=rel or None,
             max_states=args.max_states,
-        )
-    except NetError as err:  # GspnError included
-        raise UsageError(str(err)) from None
-    except StateLimitReached as err:
-        eprint(f"rtm reliability: {err}")
-        if args.json:
-            print_json({"partial": True, "max_states": err.limit})
-        return EXIT_LIMIT
-    except CtmcError as err:
-        eprint(f"rtm reliability: {err}")
-        return 1
+        ),
+    )
+    if isinstance(res, int):
+        return res
     figures = {
         "p_success": res.p_success,
         "p_failure": res.p_failure,
