@@ -27,7 +27,7 @@ export const SCHEMA_FIELDS = Object.freeze({
   Timing: ['transitions', 'places'],
   TransitionTiming: ['kind', 'rate_per_s', 'server', 'weight', 'priority'],
   PlaceTiming: ['rate_per_s'],
-  Layout: ['nodes', 'arcs', 'labels'],
+  Layout: ['nodes', 'arcs', 'labels', 'folds'],
   Point: ['x', 'y'],
 });
 
@@ -65,7 +65,7 @@ export function emptyDocument(name = '') {
       step_place: null,
     },
     timing: { transitions: {}, places: {} },
-    layout: { nodes: {}, arcs: {}, labels: {} },
+    layout: { nodes: {}, arcs: {}, labels: {}, folds: {} },
   };
 }
 
@@ -151,6 +151,7 @@ export function normalizeDocument(input) {
   doc.layout.nodes = doc.layout.nodes ?? {};
   doc.layout.arcs = doc.layout.arcs ?? {};
   doc.layout.labels = doc.layout.labels ?? {};
+  doc.layout.folds = doc.layout.folds ?? {};
   return doc;
 }
 
