@@ -31,6 +31,8 @@ CHROMIUM_ARGS = [
     "--disable-sync",
     "--no-first-run",
 ]
+WEBGL_ARGS = ["--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
+"""Software WebGL for pages that draw a 3D scene (viser) under --disable-gpu."""
 
 
 def free_port() -> int:
@@ -50,11 +52,27 @@ def reference(*parts: str) -> Path:
 
 
 class Service:
-    """``python -m backend.cli serve`` in a subprocess; can be restarted on the same port and data."""
+    """``python -m backend.cli serve`` in a subprocess; can be restarted on the same port and data.
 
-    def __init__(self, data: Path, port: int | None = None) -> None:
+    By default without the robot (``--no-robot``); ``robot=True`` starts the
+    default local processes (the simulated Puma driver with its viser scene
+    and the Puma task server) and ``args`` are further ``rtm serve`` options
+    (e.g. ``--viser-port``, ``--robot-realtime-factor``)."""
+
+    def __init__(
+        self,
+        data: Path,
+        port: int | None = None,
+        *,
+        robot: bool = False,
+        args: tuple[str, ...] | list[str] = (),
+        timeout: float = 60.0,
+    ) -> None:
         self.data = data
         self.port = port or free_port()
+        self.robot = robot
+        self.args = list(args)
+        self.timeout = timeout
         self.proc: subprocess.Popen[bytes] | None = None
         self.log = data.parent / f"serve-{self.port}.log"
 
@@ -75,13 +93,14 @@ class Service:
                     str(self.port),
                     "--data",
                     str(self.data),
-                    "--no-robot",
+                    *([] if self.robot else ["--no-robot"]),
+                    *self.args,
                 ],
                 cwd=ROOT,
                 stdout=out,
                 stderr=subprocess.STDOUT,
             )
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + self.timeout
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
                 pytest.fail(
@@ -93,7 +112,10 @@ class Service:
                         return
             except (urllib.error.URLError, ConnectionError, TimeoutError, json.JSONDecodeError):
                 time.sleep(0.2)
-        pytest.fail(f"rtm serve did not answer /api/health in 60 s: {self.log.read_text()[-2000:]}")
+        pytest.fail(
+            f"rtm serve did not answer /api/health in {self.timeout:.0f} s: "
+            f"{self.log.read_text()[-2000:]}"
+        )
 
     def stop(self) -> None:
         if self.proc is None:
@@ -124,11 +146,8 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
     svc.stop()
 
 
-@pytest.fixture(scope="module")
-def browser() -> Iterator[object]:
-    """One chromium per test module. Playwright's sync API keeps an asyncio
-    loop running in the main thread while it lives, so a session-wide browser
-    would break every later test that calls asyncio.run()."""
+def launch_chromium(extra_args: tuple[str, ...] | list[str] = ()) -> Iterator[object]:
+    """Debian's chromium under playwright (a generator: the body of a browser fixture)."""
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
@@ -136,9 +155,17 @@ def browser() -> Iterator[object]:
     if not Path(CHROMIUM).exists():
         pytest.fail(f"{CHROMIUM} not found: apt-get install -y chromium")
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        b = p.chromium.launch(executable_path=CHROMIUM, args=[*CHROMIUM_ARGS, *extra_args])
         yield b
         b.close()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    """One chromium per test module. Playwright's sync API keeps an asyncio
+    loop running in the main thread while it lives, so a session-wide browser
+    would break every later test that calls asyncio.run()."""
+    yield from launch_chromium()
 
 
 class ConsoleWatch:

@@ -50,6 +50,7 @@ export class Monitor {
     on('btn-edit', () => this.detach());
     this.setConnection('idle');
     this.ticker = setInterval(() => this.state.running.length && this.scheduleRender(), 250);
+    this.showViser(null); // the robot scene from the start, not only once a run is attached
   }
 
   setConnection(status) {
@@ -381,13 +382,34 @@ export class Monitor {
     return t ? Object.fromEntries(t.actions.map((a) => [a.name, a.probability])) : null;
   }
 
+  /**
+   * The viser 3D scene of the robot beside the net (issue 6), embedded with a
+   * link to open it in a tab of its own. Without a url the service is asked
+   * (GET /api/health): on opening the editor, and on attaching a run when the
+   * robot was not up yet. The same url keeps its frame (no reload, no lost
+   * camera); "enlarge" widens the side panel and heightens the frame.
+   */
   showViser(url) {
-    this.viser.textContent = '';
-    if (!url) return;
-    this.viser.append(
-      h('h4', {}, '3D scene'),
-      h('a', { href: url, target: '_blank', rel: 'noopener', testid: 'viser-link' }, 'open the robot scene'),
-      h('iframe', { src: url, title: 'robot scene', class: 'viser-frame', loading: 'lazy' }),
+    if (!url) {
+      this.app.api.health().then(
+        (health) => health?.viser_url && this.showViser(health.viser_url),
+        () => {}, // no service (a static page): no scene
+      );
+      return;
+    }
+    if (this.viser.dataset.url === url) return;
+    this.viser.dataset.url = url;
+    // First in the monitor: the lists below it grow during a run and would push it down.
+    if (this.root.firstChild !== this.viser) this.root.prepend(this.viser);
+    const enlarge = h('button', { type: 'button', testid: 'viser-enlarge', 'aria-pressed': 'false', title: 'a larger scene beside the net' }, 'enlarge');
+    enlarge.addEventListener('click', () => {
+      const large = this.viser.classList.toggle('large');
+      enlarge.setAttribute('aria-pressed', String(large));
+      enlarge.textContent = large ? 'shrink' : 'enlarge';
+    });
+    this.viser.replaceChildren(
+      h('div', { class: 'viser-bar' }, h('h4', {}, '3D scene'), h('a', { href: url, target: '_blank', rel: 'noopener', testid: 'viser-link' }, 'open in a new tab'), enlarge),
+      h('iframe', { src: url, title: 'robot scene', class: 'viser-frame', testid: 'viser-frame', loading: 'lazy' }),
     );
   }
 }
