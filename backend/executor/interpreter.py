@@ -28,6 +28,11 @@ The semantics, precisely (docs/execution.md has the long form):
   mention are listed as ``unused_events`` in the firing record and dropped.
 * Transitions fire one at a time, always the first fireable one in
   (priority descending, declaration order) order, until none is fireable.
+* Step-by-step execution (paper IV: "step-by-step execution is possible"
+  by token insertion in special places): a net's ``step_place`` gates the
+  transitions it is an input of; a net without one gets a *virtual step
+  place*, an input of every transition: ``step()`` holds the run (paused)
+  and grants one firing, whose new primitive tasks are dispatched.
 * The run ends at a declared goal marking (every listed place holds exactly
   the listed count), at a dead marking (nothing fireable, nothing running,
   not paused), when stopped, or when ``max_firings`` is reached.
@@ -205,6 +210,9 @@ class Interpreter:
         self.bp_transitions: set[str] = set()
         self.bp_places: set[str] = set()
         self._bp_pass: set[int] = set()
+        self.stepping = False
+        self.step_pending = 0
+        self._granted = False
 
     # ------------------------------------------------------------------ output
     def _emit(self, cls: type[BaseModel], **fields: Any) -> None:
@@ -287,7 +295,7 @@ class Interpreter:
         )
         self._instances[i].append(inst)
         self._by_id[inst.request_id] = inst
-        if not self.paused:
+        if not self.paused or self._granted:
             self._dispatch(inst)
 
     def _dispatch(self, inst: Instance) -> None:
@@ -346,7 +354,7 @@ class Interpreter:
                 return None
         return chosen
 
-    def _fire(self, j: int, chosen: list[Instance]) -> None:
+    def _fire(self, j: int, chosen: list[Instance], step_pending: int | None = None) -> None:
         tb, m = self.tables, self._m
         for i, d in tb.delta[j]:
             m[i] += d
@@ -364,8 +372,9 @@ class Interpreter:
             events=sorted(seen),
             unused_events=sorted(e for e in seen if e not in used),
             marking_after=self.marking_dict() if self.record_markings else None,
+            step_pending=step_pending,
         )
-        if self.bp_places:
+        if self.bp_places and step_pending is None:
             post = tb.compiled.post[:, j]
             pidx = tb.compiled.place_index
             entered = sorted(p for p in self.bp_places if post[pidx[p]])
@@ -384,11 +393,27 @@ class Interpreter:
 
     def _settle(self) -> None:
         tb = self.tables
-        while self._heap and not self.paused and self.finished is None:
+        while self._heap and (not self.paused or self.step_pending) and self.finished is None:
             j = tb.order[heapq.heappop(self._heap)]
             self._in_heap[j] = 0
             chosen = self._fireable(j)
             if chosen is None:
+                continue
+            if self.paused:
+                # A firing granted by a virtual step: the operator chose to
+                # let exactly this one fire, so breakpoints do not hold it,
+                # and what it starts is dispatched although the run is held.
+                self.step_pending -= 1
+                self._bp_pass.discard(j)
+                self._granted = True
+                try:
+                    self._fire(j, chosen, self.step_pending)
+                finally:
+                    self._granted = False
+                if self._goal_reached():
+                    self._finish("goal")
+                elif self.max_firings is not None and self.firings >= self.max_firings:
+                    self._finish("limit")
                 continue
             tid = tb.transition_ids[j]
             if tid in self.bp_transitions and j not in self._bp_pass:
@@ -414,6 +439,14 @@ class Interpreter:
                 inst.state in ACTIVE for g in self._instances for inst in g
             ):
                 self._finish("dead")
+        elif self.finished is None and self.stepping:
+            # Stepping holds the firings, not the run: a goal marking (an
+            # operator's insertion) ends it, and so does a dead marking, but
+            # only a truly dead one: a transition waiting for its grant is not.
+            if self._goal_reached():
+                self._finish("goal")
+            elif self.finish_on_dead and self.is_dead():
+                self._finish("dead")
 
     def _goal_reached(self) -> bool:
         goal = self.tables.goal
@@ -435,6 +468,8 @@ class Interpreter:
                 self._effects.append(Cancel(rid, inst.server))
             self._drop(inst, f"run finished ({reason})")
         self.finished = reason
+        self.stepping = False
+        self.step_pending = 0
         self._emit(R.RunFinished, reason=reason, marking=self.marking_dict(), firings=self.firings)
 
     def _drop(self, inst: Instance, reason: str) -> None:
@@ -598,11 +633,34 @@ class Interpreter:
         return i
 
     def step(self, *, who: str, why: str = "step") -> None:
-        """One step of step-by-step execution: a token into the step place."""
+        """One step of step-by-step execution (paper IV).
+
+        With the net's ``step_place``: one token into it, so one transition it
+        gates fires. Without one: a *virtual step place*, an input of every
+        transition. A running run is paused first (``paused``, why "step
+        mode"); then one firing is granted (``step_granted`` with the pending
+        count). Grants accumulate; each is spent on the first fireable
+        transition in the usual order, as soon as there is one, and the
+        primitive tasks that firing starts are dispatched (tasks queued
+        before stay queued until ``resume``, which also drops unspent grants).
+
+        Raises:
+            OperatorRefused: the run has not started or is over.
+        """
         sp = self.tables.step_place
-        if sp is None:
-            raise OperatorRefused("step_place", "the net declares no step place")
-        self.insert_tokens(self.tables.place_ids[sp], 1, who=who, why=why)
+        if sp is not None:
+            self.insert_tokens(self.tables.place_ids[sp], 1, who=who, why=why)
+            return
+        if not self.started:
+            raise OperatorRefused("run", "not started yet; start it before stepping")
+        if self.finished is not None:
+            raise OperatorRefused("run", f"already finished ({self.finished})")
+        if not self.paused:
+            self._pause(who, "step mode", False)
+        self.stepping = True
+        self.step_pending += 1
+        self._emit(R.StepGranted, who=who, why=why, pending=self.step_pending)
+        self._settle()
 
     def pause(self, *, who: str, why: str, suspend: bool = False) -> None:
         """No new firings or dispatches; with ``suspend`` running actions are
@@ -626,7 +684,10 @@ class Interpreter:
         if self.finished is not None or not self.paused:
             return
         self.paused = False
-        self._emit(R.Resumed, who=who, why=why)
+        cleared = self.step_pending if self.stepping else None
+        self.stepping = False
+        self.step_pending = 0
+        self._emit(R.Resumed, who=who, why=why, cleared_steps=cleared)
         for g in self._instances:
             for inst in g:
                 if inst.state == "suspended":

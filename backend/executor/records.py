@@ -50,6 +50,11 @@ class Fired(_Record):
         default_factory=list, description="events of the consumed instances the condition ignores"
     )
     marking_after: dict[str, int] | None = None
+    step_pending: int | None = Field(
+        default=None,
+        ge=0,
+        description="on a firing granted by a virtual step only: the grants left after it",
+    )
 
 
 class Dispatched(_Record):
@@ -132,6 +137,22 @@ class Resumed(_Record):
     type: Literal["resumed"] = "resumed"
     who: str
     why: str
+    cleared_steps: int | None = Field(
+        default=None,
+        ge=0,
+        description="when leaving step mode: the step grants not spent, now dropped",
+    )
+
+
+class StepGranted(_Record):
+    """Step-by-step execution on a net without a step place (a virtual step
+    place, paper IV): one more firing is allowed while the run is held;
+    ``pending`` counts the grants not spent yet, this one included."""
+
+    type: Literal["step_granted"] = "step_granted"
+    who: str
+    why: str
+    pending: int = Field(ge=1)
 
 
 class BreakpointHit(_Record):
@@ -171,6 +192,7 @@ Record = Annotated[
     | TokenChanged
     | Paused
     | Resumed
+    | StepGranted
     | BreakpointHit
     | Stopped
     | RunFinished,

@@ -376,9 +376,14 @@ def test_step_mode_fires_one_transition_per_step():
     assert [r.why for r in sink.of_type("token_changed")] == ["step"] * 3
 
 
-def test_step_without_step_place_is_refused():
+def test_step_without_step_place_is_refused_before_start_and_after_the_end():
+    # (stepping a net without a step place: tests/executor/test_step_virtual.py)
     it, _ = make(load("pick_place.json"))
-    with pytest.raises(OperatorRefused, match="no step place"):
+    with pytest.raises(OperatorRefused, match="not started"):
+        it.step(who="op")
+    it.start()
+    it.stop(who="op", why="enough")
+    with pytest.raises(OperatorRefused, match="already finished"):
         it.step(who="op")
 
 
