@@ -6,20 +6,25 @@
 
 import { ApiClient, ApiError } from './api/client.js';
 import { layeredLayout } from './core/autolayout.js';
-import { CommandStack, copyElements } from './core/commands.js';
-import { errorBranches, makeFold, visibleGraph } from './core/fold.js';
+import { CommandStack, copyElements, expandFolds } from './core/commands.js';
+import { concurrentRegion, errorBranches, foldsOf, visibleGraph } from './core/fold.js';
 import { fitView, identityView } from './core/geometry.js';
 import { emptyDocument, findPlace, needsLayout, normalizeDocument } from './core/model.js';
 import { RuleError } from './core/rules.js';
 import { Renderer } from './draw/renderer.js';
 import { CanvasController, graphBox } from './editor/canvas.js';
 import { h, modal } from './editor/dom.js';
+import { showHelp } from './editor/help.js';
 import { documentToPnml, pnmlToDocument } from './editor/pnml.js';
 import { PropertiesPanel } from './editor/properties.js';
 import { AnalysisPanel } from './features/analysis.js';
 import { Monitor } from './features/monitor.js';
 
 const LOCAL_KEY = 'rtm-editor-local-net';
+// The clipboard goes through localStorage so that a copy can be pasted into
+// another net, in this tab or another one of the same origin.
+const CLIPBOARD_KEY = 'rtm-editor-clipboard';
+const PASTE_STEP = 40;
 const LOD_ZOOM = 0.45;
 
 /** A service time (epoch seconds or ISO text) for people. */
@@ -43,7 +48,6 @@ export class App {
     this.snapOn = true;
     this.gridOn = true;
     this.hideErrors = false;
-    this.folds = [];
     this.selection = new Set();
     this.clipboard = null;
     this.view = identityView();
@@ -64,6 +68,11 @@ export class App {
 
   get doc() {
     return this.stack.doc;
+  }
+
+  /** The macro-places drawn, from the document's layout.folds ([{id, members, x, y}]). */
+  get folds() {
+    return this.graph.nodes.filter((n) => n.kind === 'macro');
   }
 
   // ---- start-up -------------------------------------------------------
@@ -99,7 +108,6 @@ export class App {
   setDocument(doc, { netId = this.netId, revision = this.revision, fit = true, dirty = false } = {}) {
     this.netId = netId;
     this.revision = revision;
-    this.folds = [];
     this.selection = new Set();
     this.stack.reset(doc);
     if (!dirty) this.stack.markSaved();
@@ -126,8 +134,7 @@ export class App {
   }
 
   refresh(changed = new Set(['*'])) {
-    this.folds = this.folds.filter((f) => f.members.every((m) => this.doc.layout.nodes[m] !== undefined));
-    this.graph = visibleGraph(this.doc, { hideErrors: this.hideErrors, folds: this.folds });
+    this.graph = visibleGraph(this.doc, { hideErrors: this.hideErrors, folds: foldsOf(this.doc) });
     this.renderer.update(this.doc, this.graph, changed instanceof Set ? changed : new Set(changed));
     this.renderer.markSet('selected', this.selection);
     this.showArcHandles();
@@ -236,20 +243,37 @@ export class App {
     return this.notify(`${ids.length} elements of error-recovery branches marked hidden`, 'info');
   }
 
+  /** Fold the selected nodes into one macro-place (one undo step; saved in layout.folds). */
   foldSelection() {
     const members = [...this.selection].filter((id) => this.graph.nodes.some((n) => n.id === id && n.kind !== 'macro'));
-    if (members.length < 2) return;
-    const fold = makeFold(this.doc, members, `macro${this.folds.length + 1}`);
-    this.folds.push(fold);
-    this.selection = new Set([fold.id]);
-    this.refresh();
+    if (members.length < 2 || this.mode !== 'edit') return;
+    const res = this.stack.execute('fold.create', { members });
+    this.select(res.created);
+  }
+
+  /**
+   * Fold the concurrent branches between a fork and a join transition into
+   * their macro-place (paper II.C, Fig. 1 b: t1 ... t4 around (p2 p4) || (p3 p5)).
+   * Either order of the two selected transitions works.
+   */
+  foldBranches(a, b) {
+    if (this.mode !== 'edit') return;
+    let members = concurrentRegion(this.doc, a, b);
+    if (members.length === 0) members = concurrentRegion(this.doc, b, a);
+    if (members.length < 2) throw new RuleError(`fold ${a} ... ${b}`, `no concurrent branches lead from one of ${a}, ${b} to the other`);
+    const res = this.stack.execute('fold.create', { members });
+    this.select(res.created);
   }
 
   unfold(id) {
-    const fold = this.folds.find((f) => f.id === id);
-    this.folds = this.folds.filter((f) => f.id !== id);
-    this.selection = new Set(fold ? fold.members : []);
-    this.refresh();
+    if (this.mode !== 'edit') return;
+    const members = this.doc.layout.folds[id] ?? [];
+    this.stack.execute('fold.remove', { id });
+    this.select(members.filter((m) => this.exists(m)));
+  }
+
+  showHelp() {
+    return showHelp();
   }
 
   focusProperty(name) {
@@ -272,14 +296,30 @@ export class App {
 
   deleteSelection() {
     if (this.mode !== 'edit' || this.selection.size === 0) return;
-    const ids = [...this.selection].flatMap((id) => this.folds.find((f) => f.id === id)?.members ?? [id]);
-    this.stack.execute('elements.delete', { ids });
+    this.stack.execute('elements.delete', { ids: [...this.selection] });
     this.select([]);
   }
 
   copy() {
-    const ids = [...this.selection].flatMap((id) => this.folds.find((f) => f.id === id)?.members ?? [id]);
-    if (ids.length) this.clipboard = copyElements(this.doc, ids);
+    const ids = expandFolds(this.doc, [...this.selection]);
+    if (!ids.length) return;
+    this.clipboard = { clip: copyElements(this.doc, ids), pastes: 0 };
+    try {
+      localStorage.setItem(CLIPBOARD_KEY, JSON.stringify(this.clipboard));
+    } catch {
+      // storage full or disabled: the copy stays in this tab
+    }
+  }
+
+  /** The newest copy: this tab's, or another tab's from localStorage. */
+  readClipboard() {
+    try {
+      const text = localStorage.getItem(CLIPBOARD_KEY);
+      if (text) return JSON.parse(text);
+    } catch {
+      // unreadable storage: fall back to this tab's copy
+    }
+    return this.clipboard;
   }
 
   cut() {
@@ -288,18 +328,23 @@ export class App {
   }
 
   paste() {
-    if (this.mode !== 'edit' || !this.clipboard) return;
-    const res = this.stack.execute('elements.paste', { clip: this.clipboard, dx: 40, dy: 40 });
-    // A second paste lands further on, not on top of the first.
-    for (const p of Object.values(this.clipboard.positions)) {
-      p.x += 40;
-      p.y += 40;
+    const board = this.readClipboard();
+    if (this.mode !== 'edit' || !board?.clip) return;
+    // Each paste lands one step further on, not on top of the previous one.
+    const d = PASTE_STEP * (board.pastes + 1);
+    const res = this.stack.execute('elements.paste', { clip: board.clip, dx: d, dy: d });
+    board.pastes += 1;
+    this.clipboard = board;
+    try {
+      localStorage.setItem(CLIPBOARD_KEY, JSON.stringify(board));
+    } catch {
+      // as in copy
     }
     this.select(res.created.filter((id) => !this.doc.net.arcs.some((a) => a.id === id)));
   }
 
   nudge(dx, dy) {
-    const ids = [...this.selection].filter((id) => this.doc.layout.nodes[id]);
+    const ids = [...this.selection].filter((id) => this.doc.layout.nodes[id] || this.doc.layout.folds[id]);
     if (ids.length && this.mode === 'edit') this.stack.execute('elements.move', { ids, dx, dy });
   }
 
@@ -561,6 +606,7 @@ export class App {
     on('btn-layout', () => this.autoLayout());
     on('btn-hide-errors', () => this.toggleHideErrors());
     on('btn-mark-errors', () => this.markErrorBranches());
+    on('btn-help', () => this.showHelp());
     on('btn-import', () => this.$('import-file').click());
     this.$('import-file').addEventListener('change', (e) => {
       const f = e.target.files[0];

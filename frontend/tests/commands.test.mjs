@@ -317,3 +317,89 @@ test('task.set checks action parameters and the trial table (eqs. 1-4 rows)', ()
   ])
     assert.throws(() => s.execute('task.set', { place: 'p2', task: { ...base, actions: [action] } }), re);
 });
+
+test('label.move sets and resets a label offset; unknown elements and bad offsets are refused', () => {
+  roundTrip('label.move', { id: 'p2', offset: { x: 30.004, y: -25 } }, (doc) => assert.deepEqual(doc.layout.labels.p2, { x: 30, y: -25 }));
+  const s = sample();
+  s.execute('label.move', { id: 't1', offset: { x: 5, y: 5 } });
+  roundTrip('label.move', { id: 't1', offset: null }, (doc) => assert.equal('t1' in doc.layout.labels, false), s);
+  const before = clone(s.doc);
+  assert.throws(() => s.execute('label.move', { id: 'p1->t1', offset: { x: 0, y: 0 } }), /label of p1->t1: no such place, transition or macro-place/);
+  assert.throws(() => s.execute('label.move', { id: 'nope', offset: { x: 0, y: 0 } }), /label of nope/);
+  assert.throws(() => s.execute('label.move', { id: 'p1', offset: { x: NaN, y: 0 } }), /finite x and y/);
+  assert.deepEqual(s.doc, before);
+  // The offset follows a rename and leaves with a deleted node.
+  s.execute('element.rename', { id: 't1', newId: 'go' });
+  assert.deepEqual(s.doc.layout.labels.go, { x: 5, y: 5 });
+  s.execute('elements.delete', { ids: ['go'] });
+  assert.equal('go' in s.doc.layout.labels, false);
+});
+
+test('fold.create and fold.remove keep the folded nodes in layout.folds; the rules name the fold', () => {
+  roundTrip('fold.create', { members: ['t1', 'p2'] }, (doc) => assert.deepEqual(doc.layout.folds, { macro1: ['t1', 'p2'] }));
+  const s = sample();
+  s.execute('fold.create', { id: 'm', members: ['p2', 't2', 't3'] });
+  s.execute('label.move', { id: 'm', offset: { x: 0, y: 40 } });
+  roundTrip('fold.remove', { id: 'm' }, (doc) => {
+    assert.deepEqual(doc.layout.folds, {});
+    assert.equal('m' in doc.layout.labels, false);
+  }, s);
+  const before = clone(s.doc);
+  for (const [params, re] of [
+    [{ id: 'x', members: ['p1'] }, /fold x: a macro-place stands for at least two nodes/],
+    [{ id: 'x', members: ['p1', 'p1->t1'] }, /fold x: p1->t1 is no place or transition/],
+    [{ id: 'x', members: ['p1', 't2'] }, /fold x: t2 is already folded into m/],
+    [{ id: 'p1', members: ['p1', 't1'] }, /fold p1: duplicate id/],
+    [{ id: 'm', members: ['p1', 't1'] }, /fold m: duplicate id/],
+  ])
+    assert.throws(() => s.execute('fold.create', params), re);
+  assert.throws(() => s.execute('fold.remove', { id: 'p1' }), /fold p1: no such macro-place/);
+  assert.deepEqual(s.doc, before);
+  // A node may not take a fold's id, and a fresh id skips it.
+  assert.throws(() => s.execute('place.create', { id: 'm', x: 0, y: 0 }), /duplicate id/);
+  s.execute('fold.create', { members: ['p1', 't1'] });
+  assert.deepEqual(Object.keys(s.doc.layout.folds).sort(), ['m', 'macro1']);
+});
+
+test('folds follow renames, deletions and moves of their nodes', () => {
+  const s = sample();
+  s.execute('fold.create', { id: 'm', members: ['p2', 't2', 't3'] });
+  roundTrip('element.rename', { id: 't2', newId: 'ok' }, (doc) => assert.deepEqual(doc.layout.folds.m, ['p2', 'ok', 't3']), s);
+  roundTrip('element.rename', { id: 'm', newId: 'branch' }, (doc) => assert.deepEqual(doc.layout.folds, { branch: ['p2', 't2', 't3'] }), s);
+  // Deleting a member shrinks the fold; one left is no fold any more.
+  roundTrip('elements.delete', { ids: ['t3'] }, (doc) => assert.deepEqual(doc.layout.folds.m, ['p2', 't2']), s);
+  roundTrip('elements.delete', { ids: ['t2', 't3'] }, (doc) => assert.deepEqual(doc.layout.folds, {}), s);
+  // Deleting the macro-place deletes what it stands for.
+  roundTrip('elements.delete', { ids: ['m'] }, (doc) => {
+    assert.deepEqual(doc.net.places.map((p) => p.id), ['p1']);
+    assert.deepEqual(doc.net.transitions.map((t) => t.id), ['t1']);
+    assert.deepEqual(doc.layout.folds, {});
+  }, s);
+  // Moving the macro-place moves its nodes and the waypoints of arcs among them (p2->t3 has one).
+  roundTrip('elements.move', { ids: ['m'], dx: 20, dy: -40 }, (doc, before) => {
+    for (const id of ['p2', 't2', 't3']) assert.deepEqual(doc.layout.nodes[id], { x: before.layout.nodes[id].x + 20, y: before.layout.nodes[id].y - 40 });
+    assert.deepEqual(doc.layout.nodes.p1, before.layout.nodes.p1);
+    assert.deepEqual(doc.layout.arcs['p2->t3'], [{ x: 270, y: 60 }]);
+  }, s);
+});
+
+test('paste into another net declares the events its conditions use and keeps timing and labels', () => {
+  const a = sample();
+  a.execute('label.move', { id: 't2', offset: { x: 12, y: -30 } });
+  // Through JSON, as the clipboard goes through localStorage.
+  const clip = JSON.parse(JSON.stringify(copyElements(a.doc, ['p2', 't2'])));
+  assert.deepEqual(clip.events, ['ok', 'fault']);
+  const b = new CommandStack(emptyDocument('other'));
+  b.execute('events.set', { events: ['fault', 'other'] });
+  b.execute('place.create', { id: 'p2', x: 0, y: 0 });
+  roundTrip('elements.paste', { clip, dx: 0, dy: 0 }, (doc) => {
+    assert.deepEqual(doc.interpretation.events, ['fault', 'other', 'ok']);
+    const [place] = doc.net.places.slice(1);
+    assert.equal(place.id, 'p1', 'p2 is taken in the other net');
+    assert.deepEqual(doc.timing.places.p1, { rate_per_s: 0.5 });
+    assert.equal(doc.interpretation.conditions.t2, 'ok and not fault');
+    assert.equal(doc.timing.transitions.t2.rate_per_s, 2);
+    assert.deepEqual(doc.layout.labels.t2, { x: 12, y: -30 });
+    assert.deepEqual(findTask(doc, 'p1').success_transitions, ['t2']);
+  }, b);
+});

@@ -5,7 +5,7 @@ import { readFileSync } from 'node:fs';
 import { fileURLToPath } from 'node:url';
 import { layeredLayout } from '../src/core/autolayout.js';
 import { niceTicks, linearScale, chartFrame } from '../src/core/chart.js';
-import { concurrentRegion, errorBranches, makeFold, visibleGraph } from '../src/core/fold.js';
+import { concurrentRegion, errorBranches, foldOwning, foldsOf, macroLabel, makeFold, visibleGraph } from '../src/core/fold.js';
 import { boundaryPoint, fitView, snap, toScreen, toWorld, zoomAt, waypointInsertIndex, PLACE_RADIUS } from '../src/core/geometry.js';
 import { emptyDocument, newArc, newPlace, newTransition, normalizeDocument } from '../src/core/model.js';
 import { replayTrace } from '../src/core/replay.js';
@@ -153,4 +153,29 @@ test('needsLayout: missing or degenerate positions ask for a layout, a drawn net
   for (const id of Object.keys(doc.layout.nodes)) doc.layout.nodes[id] = { x: 100, y: 100 };
   assert.equal(needsLayout(doc), true);
   assert.equal(needsLayout(emptyDocument()), false);
+});
+
+test('Fig. 1 a: the branches between t1 and t4 fold into one macro-place written (p2 p4) || (p3 p5 p6)', () => {
+  const doc = example('fig1a.json');
+  const region = concurrentRegion(doc, 't1', 't4');
+  // By the figure: branch p2 -> t2 -> p4 and branch p3 -> t3 -> {p5, p6}; t5, p7 and t6 lead past t4.
+  assert.deepEqual([...region].sort(), ['p2', 'p3', 'p4', 'p5', 'p6', 't2', 't3']);
+  doc.layout.folds = { m: region };
+  const [fold] = foldsOf(doc);
+  assert.equal(macroLabel(doc, fold), '(p2 p4) || (p3 p5 p6)');
+  const pts = region.map((id) => doc.layout.nodes[id]);
+  assert.equal(fold.x, pts.reduce((s, p) => s + p.x, 0) / pts.length);
+  // The default visible graph is the folded one: the document's folds are drawn.
+  const g = visibleGraph(doc);
+  assert.ok(g.nodes.some((n) => n.id === 'm' && n.kind === 'macro'));
+  assert.ok(!g.nodes.some((n) => region.includes(n.id)));
+  assert.equal(foldOwning(doc, 'p5'), 'm');
+  assert.equal(foldOwning(doc, 'p1'), null);
+});
+
+test('folds the canvas cannot draw are left out: a missing member, an id taken by a node', () => {
+  const doc = example('fig1a.json');
+  doc.layout.folds = { gone: ['p2', 'zz'], p1: ['p3', 'p5'], ok: ['p7', 't6'] };
+  assert.deepEqual(foldsOf(doc).map((f) => f.id), ['ok']);
+  assert.equal(visibleGraph(doc).nodes.filter((n) => n.kind === 'macro').length, 1);
 });

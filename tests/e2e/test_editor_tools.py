@@ -78,10 +78,15 @@ def test_fold_a_concurrent_branch_into_a_macro_place_and_unfold(page, service):
     assert node(page, "t1").count() == 0 and node(page, "p2").count() == 0
     # p1's arc now goes into the macro-place.
     assert page.locator('[data-testid="canvas"] [data-kind="arc"]').count() == 1
+    # The net is unchanged; the fold is layout, one undo step.
+    assert page.evaluate("window.rtm.doc.layout.folds") == {"macro1": ["t1", "p2"]}
+    assert len(page.evaluate("window.rtm.doc.net.places")) == 2
+    assert page.evaluate("window.rtm.stack.undoStack.length") == 6
     page.get_by_test_id("btn-unfold").click()
     assert node(page, "t1").count() == 1 and macro.count() == 0
-    # Folding is a view: the document never changed.
-    assert page.evaluate("window.rtm.stack.undoStack.length") == 5
+    assert page.evaluate("window.rtm.doc.layout.folds") == {}
+    page.keyboard.press("Control+z")
+    assert macro.count() == 1 and node(page, "t1").count() == 0
 
 
 def test_mark_and_hide_error_branches_of_the_puma_net(page, service):

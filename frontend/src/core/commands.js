@@ -3,6 +3,7 @@
 // one undo step via transactions). Each handler mutates the document only
 // through a Journal, so revert is exact by construction. DOM-free.
 
+import { validateCondition } from './conditions.js';
 import { Journal, applyOps, revertOps } from './journal.js';
 import {
   allIds,
@@ -11,6 +12,8 @@ import {
   findPlace,
   findTask,
   freshId,
+  isFold,
+  kindOf,
   newAction,
   newArc,
   newPlace,
@@ -60,8 +63,29 @@ function forgetNode(j, doc, id) {
     removeFromList(j, task.error_transitions, id);
   }
   removeFromList(j, it.hidden, id);
+  forgetFoldMember(j, doc, id);
   if (it.goal_marking && Object.prototype.hasOwnProperty.call(it.goal_marking, id)) j.del(it.goal_marking, id);
   if (it.step_place === id) j.set(it, 'step_place', null);
+}
+
+/** Take a deleted node out of its fold; a fold left with fewer than two nodes is undone. */
+function forgetFoldMember(j, doc, id) {
+  const folds = doc.layout.folds;
+  for (const [f, members] of Object.entries(folds)) {
+    if (!members.includes(id)) continue;
+    const rest = members.filter((m) => m !== id);
+    if (rest.length < 2) {
+      j.del(folds, f);
+      j.del(doc.layout.labels, f);
+    } else j.set(folds, f, rest);
+  }
+}
+
+/** Node ids with every macro-place replaced by the nodes folded into it. */
+export function expandFolds(doc, ids) {
+  const out = [];
+  for (const id of ids) out.push(...(doc.layout.folds[id] ?? [id]));
+  return [...new Set(out)];
 }
 
 /** Remove one arc and the exits that only it justified. */
@@ -140,7 +164,7 @@ export const HANDLERS = {
   },
 
   'elements.delete': (doc, p, j) => {
-    const ids = new Set(p.ids);
+    const ids = new Set(expandFolds(doc, p.ids));
     const changed = new Set(ids);
     for (const arc of [...doc.net.arcs]) {
       if (ids.has(arc.id) || ids.has(arc.source) || ids.has(arc.target)) {
@@ -157,12 +181,13 @@ export const HANDLERS = {
   },
 
   'elements.move': (doc, p, j) => {
-    const ids = new Set(p.ids);
+    // Moving a macro-place moves what it stands for (it is drawn at their centroid).
+    const ids = new Set(expandFolds(doc, p.ids));
     for (const id of ids) {
       const pos = doc.layout.nodes[id];
       if (pos) setPosition(j, doc, id, pos.x + p.dx, pos.y + p.dy);
     }
-    const changed = new Set(ids);
+    const changed = new Set([...ids, ...p.ids]);
     // An arc between two moved nodes keeps its shape: its waypoints move too.
     for (const arc of doc.net.arcs) {
       if (ids.has(arc.source) || ids.has(arc.target)) changed.add(arc.id);
@@ -250,6 +275,11 @@ export const HANDLERS = {
     requireRule(id, checkRename(doc, id, newId));
     if (id === newId) return { changed: [] };
     const changed = new Set([id, newId]);
+    if (isFold(doc, id)) {
+      renameKey(j, doc.layout.folds, id, newId);
+      renameKey(j, doc.layout.labels, id, newId);
+      return { changed: ['*'], renamed: { [id]: newId } };
+    }
     const arc = findArc(doc, id);
     if (arc) {
       j.set(arc, 'id', newId);
@@ -283,6 +313,7 @@ export const HANDLERS = {
       renameInList(j, task.error_transitions, id, newId);
     }
     renameInList(j, it.hidden, id, newId);
+    for (const members of Object.values(doc.layout.folds)) renameInList(j, members, id, newId);
     if (it.step_place === id) j.set(it, 'step_place', newId);
     return { changed: [...changed], renamed };
   },
@@ -388,6 +419,40 @@ export const HANDLERS = {
     return { changed: [] };
   },
 
+  'label.move': (doc, p, j) => {
+    // layout.labels: the offset of a node's (or a macro-place's) label from its centre; null puts it back below.
+    const kind = kindOf(doc, p.id);
+    if (kind !== 'place' && kind !== 'transition' && kind !== 'fold') throw new RuleError(`label of ${p.id}`, 'no such place, transition or macro-place');
+    if (p.offset === null) j.del(doc.layout.labels, p.id);
+    else {
+      if (!Number.isFinite(p.offset?.x) || !Number.isFinite(p.offset?.y)) throw new RuleError(`label of ${p.id}`, 'an offset needs finite x and y');
+      j.set(doc.layout.labels, p.id, { x: round(p.offset.x), y: round(p.offset.y) });
+    }
+    return { changed: [p.id] };
+  },
+
+  'fold.create': (doc, p, j) => {
+    const members = [...new Set(p.members)];
+    const id = p.id ?? freshId(doc, 'macro');
+    requireRule(`fold ${id}`, checkNewNodeId(doc, id));
+    if (members.length < 2) throw new RuleError(`fold ${id}`, 'a macro-place stands for at least two nodes');
+    for (const m of members) {
+      const kind = kindOf(doc, m);
+      if (kind !== 'place' && kind !== 'transition') throw new RuleError(`fold ${id}`, `${m} is no place or transition`);
+      const owner = Object.entries(doc.layout.folds).find(([, ms]) => ms.includes(m));
+      if (owner) throw new RuleError(`fold ${id}`, `${m} is already folded into ${owner[0]}`);
+    }
+    j.set(doc.layout.folds, id, members);
+    return { changed: ['*'], created: [id] };
+  },
+
+  'fold.remove': (doc, p, j) => {
+    if (!isFold(doc, p.id)) throw new RuleError(`fold ${p.id}`, 'no such macro-place');
+    j.del(doc.layout.folds, p.id);
+    j.del(doc.layout.labels, p.id);
+    return { changed: ['*'] };
+  },
+
   'elements.paste': (doc, p, j) => {
     const clip = p.clip;
     const taken = allIds(doc);
@@ -420,7 +485,12 @@ export const HANDLERS = {
       if (pts) j.set(doc.layout.arcs, arc.id, pts.map((q) => ({ x: round(q.x + p.dx), y: round(q.y + p.dy) })));
     }
     for (const [t, text] of Object.entries(clip.conditions)) j.set(doc.interpretation.conditions, map[t], text);
+    // Pasted into another net, a condition still needs its events declared (document.py refuses undeclared ones).
+    const events = doc.interpretation.events;
+    for (const e of clip.events ?? []) if (!events.includes(e)) j.push(events, e);
     for (const [t, tm] of Object.entries(clip.timing)) j.set(doc.timing.transitions, map[t], structuredClone(tm));
+    for (const [pl, tm] of Object.entries(clip.placeTiming ?? {})) j.set(doc.timing.places, map[pl], structuredClone(tm));
+    for (const [id, off] of Object.entries(clip.labels ?? {})) j.set(doc.layout.labels, map[id], { ...off });
     for (const task of clip.tasks) {
       const mapped = structuredClone(task);
       mapped.place = map[task.place];
@@ -432,7 +502,9 @@ export const HANDLERS = {
   },
 };
 
-/** What copy puts on the clipboard: the nodes, the arcs among them, and what hangs on them. */
+/** What copy puts on the clipboard: the nodes, the arcs among them, and what hangs on them
+ * (conditions with the events they use, timing, primitive tasks, waypoints, label offsets).
+ * Plain JSON, so it can go through localStorage to another net or tab. */
 export function copyElements(doc, ids) {
   const set = new Set(ids);
   const places = doc.net.places.filter((x) => set.has(x.id));
@@ -440,14 +512,20 @@ export function copyElements(doc, ids) {
   const nodes = new Set([...places, ...transitions].map((x) => x.id));
   const arcs = doc.net.arcs.filter((a) => nodes.has(a.source) && nodes.has(a.target));
   const pick = (obj, keys) => Object.fromEntries(keys.filter((k) => k in obj).map((k) => [k, structuredClone(obj[k])]));
+  const conditions = pick(doc.interpretation.conditions, [...nodes]);
+  const used = new Set();
+  for (const text of Object.values(conditions)) for (const e of validateCondition(text).events) used.add(e);
   return structuredClone({
     places,
     transitions,
     arcs,
     positions: pick(doc.layout.nodes, [...nodes]),
     waypoints: pick(doc.layout.arcs, arcs.map((a) => a.id)),
-    conditions: pick(doc.interpretation.conditions, [...nodes]),
+    conditions,
+    events: doc.interpretation.events.filter((e) => used.has(e)),
     timing: pick(doc.timing.transitions, [...nodes]),
+    placeTiming: pick(doc.timing.places, [...nodes]),
+    labels: pick(doc.layout.labels, [...nodes]),
     tasks: doc.interpretation.primitive_tasks.filter((t) => nodes.has(t.place)),
   });
 }

@@ -2,9 +2,10 @@
 // a cumbersome task representation, the error recovery branches may be
 // hidden in the graphical display", paper II.B) and concurrent branches
 // folded into macro-places (paper II.C and Fig. 1 b: the branches between a
-// fork t1 and a join t4 become one macro-place between them). Both are views:
-// the document is unchanged (hiding uses its interpretation.hidden list).
-// DOM-free.
+// fork t1 and a join t4 become one macro-place between them). Both are views
+// of an unchanged net: hiding uses the document's interpretation.hidden
+// list, folding its layout.folds (saved with the net, so a reopened net is
+// still folded). DOM-free.
 
 import { findTask } from './model.js';
 
@@ -80,12 +81,34 @@ export function makeFold(doc, members, id = null) {
 }
 
 /**
+ * The folds of the document's layout as drawn: [{id, members, x, y}] at the
+ * members' centroid (moving the members moves the macro-place). A fold the
+ * editor cannot draw (a member that is no node of the net, or an id taken by
+ * a node) is left out rather than drawn wrong.
+ */
+export function foldsOf(doc) {
+  const nodes = new Set([...doc.net.places, ...doc.net.transitions].map((n) => n.id));
+  const out = [];
+  for (const [id, members] of Object.entries(doc.layout.folds ?? {})) {
+    if (nodes.has(id) || members.length === 0 || !members.every((m) => nodes.has(m))) continue;
+    out.push(makeFold(doc, members, id));
+  }
+  return out;
+}
+
+/** The fold that draws node id, or null. */
+export function foldOwning(doc, id) {
+  for (const [f, members] of Object.entries(doc.layout.folds ?? {})) if (members.includes(id)) return f;
+  return null;
+}
+
+/**
  * The graph the canvas draws: {nodes: [{id, kind, x, y, macro?}], arcs:
  * [{id, source, target, kind, weight, folded?}], hidden: Set}. Hidden nodes
  * and the members of folds are left out; arcs into or out of a fold are
  * redirected to its macro node (one per direction and neighbour).
  */
-export function visibleGraph(doc, { hideErrors = false, folds = [] } = {}) {
+export function visibleGraph(doc, { hideErrors = false, folds = foldsOf(doc) } = {}) {
   const hidden = new Set(hideErrors ? doc.interpretation.hidden : []);
   const owner = new Map();
   for (const f of folds) for (const m of f.members) owner.set(m, f.id);
@@ -115,9 +138,35 @@ export function visibleGraph(doc, { hideErrors = false, folds = [] } = {}) {
   return { nodes, arcs, hidden };
 }
 
-/** Text of a macro-place in the paper's notation, e.g. "(p2 p4) || (p3 p5)" for two branches. */
+/**
+ * Text of a macro-place in the paper's notation (Fig. 1 b): one parenthesised
+ * group per concurrent branch (a weakly connected part of the members),
+ * joined by ||, e.g. "(p2 p4) || (p3 p5)". A group lists its primitive-task
+ * places, or all its places when it has none, or its nodes.
+ */
 export function macroLabel(doc, fold) {
   const members = new Set(fold.members);
-  const tasks = doc.net.places.filter((p) => members.has(p.id) && (findTask(doc, p.id) || p.role === 'primitive_task'));
-  return tasks.length ? tasks.map((p) => p.id).join(' ') : fold.members.join(' ');
+  const parent = new Map(fold.members.map((m) => [m, m]));
+  const find = (x) => {
+    while (parent.get(x) !== x) {
+      parent.set(x, parent.get(parent.get(x)));
+      x = parent.get(x);
+    }
+    return x;
+  };
+  for (const a of doc.net.arcs) if (members.has(a.source) && members.has(a.target)) parent.set(find(a.source), find(a.target));
+  const order = [...doc.net.places, ...doc.net.transitions].map((n) => n.id).filter((id) => members.has(id));
+  const groups = new Map();
+  for (const id of order) {
+    const r = find(id);
+    if (!groups.has(r)) groups.set(r, []);
+    groups.get(r).push(id);
+  }
+  const places = new Map(doc.net.places.map((p) => [p.id, p]));
+  const text = [...groups.values()].map((ids) => {
+    const tasks = ids.filter((id) => places.get(id)?.role === 'primitive_task' || findTask(doc, id));
+    const pl = ids.filter((id) => places.has(id));
+    return (tasks.length ? tasks : pl.length ? pl : ids).join(' ');
+  });
+  return text.length > 1 ? text.map((t) => `(${t})`).join(' || ') : text[0] ?? '';
 }

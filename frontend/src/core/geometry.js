@@ -7,6 +7,11 @@ export const TRANSITION_W = 10;
 export const TRANSITION_H = 36;
 export const GRID = 20;
 
+/** Where a node's label sits when layout.labels has no offset for it: centred below the shape. */
+export function labelOffset(kind) {
+  return { x: 0, y: kind === 'transition' ? TRANSITION_H / 2 + 14 : kind === 'macro' ? PLACE_RADIUS + 18 : PLACE_RADIUS + 14 };
+}
+
 export function snap(value, grid = GRID) {
   return Math.round(value / grid) * grid;
 }

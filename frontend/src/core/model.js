@@ -172,12 +172,18 @@ export function findTask(doc, placeId) {
   return doc.interpretation.primitive_tasks.find((t) => t.place === placeId) ?? null;
 }
 
-/** 'place', 'transition', 'arc' or null. */
+/** 'place', 'transition', 'arc', 'fold' (a macro-place of layout.folds) or null. */
 export function kindOf(doc, id) {
   if (findPlace(doc, id)) return 'place';
   if (findTransition(doc, id)) return 'transition';
   if (findArc(doc, id)) return 'arc';
+  if (isFold(doc, id)) return 'fold';
   return null;
+}
+
+/** Is id a macro-place of the layout's folds? */
+export function isFold(doc, id) {
+  return Object.prototype.hasOwnProperty.call(doc.layout.folds ?? {}, id);
 }
 
 export function arcsOf(doc, nodeId) {
@@ -202,6 +208,8 @@ export function allIds(doc) {
   for (const p of doc.net.places) ids.add(p.id);
   for (const t of doc.net.transitions) ids.add(t.id);
   for (const a of doc.net.arcs) ids.add(a.id);
+  // Macro-places are drawn with data-id too: a node may not take a fold's id.
+  for (const f of Object.keys(doc.layout.folds ?? {})) ids.add(f);
   return ids;
 }
 

@@ -7,7 +7,8 @@
 // Contract for tests: every place and transition is an SVG <g> with data-id,
 // data-kind ('place' | 'transition') and, for places, data-tokens.
 
-import { arcPolyline, PLACE_RADIUS, TRANSITION_H, TRANSITION_W } from '../core/geometry.js';
+import { macroLabel } from '../core/fold.js';
+import { arcPolyline, labelOffset, PLACE_RADIUS, TRANSITION_H, TRANSITION_W } from '../core/geometry.js';
 
 const NS = 'http://www.w3.org/2000/svg';
 
@@ -151,13 +152,13 @@ export class Renderer {
       g.setAttribute('data-kind', 'macro');
       el('circle', { r: PLACE_RADIUS + 4, class: 'shape outer' }, g);
       el('circle', { r: PLACE_RADIUS, class: 'shape' }, g);
-      label = `macro: ${n.members.length} nodes`;
+      label = macroLabel(this.doc, n);
     }
     // layout.labels holds a label's offset from its node; by default it sits below.
-    const off = this.doc.layout.labels[n.id];
-    const text = el('text', off ? { class: 'label', x: off.x, y: off.y } : { class: 'label', y: n.kind === 'transition' ? TRANSITION_H / 2 + 14 : PLACE_RADIUS + 14 }, g);
+    const off = this.doc.layout.labels[n.id] ?? labelOffset(n.kind);
+    const text = el('text', { class: 'label', x: off.x, y: off.y }, g);
     text.textContent = label;
-    const rec = { g, kind: n.kind, x: n.x, y: n.y, tokensG: null };
+    const rec = { g, kind: n.kind, x: n.x, y: n.y, tokensG: null, label: text };
     this.nodes.set(n.id, rec);
     if (n.kind === 'place') {
       rec.tokensG = el('g', { class: 'tokens', 'data-place': n.id, transform: `translate(${n.x} ${n.y})` }, this.tokenFrag ?? this.tokenLayer);
@@ -352,6 +353,14 @@ export class Renderer {
     this.nodeLayer.appendChild(nodes);
     this.arcLayer.appendChild(arcs);
     this.dragging = null;
+  }
+
+  /** Label drag preview: the label at offset {x, y} from its node, the document untouched. */
+  previewLabel(id, offset) {
+    const rec = this.nodes.get(id);
+    if (!rec) return;
+    rec.label.setAttribute('x', offset.x);
+    rec.label.setAttribute('y', offset.y);
   }
 
   previewWaypoints(arcId, points) {

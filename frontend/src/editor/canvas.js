@@ -1,9 +1,10 @@
 // Pointer and keyboard interaction on the canvas: tools (select, place,
 // transition, arc, inhibitor arc), click to create, drag to move (one undo
-// step per gesture), rubber-band multi-select, arc waypoints, zoom about the
-// cursor, pan, and the keyboard shortcuts. Edits go through app.stack only.
+// step per gesture), rubber-band multi-select, arc waypoints, label drag,
+// zoom about the cursor, pan, and the keyboard shortcuts (listed in help.js).
+// Edits go through app.stack only.
 
-import { bbox, inRect, rectFromPoints, snap, toWorld, waypointInsertIndex, zoomAt } from '../core/geometry.js';
+import { bbox, inRect, labelOffset, rectFromPoints, snap, toWorld, waypointInsertIndex, zoomAt } from '../core/geometry.js';
 
 const DRAG_THRESHOLD = 3;
 
@@ -47,13 +48,21 @@ export class CanvasController {
     if (handle) return { type: 'handle', arc: handle.getAttribute('data-arc'), index: Number(handle.getAttribute('data-index')) };
     const g = under.closest?.('[data-id]');
     if (!g || !this.svg.contains(g)) return { type: 'empty' };
-    return { type: g.getAttribute('data-kind'), id: g.getAttribute('data-id') };
+    const kind = g.getAttribute('data-kind');
+    if (kind !== 'arc' && under.closest('.label')) return { type: 'label', id: g.getAttribute('data-id'), node: kind };
+    return { type: kind, id: g.getAttribute('data-id') };
+  }
+
+  /** A label is its node, except for the select tool in the editor, where it is dragged on its own. */
+  nodeHit(h) {
+    return h.type === 'label' ? { type: h.node, id: h.id } : h;
   }
 
   down(e) {
     if (e.button === 2) return;
     const app = this.app;
-    const h = this.hit(e);
+    let h = this.hit(e);
+    if (app.mode !== 'edit' || app.tool !== 'select') h = this.nodeHit(h);
     const w = this.world(e);
     try {
       this.svg.setPointerCapture?.(e.pointerId);
@@ -95,10 +104,17 @@ export class CanvasController {
       this.gesture = { type: 'waypoint', arc: h.arc, index: h.index, pts, start: w, moved: false };
       return;
     }
+    if (h.type === 'label') {
+      if (!app.selection.has(h.id)) app.select([h.id]);
+      const origin = { ...(app.doc.layout.labels[h.id] ?? labelOffset(h.node)) };
+      this.gesture = { type: 'label', id: h.id, origin, start: w, startScreen: this.screen(e), moved: false, offset: origin };
+      return;
+    }
     if (h.type === 'place' || h.type === 'transition' || h.type === 'macro') {
       if (e.shiftKey || e.ctrlKey || e.metaKey) app.toggleSelect(h.id);
       else if (!app.selection.has(h.id)) app.select([h.id]);
-      const ids = [...app.selection].filter((id) => app.renderer.nodeAt(id) && app.renderer.nodeAt(id).kind !== 'macro');
+      // Macro-places move too: the move command moves the nodes they stand for.
+      const ids = [...app.selection].filter((id) => app.renderer.nodeAt(id));
       const origins = new Map(ids.map((id) => [id, { x: app.renderer.nodeAt(id).x, y: app.renderer.nodeAt(id).y }]));
       this.gesture = { type: 'drag', ids, origins, start: w, startScreen: this.screen(e), moved: false, dx: 0, dy: 0 };
       return;
@@ -131,10 +147,15 @@ export class CanvasController {
       g.moved = true;
       let dx = w.x - g.start.x;
       let dy = w.y - g.start.y;
-      if (app.snapOn && g.ids.length) {
-        const o = g.origins.get(g.ids[0]);
+      const lead = g.ids.find((id) => app.renderer.nodeAt(id)?.kind !== 'macro');
+      if (app.snapOn && lead) {
+        const o = g.origins.get(lead);
         dx = snap(o.x + dx) - o.x;
         dy = snap(o.y + dy) - o.y;
+      } else if (app.snapOn) {
+        // Only macro-places (drawn at a centroid, off the grid): whole grid steps keep their nodes on it.
+        dx = snap(dx);
+        dy = snap(dy);
       }
       g.dx = dx;
       g.dy = dy;
@@ -145,6 +166,12 @@ export class CanvasController {
       g.moved = true;
       g.rect = rectFromPoints(g.start, w);
       app.renderer.setBand(g.rect);
+    } else if (g.type === 'label') {
+      const s = this.screen(e);
+      if (!g.moved && Math.hypot(s.x - g.startScreen.x, s.y - g.startScreen.y) < DRAG_THRESHOLD) return;
+      g.moved = true;
+      g.offset = { x: Math.round(g.origin.x + w.x - g.start.x), y: Math.round(g.origin.y + w.y - g.start.y) };
+      app.renderer.previewLabel(g.id, g.offset);
     } else if (g.type === 'waypoint') {
       g.moved = true;
       const p = this.snapped(w);
@@ -184,6 +211,8 @@ export class CanvasController {
         const inside = app.graph.nodes.filter((n) => inRect(n, g.rect)).map((n) => n.id);
         if (g.additive) app.select([...app.selection, ...inside]);
         else app.select(inside);
+      } else if (g.type === 'label') {
+        if (g.moved) app.stack.execute('label.move', { id: g.id, offset: g.offset });
       } else if (g.type === 'waypoint') {
         if (g.moved) app.stack.execute('arc.waypoints', { id: g.arc, points: g.pts });
       } else if (g.type === 'monitor-click') {
@@ -216,7 +245,7 @@ export class CanvasController {
   dblclick(e) {
     const app = this.app;
     if (app.mode !== 'edit') return;
-    const h = this.hit(e);
+    const h = this.nodeHit(this.hit(e));
     try {
       if (h.type === 'handle') {
         const pts = [...(app.doc.layout.arcs[h.arc] ?? [])];
@@ -284,6 +313,7 @@ export class CanvasController {
       else if (k === 'f') app.fit();
       else if (k === 'g') app.toggleGrid();
       else if (k === 'h') app.toggleHideErrors();
+      else if (k === '?') app.showHelp();
       else if (k === '+' || k === '=') app.bumpTokens(1);
       else if (k === '-') app.bumpTokens(-1);
       else if (k.startsWith('Arrow')) {

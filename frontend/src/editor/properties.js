@@ -3,6 +3,7 @@
 // change of a field is one command, hence one undo step.
 
 import { validateCondition } from '../core/conditions.js';
+import { macroLabel } from '../core/fold.js';
 import { findArc, findPlace, findTask, findTransition, newAction, outputTransitions, PLACE_ROLES } from '../core/model.js';
 import { h, numberOrNull, row } from './dom.js';
 
@@ -116,10 +117,17 @@ export class PropertiesPanel {
         this.input('prop-place-rate', doc.timing.places[p.id]?.rate_per_s ?? '', (v) => this.run('timing.place', { id: p.id, rate_per_s: numberOrNull(v) }), { type: 'number', step: 'any', placeholder: 'none' }),
       ),
       this.hiddenRow(doc, p.id),
+      this.labelRow(doc, p.id),
     ];
     if (p.role === 'primitive_task') parts.push(this.taskSection(doc, p));
     if (app.mode === 'monitor') parts.push(app.monitor.placeControls(p));
     return h('div', {}, parts);
+  }
+
+  /** "reset label" when the label was dragged away from its default place. */
+  labelRow(doc, id) {
+    if (!doc.layout.labels[id]) return null;
+    return h('button', { type: 'button', testid: 'btn-label-reset', onclick: () => this.run('label.move', { id, offset: null }) }, 'reset label');
   }
 
   hiddenRow(doc, id) {
@@ -145,7 +153,7 @@ export class PropertiesPanel {
         h('td', {}, this.input(`action-reliability-${i}`, a.reliability, (v) => setAction(i, 'reliability', Number(v)), { type: 'number', step: 'any', min: 0, max: 1 })),
         h('td', {}, this.input(`action-duration-${i}`, a.mean_duration_s ?? '', (v) => setAction(i, 'mean_duration_s', numberOrNull(v)), { type: 'number', step: 'any', min: 0, placeholder: '-' })),
         h('td', {}, this.input(`action-location-${i}`, a.location ?? '', (v) => setAction(i, 'location', v.trim() || null), { placeholder: 'task server' })),
-        h('td', {}, h('button', { type: 'button', title: 'remove', disabled: task.actions.length < 2, onclick: () => save({ ...task, actions: task.actions.filter((_, j) => j !== i) }) }, '×')),
+        h('td', {}, h('button', { type: 'button', title: 'remove', testid: `action-remove-${i}`, disabled: task.actions.length < 2, onclick: () => save({ ...task, actions: task.actions.filter((_, j) => j !== i) }) }, '×')),
       ),
     );
     const jsonField = (i, key, label) =>
@@ -267,6 +275,7 @@ export class PropertiesPanel {
       timing?.kind === 'immediate' ? row('Weight', this.input('prop-weight', timing.weight ?? '', (v) => setTiming({ weight: numberOrNull(v) }), { type: 'number', step: 'any', min: 0 })) : null,
       timing ? row('Priority', this.input('prop-priority', timing.priority, (v) => setTiming({ priority: Number(v) }), { type: 'number', step: 1, min: 1 })) : null,
       this.hiddenRow(doc, t.id),
+      this.labelRow(doc, t.id),
       app.mode === 'monitor' ? app.monitor.transitionControls(t) : null,
     );
     showValidation(cond);
@@ -306,6 +315,7 @@ export class PropertiesPanel {
   multiPanel(doc, sel) {
     const app = this.app;
     const nodes = sel.filter((id) => findPlace(doc, id) || findTransition(doc, id));
+    const pair = sel.length === 2 && sel.every((id) => findTransition(doc, id)) ? sel : null;
     return h(
       'div',
       {},
@@ -313,17 +323,33 @@ export class PropertiesPanel {
       h('button', { type: 'button', testid: 'btn-hide-selection', onclick: () => this.run('hidden.set', { ids: nodes, hidden: true }) }, 'mark hidden'),
       h('button', { type: 'button', onclick: () => this.run('hidden.set', { ids: nodes, hidden: false }) }, 'unmark hidden'),
       h('button', { type: 'button', testid: 'btn-fold', disabled: nodes.length < 2, onclick: () => app.foldSelection() }, 'fold into macro-place'),
+      pair
+        ? h('button', { type: 'button', testid: 'btn-fold-branches', title: 'fold the concurrent branches between this fork and join', onclick: () => this.guard(() => app.foldBranches(pair[0], pair[1])) }, `fold the branches between ${pair[0]} and ${pair[1]}`)
+        : null,
       h('button', { type: 'button', onclick: () => app.deleteSelection() }, 'delete'),
     );
   }
 
   macroPanel(fold) {
+    const doc = this.app.doc;
     return h(
       'div',
       {},
       h('h3', {}, 'Macro-place'),
-      h('p', {}, `stands for ${fold.members.length} nodes: ${fold.members.join(', ')}`),
-      h('button', { type: 'button', testid: 'btn-unfold', onclick: () => this.app.unfold(fold.id) }, 'unfold'),
+      this.idRow(fold.id),
+      h('p', { testid: 'macro-label' }, macroLabel(doc, fold)),
+      h('p', {}, `stands for ${fold.members.length} nodes: ${fold.members.join(', ')}; saved with the net`),
+      h('button', { type: 'button', testid: 'btn-unfold', disabled: this.app.mode !== 'edit', onclick: () => this.app.unfold(fold.id) }, 'unfold'),
+      this.labelRow(doc, fold.id),
     );
+  }
+
+  /** Run a UI action; a refused one is shown in the message bar. */
+  guard(fn) {
+    try {
+      fn();
+    } catch (err) {
+      this.app.notify(err);
+    }
   }
 }
