@@ -8,7 +8,7 @@ per transition over the columns its arcs touch), packs every successor into
 an exact bit-packed key (:mod:`backend.analysis.statespace_keys`) by adding
 the packed incidence column to the parent's key, dedupes the keys with a
 sort (:mod:`backend.analysis.statespace_sort`) and looks them up in the
-sorted array of visited keys with ``np.searchsorted``. A level is expanded in
+sorted runs of visited keys with ``np.searchsorted``. A level is expanded in
 batches of at most ~10**6 edges, which bounds the temporaries. No Python code
 runs per state or per edge; the Python loops are per level, batch and
 transition.
@@ -184,16 +184,20 @@ def _dtype_for(v: int) -> np.dtype:
     raise OverflowError(f"token count {v} does not fit in 64 bits")
 
 
-class _Visited:
-    """Sorted keys of all states found so far, with their state indices."""
+class _SortedRun:
+    """One sorted array of keys with the state index of each."""
 
     def __init__(self, keys: np.ndarray, ids: np.ndarray) -> None:
-        order = np.argsort(keys, kind="stable")
-        self.keys = keys[order]
-        self.ids = ids[order].astype(np.int32)
+        self.keys = keys
+        self.ids = ids
 
-    def lookup(self, sorted_keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Positions for insertion and a mask of keys already present."""
+    @classmethod
+    def of(cls, keys: np.ndarray, ids: np.ndarray) -> _SortedRun:
+        order = np.argsort(keys, kind="stable")
+        return cls(keys[order], ids[order].astype(np.int32))
+
+    def find(self, sorted_keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Insertion positions of ``sorted_keys`` and a mask of those present."""
         pos = np.searchsorted(self.keys, sorted_keys)
         if self.keys.size == 0:
             return pos, np.zeros(sorted_keys.size, dtype=bool)
@@ -209,19 +213,59 @@ class _Visited:
             found = hit == sorted_keys
         return pos, found
 
-    def insert(self, pos: np.ndarray, keys: np.ndarray, ids: np.ndarray) -> None:
-        """Merge sorted new ``keys`` (absent so far) at insertion positions ``pos``."""
+    def merged(self, keys: np.ndarray, ids: np.ndarray) -> _SortedRun:
+        """This run with sorted ``keys`` (absent from it) merged in."""
+        pos, _ = self.find(keys)
         n, k = self.keys.size, keys.size
         at = pos + np.arange(k)
-        merged = np.empty(n + k, dtype=self.keys.dtype)
-        merged_ids = np.empty(n + k, dtype=np.int32)
+        out = np.empty(n + k, dtype=self.keys.dtype)
+        out_ids = np.empty(n + k, dtype=np.int32)
         old = np.ones(n + k, dtype=bool)
         old[at] = False
-        merged[at] = keys
-        merged[old] = self.keys
-        merged_ids[at] = ids
-        merged_ids[old] = self.ids
-        self.keys, self.ids = merged, merged_ids
+        out[at] = keys
+        out[old] = self.keys
+        out_ids[at] = ids
+        out_ids[old] = self.ids
+        return _SortedRun(out, out_ids)
+
+
+class _Visited:
+    """Keys of all states found so far, with their state indices.
+
+    Two sorted runs, a large one and a small one that takes the new keys of
+    each level (a two-level log-structured merge, O'Neil et al. 1996): merging
+    every level into one array would cost O(visited) per level, quadratic on
+    thin, deep state spaces with a handful of new states per level. The small
+    run is folded into the large one when it outgrows 2 sqrt(visited) (and a
+    floor), so the merges cost O(n^1.5) in all and each level O(sqrt n).
+    """
+
+    SMALL_FLOOR = 256
+
+    def __init__(self, keys: np.ndarray, ids: np.ndarray) -> None:
+        self.big = _SortedRun.of(keys, ids)
+        self.small = _SortedRun(keys[:0].copy(), np.empty(0, dtype=np.int32))
+
+    @property
+    def size(self) -> int:
+        return self.big.keys.size + self.small.keys.size
+
+    def find(self, sorted_keys: np.ndarray) -> np.ndarray:
+        """State index of each of ``sorted_keys``, -1 where it is new."""
+        ids = np.full(sorted_keys.size, -1, dtype=np.int32)
+        for run in (self.big, self.small):
+            if run.keys.size:
+                pos, found = run.find(sorted_keys)
+                ids[found] = run.ids[pos[found]]
+        return ids
+
+    def add(self, sorted_keys: np.ndarray, ids: np.ndarray) -> None:
+        """Add sorted keys known to be absent, with their state indices."""
+        self.small = self.small.merged(sorted_keys, ids)
+        limit = max(self.SMALL_FLOOR, 2 * int(np.sqrt(self.size)))
+        if self.small.keys.size > limit:
+            self.big = self.big.merged(self.small.keys, self.small.ids)
+            self.small = _SortedRun(self.small.keys[:0].copy(), np.empty(0, dtype=np.int32))
 
 
 def explore(
@@ -449,9 +493,8 @@ def _expand_batch(
         succ = np.concatenate([codec.add(f_keys[idx], deltas[t]) for t, idx in batch])
     uniq, rep, spread = group_keys(succ, codec.key_bits)
     del succ
-    pos, found = visited.lookup(uniq)
-    ids = np.empty(uniq.size, dtype=np.int32)
-    ids[found] = visited.ids[pos[found]]
+    ids = visited.find(uniq)
+    found = ids >= 0
     new = np.flatnonzero(~found)
     truncated = new.size > room
     if truncated:
@@ -492,7 +535,7 @@ def _expand_batch(
     c_wrap = (c.T % (1 << (8 * dtype.itemsize))).astype(dtype)
     new_rows = f_rows[par[rep_edges]] + c_wrap[trs_s[rep_edges]]
     keys = uniq[new]
-    visited.insert(pos[new], keys, ids[new])
+    visited.add(keys, ids[new])
     return new_rows, keys, (par, dst_s, trs_s, rep_edges), truncated
 
 

@@ -387,3 +387,30 @@ def test_unbounded_counter_upgrades_dtype_under_the_limit() -> None:
     assert not ss.complete and ss.n_states == 70_000
     assert ss.markings.dtype == np.uint32
     assert np.array_equal(ss.markings[:, 0], np.arange(70_000))
+
+
+def test_visited_runs_agree_with_a_dict_across_many_merges() -> None:
+    """The two-run visited set (small run folded into the large one) finds
+    exactly what a plain dict of every added key finds, over enough levels
+    that the small run is merged many times."""
+    from backend.analysis.reachability import _Visited
+
+    rng = np.random.default_rng(7)
+    universe = rng.choice(2**40, size=40_000, replace=False).astype(np.uint64)
+    seen: dict[int, int] = {}
+    visited = _Visited(universe[:3].copy(), np.arange(3, dtype=np.int32))
+    seen.update({int(k): i for i, k in enumerate(universe[:3])})
+    merges = 0
+    for _level in range(400):
+        probe = np.unique(rng.choice(universe, size=rng.integers(1, 200)))
+        ids = visited.find(probe)
+        expected = np.array([seen.get(int(k), -1) for k in probe], dtype=np.int32)
+        assert np.array_equal(ids, expected)
+        fresh = probe[ids < 0]
+        new_ids = np.arange(len(seen), len(seen) + fresh.size, dtype=np.int32)
+        before = visited.small.keys.size
+        visited.add(fresh, new_ids)
+        merges += visited.small.keys.size < before + fresh.size
+        seen.update({int(k): int(i) for k, i in zip(fresh, new_ids, strict=True)})
+        assert visited.size == len(seen)
+    assert merges >= 10, "the test must exercise the merge of the small run"
