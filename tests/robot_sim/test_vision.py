@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import itertools
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from robot_sim import Camera, LocateAlgorithm, RobotSimError, expected_reliability
+from robot_sim.driver import DEMO_LAYOUT
 from robot_sim.vision import standard_algorithms
 
 TRUE_XY = np.array([0.55, -0.10])
@@ -80,3 +83,60 @@ def test_bad_vision_inputs() -> None:
         LocateAlgorithm("none", 0)
     with pytest.raises(RobotSimError, match="expected_reliability"):
         expected_reliability(0, 1.0, 1.0)
+
+
+# -- the Puma demo's camera against the demo net's declared reliabilities ----
+
+DEMO_TRIALS = 20000
+
+
+def _demo_figures() -> dict[str, tuple[int, float]]:
+    """locate action -> (pictures, declared reliability) of the demo net."""
+    net = Path(__file__).resolve().parents[2] / "nets/examples/puma_pick_and_place.json"
+    doc = json.loads(net.read_text(encoding="utf-8"))
+    (task,) = [t for t in doc["interpretation"]["primitive_tasks"] if t["place"] == "locate"]
+    return {a["name"]: (a["parameters"]["pictures"], a["reliability"]) for a in task["actions"]}
+
+
+def test_demo_camera_monte_carlo_matches_the_closed_form_and_the_net() -> None:
+    """The driver's camera (DEMO_LAYOUT: sigma 2.374 mm, tolerance 3 mm) run
+    through the same Camera/LocateAlgorithm code the driver uses: its success
+    rate per picture count matches the Rayleigh closed form, and the demo
+    net's declared reliabilities are that closed form to within 0.005 (they
+    agree to 3 decimals for 1 and 4 pictures; for 16 the net declares 0.995
+    where the camera gives 1 - exp(-12.78) = 0.999997)."""
+    sigma, tol = DEMO_LAYOUT.camera_sigma_m, DEMO_LAYOUT.locate_tolerance_m
+    declared = _demo_figures()
+    assert sorted(n for n, _ in declared.values()) == [1, 4, 16]
+    for name, (n, r_net) in declared.items():
+        algo = LocateAlgorithm(name, n, tolerance_m=tol)
+        cam = Camera(sigma_m=sigma, seed=1000 + n)
+        rate = sum(algo.locate(cam, TRUE_XY).success for _ in range(DEMO_TRIALS)) / DEMO_TRIALS
+        p = expected_reliability(n, sigma, tol)
+        sd = math.sqrt(p * (1 - p) / DEMO_TRIALS)
+        # 4.5 binomial deviations, plus one trial for the nearly sure 16 pictures.
+        assert abs(rate - p) <= 4.5 * sd + 1.0 / DEMO_TRIALS, (name, rate, p)
+        assert abs(r_net - p) <= 0.005, (name, r_net, p)
+    closed = {name: expected_reliability(n, sigma, tol) for name, (n, _) in declared.items()}
+    assert closed["locate_avg1"] == pytest.approx(0.55, abs=5e-4)
+    assert closed["locate_avg4"] == pytest.approx(0.959, abs=5e-4)
+    assert closed["locate_avg16"] > 0.99999
+
+
+def test_demo_optimum_is_the_same_under_declared_and_simulated_reliabilities() -> None:
+    """J = 1 - R + rho C (eq. 5) with rho = 1 / max C = 1/16 (III.A): the
+    declared and the simulated R pick the same optimum, locate_avg4, with J
+    0.29 against 0.51 (avg1) and 1.0 (avg16)."""
+    declared = _demo_figures()
+    rho = 1.0 / max(n for n, _ in declared.values())  # cost = pictures
+    sim = {
+        name: 1
+        - expected_reliability(n, DEMO_LAYOUT.camera_sigma_m, DEMO_LAYOUT.locate_tolerance_m)
+        + rho * n
+        for name, (n, _) in declared.items()
+    }
+    net = {name: 1 - r + rho * n for name, (n, r) in declared.items()}
+    assert min(sim, key=sim.__getitem__) == min(net, key=net.__getitem__) == "locate_avg4"
+    assert sim["locate_avg4"] == pytest.approx(0.2910, abs=1e-4)
+    assert sim["locate_avg1"] == pytest.approx(0.5125, abs=1e-4)
+    assert sim["locate_avg16"] == pytest.approx(1.0, abs=1e-5)
