@@ -55,6 +55,10 @@ class Snapshot(_Msg):
     enabled: list[str]
     running: list[RunningAction]
     last_seq: int = Field(ge=0)
+    stepping: bool = Field(
+        default=False, description="held in step mode (a net without a step place)"
+    )
+    step_pending: int = Field(default=0, ge=0, description="step grants not spent yet")
 
 
 class RecordMsg(_Msg):
@@ -78,6 +82,10 @@ class StateMsg(_Msg):
     enabled: list[str]
     running: list[RunningAction]
     last_seq: int = Field(ge=0)
+    stepping: bool = Field(
+        default=False, description="held in step mode (a net without a step place)"
+    )
+    step_pending: int = Field(default=0, ge=0, description="step grants not spent yet")
 
 
 class Heartbeat(_Msg):

@@ -99,6 +99,14 @@ def _refused(err: NetError) -> ApiError:
     return ApiError(409, "refused", str(err), element=err.element, problem=err.problem)
 
 
+def _stepping(live: LiveRun | None) -> dict[str, Any]:
+    """Step mode of a run without a step place: held, and how many firings
+    the operator has granted that have not happened yet."""
+    if live is None or not live.interp.stepping:
+        return {"stepping": False, "step_pending": 0}
+    return {"stepping": True, "step_pending": live.interp.step_pending}
+
+
 def _with_marking(doc: NetDocument, marking: dict[str, int]) -> NetDocument:
     """The document with ``marking`` as its initial marking."""
     data = doc.model_dump(mode="json")
@@ -173,6 +181,12 @@ class LiveRun:
         d = record.model_dump(mode="json")
         d["seq"] = self.base + d["seq"] + 1
         kind = d["type"]
+        # Step-mode fields only where they say something: stored records of
+        # runs that never step stay exactly as they were.
+        if kind == "fired" and d.get("step_pending") is None:
+            d.pop("step_pending", None)
+        elif kind == "resumed" and d.get("cleared_steps") is None:
+            d.pop("cleared_steps", None)
         if kind == "dispatched":
             self.running[d["request_id"]] = {
                 "place": d["place"],
@@ -477,9 +491,11 @@ class RunManager:
             return self.view(run_id)
         return self._operate(live, lambda: live.driver.stop(who=who, why=why))
 
-    def step(self, run_id: str, who: str) -> dict[str, Any]:
+    def step(self, run_id: str, who: str, why: str = "step") -> dict[str, Any]:
+        """One step (docs/execution.md): a token into the net's step place,
+        or, without one, hold the run and grant it one more firing."""
         live = self._live(run_id, "step")
-        return self._operate(live, lambda: live.driver.step(who=who))
+        return self._operate(live, lambda: live.driver.step(who=who, why=why))
 
     def tokens(
         self, run_id: str, place: str, delta: int, who: str, why: str, force: bool = False
@@ -545,6 +561,7 @@ class RunManager:
             "enabled": self._enabled(row.net_id, row.net_revision, marking),
             "running": list(live.running.values()) if live is not None else [],
             "paused": row.state == RunState.PAUSED,
+            **_stepping(live),
             "created_at": row.created_at,
             "updated_at": row.updated_at,
             "options": {k: v for k, v in row.options.items() if k != "breakpoints"},
@@ -570,6 +587,7 @@ class RunManager:
             "last_seq": last_seq,
             "enabled": self._enabled(net_id, revision, marking),
             "running": list(live.running.values()) if live is not None else [],
+            **_stepping(live),
         }
 
     def list(self, net_id: str | None = None) -> list[dict[str, Any]]:

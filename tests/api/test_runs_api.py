@@ -370,3 +370,112 @@ async def test_an_unreachable_task_server_is_a_503_naming_it(tmp_path: Path) -> 
             assert (await c.post(f"/api/runs/{run_id}/stop")).json()["state"] == "stopped"
     finally:
         services.close()
+
+
+GATED_CHAIN = {
+    "name": "gated chain without a step place",
+    "net": {
+        "places": [
+            {"id": "go", "role": "control"},
+            {"id": "m1", "role": "primitive_task"},
+            {"id": "m2", "role": "primitive_task"},
+            {"id": "done"},
+        ],
+        "transitions": [{"id": "t0"}, {"id": "t1"}, {"id": "t2"}],
+        "arcs": [
+            {"source": "go", "target": "t0"},
+            {"source": "t0", "target": "m1"},
+            {"source": "m1", "target": "t1"},
+            {"source": "t1", "target": "m2"},
+            {"source": "m2", "target": "t2"},
+            {"source": "t2", "target": "done"},
+        ],
+    },
+    "interpretation": {
+        "primitive_tasks": [
+            {"place": "m1", "actions": [{"name": "move_a"}]},
+            {"place": "m2", "actions": [{"name": "move_b"}]},
+        ],
+        "goal_marking": {"done": 1},
+    },
+}
+
+
+async def _wait_records(
+    c: httpx.AsyncClient, run_id: str, ok: Any, timeout: float = 10.0
+) -> list[dict[str, Any]]:
+    deadline = asyncio.get_running_loop().time() + timeout
+    while True:
+        records = (await c.get(f"/api/runs/{run_id}/records")).json()
+        if ok(records):
+            return records
+        if asyncio.get_running_loop().time() > deadline:
+            pytest.fail(f"run {run_id}: records never matched: {records[-3:]}")
+        await asyncio.sleep(0.01)
+
+
+async def test_step_on_a_net_without_step_place_grants_one_firing_each(
+    client: httpx.AsyncClient,
+) -> None:
+    run_id = await _new_run(client, GATED_CHAIN, time_scale=0.0, finish_on_dead=False)
+    view = (await client.post(f"/api/runs/{run_id}/start")).json()
+    assert view["state"] == "running" and not view["stepping"] and view["step_pending"] == 0
+    view = (await client.post(f"/api/runs/{run_id}/step", json={"reason": "one by one"})).json()
+    assert (view["state"], view["stepping"], view["step_pending"]) == ("paused", True, 1)
+    view = (await client.post(f"/api/runs/{run_id}/step")).json()
+    assert (view["state"], view["step_pending"]) == ("paused", 2)
+    # Nothing is fireable until the operator's token: then both grants are spent,
+    # t0 and t1, and their actions (instant, simulated) are dispatched and run.
+    r = await client.post(
+        f"/api/runs/{run_id}/tokens", json={"place": "go", "delta": 1, "reason": "object placed"}
+    )
+    assert r.status_code == 200
+    records = await _wait_records(
+        client,
+        run_id,
+        lambda rs: [r["place"] for r in rs if r["type"] == "action_finished"] == ["m1", "m2"],
+    )
+    view = (await client.get(f"/api/runs/{run_id}")).json()
+    assert view["marking"] == {"m2": 1}  # t2 waits for the next step
+    assert (view["state"], view["stepping"], view["step_pending"]) == ("paused", True, 0)
+    fired = [(r["transition"], r["step_pending"]) for r in records if r["type"] == "fired"]
+    assert fired == [("t0", 1), ("t1", 0)]
+    assert [r["place"] for r in records if r["type"] == "dispatched"] == ["m1", "m2"]
+    grants = [(r["who"], r["why"], r["pending"]) for r in records if r["type"] == "step_granted"]
+    assert grants == [("api", "one by one", 1), ("api", "step", 2)]
+    assert [r["why"] for r in records if r["type"] == "paused"] == ["step mode"]
+    changes = [(r["place"], r["why"]) for r in records if r["type"] == "token_changed"]
+    assert changes == [("go", "object placed")]
+    # the service's replay (records validated, step_granted included) = a second replay
+    last = records[-1]["seq"]
+    replayed = (await client.get(f"/api/runs/{run_id}/marking", params={"seq": last})).json()
+    assert replayed["marking"] == _replay(GATED_CHAIN, records)[last] == {"m2": 1}
+
+    view = (await client.post(f"/api/runs/{run_id}/step")).json()
+    assert view["state"] == "finished" and view["marking"] == {"done": 1}
+    assert not view["stepping"]
+    r = await client.post(f"/api/runs/{run_id}/step")
+    assert r.status_code == 409
+    err = r.json()["error"]
+    assert err["element"] == f"run {run_id}" and "finished" in err["message"]
+
+
+async def test_resume_leaves_step_mode_and_drops_unspent_grants(
+    client: httpx.AsyncClient,
+) -> None:
+    run_id = await _new_run(client, GATED_CHAIN, time_scale=0.0, finish_on_dead=False)
+    await client.post(f"/api/runs/{run_id}/start")
+    for _ in range(3):
+        await client.post(f"/api/runs/{run_id}/step")
+    view = (await client.post(f"/api/runs/{run_id}/resume", json={"reason": "free run"})).json()
+    assert view["state"] == "running" and not view["stepping"] and view["step_pending"] == 0
+    await client.post(
+        f"/api/runs/{run_id}/tokens", json={"place": "go", "delta": 1, "reason": "object placed"}
+    )
+    view = await _wait_state(client, run_id, {"finished"})
+    assert view["marking"] == {"done": 1}
+    records = (await client.get(f"/api/runs/{run_id}/records")).json()
+    (resumed,) = [r for r in records if r["type"] == "resumed"]
+    assert (resumed["why"], resumed["cleared_steps"]) == ("free run", 3)
+    # free running: the firings carry no step field at all (stored as before)
+    assert [("step_pending" in r) for r in records if r["type"] == "fired"] == [False] * 3

@@ -72,7 +72,10 @@ def create_run(body: RunCreate, services: ServicesDep) -> dict[str, Any]:
 
 
 @router.get("/api/runs/{run_id}")
-def get_run(run_id: str, services: ServicesDep) -> dict[str, Any]:
+async def get_run(run_id: str, services: ServicesDep) -> dict[str, Any]:
+    # async, so it runs on the event loop: the view flushes the live run's
+    # pending records, which from a worker thread raced the loop's own flush
+    # (the same records written twice: "record seq N is not after M").
     return services.runs.view(run_id)
 
 
@@ -100,8 +103,9 @@ async def stop_run(run_id: str, services: ServicesDep, body: NoteBody = None) ->
 
 
 @router.post("/api/runs/{run_id}/step")
-async def step_run(run_id: str, services: ServicesDep) -> dict[str, Any]:
-    return services.runs.step(run_id, WHO)
+async def step_run(run_id: str, services: ServicesDep, body: NoteBody = None) -> dict[str, Any]:
+    note = body or OperatorNote()
+    return services.runs.step(run_id, WHO, note.reason or "step")
 
 
 @router.post("/api/runs/{run_id}/tokens")
