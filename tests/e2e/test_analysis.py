@@ -104,6 +104,21 @@ def test_coverability_tree_click_shows_the_marking_with_omega(page, service):
     run_analysis(page, "coverability")
     drawn = page.locator('[data-testid="coverability-tree"] .cov-node')
     assert drawn.count() == len(tree["nodes"])
+    # Drawn as a tree: one edge per non-root node, labelled with the transition fired,
+    # every child below its parent, every node classed by the server's node kind.
+    svg = page.get_by_test_id("coverability-tree")
+    children = [n for n in tree["nodes"] if n["parent"] is not None]
+    assert svg.locator(".cov-edge").count() == len(children)
+    assert sorted(svg.locator(".cov-via").all_text_contents()) == sorted(n["via"] for n in children)
+    ys = {
+        n["id"]: page.get_by_test_id(f"cov-node-{n['id']}").bounding_box()["y"]
+        for n in tree["nodes"]
+    }
+    for n in children:
+        assert ys[n["id"]] > ys[n["parent"]]
+    for n in tree["nodes"]:
+        cls = page.get_by_test_id(f"cov-node-{n['id']}").get_attribute("class")
+        assert f"kind-{n['kind']}" in cls.split()
     omega_node = next(n for n in tree["nodes"] if n["marking"].get("p1", 0) == "omega")
     page.get_by_test_id(f"cov-node-{omega_node['id']}").click()
     assert node(page, "p1").get_attribute("data-tokens") == "omega"
