@@ -190,3 +190,73 @@ test('firings reported without marking_after are applied with the net incidence 
   assert.equal(s.marking.c, 0);
   assert.equal(s.marking.p, expected.p + 1);
 });
+
+/** A stepped run as the executor records it (backend/executor/interpreter.py step()). */
+function steppedRecords() {
+  return [
+    { seq: 1, type: 'run_started', run_id: 'r', net: 'n', seed: 0, marking: { p0: 1 } },
+    { seq: 2, type: 'paused', who: 'api', why: 'step mode', suspend: false },
+    { seq: 3, type: 'step_granted', who: 'api', why: 'step', pending: 1 },
+    { seq: 4, type: 'step_granted', who: 'api', why: 'look', pending: 2 },
+    { seq: 5, type: 'fired', transition: 't0', step_pending: 1, marking_after: { m1: 1 } },
+    { seq: 6, type: 'dispatched', place: 'm1', action: 'a', server: 'puma', request_id: 'r:1' },
+    { seq: 7, type: 'action_finished', place: 'm1', request_id: 'r:1', action: 'a', status: 'success' },
+    { seq: 8, type: 'fired', transition: 't1', step_pending: 0, consumed: ['r:1'], marking_after: { m2: 1 } },
+    { seq: 9, type: 'step_granted', who: 'api', why: 'step', pending: 1 },
+    { seq: 10, type: 'resumed', who: 'api', why: 'go', cleared_steps: 1 },
+    { seq: 11, type: 'fired', transition: 't2', marking_after: { p3: 1 } },
+  ];
+}
+
+/** Second method: the step state after each record, folded by hand from the record meanings. */
+function expectedStepping(recs) {
+  let stepping = false;
+  let pending = 0;
+  for (const r of [...recs].sort((a, b) => a.seq - b.seq)) {
+    if (r.type === 'step_granted') [stepping, pending] = [true, r.pending];
+    else if (r.type === 'fired' && r.step_pending !== undefined) pending = r.step_pending;
+    else if (['resumed', 'stopped', 'run_started', 'run_finished'].includes(r.type)) [stepping, pending] = [false, 0];
+  }
+  return { stepping, pending };
+}
+
+test('step mode: held while stepping, grants counted down by the stepped firings, resume leaves it', () => {
+  const recs = steppedRecords();
+  const snap = { type: 'snapshot', marking: {}, enabled: [], running: [], last_seq: 0, state: 'created' };
+  for (let k = 1; k <= recs.length; k += 1) {
+    const s = feed(reduceRun(initialRunState(), snap), recs.slice(0, k));
+    const want = expectedStepping(recs.slice(0, k));
+    assert.equal(s.stepping, want.stepping, `after seq ${k}`);
+    assert.equal(s.stepPending, want.pending, `after seq ${k}`);
+  }
+  const at8 = feed(reduceRun(initialRunState(), snap), recs.slice(0, 8));
+  assert.equal(at8.runState, 'paused');
+  assert.deepEqual(at8.marking, { m2: 1 });
+  assert.deepEqual([at8.stepping, at8.stepPending], [true, 0]);
+  const end = feed(reduceRun(initialRunState(), snap), recs);
+  assert.deepEqual([end.runState, end.stepping, end.stepPending], ['running', false, 0]);
+  // arrival order does not matter: reversed records give the same view
+  const reversed = feed(reduceRun(initialRunState(), snap), [...recs.slice(0, 9)].reverse());
+  assert.deepEqual([reversed.stepping, reversed.stepPending, reversed.lastSeq], [true, 1, 9]);
+});
+
+test('step mode from a snapshot (late attach) and from state messages', () => {
+  let s = reduceRun(initialRunState(), { type: 'snapshot', marking: { m1: 1 }, enabled: [], running: [], last_seq: 4, state: 'paused', stepping: true, step_pending: 2 });
+  assert.deepEqual([s.runState, s.stepping, s.stepPending], ['paused', true, 2]);
+  s = reduceRun(s, { type: 'record', record: { seq: 5, type: 'fired', transition: 't1', step_pending: 1 } });
+  assert.equal(s.stepPending, 1);
+  s = reduceRun(s, { type: 'state', state: 'running', marking: {}, enabled: [], running: [], last_seq: 5, stepping: false, step_pending: 0 });
+  assert.deepEqual([s.runState, s.stepping, s.stepPending], ['running', false, 0]);
+  // a message without the fields (an older service) leaves the step state alone
+  const t = reduceRun({ ...s, stepping: true, stepPending: 3 }, { type: 'state', state: 'paused', marking: {}, enabled: [], running: [], last_seq: 5 });
+  assert.deepEqual([t.stepping, t.stepPending], [true, 3]);
+});
+
+test('the log describes step grants, stepped firings and dropped grants', () => {
+  const [, , g1, g2, f1, , , , , res] = steppedRecords();
+  assert.equal(describeRecord(g1), 'api granted a step (1 pending)');
+  assert.equal(describeRecord(g2), 'api granted a step (2 pending): look');
+  assert.equal(describeRecord(f1), 'fired t0 (step, 1 pending)');
+  assert.equal(describeRecord(res), 'resumed by api: go (1 unspent step dropped)');
+  assert.equal(describeRecord({ type: 'fired', transition: 't' }), 'fired t');
+});

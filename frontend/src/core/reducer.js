@@ -19,8 +19,8 @@ export const LOG_LIMIT = 5000;
  * is handled here, so a change of the protocol fails a test.
  */
 export const WS_FIELDS = Object.freeze({
-  snapshot: ['type', 'state', 'marking', 'enabled', 'running', 'last_seq'],
-  state: ['type', 'state', 'marking', 'enabled', 'running', 'last_seq'],
+  snapshot: ['type', 'state', 'marking', 'enabled', 'running', 'last_seq', 'stepping', 'step_pending'],
+  state: ['type', 'state', 'marking', 'enabled', 'running', 'last_seq', 'stepping', 'step_pending'],
   record: ['type', 'record'],
   records: ['type', 'records'],
   heartbeat: ['type', 't'],
@@ -61,6 +61,10 @@ export function initialRunState(incidence = null) {
     gap: false,
     fired: [],
     breakpoints: [],
+    // Step mode on a net without a step place (docs/execution.md): the run is
+    // held and `stepPending` firings granted by the operator are still to come.
+    stepping: false,
+    stepPending: 0,
     learned: {},
     snapshotSeq: null,
     error: null,
@@ -71,6 +75,7 @@ const RUN_STATE_OF = {
   run_started: 'running',
   paused: 'paused',
   resumed: 'running',
+  step_granted: 'paused',
   breakpoint_hit: 'paused',
   stopped: 'stopped',
   run_finished: 'finished',
@@ -84,14 +89,26 @@ function appendLog(log, record) {
 
 /** Apply one in-order record to the view (marking, running actions, state). */
 function applyRecord(state, record) {
-  let { marking, running, enabled, runState, learned } = state;
+  let { marking, running, enabled, runState, learned, stepping, stepPending } = state;
   const fired = [];
   switch (record.type) {
+    case 'step_granted':
+      stepping = true;
+      stepPending = record.pending;
+      break;
+    case 'resumed':
+    case 'stopped':
+      stepping = false;
+      stepPending = 0;
+      break;
     case 'run_started':
     case 'run_finished':
       if (record.marking) marking = { ...record.marking };
+      stepping = false;
+      stepPending = 0;
       break;
     case 'fired':
+      if (Number.isInteger(record.step_pending)) stepPending = record.step_pending;
       if (record.marking_after) marking = { ...record.marking_after };
       else if (state.incidence?.[record.transition]) marking = fireReported(marking, state.incidence[record.transition]);
       fired.push(record.transition);
@@ -126,7 +143,7 @@ function applyRecord(state, record) {
   if (Array.isArray(record.enabled)) enabled = [...record.enabled];
   if (record.probabilities && record.place) learned = { ...learned, [record.place]: { ...record.probabilities } };
   if (record.type in RUN_STATE_OF) runState = RUN_STATE_OF[record.type];
-  return { ...state, marking, running, enabled, runState, learned, fired: [...state.fired, ...fired] };
+  return { ...state, marking, running, enabled, runState, learned, stepping, stepPending, fired: [...state.fired, ...fired] };
 }
 
 function drain(state) {
@@ -163,7 +180,14 @@ function applyState(state, msg) {
     marking: msg.marking ? { ...msg.marking } : state.marking,
     enabled: Array.isArray(msg.enabled) ? [...msg.enabled] : state.enabled,
     running: Array.isArray(msg.running) ? msg.running.map((r) => ({ status: 'running', ...r })) : state.running,
+    ...steppingOf(msg, state),
   };
+}
+
+/** Step mode as a snapshot or state message reports it (absent: unchanged). */
+function steppingOf(msg, state) {
+  if (typeof msg.stepping !== 'boolean') return { stepping: state.stepping, stepPending: state.stepPending };
+  return { stepping: msg.stepping, stepPending: msg.stepping ? (msg.step_pending ?? 0) : 0 };
 }
 
 function applySnapshot(state, msg) {
@@ -180,6 +204,7 @@ function applySnapshot(state, msg) {
     runState: msg.state ?? state.runState,
     breakpoints: flatBreakpoints(msg.breakpoints) ?? state.breakpoints,
     learned: msg.learned ? { ...msg.learned } : state.learned,
+    ...steppingOf(msg, state),
     lastSeq: seq,
     snapshotSeq: seq,
     pending,
@@ -247,7 +272,7 @@ export function describeRecord(r) {
     case 'run_started':
       return `run started (seed ${r.seed})`;
     case 'fired':
-      return `fired ${r.transition}${r.events?.length ? ` on ${r.events.join(', ')}` : ''}`;
+      return `fired ${r.transition}${r.events?.length ? ` on ${r.events.join(', ')}` : ''}${Number.isInteger(r.step_pending) ? ` (step, ${r.step_pending} pending)` : ''}`;
     case 'dispatched':
       return `dispatched ${r.action} for ${r.place}${r.server ? ` on ${r.server}` : ''}`;
     case 'action_started':
@@ -263,7 +288,9 @@ export function describeRecord(r) {
     case 'paused':
       return `paused by ${r.who}${r.why ? `: ${r.why}` : ''}`;
     case 'resumed':
-      return `resumed by ${r.who}${r.why ? `: ${r.why}` : ''}`;
+      return `resumed by ${r.who}${r.why ? `: ${r.why}` : ''}${r.cleared_steps ? ` (${r.cleared_steps} unspent step${r.cleared_steps === 1 ? '' : 's'} dropped)` : ''}`;
+    case 'step_granted':
+      return `${r.who} granted a step (${r.pending} pending)${r.why && r.why !== 'step' ? `: ${r.why}` : ''}`;
     case 'breakpoint_hit':
       return `breakpoint at ${r.transition ?? r.place}`;
     case 'stopped':
