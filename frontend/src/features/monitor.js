@@ -111,7 +111,7 @@ export class Monitor {
         app.mode = 'monitor';
         this.state = initialRunState(incidenceOf(app.doc));
       }
-      this.onMessage({ type: 'snapshot', marking: run.marking, enabled: run.enabled, running: run.running, last_seq: run.last_seq ?? -1, state: run.state, breakpoints: run.breakpoints });
+      this.onMessage({ type: 'snapshot', marking: run.marking, enabled: run.enabled, running: run.running, last_seq: run.last_seq ?? -1, state: run.state, breakpoints: run.breakpoints, stepping: run.stepping, step_pending: run.step_pending });
       this.showViser(run.viser_url ?? app.health?.viser_url ?? null);
       this.refreshLearning(true);
     } catch (err) {
@@ -244,9 +244,16 @@ export class Monitor {
     }
     r.setBadges(badges);
     // Touch the side panel only where something changed: every write there relayouts it.
-    const stateText = `${this.runId ?? ''} · ${s.runState ?? 'unknown'} · seq ${s.lastSeq}`;
+    // Step mode (a net without a step place): held, N granted firings to come.
+    const stepText = s.stepping ? ` (stepping, ${s.stepPending} pending)` : '';
+    const stateText = `${this.runId ?? ''} · ${s.runState ?? 'unknown'}${stepText} · seq ${s.lastSeq}`;
     if (this.runState.textContent !== stateText) this.runState.textContent = stateText;
     if (this.runState.dataset.state !== (s.runState ?? '')) this.runState.dataset.state = s.runState ?? '';
+    const stepping = s.stepping ? String(s.stepPending) : '';
+    if ((this.runState.dataset.stepping ?? '') !== stepping) {
+      if (stepping) this.runState.dataset.stepping = stepping;
+      else delete this.runState.dataset.stepping;
+    }
     const runningKey = s.running.map((x) => `${x.request_id}:${badges[x.place]}`).join('|');
     if (runningKey !== this.runningKey) {
       this.runningKey = runningKey;
