@@ -345,3 +345,52 @@ def test_every_field_of_the_properties_panel_reaches_the_service(page, service):
     }
     # The arcs followed the rename of p1.
     assert {a["id"] for a in stored["net"]["arcs"]} == {"start->t1", "t1->p2", "p2->t2", "p2->t3"}
+
+
+def test_pan_by_space_drag_middle_drag_and_alt_drag_leaves_the_net_alone(page, service):
+    open_editor(page, service)
+    draw_chain(page)
+    doc = page.evaluate("window.rtm.doc")
+    steps = undo_steps(page)
+    p1 = centre(node(page, "p1").locator(".shape").bounding_box())
+    page.mouse.move(*canvas_point(page, 600, 450))
+    page.keyboard.down(" ")
+    drag(page, canvas_point(page, 600, 450), canvas_point(page, 650, 420))
+    page.keyboard.up(" ")
+    page.mouse.move(*canvas_point(page, 600, 450))
+    page.mouse.down(button="middle")
+    page.mouse.move(*canvas_point(page, 620, 470), steps=4)
+    page.mouse.up(button="middle")
+    page.keyboard.down("Alt")
+    drag(page, canvas_point(page, 600, 450), canvas_point(page, 590, 450))
+    page.keyboard.up("Alt")
+    # The three pans add up: (50, -30) + (20, 20) + (-10, 0).
+    after = centre(node(page, "p1").locator(".shape").bounding_box())
+    assert abs(after[0] - p1[0] - 60) < 1 and abs(after[1] - p1[1] + 10) < 1
+    assert page.evaluate("window.rtm.view") == {"k": 1, "x": 60, "y": -10}
+    assert page.evaluate("window.rtm.doc") == doc and undo_steps(page) == steps
+
+
+def test_import_json_keeps_its_layout_and_an_exported_pnml_imports_back(page, service):
+    path = ROOT / "nets" / "examples" / "mutex.json"
+    source = json.loads(path.read_text(encoding="utf-8"))
+    open_editor(page, service)
+    page.get_by_test_id("import-file").set_input_files(str(path))
+    page.wait_for_selector('[data-testid="canvas"] [data-kind="place"]')
+    doc = page.evaluate("window.rtm.doc")
+    assert [p["id"] for p in doc["net"]["places"]] == [p["id"] for p in source["net"]["places"]]
+    assert len(doc["net"]["arcs"]) == len(source["net"]["arcs"])
+    # Positions were given, so no automatic layout replaced them.
+    assert {k: (v["x"], v["y"]) for k, v in doc["layout"]["nodes"].items()} == {
+        k: (v["x"], v["y"]) for k, v in source["layout"]["nodes"].items()
+    }
+    with page.expect_download() as d:
+        page.get_by_test_id("btn-export-pnml").click()
+    pnml = d.value.path()
+    page.get_by_test_id("btn-new").click()
+    page.wait_for_function("window.rtm.doc.net.places.length === 0")
+    page.get_by_test_id("import-file").set_input_files(str(pnml))
+    page.wait_for_function(f"window.rtm.doc.net.places.length === {len(source['net']['places'])}")
+    again = page.evaluate("window.rtm.doc")
+    assert again["net"] == doc["net"] and again["interpretation"] == doc["interpretation"]
+    assert again["layout"]["nodes"] == doc["layout"]["nodes"]
