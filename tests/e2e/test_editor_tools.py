@@ -69,6 +69,9 @@ def test_wheel_zoom_keeps_the_point_under_the_cursor_and_fit_shows_all(page, ser
 def test_fold_a_concurrent_branch_into_a_macro_place_and_unfold(page, service):
     open_editor(page, service)
     draw_chain(page)
+    node(page, "p2").click()
+    page.get_by_test_id("prop-tokens").fill("2")
+    page.get_by_test_id("prop-tokens").press("Enter")
     # Select t1 and p2 with shift-clicks and fold them.
     node(page, "t1").click()
     node(page, "p2").click(modifiers=["Shift"])
@@ -81,7 +84,9 @@ def test_fold_a_concurrent_branch_into_a_macro_place_and_unfold(page, service):
     # The net is unchanged; the fold is layout, one undo step.
     assert page.evaluate("window.rtm.doc.layout.folds") == {"macro1": ["t1", "p2"]}
     assert len(page.evaluate("window.rtm.doc.net.places")) == 2
-    assert page.evaluate("window.rtm.stack.undoStack.length") == 6
+    assert page.evaluate("window.rtm.stack.undoStack.length") == 7
+    # The macro-place holds the tokens of the places folded into it.
+    assert macro.get_attribute("data-tokens") == "2"
     page.get_by_test_id("btn-unfold").click()
     assert node(page, "t1").count() == 1 and macro.count() == 0
     assert page.evaluate("window.rtm.doc.layout.folds") == {}

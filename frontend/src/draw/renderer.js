@@ -122,6 +122,18 @@ export class Renderer {
     return this.placeById.get(id)?.initial_tokens ?? 0;
   }
 
+  /** A macro-place holds the tokens of the places folded into it (omega if one of them is unbounded). */
+  macroTokens(members, count = (m) => this.tokensOf(m)) {
+    let sum = 0;
+    for (const m of members) {
+      if (!this.placeById.has(m)) continue;
+      const n = count(m);
+      if (n === 'omega') return 'omega';
+      sum += n;
+    }
+    return sum;
+  }
+
   makeNode(n) {
     const g = document.createElementNS(NS, 'g');
     g.setAttribute('data-id', n.id);
@@ -158,12 +170,12 @@ export class Renderer {
     const off = this.doc.layout.labels[n.id] ?? labelOffset(n.kind);
     const text = el('text', { class: 'label', x: off.x, y: off.y }, g);
     text.textContent = label;
-    const rec = { g, kind: n.kind, x: n.x, y: n.y, tokensG: null, label: text };
+    const rec = { g, kind: n.kind, x: n.x, y: n.y, tokensG: null, label: text, members: n.members ?? null };
     this.nodes.set(n.id, rec);
-    if (n.kind === 'place') {
+    if (n.kind === 'place' || n.kind === 'macro') {
       rec.tokensG = el('g', { class: 'tokens', 'data-place': n.id, transform: `translate(${n.x} ${n.y})` }, this.tokenFrag ?? this.tokenLayer);
       this.tokens.delete(n.id); // a fresh element has no tokens drawn yet
-      this.drawTokens(n.id, this.tokensOf(n.id));
+      this.drawTokens(n.id, n.kind === 'macro' ? this.macroTokens(n.members) : this.tokensOf(n.id));
     }
     return g;
   }
@@ -371,15 +383,18 @@ export class Renderer {
   /** Show a marking (monitor, witness replay); null = the document's initial marking. */
   setMarking(marking) {
     this.marking = marking;
-    for (const [id, rec] of this.nodes) if (rec.kind === 'place') this.drawTokens(id, this.tokensOf(id));
+    for (const [id, rec] of this.nodes) {
+      if (rec.kind === 'place') this.drawTokens(id, this.tokensOf(id));
+      else if (rec.kind === 'macro') this.drawTokens(id, this.macroTokens(rec.members));
+    }
   }
 
   /** Apply only the places whose count differs (fast path for live updates). */
   patchMarking(marking) {
     this.marking = marking;
     for (const [id, rec] of this.nodes) {
-      if (rec.kind !== 'place') continue;
-      const n = marking[id] ?? 0;
+      if (rec.kind === 'transition') continue;
+      const n = rec.kind === 'macro' ? this.macroTokens(rec.members, (m) => marking[m] ?? 0) : (marking[id] ?? 0);
       if (this.tokens.get(id) !== n) this.drawTokens(id, n);
     }
   }
