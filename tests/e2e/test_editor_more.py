@@ -394,3 +394,37 @@ def test_import_json_keeps_its_layout_and_an_exported_pnml_imports_back(page, se
     again = page.evaluate("window.rtm.doc")
     assert again["net"] == doc["net"] and again["interpretation"] == doc["interpretation"]
     assert again["layout"]["nodes"] == doc["layout"]["nodes"]
+
+
+def test_the_other_keys_of_the_help_table(page, service):
+    open_editor(page, service)
+    draw_chain(page)
+    node(page, "p1").click()
+    for key, tokens in (("+", "1"), ("+", "2"), ("-", "1")):
+        page.keyboard.press(key)
+        assert node(page, "p1").get_attribute("data-tokens") == tokens
+    page.keyboard.press("Shift+ArrowRight")
+    assert page.evaluate("window.rtm.doc.layout.nodes.p1") == {"x": 201, "y": 200}
+    grid = page.locator('[data-testid="canvas"] rect.grid')
+    page.keyboard.press("g")
+    assert grid.evaluate("e => getComputedStyle(e).display") == "none"
+    page.keyboard.press("g")
+    assert grid.evaluate("e => getComputedStyle(e).display") != "none"
+    # Escape drops an arc being drawn and the selection.
+    page.get_by_test_id("tool-arc").click()
+    node(page, "p2").click()
+    page.keyboard.press("Escape")
+    assert page.evaluate("window.rtm.canvas.pendingArc") is None
+    assert page.evaluate("window.rtm.selection.size") == 0
+    page.keyboard.press("v")
+    # Ctrl+X cuts (p2 and its arc go), Ctrl+V puts a copy back; Ctrl+S saves.
+    node(page, "p2").click()
+    page.keyboard.press("Control+x")
+    assert node(page, "p2").count() == 0
+    assert page.evaluate("window.rtm.doc.net.arcs.map((a) => a.id)") == ["p1->t1"]
+    page.keyboard.press("Control+v")
+    assert node(page, "p2").count() == 1
+    page.keyboard.press("Control+s")
+    page.wait_for_selector('[data-testid="net-title"]:has-text("revision 1")')
+    page.keyboard.press("Delete")
+    assert node(page, "p2").count() == 0
