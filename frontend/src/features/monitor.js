@@ -413,6 +413,7 @@ export class Monitor {
       const large = this.viser.classList.toggle('large');
       enlarge.setAttribute('aria-pressed', String(large));
       enlarge.textContent = large ? 'shrink' : 'enlarge';
+      if (large) this.viser.scrollIntoView({ block: 'nearest' }); // the taller frame in view
     });
     this.viser.replaceChildren(
       h('div', { class: 'viser-bar' }, h('h4', {}, '3D scene'), h('a', { href: url, target: '_blank', rel: 'noopener', testid: 'viser-link' }, 'open in a new tab'), enlarge),
