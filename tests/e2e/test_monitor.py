@@ -229,3 +229,49 @@ def test_breakpoint_on_a_transition_pauses_the_run(page, service):
     page.get_by_test_id("prop-breakpoint").uncheck()
     page.get_by_test_id("btn-resume").click()
     wait_tokens(page, "p", 1)
+
+
+def test_step_mode_without_a_step_place(page, service):
+    """Step on a net that declares no step place: the run holds (paused,
+    stepping), each grant lets one transition fire, Resume frees it."""
+    net = post_net(
+        service,
+        "no step place",
+        [("c", 0, "control"), ("p", 1, "resource"), ("q", 0, "resource")],
+        ["t", "u"],
+        [("c", "t"), ("t", "q"), ("p", "u"), ("u", "q")],
+    )
+    run = service.api("POST", "/api/runs", {"net_id": net, **SIM, "finish_on_dead": False})
+    run_id = run["id"]
+    service.api("POST", f"/api/runs/{run_id}/start")
+    # u fires freely at once; then the run waits on the control place c.
+    open_editor(page, service, f"#net={net}&run={run_id}")
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    wait_tokens(page, "q", 1)
+    page.get_by_test_id("btn-step").click()
+    page.wait_for_selector('[data-testid="run-state"][data-state="paused"][data-stepping="1"]')
+    view = service.api("GET", f"/api/runs/{run_id}")
+    assert view["stepping"] is True and view["step_pending"] == 1
+    # The operator's token enables t; the pending grant is spent on it.
+    node(page, "c").click()
+    page.get_by_test_id("token-reason").fill("let t go")
+    page.get_by_test_id("btn-token-insert").click()
+    wait_tokens(page, "q", 2)
+    page.wait_for_selector('[data-testid="run-state"][data-state="paused"][data-stepping="0"]')
+    # A second token: held (no grant left), until Resume.
+    node(page, "c").click()
+    page.get_by_test_id("token-reason").fill("held")
+    page.get_by_test_id("btn-token-insert").click()
+    wait_tokens(page, "c", 1)
+    assert node(page, "q").get_attribute("data-tokens") == "2"
+    page.get_by_test_id("btn-resume").click()
+    page.wait_for_selector('[data-testid="run-state"][data-state="running"]:not([data-stepping])')
+    wait_tokens(page, "q", 3)
+    records = service.api("GET", f"/api/runs/{run_id}/records?after=0&limit=10000")
+    wait_log(page, len(records))
+    assert log_seqs(page) == [r["seq"] for r in records]  # the history before the attach too
+    kinds = page.locator('[data-testid="record-log"] li').evaluate_all(
+        "(els) => els.map((e) => e.dataset.type)"
+    )
+    assert kinds.count("step_granted") == 1 and kinds.count("fired") == 3
+    assert sorted(kinds) == sorted(r["type"] for r in records)

@@ -11,6 +11,9 @@ import { findPlace } from '../core/model.js';
 import { describeRecord, incidenceOf, initialRunState, reduceRun } from '../core/reducer.js';
 import { h, modal } from '../editor/dom.js';
 
+/** Records of a run's history fetched on attach (the service's page size). */
+const HISTORY_PAGE = 1000;
+
 const LOG_DOM_LIMIT = 400;
 const GAP_RESYNC_MS = 1000;
 const LEARNING_REFRESH_MS = 1000;
@@ -114,6 +117,11 @@ export class Monitor {
       this.onMessage({ type: 'snapshot', marking: run.marking, enabled: run.enabled, running: run.running, last_seq: run.last_seq ?? -1, state: run.state, breakpoints: run.breakpoints, stepping: run.stepping, step_pending: run.step_pending });
       this.showViser(run.viser_url ?? app.health?.viser_url ?? null);
       this.refreshLearning(true);
+      // Late attach: the log shows the run's history too (the newest page of
+      // it), not only what happens from now on; the reducer backfills records
+      // the snapshot already accounts for.
+      const last = run.last_seq ?? 0;
+      if (last > 0) this.onMessage({ type: 'records', records: await app.api.records(runId, Math.max(0, last - HISTORY_PAGE)) });
     } catch (err) {
       app.notify(err);
     }
