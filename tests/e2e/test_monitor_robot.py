@@ -350,3 +350,84 @@ def test_an_operator_token_starts_a_second_cycle_of_the_robot(page, robot_servic
     assert {r["place"] for r in later} >= {"locate", "approach", "grasp", "home"}, later
     assert {r["server"] for r in later} == {"puma"}
     assert len(records) > len(before)
+
+
+STEPS = 3
+# The page's own view of the run (window.rtm.monitor.state, fed by the
+# websocket): held in step mode with nothing pending, at least k + 1 stepped
+# firings, and the primitive actions the (k+1)-th started finished on the robot.
+SPENT = """(k) => {
+  const s = window.rtm.monitor.state;
+  if (s.runState === 'finished') return true;
+  const stepped = s.log.filter((r) => r.type === 'fired' && 'step_pending' in r);
+  if (s.runState !== 'paused' || !s.stepping || s.stepPending !== 0 || stepped.length <= k) return false;
+  const after = s.log.filter((r) => r.seq > stepped[k].seq);
+  const done = new Set(after.filter((r) => r.type === 'action_finished').map((r) => r.request_id));
+  return after.filter((r) => r.type === 'dispatched').every((r) => done.has(r.request_id));
+}"""
+
+
+def test_step_the_puma_demo_from_the_editor(page, robot_service):
+    """Step mode without a step place (paper IV): the first click on Step
+    holds the run, each click lets exactly one transition fire, whose
+    primitive actions run on the robot; Resume runs the net to its end."""
+    net = json.loads((ROOT / "nets" / "examples" / f"{DEMO}.json").read_text())
+    tasks = {t["place"] for t in net["interpretation"]["primitive_tasks"]}
+    starts = {
+        t["id"]: sorted(
+            a["target"]
+            for a in net["net"]["arcs"]
+            if a["source"] == t["id"] and a["target"] in tasks
+        )
+        for t in net["net"]["transitions"]
+    }
+    open_editor(page, robot_service, f"#net={DEMO}")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
+    run_id = start_from_editor_on_task_servers(page)
+    state = page.get_by_test_id("run-state")
+    for k in range(STEPS):
+        page.get_by_test_id("btn-step").click()
+        page.wait_for_function(SPENT, arg=k, timeout=120_000)
+        if state.get_attribute("data-state") == "finished":  # the end came within the steps
+            break
+        # Shown held in step mode, nothing pending; the log has the firing.
+        assert state.get_attribute("data-state") == "paused"
+        assert state.get_attribute("data-stepping") == "0"
+        assert "(stepping, 0 pending)" in state.inner_text()
+        records = records_of(robot_service, run_id)
+        (paused,) = [r for r in records if r["type"] == "paused"]
+        fired = [r for r in records if r["type"] == "fired"]
+        stepped = [r for r in fired if r["seq"] > paused["seq"]]
+        # exactly one firing per click, none while held
+        assert len(stepped) == k + 1, stepped
+        assert [r.get("step_pending") for r in stepped] == [0] * (k + 1)
+        page.wait_for_function(
+            "(n) => document.querySelectorAll("
+            "'[data-testid=record-log] li[data-type=fired]').length === n",
+            arg=len(fired),
+        )
+        # its primitive actions went to the Puma task server and finished there
+        mine = [r for r in records if r["seq"] > stepped[k]["seq"]]
+        sent = [r for r in mine if r["type"] == "dispatched"]
+        assert sorted(r["place"] for r in sent) == starts[stepped[k]["transition"]]
+        assert {r["server"] for r in sent} <= {"puma"}
+        ended = {r["request_id"] for r in mine if r["type"] == "action_finished"}
+        assert {r["request_id"] for r in sent} <= ended
+    grants = [r for r in records_of(robot_service, run_id) if r["type"] == "step_granted"]
+    assert [g["pending"] for g in grants] == [1] * len(grants)  # each click spent before the next
+    held = state.get_attribute("data-state") != "finished"
+    if held:
+        page.get_by_test_id("btn-resume").click()
+        page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=180_000)
+    assert state.get_attribute("data-stepping") is None
+    run = assert_canvas_and_log_match(page, robot_service, run_id, DEMO)
+    records = records_of(robot_service, run_id)
+    assert records[-1]["type"] == "run_finished"
+    if records[-1]["reason"] == "goal":
+        assert run["marking"].get("done") == 1
+    else:  # the simulated robot may fail an action; the net then recovers or ends dead
+        assert records[-1]["reason"] == "dead", records[-1]
+    assert {r["server"] for r in records if r["type"] == "dispatched"} == {"puma"}
+    # Resume left step mode with no grant unspent.
+    resumed = [r["cleared_steps"] for r in records if r["type"] == "resumed"]
+    assert resumed == ([0] if held else [])
