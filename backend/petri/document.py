@@ -124,6 +124,12 @@ def check_references(doc: NetDocument) -> None:
     for a in doc.layout.arcs:
         if a not in arc_ids:
             raise NetError(f"layout of arc {a}", "no such arc")
+    for fold, members in doc.layout.folds.items():
+        if fold in places or fold in transitions or fold in arc_ids:
+            raise NetError(f"fold {fold}", "its id is already the id of a net element")
+        for m in members:
+            if m not in places and m not in transitions:
+                raise NetError(f"fold {fold}", f"no such place or transition {m!r}")
 
 
 def _name_location(data: Any, loc: tuple[Any, ...]) -> str:

@@ -161,7 +161,11 @@ def learn(doc: NetDocument, params: dict[str, Any], progress: Progress) -> dict[
             "final_choice": learner.best_action(),
             "final": learner.to_dict(),
             "curve": [
-                {"episode": c.episode, "probabilities": c.probabilities}
+                {
+                    "episode": c.episode,
+                    "probabilities": c.probabilities,
+                    "estimates": c.estimates,
+                }
                 for c in curve
                 if c.episode % max(1, episodes // 100) == 0 or c.episode == len(curve)
             ],

@@ -121,3 +121,10 @@ def test_learning_curves(page, service):
     assert chart.locator("path.series").count() == 3
     final = page.evaluate("window.rtm.analysis.result.result.tasks.locate.final.actions")
     assert abs(sum(a["probability"] for a in final) - 1) < 1e-9
+    # The reliability estimates (eq. 8) too, one curve per action, ending at
+    # each action's final estimate.
+    estimates = page.get_by_test_id("learning-estimates-locate")
+    assert estimates.locator("path.series").count() == 3
+    curve = page.evaluate("window.rtm.analysis.result.result.tasks.locate.curve")
+    last = curve[-1]["estimates"]
+    assert last == {a["name"]: a["estimate"] for a in final}

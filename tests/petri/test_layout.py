@@ -57,3 +57,20 @@ def test_overlapping_or_empty_folds_are_refused_naming_the_fold(folds: dict, mes
     with pytest.raises(NetError) as err:
         document_from_dict(_fig1b(folds=folds))
     assert message in str(err.value)
+
+
+def test_a_fold_naming_a_missing_node_or_reusing_an_id_is_refused() -> None:
+    nodes = sorted(json.loads(FIG1B.read_text(encoding="utf-8"))["layout"]["nodes"])
+    with pytest.raises(NetError, match=r"fold m1: no such place or transition 'ghost'"):
+        document_from_dict(_fig1b(folds={"m1": [nodes[0], "ghost"]}))
+    with pytest.raises(NetError, match=rf"fold {nodes[0]}: its id is already the id"):
+        document_from_dict(_fig1b(folds={nodes[0]: [nodes[1]]}))
+
+
+def test_folds_survive_the_pnml_round_trip() -> None:
+    from backend.petri.io.pnml import document_from_pnml, document_to_pnml
+
+    nodes = sorted(json.loads(FIG1B.read_text(encoding="utf-8"))["layout"]["nodes"])
+    doc = document_from_dict(_fig1b(folds={"macro1": nodes[:2], "macro2": nodes[2:4]}))
+    again = document_from_pnml(document_to_pnml(doc))
+    assert again.layout.folds == doc.layout.folds

@@ -20,6 +20,7 @@ Keys (all optional except ``name``; absent means the default):
 - ``inhibitor_arcs``: ids of inhibitor arcs (written as plain arcs in PNML).
 - ``empty_arc_paths``: ids of arcs whose layout entry is an empty path.
 - ``labels``: the layout's label offsets.
+- ``folds``: the layout's folds (macro-place id -> folded places and transitions).
 - ``interpretation``, ``timing``: the robotic-task interpretation and the
   GSPN timing, as in the JSON document.
 """
@@ -64,6 +65,7 @@ class RtmPayload(_Model):
     inhibitor_arcs: tuple[str, ...] = ()
     empty_arc_paths: tuple[str, ...] = ()
     labels: dict[str, Point] = Field(default_factory=dict)
+    folds: dict[str, tuple[str, ...]] = Field(default_factory=dict)
     interpretation: Interpretation = Field(default_factory=Interpretation)
     timing: Timing = Field(default_factory=Timing)
 

@@ -478,5 +478,7 @@ def _apply_payload(doc: dict[str, Any], payload: RtmPayload, arc_ids: set[str]) 
     for ident in payload.empty_arc_paths:
         doc["layout"]["arcs"].setdefault(ident, [])
     doc["layout"]["labels"] = {k: p.model_dump() for k, p in payload.labels.items()}
+    if payload.folds:
+        doc["layout"]["folds"] = {k: list(v) for k, v in payload.folds.items()}
     doc["interpretation"] = payload.interpretation.model_dump(mode="python")
     doc["timing"] = payload.timing.model_dump(mode="python")

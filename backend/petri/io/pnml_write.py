@@ -154,6 +154,7 @@ def write_pnml(doc: NetDocument) -> str:
         inhibitor_arcs=tuple(a.id for a in net.arcs if a.kind is ArcKind.INHIBITOR),
         empty_arc_paths=tuple(a for a, path in layout.arcs.items() if not path),
         labels=layout.labels,
+        folds={k: tuple(v) for k, v in layout.folds.items()},
         interpretation=doc.interpretation,
         timing=doc.timing,
     )
