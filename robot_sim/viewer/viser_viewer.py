@@ -51,6 +51,9 @@ class ViserViewer:
         cam = self.server.initial_camera
         cam.position = (1.55, -1.35, 1.15)
         cam.look_at = (0.35, 0.0, 0.5)
+        # The scene is the point (and it is often embedded in the monitor's
+        # narrow frame): start with viser's control panel folded away.
+        self.server.gui.main_panel.minimize()
 
     def _create(self, p: Primitive) -> Any:
         scene = self.server.scene
