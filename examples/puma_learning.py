@@ -9,11 +9,12 @@ locate_avg4 (R 0.96 for cost 4, J 0.29; avg1: R 0.55, J 0.51; avg16: J 1.0).
 It ends with the converged choice.
 
     rtm serve --robot-realtime-factor 0          # the Puma as fast as it goes
-    python examples/puma_learning.py [--runs 30] [--first-seed 0] [--json]
+    python examples/puma_learning.py [--runs 30] [--first-seed 0] [--reset] [--json]
 
 Service at $RTM_URL (default http://127.0.0.1:8000), token in $RTM_API_TOKEN.
-The learned state is the service's (persisted in its data directory): a
-fresh experiment needs a fresh data directory (``rtm serve --data DIR``).
+The learned state is the service's (persisted in its data directory) and
+every run continues it; ``--reset`` starts a fresh experiment first
+(``DELETE /api/nets/puma_pick_and_place/learning``).
 Exit 2 when the service or the net is missing or a run does not finish.
 """
 
@@ -74,6 +75,7 @@ def main() -> int:
     )
     ap.add_argument("--runs", type=int, default=30, help="runs to make (default 30)")
     ap.add_argument("--first-seed", type=int, default=0, help="seed of the first run (then +1)")
+    ap.add_argument("--reset", action="store_true", help="forget what earlier runs learned")
     ap.add_argument("--json", action="store_true", help="one JSON document instead of text")
     args = ap.parse_args()
     if args.runs < 1:
@@ -90,6 +92,10 @@ def main() -> int:
                 return _fail(f"the service at {url} has no net {NET_ID!r}")
         except httpx.HTTPError as err:
             return _fail(f"no service at {url}: {err}")
+        if args.reset:
+            r = api.delete(f"/api/nets/{NET_ID}/learning")
+            if r.status_code != 200:
+                return _fail(f"reset refused: {r.status_code} {r.text}")
         for i in range(args.runs):
             seed = args.first_seed + i
             r = api.post("/api/runs", json={"net_id": NET_ID, "seed": seed})

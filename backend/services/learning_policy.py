@@ -81,6 +81,22 @@ class NetLearners:
         now = {t.place: [a.name for a in t.actions] for t in doc.interpretation.primitive_tasks}
         return now == {t: list(a.actions) for t, a in self.learners.items()}
 
+    def reset(self) -> None:
+        """Start every task's learner afresh (initial estimates 1.0, uniform
+        p, no trials: the state before eq. 8 ever ran), keeping its
+        exploration, and mark them all dirty so the next write replaces the
+        stored states. Runs look learners up per call, so later ones see it."""
+        for task, old in self.learners.items():
+            rows = self.figures[task]
+            self.learners[task] = ActionLearner(
+                task,
+                [r[0] for r in rows],
+                [r[2] for r in rows],
+                self.rho,
+                exploration=old.exploration,
+            )
+        self.dirty = set(self.learners)
+
     def take_dirty(self) -> list[tuple[str, str, dict[str, Any]]]:
         """(net id, task, state) of every task updated since the last call."""
         out = [(self.net_id, t, self.learners[t].to_dict()) for t in sorted(self.dirty)]

@@ -25,6 +25,7 @@ one ``rtm serve`` starts, p(avg4) = 0.914 after 35 steps. docs/learning.md,
 
 from __future__ import annotations
 
+import asyncio
 import importlib.util
 import json
 import os
@@ -36,6 +37,8 @@ from typing import Any
 
 import httpx
 import pytest
+
+from backend.learning import ActionLearner
 
 ROOT = Path(__file__).resolve().parents[2]
 _spec = importlib.util.spec_from_file_location(
@@ -191,6 +194,20 @@ def test_repeated_puma_runs_converge_to_locate_avg4(tmp_path: Path) -> None:
             final = c.get(f"/api/nets/{NET_ID}/learning").json()["tasks"]["locate"]
             assert result["task"] == final
             _check_learner(final, outcomes, learning["rho"])
+
+            # --reset: a fresh experiment; the learner then knows one run only.
+            out = subprocess.run(
+                [*script, "--reset", "--runs", "1", "--first-seed", "0"],
+                env={**os.environ, "RTM_URL": srv.url},
+                capture_output=True,
+                text=True,
+                timeout=600,
+                check=False,
+            )
+            assert out.returncode == 0, out.stderr
+            (entry,) = json.loads(out.stdout)["runs"]
+            fresh = c.get(f"/api/nets/{NET_ID}/learning").json()["tasks"]["locate"]
+            _check_learner(fresh, [tuple(x) for x in entry["locates"]], learning["rho"])
     finally:
         srv.stop()
 
@@ -215,3 +232,85 @@ def test_example_script_refuses_bad_input_with_exit_2() -> None:
     out = _script("--runs", "1", url=url)
     assert out.returncode == 2 and f"no service at {url}" in out.stderr, out
     assert "Traceback" not in out.stderr
+
+
+# -- DELETE /api/nets/{id}/learning: a fresh experiment without a fresh data dir --
+
+
+async def _sim_run(c: httpx.AsyncClient, seed: int, time_scale: float = 0.0) -> str:
+    body = {"net_id": NET_ID, "backend": "simulated", "seed": seed, "time_scale": time_scale}
+    r = await c.post("/api/runs", json=body)
+    assert r.status_code == 201, r.text
+    run_id = r.json()["id"]
+    assert (await c.post(f"/api/runs/{run_id}/start")).status_code == 200
+    return run_id
+
+
+async def _until(c: httpx.AsyncClient, run_id: str, states: set[str]) -> None:
+    for _ in range(2000):
+        if (await c.get(f"/api/runs/{run_id}")).json()["state"] in states:
+            return
+        await asyncio.sleep(0.01)
+    pytest.fail(f"run {run_id} never reached {states}")
+
+
+async def _locates_async(c: httpx.AsyncClient, run_id: str) -> list[tuple[str, str]]:
+    recs = (await c.get(f"/api/runs/{run_id}/records")).json()
+    return [
+        (r["action"], r["status"])
+        for r in recs
+        if r["type"] == "action_finished" and r["place"] == "locate" and not r["ignored"]
+    ]
+
+
+@pytest.mark.anyio
+async def test_reset_learning_starts_every_learner_afresh(
+    client: httpx.AsyncClient, services: Any
+) -> None:
+    for seed in range(4):
+        run_id = await _sim_run(client, seed)
+        await _until(client, run_id, {"finished"})
+    before = (await client.get(f"/api/nets/{NET_ID}/learning")).json()
+    assert before["tasks"]["locate"]["steps"] >= 4
+    r = await client.delete(f"/api/nets/{NET_ID}/learning")
+    assert r.status_code == 200, r.text
+    view = r.json()
+    assert view == (await client.get(f"/api/nets/{NET_ID}/learning")).json()
+    assert view["rho"] == before["rho"]
+    for task, t in view["tasks"].items():
+        k = len(t["actions"])
+        assert t["steps"] == 0, task
+        for a in t["actions"]:
+            assert (a["trials"], a["errors"], a["estimate"]) == (0, 0, 1.0), (task, a)
+            assert a["probability"] == pytest.approx(1.0 / k, abs=1e-15)
+    # the store holds the fresh states too (a restarted service starts afresh)
+    costs = [a["cost"] for a in view["tasks"]["locate"]["actions"]]
+    fresh = ActionLearner("locate", list(PICTURES), costs, view["rho"], exploration=1.0)
+    assert services.store.learned(NET_ID)["locate"] == fresh.to_dict()
+    # the next run learns from scratch: steps are its own locate records only
+    run_id = await _sim_run(client, 99)
+    await _until(client, run_id, {"finished"})
+    after = (await client.get(f"/api/nets/{NET_ID}/learning")).json()["tasks"]["locate"]
+    mine = await _locates_async(client, run_id)
+    assert after["steps"] == len(mine) >= 1
+    means, probs = closed_form(mine, {a["name"]: a["cost"] for a in after["actions"]}, 1 / 16)
+    assert {a["name"]: a["probability"] for a in after["actions"]} == pytest.approx(probs)
+    assert {a["name"]: a["estimate"] for a in after["actions"]} == pytest.approx(means)
+
+
+@pytest.mark.anyio
+async def test_reset_learning_refuses_unknown_nets_and_live_runs(
+    client: httpx.AsyncClient,
+) -> None:
+    r = await client.delete("/api/nets/no_such_net/learning")
+    assert r.status_code == 404
+    assert r.json()["error"]["element"] == "net no_such_net"
+    run_id = await _sim_run(client, 0, time_scale=1.0)  # seconds per action: still live
+    assert (await client.post(f"/api/runs/{run_id}/pause")).status_code == 200
+    r = await client.delete(f"/api/nets/{NET_ID}/learning")
+    assert r.status_code == 409, r.text
+    err = r.json()["error"]
+    assert err["element"] == f"net {NET_ID}" and run_id in err["message"]
+    assert (await client.post(f"/api/runs/{run_id}/stop")).status_code == 200
+    await _until(client, run_id, {"stopped", "finished"})
+    assert (await client.delete(f"/api/nets/{NET_ID}/learning")).status_code == 200
