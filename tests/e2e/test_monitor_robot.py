@@ -109,16 +109,14 @@ def prepare_scene(page, url: str) -> object:
     return f
 
 
-def fold_viser_panel(f, large: bool) -> None:
-    """Fold viser's own control panel away as a user does: it starts open over
-    the robot. In the side panel's frame (narrower than viser's 576 px
-    breakpoint) it is a bottom sheet folded by a tap on its handle (the row
-    with the connection status); in the enlarged frame a floating panel with
-    a minimise button."""
-    if large:
-        f.locator('[aria-label="Minimize panel"]').first.click()
-    else:
-        f.get_by_text("Connected", exact=True).first.click()
+def panel_folded(f) -> bool:
+    """viser's control panel is folded away (the driver minimises it, and the
+    monitor lays the frame out at desktop width, so no bottom sheet covers the
+    scene): its expanded panel would show the server address field."""
+    return (
+        f.locator('input[value^="ws://"]').count() == 0
+        or not f.locator('input[value^="ws://"]').first.is_visible()
+    )
 
 
 def robot_pixels(page, min_pixels: int) -> tuple[np.ndarray, bytes]:
@@ -234,7 +232,9 @@ def test_the_robot_scene_is_shown_beside_the_net(page, robot_service):
     assert frame.get_attribute("src") == url
     assert page.get_by_test_id("viser-link").get_attribute("href") == url
     assert page.get_by_test_id("viser-link").get_attribute("target") == "_blank"
-    fold_viser_panel(prepare_scene(page, url), large=False)
+    # Nothing to fold by hand: the robot is in view as the page opens.
+    assert panel_folded(prepare_scene(page, url))
+    assert float(frame.get_attribute("data-scale")) < 1  # laid out wide, scaled to fit
     canvas = page.get_by_test_id("canvas").bounding_box()
     box = frame.bounding_box()
     assert box["x"] >= canvas["x"] + canvas["width"] - 1, (box, canvas)  # beside the net
@@ -260,7 +260,7 @@ def test_the_robot_scene_is_shown_beside_the_net(page, robot_service):
     assert big["height"] > 1.5 * box["height"], (big, box)
     assert big["y"] >= 0 and big["y"] + big["height"] <= page.viewport_size["height"], big
     assert frame.get_attribute("src") == url  # the same client: not reloaded
-    fold_viser_panel(prepare_scene(page, url), large=True)
+    assert panel_folded(prepare_scene(page, url))
     mask_big, _ = robot_pixels(page, 2 * int(mask.sum()))
     page.screenshot(path=str(ARTIFACTS / "monitor_with_robot_large.png"))
     assert mask_big.sum() >= 2 * mask.sum(), (int(mask_big.sum()), int(mask.sum()))

@@ -423,9 +423,35 @@ export class Monitor {
       enlarge.textContent = large ? 'shrink' : 'enlarge';
       if (large) this.viser.scrollIntoView({ block: 'nearest' }); // the taller frame in view
     });
+    const frame = h('iframe', { src: url, title: 'robot scene', class: 'viser-frame', testid: 'viser-frame', loading: 'lazy' });
+    const view = h('div', { class: 'viser-view' }, frame);
     this.viser.replaceChildren(
       h('div', { class: 'viser-bar' }, h('h4', {}, '3D scene'), h('a', { href: url, target: '_blank', rel: 'noopener', testid: 'viser-link' }, 'open in a new tab'), enlarge),
-      h('iframe', { src: url, title: 'robot scene', class: 'viser-frame', testid: 'viser-frame', loading: 'lazy' }),
+      view,
     );
+    fitViserFrame(view, frame);
+    this.viserResize?.disconnect();
+    this.viserResize = new ResizeObserver(() => fitViserFrame(view, frame));
+    this.viserResize.observe(view);
   }
+}
+
+/**
+ * viser lays itself out for phones below 576 px of width: its control panel
+ * becomes a bottom sheet over the scene. The side panel is narrower than
+ * that, so the frame is laid out at least VISER_LAYOUT_WIDTH wide (the
+ * desktop layout, its panel folded by the driver) and scaled down to fit;
+ * pointer input follows the transform, so the scene stays interactive.
+ */
+const VISER_LAYOUT_WIDTH = 720;
+
+function fitViserFrame(view, frame) {
+  const w = view.clientWidth;
+  const hgt = view.clientHeight;
+  if (!w || !hgt) return;
+  const scale = Math.min(1, w / VISER_LAYOUT_WIDTH);
+  frame.style.width = `${w / scale}px`;
+  frame.style.height = `${hgt / scale}px`;
+  frame.style.transform = scale < 1 ? `scale(${scale})` : '';
+  frame.dataset.scale = String(scale);
 }
