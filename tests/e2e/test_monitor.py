@@ -275,3 +275,42 @@ def test_step_mode_without_a_step_place(page, service):
     )
     assert kinds.count("step_granted") == 1 and kinds.count("fired") == 3
     assert sorted(kinds) == sorted(r["type"] for r in records)
+
+
+def test_a_series_of_runs_trains_the_learning_scheme(page, service):
+    """Runs x N: each run starts when the previous one finished, and the
+    learned probabilities shown are the service's after the last one."""
+    net = "puma_pick_and_place"
+    before = service.api("GET", f"/api/nets/{net}/learning")["tasks"]["locate"]["steps"]
+    runs_before = {r["id"] for r in service.api("GET", f"/api/runs?net_id={net}")}
+    open_editor(page, service, f"#net={net}")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
+    page.get_by_test_id("run-backend").select_option("simulated")
+    page.get_by_test_id("run-time-scale").fill("0")
+    page.get_by_test_id("run-repeat").fill("4")
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="run-series"][data-state="done"]', timeout=120_000)
+    assert page.get_by_test_id("run-series").inner_text() == "series of 4 runs done"
+    runs = [r for r in service.api("GET", f"/api/runs?net_id={net}") if r["id"] not in runs_before]
+    assert len(runs) == 4 and all(r["state"] == "finished" for r in runs), runs
+    after = service.api("GET", f"/api/nets/{net}/learning")
+    locate_runs = sum(
+        sum(
+            1
+            for rec in service.api("GET", f"/api/runs/{r['id']}/records?after=0&limit=10000")
+            if rec["type"] == "action_finished"
+            and rec["place"] == "locate"
+            and not rec.get("ignored")
+        )
+        for r in runs
+    )
+    assert after["tasks"]["locate"]["steps"] == before + locate_runs >= before + 4
+    # The panel shows the service's learned state after the last run.
+    shown = page.locator('[data-testid="learned-probabilities"] [data-task="locate"]')
+    page.wait_for_function(
+        "(n) => document.querySelector('[data-testid=learned-probabilities] [data-task=locate]')"
+        ".textContent.includes(`(${n} steps`)",
+        arg=after["tasks"]["locate"]["steps"],
+    )
+    for a in after["tasks"]["locate"]["actions"]:
+        assert f"{a['name']} p={a['probability']:.3f}" in shown.inner_text()

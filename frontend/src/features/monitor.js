@@ -15,6 +15,7 @@ import { h, modal } from '../editor/dom.js';
 const HISTORY_PAGE = 1000;
 
 const LOG_DOM_LIMIT = 400;
+const SERIES_PAUSE_MS = 500; // between the runs of a series: the end of one stays visible
 const GAP_RESYNC_MS = 1000;
 const LEARNING_REFRESH_MS = 1000;
 const LOG_REFRESH_MS = 200; // the log is read by people: 5 updates/s; the canvas follows every frame
@@ -43,13 +44,19 @@ export class Monitor {
     this.learnedBox = h('div', { class: 'learned', testid: 'learned-probabilities' });
     this.viser = h('div', { class: 'viser', testid: 'viser' });
     this.timeScale = h('input', { testid: 'run-time-scale', type: 'number', min: 0, step: 'any', value: '1', title: 'simulated durations = mean duration x this', style: 'width: 5em' });
-    root.append(h('div', { class: 'run-line' }, 'Actions on ', this.backend, ' time scale ', this.timeScale), h('div', { class: 'run-line' }, 'Run: ', this.runState), h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
+    this.repeat = h('input', { testid: 'run-repeat', type: 'number', min: 1, step: 1, value: '1', title: 'runs in a row: the learning scheme (eqs. 8-10) learns across them', style: 'width: 4em' });
+    this.seriesText = h('span', { testid: 'run-series' }, '');
+    this.series = null; // {total, index, options, chainedFrom}: runs started one after another
+    root.append(h('div', { class: 'run-line' }, 'Actions on ', this.backend, ' time scale ', this.timeScale, ' runs ', this.repeat), h('div', { class: 'run-line' }, 'Run: ', this.runState, ' ', this.seriesText), h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
     const on = (id, fn) => app.$(id).addEventListener('click', () => Promise.resolve(fn()).catch((e) => app.notify(e)));
     on('btn-run', () => this.startRun());
     on('btn-step', () => this.control('step'));
     on('btn-pause', () => this.control('pause'));
     on('btn-resume', () => this.control('resume'));
-    on('btn-stop', () => this.control('stop'));
+    on('btn-stop', () => {
+      if (this.series) this.series.total = this.series.index; // Stop ends the series too
+      return this.control('stop');
+    });
     on('btn-edit', () => this.detach());
     this.setConnection('idle');
     this.ticker = setInterval(() => this.state.running.length && this.scheduleRender(), 250);
@@ -89,9 +96,48 @@ export class Monitor {
     if (!(await app.ensureSaved())) return;
     const options = { backend: this.backend.value };
     if (options.backend === 'simulated') options.time_scale = Number(this.timeScale.value) || 0;
-    const run = await app.api.createRun(app.netId, options);
+    const total = Math.max(1, Math.floor(Number(this.repeat.value) || 1));
+    this.series = total > 1 ? { total, index: 1, options, chainedFrom: null } : null;
+    await this.launch(options);
+  }
+
+  async launch(options) {
+    const run = await this.app.api.createRun(this.app.netId, options);
     await this.attach(run.id);
+    this.showSeries();
     await this.control('start');
+  }
+
+  /**
+   * Repeated runs (the paper's learning scheme converges across runs, III.C):
+   * when the current run of a series finishes (goal or dead), the next one
+   * starts; a stopped or failed run ends the series.
+   */
+  continueSeries() {
+    const series = this.series;
+    const rs = this.state.runState;
+    if (!series || series.chainedFrom === this.runId) return;
+    if (rs === 'stopped' || rs === 'failed') {
+      this.series = null;
+      this.showSeries(`series stopped at run ${series.index} of ${series.total}`, 'stopped');
+      return;
+    }
+    if (rs !== 'finished') return;
+    series.chainedFrom = this.runId;
+    if (series.index >= series.total) {
+      this.series = null;
+      this.showSeries(`series of ${series.total} runs done`, 'done');
+      return;
+    }
+    series.index += 1;
+    setTimeout(() => this.launch(series.options).catch((e) => this.app.notify(e)), SERIES_PAUSE_MS);
+  }
+
+  showSeries(text = null, state = 'running') {
+    const series = this.series;
+    const t = text ?? (series ? `run ${series.index} of ${series.total}` : '');
+    if (this.seriesText.textContent !== t) this.seriesText.textContent = t;
+    if (this.seriesText.dataset.state !== state) this.seriesText.dataset.state = state;
   }
 
   /** Open the monitor on a run (a fresh one, or a running one: late attach shows its state at once). */
@@ -145,6 +191,8 @@ export class Monitor {
   }
 
   detach() {
+    this.series = null;
+    this.showSeries('', 'idle');
     const app = this.app;
     this.detachSocket();
     this.runId = null;
@@ -179,6 +227,7 @@ export class Monitor {
     if (msg.type === 'record' && msg.record?.type === 'action_finished') this.refreshLearning();
     if (msg.type === 'records' && msg.records?.some((r) => r.type === 'action_finished')) this.refreshLearning();
     this.state = reduceRun(this.state, msg);
+    this.continueSeries();
     for (const r of this.state.running) if (!this.seenAt.has(r.request_id)) this.seenAt.set(r.request_id, Date.now() / 1000);
     if (this.state.gap) {
       this.gapSince ??= performance.now();
