@@ -139,9 +139,7 @@ def test_closed_form_by_hand() -> None:
 @pytest.mark.slow
 def test_repeated_puma_runs_converge_to_locate_avg4(tmp_path: Path) -> None:
     srv = _puma.DefaultServer(tmp_path / "data", ROOT / "nets/examples/local.toml")
-    # What `rtm serve --robot-realtime-factor 0` sets for the driver it starts
-    # (backend/commands/serve.py); DefaultServer builds its own command line.
-    srv.env["RTM_PUMA_REALTIME_FACTOR"] = "0"
+    srv.extra_args = ("--robot-realtime-factor", "0")  # the robot as fast as it goes
     srv.start()
     try:
         with httpx.Client(base_url=srv.url, timeout=60) as c:

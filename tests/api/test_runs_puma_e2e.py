@@ -25,11 +25,14 @@ _spec.loader.exec_module(_ws)
 class DefaultServer(_ws.Server):
     """``rtm serve`` with the default local file, the robot and a free viser port."""
 
+    extra_args: tuple[str, ...] = ()
+    """More ``rtm serve`` arguments (e.g. ``--robot-realtime-factor 0``)."""
+
     def start(self, timeout: float = 120.0) -> DefaultServer:
         self.local = ROOT / "nets" / "examples" / "local.toml"
         self.env["RTM_VISER_PORT"] = str(_ws.free_port())
         cmd = [sys.executable, "-m", "backend.cli", "serve", "--port", str(self.port)]
-        cmd += ["--data", str(self.data)]
+        cmd += ["--data", str(self.data), *self.extra_args]
         with open(self.log, "ab") as out:
             self.proc = subprocess.Popen(
                 cmd,

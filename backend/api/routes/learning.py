@@ -15,9 +15,12 @@ router = APIRouter(prefix="/api", tags=["learning"])
 
 
 @router.get("/nets/{net_id}/learning")
-def net_learning(net_id: str, services: ServicesDep) -> dict[str, Any]:
+async def net_learning(net_id: str, services: ServicesDep) -> dict[str, Any]:
     """Per primitive task: steps, the best action and, per action, the
-    a-priori R, C, J and the learned R_hat, J_hat, trials, errors, p (eqs. 8-10)."""
+    a-priori R, C, J and the learned R_hat, J_hat, trials, errors, p (eqs. 8-10).
+
+    Async, so the learners are read on the event loop that updates them,
+    never halfway through an update."""
     return services.runs.learning(net_id)
 
 
