@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 import os
+import socket
 import sys
 
 from backend.commands._common import UsageError
@@ -100,11 +101,14 @@ def run(args: argparse.Namespace) -> int:
     except NetError as err:
         raise UsageError(str(err)) from None
     print("rtm serve settings: " + json.dumps(settings.public(), sort_keys=True), flush=True)
+    # Bind first, so a busy port is a clear refusal (exit 2) before anything
+    # is created, and "listening on" is printed only once it is true.
+    sock = _listen(settings.host, settings.port)
     app = create_app(settings)
-    print(f"rtm serve: listening on http://{settings.host}:{settings.port}/", flush=True)
+    print(f"rtm serve: listening on http://{settings.host}:{sock.getsockname()[1]}/", flush=True)
     # No permessage-deflate: on loopback and LAN, compressing every record
     # message for every client costs more CPU than the bytes it saves.
-    uvicorn.run(
+    config = uvicorn.Config(
         app,
         host=settings.host,
         port=settings.port,
@@ -115,5 +119,19 @@ def run(args: argparse.Namespace) -> int:
         # websocket client): after 5 s they are closed and shutdown proceeds.
         timeout_graceful_shutdown=5,
     )
+    server = uvicorn.Server(config)
+    server.run(sockets=[sock])
     sys.stdout.flush()
-    return 0
+    # uvicorn.run exits 3 when the application fails to start; keep that.
+    return 0 if server.started else 3
+
+
+def _listen(host: str, port: int) -> socket.socket:
+    """A listening TCP socket on host:port, or UsageError naming the address."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    try:
+        return socket.create_server((host, port), family=family, backlog=2048)
+    except OSError as err:
+        raise UsageError(
+            f"--port {port}: cannot listen on {host}:{port}: {err.strerror or err}"
+        ) from None

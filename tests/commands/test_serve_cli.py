@@ -46,3 +46,34 @@ def test_driver_reads_its_default_pace_from_the_environment(tmp_path: Path) -> N
         env={"RTM_PUMA_REALTIME_FACTOR": "-3"},
     )
     assert negative.returncode == 2 and ">= 0" in negative.stderr
+
+
+def test_serve_on_a_busy_port_is_refused_before_claiming_to_listen(tmp_path: Path) -> None:
+    """A port another process holds: exit 2 naming --port and the address,
+    and no "listening on" line (a supervisor or a script waiting for that
+    line must not take a failed start for a running service)."""
+    import socket
+
+    holder = socket.create_server(("127.0.0.1", 0))
+    try:
+        port = holder.getsockname()[1]
+        r = _run(
+            [
+                "-m",
+                "backend.cli",
+                "serve",
+                "--data",
+                str(tmp_path / "data"),
+                "--port",
+                str(port),
+                "--no-robot",
+                "--no-task-servers",
+            ]
+        )
+    finally:
+        holder.close()
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    assert "listening on" not in r.stdout
+    assert "--port" in r.stderr and f"127.0.0.1:{port}" in r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "data").exists(), "nothing may be created when the port is busy"
