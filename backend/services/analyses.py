@@ -31,9 +31,7 @@ def _lower_priority() -> None:
 def qualitative(doc: NetDocument, params: dict[str, Any], progress: Progress) -> dict[str, Any]:
     from backend.analysis.report import DEFAULT_MAX_STATES, qualitative_report
 
-    max_states = int(params.get("max_states", DEFAULT_MAX_STATES))
-    if max_states < 1:
-        raise NetError("params.max_states", "must be at least 1")
+    max_states = _int(params, "max_states", DEFAULT_MAX_STATES, 1, 1_000_000_000)
     return qualitative_report(doc, max_states=max_states, progress=progress).figures
 
 
@@ -41,9 +39,7 @@ def coverability(doc: NetDocument, params: dict[str, Any], progress: Progress) -
     """The coverability tree as a graph the editor can draw."""
     from backend.analysis.coverability import coverability_tree
 
-    max_nodes = int(params.get("max_nodes", 20_000))
-    if max_nodes < 1:
-        raise NetError("params.max_nodes", "must be at least 1")
+    max_nodes = _int(params, "max_nodes", 20_000, 1, 1_000_000_000)
     progress("coverability", 0)
     tree = coverability_tree(CompiledNet.from_net(doc.net), max_nodes=max_nodes)
     nodes = [
