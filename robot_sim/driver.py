@@ -15,7 +15,8 @@ or SIGINT stop it (viewer closed, socket removed). ``--realtime-factor 1``
 paces simulated time to the wall clock (demo), ``0`` runs as fast as it can
 (tests, learning); without the flag the factor comes from the environment
 variable ``RTM_PUMA_REALTIME_FACTOR`` (default 1), so ``rtm serve`` can run
-its robot fast for repeated learning runs without editing the local file.
+its robot fast for repeated learning runs without editing the local file;
+``--seed`` likewise defaults to ``RTM_PUMA_SEED`` (default 0).
 
 Time only flows while something happens: the simulation steps while a motion
 is queued or settling, or while a request waits on simulated time (camera
@@ -59,6 +60,9 @@ from robot_sim.workcell import Table, Workcell, WorkObject
 
 REALTIME_FACTOR_ENV = "RTM_PUMA_REALTIME_FACTOR"
 """Environment variable giving the default of ``--realtime-factor``."""
+
+SEED_ENV = "RTM_PUMA_SEED"
+"""Environment variable giving the default of ``--seed``."""
 
 TRACKING_LIMIT_RAD = 0.05
 """Largest |q - q_ref| on any joint during a motion before it is aborted."""
@@ -735,7 +739,12 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="simulated seconds per wall second (0 = as fast as possible; default "
         f"${REALTIME_FACTOR_ENV} or 1)",
     )
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help=f"seeds the camera noise and the object poses (default ${SEED_ENV} or 0)",
+    )
     return ap.parse_args(argv)
 
 
@@ -748,6 +757,15 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError:
             print(f"error: ${REALTIME_FACTOR_ENV} must be a number >= 0", file=sys.stderr)
             return 2
+    if args.seed is None:
+        try:
+            args.seed = int(os.environ.get(SEED_ENV, "0"))
+        except ValueError:
+            print(f"error: ${SEED_ENV} must be a non-negative integer", file=sys.stderr)
+            return 2
+    if args.seed < 0:
+        print("error: --seed must be >= 0", file=sys.stderr)
+        return 2
     if not (math.isfinite(args.realtime_factor) and args.realtime_factor >= 0):
         print("error: --realtime-factor must be >= 0", file=sys.stderr)
         return 2

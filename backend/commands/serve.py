@@ -57,6 +57,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="simulated seconds per wall second of the simulated Puma "
         "(default 1: paced to the clock; 0: as fast as it can, for repeated learning runs)",
     )
+    p.add_argument(
+        "--robot-seed",
+        type=int,
+        default=None,
+        metavar="N",
+        help="seed of the simulated Puma's camera noise and object poses (default 0)",
+    )
     p.set_defaults(func=run)
 
 
@@ -73,6 +80,10 @@ def run(args: argparse.Namespace) -> int:
         # The driver is a child process: it reads its default pace from the
         # environment it inherits (robot_sim.driver.REALTIME_FACTOR_ENV).
         os.environ["RTM_PUMA_REALTIME_FACTOR"] = repr(factor)
+    if args.robot_seed is not None:
+        if args.robot_seed < 0:
+            raise UsageError(f"--robot-seed: must be >= 0, got {args.robot_seed}")
+        os.environ["RTM_PUMA_SEED"] = str(args.robot_seed)
     try:
         settings = load_settings(
             config=args.config,

@@ -77,3 +77,13 @@ def test_serve_on_a_busy_port_is_refused_before_claiming_to_listen(tmp_path: Pat
     assert "--port" in r.stderr and f"127.0.0.1:{port}" in r.stderr
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "data").exists(), "nothing may be created when the port is busy"
+
+
+def test_serve_and_driver_refuse_a_negative_robot_seed(tmp_path: Path) -> None:
+    r = _run(["-m", "backend.cli", "serve", "--data", str(tmp_path / "d"), "--robot-seed", "-2"])
+    assert r.returncode == 2 and "--robot-seed" in r.stderr and "Traceback" not in r.stderr
+    bad = _run(
+        ["-m", "robot_sim.driver", "--socket", str(tmp_path / "s.sock"), "--no-viewer"],
+        env={"RTM_PUMA_SEED": "x"},
+    )
+    assert bad.returncode == 2 and "RTM_PUMA_SEED" in bad.stderr

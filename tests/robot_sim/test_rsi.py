@@ -234,3 +234,26 @@ def test_grasp_pose_is_a_rotation_facing_away_from_the_base() -> None:
         assert -tool_z[2] == pytest.approx(np.cos(np.radians(55)))
         assert tool_z @ radial == pytest.approx(np.sin(np.radians(55)))
         assert abs(R[2, 1]) < 1e-12  # jaws close horizontally
+
+
+def test_seed_defaults_from_the_environment() -> None:
+    """``rtm serve --robot-seed`` reaches the driver only through
+    RTM_PUMA_SEED: without --seed the driver takes it from its environment
+    (a reset of the workcell draws seed * 1000 + the resets so far)."""
+    path = sock_path()
+    env = {**os.environ, "RTM_PUMA_SEED": "5", "RTM_PUMA_REALTIME_FACTOR": "0"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "robot_sim.driver", "--socket", path, "--no-viewer"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    try:
+        assert proc.stdout is not None
+        ready, _, _ = select.select([proc.stdout], [], [], 90)
+        assert ready and "ready" in proc.stdout.readline()
+        assert Rsi(path).reset_workcell()["seed"] // 1000 == 5  # seed * 1000 + resets
+    finally:
+        stop_driver(proc)
