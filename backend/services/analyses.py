@@ -258,6 +258,18 @@ ANALYSES: dict[str, Callable[[NetDocument, dict[str, Any], Progress], dict[str, 
 }
 
 
+# The parameters each analysis reads: any other key is refused, so a typo
+# (``max_state``) is an error naming it rather than a silent default.
+PARAMS: dict[str, frozenset[str]] = {
+    "qualitative": frozenset({"max_states"}),
+    "coverability": frozenset({"max_nodes"}),
+    "evaluate": frozenset({"rho", "cycle_bound", "max_strings", "policy", "probabilities"}),
+    "learn": frozenset({"episodes", "seed", "rho", "exploration"}),
+    "gspn": frozenset({"max_states", "tol"}),
+    "reliability": frozenset({"deadlines", "success", "reliability", "max_states"}),
+}
+
+
 def run_analysis(
     kind: str, document: dict[str, Any], params: dict[str, Any], progress: Progress
 ) -> dict[str, Any]:
@@ -266,5 +278,11 @@ def run_analysis(
     if kind not in ANALYSES:
         raise NetError(
             "kind", f"unknown analysis {kind!r}; choose one of {', '.join(sorted(ANALYSES))}"
+        )
+    unknown = sorted(set(params) - PARAMS[kind])
+    if unknown:
+        raise NetError(
+            f"params.{unknown[0]}",
+            f"unknown parameter of {kind}; its parameters are {', '.join(sorted(PARAMS[kind]))}",
         )
     return ANALYSES[kind](document_from_dict(document), params, progress)

@@ -41,3 +41,23 @@ async def test_good_limits_still_work(client: httpx.AsyncClient) -> None:
     r = await client.get("/api/nets/mutex/analysis/coverability?max_nodes=100")
     assert r.status_code == 200, r.text
     assert r.json()["complete"] is True
+
+
+@pytest.mark.parametrize(
+    ("kind", "key"), [("gspn", "max_state"), ("qualitative", "tol"), ("reliability", "deadline")]
+)
+async def test_unknown_parameter_is_422_naming_it(
+    client: httpx.AsyncClient, kind: str, key: str
+) -> None:
+    # a typo used to be ignored silently: the analysis ran with its default
+    r = await client.post(f"/api/nets/mutex/analysis/{kind}", json={key: 1})
+    assert r.status_code == 422, r.text
+    err = r.json()["error"]
+    assert err["element"] == f"params.{key}"
+    assert "unknown parameter" in err["message"]
+
+
+def test_every_analysis_declares_its_parameters() -> None:
+    from backend.services.analyses import ANALYSES, PARAMS
+
+    assert set(PARAMS) == set(ANALYSES)
