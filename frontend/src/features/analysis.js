@@ -14,6 +14,10 @@ import { lineChart } from './chart_view.js';
 const NS = 'http://www.w3.org/2000/svg';
 const KINDS = ['qualitative', 'coverability', 'evaluate', 'gspn', 'reliability', 'learn'];
 
+// Element.append turns null into the text "null": the optional parts of a
+// result (no dead transitions, no task table) are dropped here instead.
+const add = (parent, ...parts) => parent.append(...parts.flat().filter((x) => x !== null && x !== undefined && x !== false));
+
 const yesNo = (v) => (v === true ? 'yes' : v === false ? 'no' : v === null || v === undefined ? 'unknown' : String(v));
 
 export class AnalysisPanel {
@@ -151,7 +155,7 @@ export class AnalysisPanel {
       ['T-semiflows', (r.t_semiflows ?? []).length],
     ];
     const dead = Object.entries(r.transition_liveness ?? {}).filter(([, v]) => v === 'dead').map(([t]) => t);
-    this.out.append(
+    add(this.out, 
       h('h4', {}, 'Qualitative report', r.partial ? ' (partial)' : ''),
       h('table', { class: 'figures', testid: 'qualitative-figures' }, figures.map(([k, v]) => h('tr', { 'data-figure': k }, h('th', {}, k), h('td', {}, String(v))))),
       dead.length ? h('p', {}, `dead transitions: ${dead.join(', ')}`) : null,
@@ -287,7 +291,7 @@ export class AnalysisPanel {
       });
       svg.appendChild(g);
     }
-    this.out.append(
+    add(this.out, 
       h('h4', {}, `Coverability tree: ${nodes.length} nodes${r.complete === false ? ' (incomplete)' : ''}; omega places: ${(r.omega_places ?? []).join(', ') || 'none'}`),
       h('p', { class: 'legend' }, h('span', { class: 'kind-new' }, '● new '), h('span', { class: 'kind-duplicate' }, '● duplicate '), h('span', { class: 'kind-terminal' }, '● terminal')),
       h('div', { class: 'tree-scroll' }, svg),
@@ -302,7 +306,7 @@ export class AnalysisPanel {
     const all = r.strings ?? [];
     const strings = all.slice(0, 200); // ranked by J: the best first
     const best = r.best?.string ?? null;
-    this.out.append(
+    add(this.out, 
       h('h4', {}, `Task strings (J = 1 - R + ρC, eq. 5; ρ = ${fmt(r.rho)})${all.length > strings.length ? `: best ${strings.length} of ${all.length}` : ''}`),
       h(
         'table',
@@ -332,7 +336,7 @@ export class AnalysisPanel {
 
   showDistribution(kind, r) {
     const series = distributionSeries(r);
-    this.out.append(
+    add(this.out, 
       h('h4', {}, 'Task reliability and completion time'),
       h(
         'table',
@@ -343,13 +347,13 @@ export class AnalysisPanel {
       ),
     );
     if (series.length)
-      this.out.append(lineChart(series, { title: 'P(T ≤ t): completion-time distribution', xLabel: 'time t (s)', yLabel: 'P(T ≤ t)', yMin: 0, yMax: 1, testid: 'distribution-chart' }));
+      add(this.out, lineChart(series, { title: 'P(T ≤ t): completion-time distribution', xLabel: 'time t (s)', yLabel: 'P(T ≤ t)', yMin: 0, yMax: 1, testid: 'distribution-chart' }));
   }
 
   showSteadyState(r) {
     const table = (title, obj, testid) =>
       h('div', {}, h('h4', {}, title), h('table', { class: 'figures', testid }, Object.entries(obj ?? {}).map(([k, v]) => h('tr', { 'data-id': k }, h('th', {}, k), h('td', {}, fmt(v))))));
-    this.out.append(
+    add(this.out, 
       h('p', {}, `${r.tangible_markings} tangible, ${r.vanishing_markings} vanishing markings; ${r.method ?? ''} residual ${fmt(r.residual)}`),
       table('Mean tokens in steady state', r.mean_tokens, 'gspn-mean-tokens'),
       table('Throughput (firings/s)', r.throughput, 'gspn-throughput'),
@@ -365,15 +369,15 @@ export class AnalysisPanel {
           name,
           points: rows.map((c) => ({ x: c.episode, y: Array.isArray(c[key]) ? c[key][i] : c[key]?.[name] })).filter((p) => Number.isFinite(p.y)),
         }));
-      this.out.append(
+      add(this.out, 
         h('h4', { 'data-task': place }, `${place}: optimal ${t.optimal ?? '?'}, learned ${t.final_choice ?? '?'}`),
         lineChart(curve('probabilities'), { title: `${place}: selection probabilities (eq. 10)`, xLabel: 'episode', yLabel: 'probability', yMin: 0, yMax: 1, testid: `learning-probabilities-${place}` }),
       );
       if (rows.some((c) => c.estimates))
-        this.out.append(lineChart(curve('estimates'), { title: `${place}: reliability estimates (eq. 8)`, xLabel: 'episode', yLabel: 'estimate', yMin: 0, yMax: 1, testid: `learning-estimates-${place}` }));
+        add(this.out, lineChart(curve('estimates'), { title: `${place}: reliability estimates (eq. 8)`, xLabel: 'episode', yLabel: 'estimate', yMin: 0, yMax: 1, testid: `learning-estimates-${place}` }));
       const fin = t.final?.actions ?? [];
       if (fin.length)
-        this.out.append(
+        add(this.out, 
           h('table', { class: 'figures' }, h('tr', {}, ['action', 'p', 'estimate', 'trials', 'errors'].map((c) => h('th', {}, c))), fin.map((a) => h('tr', { class: a.name === t.optimal ? 'optimal' : null }, h('td', {}, a.name), h('td', {}, fmt(a.probability)), h('td', {}, fmt(a.estimate)), h('td', {}, String(a.trials)), h('td', {}, String(a.errors))))),
         );
     }

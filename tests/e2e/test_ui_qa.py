@@ -1,0 +1,43 @@
+"""Defects found by a QA pass through the editor and monitor as a user, each
+pinned by the test that failed before its fix: what the analysis panel
+shows (no stray text, no overlapping labels, charts inside the panel,
+counts as counts) and what the monitor shows after a reload."""
+
+from __future__ import annotations
+
+from tests.e2e.conftest import open_editor
+
+PUMA = "#net=puma_pick_and_place"
+
+
+def analyze(page, kind, params=""):
+    page.get_by_test_id("analysis-kind").select_option(kind)
+    page.get_by_test_id("analysis-params").fill(params)
+    page.get_by_test_id("btn-analyze").click()
+    page.wait_for_selector(
+        f'[data-testid="analysis-progress"]:has-text("{kind}: done")', timeout=90_000
+    )
+
+
+def open_puma(page, service):
+    open_editor(page, service, PUMA)
+    page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
+
+
+def stray_text(page) -> list[str]:
+    """Bare text nodes right under the result box (a null appended to the DOM becomes "null")."""
+    return page.evaluate(
+        """() => [...document.querySelector('[data-testid=analysis-result]').childNodes]
+              .filter((n) => n.nodeType === Node.TEXT_NODE && n.textContent.trim())
+              .map((n) => n.textContent)"""
+    )
+
+
+def test_qualitative_report_shows_no_null_text(page, service):
+    # The Puma net has no dead transition: the "dead transitions" line is absent,
+    # and it used to be appended as the text "null" under the figures.
+    open_puma(page, service)
+    analyze(page, "qualitative")
+    assert page.evaluate("window.rtm.analysis.result.result.transition_liveness")
+    assert stray_text(page) == []
+    assert "null" not in page.get_by_test_id("analysis-result").inner_text().split()
