@@ -41,3 +41,33 @@ def test_qualitative_report_shows_no_null_text(page, service):
     assert page.evaluate("window.rtm.analysis.result.result.transition_liveness")
     assert stray_text(page) == []
     assert "null" not in page.get_by_test_id("analysis-result").inner_text().split()
+
+
+def boxes_overlap(a, b) -> bool:
+    return (
+        a["x"] < b["x"] + b["width"]
+        and b["x"] < a["x"] + a["width"]
+        and a["y"] < b["y"] + b["height"]
+        and b["y"] < a["y"] + a["height"]
+    )
+
+
+def test_coverability_tree_edge_labels_do_not_overlap(page, service):
+    # Sibling edges (t_recovered / t_recover_retry under node 3) had their
+    # transition names printed over each other.
+    open_puma(page, service)
+    analyze(page, "coverability")
+    labels = page.evaluate(
+        """() => [...document.querySelectorAll('[data-testid=coverability-tree] .cov-via')]
+              .filter((t) => t.textContent)
+              .map((t) => { const b = t.getBBox(); return {text: t.textContent, x: b.x, y: b.y, width: b.width, height: b.height}; })"""
+    )
+    nodes = page.evaluate("window.rtm.analysis.result.result.nodes.length")
+    assert len(labels) == nodes - 1  # one label per edge of the tree
+    clashes = [
+        (a["text"], b["text"])
+        for i, a in enumerate(labels)
+        for b in labels[i + 1 :]
+        if boxes_overlap(a, b)
+    ]
+    assert clashes == []

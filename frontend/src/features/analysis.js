@@ -240,7 +240,11 @@ export class AnalysisPanel {
     } catch {
       nodes.forEach((n, i) => x.set(n.id, i));
     }
-    const dx = 46;
+    // Each edge's transition name sits centred just above its child node, and
+    // nodes of one depth are at least a column apart: a column as wide as the
+    // longest name keeps the names of one row apart (9 px text, < 0.62 em a character).
+    const longest = Math.max(0, ...nodes.map((n) => String(n.via ?? '').length));
+    const dx = Math.max(46, Math.ceil(longest * 9 * 0.62) + 10);
     const dy = 56;
     const maxDepth = Math.max(0, ...nodes.map((n) => n.depth ?? 0));
     const width = Math.max(200, (next + 1) * dx);
@@ -260,8 +264,9 @@ export class AnalysisPanel {
       for (const [k, v] of Object.entries({ x1: a.x, y1: a.y, x2: b.x, y2: b.y, class: 'cov-edge' })) line.setAttribute(k, v);
       svg.appendChild(line);
       const t = document.createElementNS(NS, 'text');
-      t.setAttribute('x', (a.x + b.x) / 2 + 3);
-      t.setAttribute('y', (a.y + b.y) / 2);
+      t.setAttribute('x', b.x);
+      t.setAttribute('y', b.y - 13);
+      t.setAttribute('text-anchor', 'middle');
       t.setAttribute('class', 'cov-via');
       t.textContent = n.via ?? '';
       svg.appendChild(t);
