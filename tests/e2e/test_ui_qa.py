@@ -71,3 +71,34 @@ def test_coverability_tree_edge_labels_do_not_overlap(page, service):
         if boxes_overlap(a, b)
     ]
     assert clashes == []
+
+
+def inside_panel(page, selector: str) -> list[dict]:
+    """Charts whose box pokes out of the analysis box (the side panel clips them: contain: content)."""
+    return page.evaluate(
+        """(sel) => { const out = document.querySelector('[data-testid=analysis-result]').getBoundingClientRect();
+              return [...document.querySelectorAll(sel)].map((e) => { const b = e.getBoundingClientRect();
+                return {id: e.dataset.testid, left: b.left, right: b.right, panel: [out.left, out.right]}; })
+                .filter((b) => b.left < b.panel[0] - 0.5 || b.right > b.panel[1] + 0.5); }""",
+        selector,
+    )
+
+
+def test_charts_fit_in_the_side_panel(page, service):
+    # The charts were drawn 420 px wide in a side panel of 380 px: the end of
+    # the time axis and the third legend entry were cut off.
+    open_puma(page, service)
+    analyze(page, "reliability")
+    assert page.get_by_test_id("distribution-chart").count() == 1
+    assert inside_panel(page, '[data-testid="distribution-chart"]') == []
+    # The last tick of the time axis is visible, inside the panel.
+    last_tick = page.evaluate(
+        """() => { const ts = [...document.querySelectorAll('[data-testid=distribution-chart] .tick-label')];
+              const out = document.querySelector('[data-testid=analysis-result]').getBoundingClientRect();
+              return ts.map((t) => t.getBoundingClientRect()).every((b) => b.right <= out.right + 0.5); }"""
+    )
+    assert last_tick
+    analyze(page, "learn", '{"episodes": 40}')
+    charts = page.locator('[data-testid^="learning-"]')
+    assert charts.count() >= 2
+    assert inside_panel(page, '[data-testid^="learning-"]') == []
