@@ -179,3 +179,24 @@ test('folds the canvas cannot draw are left out: a missing member, an id taken b
   assert.deepEqual(foldsOf(doc).map((f) => f.id), ['ok']);
   assert.equal(visibleGraph(doc).nodes.filter((n) => n.kind === 'macro').length, 1);
 });
+
+test('chart legend: entries flow into rows inside the chart and never overlap', async () => {
+  const { legendLayout } = await import('../src/core/chart.js');
+  const names = ['grip_soft', 'grip_firm_with_the_long_fingers', 'g3', 'grip_vacuum', 'grip_magnet', 'a'.repeat(80)];
+  const o = { left: 52, right: 408, charWidth: 6, swatch: 14, gap: 12 };
+  const { items, rows } = legendLayout(names, o);
+  assert.equal(items.length, names.length);
+  const box = (it) => ({ x0: it.x, x1: it.x + o.swatch + it.text.length * o.charWidth, row: it.row });
+  for (const it of items.map(box)) assert.ok(it.x0 >= o.left && it.x1 <= o.right, JSON.stringify(it));
+  const all = items.map(box);
+  for (let i = 0; i < all.length; i += 1)
+    for (let j = i + 1; j < all.length; j += 1) if (all[i].row === all[j].row) assert.ok(all[i].x1 <= all[j].x0 || all[j].x1 <= all[i].x0, `${names[i]} / ${names[j]}`);
+  // In order: a row is filled left to right before the next one starts.
+  for (let i = 1; i < items.length; i += 1) assert.ok(items[i].row > items[i - 1].row || items[i].x > items[i - 1].x);
+  assert.equal(rows, Math.max(...items.map((it) => it.row)) + 1);
+  assert.ok(rows >= 2);
+  // The 80-character name is cut to fit a row, with an ellipsis; short names are kept whole.
+  assert.ok(items[5].text.endsWith('…') && items[5].text.length < 80);
+  assert.equal(items[2].text, 'g3');
+  assert.deepEqual(legendLayout([], o), { items: [], rows: 0 });
+});

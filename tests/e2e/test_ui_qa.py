@@ -5,7 +5,10 @@ counts as counts) and what the monitor shows after a reload."""
 
 from __future__ import annotations
 
+import copy
+
 from tests.e2e.conftest import open_editor
+from tests.e2e.test_quantitative import ONE_TASK
 
 PUMA = "#net=puma_pick_and_place"
 
@@ -102,3 +105,34 @@ def test_charts_fit_in_the_side_panel(page, service):
     charts = page.locator('[data-testid^="learning-"]')
     assert charts.count() >= 2
     assert inside_panel(page, '[data-testid^="learning-"]') == []
+
+
+def test_chart_legend_entries_do_not_overlap(page, service):
+    # The legend had three slots in one row: a fourth series was written over
+    # the first, and a long action name ran into its neighbour's entry.
+    doc = copy.deepcopy(ONE_TASK)
+    names = ["grip_soft", "grip_firm_with_the_long_fingers", "g3", "grip_vacuum", "grip_magnet"]
+    doc["interpretation"]["primitive_tasks"][0]["actions"] = [
+        {"name": n, "reliability": 0.5 + 0.1 * i, "cost": 1 + i} for i, n in enumerate(names)
+    ]
+    net = service.api("POST", "/api/nets", doc)["id"]
+    open_editor(page, service, f"#net={net}")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="work"]')
+    analyze(page, "learn", '{"episodes": 30}')
+    chart = page.get_by_test_id("learning-probabilities-work")
+    assert chart.locator("path.series").count() == len(names)
+    entries = page.evaluate(
+        """() => { const svg = document.querySelector('[data-testid=learning-probabilities-work]');
+              const box = svg.getBoundingClientRect();
+              return [...svg.querySelectorAll('text.legend')].map((t) => { const r = t.previousElementSibling.getBoundingClientRect(); const b = t.getBoundingClientRect();
+                return {text: t.textContent, x: r.left, y: Math.min(r.top, b.top), width: b.right - r.left, height: Math.max(r.bottom, b.bottom) - Math.min(r.top, b.top), inside: b.right <= box.right + 0.5 && b.bottom <= box.bottom + 0.5}; }); }"""
+    )
+    assert sorted(e["text"] for e in entries) == sorted(names)
+    assert all(e["inside"] for e in entries), entries
+    clashes = [
+        (a["text"], b["text"])
+        for i, a in enumerate(entries)
+        for b in entries[i + 1 :]
+        if boxes_overlap(a, b)
+    ]
+    assert clashes == []

@@ -54,3 +54,30 @@ export function chartFrame(series, { width = 420, height = 240, margin = { l: 52
   const sy = linearScale(yt.min, yt.max, height - margin.b, margin.t);
   return { width, height, margin, xt, yt, sx, sy };
 }
+
+/**
+ * Legend entries (a swatch and a name) flowed left to right in rows between
+ * `left` and `right`: an entry that would pass `right` starts a new row, a
+ * name wider than a whole row is cut with an ellipsis. Widths are estimated
+ * from the character count (`charWidth` px a character, an upper bound of
+ * the chart's 10 px sans-serif text), as the chart is built detached from
+ * the page and cannot be measured.
+ * @returns {{items: Array<{x: number, row: number, text: string}>, rows: number}}
+ */
+export function legendLayout(names, { left, right, charWidth = 6.2, swatch = 14, gap = 12 } = {}) {
+  const items = [];
+  let x = left;
+  let row = 0;
+  const room = Math.max(1, Math.floor((right - left - swatch) / charWidth));
+  for (const name of names) {
+    const text = name.length > room ? `${name.slice(0, Math.max(1, room - 1))}…` : name;
+    const w = swatch + text.length * charWidth;
+    if (x > left && x + w > right) {
+      row += 1;
+      x = left;
+    }
+    items.push({ x, row, text });
+    x += w + gap;
+  }
+  return { items, rows: items.length ? row + 1 : 0 };
+}

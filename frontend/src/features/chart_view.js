@@ -1,9 +1,10 @@
 // SVG line charts with axes, ticks, axis labels and a legend (reliability,
 // completion-time distribution, learning curves). Arithmetic in core/chart.js.
 
-import { chartFrame, linePath } from '../core/chart.js';
+import { chartFrame, legendLayout, linePath } from '../core/chart.js';
 
 const NS = 'http://www.w3.org/2000/svg';
+const LEGEND_ROW = 14;
 const COLORS = ['#1f77b4', '#d62728', '#2ca02c', '#9467bd', '#ff7f0e', '#17becf', '#8c564b', '#e377c2'];
 
 function s(name, attrs = {}, parent = null, text = null) {
@@ -20,7 +21,10 @@ function s(name, attrs = {}, parent = null, text = null) {
  */
 export function lineChart(series, o) {
   const f = chartFrame(series, { yMin: o.yMin ?? null, yMax: o.yMax ?? null });
-  const svg = s('svg', { class: 'chart', viewBox: `0 0 ${f.width} ${f.height + 18}`, width: f.width, height: f.height + 18, role: 'img' });
+  // The legend below the plot, in as many rows as the names need.
+  const legend = legendLayout(series.map((ser) => ser.name), { left: f.margin.l + 8, right: f.width - f.margin.r });
+  const full = f.height + 4 + LEGEND_ROW * Math.max(1, legend.rows);
+  const svg = s('svg', { class: 'chart', viewBox: `0 0 ${f.width} ${full}`, width: f.width, height: full, role: 'img' });
   if (o.testid) svg.setAttribute('data-testid', o.testid);
   if (o.title) s('title', {}, svg, o.title);
   const { l, r, t, b } = f.margin;
@@ -44,10 +48,11 @@ export function lineChart(series, o) {
     let pts = ser.points;
     if (ser.step) pts = pts.flatMap((p, j) => (j ? [{ x: p.x, y: pts[j - 1].y }, p] : [p]));
     s('path', { d: linePath(pts, f.sx, f.sy), class: 'series', stroke: COLORS[i % COLORS.length], fill: 'none', 'data-series': ser.name }, svg);
-    const lx = l + 8 + (i % 3) * 120;
-    const ly = f.height + 10 + 0;
+    const { x: lx, row, text } = legend.items[i];
+    const ly = f.height + 10 + row * LEGEND_ROW;
     s('rect', { x: lx, y: ly - 7, width: 10, height: 3, fill: COLORS[i % COLORS.length] }, svg);
-    s('text', { x: lx + 14, y: ly - 3, class: 'legend' }, svg, ser.name);
+    const label = s('text', { x: lx + 14, y: ly - 3, class: 'legend' }, svg, text);
+    if (text !== ser.name) s('title', {}, label, ser.name); // the whole name of a cut one on hover
   });
   return svg;
 }
