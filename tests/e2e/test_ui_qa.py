@@ -136,3 +136,18 @@ def test_chart_legend_entries_do_not_overlap(page, service):
         if boxes_overlap(a, b)
     ]
     assert clashes == []
+
+
+def test_counts_are_shown_as_whole_numbers(page, service):
+    # "tangible markings 8.0000": a count printed like a probability.
+    open_puma(page, service)
+    analyze(page, "reliability")
+    result = page.evaluate("window.rtm.analysis.result.result")
+    shown = page.locator(
+        '[data-testid="reliability-figures"] [data-figure="tangible markings"] td'
+    ).inner_text()
+    assert isinstance(result["tangible_markings"], int)
+    assert shown == str(result["tangible_markings"])
+    # The probabilities keep their four decimals, equal to the service's to 5e-5.
+    p = page.locator('[data-testid="reliability-figures"] [data-figure="P(success)"] td')
+    assert abs(float(p.inner_text()) - result["p_success"]) <= 5e-5

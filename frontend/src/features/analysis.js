@@ -346,9 +346,9 @@ export class AnalysisPanel {
       h(
         'table',
         { class: 'figures', testid: 'reliability-figures' },
-        [['P(success)', r.p_success], ['P(failure)', r.p_failure], ['mean completion time (s)', r.mean_time], ['tangible markings', r.tangible_markings]]
+        [['P(success)', r.p_success], ['P(failure)', r.p_failure], ['mean completion time (s)', r.mean_time], ['tangible markings', r.tangible_markings, String]]
           .filter(([, v]) => v !== undefined)
-          .map(([k, v]) => h('tr', { 'data-figure': k }, h('th', {}, k), h('td', {}, v === null ? '—' : fmt(v)))),
+          .map(([k, v, show = fmt]) => h('tr', { 'data-figure': k }, h('th', {}, k), h('td', {}, v === null ? '—' : show(v)))),
       ),
     );
     if (series.length)
