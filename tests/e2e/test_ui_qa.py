@@ -151,3 +151,23 @@ def test_counts_are_shown_as_whole_numbers(page, service):
     # The probabilities keep their four decimals, equal to the service's to 5e-5.
     p = page.locator('[data-testid="reliability-figures"] [data-figure="P(success)"] td')
     assert abs(float(p.inner_text()) - result["p_success"]) <= 5e-5
+
+
+def test_reload_during_a_run_shows_the_runs_own_options(page, service):
+    # After a reload the monitor attached to the run but its form showed the
+    # defaults ("task servers", time scale 1), not how the run was started.
+    open_puma(page, service)
+    page.get_by_test_id("run-backend").select_option("simulated")
+    page.get_by_test_id("run-time-scale").fill("0.2")
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    run_id = page.evaluate("window.rtm.monitor.runId")
+    page.reload()
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    assert page.evaluate("window.rtm.monitor.runId") == run_id
+    options = service.api("GET", f"/api/runs/{run_id}")["options"]
+    assert options["backend"] == "simulated"
+    assert page.get_by_test_id("run-backend").input_value() == options["backend"]
+    assert float(page.get_by_test_id("run-time-scale").input_value()) == options["time_scale"]
+    # Let it end on its own (Stop would race the end of a fast run).
+    page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=60_000)

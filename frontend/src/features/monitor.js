@@ -160,6 +160,7 @@ export class Monitor {
         app.mode = 'monitor';
         this.state = initialRunState(incidenceOf(app.doc));
       }
+      this.showOptions(run.options);
       this.onMessage({ type: 'snapshot', marking: run.marking, enabled: run.enabled, running: run.running, last_seq: run.last_seq ?? -1, state: run.state, breakpoints: run.breakpoints, stepping: run.stepping, step_pending: run.step_pending });
       this.showViser(run.viser_url ?? app.health?.viser_url ?? null);
       this.refreshLearning(true);
@@ -183,6 +184,13 @@ export class Monitor {
     });
     app.updateButtons();
     app.refresh();
+  }
+
+  /** The form shows how the attached run was started (after a reload or a late attach too, not the defaults). */
+  showOptions(options) {
+    const backend = options?.backend;
+    if ([...this.backend.options].some((o) => o.value === backend)) this.backend.value = backend;
+    if (typeof options?.time_scale === 'number') this.timeScale.value = String(options.time_scale);
   }
 
   detachSocket() {
