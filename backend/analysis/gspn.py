@@ -109,6 +109,26 @@ class TangibleCTMC:
         """E[m(p)] per place (vanishing markings take zero time)."""
         return pi @ self.markings
 
+    def stuck(self) -> np.ndarray:
+        """Mask of the states whose generator row is empty.
+
+        Either dead (no timed transition enabled) or *looping*: every firing
+        comes back to the same marking (a timed self-loop, or a timed
+        transition and then immediate ones back), so the self-loops cancel
+        on the diagonal, yet time passes and transitions fire.
+        """
+        return np.diff(self.Q.indptr) == 0
+
+    def dead(self) -> np.ndarray:
+        """Mask of the dead states: an empty row and no timed transition enabled."""
+        out = self.stuck()
+        rows = np.flatnonzero(out)
+        if rows.size:
+            model = self.model
+            live = model.timed & (model.rate > 0)
+            out[rows] = ~model.enabled(self.markings[rows])[:, live].any(axis=1)
+        return out
+
 
 def tangible_ctmc(
     source: NetDocument | GspnModel,
@@ -227,7 +247,9 @@ def _ergodic_class(ctmc: TangibleCTMC) -> np.ndarray:
     """States of the unique closed class, or NotErgodic naming the cause."""
     model = ctmc.model
     q = ctmc.Q
-    dead = np.flatnonzero(np.diff(q.indptr) == 0)
+    # A looping marking (empty row, transitions enabled) is a closed class of
+    # its own, with pi = 1 there if it is the only one: not absorbing.
+    dead = np.flatnonzero(ctmc.dead())
     if dead.size:
         raise NotErgodic(
             "absorbing markings " + _name_markings(model, ctmc.markings[dead]),
@@ -364,10 +386,15 @@ def reliability_measures(
     need = np.zeros(net.n_places, dtype=np.int64)
     for p, k in goal.items():
         need[net.place_index[p]] = k
-    dead = np.diff(ctmc.Q.indptr) == 0
     ok = np.all(ctmc.markings >= need, axis=1)
-    succ_idx = np.flatnonzero(ok & dead)
-    fail_idx = np.flatnonzero(~ok & dead)
+    # Success markings are absorbing by construction (not explored further);
+    # another state with an empty row is a failure only if it is dead: a
+    # looping one runs for ever (neither, mean time inf).
+    succ_idx = np.flatnonzero(ok & ctmc.stuck())
+    fail_idx = np.flatnonzero(~ok & ctmc.dead())
+    dead = np.zeros(ctmc.n_tangible, dtype=bool)
+    dead[succ_idx] = True
+    dead[fail_idx] = True
     try:
         ab = absorption(ctmc.Q, ctmc.p0, {"success": succ_idx, "failure": fail_idx})
     except CtmcError as err:

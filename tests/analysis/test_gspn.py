@@ -239,6 +239,38 @@ def test_absorbing_markings_are_named():
         analyze_steady_state(doc)
 
 
+def test_marking_whose_only_moves_are_self_loops_is_not_absorbing():
+    # time passes and "tick" fires at rate 2 for ever: pi = 1 on {p: 1}, X(tick) = 2.
+    # Its generator row is empty (the self-loop cancels), which used to be taken for
+    # "no timed transition enabled".
+    doc = gspn({"p": 1}, {"tick": ({"p": 1}, {"p": 1}, rate(2.0))})
+    res = analyze_steady_state(doc)
+    assert res.mean_tokens == pytest.approx({"p": 1.0})
+    assert res.throughput == pytest.approx({"tick": 2.0})
+    # reached after a transient start
+    doc = gspn(
+        {"s": 1, "a": 0},
+        {"start": ({"s": 1}, {"a": 1}, rate(1.0)), "spin": ({"a": 1}, {"a": 1}, rate(3.0))},
+    )
+    res = analyze_steady_state(doc)
+    assert res.mean_tokens == pytest.approx({"s": 0.0, "a": 1.0})
+    assert res.throughput == pytest.approx({"start": 0.0, "spin": 3.0})
+
+
+def test_pipe_gspn3_settles_in_a_marking_that_returns_to_itself():
+    """PIPE's gspn3.xml: {P2, P5} is left by T5 (rate 1) and T6 (rate 1), and
+    both come back to it through immediate transitions (T5 then T0, T3; T6
+    then T2, T4), while T1 (needs P0 and P3 together) can only fire from m0.
+    By hand: pi = 1 on {P2: 1, P5: 1}; X(T5) = X(T6) = 1, so X(T0) = X(T3) =
+    X(T2) = X(T4) = 1 and X(T1) = X(T7) = 0."""
+    doc = load_net_file(str(REFERENCE / "pipe" / "gspn3.xml"))
+    res = analyze_steady_state(doc)
+    expected = {p: 0.0 for p in ("P0", "P1", "P3", "P4", "P6")} | {"P2": 1.0, "P5": 1.0}
+    assert res.mean_tokens == pytest.approx(expected, abs=1e-12)
+    ones = {t: 1.0 for t in ("T0", "T2", "T3", "T4", "T5", "T6")}
+    assert res.throughput == pytest.approx(ones | {"T1": 0.0, "T7": 0.0}, abs=1e-12)
+
+
 def test_several_closed_classes_are_refused():
     doc = gspn(
         {"s": 1, "a1": 0, "a2": 0, "b1": 0, "b2": 0},

@@ -298,3 +298,47 @@ def test_weights_split_a_success_group():
     )
     assert analyze_reliability(doc, [], success={"b": 1}).p_success == pytest.approx(0.8 * 0.75)
     assert analyze_reliability(doc, [], success={"a": 1}).p_success == pytest.approx(0.8 * 0.25)
+
+
+def test_a_marking_that_only_loops_is_neither_success_nor_failure():
+    """From s: go (rate 2) to done (success), crash (rate 1) to a dead marking
+    (failure), stray (rate 1) to a marking whose only move, spin, returns to
+    it: the task then runs for ever. By hand: p_success = 2/4, p_failure =
+    1/4, absorption is not certain so the mean time is inf, and P(T <= t) =
+    (3/4)(1 - e^-4t). It used to count the looping marking as a failure."""
+    doc = document_from_dict(
+        {
+            "net": {
+                "places": [
+                    {"id": p, "initial_tokens": int(p == "s")}
+                    for p in ["s", "done", "dead", "lost"]
+                ],
+                "transitions": [{"id": t} for t in ("go", "crash", "stray", "spin")],
+                "arcs": [
+                    {"source": "s", "target": "go"},
+                    {"source": "go", "target": "done"},
+                    {"source": "s", "target": "crash"},
+                    {"source": "crash", "target": "dead"},
+                    {"source": "s", "target": "stray"},
+                    {"source": "stray", "target": "lost"},
+                    {"source": "lost", "target": "spin"},
+                    {"source": "spin", "target": "lost"},
+                ],
+            },
+            "timing": {
+                "transitions": {
+                    "go": {"rate_per_s": 2.0},
+                    "crash": {"rate_per_s": 1.0},
+                    "stray": {"rate_per_s": 1.0},
+                    "spin": {"rate_per_s": 5.0},
+                }
+            },
+        }
+    )
+    res = analyze_reliability(doc, DEADLINES, success={"done": 1})
+    assert res.p_success == pytest.approx(0.5, abs=1e-12)
+    assert res.p_failure == pytest.approx(0.25, abs=1e-12)
+    assert res.mean_time == math.inf
+    for (t, p), (_, ps) in zip(res.cdf, res.cdf_success, strict=True):
+        assert p == pytest.approx(0.75 * (1 - math.exp(-4 * t)), abs=1e-10)
+        assert ps == pytest.approx(0.5 * (1 - math.exp(-4 * t)), abs=1e-10)
