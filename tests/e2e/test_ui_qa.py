@@ -171,3 +171,32 @@ def test_reload_during_a_run_shows_the_runs_own_options(page, service):
     assert float(page.get_by_test_id("run-time-scale").input_value()) == options["time_scale"]
     # Let it end on its own (Stop would race the end of a fast run).
     page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=60_000)
+
+
+def test_the_properties_panel_is_read_only_in_the_monitor(page, service):
+    # In the monitor the fields of the net stayed editable: typing 5 into
+    # Tokens changed the document's initial marking (title "*") while Undo and
+    # Save are off in the monitor, next to "In this run: 1 token(s)".
+    open_puma(page, service)
+    page.get_by_test_id("run-backend").select_option("simulated")
+    page.get_by_test_id("run-time-scale").fill("0.1")
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=60_000)
+    before = page.evaluate("JSON.stringify(window.rtm.doc)")
+    for element, fields in (
+        ("done", ["prop-id", "prop-name", "prop-tokens", "prop-capacity", "prop-role"]),
+        ("t_at_object", ["prop-id", "prop-name", "prop-condition", "prop-timing-kind"]),
+    ):
+        page.locator(f'[data-testid="canvas"] [data-id="{element}"]').click()
+        panel = page.get_by_test_id("properties")
+        for f in fields:
+            box = panel.get_by_test_id(f)
+            assert box.count() == 1, f
+            assert box.is_disabled(), f"{element} {f} is editable in the monitor"
+        # The run's own controls stay usable.
+        assert panel.get_by_test_id("prop-breakpoint").is_enabled()
+    # The keyboard edits are off too (Delete, + tokens).
+    page.keyboard.press("+")
+    page.keyboard.press("Delete")
+    assert page.evaluate("JSON.stringify(window.rtm.doc)") == before
+    assert not page.get_by_test_id("net-title").inner_text().endswith("*")

@@ -14,6 +14,8 @@ export class PropertiesPanel {
   }
 
   run(name, params) {
+    // The monitor shows the net of a run: Undo and Save are off there, so an edit could be neither undone nor saved.
+    if (this.app.mode !== 'edit') return false;
     try {
       this.app.stack.execute(name, params);
       return true;
@@ -38,6 +40,8 @@ export class PropertiesPanel {
     else if (findArc(doc, sel[0])) body = this.arcPanel(doc, findArc(doc, sel[0]));
     else if (app.folds.some((f) => f.id === sel[0])) body = this.macroPanel(app.folds.find((f) => f.id === sel[0]));
     else body = this.documentPanel(doc);
+    // In the monitor the net's fields are read-only; the run's own controls (tokens, breakpoints) are not.
+    if (app.mode !== 'edit') for (const e of body.querySelectorAll('input, select, textarea, button')) if (!e.closest('.run-controls')) e.disabled = true;
     this.root.append(body);
     if (focused) this.root.querySelector(`[data-testid="${focused}"]`)?.focus();
   }
