@@ -276,6 +276,15 @@ class Evaluation:
 
     @property
     def best(self) -> StringEvaluation | None:
+        """The optimal task: the complete string of least J.
+
+        A truncated string is a prefix cut by the cycle bound, not a word of
+        the task language (it never reaches a terminal marking), so it is
+        ranked but named best only when every string is truncated.
+        """
+        for s in self.strings:
+            if not s.string.truncated:
+                return s
         return self.strings[0] if self.strings else None
 
 

@@ -308,3 +308,54 @@ def test_c_pi9_formula_for_any_costs(costs: list[float]) -> None:
         max(0.5 * (c["p2"] + c["p4"]), 0.5 * (c["p3"] + max(c["p5"], c["p6"])))
     )
     assert got10 == pytest.approx(max(0.5 * (c["p2"] + c["p4"]), 0.5 * (c["p3"] + c["p7"])))
+
+
+def test_best_string_of_a_cyclic_net_is_a_whole_task_not_a_truncated_prefix() -> None:
+    """The Puma net's recovery loops give strings cut by the cycle bound
+    ("locate recover recover recover recover", truncated): prefixes, not words
+    of the task language, and they used to be named best because their few
+    items have a high product R. The best is the complete string of least J:
+    the nominal task, by hand R = .96 .98 .95 .98 .99 .99 (locate_avg4 is
+    the best locate action, J = 1 - .96 + 4/16), C = (4 + 2 + 1 + 3 + .5 + 2)
+    / 8 (eq. 7 over the 6 tasks and the 2 resource states, start and done)."""
+    ev = evaluate_document(load_net_file(ROOT / "nets" / "examples" / "puma_pick_and_place.json"))
+    assert ev.strings[0].string.truncated  # the ranking itself is unchanged
+    best = ev.best
+    assert best is not None and not best.string.truncated
+    assert best.string.text == "locate approach grasp transport release home"
+    r = 0.96 * 0.98 * 0.95 * 0.98 * 0.99 * 0.99
+    c = (4 + 2 + 1 + 3 + 0.5 + 2) / 8
+    assert best.figures.reliability == pytest.approx(r, rel=1e-12)
+    assert best.figures.cost == pytest.approx(c, rel=1e-12)
+    assert best.cost_function == pytest.approx(1 - r + c / 16, rel=1e-12)
+    assert all(s.cost_function >= best.cost_function for s in ev.strings if not s.string.truncated)
+
+
+def test_best_falls_back_on_a_truncated_string_when_all_are() -> None:
+    # p1 <-> p2 with no exit: every string is cut by the cycle bound
+    doc = document_from_dict(
+        {
+            "net": {
+                "places": [
+                    {"id": "p1", "initial_tokens": 1, "role": "primitive_task"},
+                    {"id": "p2", "role": "primitive_task"},
+                ],
+                "transitions": [{"id": "t1"}, {"id": "t2"}],
+                "arcs": [
+                    {"source": "p1", "target": "t1"},
+                    {"source": "t1", "target": "p2"},
+                    {"source": "p2", "target": "t2"},
+                    {"source": "t2", "target": "p1"},
+                ],
+            },
+            "interpretation": {
+                "primitive_tasks": [
+                    {"place": p, "actions": [{"name": f"a{p}", "reliability": 0.9, "cost": 1.0}]}
+                    for p in ("p1", "p2")
+                ]
+            },
+        }
+    )
+    ev = evaluate_document(doc)
+    assert ev.strings and all(s.string.truncated for s in ev.strings)
+    assert ev.best is ev.strings[0]
