@@ -200,3 +200,22 @@ def test_the_properties_panel_is_read_only_in_the_monitor(page, service):
     page.keyboard.press("Delete")
     assert page.evaluate("JSON.stringify(window.rtm.doc)") == before
     assert not page.get_by_test_id("net-title").inner_text().endswith("*")
+
+
+def test_a_finished_run_offers_no_token_change(page, service):
+    # A click on a control place of a finished run opened the token dialog;
+    # only after typing a reason and pressing Insert did the service refuse (409).
+    open_puma(page, service)
+    page.get_by_test_id("run-backend").select_option("simulated")
+    page.get_by_test_id("run-time-scale").fill("0.1")
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=60_000)
+    run_id = page.evaluate("window.rtm.monitor.runId")
+    page.locator('[data-testid="canvas"] [data-id="start"]').click()
+    info = page.get_by_test_id("msg-info")
+    info.wait_for()
+    assert page.get_by_test_id("token-dialog").count() == 0
+    assert run_id in info.inner_text() and "finished" in info.inner_text()
+    # The panel's insert / remove buttons are off for it too.
+    assert page.get_by_test_id("prop-token-insert").is_disabled()
+    assert page.get_by_test_id("prop-token-remove").is_disabled()

@@ -313,7 +313,11 @@ export class Monitor {
     const stepText = s.stepping ? ` (stepping, ${s.stepPending} pending)` : '';
     const stateText = `${this.runId ?? ''} · ${s.runState ?? 'unknown'}${stepText} · seq ${s.lastSeq}`;
     if (this.runState.textContent !== stateText) this.runState.textContent = stateText;
-    if (this.runState.dataset.state !== (s.runState ?? '')) this.runState.dataset.state = s.runState ?? '';
+    if (this.runState.dataset.state !== (s.runState ?? '')) {
+      this.runState.dataset.state = s.runState ?? '';
+      // The panel's run controls (token buttons) depend on the run's state.
+      if (app.selection.size) app.properties.render();
+    }
     const stepping = s.stepping ? String(s.stepPending) : '';
     if ((this.runState.dataset.stepping ?? '') !== stepping) {
       if (stepping) this.runState.dataset.stepping = stepping;
@@ -385,8 +389,18 @@ export class Monitor {
     if (hit.type === 'place' && findPlace(app.doc, hit.id)?.role === 'control') this.tokenDialog(hit.id);
   }
 
+  /** Whether the service takes a token change now (it needs a running or paused run: docs/execution.md). */
+  acceptsTokens() {
+    return ['running', 'paused'].includes(this.state.runState);
+  }
+
   async tokenDialog(place, delta = null) {
     if (!this.runId) return;
+    // Say so at once rather than after a reason was typed and the service refused.
+    if (!this.acceptsTokens()) {
+      this.app.notify(`run ${this.runId} is ${this.state.runState ?? 'not started'}: tokens change only while a run is running or paused (Editor, then Run, starts a new one)`, 'info');
+      return;
+    }
     const n = this.state.marking[place] ?? 0;
     const body = h(
       'div',
@@ -437,8 +451,8 @@ export class Monitor {
       h('p', { testid: 'run-tokens' }, `${n} token(s)`),
       p.role === 'control'
         ? [
-            h('button', { type: 'button', testid: 'prop-token-insert', onclick: () => this.tokenDialog(p.id, 1) }, 'insert a token…'),
-            h('button', { type: 'button', testid: 'prop-token-remove', onclick: () => this.tokenDialog(p.id, -1) }, 'remove a token…'),
+            h('button', { type: 'button', testid: 'prop-token-insert', disabled: !this.acceptsTokens(), onclick: () => this.tokenDialog(p.id, 1) }, 'insert a token…'),
+            h('button', { type: 'button', testid: 'prop-token-remove', disabled: !this.acceptsTokens(), onclick: () => this.tokenDialog(p.id, -1) }, 'remove a token…'),
           ]
         : null,
       this.breakpointRow(p.id),
