@@ -79,6 +79,14 @@ def _learners(
     doc: NetDocument, rho: float, exploration: float, state: LearningState | None
 ) -> tuple[dict[str, ActionLearner], dict[str, list[float]], dict[str, list[dict[str, object]]]]:
     figures = all_action_figures(doc)
+    # A task the net does not have means a state of another net (or of
+    # renamed places): resuming would silently start afresh and lose it.
+    foreign = sorted(set(state.learners) - set(figures)) if state is not None else []
+    if foreign:
+        raise UsageError(
+            f"learning state: {', '.join(foreign)}: not a primitive task of this net "
+            "(a state of another net?)"
+        )
     learners: dict[str, ActionLearner] = {}
     truth: dict[str, list[float]] = {}
     table: dict[str, list[dict[str, object]]] = {}

@@ -145,3 +145,19 @@ def test_bad_table_and_mismatched_state(capsys: pytest.CaptureFixture[str], tmp_
     assert (
         "learning state of p2: actions other, grasp_careful do not match" in capsys.readouterr().err
     )
+
+
+def test_state_of_another_net_is_refused(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """A state whose tasks the net does not have (Fig. 1 a)'s p1..p8 given to
+    the Puma net) used to be ignored silently: every task started afresh and
+    --save-state wrote a state that had lost the file's tasks."""
+    state = tmp_path / "fig1a.json"
+    learn(capsys, str(FIG1A), "--episodes", "5", "--seed", "1", "--save-state", str(state))
+    out = tmp_path / "out.json"
+    argv = ["learn", str(PUMA), "--episodes", "5", "--seed", "1", "--state", str(state)]
+    assert main([*argv, "--save-state", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "learning state" in err and "p1" in err and "not a primitive task" in err
+    assert not out.exists()
