@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 from pathlib import Path
 
@@ -108,6 +109,21 @@ def _learners(
                 raise UsageError(
                     f"learning state of {place}: actions {', '.join(learner.actions)} do not "
                     f"match the net's {', '.join(names)}"
+                )
+            # The learner goes on with the rho and costs of eq. (9) it was saved
+            # with; the output's J and rho must be the same figures.
+            costs = [f.cost for f in figs]
+            same = zip(learner.costs, costs, strict=True)  # same actions: same length
+            if not all(math.isclose(a, b, rel_tol=1e-12) for a, b in same):
+                raise UsageError(
+                    f"learning state of {place}: action costs "
+                    f"{', '.join(f'{c:g}' for c in learner.costs)} do not match the net's "
+                    f"{', '.join(f'{c:g}' for c in costs)} (the net changed since it was saved?)"
+                )
+            if not math.isclose(learner.rho, rho, rel_tol=1e-12):
+                raise UsageError(
+                    f"learning state of {place}: learned with rho {learner.rho:g}, but this "
+                    f"run has rho {rho:g} (give --rho {learner.rho:g}, or start afresh)"
                 )
         else:
             try:

@@ -161,3 +161,35 @@ def test_state_of_another_net_is_refused(
     err = capsys.readouterr().err
     assert "learning state" in err and "p1" in err and "not a primitive task" in err
     assert not out.exists()
+
+
+def test_resuming_with_another_rho_is_refused(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """The resumed learners keep the rho of eq. (9) they were saved with
+    (1/max C = 1/4 on Fig. 1 a)), while the output used to print the --rho
+    given and rank the actions' J with it: two figures for one run."""
+    state = tmp_path / "s.json"
+    learn(capsys, str(FIG1A), "--episodes", "5", "--seed", "1", "--save-state", str(state))
+    argv = ["learn", str(FIG1A), "--episodes", "5", "--seed", "1", "--state", str(state)]
+    assert main([*argv, "--rho", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "learning state of p1" in err and "rho 0.25" in err and "rho 1" in err
+    out = learn(capsys, *argv[1:], "--rho", "0.25")  # the state's own rho: fine
+    assert out["rho"] == 0.25
+
+
+def test_resuming_after_the_costs_changed_is_refused(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    state = tmp_path / "s.json"
+    learn(capsys, str(FIG1A), "--episodes", "5", "--seed", "1", "--save-state", str(state))
+    doc = json.loads(FIG1A.read_text())
+    p2 = next(t for t in doc["interpretation"]["primitive_tasks"] if t["place"] == "p2")
+    p2["actions"][0]["cost"] = 2.5  # grasp_fast 2 -> 2.5 (max C stays 4: same rho)
+    net = tmp_path / "edited.json"
+    net.write_text(json.dumps(doc))
+    argv = ["learn", str(net), "--episodes", "5", "--seed", "1", "--state", str(state)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "learning state of p2" in err and "cost" in err
