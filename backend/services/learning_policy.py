@@ -12,6 +12,7 @@ the same store transaction as the ``action_finished`` record that caused them.
 
 from __future__ import annotations
 
+import math
 import random
 from collections.abc import Sequence
 from typing import Any
@@ -68,7 +69,7 @@ class NetLearners:
                     learner = ActionLearner.from_dict(stored[task])
                 except LearningError:
                     learner = None
-                if learner is not None and list(learner.actions) != names:
+                if learner is not None and not self._fits(learner, rows):
                     learner = None
             if learner is None:
                 learner = ActionLearner(
@@ -76,10 +77,25 @@ class NetLearners:
                 )
             self.learners[task] = learner
 
+    def _fits(self, learner: ActionLearner, rows: list[tuple[str, float, float]]) -> bool:
+        """Whether a saved learner is one of this net as it is now: the same
+        actions, and the costs and rho its eq. (9) goes on with (an edited
+        cost would otherwise be shown in J but not learned with)."""
+        return (
+            list(learner.actions) == [r[0] for r in rows]
+            and all(
+                math.isclose(c, r[2], rel_tol=1e-12)
+                for c, r in zip(learner.costs, rows, strict=True)
+            )
+            and math.isclose(learner.rho, self.rho, rel_tol=1e-12)
+        )
+
     def matches(self, doc: NetDocument) -> bool:
-        """Whether ``doc`` has the same tasks and actions as these learners."""
-        now = {t.place: [a.name for a in t.actions] for t in doc.interpretation.primitive_tasks}
-        return now == {t: list(a.actions) for t, a in self.learners.items()}
+        """Whether ``doc`` has the same tasks, actions and costs as these learners."""
+        figures = _a_priori(doc)
+        if set(figures) != set(self.learners) or default_rho_of(figures) != self.rho:
+            return False
+        return all(self._fits(self.learners[t], rows) for t, rows in figures.items())
 
     def reset(self) -> None:
         """Start every task's learner afresh (initial estimates 1.0, uniform
