@@ -8,7 +8,7 @@ from typing import Any
 from backend.petri.conditions import parse_condition
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
-from backend.petri.io import load_net_text
+from backend.petri.io import first_char, load_net_text
 from backend.store import NetRecord, Store
 
 
@@ -34,10 +34,10 @@ class NetService:
     def import_text(self, body: bytes, content_type: str) -> NetRecord:
         kind = content_type.split(";")[0].strip().lower()
         if kind in ("application/json", "text/json"):
-            if not body.lstrip().startswith(b"{"):
+            if first_char(body) != "{":
                 raise NetError("body", "Content-Type says JSON but the body is not a JSON object")
         elif kind in ("application/xml", "text/xml", "application/pnml+xml"):
-            if not body.lstrip().startswith(b"<"):
+            if first_char(body) != "<":
                 raise NetError("body", "Content-Type says XML but the body does not start with '<'")
         else:
             raise NetError(

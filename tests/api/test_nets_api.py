@@ -189,3 +189,26 @@ async def test_unknown_routes_and_jobs_are_json_404(client: httpx.AsyncClient) -
     assert r.status_code == 404 and r.json()["error"]["code"] == "not_found"
     r = await client.get("/api/jobs/doesnotexist")
     assert r.status_code == 404 and "job" in r.json()["error"]["message"]
+
+
+@pytest.mark.parametrize(
+    ("content", "ctype"),
+    [
+        (b"\xef\xbb\xbf<pnml><net id='n'><place id='p'/></net></pnml>", "application/xml"),
+        (
+            "<?xml version='1.0' encoding='UTF-16'?><pnml><net id='n'><place id='p'/></net></pnml>".encode(
+                "utf-16"
+            ),
+            "application/xml",
+        ),
+        (b'\xef\xbb\xbf{"net": {"places": [{"id": "p"}]}}', "application/json"),
+    ],
+    ids=["pnml-utf8-bom", "pnml-utf16", "json-utf8-bom"],
+)
+async def test_import_with_a_byte_order_mark(
+    client: httpx.AsyncClient, content: bytes, ctype: str
+) -> None:
+    # used to be 422 "the body does not start with '<'" (or "is not a JSON object")
+    r = await client.post("/api/nets/import", content=content, headers={"content-type": ctype})
+    assert r.status_code == 201, r.text
+    assert [p["id"] for p in r.json()["document"]["net"]["places"]] == ["p"]

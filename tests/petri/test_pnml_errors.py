@@ -199,3 +199,27 @@ def test_load_net_text_dispatches_xml_to_the_pnml_reader() -> None:
     assert doc.net.place_ids == ("p",)
     with pytest.raises(NetError, match="root element is <html>"):
         load_net_text(b"<html><body/></html>")
+
+
+PNML_TEXT = "<pnml><net id='n'><place id='p'/><place id='q'/></net></pnml>"
+
+
+@pytest.mark.parametrize(
+    "raw",
+    [
+        b"\xef\xbb\xbf" + PNML_TEXT.encode(),  # UTF-8 with a byte-order mark (Windows editors)
+        ("<?xml version='1.0' encoding='UTF-16'?>" + PNML_TEXT).encode("utf-16"),  # BOM + LE
+        ("<?xml version='1.0' encoding='UTF-16'?>" + PNML_TEXT).encode("utf-16-be"),
+    ],
+    ids=["utf8-bom", "utf16", "utf16be-no-bom"],
+)
+def test_xml_with_a_byte_order_mark_or_in_utf16_is_read(raw: bytes) -> None:
+    # used to be "neither a JSON net document nor a PNML (XML) file": the
+    # format was sniffed from the first raw byte, which is the BOM
+    assert load_net_text(raw).net.place_ids == ("p", "q")
+
+
+def test_json_with_a_byte_order_mark_is_read(tmp_path: Path) -> None:
+    f = tmp_path / "n.json"
+    f.write_bytes(b"\xef\xbb\xbf" + b'{"net": {"places": [{"id": "p", "initial_tokens": 2}]}}')
+    assert load_net_file(f).net.places[0].initial_tokens == 2
