@@ -219,3 +219,23 @@ def test_a_finished_run_offers_no_token_change(page, service):
     # The panel's insert / remove buttons are off for it too.
     assert page.get_by_test_id("prop-token-insert").is_disabled()
     assert page.get_by_test_id("prop-token-remove").is_disabled()
+
+
+def test_a_series_of_runs_goes_on_after_a_reload(page, service):
+    # runs 3, then a reload during the first run: the monitor attached to the
+    # running run but forgot the series, so the runs 2 and 3 never started.
+    net = "puma_pick_and_place"
+    before = {r["id"] for r in service.api("GET", f"/api/runs?net_id={net}")}
+    open_puma(page, service)
+    page.get_by_test_id("run-backend").select_option("simulated")
+    page.get_by_test_id("run-time-scale").fill("0.5")
+    page.get_by_test_id("run-repeat").fill("3")
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="run-series"]:has-text("of 3")')
+    page.reload()
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    page.wait_for_selector('[data-testid="run-series"][data-state="done"]', timeout=120_000)
+    assert page.get_by_test_id("run-series").inner_text() == "series of 3 runs done"
+    new = [r for r in service.api("GET", f"/api/runs?net_id={net}") if r["id"] not in before]
+    # Whatever the moment of the reload, three runs of the series finished.
+    assert sum(r["state"] == "finished" for r in new) == 3, new

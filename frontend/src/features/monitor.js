@@ -15,6 +15,9 @@ import { h, modal } from '../editor/dom.js';
 const HISTORY_PAGE = 1000;
 
 const LOG_DOM_LIMIT = 400;
+// The series in progress, in this tab's session storage, so that a reload
+// attaching to its current run goes on with the rest of the series.
+const SERIES_KEY = 'rtm-monitor-series';
 const SERIES_PAUSE_MS = 500; // between the runs of a series: the end of one stays visible
 const GAP_RESYNC_MS = 1000;
 const LEARNING_REFRESH_MS = 1000;
@@ -54,7 +57,10 @@ export class Monitor {
     on('btn-pause', () => this.control('pause'));
     on('btn-resume', () => this.control('resume'));
     on('btn-stop', () => {
-      if (this.series) this.series.total = this.series.index; // Stop ends the series too
+      if (this.series) {
+        this.series.total = this.series.index; // Stop ends the series too
+        this.keepSeries();
+      }
       return this.control('stop');
     });
     on('btn-edit', () => this.detach());
@@ -104,6 +110,7 @@ export class Monitor {
   async launch(options) {
     const run = await this.app.api.createRun(this.app.netId, options);
     await this.attach(run.id);
+    this.keepSeries();
     this.showSeries();
     await this.control('start');
   }
@@ -119,6 +126,7 @@ export class Monitor {
     if (!series || series.chainedFrom === this.runId) return;
     if (rs === 'stopped' || rs === 'failed') {
       this.series = null;
+      this.keepSeries();
       this.showSeries(`series stopped at run ${series.index} of ${series.total}`, 'stopped');
       return;
     }
@@ -126,11 +134,34 @@ export class Monitor {
     series.chainedFrom = this.runId;
     if (series.index >= series.total) {
       this.series = null;
+      this.keepSeries();
       this.showSeries(`series of ${series.total} runs done`, 'done');
       return;
     }
     series.index += 1;
     setTimeout(() => this.launch(series.options).catch((e) => this.app.notify(e)), SERIES_PAUSE_MS);
+  }
+
+  /** Remember the series under its current run (or forget it when there is none). */
+  keepSeries() {
+    try {
+      const series = this.series;
+      if (series && this.runId) sessionStorage.setItem(SERIES_KEY, JSON.stringify({ runId: this.runId, total: series.total, index: series.index, options: series.options }));
+      else sessionStorage.removeItem(SERIES_KEY);
+    } catch {
+      // storage disabled: a reload ends the series, as before
+    }
+  }
+
+  /** The series whose current run is `runId`, as kept before a reload; null if none. */
+  storedSeries(runId) {
+    try {
+      const kept = JSON.parse(sessionStorage.getItem(SERIES_KEY) ?? 'null');
+      if (kept?.runId === runId && kept.index < kept.total) return { total: kept.total, index: kept.index, options: kept.options, chainedFrom: null };
+    } catch {
+      // unreadable: no series
+    }
+    return null;
   }
 
   showSeries(text = null, state = 'running') {
@@ -145,6 +176,11 @@ export class Monitor {
     const app = this.app;
     this.detachSocket();
     this.runId = runId;
+    // A reload in the middle of a series: go on with it from this run.
+    if (!this.series) {
+      this.series = this.storedSeries(runId);
+      if (this.series) this.showSeries();
+    }
     this.renderedLast = -1;
     this.renderedCount = 0;
     this.log.textContent = '';
@@ -200,6 +236,7 @@ export class Monitor {
 
   detach() {
     this.series = null;
+    this.keepSeries();
     this.showSeries('', 'idle');
     const app = this.app;
     this.detachSocket();
