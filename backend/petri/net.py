@@ -68,12 +68,22 @@ class Transition(_Model):
     name: str = ""
 
 
+def _optional_arc_id(schema: dict[str, Any]) -> None:
+    schema["required"] = [k for k in schema.get("required", []) if k != "id"]
+    schema["properties"]["id"]["description"] = (
+        "optional: SOURCE->TARGET when left out (SOURCE->TARGET-o for an inhibitor arc)"
+    )
+
+
 class Arc(_Model):
     """An arc place->transition or transition->place with weight w >= 1.
 
     An inhibitor arc (place->transition only) with weight w disables its
     transition while the place holds w or more tokens.
     """
+
+    # The id may be left out (``_default_id``): the schema must not require it.
+    model_config = ConfigDict(json_schema_extra=lambda s: _optional_arc_id(s))
 
     id: ElementId
     source: ElementId

@@ -157,3 +157,57 @@ def test_published_schema_is_current() -> None:
     """docs/net.schema.json is what the models generate (regenerate with `rtm schema`)."""
     published = json.loads((ROOT / "docs" / "net.schema.json").read_text(encoding="utf-8"))
     assert published == json.loads(json.dumps(json_schema()))
+
+
+def _required_missing(value: object, schema: dict, defs: dict, where: str) -> list[str]:
+    """The 'required' keys of the schema missing in value, recursively (objects,
+    arrays, $ref, anyOf, additionalProperties): enough of JSON Schema for the
+    net document, without a validator dependency."""
+    if "$ref" in schema:
+        return _required_missing(value, defs[schema["$ref"].split("/")[-1]], defs, where)
+    if "anyOf" in schema:
+        tries = [_required_missing(value, s, defs, where) for s in schema["anyOf"]]
+        return min(tries, key=len)
+    out: list[str] = []
+    if isinstance(value, dict) and schema.get("type") == "object":
+        out += [f"{where}.{k}" for k in schema.get("required", []) if k not in value]
+        props = schema.get("properties", {})
+        extra = schema.get("additionalProperties")
+        for k, v in value.items():
+            sub = props.get(k, extra if isinstance(extra, dict) else None)
+            if sub is not None:
+                out += _required_missing(v, sub, defs, f"{where}.{k}")
+    elif isinstance(value, list) and isinstance(schema.get("items"), dict):
+        for i, v in enumerate(value):
+            out += _required_missing(v, schema["items"], defs, f"{where}[{i}]")
+    return out
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted((ROOT / "nets" / "examples").rglob("*.json")),
+    ids=lambda p: str(p.relative_to(ROOT / "nets" / "examples")),
+)
+def test_example_nets_meet_the_published_schema(path: Path) -> None:
+    """The nets of nets/examples/exec/ write arcs without an id, which the
+    loader defaults to SOURCE->TARGET; the schema used to require one, so
+    the shipped examples did not validate against the published contract."""
+    schema = json.loads((ROOT / "docs" / "net.schema.json").read_text(encoding="utf-8"))
+    raw = json.loads(path.read_text(encoding="utf-8"))
+    assert _required_missing(raw, schema, schema["$defs"], "$") == []
+    document_from_dict(raw)
+
+
+def test_an_arc_without_id_gets_source_to_target() -> None:
+    doc = document_from_dict(
+        {
+            "net": {
+                "places": [{"id": "p"}],
+                "transitions": [{"id": "t"}],
+                "arcs": [{"source": "p", "target": "t"}, {"source": "t", "target": "p"}],
+            }
+        }
+    )
+    assert [a.id for a in doc.net.arcs] == ["p->t", "t->p"]
+    schema = json_schema()
+    assert "id" not in schema["$defs"]["Arc"]["required"]
