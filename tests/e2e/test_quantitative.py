@@ -25,11 +25,23 @@ def test_task_strings_with_the_optimal_one_highlighted(page, service):
     rows = page.locator('[data-testid="task-strings"] tr[data-string]')
     assert rows.count() >= 1
     js = [float(rows.nth(i).locator("td").nth(3).inner_text()) for i in range(rows.count())]
+    assert js[:200] == sorted(js[:200])  # ranked by J, as the service sends them
     optimal = page.locator('[data-testid="task-strings"] tr.optimal')
     assert optimal.count() == 1
-    # The highlighted string has the least J of the table (J = 1 - R + rho C, eq. 5) ...
+    # The highlighted string is the service's best: the least J (J = 1 - R + rho C,
+    # eq. 5) of the complete strings; strings cut by the cycle bound, which may
+    # rank above it, are marked and are no candidates ...
+    best = page.evaluate("window.rtm.analysis.result.result.best")
+    assert optimal.get_attribute("data-string") == best["string"]
+    assert optimal.get_attribute("data-truncated") == "false"
     j_opt = float(optimal.locator("td").nth(3).inner_text())
-    assert j_opt == min(js)
+    complete = page.locator('[data-testid="task-strings"] tr[data-truncated="false"]')
+    assert j_opt == min(
+        float(complete.nth(i).locator("td").nth(3).inner_text()) for i in range(complete.count())
+    )
+    cut = page.locator('[data-testid="task-strings"] tr[data-truncated="true"]')
+    for i in range(cut.count()):
+        assert cut.nth(i).locator("td").first.inner_text().endswith("…")
     # ... and J = 1 - R + rho C holds on every row shown, with the rho reported.
     rho = page.evaluate("window.rtm.analysis.result.result.rho")
     for i in range(rows.count()):

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import copy
 
-from tests.e2e.conftest import open_editor
+from tests.e2e.conftest import open_editor, reference
 from tests.e2e.test_quantitative import ONE_TASK
 
 PUMA = "#net=puma_pick_and_place"
@@ -239,3 +239,20 @@ def test_a_series_of_runs_goes_on_after_a_reload(page, service):
     new = [r for r in service.api("GET", f"/api/runs?net_id={net}") if r["id"] not in before]
     # Whatever the moment of the reload, three runs of the series finished.
     assert sum(r["state"] == "finished" for r in new) == 3, new
+
+
+def test_task_strings_of_a_net_without_primitive_tasks(page, service):
+    # WoPeD's unbounded mailbox has no primitive task: its 1970 task strings are
+    # all empty and were all shown as blank rows, every one starred optimal.
+    open_editor(page, service)
+    page.get_by_test_id("import-file").set_input_files(
+        str(reference("woped", "MailboxUnbounded.pnml"))
+    )
+    page.wait_for_selector('[data-testid="net-title"]:has-text("revision")')
+    analyze(page, "evaluate")
+    result = page.evaluate("window.rtm.analysis.result.result")
+    assert result["strings"] and all(s["string"] == "" for s in result["strings"])
+    rows = page.locator('[data-testid="task-strings"] tr[data-string]')
+    assert page.locator('[data-testid="task-strings"] tr.optimal').count() == 1
+    assert rows.first.locator("td").first.inner_text().startswith("(no primitive task)")
+    assert "cycle bound" in page.get_by_test_id("task-strings-legend").inner_text()

@@ -155,7 +155,8 @@ export class AnalysisPanel {
       ['T-semiflows', (r.t_semiflows ?? []).length],
     ];
     const dead = Object.entries(r.transition_liveness ?? {}).filter(([, v]) => v === 'dead').map(([t]) => t);
-    add(this.out, 
+    add(
+      this.out,
       h('h4', {}, 'Qualitative report', r.partial ? ' (partial)' : ''),
       h('table', { class: 'figures', testid: 'qualitative-figures' }, figures.map(([k, v]) => h('tr', { 'data-figure': k }, h('th', {}, k), h('td', {}, String(v))))),
       dead.length ? h('p', {}, `dead transitions: ${dead.join(', ')}`) : null,
@@ -296,7 +297,8 @@ export class AnalysisPanel {
       });
       svg.appendChild(g);
     }
-    add(this.out, 
+    add(
+      this.out,
       h('h4', {}, `Coverability tree: ${nodes.length} nodes${r.complete === false ? ' (incomplete)' : ''}; omega places: ${(r.omega_places ?? []).join(', ') || 'none'}`),
       h('p', { class: 'legend' }, h('span', { class: 'kind-new' }, '● new '), h('span', { class: 'kind-duplicate' }, '● duplicate '), h('span', { class: 'kind-terminal' }, '● terminal')),
       h('div', { class: 'tree-scroll' }, svg),
@@ -309,10 +311,26 @@ export class AnalysisPanel {
 
   showEvaluation(r) {
     const all = r.strings ?? [];
-    const strings = all.slice(0, 200); // ranked by J: the best first
-    const best = r.best?.string ?? null;
-    add(this.out, 
-      h('h4', {}, `Task strings (J = 1 - R + ρC, eq. 5; ρ = ${fmt(r.rho)})${all.length > strings.length ? `: best ${strings.length} of ${all.length}` : ''}`),
+    // The service ranks by J, the best first, but names as best a complete
+    // string: one cut by the cycle bound (truncated) may rank above it. The
+    // star goes on that one row, which is shown even when it ranks below 200.
+    const best = r.best ?? null;
+    const bestIndex = best ? all.findIndex((s) => s.string === best.string && Boolean(s.truncated) === Boolean(best.truncated) && s.J === best.J) : -1;
+    const strings = all.slice(0, 200);
+    if (bestIndex >= strings.length) strings.push(all[bestIndex]);
+    const optimal = bestIndex >= 0 ? all[bestIndex] : null;
+    const cut = strings.some((s) => s.truncated);
+    add(
+      this.out,
+      h('h4', {}, `Task strings (J = 1 - R + ρC, eq. 5; ρ = ${fmt(r.rho)})${all.length > 200 ? `: best 200 of ${all.length}` : ''}`),
+      // Above the table: it is up to 200 rows long.
+      h(
+        'p',
+        { class: 'hint', testid: 'task-strings-legend' },
+        optimal?.truncated
+          ? '… every string is cut by the cycle bound (none reaches the end of the task); ★ the best of them'
+          : `★ the best string (least J)${cut ? '; … a string cut by the cycle bound (it does not reach the end of the task), not a candidate' : ''}`,
+      ),
       h(
         'table',
         { class: 'strings', testid: 'task-strings' },
@@ -320,8 +338,14 @@ export class AnalysisPanel {
         strings.map((s) =>
           h(
             'tr',
-            { class: s.string === best ? 'optimal' : null, 'data-string': s.string, onclick: () => this.decorate({ highlight: s.transitions ?? [] }) },
-            h('td', {}, s.string, s.string === best ? ' ★' : ''),
+            {
+              class: [s === optimal ? 'optimal' : null, s.truncated ? 'truncated' : null].filter(Boolean).join(' ') || null,
+              'data-string': s.string,
+              'data-truncated': String(Boolean(s.truncated)),
+              title: s.truncated ? 'cut by the cycle bound: the string does not reach the end of the task' : null,
+              onclick: () => this.decorate({ highlight: s.transitions ?? [] }),
+            },
+            h('td', {}, s.string || '(no primitive task)', s.truncated ? ' …' : '', s === optimal ? ' ★' : ''),
             h('td', {}, fmt(s.R)),
             h('td', {}, fmt(s.C)),
             h('td', {}, fmt(s.J)),
@@ -341,7 +365,8 @@ export class AnalysisPanel {
 
   showDistribution(kind, r) {
     const series = distributionSeries(r);
-    add(this.out, 
+    add(
+      this.out,
       h('h4', {}, 'Task reliability and completion time'),
       h(
         'table',
@@ -358,7 +383,8 @@ export class AnalysisPanel {
   showSteadyState(r) {
     const table = (title, obj, testid) =>
       h('div', {}, h('h4', {}, title), h('table', { class: 'figures', testid }, Object.entries(obj ?? {}).map(([k, v]) => h('tr', { 'data-id': k }, h('th', {}, k), h('td', {}, fmt(v))))));
-    add(this.out, 
+    add(
+      this.out,
       h('p', {}, `${r.tangible_markings} tangible, ${r.vanishing_markings} vanishing markings; ${r.method ?? ''} residual ${fmt(r.residual)}`),
       table('Mean tokens in steady state', r.mean_tokens, 'gspn-mean-tokens'),
       table('Throughput (firings/s)', r.throughput, 'gspn-throughput'),
@@ -374,7 +400,8 @@ export class AnalysisPanel {
           name,
           points: rows.map((c) => ({ x: c.episode, y: Array.isArray(c[key]) ? c[key][i] : c[key]?.[name] })).filter((p) => Number.isFinite(p.y)),
         }));
-      add(this.out, 
+      add(
+      this.out,
         h('h4', { 'data-task': place }, `${place}: optimal ${t.optimal ?? '?'}, learned ${t.final_choice ?? '?'}`),
         lineChart(curve('probabilities'), { title: `${place}: selection probabilities (eq. 10)`, xLabel: 'episode', yLabel: 'probability', yMin: 0, yMax: 1, testid: `learning-probabilities-${place}` }),
       );
@@ -382,7 +409,8 @@ export class AnalysisPanel {
         add(this.out, lineChart(curve('estimates'), { title: `${place}: reliability estimates (eq. 8)`, xLabel: 'episode', yLabel: 'estimate', yMin: 0, yMax: 1, testid: `learning-estimates-${place}` }));
       const fin = t.final?.actions ?? [];
       if (fin.length)
-        add(this.out, 
+        add(
+      this.out,
           h('table', { class: 'figures' }, h('tr', {}, ['action', 'p', 'estimate', 'trials', 'errors'].map((c) => h('th', {}, c))), fin.map((a) => h('tr', { class: a.name === t.optimal ? 'optimal' : null }, h('td', {}, a.name), h('td', {}, fmt(a.probability)), h('td', {}, fmt(a.estimate)), h('td', {}, String(a.trials)), h('td', {}, String(a.errors))))),
         );
     }
