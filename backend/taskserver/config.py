@@ -30,6 +30,7 @@ declared parameters or the built-ins ``{python}`` (this interpreter),
 
 from __future__ import annotations
 
+import math
 import re
 import sys
 import tomllib
@@ -60,8 +61,9 @@ class ParamSpec(_M):
     """A declared parameter: type and bounds, choices or pattern, default."""
 
     type: Literal["float", "int", "str", "bool"]
-    min: float | None = None
-    max: float | None = None
+    # NaN or an infinity compares False with everything: no bound at all.
+    min: float | None = Field(default=None, allow_inf_nan=False)
+    max: float | None = Field(default=None, allow_inf_nan=False)
     choices: list[str | int | float] | None = None
     pattern: str | None = None
     default: Any = None
@@ -89,6 +91,14 @@ class ActionSpec(_M):
             for name in PLACEHOLDER.findall(arg):
                 if name not in self.parameters and name not in BUILTINS:
                     raise ValueError(f"argv uses {{{name}}}, which is not a declared parameter")
+        # A default is a value like any other: refused here, not at the
+        # first request that relies on it.
+        for name, spec in self.parameters.items():
+            if spec.default is not None:
+                try:
+                    _check_value(self.name, name, spec, spec.default)
+                except ConfigError as err:
+                    raise ValueError(f"parameter {name} default: {err.problem}") from None
         return self
 
 
@@ -170,6 +180,8 @@ def _check_value(action: str, name: str, spec: ParamSpec, value: Any) -> str:
     if spec.type in ("int", "float"):
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(where, f"must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(where, f"must be a finite number, got {value!r}")
         if spec.type == "int" and not float(value).is_integer():
             raise ConfigError(where, f"must be an integer, got {value!r}")
         if spec.min is not None and value < spec.min:
