@@ -70,6 +70,11 @@ def coverability(doc: NetDocument, params: dict[str, Any], progress: Progress) -
     }
 
 
+def _is_number(v: object) -> bool:
+    """A JSON number (a bool is an int in Python, not a number here)."""
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
 def _int(params: dict[str, Any], key: str, default: int, low: int, high: int) -> int:
     v = params.get(key, default)
     if isinstance(v, bool) or not isinstance(v, int) or not low <= v <= high:
@@ -97,7 +102,14 @@ def evaluate(doc: NetDocument, params: dict[str, Any], progress: Progress) -> di
     progress("evaluate", 0)
     policy = params.get("policy", "best")
     probabilities = params.get("probabilities")
-    if probabilities is not None and not isinstance(probabilities, dict):
+    if probabilities is not None and not (
+        isinstance(probabilities, dict)
+        and all(
+            isinstance(row, dict) and all(_is_number(p) for p in row.values())
+            for row in probabilities.values()
+            if row is not None
+        )
+    ):
         raise NetError("params.probabilities", "must be {task: {action: probability}}")
     ev = evaluate_document(
         doc,
@@ -209,7 +221,7 @@ def gspn(doc: NetDocument, params: dict[str, Any], progress: Progress) -> dict[s
 def reliability(doc: NetDocument, params: dict[str, Any], progress: Progress) -> dict[str, Any]:
     """Task reliability, mean completion time and P(T <= t), as ``rtm reliability``.
 
-    params: deadlines [s], success {place: n}, reliability {transition: r}, max_states.
+    params: deadlines [s], success {place: n}, reliability {P-timed place: R}, max_states.
     """
     from backend.analysis.gspn import analyze_reliability
 
@@ -221,13 +233,12 @@ def reliability(doc: NetDocument, params: dict[str, Any], progress: Progress) ->
         raise NetError("params.deadlines", "must be a list of times in seconds")
     success = params.get("success")
     if success is not None and not (
-        isinstance(success, dict) and all(isinstance(v, int) for v in success.values())
+        isinstance(success, dict)
+        and all(isinstance(v, int) and not isinstance(v, bool) for v in success.values())
     ):
         raise NetError("params.success", "must be {place: tokens}")
     rel = params.get("reliability")
-    if rel is not None and not (
-        isinstance(rel, dict) and all(isinstance(v, int | float) for v in rel.values())
-    ):
+    if rel is not None and not (isinstance(rel, dict) and all(map(_is_number, rel.values()))):
         raise NetError("params.reliability", "must be {name: probability}")
     progress("reliability", 0)
 

@@ -61,3 +61,27 @@ def test_every_analysis_declares_its_parameters() -> None:
     from backend.services.analyses import ANALYSES, PARAMS
 
     assert set(PARAMS) == set(ANALYSES)
+
+
+@pytest.mark.parametrize(
+    ("kind", "params", "element"),
+    [
+        # used to be 500s with Python's TypeError / ValueError
+        ("evaluate", {"policy": "learned", "probabilities": {"p1": [1]}}, "params.probabilities"),
+        (
+            "evaluate",
+            {"policy": "learned", "probabilities": {"p1": {"prepare": "x"}}},
+            "params.probabilities",
+        ),
+        # used to be read as 1 (a bool is an int in Python)
+        ("reliability", {"reliability": {"locate": True}}, "params.reliability"),
+        ("reliability", {"success": {"done": True}}, "params.success"),
+    ],
+)
+async def test_bad_mapping_parameters_are_422(
+    client: httpx.AsyncClient, kind: str, params: dict, element: str
+) -> None:
+    net = "fig1a" if kind == "evaluate" else "puma_pick_and_place"
+    r = await client.post(f"/api/nets/{net}/analysis/{kind}", json=params)
+    assert r.status_code == 422, r.text
+    assert r.json()["error"]["element"] == element
