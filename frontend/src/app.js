@@ -106,6 +106,7 @@ export class App {
 
   /** Replace the document (open, import, restore, conflict resolution). */
   setDocument(doc, { netId = this.netId, revision = this.revision, fit = true, dirty = false } = {}) {
+    this.layoutNotStored = false;
     this.netId = netId;
     this.revision = revision;
     this.selection = new Set();
@@ -391,10 +392,18 @@ export class App {
   async openNet(id) {
     this.requireServer();
     const rec = await this.api.getNet(id);
-    const doc = normalizeDocument(rec.document);
+    let doc = normalizeDocument(rec.document);
+    // A net without positions (PNML from other tools) is laid out as it is
+    // opened, not by an undoable edit: the user made no edit to discard, and
+    // the layered layout is deterministic, so the next opening looks the same.
     const lay = needsLayout(doc);
-    this.setDocument(doc, { netId: rec.id, revision: rec.revision, fit: !lay });
-    if (lay) this.autoLayout();
+    if (lay) {
+      const laid = new CommandStack(doc);
+      laid.execute('nodes.position', { positions: layeredLayout(doc), clearWaypoints: true });
+      doc = laid.doc;
+    }
+    this.setDocument(doc, { netId: rec.id, revision: rec.revision });
+    this.layoutNotStored = lay; // an export is written here then, with the positions
     location.hash = `net=${encodeURIComponent(rec.id)}`;
   }
 
@@ -457,6 +466,7 @@ export class App {
         this.revision = rec.revision;
       }
       this.stack.markSaved();
+      this.layoutNotStored = false;
       this.updateTitle();
       this.notify(`saved revision ${this.revision}`, 'info');
       return true;
@@ -550,7 +560,7 @@ export class App {
     try {
       let text;
       if (format === 'json') text = JSON.stringify(this.doc, null, 2);
-      else if (this.server && this.netId !== null && !this.stack.isDirty()) text = await this.api.exportNet(this.netId, 'pnml');
+      else if (this.server && this.netId !== null && !this.stack.isDirty() && !this.layoutNotStored) text = await this.api.exportNet(this.netId, 'pnml');
       else text = documentToPnml(this.doc);
       const blob = new Blob([text], { type: format === 'json' ? 'application/json' : 'application/xml' });
       const a = h('a', { href: URL.createObjectURL(blob), download: `${this.doc.name || 'net'}.${format === 'json' ? 'json' : 'pnml'}` });

@@ -6,6 +6,7 @@ counts as counts) and what the monitor shows after a reload."""
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 
 from tests.e2e.conftest import open_editor, reference
 from tests.e2e.test_quantitative import ONE_TASK
@@ -256,3 +257,34 @@ def test_task_strings_of_a_net_without_primitive_tasks(page, service):
     assert page.locator('[data-testid="task-strings"] tr.optimal').count() == 1
     assert rows.first.locator("td").first.inner_text().startswith("(no primitive task)")
     assert "cycle bound" in page.get_by_test_id("task-strings-legend").inner_text()
+
+
+def test_a_net_laid_out_on_opening_has_no_unsaved_edits(page, service):
+    # A PNML file without positions was laid out by an undoable edit, so right
+    # after the import the title said "*" and the next import (or leaving the
+    # page) asked to discard "unsaved edits" the user never made.
+    open_editor(page, service)
+    page.get_by_test_id("import-file").set_input_files(
+        str(reference("mcc", "Philosophers-PT-000005.pnml"))
+    )
+    page.wait_for_selector('[data-testid="net-title"]:has-text("revision 1")')
+    layout = page.evaluate("window.rtm.doc.layout.nodes")
+    assert len({(p["x"], p["y"]) for p in layout.values()}) == len(layout) > 1  # laid out
+    assert not page.get_by_test_id("net-title").inner_text().endswith("*")
+    assert page.evaluate("window.rtm.stack.isDirty()") is False
+    # The next import opens at once, without the discard dialog.
+    page.get_by_test_id("import-file").set_input_files(
+        str(reference("mcc", "Philosophers-PT-000010.pnml"))
+    )
+    page.wait_for_selector('[data-testid="net-title"]:has-text("Philosophers-PT-000010")')
+    assert page.locator("dialog[open]").count() == 0
+    # Opening the stored net again gives the same picture (the layout is deterministic).
+    first = page.evaluate("window.rtm.doc.layout.nodes")
+    page.reload()
+    page.wait_for_selector('[data-testid="canvas"] [data-kind="place"]')
+    assert page.evaluate("window.rtm.doc.layout.nodes") == first
+    # An export of it carries the positions shown (written here: the service has none).
+    with page.expect_download() as dl:
+        page.get_by_test_id("btn-export-pnml").click()
+    text = Path(dl.value.path()).read_text()
+    assert text.count("<position") >= len(first)
