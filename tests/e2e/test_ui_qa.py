@@ -6,12 +6,14 @@ counts as counts) and what the monitor shows after a reload."""
 from __future__ import annotations
 
 import copy
+import re
 from pathlib import Path
 
 from tests.e2e.conftest import open_editor, reference
 from tests.e2e.test_quantitative import ONE_TASK
 
 PUMA = "#net=puma_pick_and_place"
+POSITION = re.compile(r'<position x="([-0-9.e]+)" y="([-0-9.e]+)"')
 
 
 def analyze(page, kind, params=""):
@@ -287,4 +289,6 @@ def test_a_net_laid_out_on_opening_has_no_unsaved_edits(page, service):
     with page.expect_download() as dl:
         page.get_by_test_id("btn-export-pnml").click()
     text = Path(dl.value.path()).read_text()
-    assert text.count("<position") >= len(first)
+    shown = {(round(p["x"]), round(p["y"])) for p in first.values()}
+    written = {(round(float(x)), round(float(y))) for x, y in POSITION.findall(text)}
+    assert written == shown  # the file of the mcc has them all at (100, 100)
