@@ -9,7 +9,7 @@ import copy
 import re
 from pathlib import Path
 
-from tests.e2e.conftest import open_editor, reference
+from tests.e2e.conftest import canvas_point, open_editor, reference
 from tests.e2e.test_quantitative import ONE_TASK
 
 PUMA = "#net=puma_pick_and_place"
@@ -292,3 +292,20 @@ def test_a_net_laid_out_on_opening_has_no_unsaved_edits(page, service):
     shown = {(round(p["x"]), round(p["y"])) for p in first.values()}
     written = {(round(float(x)), round(float(y))) for x, y in POSITION.findall(text)}
     assert written == shown  # the file of the mcc has them all at (100, 100)
+
+
+def test_ctrl_s_in_a_field_saves_what_was_typed(page, service):
+    # Ctrl+S was ignored while a field had the focus (the browser's own "save
+    # page" took it) and the typed text was not yet applied.
+    open_editor(page, service)
+    page.get_by_test_id("tool-place").click()
+    page.mouse.click(*canvas_point(page, 200, 200))
+    page.get_by_test_id("tool-select").click()
+    page.locator('[data-testid="canvas"] [data-id="p1"]').click()
+    page.get_by_test_id("prop-name").fill("typed, not yet applied")
+    page.keyboard.press("Control+s")
+    page.wait_for_selector('[data-testid="net-title"]:has-text("revision 1")')
+    net_id = page.evaluate("window.rtm.netId")
+    stored = service.api("GET", f"/api/nets/{net_id}")["document"]["net"]["places"]
+    assert [p["name"] for p in stored] == ["typed, not yet applied"]
+    assert not page.get_by_test_id("net-title").inner_text().endswith("*")

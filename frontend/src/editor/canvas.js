@@ -280,6 +280,13 @@ export class CanvasController {
   key(e) {
     const t = e.target;
     const typing = t && (t.tagName === 'INPUT' || t.tagName === 'TEXTAREA' || t.tagName === 'SELECT' || t.isContentEditable);
+    // Ctrl+S saves from a field too (not the browser's "save page"), with what was typed there applied first.
+    if (typing && (e.ctrlKey || e.metaKey) && (e.key === 's' || e.key === 'S') && !document.querySelector('dialog[open]')) {
+      e.preventDefault();
+      t.blur(); // fires the field's change: its command runs before the save
+      this.app.save();
+      return;
+    }
     if (typing) return;
     if (document.querySelector('dialog[open]')) return;
     const app = this.app;
