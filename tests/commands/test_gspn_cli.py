@@ -121,9 +121,15 @@ def test_state_limit_exits_3(tmp_path, capsys):
     assert fig == {"partial": True, "max_states": 5}
 
 
-def test_pipe_gspn3_has_no_steady_state_but_a_completion_time(capsys):
-    code, _, err = run_json(capsys, "gspn", str(pipe("gspn3.xml")), "--json")
-    assert code == 2 and "absorbing markings" in err
+def test_pipe_gspn3_settles_in_a_looping_marking_and_has_a_completion_time(capsys):
+    # {P2, P5} is left by T5 and T6 (rate 1 each) and both return to it through
+    # immediate transitions: not absorbing (it was once refused as such) but a
+    # closed class of its own, pi = 1 there (tests/analysis/test_gspn.py by hand).
+    code, fig, _ = run_json(capsys, "gspn", str(pipe("gspn3.xml")), "--json")
+    assert code == 0
+    assert fig["mean_tokens"]["P2"] == pytest.approx(1.0)
+    assert fig["mean_tokens"]["P5"] == pytest.approx(1.0)
+    assert fig["throughput"]["T5"] == pytest.approx(1.0)
     code, fig, _ = run_json(
         capsys,
         "reliability",
