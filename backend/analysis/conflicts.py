@@ -18,9 +18,11 @@ Given the net's coverability tree, only pairs that are enabled together at
 some marking of the tree are checked (an *effective* conflict): a structural
 conflict whose transitions are never enabled at the same time, like the join
 place of two alternative branches, then counts as exclusive. The witness
-also names a tree node where both transitions are enabled. An incomplete
-tree is not used (the check stays structural), since the enabled sets of
-its unexpanded nodes are unknown.
+also names a tree node where both transitions are enabled. A complete
+reachability graph gives the same check exactly (``rtm analyze`` uses it for
+bounded nets; the witness then names a reachable marking). An incomplete
+tree or graph is not used (the check stays structural), since the enabled
+sets of its unexpanded nodes are unknown.
 """
 
 from __future__ import annotations
@@ -28,7 +30,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from backend.analysis.coverability import CoverabilityTree, NodeClass
+from backend.analysis.reachability import StateSpace
 from backend.petri.conditions import And, Expr, satisfying_assignment
 from backend.petri.document import NetDocument
 
@@ -81,7 +86,32 @@ def _enabled_together(tree: CoverabilityTree) -> dict[frozenset[str], int]:
     return pairs
 
 
-def conflict_sets(doc: NetDocument, *, tree: CoverabilityTree | None = None) -> list[ConflictSet]:
+def _enabled_together_in(ss: StateSpace, pairs: set[frozenset[str]]) -> dict[frozenset[str], int]:
+    """Of ``pairs``, those enabled at a common reachable marking -> first such state.
+
+    A state enables exactly the transitions labelling its out-edges.
+    """
+    index = {t: j for j, t in enumerate(ss.net.transition_ids)}
+    enabled: dict[str, np.ndarray] = {}
+    for t in {t for pair in pairs for t in pair}:
+        mask = np.zeros(ss.n_states, dtype=bool)
+        mask[ss.src[ss.transition == index[t]]] = True
+        enabled[t] = mask
+    out: dict[frozenset[str], int] = {}
+    for pair in pairs:
+        a, b = sorted(pair)
+        both = np.flatnonzero(enabled[a] & enabled[b])
+        if both.size:
+            out[pair] = int(both[0])
+    return out
+
+
+def conflict_sets(
+    doc: NetDocument,
+    *,
+    tree: CoverabilityTree | None = None,
+    state_space: StateSpace | None = None,
+) -> list[ConflictSet]:
     """Every structural conflict of the net, with the exclusivity of its conditions.
 
     Args:
@@ -90,6 +120,10 @@ def conflict_sets(doc: NetDocument, *, tree: CoverabilityTree | None = None) -> 
         tree: optional complete coverability tree of ``doc.net``; when given,
             only pairs enabled together at some node are checked, and the
             witness carries that node's id under ``"node"``.
+        state_space: optional complete reachability graph of ``doc.net``
+            (preferred over the tree): the same effective check, exact; the
+            witness carries a reachable marking enabling both under
+            ``"marking"``.
 
     Returns:
         One :class:`ConflictSet` per place with two or more output
@@ -106,7 +140,18 @@ def conflict_sets(doc: NetDocument, *, tree: CoverabilityTree | None = None) -> 
     """
     conditions = doc.conditions()
     order = {t: i for i, t in enumerate(doc.net.transition_ids)}
-    together = _enabled_together(tree) if tree is not None and tree.complete else None
+    together: dict[frozenset[str], int] | None = None
+    if state_space is not None and state_space.complete:
+        candidates = {
+            frozenset((a, b))
+            for place in doc.net.place_ids
+            for a in doc.net.output_transitions(place)
+            for b in doc.net.output_transitions(place)
+            if a != b
+        }
+        together = _enabled_together_in(state_space, candidates)
+    elif tree is not None and tree.complete:
+        together = _enabled_together(tree)
     result: list[ConflictSet] = []
     for place in doc.net.place_ids:
         outputs = sorted(set(doc.net.output_transitions(place)), key=order.__getitem__)
@@ -123,7 +168,9 @@ def conflict_sets(doc: NetDocument, *, tree: CoverabilityTree | None = None) -> 
                 events = _both_true(conditions[ti], conditions[tj])
                 if events is not None:
                     witness = {"transitions": [ti, tj], "events": events}
-                    if node is not None:
+                    if node is not None and state_space is not None and state_space.complete:
+                        witness["marking"] = dict(state_space.marking(node).items())
+                    elif node is not None:
                         witness["node"] = node
                     break
             if witness is not None:

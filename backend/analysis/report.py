@@ -225,7 +225,17 @@ def qualitative_report(
         **figures,
         "p_semiflows": p_flows,
         "t_semiflows": t_flows,
-        "conflicts": [c.to_dict() for c in conflict_sets(doc)],
+        # Effective conflicts (pairs enabled together at a reachable marking),
+        # not merely structural: the join of two alternative branches (Fig. 1
+        # a)'s p4) is no choice.
+        "conflicts": [
+            c.to_dict()
+            for c in conflict_sets(
+                doc,
+                tree=tree if tree is not None and not tree.approximate else None,
+                state_space=ss,
+            )
+        ],
         "partial": partial,
         "approximate": bool(tree.approximate) if tree is not None else cn.has_inhibitors,
         "notes": notes,

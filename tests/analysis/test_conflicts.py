@@ -280,3 +280,33 @@ def test_effective_exclusivity_matches_reachability_and_brute_force(doc):
         check_witness(doc, cs)
         if not cs.exclusive:
             assert set(cs.witness["transitions"]) in together
+
+
+def reach_for(doc: NetDocument, **kw):
+    from backend.analysis.reachability import explore
+
+    return explore(CompiledNet.from_net(doc.net), **kw)
+
+
+def test_state_space_gives_the_effective_conflicts_like_the_tree():
+    doc = document_from_dict(FIG1A_LIKE)
+    ss = reach_for(doc)
+    assert ss.complete
+    effective = {cs.place: cs for cs in conflict_sets(doc, state_space=ss)}
+    assert effective["p4"] == ConflictSet("p4", ("t4", "t6"), True, None)
+    # an effective non-exclusive pair names a reachable marking enabling both
+    doc = conflict_doc({"p": ["a", "b"]}, {"a": "e", "b": "f"})
+    (cs,) = conflict_sets(doc, state_space=reach_for(doc))
+    assert not cs.exclusive and cs.witness["marking"] == {"p": 1}
+    # a partial state space is not used
+    doc2 = document_from_dict(FIG1A_LIKE)
+    assert conflict_sets(doc2, state_space=reach_for(doc2, max_states=2)) == conflict_sets(doc2)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(random_docs())
+def test_state_space_and_tree_agree_on_exclusivity(doc):
+    tree = tree_for(doc)
+    by_tree = [(c.place, c.exclusive) for c in conflict_sets(doc, tree=tree)]
+    by_ss = [(c.place, c.exclusive) for c in conflict_sets(doc, state_space=reach_for(doc))]
+    assert by_ss == by_tree

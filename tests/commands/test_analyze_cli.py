@@ -207,3 +207,22 @@ def test_reference_nets_agree_with_a_plain_search(
     bounds = {p: max(m[p] for m in seen) for p in r["place_bounds"]}
     assert r["place_bounds"] == bounds
     assert r["safe"] == all(b <= 1 for b in bounds.values())
+
+
+def test_fig1a_join_is_not_reported_as_a_non_exclusive_conflict(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """The paper's Fig. 1 a): p4 feeds the joins t4 (p4, p5, p6) and t6 (p4,
+    p7), but p5, p6 come only from t3 [e] and p7 only from t5 [not e], and
+    p3 fires one of them once (P-semiflow), so t4 and t6 are never enabled
+    together. The report used the structural check only and called the
+    paper's own net non-deterministic."""
+    assert main(["analyze", str(ROOT / "nets" / "examples" / "fig1a.json"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    got = {c["place"]: (c["transitions"], c["exclusive"]) for c in out["conflicts"]}
+    assert got == {"p3": (["t3", "t5"], True), "p4": (["t4", "t6"], True)}
+    # an effective conflict stays reported, with a reachable marking enabling both
+    assert main(["analyze", str(ROOT / "nets" / "examples" / "mutex.json"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    (c,) = [c for c in out["conflicts"] if c["place"] == "mutex"]
+    assert not c["exclusive"] and c["witness"]["marking"]["mutex"] == 1
