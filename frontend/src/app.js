@@ -125,6 +125,7 @@ export class App {
     }
     const live = new Set([...this.selection].filter((id) => this.exists(id)));
     this.selection = live;
+    this.analysis.netChanged();
     this.refresh(e.changed);
     this.updateButtons();
     this.updateTitle();

@@ -309,3 +309,24 @@ def test_ctrl_s_in_a_field_saves_what_was_typed(page, service):
     stored = service.api("GET", f"/api/nets/{net_id}")["document"]["net"]["places"]
     assert [p["name"] for p in stored] == ["typed, not yet applied"]
     assert not page.get_by_test_id("net-title").inner_text().endswith("*")
+
+
+def test_an_edit_after_showing_a_tree_marking_shows_the_initial_marking(page, service):
+    # After a click on a coverability node the canvas showed that node's
+    # marking; setting start's initial tokens to 3 then left it showing 0.
+    open_puma(page, service)
+    analyze(page, "coverability")
+    page.get_by_test_id("cov-node-1").click()
+    start = page.locator('[data-testid="canvas"] [data-id="start"]')
+    assert start.get_attribute("data-tokens") == "0"  # node 1: after t_start
+    start.click()
+    page.get_by_test_id("prop-tokens").fill("3")
+    page.get_by_test_id("prop-tokens").press("Enter")
+    assert (
+        page.evaluate("window.rtm.doc.net.places.find((p) => p.id === 'start').initial_tokens") == 3
+    )
+    assert start.get_attribute("data-tokens") == "3"
+    # Every place shows its initial marking again.
+    for p in page.evaluate("window.rtm.doc.net.places"):
+        shown = page.locator(f'[data-testid="canvas"] [data-id="{p["id"]}"]')
+        assert shown.get_attribute("data-tokens") == str(p["initial_tokens"]), p["id"]

@@ -53,6 +53,11 @@ export class AnalysisPanel {
     this.redecorate();
   }
 
+  /** The net was edited: a marking shown from a result (tree node, witness step) no longer holds; show the net's own again. */
+  netChanged() {
+    if (this.decor.marking) this.decor = { ...this.decor, marking: null };
+  }
+
   redecorate() {
     const r = this.app.renderer;
     r.markSet('highlight', this.decor.highlight);
