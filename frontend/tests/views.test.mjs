@@ -199,4 +199,9 @@ test('chart legend: entries flow into rows inside the chart and never overlap', 
   assert.ok(items[5].text.endsWith('…') && items[5].text.length < 80);
   assert.equal(items[2].text, 'g3');
   assert.deepEqual(legendLayout([], o), { items: [], rows: 0 });
+  // With a measure of the real text (here: W is 3 times as wide as i), rows follow the widths, not the counts.
+  const measure = (t) => [...t].reduce((w, c) => w + (c === 'W' ? 15 : 5), 0);
+  const wide = legendLayout(['WWWWWWWWWW', 'iiiiiiiiii', 'WWWWWWWWWW'], { left: 0, right: 200, swatch: 14, gap: 12, measure });
+  assert.deepEqual(wide.items.map((it) => it.row), [0, 1, 2]); // 164 + 12 + 64 > 200; 64 + 12 + 164 > 200
+  assert.deepEqual(legendLayout(['iiiiiiiiii', 'iiiiiiiiii'], { left: 0, right: 200, swatch: 14, gap: 12, measure }).rows, 1);
 });

@@ -58,25 +58,26 @@ export function chartFrame(series, { width = 420, height = 240, margin = { l: 52
 /**
  * Legend entries (a swatch and a name) flowed left to right in rows between
  * `left` and `right`: an entry that would pass `right` starts a new row, a
- * name wider than a whole row is cut with an ellipsis. Widths are estimated
- * from the character count (`charWidth` px a character, an upper bound of
- * the chart's 10 px sans-serif text), as the chart is built detached from
- * the page and cannot be measured.
+ * name wider than a whole row is cut with an ellipsis. `measure(text)` gives
+ * a name's width in px (the chart view measures the real font); without it
+ * the width is `charWidth` px a character.
  * @returns {{items: Array<{x: number, row: number, text: string}>, rows: number}}
  */
-export function legendLayout(names, { left, right, charWidth = 6.2, swatch = 14, gap = 12 } = {}) {
+export function legendLayout(names, { left, right, charWidth = 6.2, swatch = 14, gap = 12, measure = null } = {}) {
+  const width = measure ?? ((text) => text.length * charWidth);
+  const room = right - left - swatch;
   const items = [];
   let x = left;
   let row = 0;
-  const room = Math.max(1, Math.floor((right - left - swatch) / charWidth));
   for (const name of names) {
-    const text = name.length > room ? `${name.slice(0, Math.max(1, room - 1))}…` : name;
-    const w = swatch + text.length * charWidth;
+    let text = name;
+    while (text.length > 1 && width(text) > room) text = `${text.slice(0, text.endsWith('…') ? -2 : -1)}…`;
+    const w = swatch + width(text);
     if (x > left && x + w > right) {
       row += 1;
       x = left;
     }
-    items.push({ x, row, text });
+    items.push({ x, row, text, width: w });
     x += w + gap;
   }
   return { items, rows: items.length ? row + 1 : 0 };

@@ -15,6 +15,14 @@ function s(name, attrs = {}, parent = null, text = null) {
   return e;
 }
 
+/** The width of a legend name in the chart's 10 px text (a detached chart cannot be measured by layout); null without a 2D canvas. */
+function textWidth() {
+  const ctx = document.createElement('canvas').getContext?.('2d');
+  if (!ctx) return null;
+  ctx.font = `10px ${getComputedStyle(document.body).fontFamily || 'sans-serif'}`;
+  return (text) => ctx.measureText(text).width;
+}
+
 /**
  * @param {Array<{name: string, points: Array<{x: number, y: number}>, step?: boolean}>} series
  * @param {{title?: string, xLabel: string, yLabel: string, yMin?: number, yMax?: number, testid?: string}} o
@@ -22,7 +30,7 @@ function s(name, attrs = {}, parent = null, text = null) {
 export function lineChart(series, o) {
   const f = chartFrame(series, { yMin: o.yMin ?? null, yMax: o.yMax ?? null });
   // The legend below the plot, in as many rows as the names need.
-  const legend = legendLayout(series.map((ser) => ser.name), { left: f.margin.l + 8, right: f.width - f.margin.r });
+  const legend = legendLayout(series.map((ser) => ser.name), { left: f.margin.l + 8, right: f.width - f.margin.r, measure: textWidth() });
   const full = f.height + 4 + LEGEND_ROW * Math.max(1, legend.rows);
   const svg = s('svg', { class: 'chart', viewBox: `0 0 ${f.width} ${full}`, width: f.width, height: full, role: 'img' });
   if (o.testid) svg.setAttribute('data-testid', o.testid);
