@@ -9,7 +9,7 @@
 import { replayTrace } from '../core/replay.js';
 import { RuleError } from '../core/rules.js';
 import { h } from '../editor/dom.js';
-import { lineChart } from './chart_view.js';
+import { lineChart, textWidth } from './chart_view.js';
 
 const NS = 'http://www.w3.org/2000/svg';
 const KINDS = ['qualitative', 'coverability', 'evaluate', 'gspn', 'reliability', 'learn'];
@@ -248,9 +248,10 @@ export class AnalysisPanel {
     }
     // Each edge's transition name sits centred just above its child node, and
     // nodes of one depth are at least a column apart: a column as wide as the
-    // longest name keeps the names of one row apart (9 px text, < 0.62 em a character).
-    const longest = Math.max(0, ...nodes.map((n) => String(n.via ?? '').length));
-    const dx = Math.max(46, Math.ceil(longest * 9 * 0.62) + 10);
+    // longest name keeps the names of one row apart (9 px text, measured; else 0.62 em a character).
+    const nameWidth = textWidth(9) ?? ((t) => t.length * 9 * 0.62);
+    const longest = Math.max(0, ...[...new Set(nodes.map((n) => String(n.via ?? '')))].map(nameWidth));
+    const dx = Math.max(46, Math.ceil(longest) + 10);
     const dy = 56;
     const maxDepth = Math.max(0, ...nodes.map((n) => n.depth ?? 0));
     const width = Math.max(200, (next + 1) * dx);

@@ -15,11 +15,11 @@ function s(name, attrs = {}, parent = null, text = null) {
   return e;
 }
 
-/** The width of a legend name in the chart's 10 px text (a detached chart cannot be measured by layout); null without a 2D canvas. */
-function textWidth() {
+/** A measure of text width in `px` px text of the page's font (a detached SVG cannot be measured by layout); null without a 2D canvas. */
+export function textWidth(px = 10) {
   const ctx = document.createElement('canvas').getContext?.('2d');
   if (!ctx) return null;
-  ctx.font = `10px ${getComputedStyle(document.body).fontFamily || 'sans-serif'}`;
+  ctx.font = `${px}px ${getComputedStyle(document.body).fontFamily || 'sans-serif'}`;
   return (text) => ctx.measureText(text).width;
 }
 
