@@ -352,7 +352,9 @@ class RunManager:
     async def start(self, run_id: str) -> dict[str, Any]:
         """Start a created run, or continue an interrupted one."""
         if run_id in self.live or run_id in self._starting:
-            raise ApiError(409, "conflict", f"run {run_id!r} is already running")
+            raise ApiError(
+                409, "conflict", f"run {run_id!r} is already running", element=f"run {run_id}"
+            )
         row = self.store.get_run(run_id)
         if row.state not in STARTABLE:
             raise ApiError(
@@ -485,7 +487,12 @@ class RunManager:
         if live is None:
             row = self.store.get_run(run_id)
             if row.state in FINAL:
-                raise ApiError(409, "conflict", f"run {run_id!r} is already {row.state}")
+                raise ApiError(
+                    409,
+                    "conflict",
+                    f"run {run_id!r} is already {row.state}",
+                    element=f"run {run_id}",
+                )
             self.store.set_run_state(run_id, RunState.STOPPED.value)
             self.publish(run_id, [])
             return self.view(run_id)
