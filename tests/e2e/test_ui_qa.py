@@ -330,3 +330,30 @@ def test_an_edit_after_showing_a_tree_marking_shows_the_initial_marking(page, se
     for p in page.evaluate("window.rtm.doc.net.places"):
         shown = page.locator(f'[data-testid="canvas"] [data-id="{p["id"]}"]')
         assert shown.get_attribute("data-tokens") == str(p["initial_tokens"]), p["id"]
+
+
+def test_a_net_with_a_non_exclusive_conflict_runs_with_the_priority_order(page, service):
+    # The service refuses such a run unless it is told to accept the declared
+    # priority order, and says so, but the monitor had no way to tell it.
+    page.console_watch.allow("422 (Unprocessable Entity)")  # the first, refused run
+    open_editor(page, service, "#net=mutex")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="mutex"]')
+    page.get_by_test_id("run-backend").select_option("simulated")
+    page.get_by_test_id("btn-run").click()
+    error = page.get_by_test_id("msg-error")
+    error.wait_for()
+    assert "priority order" in error.inner_text()
+    assert page.evaluate("window.rtm.monitor.runId") is None
+    page.get_by_test_id("run-accept-priority").check()
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    run_id = page.evaluate("window.rtm.monitor.runId")
+    options = service.api("GET", f"/api/runs/{run_id}")["options"]
+    assert options["accept_priority"] is True
+    page.wait_for_function(
+        "() => ['running', 'finished'].includes(document.querySelector('[data-testid=run-state]').dataset.state)"
+    )
+    # Reloaded, the form shows the run's choice.
+    page.reload()
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    assert page.get_by_test_id("run-accept-priority").is_checked()

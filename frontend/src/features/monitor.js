@@ -48,9 +48,15 @@ export class Monitor {
     this.viser = h('div', { class: 'viser', testid: 'viser' });
     this.timeScale = h('input', { testid: 'run-time-scale', type: 'number', min: 0, step: 'any', value: '1', title: 'simulated durations = mean duration x this', style: 'width: 5em' });
     this.repeat = h('input', { testid: 'run-repeat', type: 'number', min: 1, step: 1, value: '1', title: 'runs in a row: the learning scheme (eqs. 8-10) learns across them', style: 'width: 4em' });
+    // A conflict whose conditions are not exclusive is refused unless the run
+    // resolves it by the declared priority order (docs/execution.md).
+    this.acceptPriority = h('input', { type: 'checkbox', testid: 'run-accept-priority' });
     this.seriesText = h('span', { testid: 'run-series' }, '');
     this.series = null; // {total, index, options, chainedFrom}: runs started one after another
-    root.append(h('div', { class: 'run-line' }, 'Actions on ', this.backend, ' time scale ', this.timeScale, ' runs ', this.repeat), h('div', { class: 'run-line' }, 'Run: ', this.runState, ' ', this.seriesText), h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
+    root.append(
+      h('div', { class: 'run-line' }, 'Actions on ', this.backend, ' time scale ', this.timeScale, ' runs ', this.repeat),
+      h('label', { class: 'run-line', title: 'transitions in conflict whose conditions can hold together fire by GSPN priority, then declaration order' }, this.acceptPriority, ' resolve non-exclusive conflicts by priority order'),
+      h('div', { class: 'run-line' }, 'Run: ', this.runState, ' ', this.seriesText), h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
     const on = (id, fn) => app.$(id).addEventListener('click', () => Promise.resolve(fn()).catch((e) => app.notify(e)));
     on('btn-run', () => this.startRun());
     on('btn-step', () => this.control('step'));
@@ -102,6 +108,7 @@ export class Monitor {
     if (!(await app.ensureSaved())) return;
     const options = { backend: this.backend.value };
     if (options.backend === 'simulated') options.time_scale = Number(this.timeScale.value) || 0;
+    if (this.acceptPriority.checked) options.accept_priority = true;
     const total = Math.max(1, Math.floor(Number(this.repeat.value) || 1));
     this.series = total > 1 ? { total, index: 1, options, chainedFrom: null } : null;
     await this.launch(options);
@@ -227,6 +234,7 @@ export class Monitor {
     const backend = options?.backend;
     if ([...this.backend.options].some((o) => o.value === backend)) this.backend.value = backend;
     if (typeof options?.time_scale === 'number') this.timeScale.value = String(options.time_scale);
+    if (typeof options?.accept_priority === 'boolean') this.acceptPriority.checked = options.accept_priority;
   }
 
   detachSocket() {
