@@ -47,7 +47,12 @@ def _coerce(name: str, value: Any, default: Any) -> Any:
     try:
         if name in ("data", "examples", "frontend", "locations", "local_processes"):
             return None if value in (None, "") else Path(value)
-        if name in ("port", "max_body_bytes", "viser_port"):
+        if name in ("port", "viser_port"):
+            v = int(value)
+            if not 0 <= v <= 65535:  # bind() would raise OverflowError
+                raise ValueError("not a TCP port (0..65535)")
+            return v
+        if name == "max_body_bytes":
             return int(value)
         if name == "ws_heartbeat_s":
             v = float(value)
@@ -63,8 +68,9 @@ def _coerce(name: str, value: Any, default: Any) -> Any:
                 return tuple(v.strip() for v in value.split(",") if v.strip())
             return tuple(value)
         return None if value is None else str(value)
-    except (TypeError, ValueError):
-        raise NetError(f"setting {name}", f"bad value {value!r}") from None
+    except (TypeError, ValueError) as err:
+        why = f": {err}" if "TCP port" in str(err) else ""
+        raise NetError(f"setting {name}", f"bad value {value!r}{why}") from None
 
 
 def load_settings(

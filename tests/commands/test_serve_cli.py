@@ -87,3 +87,25 @@ def test_serve_and_driver_refuse_a_negative_robot_seed(tmp_path: Path) -> None:
         env={"RTM_PUMA_SEED": "x"},
     )
     assert bad.returncode == 2 and "RTM_PUMA_SEED" in bad.stderr
+
+
+def test_serve_refuses_a_port_out_of_range(tmp_path: Path) -> None:
+    # --port 70000 used to end in a traceback (OverflowError from bind)
+    for flag, value in (("--port", "70000"), ("--port", "-1"), ("--viser-port", "65536")):
+        r = _run(
+            [
+                "-m",
+                "backend.cli",
+                "serve",
+                "--data",
+                str(tmp_path / "data"),
+                flag,
+                value,
+                "--no-robot",
+                "--no-task-servers",
+            ]
+        )
+        assert r.returncode == 2, (flag, value, r.stderr)
+        assert "port" in r.stderr and value in r.stderr and "0..65535" in r.stderr
+        assert "Traceback" not in r.stderr
+    assert not (tmp_path / "data").exists()
