@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import math
 import sys
 
 from pydantic import BaseModel
@@ -61,6 +62,10 @@ def run(args: argparse.Namespace) -> int:
     doc = load_document(args.file)
     if args.max_firings is not None and args.max_firings < 1:
         raise UsageError("--max-firings must be at least 1")
+    # NaN passes every comparison and a negative time is no limit: refuse both.
+    for flag, value in (("--timeout", args.timeout), ("--connect-timeout", args.connect_timeout)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UsageError(f"{flag} must be a finite number of seconds > 0, got {value}")
     try:
         locations = load_locations(args.locations)
         locations.check(doc)

@@ -278,3 +278,24 @@ def test_task_server_generates_and_prints_a_token_once(tmp_path):
         proc.stdout.close()
     assert first.startswith("token: ") and len(first.split()[1]) >= 24
     assert " listening on ws://127.0.0.1:" in second
+
+
+@pytest.mark.parametrize(
+    ("flag", "value"),
+    [("--timeout", "-5"), ("--timeout", "nan"), ("--timeout", "0"), ("--connect-timeout", "-1"),
+     ("--connect-timeout", "inf")],
+)  # fmt: skip
+def test_bad_timeouts_exit_2_before_connecting(tmp_path, capsys, flag, value):
+    # used to be accepted: a negative or NaN --timeout, a negative --connect-timeout
+    # (then "cannot connect (timed out during opening handshake)", exit 4)
+    loc = tmp_path / "LOC.toml"
+    loc.write_text(
+        '[servers.arm]\nurl = "ws://127.0.0.1:1"\ntoken = "x"\n'
+        '[servers.vision]\nurl = "ws://127.0.0.1:1"\ntoken = "x"\n'
+        '[actions]\ngrasp_object = "arm"\ngo_home = "arm"\nlocate_blob = "vision"\n'
+    )
+    code, _, err = in_process(
+        capsys, "run", str(EXEC / "pick_place.json"), "--locations", str(loc), flag, value
+    )
+    assert code == 2, err
+    assert flag in err and "Traceback" not in err
