@@ -86,4 +86,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from _cli import run_main  # examples/_cli.py, beside this script
+
+    run_main(main, __file__)
