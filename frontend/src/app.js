@@ -8,7 +8,7 @@ import { ApiClient, ApiError } from './api/client.js';
 import { layeredLayout } from './core/autolayout.js';
 import { CommandStack, copyElements, expandFolds } from './core/commands.js';
 import { concurrentRegion, errorBranches, foldsOf, visibleGraph } from './core/fold.js';
-import { fitView, identityView } from './core/geometry.js';
+import { fitView, identityView, zoomAt } from './core/geometry.js';
 import { emptyDocument, findPlace, needsLayout, normalizeDocument } from './core/model.js';
 import { RuleError } from './core/rules.js';
 import { Renderer } from './draw/renderer.js';
@@ -206,12 +206,7 @@ export class App {
 
   zoom(factor) {
     const r = this.svg.getBoundingClientRect();
-    const k = Math.min(8, Math.max(0.05, this.view.k * factor));
-    const cx = r.width / 2;
-    const cy = r.height / 2;
-    const wx = (cx - this.view.x) / this.view.k;
-    const wy = (cy - this.view.y) / this.view.k;
-    this.setView({ k, x: cx - wx * k, y: cy - wy * k });
+    this.setView(zoomAt(this.view, factor, r.width / 2, r.height / 2)); // about the centre, the floor and ceiling of the wheel's
   }
 
   setTool(tool) {

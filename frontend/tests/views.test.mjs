@@ -205,3 +205,18 @@ test('chart legend: entries flow into rows inside the chart and never overlap', 
   assert.deepEqual(wide.items.map((it) => it.row), [0, 1, 2]); // 164 + 12 + 64 > 200; 64 + 12 + 164 > 200
   assert.deepEqual(legendLayout(['iiiiiiiiii', 'iiiiiiiiii'], { left: 0, right: 200, swatch: 14, gap: 12, measure }).rows, 1);
 });
+
+test('fit shows the whole net however large; zooming out from there never zooms in', () => {
+  // NeoElection-PT-2 laid out is some 60,000 px tall: a floor of the zoom at 0.05 left most of it outside.
+  const box = { minX: -500, minY: -30000, maxX: 20000, maxY: 32000 };
+  const v = fitView(box, 1000, 800);
+  for (const [x, y] of [[box.minX, box.minY], [box.maxX, box.maxY], [box.minX, box.maxY], [box.maxX, box.minY]]) {
+    const s = toScreen(v, x, y);
+    assert.ok(s.x >= 0 && s.x <= 1000 && s.y >= 0 && s.y <= 800, JSON.stringify(s));
+  }
+  const out = zoomAt(v, 0.8, 500, 400);
+  assert.ok(out.k <= v.k, `${out.k} > ${v.k}`);
+  assert.ok(zoomAt(v, 1.25, 500, 400).k > v.k);
+  // The usual floor still holds when zooming out from a normal view.
+  assert.equal(zoomAt({ k: 0.06, x: 0, y: 0 }, 0.5, 0, 0).k, 0.05);
+});

@@ -357,3 +357,28 @@ def test_a_net_with_a_non_exclusive_conflict_runs_with_the_priority_order(page, 
     page.reload()
     page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
     assert page.get_by_test_id("run-accept-priority").is_checked()
+
+
+def test_fit_shows_all_of_a_large_imported_net(page, service):
+    # NeoElection-PT-2 (438 places, 357 transitions) laid out is taller than
+    # 20 canvases: Fit stopped at zoom 0.05 with most of the net outside.
+    open_editor(page, service)
+    page.get_by_test_id("import-file").set_input_files(
+        str(reference("mcc", "NeoElection-PT-2.pnml"))
+    )
+    page.wait_for_selector('[data-testid="net-title"]:has-text("revision 1")', timeout=60_000)
+    page.get_by_test_id("btn-fit").click()
+    outside = page.evaluate(
+        """() => { const c = document.querySelector('[data-testid=canvas]').getBoundingClientRect();
+              return [...document.querySelectorAll('[data-testid=canvas] [data-kind=place], [data-testid=canvas] [data-kind=transition]')]
+                .map((g) => [g.dataset.id, g.getBoundingClientRect()])
+                .filter(([, r]) => r.left < c.left - 1 || r.right > c.right + 1 || r.top < c.top - 1 || r.bottom > c.bottom + 1)
+                .map(([id]) => id); }"""
+    )
+    drawn = page.locator('[data-testid="canvas"] [data-kind="place"]').count()
+    assert drawn == 438
+    assert outside == []
+    # Zooming out from there does not jump back in.
+    k = page.evaluate("window.rtm.view.k")
+    page.get_by_test_id("btn-zoom-out").click()
+    assert page.evaluate("window.rtm.view.k") <= k

@@ -61,7 +61,8 @@ export const MAX_ZOOM = 8;
 
 /** Zoom by factor about the screen point (sx, sy), which stays where it is. */
 export function zoomAt(view, factor, sx, sy) {
-  const k = Math.min(MAX_ZOOM, Math.max(MIN_ZOOM, view.k * factor));
+  // The floor is MIN_ZOOM, or the current zoom when Fit went below it for a very large net.
+  const k = Math.min(MAX_ZOOM, Math.max(Math.min(MIN_ZOOM, view.k), view.k * factor));
   const w = toWorld(view, sx, sy);
   return { k, x: sx - w.x * k, y: sy - w.y * k };
 }
@@ -71,7 +72,8 @@ export function fitView(box, width, height, margin = 40, maxZoom = 1.5) {
   if (!box) return identityView();
   const w = Math.max(box.maxX - box.minX, 1);
   const h = Math.max(box.maxY - box.minY, 1);
-  const k = Math.max(MIN_ZOOM, Math.min(maxZoom, (width - 2 * margin) / w, (height - 2 * margin) / h));
+  // No MIN_ZOOM floor here: Fit shows the whole net, however large (only a guard against 0).
+  const k = Math.max(1e-4, Math.min(maxZoom, (width - 2 * margin) / w, (height - 2 * margin) / h));
   const cx = (box.minX + box.maxX) / 2;
   const cy = (box.minY + box.maxY) / 2;
   return { k, x: width / 2 - cx * k, y: height / 2 - cy * k };
