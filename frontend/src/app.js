@@ -548,7 +548,9 @@ export class App {
       }
       this.notify(`imported ${file.name}`, 'info');
     } catch (err) {
-      this.notify(err);
+      // Name the file refused: the service's message names only a part of it (body, document, an arc).
+      const text = err?.element && !String(err.message).includes(err.element) ? `${err.element}: ${err.message}` : (err?.message ?? String(err));
+      this.notify(`${file.name}: ${text}`);
     }
   }
 

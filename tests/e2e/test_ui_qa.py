@@ -382,3 +382,26 @@ def test_fit_shows_all_of_a_large_imported_net(page, service):
     k = page.evaluate("window.rtm.view.k")
     page.get_by_test_id("btn-zoom-out").click()
     assert page.evaluate("window.rtm.view.k") <= k
+
+
+def test_a_refused_import_names_the_file(page, service, tmp_path):
+    # "body: Content-Type says XML but the body does not start with '<'": the
+    # user sent no Content-Type and was not told which file was refused.
+    page.console_watch.allow("422 (Unprocessable Entity)")
+    bad = tmp_path / "notes.pnml"
+    bad.write_text("hello")
+    broken = tmp_path / "broken.json"
+    broken.write_text(
+        '{"format": "rtm-net", "version": 1, "net": {"places": [{"id": "p"}],'
+        ' "arcs": [{"source": "p", "target": "nope"}]}}'
+    )
+    open_editor(page, service)
+    for f, problem in ((bad, "does not start with"), (broken, "nope")):
+        page.evaluate(
+            "document.querySelectorAll('[data-testid=messages] .msg').forEach((e) => e.remove())"
+        )
+        page.get_by_test_id("import-file").set_input_files(str(f))
+        error = page.get_by_test_id("msg-error")
+        error.wait_for()
+        assert error.inner_text().startswith(f"{f.name}: ") and problem in error.inner_text()
+    assert page.evaluate("window.rtm.netId") is None  # nothing was opened
