@@ -208,3 +208,18 @@ def test_drag_to_connect_and_move_a_multi_selection(page, service):
     # Arrow keys nudge the selection by one grid step.
     page.keyboard.press("ArrowUp")
     assert page.evaluate("window.rtm.doc.layout.nodes.p1") == {"x": 240, "y": 240}
+
+
+def test_the_browser_pnml_reader_places_woped_nodes_as_the_service_does(page, service):
+    """The static page's own PNML reader (no service) and the service's read
+    a WoPeD file to the same node centres (WoPeD writes top-left corners)."""
+    from backend.petri.io import load_net_file
+
+    path = reference("woped", "MailboxUnbounded.pnml")
+    open_editor(page, service)
+    nodes = page.evaluate(
+        "async (text) => (await import('/src/editor/pnml.js')).pnmlToDocument(text).layout.nodes",
+        path.read_text(),
+    )
+    expected = {k: {"x": p.x, "y": p.y} for k, p in load_net_file(path).layout.nodes.items()}
+    assert nodes == expected

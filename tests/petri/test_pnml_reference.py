@@ -73,7 +73,9 @@ def _classes(value: str | None) -> dict[str, int]:
 
 
 def _raw(path: Path) -> dict:
-    text = _STRIP.sub("", path.read_bytes().decode("utf-8", errors="replace"))
+    original = path.read_bytes().decode("utf-8", errors="replace")
+    woped = 'tool="WoPeD"' in original
+    text = _STRIP.sub("", original)
     places = _elements(text, "place")
     transitions = _elements(text, "transition")
     arcs = _elements(text, "arc")
@@ -90,7 +92,12 @@ def _raw(path: Path) -> dict:
         names[attrs["id"]] = (_label(body, "name") or "").strip()
         pos = re.search(r'<position\s+x="([^"]*)"\s+y="([^"]*)"', body)
         if pos:
-            positions[attrs["id"]] = (float(pos.group(1)), float(pos.group(2)))
+            x, y = float(pos.group(1)), float(pos.group(2))
+            # WoPeD writes the top-left corner beside a <dimension>: rtm keeps centres.
+            dim = re.search(r'<dimension\s+x="([^"]*)"\s+y="([^"]*)"', body)
+            if dim and woped:
+                x, y = x + float(dim.group(1)) / 2, y + float(dim.group(2)) / 2
+            positions[attrs["id"]] = (x, y)
     weights: dict[tuple[str, str, str], int] = defaultdict(int)
     for attrs, body in arcs:
         classes = _classes(_label(body, "inscription")) or {"Default": 1}
@@ -173,3 +180,36 @@ def test_pipe_timing_tags_become_gspn_timing(path: Path) -> None:
             assert got.kind is TransitionKind.IMMEDIATE
             assert got.weight == rate
             assert got.priority == int(tags["priority"] or 1)
+
+
+def test_woped_positions_are_corners_and_name_offsets_are_absolute() -> None:
+    """WoPeD writes a node's top-left corner with its <dimension>, and the
+    name's <offset> as an absolute page position (unlike ISO 15909-2, where
+    the offset is relative to the node). Read back from the XML with the
+    standard library: the centre is corner + dimension / 2 and the label sits
+    where WoPeD drew it."""
+    import xml.etree.ElementTree as ET
+
+    from backend.petri.io import load_net_file
+
+    _require_reference()
+    path = REFERENCE / "woped" / "MailboxUnbounded.pnml"
+    doc = load_net_file(path)
+    checked = 0
+    for node in ET.parse(path).getroot().iter():
+        if node.tag not in ("place", "transition"):
+            continue
+        pos = node.find("graphics/position")
+        dim = node.find("graphics/dimension")
+        off = node.find("name/graphics/offset")
+        cx = float(pos.get("x")) + float(dim.get("x")) / 2
+        cy = float(pos.get("y")) + float(dim.get("y")) / 2
+        centre = doc.layout.nodes[node.get("id")]
+        assert (centre.x, centre.y) == (cx, cy), node.get("id")
+        label = doc.layout.labels[node.get("id")]
+        assert (centre.x + label.x, centre.y + label.y) == (
+            float(off.get("x")),
+            float(off.get("y")),
+        ), node.get("id")
+        checked += 1
+    assert checked == len(doc.net.places) + len(doc.net.transitions) > 0

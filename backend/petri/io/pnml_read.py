@@ -101,6 +101,27 @@ def _number(value: str | None, where: str, what: str) -> float:
     return x
 
 
+def _woped_to_centre(
+    graphics: XmlNode,
+    ident: str,
+    where: str,
+    positions: dict[str, tuple[float, float]],
+    offsets: dict[str, tuple[float, float]],
+) -> None:
+    """WoPeD writes a node's top-left corner beside its ``<dimension>`` and
+    its name's ``<offset>`` as an absolute page position; rtm (like ISO/IEC
+    15909-2) keeps the node's centre and the label relative to it."""
+    x, y = positions[ident]
+    dim = graphics.child("dimension")
+    if dim is not None:
+        w, h = _point(dim, where, "dimension")
+        x, y = x + w / 2, y + h / 2
+        positions[ident] = (x, y)
+    if ident in offsets:
+        ox, oy = offsets[ident]
+        offsets[ident] = (ox - x, oy - y)
+
+
 def _point(node: XmlNode, where: str, what: str) -> tuple[float, float]:
     return (
         _number(node.attrib.get("x"), where, f"{what} x"),
@@ -171,6 +192,14 @@ class _NetReader:
                 f"net {self.net.attrib.get('id', '')}".strip(),
                 f"net type {net_type!r} is a high-level (coloured) net; rtm reads P/T nets",
             )
+
+    def _written_by_woped(self) -> bool:
+        """WoPeD marks its nodes with ``<toolspecific tool="WoPeD">``."""
+        return any(
+            c.tag == "toolspecific" and c.attrib.get("tool") == "WoPeD"
+            for _, node in self.nodes
+            for c in node.children
+        )
 
     def _collect(self) -> None:
         net = self.net
@@ -356,6 +385,7 @@ class _NetReader:
         rid = self._ids(payload)
         nodes = self._resolve_refs()
 
+        woped = self._written_by_woped()
         places: list[dict[str, Any]] = []
         transitions: list[dict[str, Any]] = []
         positions: dict[str, tuple[float, float]] = {}
@@ -375,6 +405,8 @@ class _NetReader:
             offset = label_graphics.child("offset") if label_graphics is not None else None
             if offset is not None:
                 offsets[ident] = _point(offset, where, "name offset")
+            if woped and pos is not None:
+                _woped_to_centre(graphics, ident, where, positions, offsets)
             if kind == "place":
                 text = _label_text(node.child("initialMarking"))
                 element["initial_tokens"] = (

@@ -66,10 +66,16 @@ export function pnmlToDocument(text, fileName = 'net') {
   if (!net) throw new RuleError(fileName, 'no <net> element: not a PNML file');
   const doc = emptyDocument(textOf(net, 'name') ?? net.getAttribute('id') ?? fileName);
   const all = (tag) => [...net.getElementsByTagNameNS('*', tag)];
+  // WoPeD writes a node's top-left corner beside its <dimension>; rtm keeps centres
+  // (as the service's reader does, backend/petri/io/pnml_read.py).
+  const woped = all('toolspecific').some((t) => t.getAttribute('tool') === 'WoPeD');
   const position = (el, id) => {
     const g = local(el, 'graphics');
     const p = g && local(g, 'position');
-    if (p) doc.layout.nodes[id] = { x: Number(p.getAttribute('x')), y: Number(p.getAttribute('y')) };
+    if (!p) return;
+    const d = woped ? local(g, 'dimension') : null;
+    const half = (axis) => (d ? Number(d.getAttribute(axis)) / 2 : 0);
+    doc.layout.nodes[id] = { x: Number(p.getAttribute('x')) + half('x'), y: Number(p.getAttribute('y')) + half('y') };
   };
   for (const el of all('place')) {
     const id = el.getAttribute('id');
