@@ -352,16 +352,36 @@ def _poisson_window(lam_t: float, eps: float) -> tuple[int, np.ndarray]:
         return 0, np.ones(1)
     lo = int(poisson.ppf(eps / 2, lam_t))
     hi = int(poisson.isf(eps / 2, lam_t)) + 1
-    return lo, poisson.pmf(np.arange(lo, hi + 1), lam_t)
+    w = poisson.pmf(np.arange(lo, hi + 1), lam_t)
+    # Normalised as Fox and Glynn do: at large means the pmf values carry a
+    # common relative error (the window summed to 1 - 3e-10 at lam t = 3e5).
+    return lo, w / w.sum()
+
+
+MAX_UNIFORMISATION_STEPS = 20_000_000
 
 
 def transient(
-    q: sp.spmatrix, p0: np.ndarray, times: Sequence[float], eps: float = 1e-12
+    q: sp.spmatrix,
+    p0: np.ndarray,
+    times: Sequence[float],
+    eps: float = 1e-12,
+    max_steps: int = MAX_UNIFORMISATION_STEPS,
 ) -> np.ndarray:
     """p(t) = p0 exp(Q t) for each t by uniformisation (Jensen 1953; Stewart 1994, 8.3).
 
+    The iteration v_{k+1} = v_k (I + Q / lam) stops early when v reaches a
+    floating-point fixed point (an absorbing chain does once its transient
+    mass has underflowed): every later iterate is then the same vector, so
+    the remaining Poisson weights apply to it exactly and a deadline of 1e9 s
+    costs no more than the settling does.
+
     Returns:
         (len(times), n) array; the truncation error of each row is below ``eps`` in l1.
+
+    Raises:
+        CtmcError: a time needs more than ``max_steps`` steps (lam t) and the
+            chain has not settled by then (naming the time).
     """
     times = [float(t) for t in times]
     if any(t < 0 for t in times):
@@ -380,7 +400,19 @@ def transient(
         for i, (lo, w) in enumerate(windows):
             if lo <= k < lo + w.size:
                 out[i] += w[k - lo] * v
-        v = v + (a @ v) / lam
+        nxt = v + (a @ v) / lam
+        if np.array_equal(nxt, v):
+            for i, (lo, w) in enumerate(windows):
+                out[i] += w[max(k + 1 - lo, 0) :].sum() * v
+            break
+        if k >= max_steps:
+            t = max(times)
+            raise CtmcError(
+                f"time {t:g}: P(t) needs about {lam * t:.3g} uniformisation steps "
+                f"(max rate {lam / 1.02:.3g} x t) and the chain has not settled after "
+                f"{max_steps:,}"
+            )
+        v = nxt
     return out
 
 

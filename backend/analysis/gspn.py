@@ -402,7 +402,10 @@ def reliability_measures(
     cdf: list[tuple[float, float]] = []
     cdf_s: list[tuple[float, float]] = []
     if deadlines:
-        pt = transient(ctmc.Q, ctmc.p0, list(deadlines))
+        try:
+            pt = transient(ctmc.Q, ctmc.p0, list(deadlines))
+        except CtmcError as err:  # a deadline beyond the step budget: bad input
+            raise GspnError("deadline", str(err)) from None
         for t, row in zip(deadlines, pt, strict=True):
             cdf.append((float(t), float(min(1.0, row[dead].sum()))))
             cdf_s.append((float(t), float(min(1.0, row[succ_idx].sum()))))

@@ -187,3 +187,44 @@ def test_diverging_sor_hands_over_to_bicgstab():
     ns = la.null_space(q.toarray().T)[:, 0]
     assert np.allclose(sol.pi, ns / ns.sum(), atol=1e-9)
     assert sol.residual < 1e-10
+
+
+def _absorbing_birth_chain(lam: float, mu: float, k: int) -> sp.csr_matrix:
+    """Birth-death on 0..k (birth lam, death mu) with k absorbing: the time to
+    reach k is finite with probability 1, so P(absorbed by t) -> 1."""
+    src, dst, rate = [], [], []
+    for i in range(k):
+        src.append(i), dst.append(i + 1), rate.append(lam)
+        if i > 0:
+            src.append(i), dst.append(i - 1), rate.append(mu)
+    return generator(np.array(src), np.array(dst), np.array(rate), k + 1)
+
+
+def test_transient_at_long_times_is_accurate_and_quick():
+    """M/M/1/3 from empty until full (lam 1, mu 2; mean 11 s by first passage):
+    P(T <= 1e5 s) = 1 - O(e^-1e4). The Poisson weights of a window near
+    lam t = 3e5 summed to 1 - 3e-10 (scipy's pmf at large means), so the
+    cdf missed 1 by 3e-10 against the documented 1e-12; and t = 1e9 (3e9
+    uniformisation steps) did not finish. Now the window is normalised and
+    a floating-point fixed point of the iteration ends it exactly."""
+    q = _absorbing_birth_chain(1.0, 2.0, 3)
+    p0 = np.array([1.0, 0.0, 0.0, 0.0])
+    out = transient(q, p0, [1e5, 1e9])
+    assert out[:, 3] == pytest.approx([1.0, 1.0], abs=1e-12)
+    assert np.abs(out[:, :3]).max() < 1e-12
+
+
+def test_transient_refuses_a_time_an_unsettling_chain_cannot_reach():
+    # a fast pair (rates 1000) linked to a third state by rates 1e-3: each
+    # uniformisation step (lam = 1020) moves the slow mass by ~1e-6 of itself,
+    # so the chain is far from settled after the budget of steps; a time that
+    # needs more is refused naming it instead of running for hours
+    q = generator(
+        np.array([0, 1, 1, 2]), np.array([1, 0, 2, 1]), np.array([1e3, 1e3, 1e-3, 1e-3]), 3
+    )
+    p0 = np.array([1.0, 0.0, 0.0])
+    with pytest.raises(CtmcError, match=r"time 1000: .* uniformisation steps"):
+        transient(q, p0, [1e3], max_steps=10_000)
+    # within the budget: as before (against the dense matrix exponential)
+    (row,) = transient(q, p0, [2.0], max_steps=10_000)
+    assert row == pytest.approx(p0 @ la.expm(q.toarray() * 2.0), abs=1e-10)

@@ -342,3 +342,13 @@ def test_a_marking_that_only_loops_is_neither_success_nor_failure():
     for (t, p), (_, ps) in zip(res.cdf, res.cdf_success, strict=True):
         assert p == pytest.approx(0.75 * (1 - math.exp(-4 * t)), abs=1e-10)
         assert ps == pytest.approx(0.5 * (1 - math.exp(-4 * t)), abs=1e-10)
+
+
+def test_a_far_deadline_is_exact_and_quick():
+    # sequential tasks (mean 1/mu1 + R1/mu2): at t = 1e9 s every run has
+    # ended, P(T <= t) = 1 and P(success by t) = R1 R2 (3e9 uniformisation
+    # steps before the early stop at the chain's fixed point)
+    res = analyze_reliability(sequential(), [1e9])
+    (t, p), (_, ps) = res.cdf[0], res.cdf_success[0]
+    assert t == 1e9 and p == pytest.approx(1.0, abs=1e-12)
+    assert ps == pytest.approx(R1 * R2, abs=1e-12)
