@@ -314,3 +314,43 @@ def test_a_series_of_runs_trains_the_learning_scheme(page, service):
     )
     for a in after["tasks"]["locate"]["actions"]:
         assert f"{a['name']} p={a['probability']:.3f}" in shown.inner_text()
+
+
+def test_the_run_list_leads_back_to_a_run_left(page, service):
+    """Leaving the monitor (Editor) mid-run and coming back through the list
+    of the net's runs: the run is followed again, at its current state."""
+    net = post_net(
+        service,
+        "run list",
+        [("c", 0, "control"), ("p", 0, "resource")],
+        ["t"],
+        [("c", "t"), ("t", "p")],
+    )
+    first = service.api("POST", "/api/runs", {"net_id": net, **SIM, "finish_on_dead": False})
+    second = service.api("POST", "/api/runs", {"net_id": net, **SIM, "finish_on_dead": False})
+    for r in (first, second):
+        service.api("POST", f"/api/runs/{r['id']}/start")
+    open_editor(page, service, f"#net={net}&run={first['id']}")
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    page.get_by_test_id("btn-edit").click()
+    page.wait_for_selector('[data-testid="connection-status"][data-state="idle"]')
+    # Meanwhile someone puts a token into the second run.
+    service.api(
+        "POST", f"/api/runs/{second['id']}/tokens", {"place": "c", "delta": 1, "reason": "other"}
+    )
+    runs = page.get_by_test_id("run-list")
+    runs.focus()
+    page.wait_for_function(
+        "(id) => [...document.querySelectorAll('[data-testid=run-list] option')]"
+        ".some((o) => o.value === id)",
+        arg=second["id"],
+    )
+    values = runs.locator("option").evaluate_all("(os) => os.map((o) => o.value)")
+    assert values == ["", second["id"], first["id"]]  # newest first
+    runs.select_option(second["id"])
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    assert page.evaluate("window.rtm.monitor.runId") == second["id"]
+    wait_tokens(page, "p", 1)
+    records = service.api("GET", f"/api/runs/{second['id']}/records?after=0&limit=10000")
+    wait_log(page, len(records))
+    assert log_seqs(page) == [r["seq"] for r in records]

@@ -118,6 +118,10 @@ export class ApiClient {
     return this.request('DELETE', `/api/jobs/${encodeURIComponent(jobId)}`);
   }
 
+  listRuns(netId) {
+    return this.request('GET', `/api/runs?net_id=${encodeURIComponent(netId)}`);
+  }
+
   createRun(netId, options = {}) {
     return this.request('POST', '/api/runs', { json: { net_id: netId, ...options } });
   }

@@ -52,11 +52,21 @@ export class Monitor {
     // resolves it by the declared priority order (docs/execution.md).
     this.acceptPriority = h('input', { type: 'checkbox', testid: 'run-accept-priority' });
     this.seriesText = h('span', { testid: 'run-series' }, '');
+    // Every run of the net, newest first: back to a run left, or to one
+    // another operator started (a late attach without the URL).
+    this.runList = h('select', { testid: 'run-list', title: 'the runs of this net: pick one to follow it' });
+    this.runList.addEventListener('focus', () => this.refreshRuns());
+    this.runList.addEventListener('change', () => {
+      const id = this.runList.value;
+      if (id && id !== this.runId) this.attach(id).catch((e) => app.notify(e));
+    });
     this.series = null; // {total, index, options, chainedFrom}: runs started one after another
     root.append(
       h('div', { class: 'run-line' }, 'Actions on ', this.backend, ' time scale ', this.timeScale, ' runs ', this.repeat),
       h('label', { class: 'run-line', title: 'transitions in conflict whose conditions can hold together fire by GSPN priority, then declaration order' }, this.acceptPriority, ' resolve non-exclusive conflicts by priority order'),
-      h('div', { class: 'run-line' }, 'Run: ', this.runState, ' ', this.seriesText), h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
+      h('div', { class: 'run-line' }, 'Run: ', this.runState, ' ', this.seriesText),
+      h('div', { class: 'run-line' }, 'Follow ', this.runList),
+      h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
     const on = (id, fn) => app.$(id).addEventListener('click', () => Promise.resolve(fn()).catch((e) => app.notify(e)));
     on('btn-run', () => this.startRun());
     on('btn-step', () => this.control('step'));
@@ -171,6 +181,25 @@ export class Monitor {
     return null;
   }
 
+  /** Fill the run list from GET /api/runs?net_id= (on attach and whenever the list gets the focus). */
+  async refreshRuns() {
+    const netId = this.app.netId;
+    if (!netId) return;
+    let runs;
+    try {
+      runs = await this.app.api.listRuns(netId);
+    } catch {
+      return; // no service (a static page): no runs
+    }
+    runs.sort((a, b) => (b.created_at ?? 0) - (a.created_at ?? 0));
+    const when = (t) => (t ? new Date(typeof t === 'number' ? t * 1000 : t).toLocaleTimeString() : '');
+    this.runList.replaceChildren(
+      h('option', { value: '' }, runs.length ? `${runs.length} run${runs.length > 1 ? 's' : ''} of this net…` : 'no run of this net yet'),
+      ...runs.map((r) => h('option', { value: r.id, 'data-state': r.state }, `${r.id} · ${r.state} · ${when(r.created_at)}`)),
+    );
+    this.runList.value = runs.some((r) => r.id === this.runId) ? this.runId : '';
+  }
+
   showSeries(text = null, state = 'running') {
     const series = this.series;
     const t = text ?? (series ? `run ${series.index} of ${series.total}` : '');
@@ -206,6 +235,7 @@ export class Monitor {
       this.showOptions(run.options);
       this.onMessage({ type: 'snapshot', marking: run.marking, enabled: run.enabled, running: run.running, last_seq: run.last_seq ?? -1, state: run.state, breakpoints: run.breakpoints, stepping: run.stepping, step_pending: run.step_pending });
       this.showViser(run.viser_url ?? app.health?.viser_url ?? null);
+      this.refreshRuns();
       this.refreshLearning(true);
       // Late attach: the log shows the run's history too (the newest page of
       // it), not only what happens from now on; the reducer backfills records
@@ -238,8 +268,14 @@ export class Monitor {
   }
 
   detachSocket() {
-    if (this.socket) this.socket.close();
+    const old = this.socket;
     this.socket = null;
+    if (!old) return;
+    // The old socket's close arrives later: it must not mark the indicator
+    // 'disconnected' (or feed records) once another run, or none, is shown.
+    old.onStatus = () => {};
+    old.onMessage = () => {};
+    old.close();
   }
 
   detach() {
