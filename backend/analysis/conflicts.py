@@ -177,3 +177,33 @@ def conflict_sets(
                 break
         result.append(ConflictSet(place, tuple(outputs), witness is None, witness))
     return result
+
+
+def never_enabled_together(
+    doc: NetDocument, max_states: int = 100_000
+) -> frozenset[frozenset[str]]:
+    """Pairs of transitions sharing an input place that no reachable marking
+    enables together (a structural conflict that never is an effective one,
+    e.g. the join place of two alternative branches, paper Fig. 1 a).
+
+    Read from the complete reachability graph from m0; empty when the graph
+    has more than ``max_states`` markings (nothing is then proven). The
+    executor exempts these pairs from its exclusivity check; an operator's
+    tokens may still lead beyond the markings reachable from m0.
+    """
+    from backend.analysis.reachability import explore
+    from backend.petri.compiled import CompiledNet
+
+    candidates = {
+        frozenset((a, b))
+        for place in doc.net.place_ids
+        for a in doc.net.output_transitions(place)
+        for b in doc.net.output_transitions(place)
+        if a != b
+    }
+    if not candidates:
+        return frozenset()
+    ss = explore(CompiledNet.from_net(doc.net), max_states=max_states)
+    if not ss.complete:
+        return frozenset()
+    return frozenset(candidates - set(_enabled_together_in(ss, candidates)))

@@ -16,6 +16,7 @@ import sys
 
 from pydantic import BaseModel
 
+from backend.analysis.conflicts import never_enabled_together
 from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document
 from backend.executor.actions import RoutingBackend
 from backend.executor.driver import Driver
@@ -77,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
             server_for=locations.server_for,
             max_firings=args.max_firings,
             record_markings=args.markings,
+            exempt_conflicts=never_enabled_together(doc),
         )
     except NetError as err:
         raise UsageError(str(err)) from None

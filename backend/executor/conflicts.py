@@ -24,6 +24,7 @@ accepts the declared priority order (GSPN priority, then declaration order).
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
 
 from backend.executor.tables import STATUSES, ExecTables
@@ -92,8 +93,15 @@ def _pair_conflict(tables: ExecTables, a: int, b: int, shared: list[int]) -> Con
     return Conflict(tables.transition_ids[a], tables.transition_ids[b], place, witness, status)
 
 
-def find_conflicts(tables: ExecTables) -> list[Conflict]:
-    """Every pair of transitions in a non-exclusive structural conflict."""
+def find_conflicts(tables: ExecTables, exempt: Collection[frozenset[str]] = ()) -> list[Conflict]:
+    """Every pair of transitions in a non-exclusive structural conflict.
+
+    Args:
+        tables: the executor's tables of the net.
+        exempt: pairs known never to be enabled together (from the
+            reachability graph, computed by the caller), so never a choice.
+    """
+    exempt = set(exempt)
     found: list[Conflict] = []
     by_place: dict[int, list[int]] = {}
     for j, pre in enumerate(tables.pre):
@@ -109,6 +117,8 @@ def find_conflicts(tables: ExecTables) -> list[Conflict]:
                 if key in seen:
                     continue
                 seen.add(key)
+                if frozenset((tables.transition_ids[a], tables.transition_ids[b])) in exempt:
+                    continue
                 shared = sorted(
                     ({i for i, _ in tables.pre[a]} & {i for i, _ in tables.pre[b]}) - control
                 )

@@ -44,7 +44,7 @@ import heapq
 import random
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -142,6 +142,10 @@ class Interpreter:
         finish_on_dead: end the run at a dead marking (headless runs); an
             interactive run keeps waiting for the operator instead.
         record_markings: put ``marking_after`` in every firing record.
+        exempt_conflicts: pairs of transitions never enabled together at a
+            marking reachable from m0 (the caller proves it, e.g. with
+            :func:`backend.analysis.conflicts.never_enabled_together`):
+            no choice between them, so no exclusivity is required.
 
     Raises:
         NetError: a non-exclusive conflict (unless accepted), or a transition
@@ -162,6 +166,7 @@ class Interpreter:
         max_firings: int | None = None,
         finish_on_dead: bool = True,
         record_markings: bool = False,
+        exempt_conflicts: Collection[frozenset[str]] = (),
     ) -> None:
         self.doc = doc
         self.tables = tb = ExecTables.from_document(doc)
@@ -172,7 +177,7 @@ class Interpreter:
                     "its condition uses events but no input place is a primitive task, "
                     "so no event can ever reach it",
                 )
-        conflicts = find_conflicts(tb)
+        conflicts = find_conflicts(tb, exempt_conflicts)
         if conflicts and not accept_priority:
             c = conflicts[0]
             raise NetError(

@@ -41,6 +41,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from backend.analysis.conflicts import never_enabled_together
 from backend.executor import (
     Driver,
     FirstActionPolicy,
@@ -167,6 +168,7 @@ class LiveRun:
             server_for=server_for,
             max_firings=options.max_firings,
             finish_on_dead=finish_on_dead,
+            exempt_conflicts=never_enabled_together(start_doc),
         )
         bps = row.options.get("breakpoints", {})
         for t in bps.get("transitions", []):
@@ -337,7 +339,11 @@ class RunManager:
 
     def _check(self, doc: NetDocument, options: RunOptions) -> None:
         """Refuse at once what the executor would refuse at start."""
-        Interpreter(doc, accept_priority=options.accept_priority)
+        Interpreter(
+            doc,
+            accept_priority=options.accept_priority,
+            exempt_conflicts=never_enabled_together(doc),
+        )
         if options.backend == "servers" and doc.interpretation.primitive_tasks:
             try:
                 self.locations().check(doc)

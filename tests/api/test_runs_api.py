@@ -247,13 +247,19 @@ async def test_unknown_run_and_bad_bodies(client: httpx.AsyncClient) -> None:
         "/api/runs", content=b"{not json", headers={"content-type": "application/json"}
     )
     assert r.status_code == 422
-    # actions with no task server: refused at creation, with the way out named
+    # a real non-exclusive conflict: refused, naming the pair
+    r = await client.post("/api/runs", json={"net_id": "mutex", "backend": "simulated"})
+    assert r.status_code == 422
+    assert r.json()["error"]["element"] == "transitions enter1, enter2"
+    # Fig. 1 a)'s join p4 (t4, t6) is no choice: never enabled together.
+    # Its actions have no task server: refused at creation, the way out named.
     r = await client.post("/api/runs", json={"net_id": "fig1a"})
-    assert r.status_code == 422 and r.json()["error"]["element"] == "transitions t4, t6"
-    r = await client.post("/api/runs", json={"net_id": "fig1a", "accept_priority": True})
     assert r.status_code == 422
     assert "no task server" in r.json()["error"]["message"]
     assert "simulated" in r.json()["error"]["message"]
+    r = await client.post("/api/runs", json={"net_id": "fig1a", "backend": "simulated"})
+    assert r.status_code == 201, r.text
+    assert r.json()["options"]["accept_priority"] is False
 
 
 async def test_learning_is_shared_by_runs_and_equals_eqs_8_to_10_on_the_records(

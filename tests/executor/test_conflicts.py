@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -92,3 +93,39 @@ def test_resource_place_conflict_without_conditions():
     doc = two_exit_net("true", "true", task=False)
     (c,) = find_conflicts(ExecTables.from_document(doc))
     assert (c.first, c.second, c.place) == ("t1", "t2", "p")
+
+
+def test_a_join_of_alternative_branches_is_no_choice_once_proven_so() -> None:
+    """Paper Fig. 1 a): t4 and t6 share p4 but close two alternative branches,
+    so no reachable marking enables both (checked here by brute force with the
+    reference firing rule); exempted, the executor runs the net, while a real
+    conflict (mutex) stays refused."""
+    from pathlib import Path
+
+    from backend.analysis.conflicts import never_enabled_together
+    from backend.executor.interpreter import Interpreter
+    from backend.petri.errors import NetError
+    from backend.petri.io import load_net_file
+    from backend.petri.marking import Marking
+    from backend.petri.semantics import enabled_transitions, fire
+
+    examples = Path(__file__).resolve().parents[2] / "nets" / "examples"
+    fig1a = load_net_file(examples / "fig1a.json")
+    seen, todo, together = set(), [Marking(fig1a.net.initial_marking())], set()
+    while todo:
+        m = todo.pop()
+        if m in seen:
+            continue
+        seen.add(m)
+        on = set(enabled_transitions(fig1a.net, m))
+        together |= {frozenset((a, b)) for a in on for b in on if a != b}
+        todo.extend(fire(fig1a.net, m, t) for t in on)
+    exempt = never_enabled_together(fig1a)
+    assert frozenset(("t4", "t6")) in exempt and not (exempt & together)
+    with pytest.raises(NetError, match="t4, t6"):
+        Interpreter(fig1a)
+    Interpreter(fig1a, exempt_conflicts=exempt)  # accepted
+    mutex = load_net_file(examples / "mutex.json")
+    with pytest.raises(NetError, match="enter1, enter2"):
+        Interpreter(mutex, exempt_conflicts=never_enabled_together(mutex))
+    assert never_enabled_together(fig1a, max_states=2) == frozenset()  # nothing proven
