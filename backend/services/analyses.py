@@ -140,7 +140,7 @@ def learn(doc: NetDocument, params: dict[str, Any], progress: Progress) -> dict[
     from backend.analysis.cost import all_action_figures, default_rho
     from backend.learning import ActionLearner, LearningError, simulate_task
 
-    episodes = _int(params, "episodes", 200, 0, 100_000)
+    episodes = _int(params, "episodes", 200, 1, 100_000)
     seed = _int(params, "seed", 0, 0, 2**63 - 1)
     figures = all_action_figures(doc)
     rho = _num(params, "rho", None)

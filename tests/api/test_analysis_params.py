@@ -18,6 +18,7 @@ BAD = [
     ("qualitative", "max_states", 0),
     ("coverability", "max_nodes", "x"),
     ("coverability", "max_nodes", 2.5),
+    ("learn", "episodes", 0),  # nothing learned yet would be shown as "learned"
 ]
 
 
