@@ -15,7 +15,15 @@ from __future__ import annotations
 import json
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictInt,
+    StrictStr,
+    TypeAdapter,
+    ValidationError,
+)
 
 PROTOCOL_VERSION = 1
 
@@ -41,8 +49,9 @@ class Hello(_Msg):
     """Client, first message: protocol version and shared token."""
 
     type: Literal["hello"] = "hello"
-    version: int
-    token: str
+    # Strict: "1" or 1.0 is no protocol version (a client of another protocol).
+    version: StrictInt
+    token: StrictStr
     client: str = ""
 
 

@@ -46,6 +46,9 @@ def test_round_trip(msg):
             '{"type": "execute", "id": "x", "action": "a", "shell": "ls"}',
             "execute.shell: Extra inputs",
         ),
+        ('{"type": "hello", "version": "1", "token": "t"}', "hello.version"),
+        ('{"type": "hello", "version": 1.0, "token": "t"}', "hello.version"),
+        ('{"type": "hello", "version": 1, "token": 7}', "hello.token"),
     ],
 )
 def test_bad_frames(frame, message):
