@@ -254,7 +254,8 @@ def _ergodic_class(ctmc: TangibleCTMC) -> np.ndarray:
         raise NotErgodic(
             "absorbing markings " + _name_markings(model, ctmc.markings[dead]),
             "have no timed transition enabled, so there is no steady state "
-            "(use `rtm reliability` for a task that ends)",
+            "(a task that ends has a reliability and a completion time instead: "
+            "the reliability analysis, rtm reliability)",
         )
     classes = closed_classes(q)
     if len(classes) > 1:
@@ -345,7 +346,8 @@ def success_marking(doc: NetDocument, success: Mapping[str, int] | None) -> dict
     if not goal:
         raise GspnError(
             "success marking",
-            "the net has no interpretation.goal_marking; give the success marking (PLACE=N)",
+            "the net has no interpretation.goal_marking; give the success marking "
+            "(parameter success {place: tokens}, rtm reliability --success PLACE=N)",
         )
     for p, k in goal.items():
         if k < 0:

@@ -351,7 +351,8 @@ class RunManager:
                 raise NetError(
                     err.element,
                     f"{err.problem}; start rtm serve with a location file that names it "
-                    '(--locations) or create the run with "backend": "simulated"',
+                    "(--locations), or run it on the simulated backend (the monitor's "
+                    '"Actions on: simulated", "backend": "simulated" in the API)',
                 ) from None
 
     # ----------------------------------------------------------------- start
