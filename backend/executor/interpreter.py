@@ -146,6 +146,10 @@ class Interpreter:
             marking reachable from m0 (the caller proves it, e.g. with
             :func:`backend.analysis.conflicts.never_enabled_together`):
             no choice between them, so no exclusivity is required.
+        start_stepping: on a net without a step place, start held in step
+            mode (``paused``, why "step mode", no grant yet) right after the
+            primitive tasks of m0 are dispatched, so the first firing already
+            waits for a :meth:`step`.
 
     Raises:
         NetError: a non-exclusive conflict (unless accepted), or a transition
@@ -167,6 +171,7 @@ class Interpreter:
         finish_on_dead: bool = True,
         record_markings: bool = False,
         exempt_conflicts: Collection[frozenset[str]] = (),
+        start_stepping: bool = False,
     ) -> None:
         self.doc = doc
         self.tables = tb = ExecTables.from_document(doc)
@@ -217,6 +222,7 @@ class Interpreter:
         self._bp_pass: set[int] = set()
         self.stepping = False
         self.step_pending = 0
+        self._start_stepping = start_stepping
         self._granted = False
 
     # ------------------------------------------------------------------ output
@@ -277,6 +283,9 @@ class Interpreter:
             if self.tables.tasks[i] is not None:
                 for _ in range(n):
                     self._new_instance(i)
+        if self._start_stepping and self.tables.step_place is None:
+            self._pause("operator", "step mode from the start", False)
+            self.stepping = True
         for j in range(len(self.tables.transition_ids)):
             self._push(j)
         self._settle()

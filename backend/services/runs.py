@@ -94,6 +94,10 @@ class RunOptions(BaseModel):
         default=None, description="end at a dead marking (default: unless the net has a step place)"
     )
     exploration: float = Field(default=1.0, ge=0.0, le=100.0)
+    step_mode: bool = Field(
+        default=False,
+        description="start held in step mode: every firing waits for a step (nets without a step place)",
+    )
 
 
 def _refused(err: NetError) -> ApiError:
@@ -169,6 +173,7 @@ class LiveRun:
             max_firings=options.max_firings,
             finish_on_dead=finish_on_dead,
             exempt_conflicts=never_enabled_together(start_doc),
+            start_stepping=options.step_mode,
         )
         bps = row.options.get("breakpoints", {})
         for t in bps.get("transitions", []):

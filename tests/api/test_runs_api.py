@@ -485,3 +485,28 @@ async def test_resume_leaves_step_mode_and_drops_unspent_grants(
     assert (resumed["why"], resumed["cleared_steps"]) == ("free run", 3)
     # free running: the firings carry no step field at all (stored as before)
     assert [("step_pending" in r) for r in records if r["type"] == "fired"] == [False] * 3
+
+
+async def test_a_run_created_in_step_mode_holds_from_its_first_firing(
+    client: httpx.AsyncClient,
+) -> None:
+    doc = {**GATED_CHAIN, "net": {**GATED_CHAIN["net"]}}
+    doc["net"]["places"] = [
+        {**p, "initial_tokens": 1} if p["id"] == "go" else p for p in GATED_CHAIN["net"]["places"]
+    ]
+    run_id = await _new_run(client, doc, time_scale=0.0, step_mode=True)
+    view = (await client.post(f"/api/runs/{run_id}/start")).json()
+    # t0 is fireable at m0, yet held: the run starts in step mode, no grant yet.
+    assert (view["state"], view["stepping"], view["step_pending"]) == ("paused", True, 0)
+    assert view["marking"] == {"go": 1} and view["options"]["step_mode"] is True
+    records = (await client.get(f"/api/runs/{run_id}/records")).json()
+    assert [r["type"] for r in records] == ["run_started", "paused"]
+    await client.post(f"/api/runs/{run_id}/step")
+    records = await _wait_records(
+        client, run_id, lambda rs: any(r["type"] == "action_finished" for r in rs)
+    )
+    assert [r["transition"] for r in records if r["type"] == "fired"] == ["t0"]
+    view = (await client.post(f"/api/runs/{run_id}/resume")).json()
+    await _wait_state(client, run_id, {"finished"})
+    view = (await client.get(f"/api/runs/{run_id}")).json()
+    assert view["marking"] == {"done": 1}

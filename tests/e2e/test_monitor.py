@@ -354,3 +354,23 @@ def test_the_run_list_leads_back_to_a_run_left(page, service):
     records = service.api("GET", f"/api/runs/{second['id']}/records?after=0&limit=10000")
     wait_log(page, len(records))
     assert log_seqs(page) == [r["seq"] for r in records]
+
+
+def test_start_in_step_mode_holds_the_first_firing(page, service):
+    open_editor(page, service, "#net=puma_pick_and_place")
+    page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
+    page.get_by_test_id("run-backend").select_option("simulated")
+    page.get_by_test_id("run-time-scale").fill("0")
+    page.get_by_test_id("run-step-mode").check()
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="run-state"][data-state="paused"][data-stepping="0"]')
+    # t_start is enabled at m0, yet held: the start token stays.
+    assert node(page, "start").get_attribute("data-tokens") == "1"
+    run_id = page.evaluate("window.rtm.monitor.runId")
+    assert service.api("GET", f"/api/runs/{run_id}")["options"]["step_mode"] is True
+    page.get_by_test_id("btn-step").click()
+    wait_tokens(page, "start", 0)
+    records = service.api("GET", f"/api/runs/{run_id}/records?after=0&limit=10000")
+    assert [r["transition"] for r in records if r["type"] == "fired"] == ["t_start"]
+    page.get_by_test_id("btn-resume").click()
+    page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=60_000)

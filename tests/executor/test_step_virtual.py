@@ -448,3 +448,32 @@ def test_virtual_step_place_equals_the_written_out_step_place(name, data):
     written = rrec.of_type("fired")[len(rrec.of_type("fired")) - len(after) :]
     assert [r.step_pending for r in after] == [r.marking_after.get("vstep", 0) for r in written]
     assert replay_markings(doc, vrec.records) == vrec.live
+
+
+def test_a_run_started_in_step_mode_holds_its_first_firing():
+    """start_stepping: the first firing already waits for a step (the free
+    run above fires t0 at start); resume returns to free running."""
+    it, rec = make(chain(), start_stepping=True)
+    it.start()
+    assert fired(rec) == [] and it.paused and it.stepping and it.step_pending == 0
+    assert [(p.who, p.why) for p in rec.of_type("paused")] == [
+        ("operator", "step mode from the start")
+    ]
+    it.step(who="op")
+    assert fired(rec) == ["t0"] and [d[1] for d in dispatched(rec)] == ["m1"]
+    assert len(rec.of_type("paused")) == 1
+    finish(it, "r:1")
+    assert fired(rec) == ["t0"]  # held again
+    it.resume(who="op", why="go")
+    assert fired(rec) == ["t0", "t1"]
+    finish(it, "r:2")
+    assert fired(rec) == ["t0", "t1", "t2"] and it.finished == "goal"
+    # A net with a step place keeps its own gating: the option changes nothing.
+    doc = chain(
+        extra_places=({"id": "s", "role": "control"},),
+        extra_arcs=(("s", "t0"), ("s", "t1"), ("s", "t2")),
+        step_place="s",
+    )
+    it2, rec2 = make(doc, start_stepping=True)
+    it2.start()
+    assert not it2.paused and rec2.of_type("paused") == []

@@ -51,6 +51,8 @@ export class Monitor {
     // A conflict whose conditions are not exclusive is refused unless the run
     // resolves it by the declared priority order (docs/execution.md).
     this.acceptPriority = h('input', { type: 'checkbox', testid: 'run-accept-priority' });
+    // Step-by-step from the very first firing (paper IV), not only once Step is pressed.
+    this.stepMode = h('input', { type: 'checkbox', testid: 'run-step-mode' });
     this.seriesText = h('span', { testid: 'run-series' }, '');
     // Every run of the net, newest first: back to a run left, or to one
     // another operator started (a late attach without the URL).
@@ -64,6 +66,7 @@ export class Monitor {
     root.append(
       h('div', { class: 'run-line' }, 'Actions on ', this.backend, ' time scale ', this.timeScale, ' runs ', this.repeat),
       h('label', { class: 'run-line', title: 'transitions in conflict whose conditions can hold together fire by GSPN priority, then declaration order' }, this.acceptPriority, ' resolve non-exclusive conflicts by priority order'),
+      h('label', { class: 'run-line', title: 'the run starts held: every firing waits for Step (Resume runs freely)' }, this.stepMode, ' start in step mode'),
       h('div', { class: 'run-line' }, 'Run: ', this.runState, ' ', this.seriesText),
       h('div', { class: 'run-line' }, 'Follow ', this.runList),
       h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
@@ -119,6 +122,7 @@ export class Monitor {
     const options = { backend: this.backend.value };
     if (options.backend === 'simulated') options.time_scale = Number(this.timeScale.value) || 0;
     if (this.acceptPriority.checked) options.accept_priority = true;
+    if (this.stepMode.checked) options.step_mode = true;
     const total = Math.max(1, Math.floor(Number(this.repeat.value) || 1));
     this.series = total > 1 ? { total, index: 1, options, chainedFrom: null } : null;
     await this.launch(options);
@@ -265,6 +269,7 @@ export class Monitor {
     if ([...this.backend.options].some((o) => o.value === backend)) this.backend.value = backend;
     if (typeof options?.time_scale === 'number') this.timeScale.value = String(options.time_scale);
     if (typeof options?.accept_priority === 'boolean') this.acceptPriority.checked = options.accept_priority;
+    if (typeof options?.step_mode === 'boolean') this.stepMode.checked = options.step_mode;
   }
 
   detachSocket() {
