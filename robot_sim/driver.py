@@ -748,21 +748,25 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
+def _from_env(name: str, kind: type, default: str, what: str) -> Any:
+    """An option's default from the environment (set by ``rtm serve``)."""
+    try:
+        return kind(os.environ.get(name, default))
+    except ValueError:
+        raise ValueError(f"${name} must be {what}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; exit 0 on SIGTERM/SIGINT, 2 on bad arguments."""
     args = _parse_args(argv)
-    if args.realtime_factor is None:
-        try:
-            args.realtime_factor = float(os.environ.get(REALTIME_FACTOR_ENV, "1"))
-        except ValueError:
-            print(f"error: ${REALTIME_FACTOR_ENV} must be a number >= 0", file=sys.stderr)
-            return 2
-    if args.seed is None:
-        try:
-            args.seed = int(os.environ.get(SEED_ENV, "0"))
-        except ValueError:
-            print(f"error: ${SEED_ENV} must be a non-negative integer", file=sys.stderr)
-            return 2
+    try:
+        if args.realtime_factor is None:
+            args.realtime_factor = _from_env(REALTIME_FACTOR_ENV, float, "1", "a number >= 0")
+        if args.seed is None:
+            args.seed = _from_env(SEED_ENV, int, "0", "a non-negative integer")
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if args.seed < 0:
         print("error: --seed must be >= 0", file=sys.stderr)
         return 2

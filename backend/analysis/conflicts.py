@@ -86,6 +86,17 @@ def _enabled_together(tree: CoverabilityTree) -> dict[frozenset[str], int]:
     return pairs
 
 
+def _structural_pairs(doc: NetDocument) -> set[frozenset[str]]:
+    """Every pair of distinct transitions sharing an input place."""
+    return {
+        frozenset((a, b))
+        for place in doc.net.place_ids
+        for a in doc.net.output_transitions(place)
+        for b in doc.net.output_transitions(place)
+        if a != b
+    }
+
+
 def _enabled_together_in(ss: StateSpace, pairs: set[frozenset[str]]) -> dict[frozenset[str], int]:
     """Of ``pairs``, those enabled at a common reachable marking -> first such state.
 
@@ -142,14 +153,7 @@ def conflict_sets(
     order = {t: i for i, t in enumerate(doc.net.transition_ids)}
     together: dict[frozenset[str], int] | None = None
     if state_space is not None and state_space.complete:
-        candidates = {
-            frozenset((a, b))
-            for place in doc.net.place_ids
-            for a in doc.net.output_transitions(place)
-            for b in doc.net.output_transitions(place)
-            if a != b
-        }
-        together = _enabled_together_in(state_space, candidates)
+        together = _enabled_together_in(state_space, _structural_pairs(doc))
     elif tree is not None and tree.complete:
         together = _enabled_together(tree)
     result: list[ConflictSet] = []
@@ -194,13 +198,7 @@ def never_enabled_together(
     from backend.analysis.reachability import explore
     from backend.petri.compiled import CompiledNet
 
-    candidates = {
-        frozenset((a, b))
-        for place in doc.net.place_ids
-        for a in doc.net.output_transitions(place)
-        for b in doc.net.output_transitions(place)
-        if a != b
-    }
+    candidates = _structural_pairs(doc)
     if not candidates:
         return frozenset()
     ss = explore(CompiledNet.from_net(doc.net), max_states=max_states)
