@@ -172,7 +172,7 @@ class LiveRun:
             server_for=server_for,
             max_firings=options.max_firings,
             finish_on_dead=finish_on_dead,
-            exempt_conflicts=never_enabled_together(start_doc),
+            exempt_conflicts=manager.exempt_conflicts(row.net_id, row.net_revision),
             start_stepping=options.step_mode,
         )
         bps = row.options.get("breakpoints", {})
@@ -280,6 +280,7 @@ class RunManager:
         self.listeners: list[Listener] = []
         self._learners: dict[str, NetLearners] = {}
         self._docs: dict[tuple[str, int], tuple[NetDocument, CompiledNet]] = {}
+        self._exempt: dict[tuple[str, int], frozenset[frozenset[str]]] = {}
         self._starting: set[str] = set()
 
     # ------------------------------------------------------------ plumbing
@@ -320,6 +321,18 @@ class RunManager:
                 self._docs.pop(next(iter(self._docs)))
         return found
 
+    def exempt_conflicts(self, net_id: str, revision: int) -> frozenset[frozenset[str]]:
+        """Transition pairs of a net revision never enabled together from its
+        m0 (one reachability search per revision, shared by the create-time
+        check, the start and every incarnation; docs/execution.md)."""
+        key = (net_id, revision)
+        found = self._exempt.get(key)
+        if found is None:
+            found = self._exempt[key] = never_enabled_together(self._doc(net_id, revision)[0])
+            if len(self._exempt) > 256:
+                self._exempt.pop(next(iter(self._exempt)))
+        return found
+
     def learners_for(self, net_id: str, doc: NetDocument, exploration: float = 1.0) -> NetLearners:
         """The learners shared by every run of ``net_id`` (loaded from the store)."""
         found = self._learners.get(net_id)
@@ -332,7 +345,7 @@ class RunManager:
     def create(self, net_id: str, options: RunOptions) -> dict[str, Any]:
         rec = self.store.get_net(net_id)
         doc, _ = self._doc(net_id, rec.revision)
-        self._check(doc, options)
+        self._check(doc, options, self.exempt_conflicts(net_id, rec.revision))
         m0 = {p.id: p.initial_tokens for p in doc.net.places if p.initial_tokens}
         row = self.store.create_run(
             net_id,
@@ -342,13 +355,11 @@ class RunManager:
         )
         return self.view(row.id)
 
-    def _check(self, doc: NetDocument, options: RunOptions) -> None:
+    def _check(
+        self, doc: NetDocument, options: RunOptions, exempt: frozenset[frozenset[str]]
+    ) -> None:
         """Refuse at once what the executor would refuse at start."""
-        Interpreter(
-            doc,
-            accept_priority=options.accept_priority,
-            exempt_conflicts=never_enabled_together(doc),
-        )
+        Interpreter(doc, accept_priority=options.accept_priority, exempt_conflicts=exempt)
         if options.backend == "servers" and doc.interpretation.primitive_tasks:
             try:
                 self.locations().check(doc)
@@ -379,7 +390,7 @@ class RunManager:
             {k: v for k, v in row.options.items() if k in RunOptions.model_fields}
         )
         doc, _ = self._doc(row.net_id, row.net_revision)
-        self._check(doc, options)
+        self._check(doc, options, self.exempt_conflicts(row.net_id, row.net_revision))
         start_doc = doc if row.state == RunState.CREATED else _with_marking(doc, row.marking)
         incarnation = int(row.options.get("incarnation", 0)) + 1
         backend, server_for = self._backend(doc, options)
