@@ -5,8 +5,6 @@ the Puma pick-and-place example runs on them to its goal marking."""
 from __future__ import annotations
 
 import importlib.util
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -28,31 +26,12 @@ class DefaultServer(_ws.Server):
     extra_args: tuple[str, ...] = ()
     """More ``rtm serve`` arguments (e.g. ``--robot-realtime-factor 0``)."""
 
+    def serve_args(self) -> list[str]:
+        return list(self.extra_args)  # the default local file, the robot on
+
     def start(self, timeout: float = 120.0) -> DefaultServer:
-        self.local = ROOT / "nets" / "examples" / "local.toml"
         self.env["RTM_VISER_PORT"] = str(_ws.free_port())
-        cmd = [sys.executable, "-m", "backend.cli", "serve", "--port", str(self.port)]
-        cmd += ["--data", str(self.data), *self.extra_args]
-        with open(self.log, "ab") as out:
-            self.proc = subprocess.Popen(
-                cmd,
-                cwd=ROOT,
-                env=self.env,
-                stdout=out,
-                stderr=subprocess.STDOUT,
-                start_new_session=True,
-            )
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                pytest.fail(f"rtm serve exited {self.proc.returncode}: {self.log.read_text()}")
-            try:
-                if httpx.get(self.url + "/api/health", timeout=1).status_code == 200:
-                    return self
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.3)
-        pytest.fail(f"rtm serve did not come up: {self.log.read_text()}")
+        return super().start(timeout)
 
 
 @pytest.mark.slow

@@ -67,9 +67,13 @@ class Server:
         self.log = data.parent / f"serve-{self.port}.log"
         self.proc: subprocess.Popen[bytes] | None = None
 
+    def serve_args(self) -> list[str]:
+        """What follows ``rtm serve --port P --data D``."""
+        return ["--no-robot", "--local", str(self.local)]
+
     def start(self, timeout: float = 90.0) -> Server:
         cmd = [sys.executable, "-m", "backend.cli", "serve", "--port", str(self.port)]
-        cmd += ["--data", str(self.data), "--no-robot", "--local", str(self.local)]
+        cmd += ["--data", str(self.data), *self.serve_args()]
         with open(self.log, "ab") as out:
             self.proc = subprocess.Popen(
                 cmd,
