@@ -146,21 +146,23 @@ export class Monitor {
     const rs = this.state.runState;
     if (!series || series.chainedFrom === this.runId) return;
     if (rs === 'stopped' || rs === 'failed') {
-      this.series = null;
-      this.keepSeries();
-      this.showSeries(`series stopped at run ${series.index} of ${series.total}`, 'stopped');
+      this.endSeries(`series stopped at run ${series.index} of ${series.total}`, 'stopped');
       return;
     }
     if (rs !== 'finished') return;
     series.chainedFrom = this.runId;
     if (series.index >= series.total) {
-      this.series = null;
-      this.keepSeries();
-      this.showSeries(`series of ${series.total} runs done`, 'done');
+      this.endSeries(`series of ${series.total} runs done`, 'done');
       return;
     }
     series.index += 1;
     setTimeout(() => this.launch(series.options).catch((e) => this.app.notify(e)), SERIES_PAUSE_MS);
+  }
+
+  endSeries(text, state) {
+    this.series = null;
+    this.keepSeries();
+    this.showSeries(text, state);
   }
 
   /** Remember the series under its current run (or forget it when there is none). */
@@ -284,9 +286,7 @@ export class Monitor {
   }
 
   detach() {
-    this.series = null;
-    this.keepSeries();
-    this.showSeries('', 'idle');
+    this.endSeries('', 'idle');
     const app = this.app;
     this.detachSocket();
     this.runId = null;
