@@ -158,3 +158,47 @@ def test_checker_flags_forbidden_edges(tmp_path: Path) -> None:
     assert _problems(probe, "backend.services.probe") == [
         "line 3: viser only inside robot_sim.viewer"
     ]
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Imports between modules (packages' ``__init__`` left out: a package
+    re-exporting its modules is no cycle), including ``TYPE_CHECKING`` and
+    function-level imports, since those too tie two modules together."""
+    paths = {_module_name(p): p for p in _sources() if p.name != "__init__.py"}
+    return {
+        m: {name for _, name in _imports(p, m) if name in paths and name != m}
+        for m, p in paths.items()
+    }
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle of ``graph`` as a path, or None (iterative DFS)."""
+    state: dict[str, int] = {}  # 1 on the stack, 2 done
+    for root in sorted(graph):
+        if root in state:
+            continue
+        stack = [(root, iter(sorted(graph[root])))]
+        state[root] = 1
+        while stack:
+            node, children = stack[-1]
+            child = next(children, None)
+            if child is None:
+                state[node] = 2
+                stack.pop()
+            elif state.get(child) == 1:
+                path = [n for n, _ in stack]
+                return [*path[path.index(child) :], child]
+            elif child not in state:
+                state[child] = 1
+                stack.append((child, iter(sorted(graph[child]))))
+    return None
+
+
+def test_no_module_imports_itself_through_others() -> None:
+    cycle = _cycle(_module_graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_cycle_finder_finds_a_cycle() -> None:
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": set()}) is None

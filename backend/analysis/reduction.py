@@ -44,7 +44,7 @@ import re
 from collections import deque
 from dataclasses import dataclass, field
 
-from backend.analysis.language import Macro, Node, Par, Symbol, seq
+from backend.analysis.task_expr import Macro, Node, Par, Symbol, seq
 from backend.petri.conditions import And, Const, Expr, parse_condition
 from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
