@@ -23,13 +23,19 @@ from backend.executor.interpreter import (
     Suspend,
 )
 from backend.executor.locations import LocationMap, ServerAddress, load_locations, parse_locations
-from backend.executor.policy import FirstActionPolicy, HighestReliabilityPolicy, SelectionPolicy
+from backend.executor.policy import (
+    Choice,
+    FirstActionPolicy,
+    HighestReliabilityPolicy,
+    SelectionPolicy,
+)
 from backend.executor.records import (
     EventSink,
     FanOutSink,
     JsonLinesSink,
     ListSink,
     Record,
+    Selection,
     record_from_dict,
     records_from_json_lines,
 )
@@ -41,6 +47,7 @@ __all__ = [
     "ActionBackend",
     "ActionListener",
     "Cancel",
+    "Choice",
     "Conflict",
     "Dispatch",
     "Driver",
@@ -61,6 +68,7 @@ __all__ = [
     "Record",
     "Resume",
     "RoutingBackend",
+    "Selection",
     "SelectionPolicy",
     "ServerAddress",
     "Suspend",

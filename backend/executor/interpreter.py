@@ -116,6 +116,7 @@ class Instance:
     action: str
     server: str | None
     parameters: dict[str, Any]
+    selection: R.Selection | None = None
     state: str = "queued"
     events: dict[str, None] = field(default_factory=dict)
     status: str | None = None
@@ -294,7 +295,7 @@ class Interpreter:
         task = self.tables.tasks[i]
         assert task is not None
         place = self.tables.place_ids[i]
-        name = self.policy.choose(place, task.actions, self.rng)
+        name, selection = self.policy.choose(place, task.actions, self.rng)
         action = next((a for a in task.actions if a.name == name), None)
         if action is None:
             raise NetError(f"primitive task {place}", f"policy chose unknown action {name!r}")
@@ -306,6 +307,7 @@ class Interpreter:
             action=name,
             server=self._server_for(place, name, action.location),
             parameters=dict(action.parameters),
+            selection=selection,
         )
         self._instances[i].append(inst)
         self._by_id[inst.request_id] = inst
@@ -321,6 +323,7 @@ class Interpreter:
             server=inst.server,
             request_id=inst.request_id,
             parameters=inst.parameters,
+            selection=inst.selection,
         )
         self._effects.append(
             Dispatch(inst.request_id, inst.place, inst.action, inst.server, inst.parameters)

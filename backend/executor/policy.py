@@ -12,9 +12,17 @@ from __future__ import annotations
 
 import random
 from collections.abc import Sequence
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
+from backend.executor.records import Selection
 from backend.petri.interpretation import PrimitiveAction
+
+
+class Choice(NamedTuple):
+    """The action a policy chose and how (written into the ``dispatched`` record)."""
+
+    action: str
+    selection: Selection
 
 
 @runtime_checkable
@@ -23,8 +31,8 @@ class SelectionPolicy(Protocol):
 
     def choose(
         self, task_place: str, actions: Sequence[PrimitiveAction], rng: random.Random
-    ) -> str:
-        """Name of the action to run for one token entering ``task_place``."""
+    ) -> Choice:
+        """The action to run for one token entering ``task_place``, and why."""
         ...
 
     def update(
@@ -42,11 +50,23 @@ class HighestReliabilityPolicy:
     reproducible whatever the seed.
     """
 
+    def __init__(self) -> None:
+        self._made: dict[tuple[str, str], Choice] = {}
+
     def choose(
         self, task_place: str, actions: Sequence[PrimitiveAction], rng: random.Random
-    ) -> str:
-        best = min(enumerate(actions), key=lambda ia: (-ia[1].reliability, ia[1].cost, ia[0]))
-        return best[1].name
+    ) -> Choice:
+        best = min(enumerate(actions), key=lambda ia: (-ia[1].reliability, ia[1].cost, ia[0]))[1]
+        key = (task_place, best.name)
+        found = self._made.get(key)  # one frozen Selection per task: dispatches are hot
+        if found is None:
+            why = f"highest declared reliability R = {best.reliability:g}"
+            if len(actions) > 1:
+                why += f" of {len(actions)} alternatives (ties: lower cost, then declared first)"
+            found = self._made[key] = Choice(
+                best.name, Selection(policy="highest_reliability", draw="fixed", reason=why)
+            )
+        return found
 
     def update(
         self, task_place: str, action_name: str, status: str, measured_cost: float | None
@@ -57,10 +77,12 @@ class HighestReliabilityPolicy:
 class FirstActionPolicy:
     """Always the first declared action (the designer's preferred one)."""
 
+    _SELECTION = Selection(policy="first", draw="fixed", reason="the first declared action")
+
     def choose(
         self, task_place: str, actions: Sequence[PrimitiveAction], rng: random.Random
-    ) -> str:
-        return actions[0].name
+    ) -> Choice:
+        return Choice(actions[0].name, self._SELECTION)
 
     def update(
         self, task_place: str, action_name: str, status: str, measured_cost: float | None

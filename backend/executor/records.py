@@ -57,6 +57,37 @@ class Fired(_Record):
     )
 
 
+class Selection(BaseModel):
+    """How the action of a dispatch was chosen (paper III.B: "the first step
+    consists of selecting which of its translating primitive actions will
+    actually run").
+
+    ``draw`` is ``fixed`` for a policy that does not draw (highest declared
+    reliability, first declared action); for the learning automaton
+    (eqs. 8-10) it is ``exploration`` when the action came from the
+    exploration share eps_n of q (uniform over the alternatives) and
+    ``probability`` when it was drawn from p, the distribution eq. (9) keeps.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    policy: str = Field(description="learned | highest_reliability | first | another policy's name")
+    draw: Literal["fixed", "exploration", "probability"]
+    reason: str = Field(description="one line for people: why this action")
+    epsilon: float | None = Field(default=None, description="eps_n at the draw (learned)")
+    steps: int | None = Field(default=None, ge=0, description="n = sum of trials at the draw")
+    probabilities: dict[str, float] | None = Field(
+        default=None, description="p_i of every alternative at the draw (eq. 9)"
+    )
+    sampled: dict[str, float] | None = Field(
+        default=None, description="q_i = (1 - eps_n) p_i + eps_n / k, what was sampled"
+    )
+    target: dict[str, float] | None = Field(
+        default=None,
+        description="lambda_i at the draw (eq. 10): where eq. (9) moves p, not what runs",
+    )
+
+
 class Dispatched(_Record):
     """A primitive action was chosen for a token and sent to its task server."""
 
@@ -66,6 +97,9 @@ class Dispatched(_Record):
     server: str | None = None
     request_id: str
     parameters: dict[str, Any] = Field(default_factory=dict)
+    selection: Selection | None = Field(
+        default=None, description="how the action was chosen (policy, draw, p at that moment)"
+    )
 
 
 class ActionStarted(_Record):

@@ -4,6 +4,7 @@ and, beyond the paper, Q-learning at the free-choice decision points of a net.""
 from backend.learning.automaton import (
     STATE_FORMAT,
     ActionLearner,
+    Draw,
     LearningError,
     LearningState,
     Status,
@@ -24,6 +25,7 @@ __all__ = [
     "ActionLearner",
     "CurvePoint",
     "DecisionPoint",
+    "Draw",
     "Episode",
     "LearningError",
     "LearningState",

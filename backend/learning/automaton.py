@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
@@ -86,6 +87,28 @@ def _finite(value: Any, element: str, what: str, low: float | None = None) -> fl
     if low is not None and v < low:
         raise LearningError(element, f"{what} must be >= {low}, got {value!r}")
     return v
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One selection of :meth:`ActionLearner.draw`: the action and why.
+
+    Attributes:
+        action: the action drawn.
+        explored: drawn by the exploration share eps_n (uniformly), not from p.
+        epsilon: eps_n at the draw.
+        probabilities: p_i at the draw (eq. 9, what the learner reports).
+        sampled: q_i = (1 - eps_n) p_i + eps_n / k, the distribution sampled.
+        target: lambda_i at the draw (eq. 10 from the current estimates):
+            the point p moves towards, not the action that runs.
+    """
+
+    action: str
+    explored: bool
+    epsilon: float
+    probabilities: tuple[float, ...]
+    sampled: tuple[float, ...]
+    target: tuple[float, ...]
 
 
 class ActionLearner:
@@ -233,17 +256,40 @@ class ActionLearner:
 
     def choose(self, rng: np.random.Generator) -> str:
         """Sample an action from q (= p when exploration is 0) with the injected generator."""
+        return self.draw(rng).action
+
+    def draw(self, rng: np.random.Generator) -> Draw:
+        """Sample an action from q and say how it was drawn.
+
+        One uniform u walks the partial sums of q_i = (1 - eps_n) p_i + eps_n / k
+        (the same action as before for the same u). Each segment q_i is split
+        into its share from p, (1 - eps_n) p_i, followed by its share from the
+        exploration, eps_n / k: u in the latter is an *exploration* draw.
+        The explore shares add up to eps_n and are equal, so this is the
+        two-stage sampler "with probability eps_n uniformly, else from p"
+        made from a single u: ``explored`` is true with probability eps_n,
+        and given it the action is uniform (given not, it is drawn from p).
+        """
+        eps = self.exploration_rate()
+        k = len(self.actions)
+        p = tuple(self._probabilities)
+        q = tuple((1.0 - eps) * pi + eps / k for pi in p)
         u = float(rng.random())
         acc = 0.0
         last = 0
-        for i, p in enumerate(self.selection_probabilities()):
-            if p <= 0.0:
+        chosen = None
+        for i, qi in enumerate(q):
+            if qi <= 0.0:
                 continue
             last = i
-            acc += p
-            if u < acc:
-                return self.actions[i]
-        return self.actions[last]  # rounding left u above the last partial sum
+            if u < acc + qi:
+                chosen = i
+                break
+            acc += qi
+        if chosen is None:  # rounding left u above the last partial sum
+            chosen, acc = last, acc - q[last]
+        explored = u >= acc + (1.0 - eps) * p[chosen]
+        return Draw(self.actions[chosen], explored, eps, p, q, self.reinforcement())
 
     def update(self, action: str | int, status: Status | str) -> None:
         """Apply eqs. (8), (10) and (9) after ``action`` ended with ``status``."""

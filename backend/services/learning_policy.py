@@ -18,7 +18,8 @@ from collections.abc import Sequence
 from typing import Any
 
 from backend.analysis.cost import all_action_figures
-from backend.learning import ActionLearner, LearningError
+from backend.executor import Choice, Selection
+from backend.learning import ActionLearner, Draw, LearningError
 from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
 from backend.petri.interpretation import PrimitiveAction
@@ -148,6 +149,38 @@ class NetLearners:
         return {"net_id": self.net_id, "rho": self.rho, "tasks": tasks}
 
 
+_NO_LEARNER = Selection(
+    policy="learned", draw="fixed", reason="no learner for this task: the first declared action"
+)
+
+
+def selection_of(d: Draw, actions: Sequence[str], steps: int) -> Selection:
+    """The dispatch record's account of one draw of the automaton: p (eq. 9)
+    and lambda (eq. 10, the point p moves towards) of every alternative at
+    that moment, eps_n, and whether the action came from the exploration
+    share (uniform) or from p."""
+    p = dict(zip(actions, d.probabilities, strict=True))
+    winners = [a for a, lam in zip(actions, d.target, strict=True) if lam > 0.0]
+    if d.explored:
+        reason = (
+            f"exploration draw (eps = {d.epsilon:.3f}: uniform over the {len(actions)} "
+            f"alternatives); p({d.action}) = {p[d.action]:.3f}"
+        )
+    else:
+        reason = f"drawn from p: p({d.action}) = {p[d.action]:.3f} (eps = {d.epsilon:.3f})"
+    reason += f"; eq. (10) target {', '.join(winners)}"
+    return Selection.model_construct(
+        policy="learned",
+        draw="exploration" if d.explored else "probability",
+        reason=reason,
+        epsilon=d.epsilon,
+        steps=steps,
+        probabilities=p,
+        sampled=dict(zip(actions, d.sampled, strict=True)),
+        target=dict(zip(actions, d.target, strict=True)),
+    )
+
+
 def default_rho_of(figures: dict[str, list[tuple[str, float, float]]]) -> float:
     """rho = 1 / max C over every primitive action (paper III.A), as
     :func:`backend.analysis.cost.default_rho`, on (action, R, C) rows."""
@@ -168,11 +201,13 @@ class LearningPolicy:
 
     def choose(
         self, task_place: str, actions: Sequence[PrimitiveAction], rng: random.Random
-    ) -> str:
+    ) -> Choice:
         learner = self.net.learners.get(task_place)
         if learner is None:
-            return actions[0].name
-        return learner.choose(rng)  # type: ignore[arg-type]  # needs only .random()
+            return Choice(actions[0].name, _NO_LEARNER)
+        steps = learner.steps
+        d = learner.draw(rng)  # type: ignore[arg-type]  # needs only .random()
+        return Choice(d.action, selection_of(d, learner.actions, steps))
 
     def update(
         self, task_place: str, action_name: str, status: str, measured_cost: float | None

@@ -266,7 +266,7 @@ async def test_learning_is_shared_by_runs_and_equals_eqs_8_to_10_on_the_records(
     client: httpx.AsyncClient, services: Services, tmp_path: Path
 ) -> None:
     net_id = (await client.post("/api/nets", json=CHOICE)).json()["id"]
-    finished: list[dict[str, Any]] = []
+    records: list[dict[str, Any]] = []
     for seed in range(40):
         r = await client.post(
             "/api/runs", json={"net_id": net_id, "backend": "simulated", "seed": seed}
@@ -274,17 +274,32 @@ async def test_learning_is_shared_by_runs_and_equals_eqs_8_to_10_on_the_records(
         run_id = r.json()["id"]
         await client.post(f"/api/runs/{run_id}/start")
         await _wait_state(client, run_id, {"finished"})
-        finished += [
+        records += [
             rec
             for rec in (await client.get(f"/api/runs/{run_id}/records")).json()
-            if rec["type"] == "action_finished"
+            if rec["type"] in ("dispatched", "action_finished")
         ]
+    finished = [rec for rec in records if rec["type"] == "action_finished"]
     assert len(finished) == 40
-    # second method: feed the recorded outcomes, in order, to a fresh learner
+    # second method: feed the recorded outcomes, in order, to a fresh learner;
+    # every dispatch says how it was drawn, with p and lambda as they were then
     rho = 1.0 / 2.0  # 1 / max C (paper III.A)
     ref = ActionLearner("work", ["grasp_rough", "grasp_fine"], [1.0, 2.0], rho)
-    for rec in finished:
-        ref.update(rec["action"], rec["status"])
+    draws = {"exploration": 0, "probability": 0}
+    for rec in records:
+        if rec["type"] == "action_finished":
+            ref.update(rec["action"], rec["status"])
+            continue
+        sel = rec["selection"]
+        assert sel["policy"] == "learned"
+        assert sel["steps"] == ref.steps
+        assert sel["epsilon"] == ref.exploration_rate()
+        assert list(sel["probabilities"].values()) == list(ref.probabilities)
+        assert list(sel["target"].values()) == list(ref.reinforcement())
+        assert list(sel["sampled"].values()) == list(ref.selection_probabilities())
+        assert rec["action"] in sel["reason"]
+        draws[sel["draw"]] += 1
+    assert draws["exploration"] >= 1 and draws["probability"] >= 1
     got = (await client.get(f"/api/nets/{net_id}/learning")).json()
     assert got["rho"] == rho
     task = got["tasks"]["work"]

@@ -8,7 +8,8 @@ from pathlib import Path
 from backend.executor.actions import InProcessBackend, InstantOutcome, RoutingBackend
 from backend.executor.driver import Driver
 from backend.executor.interpreter import Interpreter
-from backend.executor.records import ListSink
+from backend.executor.policy import Choice
+from backend.executor.records import ListSink, Selection
 from backend.petri.io import load_net_file
 from backend.petri.marking import Marking
 
@@ -31,7 +32,7 @@ class CountingPolicy:
         self.updates: list[tuple[str, str, str, float | None]] = []
 
     def choose(self, task_place, actions, rng):
-        return actions[-1].name
+        return Choice(actions[-1].name, Selection(policy="last", draw="fixed", reason="last"))
 
     def update(self, task_place, action_name, status, measured_cost):
         self.updates.append((task_place, action_name, status, measured_cost))

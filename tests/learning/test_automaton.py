@@ -184,3 +184,71 @@ def test_exploration_decays_and_selection_stays_a_distribution() -> None:
     assert learner.exploration_rate() == pytest.approx(2.0 / math.sqrt(100))
     q = learner.selection_probabilities()
     assert math.fsum(q) == pytest.approx(1.0) and min(q) >= learner.exploration_rate() / 3
+
+
+class _FixedU:
+    """A generator whose next uniform is given (to walk the partial sums of q)."""
+
+    def __init__(self, u: float) -> None:
+        self.u = u
+
+    def random(self) -> float:
+        return self.u
+
+
+def test_draw_splits_each_segment_of_q_into_its_p_share_then_its_exploration_share():
+    a = ActionLearner("t", ["a", "b", "c"], [1.0, 4.0, 16.0], rho=1 / 16, exploration=1.0)
+    a.update("c", "success")  # p = lambda(0) = (1, 0, 0); n = 1, eps = 1/sqrt(2)
+    eps = 1 / math.sqrt(2)
+    assert a.probabilities == (1.0, 0.0, 0.0)
+    # q = ((1-eps) + eps/3, eps/3, eps/3); segment a is [0, q_a): its first
+    # (1-eps) is p's share, the rest exploration; b and c are all exploration.
+    p_share = 1 - eps
+    q_a = p_share + eps / 3
+    cases = [
+        (0.0, "a", False),
+        (p_share - 1e-9, "a", False),
+        (p_share + 1e-9, "a", True),
+        (q_a - 1e-9, "a", True),
+        (q_a + 1e-9, "b", True),
+        (1 - 1e-9, "c", True),
+    ]
+    for u, action, explored in cases:
+        d = a.draw(_FixedU(u))
+        assert (d.action, d.explored) == (action, explored), u
+        assert d.action == a.choose(_FixedU(u))  # the same action choose draws
+        assert d.epsilon == pytest.approx(eps)
+        assert d.probabilities == (1.0, 0.0, 0.0)
+        assert d.target == (1.0, 0.0, 0.0)  # eq. (10): a untried, J_hat = rho C lowest
+        assert sum(d.sampled) == pytest.approx(1.0)
+
+
+def test_exploration_draws_have_probability_eps_and_are_uniform():
+    """The two-stage reading of one uniform: P(explored) = eps_n and the
+    explored action is uniform over the k alternatives (binomial bounds of
+    4.5 sigma over 60000 seeded draws)."""
+    a = ActionLearner("t", ["a", "b", "c", "d"], [1.0, 2.0, 3.0, 4.0], rho=0.1, exploration=0.5)
+    for _ in range(8):
+        a.update("b", "failure")
+    a.update("a", "success")
+    eps = a.exploration_rate()
+    rng = np.random.default_rng(7)
+    n = 60000
+    draws = [a.draw(rng) for _ in range(n)]
+    explored = [d.action for d in draws if d.explored]
+    sd = math.sqrt(n * eps * (1 - eps))
+    assert abs(len(explored) - n * eps) < 4.5 * sd
+    m = len(explored)
+    for name in a.actions:
+        c = explored.count(name)
+        assert abs(c - m / 4) < 4.5 * math.sqrt(m * 0.25 * 0.75), name
+    from_p = [d.action for d in draws if not d.explored]
+    for name, p in zip(a.actions, a.probabilities, strict=True):
+        c = from_p.count(name)
+        assert abs(c - len(from_p) * p) < 4.5 * math.sqrt(len(from_p) * p * (1 - p)) + 1e-9, name
+
+
+def test_without_exploration_every_draw_is_from_p():
+    a = ActionLearner("t", ["a", "b"], [1.0, 2.0], rho=0.1, exploration=0.0)
+    rng = np.random.default_rng(3)
+    assert not any(a.draw(rng).explored for _ in range(200))
