@@ -20,13 +20,15 @@ in the net document. Parsing is pure (no connection is made here).
 from __future__ import annotations
 
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
+
+from pydantic import Field, ValidationInfo, field_validator
 
 from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
+from backend.petri.tomlfile import TomlModel, read_toml, validate_toml
 
 
 @dataclass(frozen=True)
@@ -65,59 +67,68 @@ class LocationMap:
                     raise NetError(where, f"task server {server!r} is not declared in [servers]")
 
 
-def _fail(source: str, element: str, problem: str) -> NetError:
-    return NetError(f"{source}: {element}", problem)
+class ServerEntry(TomlModel):
+    """``[servers.NAME]``: the task server's websocket URL and its token.
+
+    ``token_env`` names an environment variable holding the token instead
+    (kept out of the file); it is read when the file is loaded.
+    """
+
+    url: str = Field(description="ws:// or wss:// address of the task server")
+    token_env: str | None = Field(default=None, description="variable holding the token")
+    token: str | None = Field(default=None, validate_default=True, description="shared token")
+
+    @field_validator("url", mode="before")
+    @classmethod
+    def _websocket(cls, url: object) -> object:
+        if not isinstance(url, str) or not url.startswith(("ws://", "wss://")):
+            raise ValueError("must be a ws:// or wss:// address")
+        return url
+
+    @field_validator("token_env")
+    @classmethod
+    def _set(cls, name: str | None) -> str | None:
+        if name is not None and os.environ.get(name) is None:
+            raise ValueError(f"environment variable {name} unset")
+        return name
+
+    @field_validator("token", mode="before")
+    @classmethod
+    def _token(cls, token: object, info: ValidationInfo) -> object:
+        if token is None and info.data.get("token_env"):
+            token = os.environ.get(info.data["token_env"])
+        if not isinstance(token, str) or not token:
+            raise ValueError("a non-empty token (or token_env) is required")
+        return token
+
+
+class LocationFile(TomlModel):
+    """A whole location file: ``[servers.NAME]`` tables and ``[actions]``."""
+
+    sections: ClassVar[str] = "[servers] and [actions]"
+
+    servers: dict[str, ServerEntry] = Field(default_factory=dict)
+    actions: dict[str, str] = Field(
+        default_factory=dict,
+        description="action name, or 'place/action' for one primitive task, -> server name",
+    )
 
 
 def parse_locations(data: dict[str, Any], source: str = "locations") -> LocationMap:
-    """Validate a parsed location file."""
-    unknown = sorted(set(data) - {"servers", "actions"})
-    if unknown:
-        raise _fail(source, unknown[0], "unknown section (expected [servers] and [actions])")
-    servers: dict[str, ServerAddress] = {}
-    raw_servers = data.get("servers", {})
-    if not isinstance(raw_servers, dict):
-        raise _fail(source, "servers", "must be a table of servers")
-    for name, spec in raw_servers.items():
-        where = f"servers.{name}"
-        if not isinstance(spec, dict):
-            raise _fail(source, where, "must be a table with url and token")
-        extra = sorted(set(spec) - {"url", "token", "token_env"})
-        if extra:
-            raise _fail(source, f"{where}.{extra[0]}", "unknown key")
-        url = spec.get("url")
-        if not isinstance(url, str) or not url.startswith(("ws://", "wss://")):
-            raise _fail(source, f"{where}.url", "must be a ws:// or wss:// address")
-        token = spec.get("token")
-        if token is None and "token_env" in spec:
-            token = os.environ.get(str(spec["token_env"]))
-            if token is None:
-                raise _fail(
-                    source, f"{where}.token_env", f"environment variable {spec['token_env']} unset"
-                )
-        if not isinstance(token, str) or not token:
-            raise _fail(source, f"{where}.token", "a non-empty token (or token_env) is required")
-        servers[name] = ServerAddress(name, url, token)
-    actions: dict[str, str] = {}
-    raw_actions = data.get("actions", {})
-    if not isinstance(raw_actions, dict):
-        raise _fail(source, "actions", "must be a table action = server")
-    for key, server in raw_actions.items():
-        if not isinstance(server, str):
-            raise _fail(source, f"actions.{key}", "must name a server")
-        if server not in servers:
-            raise _fail(source, f"actions.{key}", f"server {server!r} is not declared in [servers]")
-        actions[key] = server
-    return LocationMap(servers, actions)
+    """Validate a parsed location file; NetError names the element."""
+    file = validate_toml(LocationFile, data, source)
+    for key, server in file.actions.items():
+        if server not in file.servers:
+            raise NetError(
+                f"{source}: actions.{key}", f"server {server!r} is not declared in [servers]"
+            )
+    servers = {
+        name: ServerAddress(name, entry.url, entry.token or "")
+        for name, entry in file.servers.items()
+    }
+    return LocationMap(servers, dict(file.actions))
 
 
 def load_locations(path: str | Path) -> LocationMap:
     """Read and validate a location file; raise NetError naming the element."""
-    p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise NetError(str(p), f"cannot read file: {err.strerror}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise NetError(str(p), f"invalid TOML: {err}") from None
-    return parse_locations(data, str(p))
+    return parse_locations(read_toml(path), str(path))

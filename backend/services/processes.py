@@ -29,165 +29,143 @@ import subprocess
 import sys
 import threading
 import time
-import tomllib
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, ClassVar
+
+from pydantic import BeforeValidator, Field, PrivateAttr, field_validator
 
 from backend.executor import LocationMap, ServerAddress
 from backend.petri.errors import NetError
+from backend.petri.tomlfile import TomlModel, read_toml, validate_toml
 
 log = logging.getLogger("rtm.processes")
 
 KINDS = ("robot", "task_server", "other")
 PIDFILE = "processes.json"
-_KEYS = {
-    "name",
-    "kind",
-    "argv",
-    "env",
-    "cwd",
-    "ready",
-    "ready_timeout_s",
-    "requires",
-    "after",
-    "stale",
-    "server",
-    "stop_timeout_s",
-}
 
 
-@dataclass(frozen=True)
-class ProcessSpec:
-    """One local process of the file."""
-
-    name: str
-    kind: str
-    argv: tuple[str, ...]
-    env: dict[str, str] = field(default_factory=dict)
-    cwd: str = "{root}"
-    ready: str | None = None
-    ready_timeout_s: float = 30.0
-    requires: tuple[str, ...] = ()
-    after: tuple[str, ...] = ()
-    stale: tuple[str, ...] = ()
-    server: dict[str, str] | None = None
-    stop_timeout_s: float = 5.0
-
-
-@dataclass(frozen=True)
-class LocalConfig:
-    processes: tuple[ProcessSpec, ...]
-    actions: dict[str, str]
-    source: str
-
-
-def _strs(value: Any, where: str) -> tuple[str, ...]:
+def _strings(value: object) -> object:
+    """A string or a list of strings, as a tuple."""
     if isinstance(value, str):
         return (value,)
     if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-        raise NetError(where, "must be a string or a list of strings")
+        raise ValueError("must be a string or a list of strings")
     return tuple(value)
 
 
-def parse_local(data: dict[str, Any], source: str = "local.toml") -> LocalConfig:
-    """Validate a parsed local-process file; NetError names the element."""
-    unknown = sorted(set(data) - {"process", "actions"})
-    if unknown:
-        raise NetError(
-            f"{source}: {unknown[0]}", "unknown section (expected [[process]], [actions])"
-        )
-    raw = data.get("process", [])
-    if not isinstance(raw, list):
-        raise NetError(f"{source}: process", "must be an array of tables [[process]]")
-    specs: list[ProcessSpec] = []
-    names: set[str] = set()
-    for k, entry in enumerate(raw):
-        where = f"{source}: process[{k}]"
-        if not isinstance(entry, dict):
-            raise NetError(where, "must be a table")
-        extra = sorted(set(entry) - _KEYS)
-        if extra:
-            raise NetError(f"{where}.{extra[0]}", "unknown key")
-        name = entry.get("name")
+def _seconds(value: object) -> object:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value <= 600:
+        raise ValueError("must be a number of seconds in (0, 600]")
+    return float(value)
+
+
+Strings = Annotated[tuple[str, ...], BeforeValidator(_strings)]
+Seconds = Annotated[float, BeforeValidator(_seconds)]
+
+
+class ProcessServer(TomlModel):
+    """A task_server process's address, placeholders allowed."""
+
+    url: str = Field(description="websocket URL, e.g. ws://127.0.0.1:{port}")
+    token: str = Field(default="{token}", description="its shared token")
+
+
+class ProcessSpec(TomlModel):
+    """One ``[[process]]`` of the file."""
+
+    name: str = Field(description="unique; a task_server's name is its server name")
+    kind: str = Field(default="other", description=f"one of {', '.join(KINDS)}")
+    argv: Strings = Field(description="the command as an argument list, never a shell line")
+    env: dict[str, str] = Field(default_factory=dict)
+    cwd: str = "{root}"
+    ready: str | None = Field(default=None, description="readiness line in its output")
+    ready_timeout_s: Seconds = 30.0
+    requires: Strings = Field(default=(), description="files that must exist, else skipped")
+    after: Strings = Field(default=(), description="processes listed before it to wait for")
+    stale: Strings = Field(default=(), description="socket files removed before it starts")
+    server: ProcessServer | None = None
+    stop_timeout_s: Seconds = 5.0
+
+    @field_validator("name", mode="before")
+    @classmethod
+    def _named(cls, name: object) -> object:
         if not isinstance(name, str) or not name:
-            raise NetError(f"{where}.name", "a non-empty name is required")
-        where = f"{source}: process {name}"
-        if name in names:
-            raise NetError(where, "two processes have this name")
-        names.add(name)
-        kind = entry.get("kind", "other")
+            raise ValueError("a non-empty name is required")
+        return name
+
+    @field_validator("kind")
+    @classmethod
+    def _kind(cls, kind: str) -> str:
         if kind not in KINDS:
-            raise NetError(f"{where}.kind", f"must be one of {', '.join(KINDS)}")
-        argv = _strs(entry.get("argv"), f"{where}.argv")
+            raise ValueError(f"must be one of {', '.join(KINDS)}")
+        return kind
+
+    @field_validator("argv")
+    @classmethod
+    def _argv(cls, argv: tuple[str, ...]) -> tuple[str, ...]:
         if not argv:
-            raise NetError(f"{where}.argv", "must not be empty")
-        env = entry.get("env", {})
-        if not isinstance(env, dict) or not all(isinstance(v, str) for v in env.values()):
-            raise NetError(f"{where}.env", "must be a table of strings")
-        after = _strs(entry.get("after", []), f"{where}.after")
-        for dep in after:
-            if dep not in names - {name}:
+            raise ValueError("must not be empty")
+        return argv
+
+    @field_validator("ready")
+    @classmethod
+    def _ready(cls, ready: str | None) -> str | None:
+        if ready is not None and not ready:
+            raise ValueError("must be a non-empty string")
+        return ready
+
+
+class LocalConfig(TomlModel):
+    """A whole local-process file: ``[[process]]`` entries and ``[actions]``."""
+
+    sections: ClassVar[str] = "[[process]], [actions]"
+
+    processes: tuple[ProcessSpec, ...] = Field(default=(), alias="process")
+    actions: dict[str, str] = Field(
+        default_factory=dict, description="action name -> task_server process"
+    )
+    _source: str = PrivateAttr(default="local.toml")
+
+    @property
+    def source(self) -> str:
+        """The file it was read from (its folder is ``{config_dir}``)."""
+        return self._source
+
+
+def parse_local(data: dict[str, Any], source: str = "local.toml") -> LocalConfig:
+    """Validate a parsed local-process file; NetError names the element.
+
+    Beyond each entry's own checks (the models above): names are unique,
+    ``after`` names a process listed before, only a task_server has (and
+    needs) a ``server``, and ``[actions]`` names task_server processes.
+    """
+    config = validate_toml(LocalConfig, data, source)
+    config._source = source
+    names: set[str] = set()
+    for spec in config.processes:
+        where = f"{source}: process[{spec.name}]"
+        if spec.name in names:
+            raise NetError(where, "two processes have this name")
+        for dep in spec.after:
+            if dep not in names:
                 raise NetError(f"{where}.after", f"{dep!r} is not a process listed before it")
-        server = entry.get("server")
-        if server is not None:
-            if kind != "task_server":
-                raise NetError(f"{where}.server", "only a task_server has a server address")
-            if (
-                not isinstance(server, dict)
-                or set(server) - {"url", "token"}
-                or "url" not in server
-            ):
-                raise NetError(f"{where}.server", "must be a table with url and token")
-        elif kind == "task_server":
+        names.add(spec.name)
+        if spec.server is not None and spec.kind != "task_server":
+            raise NetError(f"{where}.server", "only a task_server has a server address")
+        if spec.server is None and spec.kind == "task_server":
             raise NetError(f"{where}.server", "a task_server needs server = {url, token}")
-        timeouts = {}
-        for key in ("ready_timeout_s", "stop_timeout_s"):
-            v = entry.get(key, ProcessSpec.__dataclass_fields__[key].default)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v <= 600:
-                raise NetError(f"{where}.{key}", "must be a number of seconds in (0, 600]")
-            timeouts[key] = float(v)
-        ready = entry.get("ready")
-        if ready is not None and (not isinstance(ready, str) or not ready):
-            raise NetError(f"{where}.ready", "must be a non-empty string")
-        cwd = entry.get("cwd", "{root}")
-        if not isinstance(cwd, str):
-            raise NetError(f"{where}.cwd", "must be a string")
-        specs.append(
-            ProcessSpec(
-                name=name,
-                kind=kind,
-                argv=argv,
-                env=dict(env),
-                cwd=cwd,
-                ready=ready,
-                requires=_strs(entry.get("requires", []), f"{where}.requires"),
-                after=after,
-                stale=_strs(entry.get("stale", []), f"{where}.stale"),
-                server=dict(server) if server else None,
-                **timeouts,
-            )
-        )
-    actions = data.get("actions", {})
-    if not isinstance(actions, dict) or not all(isinstance(v, str) for v in actions.values()):
-        raise NetError(f"{source}: actions", "must be a table action = server")
-    servers = {s.name for s in specs if s.kind == "task_server"}
-    for key, server in actions.items():
+    servers = {s.name for s in config.processes if s.kind == "task_server"}
+    for key, server in config.actions.items():
         if server not in servers:
             raise NetError(f"{source}: actions.{key}", f"{server!r} is not a task_server process")
-    return LocalConfig(tuple(specs), dict(actions), source)
+    return config
 
 
 def load_local(path: str | Path) -> LocalConfig:
-    p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise NetError(str(p), f"cannot read the local process file: {err.strerror}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise NetError(str(p), f"invalid TOML: {err}") from None
-    return parse_local(data, str(p))
+    """Read and validate a local-process file; NetError names the element."""
+    return parse_local(read_toml(path, "the local process file"), str(path))
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -390,7 +368,7 @@ class Supervisor:
         env = {**os.environ, **{k: self._subst(v, child) for k, v in spec.env.items()}}
         env["PYTHONUNBUFFERED"] = "1"
         if spec.server:
-            child.url = self._subst(spec.server["url"], child)
+            child.url = self._subst(spec.server.url, child)
         try:
             proc = subprocess.Popen(
                 argv,
@@ -489,7 +467,7 @@ class Supervisor:
         """Servers of the running task-server processes and the [actions] map."""
         servers = {
             c.spec.name: ServerAddress(
-                c.spec.name, c.url or "", self._subst(c.spec.server.get("token", "{token}"), c)
+                c.spec.name, c.url or "", self._subst(c.spec.server.token, c)
             )
             for c in self.children.values()
             if c.spec.kind == "task_server" and c.spec.server and c.state == "running"

@@ -33,11 +33,12 @@ from __future__ import annotations
 import math
 import re
 import sys
-import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, model_validator
+
+from backend.petri.tomlfile import TomlModel, read_toml, validate_toml
 
 PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
 BUILTINS = frozenset({"python", "request_id", "config_dir"})
@@ -53,11 +54,7 @@ class ConfigError(ValueError):
         super().__init__(f"{element}: {problem}")
 
 
-class _M(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class ParamSpec(_M):
+class ParamSpec(TomlModel):
     """A declared parameter: type and bounds, choices or pattern, default."""
 
     type: Literal["float", "int", "str", "bool"]
@@ -69,7 +66,7 @@ class ParamSpec(_M):
     default: Any = None
 
 
-class ActionSpec(_M):
+class ActionSpec(TomlModel):
     """One primitive action: its command, parameters, timeout, cwd, env and status detection."""
 
     name: str = Field(min_length=1)
@@ -102,7 +99,7 @@ class ActionSpec(_M):
         return self
 
 
-class ServerSpec(_M):
+class ServerSpec(TomlModel):
     """The ``[server]`` table: name, token, heartbeat settings."""
 
     name: str = "task-server"
@@ -116,8 +113,10 @@ class ServerSpec(_M):
         return self.heartbeat_s * self.dead_after_missed
 
 
-class TaskConfig(_M):
+class TaskConfig(TomlModel):
     """A whole task description file."""
+
+    sections: ClassVar[str] = "[server] and [[action]]"
 
     server: ServerSpec = Field(default_factory=ServerSpec)
     action: list[ActionSpec] = Field(default_factory=list)
@@ -135,39 +134,17 @@ class TaskConfig(_M):
         return next((a for a in self.action if a.name == name), None)
 
 
-def _where(data: Any, loc: tuple[Any, ...]) -> str:
-    parts: list[str] = []
-    node = data
-    for key in loc:
-        if isinstance(key, int) and isinstance(node, list) and key < len(node):
-            node = node[key]
-            name = node.get("name") if isinstance(node, dict) else None
-            parts[-1] = f"{parts[-1]}[{name or key}]"
-            continue
-        parts.append(str(key))
-        node = node.get(key) if isinstance(node, dict) else None
-    return ".".join(parts) or "config"
-
-
 def parse_config(data: dict[str, Any], source: str = "tasks", config_dir: str = ".") -> TaskConfig:
     """Validate a parsed task description; raise ConfigError naming the element."""
-    try:
-        return TaskConfig.model_validate({**data, "config_dir": config_dir})
-    except ValidationError as err:
-        first = err.errors()[0]
-        msg = first["msg"].removeprefix("Value error, ")
-        raise ConfigError(f"{source}: {_where(data, tuple(first['loc']))}", msg) from None
+    if not isinstance(data, dict):
+        raise ConfigError(source, "must be a table")
+    return validate_toml(TaskConfig, {**data, "config_dir": config_dir}, source, ConfigError)
 
 
 def load_config(path: str | Path) -> TaskConfig:
     """Read and validate a task description file."""
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise ConfigError(str(p), f"cannot read file: {err.strerror}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(str(p), f"invalid TOML: {err}") from None
+    data = read_toml(p, "file", ConfigError)
     return parse_config(data, str(p), str(p.resolve().parent))
 
 

@@ -213,18 +213,18 @@ def test_a_pid_file_naming_a_foreign_process_leaves_it_alone(tmp_path: Path) -> 
 @pytest.mark.parametrize(
     ("text", "element", "problem"),
     [
-        ("[[process]]\nname = 'a'\nargv = []\n", "process a.argv", "must not be empty"),
-        ("[[process]]\nname = 'a'\nargv = ['x']\nkind = 'robo'\n", "process a.kind", "one of"),
+        ("[[process]]\nname = 'a'\nargv = []\n", "process[a].argv", "must not be empty"),
+        ("[[process]]\nname = 'a'\nargv = ['x']\nkind = 'robo'\n", "process[a].kind", "one of"),
         ("[[process]]\nargv = ['x']\n", "process[0].name", "name is required"),
-        ("[[process]]\nname = 'a'\nargv = ['x']\ncolour = 1\n", "process[0].colour", "unknown key"),
+        ("[[process]]\nname = 'a'\nargv = ['x']\ncolour = 1\n", "process[a].colour", "unknown key"),
         (
             "[[process]]\nname = 'a'\nargv = ['x']\nafter = ['b']\n",
-            "process a.after",
+            "process[a].after",
             "not a process listed before",
         ),
         (
             "[[process]]\nname = 'a'\nkind = 'task_server'\nargv = ['x']\n",
-            "process a.server",
+            "process[a].server",
             "needs server",
         ),
         ("[actions]\ngrasp = 'nobody'\n", "actions.grasp", "not a task_server process"),

@@ -30,14 +30,14 @@ def cfg(**action):
 @pytest.mark.parametrize(
     ("data", "message"),
     [
-        ({"action": [{"name": "a"}]}, "T.toml: action[a].argv: Field required"),
+        ({"action": [{"name": "a"}]}, "T.toml: action[a].argv: argv is required"),
         (
             {"action": [{"name": "a", "argv": ["{p}"]}]},
             "argv uses {p}, which is not a declared parameter",
         ),
         (
             {"action": [{"name": "a", "argv": ["x"], "shell": "rm -rf /"}]},
-            "action[a].shell: Extra inputs",
+            "action[a].shell: unknown key",
         ),
         (
             {"action": [{"name": "a", "argv": ["x"]}, {"name": "a", "argv": ["y"]}]},
