@@ -21,6 +21,8 @@ ALLOWED: dict[str, set[str]] = {
     "backend.executor": {"backend.petri"},
     "backend.taskserver": {"backend.petri"},
     "backend.store": {"backend.petri"},
+    # the ROS 2 wire format: pure (names, CDR, hashes), used by the Zenoh parts
+    "backend.ros2": set(),
     "backend.services": {
         "backend.petri",
         "backend.analysis",
@@ -28,6 +30,7 @@ ALLOWED: dict[str, set[str]] = {
         "backend.learning",
         "backend.store",
         "backend.taskserver",
+        "backend.ros2",
     },
     "backend.api": {"backend.services", "backend.petri"},
     "backend.commands": {
@@ -36,6 +39,7 @@ ALLOWED: dict[str, set[str]] = {
         "backend.executor",
         "backend.learning",
         "backend.taskserver",
+        "backend.ros2",
         "backend.services",
         "backend.store",
         "backend.api",
@@ -56,8 +60,10 @@ FORBIDDEN_THIRD_PARTY: dict[str, set[str]] = {
         "httpx",
         "viser",
         "socket",
+        "zenoh",
     },
     "backend.learning": {"fastapi", "starlette", "uvicorn", "websockets", "httpx", "viser"},
+    "backend.ros2": {"zenoh", "fastapi", "starlette", "uvicorn", "websockets", "httpx", "socket"},
     "robot_sim": {"fastapi", "starlette", "uvicorn"},
 }
 # viser is allowed in robot_sim only inside robot_sim/viewer/
