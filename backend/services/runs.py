@@ -35,6 +35,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import secrets
 import time
 from collections.abc import Callable
 from typing import Any, Literal
@@ -76,7 +77,13 @@ class RunOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="seed of the action selection")
+    seed: int | None = Field(
+        default=None,
+        ge=0,
+        le=2**63 - 1,
+        description="seed of the action selection and simulated outcomes; "
+        "absent: a fresh one, stored with the run",
+    )
     policy: Literal["learned", "highest_reliability", "first"] = Field(
         default="learned",
         description="learned: the automaton of eqs. 8-10, shared by the net's runs",
@@ -165,7 +172,7 @@ class LiveRun:
             start_doc,
             clock=lambda: time.monotonic() - self.t_origin,
             policy=policy,
-            seed=options.seed,
+            seed=options.seed or 0,  # filled at creation; 0 for runs stored before
             sink=self._sink,
             accept_priority=options.accept_priority,
             run_id=f"{row.id}-{incarnation}",
@@ -347,6 +354,11 @@ class RunManager:
         doc, _ = self._doc(net_id, rec.revision)
         self._check(doc, options, self.exempt_conflicts(net_id, rec.revision))
         m0 = {p.id: p.initial_tokens for p in doc.net.places if p.initial_tokens}
+        if options.seed is None:
+            # One seed for every run made the learner's draws the same u in
+            # every run: a fixed-seed series never explored (the Puma demo
+            # from the monitor kept p(locate_avg1) = 1 untried for ever).
+            options = options.model_copy(update={"seed": secrets.randbits(63)})
         row = self.store.create_run(
             net_id,
             rec.revision,
@@ -422,7 +434,7 @@ class RunManager:
 
     def _backend(self, doc: NetDocument, options: RunOptions) -> tuple[Any, Any]:
         if options.backend == "simulated":
-            return SimulatedBackend(doc, options.seed, options.time_scale), None
+            return SimulatedBackend(doc, options.seed or 0, options.time_scale), None
         locations = self.locations()
         used = {
             locations.server_for(t.place, a.name, a.location)

@@ -525,3 +525,52 @@ async def test_a_run_created_in_step_mode_holds_from_its_first_firing(
     await _wait_state(client, run_id, {"finished"})
     view = (await client.get(f"/api/runs/{run_id}")).json()
     assert view["marking"] == {"done": 1}
+
+
+THREE_SURE = {
+    "name": "three sure locates",
+    "net": CHOICE["net"],
+    "interpretation": {
+        "primitive_tasks": [
+            {
+                "place": "work",
+                "actions": [
+                    {"name": "avg1", "reliability": 1.0, "cost": 1.0},
+                    {"name": "avg4", "reliability": 1.0, "cost": 4.0},
+                    {"name": "avg16", "reliability": 1.0, "cost": 16.0},
+                ],
+                "success_transitions": ["t_ok"],
+                "failure_transitions": ["t_fail"],
+            }
+        ]
+    },
+}
+
+
+async def test_runs_without_a_seed_get_fresh_ones_so_a_series_explores(
+    client: httpx.AsyncClient,
+) -> None:
+    """Runs created without a seed (as the monitor does) each get a fresh
+    seed, stored with the run. With one seed for all, every run drew the
+    same u: here u = Random(0).random() = 0.844 fell into avg16's exploration
+    share for runs 1-4 and avg4's after, so avg1 -- eq. (10)'s target from
+    the first step, p = 1 -- was never tried (the Puma demo's 'p = 1 with 0
+    trials'). With fresh seeds avg1 is drawn from p with probability
+    1 - 2 eps_n / 3 per run; 12 runs all missing it has probability < 1e-6."""
+    net_id = (await client.post("/api/nets", json=THREE_SURE)).json()["id"]
+    seeds = []
+    for _ in range(12):
+        r = await client.post("/api/runs", json={"net_id": net_id, "backend": "simulated"})
+        view = r.json()
+        seeds.append(view["options"]["seed"])
+        await client.post(f"/api/runs/{view['id']}/start")
+        await _wait_state(client, view["id"], {"finished"})
+        records = (await client.get(f"/api/runs/{view['id']}/records")).json()
+        assert records[0]["seed"] == view["options"]["seed"]  # run_started: reproducible
+    assert len(set(seeds)) == 12
+    task = (await client.get(f"/api/nets/{net_id}/learning")).json()["tasks"]["work"]
+    trials = {a["name"]: a["trials"] for a in task["actions"]}
+    assert trials["avg1"] >= 1
+    # an explicit seed is kept as given
+    r = await client.post("/api/runs", json={"net_id": net_id, "backend": "simulated", "seed": 7})
+    assert r.json()["options"]["seed"] == 7

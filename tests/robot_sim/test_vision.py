@@ -102,9 +102,8 @@ def test_demo_camera_monte_carlo_matches_the_closed_form_and_the_net() -> None:
     """The driver's camera (DEMO_LAYOUT: sigma 2.374 mm, tolerance 3 mm) run
     through the same Camera/LocateAlgorithm code the driver uses: its success
     rate per picture count matches the Rayleigh closed form, and the demo
-    net's declared reliabilities are that closed form to within 0.005 (they
-    agree to 3 decimals for 1 and 4 pictures; for 16 the net declares 0.995
-    where the camera gives 1 - exp(-12.78) = 0.999997)."""
+    net's declared reliabilities are that closed form within 0.0015 (0.55,
+    0.96 and, for 16 pictures, 1 - exp(-12.78) = 0.999997)."""
     sigma, tol = DEMO_LAYOUT.camera_sigma_m, DEMO_LAYOUT.locate_tolerance_m
     declared = _demo_figures()
     assert sorted(n for n, _ in declared.values()) == [1, 4, 16]
@@ -116,7 +115,7 @@ def test_demo_camera_monte_carlo_matches_the_closed_form_and_the_net() -> None:
         sd = math.sqrt(p * (1 - p) / DEMO_TRIALS)
         # 4.5 binomial deviations, plus one trial for the nearly sure 16 pictures.
         assert abs(rate - p) <= 4.5 * sd + 1.0 / DEMO_TRIALS, (name, rate, p)
-        assert abs(r_net - p) <= 0.005, (name, r_net, p)
+        assert abs(r_net - p) <= 0.0015, (name, r_net, p)
     closed = {name: expected_reliability(n, sigma, tol) for name, (n, _) in declared.items()}
     assert closed["locate_avg1"] == pytest.approx(0.55, abs=5e-4)
     assert closed["locate_avg4"] == pytest.approx(0.959, abs=5e-4)
