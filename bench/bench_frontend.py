@@ -127,7 +127,7 @@ MARKING_JS = """async ([rate, seconds, view]) => {
   mon.renderedLast = -1;
   mon.renderedCount = 0;
   mon.log.textContent = '';
-  app.mode = 'monitor';
+  app.setMode('monitor');
   mon.onMessage({ type: 'snapshot', marking: {}, enabled: [], running: [], last_seq: -1, state: 'running' });
   const places = app.doc.net.places.map((p) => p.id);
   let marking = Object.fromEntries(app.doc.net.places.map((p) => [p.id, p.initial_tokens]));

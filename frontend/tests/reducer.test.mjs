@@ -171,7 +171,7 @@ test('records numbered from 1 after a snapshot at 0 (the service numbers records
 });
 
 test('firings reported without marking_after are applied with the net incidence (checked against replayTrace)', async () => {
-  const { incidenceOf } = await import('../src/core/reducer.js');
+  const { incidenceOf } = await import('../src/core/incidence.js');
   const { replayTrace } = await import('../src/core/replay.js');
   const { emptyDocument, newArc, newPlace, newTransition } = await import('../src/core/model.js');
   // p <-> q loop with weight 2 out of t1, and an operator control place c feeding t3.

@@ -414,7 +414,7 @@ def test_the_other_keys_of_the_help_table(page, service):
     page.get_by_test_id("tool-arc").click()
     node(page, "p2").click()
     page.keyboard.press("Escape")
-    assert page.evaluate("window.rtm.canvas.pendingArc") is None
+    assert page.evaluate("window.rtm.gestures.pendingArc") is None
     assert page.evaluate("window.rtm.selection.size") == 0
     page.keyboard.press("v")
     # Ctrl+X cuts (p2 and its arc go), Ctrl+V puts a copy back; Ctrl+S saves.

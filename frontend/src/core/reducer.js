@@ -29,18 +29,7 @@ export const WS_FIELDS = Object.freeze({
 export const RUNNING_ACTION_FIELDS = Object.freeze(['place', 'action', 'server', 'request_id', 'started_at']);
 export const RECORD_FIELDS = Object.freeze(['seq', 'type']);
 
-/** {t: {pre: {p: w}, post: {p: w}}} of a net document, for applying reported firings. */
-export function incidenceOf(doc) {
-  const inc = {};
-  for (const t of doc.net.transitions) inc[t.id] = { pre: {}, post: {} };
-  for (const a of doc.net.arcs) {
-    if (a.kind !== 'normal') continue;
-    if (inc[a.target]) inc[a.target].pre[a.source] = (inc[a.target].pre[a.source] ?? 0) + a.weight;
-    if (inc[a.source]) inc[a.source].post[a.target] = (inc[a.source].post[a.target] ?? 0) + a.weight;
-  }
-  return inc;
-}
-
+/** A reported firing applied by the state equation; `inc` is the transition's entry of core/incidence.js incidenceOf. */
 function fireReported(marking, inc) {
   const m = { ...marking };
   for (const [p, w] of Object.entries(inc.pre)) m[p] = (m[p] ?? 0) - w;

@@ -6,19 +6,8 @@
 // 1989, eq. 6) step by step and reports a step it cannot take rather than
 // guessing. DOM-free.
 
+import { incidenceOf } from './incidence.js';
 import { initialMarking } from './model.js';
-
-/** Pre and Post of a transition as {place: weight} maps (normal arcs only). */
-export function prePost(doc, t) {
-  const pre = {};
-  const post = {};
-  for (const a of doc.net.arcs) {
-    if (a.kind !== 'normal') continue;
-    if (a.target === t) pre[a.source] = (pre[a.source] ?? 0) + a.weight;
-    if (a.source === t) post[a.target] = (post[a.target] ?? 0) + a.weight;
-  }
-  return { pre, post };
-}
 
 /**
  * Markings m0, m1, ..., mk along the trace.
@@ -28,11 +17,12 @@ export function prePost(doc, t) {
  *   not belong to this net, e.g. after an edit).
  */
 export function replayTrace(doc, trace, start = null) {
+  const inc = incidenceOf(doc);
   let m = { ...(start ?? initialMarking(doc)) };
   const markings = [m];
   for (let i = 0; i < trace.length; i += 1) {
     const t = trace[i];
-    const { pre, post } = prePost(doc, t);
+    const { pre, post } = inc[t] ?? { pre: {}, post: {} };
     const next = { ...m };
     for (const [p, w] of Object.entries(pre)) {
       if ((next[p] ?? 0) < w) return { markings, error: `step ${i + 1}: ${t} needs ${w} token(s) in ${p}` };

@@ -1,6 +1,10 @@
 // The properties panel: everything the net document holds about the
 // selected element (or about the document when nothing is selected). Each
-// change of a field is one command, hence one undo step.
+// change of a field is one command, hence one undo step, run through the
+// modeler's 'execute' action: where that action is not available (the
+// monitor) the net's fields are read-only. Other modules add their own part
+// for an element through the bus ('properties.place', 'properties.transition',
+// 'properties.learned'), e.g. the monitor's run controls.
 
 import { validateCondition } from '../core/conditions.js';
 import { macroLabel } from '../core/fold.js';
@@ -8,28 +12,46 @@ import { findArc, findPlace, findTask, findTransition, newAction, outputTransiti
 import { h, numberOrNull, row } from './dom.js';
 
 export class PropertiesPanel {
-  constructor(app, root) {
-    this.app = app;
-    this.root = root;
+  static id = 'properties';
+
+  constructor(core) {
+    this.core = core;
+    this.root = core.$('properties');
+    core.bus.on('selection.changed', () => this.render());
+    core.bus.on('canvas.redrawn', () => this.render());
+    core.bus.on('mode.changed', () => this.render());
+  }
+
+  /** Can the net's fields be edited here (the modeler's commands available)? */
+  get editable() {
+    return this.core.actions.isEnabled('execute');
   }
 
   run(name, params) {
-    // The monitor shows the net of a run: Undo and Save are off there, so an edit could be neither undone nor saved.
-    if (this.app.mode !== 'edit') return false;
+    if (!this.editable) return false;
     try {
-      this.app.stack.execute(name, params);
+      this.core.actions.run('execute', name, params);
       return true;
     } catch (err) {
-      this.app.notify(err);
+      this.core.messages.notify(err);
       this.render();
       return false;
     }
   }
 
+  /** Focus a field of the panel (double-click on a node: its name). */
+  focus(name) {
+    const e = this.root.querySelector(`[data-testid="prop-${name}"]`);
+    if (e) {
+      e.focus();
+      e.select?.();
+    }
+  }
+
   render() {
-    const app = this.app;
-    const doc = app.doc;
-    const sel = [...app.selection];
+    const core = this.core;
+    const doc = core.doc;
+    const sel = [...core.selected.ids];
     const focused = document.activeElement?.getAttribute?.('data-testid');
     this.root.textContent = '';
     let body;
@@ -38,10 +60,10 @@ export class PropertiesPanel {
     else if (findPlace(doc, sel[0])) body = this.placePanel(doc, findPlace(doc, sel[0]));
     else if (findTransition(doc, sel[0])) body = this.transitionPanel(doc, findTransition(doc, sel[0]));
     else if (findArc(doc, sel[0])) body = this.arcPanel(doc, findArc(doc, sel[0]));
-    else if (app.folds.some((f) => f.id === sel[0])) body = this.macroPanel(app.folds.find((f) => f.id === sel[0]));
+    else if (core.folds.some((f) => f.id === sel[0])) body = this.macroPanel(core.folds.find((f) => f.id === sel[0]));
     else body = this.documentPanel(doc);
     // In the monitor the net's fields are read-only; the run's own controls (tokens, breakpoints) are not.
-    if (app.mode !== 'edit') for (const e of body.querySelectorAll('input, select, textarea, button')) if (!e.closest('.run-controls')) e.disabled = true;
+    if (!this.editable) for (const e of body.querySelectorAll('input, select, textarea, button')) if (!e.closest('.run-controls')) e.disabled = true;
     this.root.append(body);
     if (focused) this.root.querySelector(`[data-testid="${focused}"]`)?.focus();
   }
@@ -96,12 +118,11 @@ export class PropertiesPanel {
 
   idRow(id) {
     return row('Id', this.input('prop-id', id, (v) => {
-      if (this.run('element.rename', { id, newId: v.trim() })) this.app.select([v.trim()]);
+      if (this.run('element.rename', { id, newId: v.trim() })) this.core.selected.select([v.trim()]);
     }));
   }
 
   placePanel(doc, p) {
-    const app = this.app;
     const parts = [
       h('h3', {}, 'Place'),
       this.idRow(p.id),
@@ -124,7 +145,7 @@ export class PropertiesPanel {
       this.labelRow(doc, p.id),
     ];
     if (p.role === 'primitive_task') parts.push(this.taskSection(doc, p));
-    if (app.mode === 'monitor') parts.push(app.monitor.placeControls(p));
+    parts.push(...this.core.bus.collect('properties.place', p));
     return h('div', {}, parts);
   }
 
@@ -173,7 +194,7 @@ export class PropertiesPanel {
             try {
               setAction(i, key, JSON.parse(e.target.value || (key === 'trials' ? '[]' : '{}')));
             } catch (err) {
-              this.app.notify(`primitive task ${p.id} action ${task.actions[i].name}: ${key} is not valid JSON (${err.message})`);
+              this.core.messages.notify(`primitive task ${p.id} action ${task.actions[i].name}: ${key} is not valid JSON (${err.message})`);
             }
           },
         }, JSON.stringify(task.actions[i][key] ?? (key === 'trials' ? [] : {}))),
@@ -188,7 +209,7 @@ export class PropertiesPanel {
       if (kind) next[`${kind}_transitions`] = [...next[`${kind}_transitions`], t];
       save(next);
     };
-    const learned = this.app.monitor?.learnedFor(p.id);
+    const learned = this.core.bus.collect('properties.learned', p.id)[0] ?? null;
     return h(
       'div',
       { class: 'task' },
@@ -219,7 +240,6 @@ export class PropertiesPanel {
   }
 
   transitionPanel(doc, t) {
-    const app = this.app;
     const it = doc.interpretation;
     const cond = it.conditions[t.id] ?? '';
     const msg = h('div', { class: 'cond-error', testid: 'condition-error' });
@@ -240,7 +260,7 @@ export class PropertiesPanel {
       onchange: (e) => {
         const v = showValidation(e.target.value);
         if (v.valid) this.run('condition.set', { id: t.id, text: e.target.value });
-        else app.validateConditionOnServer?.(e.target.value, it.events, msg);
+        else this.validateOnServer(e.target.value, it.events, msg);
       },
     });
     const timing = doc.timing.transitions[t.id] ?? null;
@@ -280,7 +300,7 @@ export class PropertiesPanel {
       timing ? row('Priority', this.input('prop-priority', timing.priority, (v) => setTiming({ priority: Number(v) }), { type: 'number', step: 1, min: 1 })) : null,
       this.hiddenRow(doc, t.id),
       this.labelRow(doc, t.id),
-      app.mode === 'monitor' ? app.monitor.transitionControls(t) : null,
+      this.core.bus.collect('properties.transition', t),
     );
     showValidation(cond);
     return panel;
@@ -304,7 +324,7 @@ export class PropertiesPanel {
               const before = new Set(doc.net.arcs.map((x) => x.id));
               if (this.run('arc.update', { id: a.id, changes: { kind: e.target.value } })) {
                 const fresh = doc.net.arcs.find((x) => !before.has(x.id));
-                this.app.select([fresh ? fresh.id : a.id]);
+                this.core.selected.select([fresh ? fresh.id : a.id]);
               }
             },
           },
@@ -317,7 +337,6 @@ export class PropertiesPanel {
   }
 
   multiPanel(doc, sel) {
-    const app = this.app;
     const nodes = sel.filter((id) => findPlace(doc, id) || findTransition(doc, id));
     const pair = sel.length === 2 && sel.every((id) => findTransition(doc, id)) ? sel : null;
     return h(
@@ -326,16 +345,16 @@ export class PropertiesPanel {
       h('h3', {}, `${sel.length} elements`),
       h('button', { type: 'button', testid: 'btn-hide-selection', onclick: () => this.run('hidden.set', { ids: nodes, hidden: true }) }, 'mark hidden'),
       h('button', { type: 'button', onclick: () => this.run('hidden.set', { ids: nodes, hidden: false }) }, 'unmark hidden'),
-      h('button', { type: 'button', testid: 'btn-fold', disabled: nodes.length < 2, onclick: () => app.foldSelection() }, 'fold into macro-place'),
+      h('button', { type: 'button', testid: 'btn-fold', disabled: nodes.length < 2, onclick: () => this.guard(() => this.core.actions.run('fold.selection')) }, 'fold into macro-place'),
       pair
-        ? h('button', { type: 'button', testid: 'btn-fold-branches', title: 'fold the concurrent branches between this fork and join', onclick: () => this.guard(() => app.foldBranches(pair[0], pair[1])) }, `fold the branches between ${pair[0]} and ${pair[1]}`)
+        ? h('button', { type: 'button', testid: 'btn-fold-branches', title: 'fold the concurrent branches between this fork and join', onclick: () => this.guard(() => this.core.actions.run('fold.branches', pair[0], pair[1])) }, `fold the branches between ${pair[0]} and ${pair[1]}`)
         : null,
-      h('button', { type: 'button', onclick: () => app.deleteSelection() }, 'delete'),
+      h('button', { type: 'button', onclick: () => this.guard(() => this.core.actions.run('delete')) }, 'delete'),
     );
   }
 
   macroPanel(fold) {
-    const doc = this.app.doc;
+    const doc = this.core.doc;
     return h(
       'div',
       {},
@@ -343,7 +362,7 @@ export class PropertiesPanel {
       this.idRow(fold.id),
       h('p', { testid: 'macro-label' }, macroLabel(doc, fold)),
       h('p', {}, `stands for ${fold.members.length} nodes: ${fold.members.join(', ')}; saved with the net`),
-      h('button', { type: 'button', testid: 'btn-unfold', disabled: this.app.mode !== 'edit', onclick: () => this.app.unfold(fold.id) }, 'unfold'),
+      h('button', { type: 'button', testid: 'btn-unfold', disabled: !this.editable, onclick: () => this.guard(() => this.core.actions.run('unfold', fold.id)) }, 'unfold'),
       this.labelRow(doc, fold.id),
     );
   }
@@ -353,7 +372,18 @@ export class PropertiesPanel {
     try {
       fn();
     } catch (err) {
-      this.app.notify(err);
+      this.core.messages.notify(err);
+    }
+  }
+
+  /** The service's verdict on a condition the browser refused (its message replaces the local one when it differs). */
+  async validateOnServer(text, events, target) {
+    if (!this.core.documents.server) return;
+    try {
+      const v = await this.core.api.validateCondition(text, events);
+      if (!v.valid && v.error) target.textContent = `${v.error.message} (server)`;
+    } catch {
+      // the local message stays
     }
   }
 }

@@ -21,13 +21,24 @@ const add = (parent, ...parts) => parent.append(...parts.flat().filter((x) => x 
 const yesNo = (v) => (v === true ? 'yes' : v === false ? 'no' : v === null || v === undefined ? 'unknown' : String(v));
 
 export class AnalysisPanel {
-  constructor(app, root) {
-    this.app = app;
-    this.root = root;
+  static id = 'analysis';
+
+  constructor(core) {
+    this.core = core;
+    this.root = core.$('analysis');
     this.job = null;
+    this.busy = false;
     this.result = null;
     this.decor = { highlight: [], conflict: [], omega: [], marking: null };
     this.build();
+    core.actions.register('analyze', () => this.start(this.kind.value), { owner: this, enabled: () => !this.busy });
+    core.bus.on('doc.replaced', () => this.clear());
+    core.bus.on('doc.changed', () => this.netChanged());
+    core.bus.on('canvas.redrawn', () => this.redecorate(), this);
+  }
+
+  activate() {
+    this.redecorate();
   }
 
   build() {
@@ -37,7 +48,6 @@ export class AnalysisPanel {
     this.cancelBtn = h('button', { type: 'button', testid: 'btn-cancel-analysis', disabled: true, onclick: () => this.cancel() }, 'Cancel');
     this.out = h('div', { class: 'analysis-result', testid: 'analysis-result' });
     this.root.append(h('div', { class: 'analysis-bar' }, this.kind, this.cancelBtn, this.progress), this.params, this.out);
-    this.app.$('btn-analyze').addEventListener('click', () => this.start(this.kind.value).catch((e) => this.app.notify(e)));
   }
 
   clear() {
@@ -59,11 +69,12 @@ export class AnalysisPanel {
   }
 
   redecorate() {
-    const r = this.app.renderer;
+    if (!this.active) return;
+    const r = this.core.renderer;
     r.markSet('highlight', this.decor.highlight);
     r.markSet('conflict', this.decor.conflict);
     r.markSet('omega', this.decor.omega);
-    if (this.app.mode === 'edit') r.setMarking(this.decor.marking);
+    r.setMarking(this.decor.marking);
   }
 
   /** The params of the params field; a bad one is refused here, naming the field. */
@@ -81,12 +92,13 @@ export class AnalysisPanel {
   }
 
   async start(kind) {
-    const app = this.app;
-    if (this.job) return;
+    const core = this.core;
+    if (this.busy) return;
     const params = this.readParams();
-    if (!(await app.ensureSaved())) return;
+    if (!(await core.documents.ensureSaved())) return;
     this.clear();
-    app.$('btn-analyze').disabled = true;
+    this.busy = true;
+    core.bus.emit('state.changed');
     this.cancelBtn.disabled = false;
     this.progress.textContent = `${kind}: queued`;
     try {
@@ -101,20 +113,24 @@ export class AnalysisPanel {
         this.show(kind, job.result);
       } else if (job.state === 'failed') {
         this.progress.textContent = `${kind}: failed`;
-        app.notify(job.error?.message ?? 'analysis failed');
+        core.messages.notify(job.error?.message ?? 'analysis failed');
       } else this.progress.textContent = `${kind}: ${job.state}`;
     } finally {
       this.job = null;
-      app.$('btn-analyze').disabled = false;
+      this.busy = false;
+      core.bus.emit('state.changed');
       this.cancelBtn.disabled = true;
     }
   }
 
   async runJob(kind, params) {
-    const { job_id: jobId } = await this.app.api.startJob(this.app.netId, kind, params);
+    const { api, documents } = this.core;
+    const { job_id: jobId } = await api.startJob(documents.netId, kind, params);
     this.job = jobId;
-    return this.app.api.waitJob(jobId, {
+    return api.waitJob(jobId, {
       onProgress: (j) => {
+        // 'done' is said once the result is shown (a reliability job may be followed by a second one).
+        if (j.state === 'done') return;
         const p = j.progress ?? {};
         this.progress.textContent = `${kind}: ${j.state}${p.stage ? ` · ${p.stage}` : ''}${p.count ? ` · ${p.count}` : ''}`;
       },
@@ -124,10 +140,10 @@ export class AnalysisPanel {
   async cancel() {
     if (!this.job) return;
     try {
-      await this.app.api.cancelJob(this.job);
+      await this.core.api.cancelJob(this.job);
       this.progress.textContent = 'cancelling…';
     } catch (err) {
-      this.app.notify(err);
+      this.core.messages.notify(err);
     }
   }
 
@@ -175,7 +191,7 @@ export class AnalysisPanel {
 
   /** A stepper replaying a trace on the canvas: step i shows the marking after i firings. */
   witness(title, trace, name) {
-    const { markings, error } = replayTrace(this.app.doc, trace);
+    const { markings, error } = replayTrace(this.core.doc, trace);
     let i = 0;
     const label = h('span', { testid: `witness-${name}-step` });
     const show = () => {

@@ -8,7 +8,9 @@
 
 import { wsUrl, RunSocket } from '../api/socket.js';
 import { findPlace } from '../core/model.js';
-import { describeRecord, incidenceOf, initialRunState, reduceRun } from '../core/reducer.js';
+import { incidenceOf } from '../core/incidence.js';
+import { describeRecord, initialRunState, reduceRun } from '../core/reducer.js';
+import { DRAG_THRESHOLD } from '../editor/canvas.js';
 import { h, modal } from '../editor/dom.js';
 
 /** Records of a run's history fetched on attach (the service's page size). */
@@ -24,9 +26,13 @@ const LEARNING_REFRESH_MS = 1000;
 const LOG_REFRESH_MS = 200; // the log is read by people: 5 updates/s; the canvas follows every frame
 
 export class Monitor {
-  constructor(app, root) {
-    this.app = app;
-    this.root = root;
+  static id = 'monitor';
+
+  constructor(core) {
+    const app = core;
+    this.app = core;
+    this.root = core.$('monitor');
+    const root = this.root;
     this.runId = null;
     this.socket = null;
     this.state = initialRunState();
@@ -60,7 +66,7 @@ export class Monitor {
     this.runList.addEventListener('focus', () => this.refreshRuns());
     this.runList.addEventListener('change', () => {
       const id = this.runList.value;
-      if (id && id !== this.runId) this.attach(id).catch((e) => app.notify(e));
+      if (id && id !== this.runId) this.attach(id).catch((e) => app.messages.notify(e));
     });
     this.series = null; // {total, index, options, chainedFrom}: runs started one after another
     root.append(
@@ -70,19 +76,28 @@ export class Monitor {
       h('div', { class: 'run-line' }, 'Run: ', this.runState, ' ', this.seriesText),
       h('div', { class: 'run-line' }, 'Follow ', this.runList),
       h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
-    const on = (id, fn) => app.$(id).addEventListener('click', () => Promise.resolve(fn()).catch((e) => app.notify(e)));
-    on('btn-run', () => this.startRun());
-    on('btn-step', () => this.control('step'));
-    on('btn-pause', () => this.control('pause'));
-    on('btn-resume', () => this.control('resume'));
-    on('btn-stop', () => {
+    // The run's controls, as actions of the toolbar: what the run's state allows.
+    const act = (name, fn, enabled) => app.actions.register(name, fn, { owner: this, enabled });
+    const rs = () => this.state.runState;
+    const ended = () => ['finished', 'stopped', 'failed', 'interrupted'].includes(rs());
+    const inRun = () => this.runId !== null;
+    act('run.start', () => this.startRun(), () => !inRun());
+    act('run.step', () => this.control('step'), () => inRun() && !ended());
+    act('run.pause', () => this.control('pause'), () => inRun() && rs() === 'running');
+    act('run.resume', () => this.control('resume'), () => inRun() && (rs() === 'paused' || rs() === 'interrupted'));
+    act('run.stop', () => {
       if (this.series) {
         this.series.total = this.series.index; // Stop ends the series too
         this.keepSeries();
       }
       return this.control('stop');
-    });
-    on('btn-edit', () => this.detach());
+    }, () => inRun() && !ended());
+    act('run.leave', () => this.detach(), inRun);
+    app.bus.on('run.attach', ({ runId }) => this.attach(runId));
+    app.bus.on('canvas.redrawn', () => this.redecorate());
+    app.bus.on('properties.place', (p) => (inRun() ? this.placeControls(p) : null));
+    app.bus.on('properties.transition', (t) => (inRun() ? this.transitionControls(t) : null));
+    app.bus.on('properties.learned', (id) => this.learnedFor(id));
     this.setConnection('idle');
     this.ticker = setInterval(() => this.state.running.length && this.scheduleRender(), 250);
     this.showViser(null); // the robot scene from the start, not only once a run is attached
@@ -95,30 +110,17 @@ export class Monitor {
     this.conn.dataset.state = status;
   }
 
-  updateButtons() {
-    const app = this.app;
-    const inRun = app.mode === 'monitor' && this.runId !== null;
-    const rs = this.state.runState;
-    const ended = ['finished', 'stopped', 'failed', 'interrupted'].includes(rs);
-    const set = (id, off) => {
-      const b = app.$(id);
-      if (b.disabled !== off) b.disabled = off;
-    };
-    set('btn-run', app.mode === 'monitor');
-    set('btn-step', !inRun || ended);
-    set('btn-pause', !inRun || rs !== 'running');
-    set('btn-resume', !inRun || (rs !== 'paused' && rs !== 'interrupted'));
-    set('btn-stop', !inRun || ended);
-    set('btn-edit', app.mode !== 'monitor');
-    set('btn-save', app.mode !== 'edit');
-    set('btn-analyze', app.mode !== 'edit' || Boolean(app.analysis?.job));
-    // Only on change: this attribute is in a selector, so a write restyles the whole canvas.
-    if (document.body.dataset.mode !== app.mode) document.body.dataset.mode = app.mode;
+  /** The toolbar follows the run's state (only when it changes: a frame would else restyle the toolbar). */
+  stateChanged() {
+    const key = `${this.runId}|${this.state.runState}`;
+    if (key === this.shownKey) return;
+    this.shownKey = key;
+    this.app.bus.emit('state.changed');
   }
 
   async startRun() {
     const app = this.app;
-    if (!(await app.ensureSaved())) return;
+    if (!(await app.documents.ensureSaved())) return;
     const options = { backend: this.backend.value };
     if (options.backend === 'simulated') options.time_scale = Number(this.timeScale.value) || 0;
     if (this.acceptPriority.checked) options.accept_priority = true;
@@ -129,7 +131,7 @@ export class Monitor {
   }
 
   async launch(options) {
-    const run = await this.app.api.createRun(this.app.netId, options);
+    const run = await this.app.api.createRun(this.app.documents.netId, options);
     await this.attach(run.id);
     this.keepSeries();
     this.showSeries();
@@ -156,7 +158,7 @@ export class Monitor {
       return;
     }
     series.index += 1;
-    setTimeout(() => this.launch(series.options).catch((e) => this.app.notify(e)), SERIES_PAUSE_MS);
+    setTimeout(() => this.launch(series.options).catch((e) => this.app.messages.notify(e)), SERIES_PAUSE_MS);
   }
 
   endSeries(text, state) {
@@ -189,7 +191,7 @@ export class Monitor {
 
   /** Fill the run list from GET /api/runs?net_id= (on attach and whenever the list gets the focus). */
   async refreshRuns() {
-    const netId = this.app.netId;
+    const netId = this.app.documents.netId;
     if (!netId) return;
     let runs;
     try {
@@ -228,19 +230,17 @@ export class Monitor {
     this.log.textContent = '';
     this.seenAt.clear();
     this.learned = null;
-    app.mode = 'monitor';
-    app.setTool('select');
+    app.setMode('monitor');
     this.state = initialRunState(incidenceOf(app.doc));
     try {
       const run = await app.api.getRun(runId);
-      if (run.net_id && run.net_id !== app.netId) {
-        await app.openNet(run.net_id);
-        app.mode = 'monitor';
+      if (run.net_id && run.net_id !== app.documents.netId) {
+        await app.documents.openNet(run.net_id);
         this.state = initialRunState(incidenceOf(app.doc));
       }
       this.showOptions(run.options);
       this.onMessage({ type: 'snapshot', marking: run.marking, enabled: run.enabled, running: run.running, last_seq: run.last_seq ?? -1, state: run.state, breakpoints: run.breakpoints, stepping: run.stepping, step_pending: run.step_pending });
-      this.showViser(run.viser_url ?? app.health?.viser_url ?? null);
+      this.showViser(run.viser_url ?? app.documents.health?.viser_url ?? null);
       this.refreshRuns();
       this.refreshLearning(true);
       // Late attach: the log shows the run's history too (the newest page of
@@ -249,11 +249,11 @@ export class Monitor {
       const last = run.last_seq ?? 0;
       if (last > 0) this.onMessage({ type: 'records', records: await app.api.records(runId, Math.max(0, last - HISTORY_PAGE)) });
     } catch (err) {
-      app.notify(err);
+      app.messages.notify(err);
     }
     const hash = new URLSearchParams(location.hash.slice(1));
     hash.set('run', runId);
-    if (app.netId) hash.set('net', app.netId);
+    if (app.documents.netId) hash.set('net', app.documents.netId);
     location.hash = hash.toString();
     this.socket = new RunSocket({
       url: wsUrl(`/ws/runs/${encodeURIComponent(runId)}`, app.api.base),
@@ -261,7 +261,7 @@ export class Monitor {
       onMessage: (m) => this.onMessage(m),
       onStatus: (s) => this.setConnection(s),
     });
-    app.updateButtons();
+    this.stateChanged();
     app.refresh();
   }
 
@@ -291,7 +291,7 @@ export class Monitor {
     this.detachSocket();
     this.runId = null;
     this.setConnection('idle');
-    app.mode = 'edit';
+    app.setMode('edit');
     app.renderer.setMarking(null);
     app.renderer.markSet('enabled', []);
     app.renderer.markSet('running', []);
@@ -299,7 +299,7 @@ export class Monitor {
     const hash = new URLSearchParams(location.hash.slice(1));
     hash.delete('run');
     location.hash = hash.toString();
-    app.updateButtons();
+    this.stateChanged();
     app.refresh();
   }
 
@@ -314,7 +314,7 @@ export class Monitor {
       return;
     }
     if (msg.type === 'error') {
-      this.app.notify(`run ${this.runId}: ${msg.message}`);
+      this.app.messages.notify(`run ${this.runId}: ${msg.message}`);
       this.detachSocket();
       this.setConnection('closed');
     }
@@ -337,7 +337,7 @@ export class Monitor {
       const recs = await this.app.api.records(this.runId, this.state.lastSeq);
       this.onMessage({ type: 'records', records: recs });
     } catch (err) {
-      this.app.notify(err);
+      this.app.messages.notify(err);
     }
   }
 
@@ -359,8 +359,8 @@ export class Monitor {
 
   /** The learned estimates and selection probabilities of the net's primitive tasks (eqs. 8-10), at most once a second. */
   async refreshLearning(force = false) {
-    const app = this.app;
-    if (!app.server || app.netId === null) return;
+    const docs = this.app.documents;
+    if (!docs.server || docs.netId === null) return;
     const now = performance.now();
     if (!force && now - this.learnedAt < LEARNING_REFRESH_MS) {
       if (!this.learnTimer) this.learnTimer = setTimeout(() => { this.learnTimer = null; this.refreshLearning(true); }, LEARNING_REFRESH_MS);
@@ -368,7 +368,7 @@ export class Monitor {
     }
     this.learnedAt = now;
     try {
-      this.learned = await app.api.learning(app.netId);
+      this.learned = await this.app.api.learning(docs.netId);
       this.scheduleRender();
     } catch {
       this.learned = null; // a net without primitive tasks, or an older service
@@ -377,7 +377,7 @@ export class Monitor {
 
   render() {
     const app = this.app;
-    if (app.mode !== 'monitor') return;
+    if (this.runId === null) return;
     const s = this.state;
     const r = app.renderer;
     r.patchMarking(s.marking);
@@ -402,7 +402,7 @@ export class Monitor {
     if (this.runState.dataset.state !== (s.runState ?? '')) {
       this.runState.dataset.state = s.runState ?? '';
       // The panel's run controls (token buttons) depend on the run's state.
-      if (app.selection.size) app.properties.render();
+      if (app.selected.size) app.properties.render();
     }
     const stepping = s.stepping ? String(s.stepPending) : '';
     if ((this.runState.dataset.stepping ?? '') !== stepping) {
@@ -438,7 +438,7 @@ export class Monitor {
         this.scheduleRender();
       }, LOG_REFRESH_MS);
     }
-    this.updateButtons();
+    this.stateChanged();
   }
 
   /** The record log, newest first (prepending needs no scrolling, hence no forced layout per frame). */
@@ -460,7 +460,7 @@ export class Monitor {
 
   /** After a full redraw of the canvas, put the run's decoration back. */
   redecorate() {
-    if (this.app.mode !== 'monitor') return;
+    if (this.runId === null) return;
     this.app.renderer.tokens.clear();
     this.app.renderer.setMarking(this.state.marking);
     this.scheduleRender();
@@ -470,8 +470,8 @@ export class Monitor {
 
   click(hit) {
     const app = this.app;
-    if (hit.type === 'place' || hit.type === 'transition') app.select([hit.id]);
-    else app.select([]);
+    if (hit.type === 'place' || hit.type === 'transition') app.selected.select([hit.id]);
+    else app.selected.select([]);
     if (hit.type === 'place' && findPlace(app.doc, hit.id)?.role === 'control') this.tokenDialog(hit.id);
   }
 
@@ -484,7 +484,7 @@ export class Monitor {
     if (!this.runId) return;
     // Say so at once rather than after a reason was typed and the service refused.
     if (!this.acceptsTokens()) {
-      this.app.notify(`run ${this.runId} is ${this.state.runState ?? 'not started'}: tokens change only while a run is running or paused (Editor, then Run, starts a new one)`, 'info');
+      this.app.messages.notify(`run ${this.runId} is ${this.state.runState ?? 'not started'}: tokens change only while a run is running or paused (Editor, then Run, starts a new one)`, 'info');
       return;
     }
     const n = this.state.marking[place] ?? 0;
@@ -502,7 +502,7 @@ export class Monitor {
     try {
       await this.app.api.changeTokens(this.runId, place, Number(res.value), res.fields.reason || 'operator');
     } catch (err) {
-      this.app.notify(err);
+      this.app.messages.notify(err);
     }
   }
 
@@ -515,7 +515,7 @@ export class Monitor {
       this.state = reduceRun(this.state, { type: 'status', breakpoints: [...bps] });
       this.scheduleRender();
     } catch (err) {
-      this.app.notify(err);
+      this.app.messages.notify(err);
     }
   }
 
@@ -590,6 +590,32 @@ export class Monitor {
     this.viserResize?.disconnect();
     this.viserResize = new ResizeObserver(() => fitViserFrame(view, frame));
     this.viserResize.observe(view);
+  }
+}
+
+/**
+ * The viewer's gesture on the canvas: a click (not a drag) on a node selects
+ * it, and on a control place opens the operator's token dialog.
+ */
+export class RunGestures {
+  static id = 'runGestures';
+
+  constructor(core) {
+    this.core = core;
+    this.gesture = null;
+    core.canvas.use(this);
+  }
+
+  down(e, hit) {
+    this.gesture = { hit: this.core.canvas.nodeHit(hit), start: this.core.canvas.screen(e) };
+  }
+
+  up(e) {
+    const g = this.gesture;
+    this.gesture = null;
+    if (!g) return;
+    const s = this.core.canvas.screen(e);
+    if (Math.hypot(s.x - g.start.x, s.y - g.start.y) < DRAG_THRESHOLD) this.core.monitor.click(g.hit);
   }
 }
 
