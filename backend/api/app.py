@@ -15,7 +15,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend import __version__
 from backend.api.errors import error_body, install_error_handlers
-from backend.api.routes import analysis, health, learning, nets, runs, servers
+from backend.api.routes import analysis, health, learning, nets, runs, series, servers
 from backend.services import Services, Settings
 
 SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
@@ -137,6 +137,7 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
     app.include_router(runs.router)
     app.include_router(learning.router)
     app.include_router(servers.router)
+    app.include_router(series.router)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

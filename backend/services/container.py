@@ -14,6 +14,7 @@ from backend.services.nets import NetService
 from backend.services.processes import Supervisor, load_local, merge_locations
 from backend.services.runs import RunManager
 from backend.services.runs_health import HealthMonitor
+from backend.services.series import SeriesManager
 from backend.services.settings import REPO_ROOT, Settings
 from backend.store import Store
 
@@ -29,6 +30,7 @@ class Services:
     nets: NetService
     jobs: JobManager
     runs: RunManager = field(init=False)
+    series: SeriesManager = field(init=False)
     supervisor: Supervisor | None = None
     health: HealthMonitor | None = None
     configured_locations: LocationMap | None = None
@@ -56,6 +58,7 @@ class Services:
             )
         services.runs = RunManager(store, services.locations)
         services.runs.recover()
+        services.series = SeriesManager(store, services.runs)
         services._first_start()
         return services
 
@@ -72,9 +75,13 @@ class Services:
             self.supervisor.start()
         self.health = HealthMonitor(self.locations)
         self.health.start()
+        # after the task servers are up: a series left running goes on
+        self.series.recover()
 
     async def stop_background(self) -> None:
-        """Interrupt live runs, stop the probes, then the local processes."""
+        """Stop driving series, interrupt live runs, stop the probes, then the
+        local processes."""
+        await self.series.shutdown()
         await self.runs.shutdown()
         if self.health is not None:
             await self.health.stop()

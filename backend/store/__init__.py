@@ -1,5 +1,15 @@
 """Persistent store (SQLite, WAL): nets with revisions, runs, records, learned estimates."""
 
 from backend.store.db import NetRecord, NotFound, RevisionConflict, RunRow, Store, StoreError
+from backend.store.series import SeriesRow, SeriesTable
 
-__all__ = ["NetRecord", "NotFound", "RevisionConflict", "RunRow", "Store", "StoreError"]
+__all__ = [
+    "NetRecord",
+    "NotFound",
+    "RevisionConflict",
+    "RunRow",
+    "SeriesRow",
+    "SeriesTable",
+    "Store",
+    "StoreError",
+]
