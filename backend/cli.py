@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "learn",
     "run",
     "task_server",
+    "zenoh_router",
     "serve",
     "schema",
 )

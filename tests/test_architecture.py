@@ -19,10 +19,13 @@ ALLOWED: dict[str, set[str]] = {
     "backend.analysis": {"backend.petri"},
     "backend.learning": set(),
     "backend.executor": {"backend.petri"},
-    "backend.taskserver": {"backend.petri"},
+    # the Zenoh transport (backend.zenohnet) and ROS 2 actions (backend.ros2)
+    "backend.taskserver": {"backend.petri", "backend.zenohnet", "backend.ros2"},
     "backend.store": {"backend.petri"},
     # the ROS 2 wire format: pure (names, CDR, hashes), used by the Zenoh parts
     "backend.ros2": set(),
+    # Zenoh sessions and rmw_zenoh entities on top of the wire format
+    "backend.zenohnet": {"backend.ros2"},
     "backend.services": {
         "backend.petri",
         "backend.analysis",
@@ -31,6 +34,7 @@ ALLOWED: dict[str, set[str]] = {
         "backend.store",
         "backend.taskserver",
         "backend.ros2",
+        "backend.zenohnet",
     },
     "backend.api": {"backend.services", "backend.petri"},
     "backend.commands": {
@@ -40,6 +44,7 @@ ALLOWED: dict[str, set[str]] = {
         "backend.learning",
         "backend.taskserver",
         "backend.ros2",
+        "backend.zenohnet",
         "backend.services",
         "backend.store",
         "backend.api",
@@ -64,6 +69,7 @@ FORBIDDEN_THIRD_PARTY: dict[str, set[str]] = {
     },
     "backend.learning": {"fastapi", "starlette", "uvicorn", "websockets", "httpx", "viser"},
     "backend.ros2": {"zenoh", "fastapi", "starlette", "uvicorn", "websockets", "httpx", "socket"},
+    "backend.zenohnet": {"fastapi", "starlette", "uvicorn", "websockets", "httpx"},
     "robot_sim": {"fastapi", "starlette", "uvicorn"},
 }
 # viser is allowed in robot_sim only inside robot_sim/viewer/

@@ -24,7 +24,8 @@ from backend.executor.interpreter import Interpreter
 from backend.executor.locations import load_locations
 from backend.executor.records import JsonLinesSink
 from backend.petri.errors import NetError
-from backend.taskserver.client import TaskServerClient, TaskServerUnreachable
+from backend.taskserver.client import TaskServerUnreachable
+from backend.taskserver.transports import client_for
 
 EXIT_UNREACHABLE = 4
 
@@ -88,7 +89,15 @@ def run(args: argparse.Namespace) -> int:
         for a in task.actions
     }
     clients = {
-        name: TaskServerClient(name, addr.url, addr.token, connect_timeout_s=args.connect_timeout)
+        name: client_for(
+            name,
+            url=addr.url,
+            token=addr.token,
+            transport=addr.transport,
+            connect=addr.connect,
+            zenoh_config=addr.zenoh_config,
+            connect_timeout_s=args.connect_timeout,
+        )
         for name, addr in sorted(locations.servers.items())
         if name in used
     }

@@ -4,6 +4,12 @@ Prints ``rtm task-server NAME listening on ws://HOST:PORT`` once ready. The
 shared token comes from ``[server] token`` in the task description, else
 from the environment variable RTM_TASK_SERVER_TOKEN, else it is generated
 and printed once (``token: ...``). Binds 127.0.0.1 unless told otherwise.
+
+``--transport zenoh`` serves the same protocol on a Zenoh session instead
+(docs/taskserver-protocol.md, "Zenoh"): ``--connect LOCATOR`` in client mode
+through a router, or ``--listen LOCATOR`` in peer mode; ``--zenoh-config``
+adds a Zenoh configuration file (TLS, mTLS, access control). It prints
+``rtm task-server NAME listening on zenoh MODE LOCATOR key rtm/task-server/NAME``.
 """
 
 from __future__ import annotations
@@ -26,6 +32,32 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", required=True, metavar="TASKS.toml", help="task description file")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8765, help="port (0: any free port)")
+    p.add_argument(
+        "--transport",
+        choices=("websocket", "zenoh"),
+        default="websocket",
+        help="websocket (default: --host/--port) or zenoh (--connect or --listen)",
+    )
+    p.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="LOCATOR",
+        help="zenoh: a router to connect to in client mode (e.g. tcp/127.0.0.1:7447)",
+    )
+    p.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="LOCATOR",
+        help="zenoh: an endpoint to listen on in peer mode (e.g. tcp/127.0.0.1:7448)",
+    )
+    p.add_argument(
+        "--zenoh-config",
+        default=None,
+        metavar="FILE.json5",
+        help="zenoh: a Zenoh configuration file (TLS/mTLS, access control)",
+    )
     p.set_defaults(func=run)
 
 
@@ -41,6 +73,10 @@ def run(args: argparse.Namespace) -> int:
         token = secrets.token_urlsafe(24)
         print(f"token: {token}", flush=True)
     server = TaskServer(config, token)
+    if args.transport == "zenoh":
+        return _run_zenoh(args, server)
+    if args.connect or args.listen or args.zenoh_config:
+        raise UsageError("--connect, --listen and --zenoh-config need --transport zenoh")
 
     async def main() -> None:
         stop = asyncio.Event()
@@ -59,4 +95,42 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(
             f"cannot listen on {args.host}:{args.port}: {err.strerror or err}"
         ) from None
+    return 0
+
+
+def _run_zenoh(args: argparse.Namespace, server: TaskServer) -> int:
+    from backend.taskserver.zenoh_server import ZenohTaskServer
+    from backend.zenohnet.session import SessionSpec, ZenohConfigError
+
+    if bool(args.connect) == bool(args.listen):
+        raise UsageError(
+            "--transport zenoh needs --connect LOCATOR (client) or --listen LOCATOR (peer)"
+        )
+    spec = SessionSpec(
+        mode="client" if args.connect else "peer",
+        connect=tuple(args.connect),
+        listen=tuple(args.listen),
+        config_file=args.zenoh_config,
+    )
+    name = server.config.server.name
+    try:
+        zserver = ZenohTaskServer(server, spec)
+    except ValueError as err:
+        raise UsageError(f"[server] name: {err}") from None
+
+    async def main() -> None:
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.add_signal_handler(sig, stop.set)
+
+        def ready(where: str) -> None:
+            print(f"rtm task-server {name} listening on {where}", flush=True)
+
+        await zserver.serve(ready=ready, stop=stop)
+
+    try:
+        asyncio.run(main())
+    except (ConnectionError, ZenohConfigError) as err:
+        raise UsageError(f"rtm task-server {name}: {err}") from None
     return 0

@@ -9,6 +9,12 @@ designer. Format (TOML)::
     url = "ws://127.0.0.1:8765"
     token = "..."              # or token_env = "RTM_ARM_TOKEN"
 
+    [servers.vision]           # the same protocol over Zenoh
+    transport = "zenoh"
+    connect = "tcp/127.0.0.1:7447"   # a router (client mode), or a peer's endpoint
+    token = "..."
+    # zenoh_config = "zenoh.json5"   # TLS/mTLS, access control (docs/taskserver-protocol.md)
+
     [actions]
     move_fast = "arm"          # the action of that name in any primitive task
     "p_locate/blob" = "vision" # one primitive task's action (takes precedence)
@@ -22,9 +28,9 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
-from pydantic import Field, ValidationInfo, field_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
@@ -33,11 +39,18 @@ from backend.petri.tomlfile import TomlModel, read_toml, validate_toml
 
 @dataclass(frozen=True)
 class ServerAddress:
-    """A task server of the location file: name, websocket URL, shared token."""
+    """A task server of the location file: name, address, shared token.
+
+    ``url`` is the websocket URL, or for ``transport = "zenoh"`` a readable
+    ``zenoh <locator>``; ``connect`` and ``zenoh_config`` are Zenoh's.
+    """
 
     name: str
     url: str
     token: str
+    transport: Literal["websocket", "zenoh"] = "websocket"
+    connect: str | None = None
+    zenoh_config: str | None = None
 
 
 @dataclass(frozen=True)
@@ -68,13 +81,24 @@ class LocationMap:
 
 
 class ServerEntry(TomlModel):
-    """``[servers.NAME]``: the task server's websocket URL and its token.
+    """``[servers.NAME]``: the task server's address and its token.
 
+    ``transport = "websocket"`` (the default) takes ``url``; ``"zenoh"``
+    takes ``connect`` (a Zenoh locator) and optionally ``zenoh_config``.
     ``token_env`` names an environment variable holding the token instead
     (kept out of the file); it is read when the file is loaded.
     """
 
-    url: str = Field(description="ws:// or wss:// address of the task server")
+    transport: Literal["websocket", "zenoh"] = Field(
+        default="websocket", description="websocket (url) or zenoh (connect)"
+    )
+    url: str | None = Field(default=None, description="ws:// or wss:// address of the task server")
+    connect: str | None = Field(
+        default=None, description="zenoh: locator of a router or peer, e.g. tcp/127.0.0.1:7447"
+    )
+    zenoh_config: str | None = Field(
+        default=None, description="zenoh: a Zenoh configuration file (TLS/mTLS, access control)"
+    )
     token_env: str | None = Field(default=None, description="variable holding the token")
     token: str | None = Field(default=None, validate_default=True, description="shared token")
 
@@ -84,6 +108,28 @@ class ServerEntry(TomlModel):
         if not isinstance(url, str) or not url.startswith(("ws://", "wss://")):
             raise ValueError("must be a ws:// or wss:// address")
         return url
+
+    @field_validator("connect", mode="before")
+    @classmethod
+    def _locator(cls, connect: object) -> object:
+        # Zenoh locators are <protocol>/<address>, e.g. tcp/host:port, tls/host:port.
+        if not isinstance(connect, str) or "/" not in connect or connect.startswith("/"):
+            raise ValueError("must be a Zenoh locator such as tcp/127.0.0.1:7447")
+        return connect
+
+    @model_validator(mode="after")
+    def _address(self) -> ServerEntry:
+        if self.transport == "websocket":
+            if self.url is None:
+                raise ValueError('url is required (or transport = "zenoh" with connect)')
+            if self.connect is not None or self.zenoh_config is not None:
+                raise ValueError('connect and zenoh_config need transport = "zenoh"')
+        else:
+            if self.connect is None:
+                raise ValueError('transport = "zenoh" needs connect = "LOCATOR"')
+            if self.url is not None:
+                raise ValueError('url is for transport = "websocket"; zenoh takes connect')
+        return self
 
     @field_validator("token_env")
     @classmethod
@@ -122,11 +168,21 @@ def parse_locations(data: dict[str, Any], source: str = "locations") -> Location
             raise NetError(
                 f"{source}: actions.{key}", f"server {server!r} is not declared in [servers]"
             )
-    servers = {
-        name: ServerAddress(name, entry.url, entry.token or "")
-        for name, entry in file.servers.items()
-    }
+    servers = {name: _address(name, entry) for name, entry in file.servers.items()}
     return LocationMap(servers, dict(file.actions))
+
+
+def _address(name: str, entry: ServerEntry) -> ServerAddress:
+    if entry.transport == "zenoh":
+        return ServerAddress(
+            name,
+            f"zenoh {entry.connect}",
+            entry.token or "",
+            "zenoh",
+            entry.connect,
+            entry.zenoh_config,
+        )
+    return ServerAddress(name, entry.url or "", entry.token or "")
 
 
 def load_locations(path: str | Path) -> LocationMap:

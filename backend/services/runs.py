@@ -61,7 +61,7 @@ from backend.services.learning_policy import LearningPolicy, NetLearners
 from backend.services.runs_sim import SimulatedBackend
 from backend.services.runs_state import FINAL, LIVE, STARTABLE, RunState
 from backend.store import NotFound, RunRow, Store
-from backend.taskserver import TaskServerClient
+from backend.taskserver.transports import client_for
 
 log = logging.getLogger("rtm.runs")
 
@@ -442,8 +442,14 @@ class RunManager:
             for a in t.actions
         }
         clients = {
-            name: TaskServerClient(
-                name, addr.url, addr.token, connect_timeout_s=self.connect_timeout_s
+            name: client_for(
+                name,
+                url=addr.url,
+                token=addr.token,
+                transport=addr.transport,
+                connect=addr.connect,
+                zenoh_config=addr.zenoh_config,
+                connect_timeout_s=self.connect_timeout_s,
             )
             for name, addr in sorted(locations.servers.items())
             if name in used

@@ -240,7 +240,7 @@ class TaskServerClient:
     # ------------------------------------------------------- ActionBackend
     async def submit(self, request: Any) -> None:
         """Send one execute; raise :class:`TaskServerUnreachable` when down."""
-        if self._ws is None:
+        if not self.connected.is_set():
             raise TaskServerUnreachable(self.name, self.url, "not connected")
         rid = request.request_id
         self._inflight[rid] = request

@@ -120,37 +120,14 @@ class TaskServer:
         except M.ProtocolError as err:
             await self._refuse(ws, "bad_message", f"first message: {err.problem}")
             return
-        if not isinstance(hello, M.Hello):
-            await self._refuse(ws, "bad_message", "the first message must be hello")
+        answer = self.admit(hello)
+        if isinstance(answer, M.Error):
+            if answer.code == "unauthorized":
+                self.log(f"refused connection from {peer}: wrong token")
+            await self._refuse(ws, answer.code, answer.message)
             return
-        if hello.version != M.PROTOCOL_VERSION:
-            await self._refuse(
-                ws,
-                "version_mismatch",
-                f"protocol version {hello.version} not supported (server speaks {M.PROTOCOL_VERSION})",
-            )
-            return
-        if not hmac.compare_digest(hello.token.encode(), self.token.encode()):
-            self.log(f"refused connection from {peer}: wrong token")
-            await self._refuse(ws, "unauthorized", "wrong token")
-            return
+        conn.send(answer)
         spec = self.config.server
-        conn.send(
-            M.Welcome(
-                server=spec.name,
-                heartbeat_s=spec.heartbeat_s,
-                dead_after_s=spec.dead_after_s,
-                actions=[
-                    M.ActionInfo(
-                        name=a.name,
-                        task=a.primitive_task,
-                        suspendable=a.suspendable,
-                        parameters=sorted(a.parameters),
-                    )
-                    for a in self.config.action
-                ],
-            )
-        )
         pump = asyncio.create_task(conn.pump())
         beat = asyncio.create_task(self._beat(conn))
         try:
@@ -179,6 +156,38 @@ class TaskServer:
                     self.log(f"client {peer} gone: cancelling {req.id}")
                     self._spawn(req.run.cancel())
             ws.transport.abort() if ws.transport is not None else None
+
+    def admit(self, hello: BaseModel) -> M.Welcome | M.Error:
+        """The answer to a session's first message: ``welcome``, or the refusal.
+
+        Every transport opens a session with it (one check of the version and
+        the token, in constant time).
+        """
+        if not isinstance(hello, M.Hello):
+            return M.Error(code="bad_message", message="the first message must be hello")
+        if hello.version != M.PROTOCOL_VERSION:
+            return M.Error(
+                code="version_mismatch",
+                message=f"protocol version {hello.version} not supported "
+                f"(server speaks {M.PROTOCOL_VERSION})",
+            )
+        if not hmac.compare_digest(hello.token.encode(), self.token.encode()):
+            return M.Error(code="unauthorized", message="wrong token")
+        spec = self.config.server
+        return M.Welcome(
+            server=spec.name,
+            heartbeat_s=spec.heartbeat_s,
+            dead_after_s=spec.dead_after_s,
+            actions=[
+                M.ActionInfo(
+                    name=a.name,
+                    task=a.primitive_task,
+                    suspendable=a.suspendable,
+                    parameters=sorted(a.parameters),
+                )
+                for a in self.config.action
+            ],
+        )
 
     @staticmethod
     async def _refuse(ws: ServerConnection, code: str, message: str) -> None:

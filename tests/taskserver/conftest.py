@@ -70,6 +70,7 @@ class ServerProc:
     url: str
     port: int
     config: Path
+    args: tuple[str, ...] | None = None
 
     def kill(self) -> None:
         if self.proc.poll() is None:
@@ -115,7 +116,10 @@ class Servers:
         cfg = write_config(self.tmp / f"{name}.toml", name, actions, **kw)
         return self.start_config(name, cfg, port=port)
 
-    def start_config(self, name: str, cfg: Path, *, port: int = 0) -> ServerProc:
+    def start_config(
+        self, name: str, cfg: Path, *, port: int = 0, args: tuple[str, ...] | None = None
+    ) -> ServerProc:
+        """Start ``rtm task-server``; ``args`` replaces ``--port`` (e.g. Zenoh's flags)."""
         err = open(self.tmp / f"{name}.{len(self.procs)}.err", "w")  # noqa: SIM115
         proc = subprocess.Popen(
             [
@@ -125,8 +129,7 @@ class Servers:
                 "task-server",
                 "--config",
                 str(cfg),
-                "--port",
-                str(port),
+                *(("--port", str(port)) if args is None else args),
             ],
             cwd=REPO,
             stdout=subprocess.PIPE,
@@ -135,13 +138,13 @@ class Servers:
         )
         err.close()
         url, _ = wait_listening(proc)
-        sp = ServerProc(name, proc, url, int(url.rsplit(":", 1)[1]), cfg)
+        sp = ServerProc(name, proc, url, int(url.rsplit(":", 1)[1].split()[0]), cfg, args)
         self.procs.append(sp)
         return sp
 
     def restart(self, server: ServerProc) -> ServerProc:
         server.kill()
-        return self.start_config(server.name, server.config, port=server.port)
+        return self.start_config(server.name, server.config, port=server.port, args=server.args)
 
     def close(self) -> None:
         for sp in self.procs:

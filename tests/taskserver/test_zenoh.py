@@ -1,0 +1,384 @@
+"""Task servers over Zenoh on loopback, with real processes: a Python router
+(``rtm zenoh-router``), servers in client mode through it and one in peer
+mode, ``rtm run`` of the pick-and-place net over them, a kill -9 seen by
+liveliness, a frozen server seen by the heartbeat, a gone executor whose
+actions are cancelled, idempotent request ids, and mTLS refusing a peer
+without a certificate."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from backend.executor.actions import RoutingBackend
+from backend.executor.driver import Driver
+from backend.executor.interpreter import Interpreter
+from backend.executor.locations import load_locations
+from backend.executor.records import ListSink
+from backend.petri.io import load_net_file
+from backend.taskserver.client import TaskServerUnreachable
+from backend.taskserver.transports import client_for
+from backend.taskserver.zenoh_client import ZenohTaskServerClient
+from backend.zenohnet.session import SessionSpec
+
+from .conftest import REPO, wait_listening
+
+pytestmark = pytest.mark.slow
+
+EXEC = REPO / "nets" / "examples" / "exec"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_router(tmp: Path, *extra: str) -> tuple[subprocess.Popen[str], str]:
+    locator = f"tcp/127.0.0.1:{free_port()}"
+    err = open(tmp / "router.err", "w")  # noqa: SIM115
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "backend.cli", "zenoh-router", "--listen", locator, *extra],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=err,
+        text=True,
+    )
+    err.close()
+    wait_listening(proc)
+    return proc, locator
+
+
+@pytest.fixture(scope="module")
+def router(tmp_path_factory):
+    proc, locator = start_router(tmp_path_factory.mktemp("router"))
+    yield locator
+    proc.kill()
+    proc.wait(10)
+    assert proc.stdout is not None
+    proc.stdout.close()
+
+
+def zenoh_args(*, connect: str | None = None, listen: str | None = None) -> tuple[str, ...]:
+    if connect is not None:
+        return ("--transport", "zenoh", "--connect", connect)
+    assert listen is not None
+    return ("--transport", "zenoh", "--listen", listen)
+
+
+@pytest.fixture(scope="module")
+def vision(module_servers, tools, router):
+    """locate_blob in client mode through the router."""
+    actions = [
+        {
+            "name": "locate_blob",
+            "primitive_task": "locate",
+            "argv": tools.act("--events", "object_seen", "--status", "success"),
+            "status_from": "json_lines",
+        }
+    ]
+    cfg = tools.write_config(module_servers.tmp / "vision.toml", "vision", actions)
+    return module_servers.start_config("vision", cfg, args=zenoh_args(connect=router))
+
+
+@pytest.fixture(scope="module")
+def home(module_servers, tools):
+    """go_home in peer mode, listening on its own endpoint."""
+    actions = [{"name": "go_home", "argv": tools.act("--sleep", "0.1")}]
+    cfg = tools.write_config(module_servers.tmp / "home.toml", "home", actions)
+    locator = f"tcp/127.0.0.1:{free_port()}"
+    module_servers.start_config("home", cfg, args=zenoh_args(listen=locator))
+    return locator
+
+
+def start_arm(servers, tools, tmp_path, router, grasp_args):
+    log = tmp_path / "grasp.log"
+    actions = [
+        {
+            "name": "grasp_object",
+            "primitive_task": "grasp",
+            "argv": tools.act("--log", str(log), *grasp_args),
+            "parameters": {"force": {"type": "float", "min": 0, "max": 1}},
+            "timeout_s": 60,
+        }
+    ]
+    cfg = tools.write_config(tmp_path / "arm.toml", "arm", actions)
+    return servers.start_config("arm", cfg, args=zenoh_args(connect=router)), log
+
+
+def write_locations(tmp_path: Path, router: str, home: str, tools) -> Path:
+    path = tmp_path / "locations.toml"
+    lines = []
+    for name, locator in (("arm", router), ("vision", router), ("home", home)):
+        lines += [
+            f"[servers.{name}]",
+            'transport = "zenoh"',
+            f'connect = "{locator}"',
+            f'token = "{tools.TOKEN}"',
+            "",
+        ]
+    lines += [
+        "[actions]",
+        'grasp_object = "arm"',
+        'locate_blob = "vision"',
+        'go_home = "home"',
+    ]
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+def grasp_lines(log: Path) -> list[tuple[str, str, int]]:
+    return [(*ln.split()[:2], int(ln.split()[2])) for ln in log.read_text().splitlines()]
+
+
+def first_grasp_started(log: Path) -> bool:
+    return log.exists() and any(" start " in ln for ln in log.read_text().splitlines())
+
+
+def make_driver(locations: Path, *, max_firings: int = 400):
+    doc = load_net_file(EXEC / "pick_place.json")
+    locs = load_locations(locations)
+    sink = ListSink()
+    interp = Interpreter(doc, sink=sink, server_for=locs.server_for, max_firings=max_firings)
+    clients = {
+        name: client_for(
+            name,
+            url=addr.url,
+            token=addr.token,
+            transport=addr.transport,
+            connect=addr.connect,
+            zenoh_config=addr.zenoh_config,
+        )
+        for name, addr in locs.servers.items()
+    }
+    for client in clients.values():
+        client.reconnect_delay_s = 0.05
+    return Driver(interp, RoutingBackend(clients)), sink, clients
+
+
+def test_rtm_run_reaches_the_goal_over_zenoh(servers, vision, home, router, tools, tmp_path):
+    start_arm(servers, tools, tmp_path, router, ["--sleep", "0.1"])
+    locations = write_locations(tmp_path, router, home, tools)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "backend.cli",
+            "run",
+            str(EXEC / "pick_place.json"),
+            "--locations",
+            str(locations),
+            "--json",
+            "--timeout",
+            "60",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    records = [json.loads(line) for line in out.stdout.splitlines()]
+    assert records[-1]["type"] == "run_finished" and records[-1]["reason"] == "goal"
+    finished = [r for r in records if r["type"] == "action_finished"]
+    assert [(r["action"], r["status"]) for r in finished] == [
+        ("locate_blob", "success"),
+        ("grasp_object", "success"),
+    ]
+    # the event travelled as a publication and fired t_located
+    assert any(r["type"] == "event" and r["event"] == "object_seen" for r in records)
+    assert {r["server"] for r in records if r["type"] == "dispatched"} == {"vision", "arm"}
+
+
+def test_kill_9_is_seen_by_liveliness_and_the_net_recovers(
+    servers, vision, home, router, tools, tmp_path
+):
+    arm, log = start_arm(servers, tools, tmp_path, router, ["--hang-first", str(tmp_path / "h")])
+    driver, sink, clients = make_driver(write_locations(tmp_path, router, home, tools))
+
+    async def chaos():
+        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
+        arm.kill()  # SIGKILL mid-action
+        await asyncio.to_thread(
+            tools.wait_until,
+            lambda: any(
+                r.type == "fired" and r.transition == "t_grasp_error" for r in sink.records
+            ),
+        )
+        await asyncio.to_thread(servers.restart, arm)
+
+    async def main():
+        task = asyncio.create_task(chaos())
+        reason = await driver.run(timeout_s=90)
+        await task
+        return reason
+
+    reason = asyncio.run(main())
+    assert reason == "goal", "\n".join(r.model_dump_json(exclude_none=True) for r in sink.records)
+    grasps = [r for r in sink.of_type("action_finished") if r.action == "grasp_object"]
+    first = grasps[0]
+    assert first.status == "error"
+    assert "task server 'arm'" in first.message and "liveliness token deleted" in first.message
+    after = sink.records[sink.records.index(first) + 1]
+    assert after.type == "fired" and after.transition == "t_grasp_error"  # the recovery branch
+    assert grasps[-1].status == "success"
+    starts = [rid for rid, kind, _ in grasp_lines(log) if kind == "start"]
+    assert len(starts) == len(set(starts))  # nothing executed twice
+    assert clients["arm"].connections >= 2  # welcomed again by the restarted server
+    hung_pid = next(pid for rid, kind, pid in grasp_lines(log) if rid == first.request_id)
+    tools.wait_until(lambda: not tools.pid_alive(hung_pid), 15, "the orphaned action to die")
+
+
+def test_frozen_server_is_seen_by_the_heartbeat(servers, vision, home, router, tools, tmp_path):
+    arm, log = start_arm(servers, tools, tmp_path, router, ["--hang-first", str(tmp_path / "h")])
+    driver, sink, clients = make_driver(write_locations(tmp_path, router, home, tools))
+
+    async def chaos():
+        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
+        arm.freeze()  # the process stops; only the missing heartbeat tells
+        await asyncio.to_thread(
+            tools.wait_until,
+            lambda: any(
+                r.type == "fired" and r.transition == "t_grasp_error" for r in sink.records
+            ),
+        )
+        arm.thaw()
+
+    async def main():
+        task = asyncio.create_task(chaos())
+        reason = await driver.run(timeout_s=90)
+        await task
+        return reason
+
+    assert asyncio.run(main()) == "goal"
+    grasps = [r for r in sink.of_type("action_finished") if r.action == "grasp_object"]
+    dead_after = clients["arm"].welcome.dead_after_s
+    assert grasps[0].status == "error"
+    # heartbeat 0.2 s x 5 missed beats: well inside the 3 s session lease
+    assert f"no heartbeat for {dead_after:g} s" in grasps[0].message, grasps[0].message
+    lines = grasp_lines(log)
+    stale = next(pid for rid, kind, pid in lines if rid == grasps[0].request_id)
+    tools.wait_until(lambda: not tools.pid_alive(stale), 15, "the stale action to be cancelled")
+
+
+class Recorder:
+    def __init__(self) -> None:
+        self.log: list[tuple] = []
+
+    def action_started(self, request_id: str) -> None:
+        self.log.append(("started", request_id))
+
+    def action_event(self, request_id: str, event: str) -> None:
+        self.log.append(("event", request_id, event))
+
+    def action_finished(self, request_id, status, duration_s=None, cost=None, message=None):
+        self.log.append(("finished", request_id, status, message))
+
+
+class Req:
+    def __init__(self, rid: str, action: str, task: str = "", **parameters) -> None:
+        self.request_id, self.action, self.task = rid, action, task
+        self.server = None
+        self.parameters = parameters
+
+
+def test_gone_executor_cancels_its_actions_and_ids_are_idempotent(servers, router, tools, tmp_path):
+    _, log = start_arm(servers, tools, tmp_path, router, ["--hang"])
+    rec = Recorder()
+
+    async def main():
+        one = ZenohTaskServerClient("arm", SessionSpec(connect=(router,)), tools.TOKEN)
+        await one.start(rec)
+        await one.submit(Req("r:1", "grasp_object", "grasp", force=0.5))
+        await one.submit(Req("r:1", "grasp_object", "grasp", force=0.5))  # same id again
+        await one.submit(Req("r:2", "nope"))
+        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
+        await one.close()  # its liveliness token goes: the server cancels r:1
+
+    asyncio.run(main())
+    # the repeated execute is answered 'started' (duplicate) and never runs
+    # again; the undeclared action is refused naming it
+    assert rec.log[:2] == [("started", "r:1"), ("started", "r:1")]
+    assert rec.log[2][:3] == ("finished", "r:2", "error") and "unknown_action" in rec.log[2][3]
+    assert "'nope' is not declared on task server 'arm'" in rec.log[2][3]
+    pid = grasp_lines(log)[0][2]
+    tools.wait_until(lambda: not tools.pid_alive(pid), 15, "the gone executor's action to die")
+    assert [kind for _, kind, _ in grasp_lines(log)].count("start") == 1
+
+
+def test_wrong_token_is_refused(router, vision, tools):
+    async def main():
+        client = ZenohTaskServerClient("vision", SessionSpec(connect=(router,)), "wrong-token-xx")
+        with pytest.raises(TaskServerUnreachable, match="unauthorized: wrong token"):
+            await client.start(Recorder())
+
+    asyncio.run(main())
+
+
+def openssl(*args: str, cwd: Path) -> None:
+    subprocess.run(["openssl", *args], cwd=cwd, check=True, capture_output=True)
+
+
+@pytest.fixture(scope="module")
+def certs(tmp_path_factory) -> Path:
+    """A CA and two certificates it signed (server, client), for 127.0.0.1."""
+    d = tmp_path_factory.mktemp("certs")
+    openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj", "/CN=rtm-test-ca",
+            "-keyout", "ca.key", "-out", "ca.pem", cwd=d)  # fmt: skip
+    (d / "san.cnf").write_text("subjectAltName=IP:127.0.0.1,DNS:localhost\n")
+    for who in ("server", "client"):
+        openssl("req", "-newkey", "rsa:2048", "-nodes", "-subj", f"/CN=rtm-{who}",
+                "-keyout", f"{who}.key", "-out", f"{who}.csr", cwd=d)  # fmt: skip
+        openssl("x509", "-req", "-in", f"{who}.csr", "-CA", "ca.pem", "-CAkey", "ca.key",
+                "-CAcreateserial", "-days", "2", "-extfile", "san.cnf", "-out", f"{who}.pem", cwd=d)  # fmt: skip
+    return d
+
+
+def tls_config(path: Path, certs: Path, *, listen: bool, with_cert: bool = True) -> Path:
+    tls: dict[str, object] = {"root_ca_certificate": str(certs / "ca.pem")}
+    if listen:
+        tls |= {
+            "listen_private_key": str(certs / "server.key"),
+            "listen_certificate": str(certs / "server.pem"),
+            "enable_mtls": True,
+        }
+    elif with_cert:
+        tls |= {
+            "connect_private_key": str(certs / "client.key"),
+            "connect_certificate": str(certs / "client.pem"),
+            "enable_mtls": True,
+        }
+    path.write_text(json.dumps({"transport": {"link": {"tls": tls}}}), encoding="utf-8")
+    return path
+
+
+def test_mtls_refuses_a_peer_without_a_certificate(servers, tools, tmp_path, certs):
+    locator = f"tls/127.0.0.1:{free_port()}"
+    actions = [{"name": "go_home", "argv": tools.act()}]
+    cfg = tools.write_config(tmp_path / "secure.toml", "secure", actions)
+    server_tls = tls_config(tmp_path / "server.json5", certs, listen=True)
+    servers.start_config(
+        "secure", cfg, args=(*zenoh_args(listen=locator), "--zenoh-config", str(server_tls))
+    )
+
+    async def attempt(config: Path) -> ZenohTaskServerClient:
+        spec = SessionSpec(connect=(locator,), config_file=str(config), connect_timeout_s=2.0)
+        client = ZenohTaskServerClient("secure", spec, tools.TOKEN, connect_timeout_s=2.0)
+        await client.start(Recorder())
+        return client
+
+    async def main():
+        good = await attempt(tls_config(tmp_path / "client.json5", certs, listen=False))
+        assert good.welcome is not None and good.welcome.server == "secure"
+        await good.close()
+        bare = tls_config(tmp_path / "bare.json5", certs, listen=False, with_cert=False)
+        with pytest.raises(TaskServerUnreachable, match="cannot connect"):
+            await attempt(bare)
+
+    asyncio.run(main())
