@@ -138,11 +138,29 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _listen(host: str, port: int) -> socket.socket:
-    """A listening TCP socket on host:port, or UsageError naming the address."""
+    """A listening TCP socket on host:port, or UsageError naming the address.
+
+    The socket is made with ``proto=IPPROTO_TCP`` on purpose: asyncio sets
+    ``TCP_NODELAY`` only on accepted sockets whose ``proto`` says TCP, and
+    ``socket.create_server`` leaves it 0. Without it a response written in
+    two segments (headers, then body) meets the client's delayed ACK under
+    Nagle's algorithm and every request after the first on a kept-alive
+    connection waits ~40 ms. ``TCP_NODELAY`` on the listener as well, since
+    Linux copies it to accepted sockets.
+    """
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
     try:
-        return socket.create_server((host, port), family=family, backlog=2048)
+        if os.name == "posix":
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if family == socket.AF_INET6:
+            sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 1)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sock.bind((host, port))
+        sock.listen(2048)
     except OSError as err:
+        sock.close()
         raise UsageError(
             f"--port {port}: cannot listen on {host}:{port}: {err.strerror or err}"
         ) from None
+    return sock

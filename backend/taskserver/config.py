@@ -9,6 +9,8 @@ file. Format (TOML)::
     token = "..."            # optional: generated and printed once when absent
     heartbeat_s = 0.5        # heartbeat period, both ways
     dead_after_missed = 3    # the peer is dead after that many missed beats
+    lease_s = 1.5            # actions are killed when not renewed that long
+                             # (default: heartbeat_s * dead_after_missed)
 
     [[action]]
     name = "move"
@@ -107,10 +109,17 @@ class ServerSpec(TomlModel):
     heartbeat_s: float = Field(default=0.5, gt=0)
     dead_after_missed: int = Field(default=3, ge=1)
     keep_results: int = Field(default=10000, ge=1)
+    lease_s: float | None = Field(default=None, gt=0)
 
     @property
     def dead_after_s(self) -> float:
         return self.heartbeat_s * self.dead_after_missed
+
+    @property
+    def effective_lease_s(self) -> float:
+        """How long the warden lets actions run without a renewal (the
+        client's ``dead_after_s`` unless ``lease_s`` is set)."""
+        return self.lease_s if self.lease_s is not None else self.dead_after_s
 
 
 class TaskConfig(TomlModel):

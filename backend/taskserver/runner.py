@@ -6,7 +6,15 @@ a shell) in its own process group, its stdout is watched for JSON lines that
 report events, progress and status while it runs, and its end is turned into
 a status. A command that outlives its timeout, or is cancelled, gets SIGTERM
 on its whole process group, then SIGKILL after a grace period, so its
-children die too. Suspension (SIGSTOP/SIGCONT) stops the timeout clock.
+children die too; when the command ends, whatever it left in its group is
+killed as well. Suspension (SIGSTOP/SIGCONT) stops the timeout clock.
+
+The command is started without a ``preexec_fn`` on purpose: a
+``preexec_fn`` forces Python to fork the whole server instead of using
+vfork, which costs 5-10 ms per action (a no-op action's round trip went
+from ~2 to ~12 ms). That the action dies with its server is the warden's
+job instead (:mod:`backend.taskserver.warden`): it watches each group
+started here and kills it when the server dies or stops renewing its lease.
 
 JSON lines understood on stdout (other lines are ignored)::
 
@@ -19,26 +27,18 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import ctypes
 import json
 import os
 import signal
-import sys
 import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from backend.taskserver.config import ActionSpec
+from backend.taskserver.warden import Warden, kill_tagged
 
 STATUSES = ("success", "failure", "error")
-
-
-def _die_with_server() -> None:  # pragma: no cover - runs in the child
-    """Linux PR_SET_PDEATHSIG = 1: the action gets SIGTERM when its task
-    server dies, even by kill -9, so a robot command never outlives it."""
-    with contextlib.suppress(Exception):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)
 
 
 @dataclass(frozen=True)
@@ -63,8 +63,10 @@ class ActionRun:
         env: dict[str, str],
         on_event: Callable[[str], None],
         on_progress: Callable[[float | None, str | None], None],
+        warden: Warden | None = None,
     ) -> None:
         self.spec = spec
+        self.warden = warden
         self.argv = argv
         self.cwd = cwd
         self.env = env
@@ -77,6 +79,7 @@ class ActionRun:
         self._status: str | None = None
         self._cost: float | None = None
         self._stderr: deque[str] = deque(maxlen=5)
+        self._exited: asyncio.Future[None] | None = None
 
     async def run(self) -> RunResult:
         t0 = time.monotonic()
@@ -89,10 +92,57 @@ class ActionRun:
                 stdout=asyncio.subprocess.PIPE,
                 stderr=asyncio.subprocess.PIPE,
                 start_new_session=True,  # own process group: kill reaches children
-                preexec_fn=_die_with_server if sys.platform.startswith("linux") else None,
             )
         except OSError as err:
             return RunResult("error", time.monotonic() - t0, message=f"cannot start: {err}")
+        if self.warden is not None:
+            self.warden.watch(self.proc.pid, self.spec.kill_grace_s)
+        self._exited = self._leader_exit()
+        try:
+            return await self._supervise(t0)
+        finally:
+            if self.proc.returncode is None:  # left by an exception: still running
+                self._kill_leftovers()
+            if self.warden is not None:
+                self.warden.forget(self.proc.pid)
+
+    def _leader_exit(self) -> asyncio.Future[None]:
+        """Resolves when the command's own process ends.
+
+        ``Process.wait()`` resolves only once the pipes are closed too, which a
+        backgrounded child keeps open; a pidfd (Linux) says when the leader
+        itself has ended, so its leftovers can be killed at once.
+        """
+        assert self.proc is not None
+        loop = asyncio.get_running_loop()
+        try:
+            fd = os.pidfd_open(self.proc.pid)
+        except ProcessLookupError:  # ended and reaped already
+            done: asyncio.Future[None] = loop.create_future()
+            done.set_result(None)
+            return done
+        except (AttributeError, OSError):  # no pidfd here: the pipes decide
+            return asyncio.ensure_future(self.proc.wait())  # type: ignore[arg-type]
+        fut: asyncio.Future[None] = loop.create_future()
+
+        def readable() -> None:
+            loop.remove_reader(fd)
+            os.close(fd)
+            if not fut.done():
+                fut.set_result(None)
+
+        loop.add_reader(fd, readable)
+        return fut
+
+    def _kill_leftovers(self) -> None:
+        """SIGKILL what the ended command left in its group (a backgrounded
+        child). The group id cannot be reused while one of its members lives."""
+        assert self.proc is not None
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(self.proc.pid, signal.SIGKILL)
+
+    async def _supervise(self, t0: float) -> RunResult:
+        assert self.proc is not None
         if self.cancelled:  # cancelled while starting
             await self._kill()
         readers = [
@@ -100,17 +150,25 @@ class ActionRun:
             asyncio.create_task(self._read_stderr()),
         ]
         timed_out = await self._wait_with_timeout()
-        # A grandchild that left the group may hold the pipes open: bounded wait.
-        _, pending = await asyncio.wait(readers, timeout=1.0)
+        self._kill_leftovers()  # before draining: a leftover holds the pipes open
+        duration = time.monotonic() - t0
+        # A descendant that left the group (its own session) may still hold
+        # the pipes open: after a bounded wait it is found by the request id
+        # in its environment and killed too.
+        ended = asyncio.ensure_future(self.proc.wait())
+        if not (await asyncio.wait({ended}, timeout=1.0))[0]:
+            kill_tagged("RTM_REQUEST_ID", self.env.get("RTM_REQUEST_ID", ""))
+            if not (await asyncio.wait({ended}, timeout=1.0))[0]:
+                ended.cancel()
+        _, pending = await asyncio.wait(readers, timeout=0.1)
         for task in pending:
             task.cancel()
-        duration = time.monotonic() - t0
         code = self.proc.returncode
         return self._result(code, duration, timed_out)
 
     async def _wait_with_timeout(self) -> bool:
-        assert self.proc is not None
-        waiter = asyncio.create_task(self.proc.wait())
+        assert self.proc is not None and self._exited is not None
+        waiter = self._exited
         remaining = self.spec.timeout_s
         while not waiter.done():
             self._changed.clear()
@@ -203,8 +261,9 @@ class ActionRun:
             return
         self._signal(signal.SIGTERM)
         self._signal(signal.SIGCONT)  # a stopped process cannot handle SIGTERM
+        assert self._exited is not None
         try:
-            await asyncio.wait_for(asyncio.shield(self.proc.wait()), self.spec.kill_grace_s)
+            await asyncio.wait_for(asyncio.shield(self._exited), self.spec.kill_grace_s)
         except TimeoutError:
             self._signal(signal.SIGKILL)
         # Children that ignored SIGTERM die with the group.

@@ -13,14 +13,24 @@ starts the command again; it gets ``started`` (still running) or the stored
 ``finished`` (done), both flagged ``duplicate``. Heartbeats go both ways; a
 client silent for ``dead_after_s`` is dropped, and the actions it owns are
 cancelled (a robot never keeps moving for a supervisor that is gone).
+
+On Linux a warden process (:mod:`backend.taskserver.warden`) holds the
+server's lease: the server renews it from its event loop every third of the
+lease, and the warden kills every action when the server dies or
+stops renewing (frozen, stuck), so no action outlives its server's
+control. The server is also a child subreaper: descendants of an action
+whose parent ended are re-parented to the server, not to init, and stay
+where the server (and the warden's tag) can find them.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import ctypes
 import hmac
 import os
+import secrets
 import sys
 from collections import OrderedDict
 from collections.abc import Callable, Coroutine
@@ -33,8 +43,16 @@ from websockets.exceptions import ConnectionClosed
 from backend.taskserver import protocol as M
 from backend.taskserver.config import ConfigError, TaskConfig, build_argv
 from backend.taskserver.runner import ActionRun
+from backend.taskserver.warden import TAG_ENV, Warden
 
 HELLO_TIMEOUT_S = 5.0
+PR_SET_CHILD_SUBREAPER = 36
+
+
+def _become_subreaper() -> None:
+    """prctl(PR_SET_CHILD_SUBREAPER): orphaned descendants come to this process."""
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)
 
 
 class _Conn:
@@ -83,6 +101,8 @@ class TaskServer:
         self.results: OrderedDict[str, M.Finished] = OrderedDict()
         self.executions = 0
         self._tasks: set[asyncio.Task[None]] = set()
+        self.warden: Warden | None = None
+        self.tag = secrets.token_hex(8)
 
     def _spawn(self, coro: Coroutine[object, object, None]) -> None:
         # The kill grace must not block the message loop; keep a reference.
@@ -99,15 +119,36 @@ class TaskServer:
         stop: asyncio.Event | None = None,
     ) -> None:
         """Listen until ``stop`` is set (forever without one)."""
-        async with serve(self._handle, host, port, ping_interval=None, max_size=1 << 20) as server:
-            sock = next(iter(server.sockets))
-            bound = sock.getsockname()
-            url = f"ws://{host}:{bound[1]}"
-            if ready is not None:
-                ready(url)
-            await (stop.wait() if stop is not None else asyncio.Future())
-            for req in list(self.running.values()):
-                await req.run.cancel()
+        lease = None
+        if sys.platform.startswith("linux"):
+            _become_subreaper()
+            self.warden = Warden(self.tag)
+            lease = asyncio.create_task(self._renew_lease(self.warden))
+        try:
+            async with serve(
+                self._handle, host, port, ping_interval=None, max_size=1 << 20
+            ) as server:
+                sock = next(iter(server.sockets))
+                bound = sock.getsockname()
+                url = f"ws://{host}:{bound[1]}"
+                if ready is not None:
+                    ready(url)
+                await (stop.wait() if stop is not None else asyncio.Future())
+                for req in list(self.running.values()):
+                    await req.run.cancel()
+        finally:
+            if lease is not None:
+                lease.cancel()
+            if self.warden is not None:
+                await asyncio.to_thread(self.warden.close)
+
+    async def _renew_lease(self, warden: Warden) -> None:
+        """Renew the warden's lease from the event loop, three times per lease:
+        a loop that stops running (SIGSTOP, a blocking call) stops renewing."""
+        lease_s = self.config.server.effective_lease_s
+        while True:
+            warden.renew(lease_s)
+            await asyncio.sleep(lease_s / 3)
 
     async def _handle(self, ws: ServerConnection) -> None:
         conn = _Conn(ws)
@@ -251,6 +292,7 @@ class TaskServer:
         env = dict(os.environ) if spec.inherit_env else {"PATH": os.environ.get("PATH", "")}
         env.update(spec.env)
         env["RTM_REQUEST_ID"] = msg.id
+        env[TAG_ENV] = self.tag  # how the warden finds descendants that left the group
         cwd = os.path.join(self.config.config_dir, spec.cwd or ".")
         rid = msg.id
         holder: dict[str, _Request] = {}
@@ -261,7 +303,7 @@ class TaskServer:
         def on_progress(fraction: float | None, message: str | None) -> None:
             holder["r"].owner.send(M.Progress(id=rid, fraction=fraction, message=message))
 
-        run = ActionRun(spec, argv, cwd, env, on_event, on_progress)
+        run = ActionRun(spec, argv, cwd, env, on_event, on_progress, warden=self.warden)
         req = _Request(rid, spec.name, run, conn)
         holder["r"] = req
         self.running[rid] = req
