@@ -12,6 +12,11 @@
    but not yet drawn) is sampled every frame and its growth fitted by least
    squares. Target: no growing backlog.
 
+4. Token game: a firing on that net (a click's work: the rule, the places
+   and transitions it touches repainted, the history entry), timed alone and
+   up to the frame painted after it, beside an empty frame of the same run.
+   Target < 16 ms.
+
 Run: python bench/bench_frontend.py   (needs chromium and playwright==1.66.0)
 """
 
@@ -171,6 +176,35 @@ MARKING_JS = """async ([rate, seconds, view]) => {
 }"""
 
 
+TOKEN_JS = """async (n) => {
+  const app = window.rtm;
+  app.monitor.runId = null; // out of the marking benchmark's pretend run
+  app.setMode('edit');
+  app.actions.run('token-game.enter');
+  const game = app.tokenGame;
+  const frame = () => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+  const sync = [], painted = [], empty = [];
+  for (let i = 0; i < n; i += 1) {
+    const a = performance.now();
+    await frame();
+    empty.push(performance.now() - a);
+    const en = game.game.enabled();
+    const t = en[(i * 7919) % en.length];
+    const t0 = performance.now();
+    game.fireTransition(t);
+    sync.push(performance.now() - t0);
+    await frame();
+    painted.push(performance.now() - t0);
+  }
+  const steps = game.game.steps.length;
+  app.actions.run('token-game.leave');
+  const q = (xs, f) => { const s = [...xs].sort((x, y) => x - y); return s[Math.min(s.length - 1, Math.floor(s.length * f))]; };
+  return { firings: steps, fire_ms_median: q(sync, 0.5), fire_ms_p95: q(sync, 0.95),
+           fire_to_paint_ms_median: q(painted, 0.5), fire_to_paint_ms_p95: q(painted, 0.95),
+           empty_frame_ms_median: q(empty, 0.5), empty_frame_ms_p95: q(empty, 0.95) };
+}"""
+
+
 def main() -> int:
     from playwright.sync_api import sync_playwright
 
@@ -208,6 +242,8 @@ def main() -> int:
         out["marking_updates_fit"] = page.evaluate(MARKING_JS, [200, 5, "fit"])
         page.evaluate(OPEN_JS, with_pos)
         out["marking_updates_zoom1"] = page.evaluate(MARKING_JS, [200, 5, "zoom1"])
+        page.evaluate(OPEN_JS, with_pos)
+        out["token_game"] = page.evaluate(TOKEN_JS, 100)
         browser.close()
     httpd.shutdown()
     out["load_average_1min"] = os.getloadavg()[0]

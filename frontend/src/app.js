@@ -30,16 +30,19 @@ import { EditGestures } from './editor/gestures.js';
 import { PropertiesPanel } from './editor/properties.js';
 import { AnalysisPanel } from './features/analysis.js';
 import { Monitor, RunGestures } from './features/monitor.js';
+import { TokenGame, TokenGameEntry } from './features/token_game.js';
 
 /** Modules of every set, in the order they are built (a module may use those before it). */
 export const CORE_MODULES = [Messages, Selection, Viewport, Documents, CanvasController, PropertiesPanel, Monitor, Toolbar];
 
 /**
- * The module sets. `edit` is the modeler; `monitor` the viewer of a run.
- * A module listed in no set is always active (CORE_MODULES).
+ * The module sets. `edit` is the modeler; `tokens` its token game (no
+ * edits, no saving: the game never enters the document); `monitor` the
+ * viewer of a run. A module listed in no set is always active (CORE_MODULES).
  */
 export const MODULE_SETS = {
-  edit: [Editing, EditGestures, Clipboard, Files, Revisions, AnalysisPanel],
+  edit: [Editing, EditGestures, Clipboard, Files, Revisions, AnalysisPanel, TokenGameEntry],
+  tokens: [TokenGame],
   monitor: [RunGestures],
 };
 
@@ -103,7 +106,7 @@ export class App {
     return this.viewport.view;
   }
 
-  /** Activate the module set `mode` ('edit', 'monitor'), deactivating the other sets' modules. */
+  /** Activate the module set `mode` ('edit', 'tokens', 'monitor'), deactivating the other sets' modules. */
   setMode(mode) {
     if (!this.sets[mode]) throw new Error(`unknown module set ${mode}`);
     if (mode === this.mode) return;

@@ -28,6 +28,7 @@ export const BUTTONS = {
   'btn-hide-errors': ['hide-errors'],
   'btn-help': ['help'],
   'btn-analyze': ['analyze'],
+  'btn-token-game': ['token-game.enter', 'token-game.leave'],
   'btn-run': ['run.start'],
   'btn-step': ['run.step'],
   'btn-pause': ['run.pause'],

@@ -2,6 +2,8 @@
 // mirror the checks of backend/petri/net.py and document.py so the user is
 // told at once, but the server remains the judge. DOM-free.
 
+import { evaluateCondition, parseCondition } from './conditions.js';
+import { incidenceOf } from './incidence.js';
 import { findArc, findPlace, findTransition, isValidId, kindOf } from './model.js';
 
 /** Raised by a command whose rule fails; names the element and the problem
@@ -134,4 +136,93 @@ export function requireArc(doc, id) {
   const a = findArc(doc, id);
   if (!a) throw new RuleError(`arc ${id}`, 'no such arc');
   return a;
+}
+
+// ---- the firing rule (token game) ------------------------------------------
+
+/**
+ * The firing rule of backend/petri/semantics.py, compiled once per document
+ * for the token game: t is enabled at m when every input place holds at
+ * least w(p, t) tokens, every inhibitor place fewer than its inhibitor
+ * weight, firing exceeds no capacity (the strict capacity rule), and, in an
+ * interpreted net, the transition's condition holds for the events set
+ * (paper II.A). Firing gives m'(p) = m(p) - w(p, t) + w(t, p) (Murata 1989,
+ * eq. 6). House rule: the server owns the firing rule; this copy is held
+ * equal to it by tests/e2e/test_rule_parity.py on every example and
+ * reference net.
+ */
+export class FiringRule {
+  constructor(doc) {
+    this.transitions = doc.net.transitions.map((t) => t.id);
+    const incidence = incidenceOf(doc);
+    this.incidence = incidence;
+    this.capacity = new Map(doc.net.places.filter((p) => p.capacity !== null && p.capacity !== undefined).map((p) => [p.id, p.capacity]));
+    this.inhibitors = Object.fromEntries(this.transitions.map((t) => [t, {}]));
+    for (const a of doc.net.arcs) if (a.kind === 'inhibitor' && this.inhibitors[a.target]) this.inhibitors[a.target][a.source] = a.weight;
+    this.conditions = {};
+    for (const [t, text] of Object.entries(doc.interpretation?.conditions ?? {})) {
+      if (!this.inhibitors[t] || !text || !text.trim()) continue;
+      try {
+        this.conditions[t] = { text, tree: parseCondition(text) };
+      } catch {
+        this.conditions[t] = { text, tree: null }; // a condition that does not parse never holds
+      }
+    }
+    // The transitions whose enabling a place can change: after a firing only those are tested again.
+    this.byPlace = new Map();
+    const touch = (p, t) => (this.byPlace.get(p) ?? this.byPlace.set(p, new Set()).get(p)).add(t);
+    for (const t of this.transitions) {
+      for (const p of Object.keys(incidence[t].pre)) touch(p, t);
+      for (const p of Object.keys(incidence[t].post)) touch(p, t);
+      for (const p of Object.keys(this.inhibitors[t])) touch(p, t);
+    }
+  }
+
+  /**
+   * Why t cannot fire at m, or null when it can: the first failing test, in
+   * semantics.py's order (input places, inhibitors, capacities), then the condition.
+   *
+   * @returns {null|{kind: 'short'|'inhibitor'|'capacity'|'condition', place?: string, message: string}}
+   */
+  whyNot(m, t, events = null) {
+    const { pre, post } = this.incidence[t];
+    for (const [p, w] of Object.entries(pre)) {
+      const n = m[p] ?? 0;
+      if (n < w) return { kind: 'short', place: p, message: `place ${p} holds ${n} token(s), needs ${w}` };
+    }
+    for (const [p, w] of Object.entries(this.inhibitors[t])) {
+      const n = m[p] ?? 0;
+      if (n >= w) return { kind: 'inhibitor', place: p, message: `inhibitor place ${p} holds ${n} token(s), must hold fewer than ${w}` };
+    }
+    for (const [p, w] of Object.entries(post)) {
+      const cap = this.capacity.get(p);
+      if (cap !== undefined && (m[p] ?? 0) - (pre[p] ?? 0) + w > cap) return { kind: 'capacity', place: p, message: `place ${p} would exceed its capacity ${cap}` };
+    }
+    const c = this.conditions[t];
+    if (c && events !== null && !(c.tree && evaluateCondition(c.tree, events))) return { kind: 'condition', message: `condition ${c.text} is false for the events set` };
+    return null;
+  }
+
+  enabled(m, events = null) {
+    return this.transitions.filter((t) => this.whyNot(m, t, events) === null);
+  }
+
+  /** The marking after firing t at m (throws RuleError naming why when t is not enabled). */
+  fire(m, t, events = null) {
+    const why = this.whyNot(m, t, events);
+    if (why) throw new RuleError(`transition ${t}`, why.message);
+    const next = { ...m };
+    const { pre, post } = this.incidence[t];
+    for (const [p, w] of Object.entries(pre)) next[p] = (next[p] ?? 0) - w;
+    for (const [p, w] of Object.entries(post)) next[p] = (next[p] ?? 0) + w;
+    return next;
+  }
+
+  /** Transitions whose enabling may differ after t fired (they share a place with it). */
+  affectedBy(t) {
+    const out = new Set();
+    const { pre, post } = this.incidence[t];
+    for (const p of [...Object.keys(pre), ...Object.keys(post)]) for (const u of this.byPlace.get(p) ?? []) out.add(u);
+    return out;
+  }
 }

@@ -399,6 +399,31 @@ export class Renderer {
     }
   }
 
+  /**
+   * The token game's verdict on transitions: data-enabled="true|false" and
+   * the class `enabled`, written only where it changed. `flags` maps
+   * transition ids to booleans; null removes the attribute from every
+   * transition (the game left).
+   */
+  setEnabledFlags(flags) {
+    if (flags === null) {
+      for (const rec of this.nodes.values()) {
+        if (rec.kind !== 'transition' || !rec.g.hasAttribute('data-enabled')) continue;
+        rec.g.removeAttribute('data-enabled');
+        rec.g.classList.remove('enabled');
+      }
+      return;
+    }
+    for (const [id, on] of flags) {
+      const rec = this.nodes.get(id);
+      if (!rec) continue;
+      const v = on ? 'true' : 'false';
+      if (rec.g.getAttribute('data-enabled') === v) continue;
+      rec.g.setAttribute('data-enabled', v);
+      rec.g.classList.toggle('enabled', on);
+    }
+  }
+
   /** Set class `cls` on exactly the elements in ids (nodes and arcs). */
   markSet(cls, ids) {
     const want = ids instanceof Set ? ids : new Set(ids);
