@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from backend.analysis.catalogue import MAX_STATES
 from backend.analysis.conflicts import conflict_sets
 from backend.analysis.coverability import CoverabilityTree, NodeClass, coverability_tree
 from backend.analysis.invariants import p_semiflows, t_semiflows
@@ -46,7 +47,7 @@ from backend.petri.semantics import enabled_transitions, fire
 
 ProgressFn = Callable[[str, int], None]
 
-DEFAULT_MAX_STATES = 5_000_000
+DEFAULT_MAX_STATES = MAX_STATES  # one limit for every analysis (catalogue)
 # Karp-Miller runs in Python on omega vectors; past this many nodes the
 # vectorised reachability search is the faster way to learn boundedness.
 TREE_BUDGET = 200_000

@@ -1,4 +1,10 @@
-"""One JSON error shape for every failure: ``{"error": {"code", "message", ...}}``."""
+"""One JSON error shape for every failure: ``{"error": {"code", "message", ...}}``.
+
+This is the one place that decides HTTP status codes: the services raise
+domain errors (:mod:`backend.services.errors`, the store's NotFound and
+RevisionConflict, NetError for bad input) and :data:`STATUS` maps each class
+to its code.
+"""
 
 from __future__ import annotations
 
@@ -10,19 +16,52 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.petri.errors import NetError
-from backend.services import ApiError, NotFound, RevisionConflict, StoreError
+from backend.services import NotFound, RevisionConflict, StoreError
+from backend.services.errors import (
+    Failed,
+    Refused,
+    ServiceError,
+    StateConflict,
+    TimedOut,
+    Unavailable,
+)
+
+STATUS: dict[type[ServiceError], int] = {
+    StateConflict: 409,
+    Refused: 409,
+    Unavailable: 503,
+    TimedOut: 504,
+    Failed: 500,
+}
+
+
+class ApiError(ServiceError):
+    """An error of the HTTP layer itself (a Content-Type the route cannot
+    read), with its status code; services never raise it."""
+
+    def __init__(self, status: int, code: str, message: str, **extra: Any) -> None:
+        super().__init__(message, code=code, **extra)
+        self.status = status
+
+
+def status_of(exc: ServiceError) -> int:
+    if isinstance(exc, ApiError):
+        return exc.status
+    return next((code for cls, code in STATUS.items() if isinstance(exc, cls)), 500)
 
 
 def error_body(code: str, message: str, **extra: Any) -> dict[str, Any]:
     return {"error": {"code": code, "message": message, **extra}}
 
 
+def _net_error_response(exc: NetError) -> JSONResponse:
+    return JSONResponse(status_code=422, content={"error": {"code": "invalid", **exc.to_dict()}})
+
+
 def install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(NetError)
     async def _net_error(request: Request, exc: NetError) -> JSONResponse:
-        return JSONResponse(
-            status_code=422, content={"error": {"code": "invalid", **exc.to_dict()}}
-        )
+        return _net_error_response(exc)
 
     @app.exception_handler(NotFound)
     async def _not_found(request: Request, exc: NotFound) -> JSONResponse:
@@ -35,7 +74,7 @@ def install_error_handlers(app: FastAPI) -> None:
     async def _conflict(request: Request, exc: RevisionConflict) -> JSONResponse:
         from backend.api.deps import get_services
 
-        current = get_services(request).nets.store.get_net(exc.net_id)
+        current = get_services(request).nets.get(exc.net_id)
         from backend.api.schemas import net_public
 
         return JSONResponse(
@@ -51,15 +90,17 @@ def install_error_handlers(app: FastAPI) -> None:
     async def _store_error(request: Request, exc: StoreError) -> JSONResponse:
         return JSONResponse(status_code=409, content=error_body("conflict", str(exc)))
 
-    @app.exception_handler(ApiError)
-    async def _api_error(request: Request, exc: ApiError) -> JSONResponse:
-        return JSONResponse(
-            status_code=exc.status, content=error_body(exc.code, exc.message, **exc.extra)
-        )
+    @app.exception_handler(ServiceError)
+    async def _service_error(request: Request, exc: ServiceError) -> JSONResponse:
+        return JSONResponse(status_code=status_of(exc), content={"error": exc.to_dict()})
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
         errs = exc.errors()
+        for err in errs:  # a model's own NetError (an analysis parameter) as such
+            cause = (err.get("ctx") or {}).get("error")
+            if isinstance(cause, NetError):
+                return _net_error_response(cause)
         first = errs[0] if errs else {"loc": (), "msg": "invalid request"}
         loc = ".".join(str(x) for x in first.get("loc", ()))
         return JSONResponse(

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
 from backend.services import NetRecord
+from backend.services.jobs import Job
 
 
 class _Body(BaseModel):
@@ -27,14 +28,21 @@ class ConditionCheck(_Body):
     events: list[str] | None = None
 
 
-class JobRequest(_Body):
+class JobView(BaseModel):
+    """An analysis job: its state, progress and, once done, its result (the
+    kind's result model of the catalogue) or its error."""
+
+    job_id: str
     kind: str
-    params: dict[str, Any] = Field(default_factory=dict)
+    net_id: str
+    state: Literal["queued", "running", "done", "failed", "cancelled"]
+    progress: dict[str, JsonValue]
+    result: JsonValue = None
+    error: dict[str, JsonValue] | None = None
 
-
-class AnalysisParams(_Body):
-    max_states: int | None = Field(default=None, ge=1)
-    max_nodes: int | None = Field(default=None, ge=1)
+    @classmethod
+    def of(cls, job: Job) -> JobView:
+        return cls.model_validate(job.public())
 
 
 def net_summary(rec: NetRecord) -> dict[str, Any]:

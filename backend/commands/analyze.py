@@ -12,8 +12,9 @@ import sys
 import time
 from typing import Any
 
-from backend.analysis.report import DEFAULT_MAX_STATES, qualitative_report
-from backend.commands._common import EXIT_LIMIT, EXIT_OK, UsageError, load_document, print_json
+from backend.analysis.catalogue import QualitativeParams
+from backend.commands._common import EXIT_LIMIT, EXIT_OK, load_document, print_json
+from backend.commands._options import add_options, params_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,13 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("file", help="a .pnml or .json net")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument(
-        "--max-states",
-        type=int,
-        default=DEFAULT_MAX_STATES,
-        metavar="N",
-        help=f"stop exploring after N markings (default {DEFAULT_MAX_STATES:,}); exit code 3",
-    )
+    add_options(p, QualitativeParams, ["max_states"], metavar={"max_states": "N"})
     p.set_defaults(func=run)
 
 
@@ -62,12 +57,13 @@ class _Progress:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.max_states < 1:
-        raise UsageError("--max-states must be at least 1")
+    from backend.analysis.report import qualitative_report
+
+    params = params_from_args(QualitativeParams, args)
     doc = load_document(args.file)
     progress = _Progress()
     try:
-        report = qualitative_report(doc, max_states=args.max_states, progress=progress)
+        report = qualitative_report(doc, max_states=params.max_states, progress=progress)
     finally:
         progress.close()
     if args.json:

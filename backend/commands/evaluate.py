@@ -13,16 +13,11 @@ import argparse
 import json
 from pathlib import Path
 
+from backend.analysis.catalogue import EvaluateParams
 from backend.analysis.cost import Evaluation, evaluate_document
 from backend.analysis.language import text
-from backend.commands._common import (
-    EXIT_LIMIT,
-    UsageError,
-    load_document,
-    non_negative_int,
-    positive_int,
-    print_json,
-)
+from backend.commands._common import EXIT_LIMIT, UsageError, load_document, print_json
+from backend.commands._options import add_options, params_from_args
 from backend.learning.automaton import LearningError, LearningState
 from backend.petri.errors import NetError
 
@@ -36,18 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("file", help="net document (JSON) or PNML file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--rho", type=float, default=None, help="weight of eq. (5) (default 1/max C)")
-    p.add_argument(
-        "--cycle-bound",
-        type=non_negative_int,
-        default=2,
-        help="times a path may re-enter a node through its duplicates (default 2)",
-    )
-    p.add_argument("--policy", choices=("best", "learned"), default="best")
+    add_options(p, EvaluateParams, ["rho", "cycle_bound", "policy"])
     p.add_argument(
         "--state", help="learning state file (rtm learn --save-state) for --policy learned"
     )
-    p.add_argument("--max-strings", type=positive_int, default=10_000)
+    add_options(p, EvaluateParams, ["max_strings"])
     p.add_argument(
         "--tree",
         action="store_true",
@@ -115,6 +103,7 @@ def evaluation_to_dict(ev: Evaluation, name: str, tree: bool = False) -> dict[st
 
 
 def run(args: argparse.Namespace) -> int:
+    params = params_from_args(EvaluateParams, args)
     doc = load_document(args.file)
     probabilities = None
     if args.policy == "learned":
@@ -126,11 +115,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         ev = evaluate_document(
             doc,
-            rho=args.rho,
-            cycle_bound=args.cycle_bound,
-            policy=args.policy,
+            rho=params.rho,
+            cycle_bound=params.cycle_bound,
+            policy=params.policy,
             probabilities=probabilities,
-            max_strings=args.max_strings,
+            max_strings=params.max_strings,
         )
     except NetError as err:
         raise UsageError(str(err)) from None

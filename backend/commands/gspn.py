@@ -16,13 +16,13 @@ import sys
 from collections.abc import Callable
 from typing import TypeVar
 
+from backend.analysis.catalogue import GspnParams, Params
 from backend.analysis.ctmc import CtmcError
 from backend.analysis.gspn import analyze_steady_state
 from backend.analysis.gspn_space import StateLimitReached
 from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document, print_json
+from backend.commands._options import add_options, params_from_args
 from backend.petri.errors import NetError
-
-DEFAULT_MAX_STATES = 5_000_000
 
 T = TypeVar("T")
 
@@ -49,16 +49,10 @@ def solve(command: str, json_out: bool, compute: Callable[[], T]) -> T | int:
         return 1
 
 
-def add_common(p: argparse.ArgumentParser) -> None:
+def add_common(p: argparse.ArgumentParser, model: type[Params]) -> None:
     p.add_argument("file", help="a .pnml or .json net with GSPN timing")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument(
-        "--max-states",
-        type=int,
-        default=DEFAULT_MAX_STATES,
-        metavar="N",
-        help=f"stop after N reachable markings (default {DEFAULT_MAX_STATES:,}); exit code 3",
-    )
+    add_options(p, model, ["max_states"], metavar={"max_states": "N"})
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -67,23 +61,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="GSPN steady state: mean tokens per place, throughput per transition",
         description="Steady state of the GSPN of a net (paper II.C; docs/gspn.md).",
     )
-    add_common(p)
-    p.add_argument(
-        "--tol", type=float, default=1e-10, help="residual ||pi Q||_1 to reach (default 1e-10)"
-    )
+    add_common(p, GspnParams)
+    add_options(p, GspnParams, ["tol"])
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.max_states < 1:
-        raise UsageError("--max-states must be at least 1")
-    if not 0 < args.tol < 1:
-        raise UsageError("--tol must be in (0, 1)")
+    params = params_from_args(GspnParams, args)
     doc = load_document(args.file)
     res = solve(
         "gspn",
         args.json,
-        lambda: analyze_steady_state(doc, max_states=args.max_states, tol=args.tol),
+        lambda: analyze_steady_state(doc, max_states=params.max_states, tol=params.tol),
     )
     if isinstance(res, int):
         return res

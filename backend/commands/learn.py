@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from backend.analysis.cost import all_action_figures, check_rho, default_rho, task_figures
+from backend.analysis.catalogue import LearnParams
+from backend.analysis.cost import all_action_figures, default_rho, task_figures
 from backend.commands._common import (
     UsageError,
     fraction,
@@ -26,6 +27,7 @@ from backend.commands._common import (
     non_negative_int,
     print_json,
 )
+from backend.commands._options import add_options, params_from_args
 from backend.commands.evaluate import load_state
 from backend.learning.automaton import ActionLearner, LearningError, LearningState
 from backend.learning.qlearning import QLearner, TaskOutcome, decision_points, train
@@ -44,18 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("file", help="net document (JSON) or PNML file")
-    p.add_argument(
-        "--episodes", type=non_negative_int, required=True, help="runs of each primitive task"
-    )
-    p.add_argument("--seed", type=int, required=True, help="seed of the simulation")
+    add_options(p, LearnParams, ["episodes", "seed"], required=["episodes", "seed"])
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--rho", type=float, default=None, help="weight of eq. (5) (default 1/max C)")
-    p.add_argument(
-        "--exploration",
-        type=float,
-        default=1.0,
-        help="c of the decaying exploration c/sqrt(n+1); 0 = the paper's scheme exactly",
-    )
+    add_options(p, LearnParams, ["rho", "exploration"])
     p.add_argument(
         "--error-share",
         type=fraction,
@@ -177,6 +170,7 @@ def _q_learning(
 
 
 def run(args: argparse.Namespace) -> int:
+    params = params_from_args(LearnParams, args)
     doc = load_document(args.file)
     state = load_state(args.state) if args.state else None
     if args.every < 1:
@@ -185,12 +179,10 @@ def run(args: argparse.Namespace) -> int:
         figures = all_action_figures(doc)
         rho = (
             default_rho(f for fs in figures.values() for f in fs)
-            if args.rho is None
-            else check_rho(args.rho)
+            if params.rho is None
+            else params.rho
         )
-        if args.exploration < 0 or not np.isfinite(args.exploration):
-            raise UsageError(f"--exploration must be a finite number >= 0, got {args.exploration}")
-        learners, truth, table = _learners(doc, rho, args.exploration, state)
+        learners, truth, table = _learners(doc, rho, params.exploration, state)
         seeds = np.random.SeedSequence(args.seed).spawn(len(learners) + 1)
         tasks: dict[str, object] = {}
         for (place, learner), seed in zip(learners.items(), seeds, strict=False):

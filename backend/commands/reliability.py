@@ -16,8 +16,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from backend.analysis.catalogue import ReliabilityParams
 from backend.analysis.gspn import analyze_reliability
 from backend.commands._common import UsageError, load_document, print_json
+from backend.commands._options import params_from_args
 from backend.commands.gspn import add_common, solve
 
 
@@ -40,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="task reliability, mean completion time, P(T <= deadline)",
         description="Reliability and completion time of a task GSPN (paper II.C; docs/gspn.md).",
     )
-    add_common(p)
+    add_common(p, ReliabilityParams)
     p.add_argument(
         "--deadline",
         action="extend",
@@ -68,20 +70,25 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.max_states < 1:
-        raise UsageError("--max-states must be at least 1")
     success = {p: int(v) for p, v in _pairs(args.success, "success", int).items()}
     rel = _pairs(args.reliability, "reliability", float)
+    params = params_from_args(
+        ReliabilityParams,
+        args,
+        deadlines=list(args.deadline),
+        success=success or None,
+        reliability=rel or None,
+    )
     doc = load_document(args.file)
     res = solve(
         "reliability",
         args.json,
         lambda: analyze_reliability(
             doc,
-            args.deadline,
-            success=success or None,
-            reliability=rel or None,
-            max_states=args.max_states,
+            params.deadlines,
+            success=params.success,
+            reliability=params.reliability,
+            max_states=params.max_states,
         ),
     )
     if isinstance(res, int):

@@ -1,17 +1,29 @@
 """Orchestration: the only place that wires the layers together."""
 
-from backend.services.api_errors import ApiError
 from backend.services.container import Services
+from backend.services.errors import (
+    Failed,
+    Refused,
+    ServiceError,
+    StateConflict,
+    TimedOut,
+    Unavailable,
+)
 from backend.services.settings import Settings, load_settings
 from backend.store import NetRecord, NotFound, RevisionConflict, StoreError
 
 __all__ = [
-    "ApiError",
+    "Failed",
     "NetRecord",
     "NotFound",
+    "Refused",
     "RevisionConflict",
+    "ServiceError",
     "Services",
     "Settings",
+    "StateConflict",
     "StoreError",
+    "TimedOut",
+    "Unavailable",
     "load_settings",
 ]

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from typing import Any
 
 from backend.executor import LocationMap, load_locations
+from backend.services.analysis_jobs import AnalysisService
 from backend.services.jobs import JobManager
 from backend.services.nets import NetService
 from backend.services.processes import Supervisor, load_local, merge_locations
@@ -31,10 +31,10 @@ class Services:
     jobs: JobManager
     runs: RunManager = field(init=False)
     series: SeriesManager = field(init=False)
+    analyses: AnalysisService = field(init=False)
     supervisor: Supervisor | None = None
     health: HealthMonitor | None = None
     configured_locations: LocationMap | None = None
-    extras: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def open(cls, settings: Settings) -> Services:
@@ -57,6 +57,7 @@ class Services:
                 start_task_servers=settings.start_task_servers,
             )
         services.runs = RunManager(store, services.locations)
+        services.analyses = AnalysisService(store, services.jobs)
         services.runs.recover()
         services.series = SeriesManager(store, services.runs)
         services._first_start()

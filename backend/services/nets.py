@@ -17,8 +17,27 @@ def _to_dict(doc: NetDocument) -> dict[str, Any]:
 
 
 class NetService:
+    """The stored nets: every document validated before it is written."""
+
     def __init__(self, store: Store) -> None:
         self.store = store
+
+    def list(self) -> list[NetRecord]:
+        return self.store.list_nets()
+
+    def get(self, net_id: str, revision: int | None = None) -> NetRecord:
+        """A net's newest revision, or ``revision``; NotFound names it."""
+        return self.store.get_net(net_id, revision)
+
+    def delete(self, net_id: str) -> None:
+        self.store.delete_net(net_id)
+
+    def history(self, net_id: str) -> list[dict[str, Any]]:
+        return self.store.history(net_id)
+
+    def restore(self, net_id: str, revision: int) -> NetRecord:
+        """Write ``revision``'s document as the newest revision."""
+        return self.store.restore(net_id, revision)
 
     def validate(self, data: Any) -> NetDocument:
         return document_from_dict(data)

@@ -56,7 +56,7 @@ from backend.executor import (
 from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
-from backend.services.api_errors import ApiError
+from backend.services.errors import Refused, StateConflict, Unavailable
 from backend.services.learning_policy import LearningPolicy, NetLearners
 from backend.services.runs_sim import SimulatedBackend
 from backend.services.runs_state import FINAL, LIVE, STARTABLE, RunState
@@ -107,8 +107,8 @@ class RunOptions(BaseModel):
     )
 
 
-def _refused(err: NetError) -> ApiError:
-    return ApiError(409, "refused", str(err), element=err.element, problem=err.problem)
+def _refused(err: NetError) -> Refused:
+    return Refused(str(err), element=err.element, problem=err.problem)
 
 
 def _stepping(live: LiveRun | None) -> dict[str, Any]:
@@ -387,14 +387,10 @@ class RunManager:
     async def start(self, run_id: str) -> dict[str, Any]:
         """Start a created run, or continue an interrupted one."""
         if run_id in self.live or run_id in self._starting:
-            raise ApiError(
-                409, "conflict", f"run {run_id!r} is already running", element=f"run {run_id}"
-            )
+            raise StateConflict(f"run {run_id!r} is already running", element=f"run {run_id}")
         row = self.store.get_run(run_id)
         if row.state not in STARTABLE:
-            raise ApiError(
-                409,
-                "conflict",
+            raise StateConflict(
                 f"run {run_id!r} is {row.state}; only created or interrupted runs can start",
                 element=f"run {run_id}",
             )
@@ -414,11 +410,10 @@ class RunManager:
             except ConnectionError as err:
                 with contextlib.suppress(Exception):
                     await backend.close()
-                raise ApiError(
-                    503,
-                    "task_server_unreachable",
+                raise Unavailable(
                     str(err),
                     element=f"task server {getattr(err, 'name', '?')}",
+                    code="task_server_unreachable",
                 ) from None
             self.store.set_run_options(run_id, {**row.options, "incarnation": incarnation})
             self.store.set_run_state(run_id, RunState.RUNNING.value)
@@ -494,9 +489,7 @@ class RunManager:
         live = self.live.get(run_id)
         if live is None:
             state = self.store.get_run(run_id).state
-            raise ApiError(
-                409,
-                "conflict",
+            raise StateConflict(
                 f"run {run_id!r} is {state}: {what} needs a running or paused run",
                 element=f"run {run_id}",
             )
@@ -528,9 +521,7 @@ class RunManager:
         if live is None:
             row = self.store.get_run(run_id)
             if row.state in FINAL:
-                raise ApiError(
-                    409,
-                    "conflict",
+                raise StateConflict(
                     f"run {run_id!r} is already {row.state}",
                     element=f"run {run_id}",
                 )
@@ -668,6 +659,29 @@ class RunManager:
         records = [record_from_dict(r) for r in self.store.records(run_id, 0, 1 << 62, upto=seq)]
         marking = replay_marking(doc, records, seq)
         return {"run_id": run_id, "seq": seq, "marking": dict(marking.items())}
+
+    def reset_learning(self, net_id: str) -> dict[str, Any]:
+        """Forget what the runs of ``net_id`` learned: every primitive task's
+        learner starts again from its initial state (paper III.C: R_hat = 1,
+        uniform p, n = 0), in memory and in the store; the fresh view.
+
+        Raises:
+            NotFound: no net ``net_id``.
+            StateConflict: one of its runs is running or paused (its learner
+                is in use).
+        """
+        rec = self.store.get_net(net_id)
+        live = [r.id for r in self.store.list_runs(net_id) if r.state in LIVE]
+        if live:
+            raise StateConflict(
+                f"net {net_id}: run {', '.join(live)} is live; stop it before resetting the learning",
+                element=f"net {net_id}",
+            )
+        learners = self.learners_for(net_id, self._doc(net_id, rec.revision)[0])
+        learners.reset()
+        for owner, task, state in learners.take_dirty():
+            self.store.save_learned(owner, task, state)
+        return self.learning(net_id)
 
     def learning(self, net_id: str) -> dict[str, Any]:
         rec = self.store.get_net(net_id)

@@ -59,9 +59,10 @@ async def test_unknown_parameter_is_422_naming_it(
 
 
 def test_every_analysis_declares_its_parameters() -> None:
-    from backend.services.analyses import ANALYSES, PARAMS
+    from backend.analysis.catalogue import PARAMS, RESULTS
+    from backend.services.analyses import ANALYSES
 
-    assert set(PARAMS) == set(ANALYSES)
+    assert set(PARAMS) == set(ANALYSES) == set(RESULTS)
 
 
 @pytest.mark.parametrize(

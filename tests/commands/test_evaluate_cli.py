@@ -192,7 +192,7 @@ def test_bad_tables_exit_2_naming_the_element(
     [
         (["--policy", "learned"], "--policy learned needs --state FILE"),
         (["--state", "x.json"], "--state is only used with --policy learned"),
-        (["--rho", "-2"], "rho: must be >= 0"),
+        (["--rho", "-2"], "--rho must be a finite number >= 0"),
         (["--policy", "learned", "--state", "/nonexistent/state.json"], "no such file"),
     ],
 )
@@ -222,10 +222,8 @@ def test_bad_state_file_exit_2(capsys: pytest.CaptureFixture[str], tmp_path: Pat
 def test_missing_file_and_negative_bound(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["evaluate", "/nonexistent/net.json"]) == 2
     assert "no such file" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exc:
-        main(["evaluate", str(FIG1A), "--cycle-bound", "-1"])
-    assert exc.value.code == 2
-    assert "must be >= 0" in capsys.readouterr().err
+    assert main(["evaluate", str(FIG1A), "--cycle-bound", "-1"]) == 2
+    assert "--cycle-bound must be an integer in [0, 50], got -1" in capsys.readouterr().err
 
 
 def test_tree_option_adds_the_structured_strings(capsys: pytest.CaptureFixture[str]) -> None:

@@ -98,7 +98,8 @@ def test_text_output(capsys: pytest.CaptureFixture[str]) -> None:
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--episodes", "5", "--seed", "1", "--rho", "-1"], "rho: must be >= 0"),
+        (["--episodes", "5", "--seed", "1", "--rho", "-1"], "--rho must be a finite number >= 0"),
+        (["--episodes", "-3", "--seed", "1"], "--episodes must be an integer in [1, 100000]"),
         (["--episodes", "5", "--seed", "1", "--exploration", "-1"], "--exploration must be"),
         (["--episodes", "5", "--seed", "1", "--every", "0"], "--every must be at least 1"),
         (["--episodes", "5", "--seed", "1", "--state", "/nonexistent.json"], "no such file"),
@@ -114,7 +115,6 @@ def test_bad_options_exit_2(
 @pytest.mark.parametrize(
     "argv",
     [
-        ["--episodes", "-3", "--seed", "1"],
         ["--episodes", "x", "--seed", "1"],
         ["--seed", "1"],
         ["--episodes", "3", "--seed", "1", "--error-share", "2"],

@@ -7,9 +7,6 @@ from typing import Any
 from fastapi import APIRouter
 
 from backend.api.deps import ServicesDep
-from backend.petri.document import document_from_dict
-from backend.services import ApiError
-from backend.services.runs_state import LIVE
 
 router = APIRouter(prefix="/api", tags=["learning"])
 
@@ -34,17 +31,4 @@ async def reset_net_learning(net_id: str, services: ServicesDep) -> dict[str, An
 
     Async, so it runs on the event loop that also applies the runs' updates
     (eqs. 8-10) and never interleaves with one."""
-    rec = services.store.get_net(net_id)
-    live = [r["id"] for r in services.runs.list(net_id) if r["state"] in LIVE]
-    if live:
-        raise ApiError(
-            409,
-            "conflict",
-            f"net {net_id}: run {', '.join(live)} is live; stop it before resetting the learning",
-            element=f"net {net_id}",
-        )
-    learners = services.runs.learners_for(net_id, document_from_dict(rec.document))
-    learners.reset()
-    for owner, task, state in learners.take_dirty():
-        services.store.save_learned(owner, task, state)
-    return services.runs.learning(net_id)
+    return services.runs.reset_learning(net_id)

@@ -8,9 +8,9 @@ from fastapi import APIRouter, Body, Query, Request, Response
 from fastapi.responses import JSONResponse
 
 from backend.api.deps import ServicesDep
+from backend.api.errors import ApiError
 from backend.api.schemas import ConditionCheck, NetUpdate, RestoreRequest, net_public, net_summary
 from backend.petri.errors import NetError
-from backend.services import ApiError
 from backend.services.nets import validate_condition
 
 router = APIRouter(prefix="/api", tags=["nets"])
@@ -26,7 +26,7 @@ IMPORT_TYPES = {
 
 @router.get("/nets")
 def list_nets(services: ServicesDep) -> list[dict[str, Any]]:
-    return [net_summary(r) for r in services.store.list_nets()]
+    return [net_summary(r) for r in services.nets.list()]
 
 
 @router.post("/nets", status_code=201)
@@ -69,7 +69,7 @@ async def import_net(request: Request, services: ServicesDep) -> dict[str, Any]:
 def get_net(
     net_id: str, services: ServicesDep, revision: int | None = Query(default=None, ge=1)
 ) -> dict[str, Any]:
-    return net_public(services.store.get_net(net_id, revision))
+    return net_public(services.nets.get(net_id, revision))
 
 
 @router.put("/nets/{net_id}")
@@ -79,18 +79,18 @@ def update_net(net_id: str, body: NetUpdate, services: ServicesDep) -> dict[str,
 
 @router.delete("/nets/{net_id}", status_code=204)
 def delete_net(net_id: str, services: ServicesDep) -> Response:
-    services.store.delete_net(net_id)
+    services.nets.delete(net_id)
     return Response(status_code=204)
 
 
 @router.get("/nets/{net_id}/history")
 def net_history(net_id: str, services: ServicesDep) -> list[dict[str, Any]]:
-    return services.store.history(net_id)
+    return services.nets.history(net_id)
 
 
 @router.post("/nets/{net_id}/restore")
 def restore_net(net_id: str, body: RestoreRequest, services: ServicesDep) -> dict[str, Any]:
-    return net_public(services.store.restore(net_id, body.revision))
+    return net_public(services.nets.restore(net_id, body.revision))
 
 
 @router.get("/nets/{net_id}/export")
