@@ -27,7 +27,7 @@ from enum import StrEnum
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from backend.services.api_errors import ApiError
+from backend.services.errors import ServiceError, StateConflict, Unavailable
 from backend.services.runs import RunManager, RunOptions
 from backend.services.runs_state import FINAL, STARTABLE, RunState
 from backend.store import SeriesRow, SeriesTable, Store
@@ -145,9 +145,7 @@ class SeriesManager:
         """End the series: no further run, and its current run is stopped."""
         row = self.table.get(series_id)
         if row.state != SeriesState.RUNNING:
-            raise ApiError(
-                409,
-                "conflict",
+            raise StateConflict(
                 f"series {series_id!r} is already {row.state}",
                 element=f"series {series_id}",
             )
@@ -159,7 +157,7 @@ class SeriesManager:
         if row.run_ids:
             current = self.store.get_run(row.run_ids[-1])
             if current.state not in FINAL:
-                with contextlib.suppress(ApiError):
+                with contextlib.suppress(ServiceError):
                     self.runs.stop(current.id, who, why or "series stopped")
         return self.view(series_id)
 
@@ -255,13 +253,13 @@ class SeriesManager:
 
     async def _start(self, series_id: str, run_id: str) -> bool:
         """Start (or resume) the series' current run; a run that cannot start
-        yet (503: its task server is still coming up) is tried again."""
+        yet (Unavailable: its task server is still coming up) is tried again."""
         for attempt in range(START_RETRIES):
             try:
                 await self.runs.start(run_id)
                 return True
-            except ApiError as err:
-                if err.status != 503 or attempt == START_RETRIES - 1:
+            except ServiceError as err:
+                if not isinstance(err, Unavailable) or attempt == START_RETRIES - 1:
                     self._end(series_id, SeriesState.FAILED, f"run {run_id}: {err.message}")
                     return False
             await asyncio.sleep(START_RETRY_S)
