@@ -32,6 +32,16 @@ class ServerHealth:
     last_heartbeat: float | None = None
     problem: str | None = None
     actions: tuple[str, ...] = ()
+    protocol_version: int | None = None
+    server: str | None = None  # the name the server gives itself in welcome
+    sessions: int = 0  # probe sessions opened; more than one: it came back (a restart)
+    connected_since: float | None = None
+    last_error: str | None = None  # kept after the server is back, with its time
+    last_error_at: float | None = None
+
+    def fail(self, problem: str) -> None:
+        self.problem = problem
+        self.last_error, self.last_error_at = problem, time.time()
 
     def public(self) -> dict[str, Any]:
         return {
@@ -41,6 +51,11 @@ class ServerHealth:
             "last_heartbeat": self.last_heartbeat,
             "problem": self.problem,
             "actions": list(self.actions),
+            "protocol_version": self.protocol_version,
+            "connected_since": self.connected_since,
+            "reconnects": max(0, self.sessions - 1),
+            "last_error": self.last_error,
+            "last_error_at": self.last_error_at,
         }
 
 
@@ -83,17 +98,20 @@ class HealthMonitor:
                     reply = parse_message(await asyncio.wait_for(ws.recv(), 2.0))
                     if not isinstance(reply, Welcome):
                         h.connected = False
-                        h.problem = f"refused: {getattr(reply, 'message', reply)}"
+                        h.fail(f"refused: {getattr(reply, 'message', reply)}")
                     else:
                         h.connected, h.problem = True, None
-                        h.last_heartbeat = time.time()
+                        h.last_heartbeat = h.connected_since = time.time()
                         h.actions = tuple(a.name for a in reply.actions)
+                        h.protocol_version, h.server = reply.version, reply.server
+                        h.sessions += 1
                         await self._session(ws, h, reply)
             except (OSError, TimeoutError, InvalidHandshake, InvalidURI, ProtocolError) as err:
-                h.problem = f"cannot connect: {err}"
+                h.fail(f"cannot connect: {err}")
             except ConnectionClosed as err:
-                h.problem = f"connection closed ({err})"
+                h.fail(f"connection closed ({err})")
             h.connected = False
+            h.connected_since = None
             await asyncio.sleep(self.retry_s)
 
     async def _session(self, ws: Any, h: ServerHealth, welcome: Welcome) -> None:
@@ -108,7 +126,7 @@ class HealthMonitor:
                 await asyncio.wait_for(ws.recv(), welcome.dead_after_s)
                 h.last_heartbeat = time.time()
         except TimeoutError:
-            h.problem = f"no heartbeat for {welcome.dead_after_s:g} s"
+            h.fail(f"no heartbeat for {welcome.dead_after_s:g} s")
         finally:
             beater.cancel()
 

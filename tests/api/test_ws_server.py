@@ -234,3 +234,53 @@ def test_servers_are_started_and_healthy(server: Server) -> None:
     for r in rows:
         assert r["connected"] and r["last_heartbeat"] > time.time() - 5
         assert r["process"]["state"] == "running" and r["url"].startswith("ws://127.0.0.1:")
+
+
+async def test_server_health_is_live_over_its_websocket_and_a_killed_server_shows(
+    server: Server,
+) -> None:
+    """/ws/servers: every task server with its protocol version, its running
+    actions (each one a dispatch of a live run, on that server), and, once
+    its process is killed, disconnected with the last error and the exit."""
+    ws_url = server.url.replace("http", "ws") + "/ws/servers"
+    run_id = new_run(server, 20)
+    seen_running: list[dict[str, Any]] = []
+    async with connect(ws_url) as ws:
+        first = json.loads(await ws.recv())
+        assert first["type"] == "servers"
+        by_name = {s["name"]: s for s in first["servers"]}
+        assert set(by_name) == {"arm", "vision"}
+        for s in by_name.values():
+            assert s["protocol_version"] == 1 and s["process"]["restarts"] == 0
+        assert {p["name"] for p in first["processes"]} == {"arm", "vision"}
+        with httpx.Client(base_url=server.url, timeout=30) as c:
+            c.post(f"/api/runs/{run_id}/start")
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline:
+                msg = json.loads(await asyncio.wait_for(ws.recv(), 10))
+                for s in msg["servers"]:
+                    seen_running += [{**r, "server": s["name"]} for r in s["running"]]
+                if c.get(f"/api/runs/{run_id}").json()["state"] != "running":
+                    break
+            records = c.get(f"/api/runs/{run_id}/records", params={"limit": 10000}).json()
+            dispatched = {r["request_id"]: r for r in records if r["type"] == "dispatched"}
+            assert seen_running, "no action was ever shown running in 20 cycles"
+            for r in seen_running:
+                assert r["run_id"] == run_id
+                assert dispatched[r["request_id"]]["server"] == r["server"]
+                assert dispatched[r["request_id"]]["action"] == r["action"]
+            procs = c.get("/api/processes").json()
+            vision = next(p for p in procs if p["name"] == "vision")
+            os.killpg(vision["pid"], signal.SIGKILL)
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline:
+                msg = json.loads(await asyncio.wait_for(ws.recv(), 10))
+                gone = next(s for s in msg["servers"] if s["name"] == "vision")
+                if not gone["connected"] and gone["process"]["state"] != "running":
+                    break
+            else:
+                pytest.fail(f"the killed vision server still shows: {gone}")
+            assert gone["last_error"] and gone["last_error_at"] > 0
+            assert gone["process"]["exit_code"] is not None
+            arm = next(s for s in msg["servers"] if s["name"] == "arm")
+            assert arm["connected"] and arm["last_error"] is None
