@@ -3,7 +3,6 @@ frontend as static files at /."""
 
 from __future__ import annotations
 
-import hmac
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -16,9 +15,8 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from backend import __version__
 from backend.api.errors import error_body, install_error_handlers
 from backend.api.routes import analysis, health, learning, nets, runs, series, servers
+from backend.api.security import HostOriginGuard, TokenGuard
 from backend.services import Services, Settings
-
-SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
 
 
 class BodyLimit:
@@ -69,40 +67,6 @@ async def _empty_receive() -> Message:
     return {"type": "http.request", "body": b"", "more_body": False}
 
 
-class TokenGuard:
-    """When an API token is configured, every request that changes state
-    (and every websocket) must carry it as ``Authorization: Bearer <token>``
-    or ``?token=``."""
-
-    def __init__(self, app: ASGIApp, token: str | None) -> None:
-        self.app = app
-        self.token = token
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if self.token is None or scope["type"] not in ("http", "websocket"):
-            await self.app(scope, receive, send)
-            return
-        if scope["type"] == "http" and scope["method"] in SAFE_METHODS:
-            await self.app(scope, receive, send)
-            return
-        headers = dict(scope.get("headers") or [])
-        given = headers.get(b"authorization", b"").decode().removeprefix("Bearer ").strip()
-        if not given:
-            from urllib.parse import parse_qs
-
-            given = (parse_qs(scope.get("query_string", b"").decode()).get("token") or [""])[0]
-        if hmac.compare_digest(given.encode(), self.token.encode()):
-            await self.app(scope, receive, send)
-            return
-        if scope["type"] == "websocket":
-            await send({"type": "websocket.close", "code": 4401})
-            return
-        response = JSONResponse(
-            status_code=401, content=error_body("unauthorized", "a valid API token is required")
-        )
-        await response(scope, receive, send)
-
-
 def create_app(settings: Settings | None = None, services: Services | None = None) -> FastAPI:
     settings = settings or (services.settings if services else Settings())
 
@@ -145,7 +109,15 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
             allow_methods=["*"],
             allow_headers=["*"],
         )
-    app.add_middleware(TokenGuard, token=settings.api_token)
+    app.add_middleware(TokenGuard, token=settings.api_token, reads=not settings.loopback)
+    # outermost but the body limit: a foreign Host or Origin is refused
+    # before the token is even looked at
+    app.add_middleware(
+        HostOriginGuard,
+        host=settings.host,
+        allowed_hosts=settings.allowed_hosts,
+        cors_origins=settings.cors_origins,
+    )
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     if settings.frontend and (settings.frontend / "index.html").is_file():
         app.mount("/", StaticFiles(directory=settings.frontend, html=True), name="frontend")

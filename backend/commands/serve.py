@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 import os
+import secrets
 import socket
 import sys
 
@@ -29,7 +30,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", default=None, help="data directory (default ./data)")
     p.add_argument("--config", default=None, help="a TOML settings file")
     p.add_argument(
-        "--api-token", default=None, help="token required for changes (mandatory off loopback)"
+        "--api-token",
+        default=None,
+        help="token required for changes and websockets; off loopback for every request "
+        "(at least 32 characters; generated and printed once when absent off loopback)",
     )
     p.add_argument("--locations", default=None, help="location file of the primitive actions")
     p.add_argument(
@@ -111,12 +115,23 @@ def run(args: argparse.Namespace) -> int:
                 raise NetError(str(settings.local_processes), "no such local-process file")
     except NetError as err:
         raise UsageError(str(err)) from None
+    generated = not settings.loopback and not settings.api_token
+    if generated:
+        # as Jupyter does: a strong token, printed once, never stored
+        settings.api_token = secrets.token_urlsafe(32)
     print("rtm serve settings: " + json.dumps(settings.public(), sort_keys=True), flush=True)
     # Bind first, so a busy port is a clear refusal (exit 2) before anything
     # is created, and "listening on" is printed only once it is true.
     sock = _listen(settings.host, settings.port)
     app = create_app(settings)
-    print(f"rtm serve: listening on http://{settings.host}:{sock.getsockname()[1]}/", flush=True)
+    url = f"http://{settings.host}:{sock.getsockname()[1]}/"
+    print(f"rtm serve: listening on {url}", flush=True)
+    if generated:
+        print(
+            f"rtm serve: off loopback every request needs the API token; generated for this "
+            f"start (shown only now): {settings.api_token}\n  open {url}?token={settings.api_token}",
+            flush=True,
+        )
     # No permessage-deflate: on loopback and LAN, compressing every record
     # message for every client costs more CPU than the bytes it saves.
     config = uvicorn.Config(

@@ -3,7 +3,9 @@
 Prints ``rtm task-server NAME listening on ws://HOST:PORT`` once ready. The
 shared token comes from ``[server] token`` in the task description, else
 from the environment variable RTM_TASK_SERVER_TOKEN, else it is generated
-and printed once (``token: ...``). Binds 127.0.0.1 unless told otherwise.
+and printed once (``token: ...``). Binds 127.0.0.1 unless told otherwise;
+off loopback (its host, or a Zenoh locator's) it refuses (exit 2) a token
+from the examples or one shorter than 32 characters (docs/security.md).
 
 ``--transport zenoh`` serves the same protocol on a Zenoh session instead
 (docs/taskserver-protocol.md, "Zenoh"): ``--connect LOCATOR`` in client mode
@@ -16,12 +18,13 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import ipaddress
 import os
 import secrets
 import signal
 
 from backend.commands._common import UsageError
-from backend.taskserver.config import ConfigError, load_config
+from backend.taskserver.config import ConfigError, load_config, token_weakness
 from backend.taskserver.server import TaskServer
 
 TOKEN_ENV = "RTM_TASK_SERVER_TOKEN"
@@ -72,6 +75,12 @@ def run(args: argparse.Namespace) -> int:
     if not token:
         token = secrets.token_urlsafe(24)
         print(f"token: {token}", flush=True)
+    elif (exposed := _off_loopback(args)) and (weak := token_weakness(token)):
+        source = "[server] token" if config.server.token else TOKEN_ENV
+        raise UsageError(
+            f"{exposed}: the task server would be reachable off loopback, "
+            f"but its token ({source}) {weak}"
+        )
     server = TaskServer(config, token)
     if args.transport == "zenoh":
         return _run_zenoh(args, server)
@@ -134,3 +143,25 @@ def _run_zenoh(args: argparse.Namespace, server: TaskServer) -> int:
     except (ConnectionError, ZenohConfigError) as err:
         raise UsageError(f"rtm task-server {name}: {err}") from None
     return 0
+
+
+def _off_loopback(args: argparse.Namespace) -> str | None:
+    """The flag that makes the server reachable from other machines, if any."""
+    if args.transport != "zenoh":
+        return None if _loopback(args.host) else f"--host {args.host}"
+    for flag, locators in (("--listen", args.listen), ("--connect", args.connect)):
+        for locator in locators or ():
+            # tcp/HOST:PORT, udp/[::1]:PORT, ...
+            address = locator.split("/", 1)[-1].rsplit(":", 1)[0].strip("[]")
+            if not _loopback(address):
+                return f"{flag} {locator}"
+    return None
+
+
+def _loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False

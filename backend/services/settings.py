@@ -3,6 +3,7 @@ variables (RTM_*), then command-line flags; the later source wins."""
 
 from __future__ import annotations
 
+import ipaddress
 import os
 import tomllib
 from dataclasses import asdict, dataclass, field, fields
@@ -10,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from backend.petri.errors import NetError
+from backend.taskserver.config import token_weakness
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -23,6 +25,9 @@ class Settings:
     frontend: Path = field(default_factory=lambda: REPO_ROOT / "frontend")
     api_token: str | None = None
     cors_origins: tuple[str, ...] = ()
+    # Further names the service answers to (a reverse proxy's, the machine's
+    # DNS name): besides loopback names and ``host`` (docs/security.md).
+    allowed_hosts: tuple[str, ...] = ()
     max_body_bytes: int = 8 * 1024 * 1024
     locations: Path | None = None
     local_processes: Path | None = field(
@@ -35,7 +40,13 @@ class Settings:
 
     @property
     def loopback(self) -> bool:
-        return self.host in ("127.0.0.1", "localhost", "::1")
+        """Whether only this machine can reach the service."""
+        if self.host == "localhost":
+            return True
+        try:
+            return ipaddress.ip_address(self.host).is_loopback
+        except ValueError:
+            return False
 
     def public(self) -> dict[str, Any]:
         out = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(self).items()}
@@ -63,7 +74,7 @@ def _coerce(name: str, value: Any, default: Any) -> Any:
             if isinstance(value, str):
                 return value.strip().lower() in ("1", "true", "yes", "on")
             return bool(value)
-        if name == "cors_origins":
+        if name in ("cors_origins", "allowed_hosts"):
             if isinstance(value, str):
                 return tuple(v.strip() for v in value.split(",") if v.strip())
             return tuple(value)
@@ -98,9 +109,7 @@ def load_settings(
             if key not in names:
                 raise NetError(f"flag {key}", "unknown setting")
             setattr(s, key, _coerce(key, value, getattr(s, key)))
-    if not s.loopback and not s.api_token:
-        raise NetError(
-            "host",
-            f"binding to {s.host} exposes the service: set an API token (--api-token or RTM_API_TOKEN)",
-        )
+    # Off loopback without a token, ``rtm serve`` generates one (printed once).
+    if s.api_token is not None and (weak := token_weakness(s.api_token)):
+        raise NetError("api_token", f"the API token (--api-token or RTM_API_TOKEN) {weak}")
     return s

@@ -157,6 +157,26 @@ def load_config(path: str | Path) -> TaskConfig:
     return parse_config(data, str(p), str(p.resolve().parent))
 
 
+MIN_TOKEN_CHARS = 32
+# Tokens the examples and docs ship with start with this: whoever has read
+# them knows the token.
+EXAMPLE_TOKEN_MARK = "change-me"
+# A number wider than this is no robot's parameter (and str() of an int
+# of more than 4300 digits raises).
+MAX_NUMBER_ABS = 1e15
+
+
+def token_weakness(token: str) -> str | None:
+    """Why ``token`` is too weak to guard a service reachable off loopback,
+    or None when it is strong enough (at least 32 characters, not one of
+    the examples' placeholders)."""
+    if EXAMPLE_TOKEN_MARK in token.lower():
+        return f"is an example placeholder ({EXAMPLE_TOKEN_MARK}...): set a secret of your own"
+    if len(token) < MIN_TOKEN_CHARS:
+        return f"is {len(token)} characters long, at least {MIN_TOKEN_CHARS} are required"
+    return None
+
+
 def _check_value(action: str, name: str, spec: ParamSpec, value: Any) -> str:
     where = f"action {action} parameter {name}"
     if spec.type == "bool":
@@ -166,8 +186,8 @@ def _check_value(action: str, name: str, spec: ParamSpec, value: Any) -> str:
     if spec.type in ("int", "float"):
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(where, f"must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise ConfigError(where, f"must be a finite number, got {value!r}")
+        if not math.isfinite(value) or abs(value) > MAX_NUMBER_ABS:
+            raise ConfigError(where, f"must be a finite number of at most 1e15, got {value!r:.40}")
         if spec.type == "int" and not float(value).is_integer():
             raise ConfigError(where, f"must be an integer, got {value!r}")
         if spec.min is not None and value < spec.min:
@@ -178,6 +198,8 @@ def _check_value(action: str, name: str, spec: ParamSpec, value: Any) -> str:
     else:
         if not isinstance(value, str):
             raise ConfigError(where, f"must be a string, got {value!r}")
+        if "\x00" in value:  # no argv entry can hold one (execve)
+            raise ConfigError(where, "must not contain a NUL byte")
         if spec.pattern is not None and re.fullmatch(spec.pattern, value) is None:
             raise ConfigError(where, f"{value!r} does not match {spec.pattern!r}")
         text = value

@@ -30,6 +30,6 @@ def services(tmp_path: Path) -> Iterator[Services]:
 async def client(services: Services) -> AsyncIterator[httpx.AsyncClient]:
     app = create_app(services=services)
     async with httpx.AsyncClient(
-        transport=httpx.ASGITransport(app=app), base_url="http://rtm.test"
+        transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1"
     ) as c:
         yield c

@@ -49,7 +49,7 @@ class Env:
         self.app = create_app(services=self.services)
         self.runner = asyncio.Runner()
         self.client = httpx.AsyncClient(
-            transport=httpx.ASGITransport(app=self.app), base_url="http://rtm.test"
+            transport=httpx.ASGITransport(app=self.app), base_url="http://127.0.0.1"
         )
         stepped = json.loads((ROOT / "nets/examples/exec/stepped.json").read_text())
         net = self.services.nets.create(stepped).id

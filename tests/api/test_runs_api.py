@@ -320,7 +320,7 @@ async def test_an_interrupted_run_resumes_from_the_stored_marking(tmp_path: Path
     first = Services.open(Settings(data=data, local_processes=None))
     app = create_app(services=first)
     async with httpx.AsyncClient(
-        transport=httpx.ASGITransport(app=app), base_url="http://rtm.test"
+        transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1"
     ) as c:
         run_id = await _new_run(c, _doc("stepped.json"))
         await c.post(f"/api/runs/{run_id}/start")
@@ -334,7 +334,7 @@ async def test_an_interrupted_run_resumes_from_the_stored_marking(tmp_path: Path
     try:
         app = create_app(services=second)
         async with httpx.AsyncClient(
-            transport=httpx.ASGITransport(app=app), base_url="http://rtm.test"
+            transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1"
         ) as c:
             view = (await c.get(f"/api/runs/{run_id}")).json()
             assert view["state"] == "interrupted"
@@ -375,7 +375,7 @@ async def test_an_unreachable_task_server_is_a_503_naming_it(tmp_path: Path) -> 
     try:
         app = create_app(services=services)
         async with httpx.AsyncClient(
-            transport=httpx.ASGITransport(app=app), base_url="http://rtm.test"
+            transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1"
         ) as c:
             net = (await c.post("/api/nets", json=_doc("pick_place.json"))).json()["id"]
             r = await c.post("/api/runs", json={"net_id": net})

@@ -104,7 +104,11 @@ async def test_a_blocked_client_neither_slows_the_run_nor_loses_records(tmp_path
 
 
 async def _ws_call(
-    app: Any, path: str, query: str = "", headers: list[Any] | None = None
+    app: Any,
+    path: str,
+    query: str = "",
+    headers: list[Any] | None = None,
+    extensions: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Drive the ASGI app with one websocket connection at the protocol level;
     return what the app sent until it closed or sent its first text frame."""
@@ -124,7 +128,8 @@ async def _ws_call(
 
     async def send(message: dict[str, Any]) -> None:
         sent.append(message)
-        if message["type"] in ("websocket.close", "websocket.send"):
+        denied = message["type"] == "websocket.http.response.body" and not message.get("more_body")
+        if denied or message["type"] in ("websocket.close", "websocket.send"):
             done.set()
             await inbox.put({"type": "websocket.disconnect", "code": 1000})
 
@@ -139,6 +144,7 @@ async def _ws_call(
         "client": ("127.0.0.1", 5000),
         "server": ("127.0.0.1", 8000),
         "subprotocols": [],
+        "extensions": extensions or {},
         "state": {},
     }
     await asyncio.wait_for(app(scope, receive, send), 10)
