@@ -202,7 +202,7 @@ async def test_a_series_goes_on_after_the_service_restarts(tmp_path: Path) -> No
     doc = _doc("stepped.json")
     first = Services.open(Settings(data=data, local_processes=None))
     async with httpx.AsyncClient(
-        transport=httpx.ASGITransport(app=create_app(services=first)), base_url="http://rtm.test"
+        transport=httpx.ASGITransport(app=create_app(services=first)), base_url="http://127.0.0.1"
     ) as c:
         net_id = (await c.post("/api/nets", json=doc)).json()["id"]
         sid = (
@@ -225,7 +225,7 @@ async def test_a_series_goes_on_after_the_service_restarts(tmp_path: Path) -> No
     try:
         async with httpx.AsyncClient(
             transport=httpx.ASGITransport(app=create_app(services=second)),
-            base_url="http://rtm.test",
+            base_url="http://127.0.0.1",
         ) as c:
             view = (await c.get(f"/api/series/{sid}")).json()
             assert view["state"] == "running"
