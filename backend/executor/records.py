@@ -79,6 +79,9 @@ class Selection(BaseModel):
     probabilities: dict[str, float] | None = Field(
         default=None, description="p_i of every alternative at the draw (eq. 9)"
     )
+    estimates: dict[str, float] | None = Field(
+        default=None, description="R_hat_i of every alternative at the draw (eq. 8)"
+    )
     sampled: dict[str, float] | None = Field(
         default=None, description="q_i = (1 - eps_n) p_i + eps_n / k, what was sampled"
     )

@@ -154,7 +154,9 @@ _NO_LEARNER = Selection(
 )
 
 
-def selection_of(d: Draw, actions: Sequence[str], steps: int) -> Selection:
+def selection_of(
+    d: Draw, actions: Sequence[str], steps: int, estimates: Sequence[float]
+) -> Selection:
     """The dispatch record's account of one draw of the automaton: p (eq. 9)
     and lambda (eq. 10, the point p moves towards) of every alternative at
     that moment, eps_n, and whether the action came from the exploration
@@ -176,6 +178,7 @@ def selection_of(d: Draw, actions: Sequence[str], steps: int) -> Selection:
         epsilon=d.epsilon,
         steps=steps,
         probabilities=p,
+        estimates=dict(zip(actions, estimates, strict=True)),
         sampled=dict(zip(actions, d.sampled, strict=True)),
         target=dict(zip(actions, d.target, strict=True)),
     )
@@ -205,9 +208,9 @@ class LearningPolicy:
         learner = self.net.learners.get(task_place)
         if learner is None:
             return Choice(actions[0].name, _NO_LEARNER)
-        steps = learner.steps
+        steps, estimates = learner.steps, learner.estimates
         d = learner.draw(rng)  # type: ignore[arg-type]  # needs only .random()
-        return Choice(d.action, selection_of(d, learner.actions, steps))
+        return Choice(d.action, selection_of(d, learner.actions, steps, estimates))
 
     def update(
         self, task_place: str, action_name: str, status: str, measured_cost: float | None

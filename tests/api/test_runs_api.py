@@ -295,6 +295,7 @@ async def test_learning_is_shared_by_runs_and_equals_eqs_8_to_10_on_the_records(
         assert sel["steps"] == ref.steps
         assert sel["epsilon"] == ref.exploration_rate()
         assert list(sel["probabilities"].values()) == list(ref.probabilities)
+        assert list(sel["estimates"].values()) == list(ref.estimates)
         assert list(sel["target"].values()) == list(ref.reinforcement())
         assert list(sel["sampled"].values()) == list(ref.selection_probabilities())
         assert rec["action"] in sel["reason"]

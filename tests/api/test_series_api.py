@@ -252,3 +252,39 @@ async def _wait_state_marking(c: httpx.AsyncClient, run_id: str, marking: dict[s
         if asyncio.get_running_loop().time() > deadline:
             pytest.fail(f"run {run_id} never reached {marking}")
         await asyncio.sleep(0.02)
+
+
+async def test_the_learning_curve_is_what_each_dispatch_recorded_across_runs(
+    client: httpx.AsyncClient,
+) -> None:
+    """GET /api/nets/{id}/learning/curve: one point per selection of the
+    task, oldest run first, p and R_hat equal to eqs. 8-10 replayed on the
+    outcomes before it, and a mark where each run starts."""
+    net_id = (await client.post("/api/nets", json=GRIP)).json()["id"]
+    sid = (
+        await client.post(
+            "/api/series",
+            json={"net_id": net_id, "runs": 4, "options": {"backend": "simulated", "seed": 3}},
+        )
+    ).json()["id"]
+    view = await _wait_series(client, sid, {"finished"})
+    curve = (await client.get(f"/api/nets/{net_id}/learning/curve", params={"task": "grip"})).json()
+    runs = [x["id"] for x in view["run_list"]]
+    assert [p["run_id"] for p in curve["points"]] == runs  # one grip per run
+    assert curve["run_starts"] == [{"run_id": r, "point": i, "step": i} for i, r in enumerate(runs)]
+    ref = ActionLearner("grip", ["grip_soft", "grip_firm"], [1.0, 2.0], 0.5)
+    for pt, run_id in zip(curve["points"], runs, strict=True):
+        assert pt["step"] == ref.steps
+        assert list(pt["probabilities"].values()) == list(ref.probabilities)
+        assert list(pt["estimates"].values()) == list(ref.estimates)
+        (fin,) = [
+            r
+            for r in (await client.get(f"/api/runs/{run_id}/records")).json()
+            if r["type"] == "action_finished"
+        ]
+        assert fin["action"] == pt["action"]
+        ref.update(fin["action"], fin["status"])
+    r = await client.get("/api/nets/nope/learning/curve", params={"task": "grip"})
+    assert r.status_code == 404
+    r = await client.get(f"/api/nets/{net_id}/learning/curve")
+    assert r.status_code == 422 and "task" in r.text

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Query
 
 from backend.api.deps import ServicesDep
+from backend.services.learning_curve import MAX_POINTS, LearningCurve, learning_curve
 
 router = APIRouter(prefix="/api", tags=["learning"])
 
@@ -32,3 +33,16 @@ async def reset_net_learning(net_id: str, services: ServicesDep) -> dict[str, An
     Async, so it runs on the event loop that also applies the runs' updates
     (eqs. 8-10) and never interleaves with one."""
     return services.runs.reset_learning(net_id)
+
+
+@router.get("/nets/{net_id}/learning/curve")
+def net_learning_curve(
+    net_id: str,
+    task: str,
+    services: ServicesDep,
+    limit: Annotated[int, Query(ge=1, le=MAX_POINTS)] = 5000,
+) -> LearningCurve:
+    """p (eq. 9) and R_hat (eq. 8) of each action of ``task`` at every
+    selection across the net's runs (from the dispatch records), with the
+    point where each run starts."""
+    return learning_curve(services.store, net_id, task, limit)
