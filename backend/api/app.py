@@ -13,6 +13,7 @@ from fastapi.staticfiles import StaticFiles
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend import __version__
+from backend.api.docs import install_docs
 from backend.api.errors import error_body, install_error_handlers
 from backend.api.routes import analysis, health, learning, nets, runs, series, servers
 from backend.api.security import HostOriginGuard, TokenGuard
@@ -90,11 +91,14 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
         version=__version__,
         description="Petri net models of robotic tasks: nets, analyses, runs and operator control.",
         lifespan=lifespan,
+        docs_url=None,  # served from the package by install_docs: no CDN
+        redoc_url=None,
     )
     if services is not None:
         app.state.services = services
         runs.get_hub(app)
     install_error_handlers(app)
+    install_docs(app)
     app.include_router(health.router)
     app.include_router(nets.router)
     app.include_router(analysis.router)
