@@ -15,7 +15,16 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from backend import __version__
 from backend.api.docs import install_docs
 from backend.api.errors import error_body, install_error_handlers
-from backend.api.routes import analysis, health, learning, nets, runs, series, servers
+from backend.api.routes import (
+    analysis,
+    health,
+    learning,
+    nets,
+    reachability_graph,
+    runs,
+    series,
+    servers,
+)
 from backend.api.security import HostOriginGuard, TokenGuard
 from backend.services import Services, Settings
 
@@ -102,6 +111,7 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
     app.include_router(health.router)
     app.include_router(nets.router)
     app.include_router(analysis.router)
+    app.include_router(reachability_graph.router)
     app.include_router(runs.router)
     app.include_router(learning.router)
     app.include_router(servers.router)

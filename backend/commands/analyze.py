@@ -1,4 +1,6 @@
-"""``rtm analyze FILE [--json] [--max-states N]``: the qualitative report.
+"""``rtm analyze FILE [--json] [--max-states N] [--graph OUT.dot|OUT.graphml]``:
+the qualitative report, and with ``--graph`` the reachability graph written
+for Graphviz (.dot, .gv) or yEd / Gephi (.graphml).
 
 Exit codes: 0 done, 2 bad input (message on stderr), 3 state limit reached
 (partial figures are still printed, with ``"partial": true``).
@@ -13,7 +15,7 @@ import time
 from typing import Any
 
 from backend.analysis.catalogue import QualitativeParams
-from backend.commands._common import EXIT_LIMIT, EXIT_OK, load_document, print_json
+from backend.commands._common import EXIT_LIMIT, EXIT_OK, UsageError, load_document, print_json
 from backend.commands._options import add_options, params_from_args
 
 
@@ -26,7 +28,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("file", help="a .pnml or .json net")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_options(p, QualitativeParams, ["max_states"], metavar={"max_states": "N"})
+    p.add_argument(
+        "--graph",
+        metavar="OUT",
+        help="also write the reachability graph (up to --max-states markings) to OUT: "
+        ".dot or .gv for Graphviz, .graphml for yEd or Gephi",
+    )
     p.set_defaults(func=run)
+
+
+GRAPH_FORMATS = {".dot": "dot", ".gv": "dot", ".graphml": "graphml"}
+
+
+def write_graph(doc, out: str, max_states: int) -> None:
+    """The reachability graph of ``doc`` written to ``out`` atomically (temp file + rename)."""
+    from pathlib import Path
+
+    from backend.analysis.reachability_graph import reachability_graph, to_dot, to_graphml
+
+    path = Path(out)
+    kind = GRAPH_FORMATS.get(path.suffix.lower())
+    if kind is None:
+        raise UsageError(f"--graph {out}: the file must end in .dot, .gv or .graphml")
+    if not path.parent.is_dir():
+        raise UsageError(f"--graph {out}: no folder {path.parent}")
+    graph = reachability_graph(doc, max_states=max_states)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(to_dot(graph) if kind == "dot" else to_graphml(graph), encoding="utf-8")
+    tmp.replace(path)
 
 
 class _Progress:
@@ -61,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
 
     params = params_from_args(QualitativeParams, args)
     doc = load_document(args.file)
+    if args.graph:
+        write_graph(doc, args.graph, params.max_states)
     progress = _Progress()
     try:
         report = qualitative_report(doc, max_states=params.max_states, progress=progress)
