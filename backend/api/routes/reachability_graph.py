@@ -9,9 +9,13 @@ from fastapi import APIRouter, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
-from backend.analysis.reachability_graph import ReachabilityGraph, to_dot, to_graphml
 from backend.api.deps import ServicesDep
-from backend.services.reachability_graph import stored_net_graph
+from backend.services.reachability_graph import (
+    ReachabilityGraph,
+    stored_net_graph,
+    to_dot,
+    to_graphml,
+)
 
 router = APIRouter(prefix="/api", tags=["analysis"])
 
