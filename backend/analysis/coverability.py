@@ -235,7 +235,8 @@ def coverability_tree(
         raise NetError("max_nodes", f"must be at least 1, got {max_nodes}")
     n_places = net.n_places
     incidence = np.ascontiguousarray(net.incidence.T)  # (T, P): row t is C[:, t]
-    exact = (net.capacity != NO_CAPACITY) | (net.inhibit > 0).any(axis=1)
+    exact = net.capacity != NO_CAPACITY
+    exact[net.inhibit_csr.index] = True
     any_exact = bool(exact.any())
 
     store = _Store(n_places)

@@ -85,29 +85,18 @@ class GspnModel:
     def enabled(self, m: np.ndarray) -> np.ndarray:
         """Enabled mask (k, T) of a batch of markings (k, P): structure only.
 
-        Loops over transitions with column subsets instead of a (k, P, T)
-        broadcast, which keeps the memory of large batches at O(k * T).
+        The compiled net's sparse firing rule, in blocks of rows, so the
+        temporaries stay O(block * arcs).
         """
-        net = self.net
         m = np.atleast_2d(m)
-        out = np.ones((m.shape[0], net.n_transitions), dtype=bool)
-        for t in range(net.n_transitions):
-            col = out[:, t]
-            for p in np.flatnonzero(net.pre[:, t]):
-                col &= m[:, p] >= net.pre[p, t]
-            for p in np.flatnonzero(net.inhibit[:, t]):
-                col &= m[:, p] < net.inhibit[p, t]
-            for p in np.flatnonzero(net.capacity >= 0):
-                if net.incidence[p, t] > 0:
-                    col &= m[:, p] + net.incidence[p, t] <= net.capacity[p]
+        out = np.empty((m.shape[0], self.net.n_transitions), dtype=bool)
+        for a in range(0, m.shape[0], 1 << 14):  # bounds the (rows x arcs) temporaries
+            out[a : a + (1 << 14)] = self.net.enabled_mask(m[a : a + (1 << 14)])
         return out
 
     def degree(self, m: np.ndarray, t: int) -> np.ndarray:
         """Enabling degree of transition t in markings m (k, P) (infinite server)."""
-        ins = np.flatnonzero(self.net.pre[:, t])
-        if ins.size == 0:
-            return np.ones(m.shape[0], dtype=np.int64)
-        return np.min(m[:, ins] // self.net.pre[ins, t], axis=1)
+        return self.net.enabling_degree(m, t)
 
     def timed_rates(self, m: np.ndarray, t: int) -> np.ndarray:
         """Firing rate of timed transition t in markings m (k, P), where enabled."""
@@ -192,9 +181,7 @@ def build_model(
         if p not in ptimed:
             ptimed[p] = (pt.rate_per_s, 1.0)
     for task in interp.primitive_tasks:
-        exits = [
-            net.transition_ids[j] for j in np.flatnonzero(net.pre[net.place_index[task.place]])
-        ]
+        exits = [net.transition_ids[j] for j in net.consumers.row(net.place_index[task.place])[0]]
         untimed = [t for t in exits if t not in timing]
         if task.place not in ptimed and untimed:
             # Silently making its exits immediate would ignore R and the duration.
@@ -213,7 +200,7 @@ def build_model(
     mapped: dict[str, str] = {}
     for p, (mu, rel) in ptimed.items():
         i = net.place_index[p]
-        outs = [net.transition_ids[j] for j in np.flatnonzero(net.pre[i])]
+        outs = [net.transition_ids[j] for j in net.consumers.row(i)[0]]
         if not outs:
             raise GspnError(f"place {p}", "is P-timed but has no output transition")
         task = interp.task_for_place(p)
@@ -265,7 +252,7 @@ def build_model(
             timed[j] = True
             rate[j] = tt.rate_per_s
             infinite[j] = tt.server is ServerSemantics.INFINITE
-            if infinite[j] and not net.pre[:, j].any():
+            if infinite[j] and not net.pre_csr.row(j)[0].size:
                 raise GspnError(f"transition {t}", "infinite-server transition without input place")
         else:
             weight[j] = tt.weight if tt.weight is not None else 1.0

@@ -25,14 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from backend.analysis.gspn_model import GspnModel
+from backend.analysis.statespace_limit import StateLimitReached
 
-
-class StateLimitReached(Exception):
-    """More than ``max_states`` markings: the caller reports a partial result (exit 3)."""
-
-    def __init__(self, limit: int) -> None:
-        self.limit = limit
-        super().__init__(f"more than {limit} reachable markings (state limit)")
+__all__ = ["GspnGraph", "StateLimitReached", "explore"]
 
 
 @dataclass(frozen=True, eq=False)

@@ -107,8 +107,8 @@ def _graph(ss: StateSpace) -> scipy.sparse.csr_array:
     idx_t = np.int32 if ss.n_edges < 2**31 and n < 2**31 else np.int64
     indptr = np.zeros(n + 1, dtype=idx_t)
     np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
-    inc = np.asarray(ss.net.incidence)
-    if inc.shape[1] > 1 and np.unique(inc.T, axis=0).shape[0] < inc.shape[1]:
+    deltas = ss.net.arc_pairs.delta
+    if len(set(deltas)) < len(deltas):
         # Two transitions with the same column C[:, t] can give parallel edges,
         # and csgraph's strong components do not terminate on a CSR matrix
         # with duplicate entries (seen with scipy 1.17): merge them first.

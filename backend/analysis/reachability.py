@@ -40,8 +40,9 @@ from typing import Literal
 import numpy as np
 
 from backend.analysis.statespace_keys import KeyCodec, key_places
+from backend.analysis.statespace_limit import StateLimitReached
 from backend.analysis.statespace_sort import group_keys
-from backend.petri.compiled import NO_CAPACITY, CompiledNet
+from backend.petri.compiled import CompiledNet
 from backend.petri.marking import Marking
 
 __all__ = ["StateLimitReached", "StateSpace", "explore", "find_state"]
@@ -95,18 +96,6 @@ class StateSpace:
         return self.net.marking_from_vector(self.markings[i])
 
 
-class StateLimitReached(Exception):
-    """The search met ``max_states``; ``partial`` holds what was found."""
-
-    def __init__(self, partial: StateSpace, max_states: int) -> None:
-        super().__init__(
-            f"reachability search stopped at max_states={max_states} "
-            f"({partial.n_states} states, {partial.n_edges} edges so far)"
-        )
-        self.partial = partial
-        self.max_states = max_states
-
-
 def find_state(ss: StateSpace, marking: Marking | np.ndarray) -> int | None:
     """Index of ``marking`` in ``ss``, or None when it is not among its states."""
     if isinstance(marking, Marking):
@@ -132,23 +121,9 @@ class _Arcs:
 
     @classmethod
     def of(cls, net: CompiledNet) -> _Arcs:
-        c = net.incidence
-        pre, inh, cap, grow = [], [], [], []
-        for t in range(net.n_transitions):
-            pre.append([(int(p), int(net.pre[p, t])) for p in np.flatnonzero(net.pre[:, t])])
-            inh.append(
-                [(int(p), int(net.inhibit[p, t])) for p in np.flatnonzero(net.inhibit[:, t])]
-            )
-            inc = np.flatnonzero(c[:, t] > 0)
-            grow.append([(int(p), int(c[p, t])) for p in inc])
-            cap.append(
-                [
-                    (int(p), int(net.capacity[p] - c[p, t]))
-                    for p in inc
-                    if net.capacity[p] != NO_CAPACITY
-                ]
-            )
-        return cls(pre, inh, cap, grow)
+        a = net.arc_pairs
+        grow = [[(p, d) for p, d in row if d > 0] for row in a.delta]
+        return cls(list(a.pre), list(a.inhibit), list(a.cap), grow)
 
 
 def _enabled_rows(
@@ -451,7 +426,7 @@ def explore(
         n_expanded=n_expanded,
     )
     if not complete and on_limit == "raise":
-        raise StateLimitReached(ss, max_states)
+        raise StateLimitReached(max_states, partial=ss)
     return ss
 
 

@@ -48,27 +48,8 @@ class _Stepper:
     def __init__(self, model: GspnModel) -> None:
         net = model.net
         self.model = model
-        n_t = net.n_transitions
-        self.pre = [
-            [(int(p), int(net.pre[p, t])) for p in np.flatnonzero(net.pre[:, t])]
-            for t in range(n_t)
-        ]
-        self.inh = [
-            [(int(p), int(net.inhibit[p, t])) for p in np.flatnonzero(net.inhibit[:, t])]
-            for t in range(n_t)
-        ]
-        self.cap = [
-            [
-                (int(p), int(net.incidence[p, t]), int(net.capacity[p]))
-                for p in np.flatnonzero(net.capacity >= 0)
-                if net.incidence[p, t] > 0
-            ]
-            for t in range(n_t)
-        ]
-        self.delta = [
-            [(int(p), int(net.incidence[p, t])) for p in np.flatnonzero(net.incidence[:, t])]
-            for t in range(n_t)
-        ]
+        arcs = net.arc_pairs
+        self.pre, self.inh, self.cap, self.delta = arcs.pre, arcs.inhibit, arcs.cap, arcs.delta
         self.timed = [bool(x) for x in model.timed]
         self.rate = [float(x) for x in model.rate]
         self.infinite = [bool(x) for x in model.infinite]
@@ -79,7 +60,7 @@ class _Stepper:
         return (
             all(m[p] >= w for p, w in self.pre[t])
             and all(m[p] < w for p, w in self.inh[t])
-            and all(m[p] + d <= c for p, d, c in self.cap[t])
+            and all(m[p] <= lim for p, lim in self.cap[t])
         )
 
     def fire(self, m: list[int], t: int) -> None:

@@ -342,15 +342,8 @@ class Interpreter:
     def _fireable(self, j: int) -> list[Instance] | None:
         """The instances t_j would consume if it fires now, or None."""
         tb, m = self.tables, self._m
-        for i, w in tb.pre[j]:
-            if m[i] < w:
-                return None
-        for i, w in tb.inhibit[j]:
-            if m[i] >= w:
-                return None
-        for i, d, cap in tb.cap_checks[j]:
-            if m[i] + d > cap:
-                return None
+        if not tb.compiled.enabled(m, j):  # the compiled net's firing rule
+            return None
         chosen: list[Instance] = []
         for i, w, allowed in tb.task_inputs[j]:
             picked = 0
@@ -392,9 +385,8 @@ class Interpreter:
             step_pending=step_pending,
         )
         if self.bp_places and step_pending is None:
-            post = tb.compiled.post[:, j]
-            pidx = tb.compiled.place_index
-            entered = sorted(p for p in self.bp_places if post[pidx[p]])
+            outputs = {tb.place_ids[i] for i in tb.compiled.post_csr.row(j)[0].tolist()}
+            entered = sorted(p for p in self.bp_places if p in outputs)
             if entered:
                 # Pause before the new primitive tasks start: they are queued.
                 self._emit(R.BreakpointHit, transition=None, place=entered[0])

@@ -27,7 +27,7 @@ def replay_markings(doc: NetDocument, records: Iterable[BaseModel]) -> list[tupl
     """
     cn = CompiledNet.from_net(doc.net)
     tindex, pindex = cn.transition_index, cn.place_index
-    incidence = cn.incidence.T.tolist()
+    delta = cn.arc_pairs.delta
     m: list[int] | None = None
     out: list[tuple[int, Marking]] = []
     for rec in records:
@@ -45,7 +45,8 @@ def replay_markings(doc: NetDocument, records: Iterable[BaseModel]) -> list[tupl
             t = rec.transition  # type: ignore[attr-defined]
             if t not in tindex:
                 raise NetError(f"record {seq}", f"unknown transition {t!r}")
-            m = [a + b for a, b in zip(m, incidence[tindex[t]], strict=True)]
+            for i, d in delta[tindex[t]]:
+                m[i] += d
         elif kind == "token_changed":
             p = rec.place  # type: ignore[attr-defined]
             if p not in pindex:

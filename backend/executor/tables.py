@@ -1,8 +1,10 @@
 """The net document compiled for execution: plain-int index tables.
 
-The interpreter's hot loop checks one transition at a time, where Python ints
-in small tuples beat numpy calls; the tables are derived from
-:class:`~backend.petri.compiled.CompiledNet` so both share one index order.
+The structural firing rule is the compiled net's
+(:meth:`~backend.petri.compiled.CompiledNet.enabled`, on its arc tables of
+Python ints, which beat numpy calls for one transition at a time); these
+tables add what execution needs on top, in the same index order: task
+instances, conditions, status routing, the firing order.
 
 Status routing (paper II.B and III.B: success, failure, error): for a
 primitive task at place p and a finished status s, the transitions that may
@@ -18,8 +20,6 @@ consume the instance are ``target(s)``:
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
 
 from backend.petri.compiled import CompiledNet
 from backend.petri.conditions import Const, Expr
@@ -60,9 +60,7 @@ class ExecTables:
     m0: tuple[int, ...]
     capacity: tuple[int, ...]
     pre: tuple[tuple[tuple[int, int], ...], ...]
-    inhibit: tuple[tuple[tuple[int, int], ...], ...]
     delta: tuple[tuple[tuple[int, int], ...], ...]
-    cap_checks: tuple[tuple[tuple[int, int, int], ...], ...]
     post_tasks: tuple[tuple[tuple[int, int], ...], ...]
     task_inputs: tuple[tuple[tuple[int, int, frozenset[str]], ...], ...]
     conditions: tuple[Expr | None, ...]
@@ -90,29 +88,17 @@ class ExecTables:
             for task in tasks
         ]
         parsed = doc.conditions()
-        pre, inhibit, delta, cap_checks, post_tasks, task_inputs = [], [], [], [], [], []
+        pre, delta, post_tasks, task_inputs = [], [], [], []
         conditions: list[Expr | None] = []
         condition_events: list[frozenset[str]] = []
         adjacent: list[set[int]] = [set() for _ in range(P)]
         outputs: list[list[int]] = [[] for _ in range(P)]
-        pre_t, post_t, inh_t = cn.pre.T, cn.post.T, cn.inhibit.T
+        arcs = cn.arc_pairs  # the kernel's firing rule, as Python ints
+        post_all = cn.post_csr.pairs()
         for j, tid in enumerate(cn.transition_ids):
-            # Column-wise nonzeros keep compilation O(arcs) rather than O(P * T).
-            pre_j = tuple((int(i), int(pre_t[j, i])) for i in np.flatnonzero(pre_t[j]))
-            inh_j = tuple((int(i), int(inh_t[j, i])) for i in np.flatnonzero(inh_t[j]))
-            post_j = tuple((int(i), int(post_t[j, i])) for i in np.flatnonzero(post_t[j]))
-            change: dict[int, int] = {}
-            for i, w in pre_j:
-                change[i] = change.get(i, 0) - w
-            for i, w in post_j:
-                change[i] = change.get(i, 0) + w
-            d_j = tuple(sorted((i, d) for i, d in change.items() if d))
+            pre_j, inh_j, post_j = arcs.pre[j], arcs.inhibit[j], post_all[j]
             pre.append(pre_j)
-            inhibit.append(inh_j)
-            delta.append(d_j)
-            cap_checks.append(
-                tuple((i, d, capacity[i]) for i, d in d_j if d > 0 and capacity[i] >= 0)
-            )
+            delta.append(arcs.delta[j])
             post_tasks.append(tuple((i, w) for i, w in post_j if tasks[i] is not None))
             ins = []
             for i, w in pre_j:
@@ -153,9 +139,7 @@ class ExecTables:
             m0=tuple(int(x) for x in cn.m0),
             capacity=capacity,
             pre=tuple(pre),
-            inhibit=tuple(inhibit),
             delta=tuple(delta),
-            cap_checks=tuple(cap_checks),
             post_tasks=tuple(post_tasks),
             task_inputs=tuple(task_inputs),
             conditions=tuple(conditions),

@@ -3,13 +3,18 @@
 A transition t is enabled at x when every input place holds at least w(p, t)
 tokens, every inhibitor place holds fewer than its inhibitor weight, and
 firing would not exceed any place capacity (the strict capacity rule).
-Firing gives x'(p) = x(p) - w(p, t) + w(t, p). Analyses use the vectorised
-form in :mod:`backend.petri.compiled`; this module is the reference the
-executor and tests use.
+Firing gives x'(p) = x(p) - w(p, t) + w(t, p).
+
+This module is the name-keyed face of the one successor kernel,
+:class:`~backend.petri.compiled.CompiledNet` (compiled once per net): it
+reads the kernel's arc tables and adds what markings with names need,
+omega (Karp-Miller: omega satisfies any input arc, blocks any inhibitor
+and never exceeds a capacity) and a reason naming the place at fault.
 """
 
 from __future__ import annotations
 
+from backend.petri.compiled import CompiledNet
 from backend.petri.errors import NotEnabled
 from backend.petri.marking import OMEGA, Marking
 from backend.petri.net import PetriNet
@@ -17,20 +22,22 @@ from backend.petri.net import PetriNet
 
 def why_not_enabled(net: PetriNet, marking: Marking, transition_id: str) -> str | None:
     """Return None when enabled, else a short reason naming the place at fault."""
-    for place, w in net.preset(transition_id).items():
-        n = marking[place]
+    net.transition(transition_id)
+    cn = CompiledNet.from_net(net)
+    t = cn.transition_index[transition_id]
+    arcs, names = cn.arc_pairs, cn.place_ids
+    for i, w in arcs.pre[t]:
+        n = marking[names[i]]
         if n is not OMEGA and n < w:
-            return f"place {place!r} holds {n} token(s), needs {w}"
-    for place, w in net.inhibitors(transition_id).items():
-        n = marking[place]
+            return f"place {names[i]!r} holds {n} token(s), needs {w}"
+    for i, w in arcs.inhibit[t]:
+        n = marking[names[i]]
         if n is OMEGA or n >= w:
-            return f"inhibitor place {place!r} holds {n} token(s), must hold fewer than {w}"
-    pre = net.preset(transition_id)
-    for place, w in net.postset(transition_id).items():
-        cap = net.place(place).capacity
-        n = marking[place]
-        if cap is not None and n is not OMEGA and n - pre.get(place, 0) + w > cap:
-            return f"place {place!r} would exceed its capacity {cap}"
+            return f"inhibitor place {names[i]!r} holds {n} token(s), must hold fewer than {w}"
+    for i, limit in arcs.cap[t]:
+        n = marking[names[i]]
+        if n is not OMEGA and n > limit:
+            return f"place {names[i]!r} would exceed its capacity {int(cn.capacity[i])}"
     return None
 
 
@@ -55,15 +62,14 @@ def fire(net: PetriNet, marking: Marking, transition_id: str) -> Marking:
     >>> fire(net, Marking(net.initial_marking()), "t")
     Marking({b: 1})
     """
-    net.transition(transition_id)
     reason = why_not_enabled(net, marking, transition_id)
     if reason is not None:
         raise NotEnabled(transition_id, reason)
+    cn = CompiledNet.from_net(net)
     tokens = marking.as_dict()
-    for place, w in net.preset(transition_id).items():
-        if tokens.get(place, 0) is not OMEGA:
-            tokens[place] = tokens.get(place, 0) - w
-    for place, w in net.postset(transition_id).items():
-        if tokens.get(place, 0) is not OMEGA:
-            tokens[place] = tokens.get(place, 0) + w
+    for i, d in cn.arc_pairs.delta[cn.transition_index[transition_id]]:
+        place = cn.place_ids[i]
+        n = tokens.get(place, 0)
+        if n is not OMEGA:
+            tokens[place] = n + d
     return Marking(tokens)

@@ -1,0 +1,121 @@
+"""Differential tests of the successor kernel (CompiledNet) against the firing
+rule written out here from the arc list alone (Murata 1989, sec. II, with
+inhibitor arcs and the strict capacity rule), on random nets with weights,
+inhibitor arcs, capacities and repeated arcs."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from backend.petri.compiled import CompiledNet
+from backend.petri.marking import Marking
+from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
+from backend.petri.semantics import fire, why_not_enabled
+
+SETTINGS = settings(max_examples=150, deadline=None, derandomize=True)
+
+
+@st.composite
+def nets(draw, max_places: int = 5, max_transitions: int = 5) -> PetriNet:
+    n_p = draw(st.integers(1, max_places))
+    n_t = draw(st.integers(0, max_transitions))
+    caps = [draw(st.one_of(st.none(), st.integers(1, 4))) for _ in range(n_p)]
+    m0 = [draw(st.integers(0, 3 if c is None else c)) for c in caps]
+    arcs: list[Arc] = []
+    for j in range(n_t):
+        for i in range(n_p):
+            for kind, src, dst in (
+                (ArcKind.NORMAL, f"p{i}", f"t{j}"),
+                (ArcKind.NORMAL, f"t{j}", f"p{i}"),
+                (ArcKind.INHIBITOR, f"p{i}", f"t{j}"),
+            ):
+                if draw(st.integers(0, 3 if kind is ArcKind.NORMAL else 7)) == 0:
+                    arcs.append(
+                        Arc(source=src, target=dst, weight=draw(st.integers(1, 3)), kind=kind)
+                    )
+    return PetriNet(
+        places=[
+            Place(id=f"p{i}", initial_tokens=m, capacity=c)
+            for i, (m, c) in enumerate(zip(m0, caps, strict=True))
+        ],
+        transitions=[Transition(id=f"t{j}") for j in range(n_t)],
+        arcs=arcs,
+    )
+
+
+def reference_rule(net: PetriNet, m: list[int], t: str) -> list[int] | None:
+    """The successor of m by t, or None when t is not enabled (from ``net.arcs``)."""
+    index = {p.id: i for i, p in enumerate(net.places)}
+    pre, post, inh = [0] * len(m), [0] * len(m), [0] * len(m)
+    for a in net.arcs:
+        if a.target == t and a.kind is ArcKind.INHIBITOR:
+            inh[index[a.source]] += a.weight
+        elif a.target == t:
+            pre[index[a.source]] += a.weight
+        elif a.source == t:
+            post[index[a.target]] += a.weight
+    for i, place in enumerate(net.places):
+        if m[i] < pre[i] or (inh[i] and m[i] >= inh[i]):
+            return None
+        change = post[i] - pre[i]
+        if place.capacity is not None and change > 0 and m[i] + change > place.capacity:
+            return None
+    return [m[i] - pre[i] + post[i] for i in range(len(m))]
+
+
+def markings(net: PetriNet, draw) -> list[list[int]]:
+    return [
+        [draw(st.integers(0, 4 if p.capacity is None else p.capacity)) for p in net.places]
+        for _ in range(draw(st.integers(1, 6)))
+    ]
+
+
+@SETTINGS
+@given(st.data())
+def test_enabledness_and_firing_match_the_reference_rule(data) -> None:
+    net = data.draw(nets())
+    cn = CompiledNet.from_net(net)
+    batch = markings(net, data.draw)
+    mask = cn.enabled_mask(np.array(batch, dtype=np.int64))
+    assert mask.shape == (len(batch), cn.n_transitions)
+    for k, m in enumerate(batch):
+        single = cn.enabled_mask(np.array(m))
+        named = Marking({p: n for p, n in zip(cn.place_ids, m, strict=True) if n})
+        for j, t in enumerate(cn.transition_ids):
+            want = reference_rule(net, m, t)
+            assert cn.enabled(m, j) is (want is not None)
+            assert bool(mask[k, j]) is (want is not None)
+            assert bool(single[j]) is (want is not None)
+            assert (why_not_enabled(net, named, t) is None) is (want is not None)
+            if want is not None:
+                assert cn.fire(np.array(m), j).tolist() == want
+                after = fire(net, named, t)
+                assert [after[p] for p in cn.place_ids] == want
+
+
+@SETTINGS
+@given(nets())
+def test_sparse_relations_equal_the_dense_matrices(net: PetriNet) -> None:
+    cn = CompiledNet.from_net(net)
+    pre = np.zeros((cn.n_places, cn.n_transitions), dtype=np.int64)
+    post, inh = pre.copy(), pre.copy()
+    for a in net.arcs:
+        if a.kind is ArcKind.INHIBITOR:
+            inh[cn.place_index[a.source], cn.transition_index[a.target]] += a.weight
+        elif a.source in cn.place_index:
+            pre[cn.place_index[a.source], cn.transition_index[a.target]] += a.weight
+        else:
+            post[cn.place_index[a.target], cn.transition_index[a.source]] += a.weight
+    assert (cn.pre == pre).all() and (cn.post == post).all() and (cn.inhibit == inh).all()
+    assert (cn.incidence == post - pre).all()
+    for i in range(cn.n_places):
+        ts, ws = cn.consumers.row(i)
+        assert ts.tolist() == np.flatnonzero(pre[i]).tolist()
+        assert ws.tolist() == pre[i][pre[i] > 0].tolist()
+
+
+def test_compiled_once_per_net() -> None:
+    net = PetriNet(places=[Place(id="a", initial_tokens=1)], transitions=[], arcs=[])
+    assert CompiledNet.from_net(net) is CompiledNet.from_net(net)
