@@ -68,6 +68,26 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="seed of the simulated Puma's camera noise and object poses (default 0)",
     )
+    p.add_argument(
+        "--ros2-domain",
+        type=int,
+        default=None,
+        metavar="D",
+        help="publish runs on ROS 2 topics /rtm/records and /rtm/marking (rmw_zenoh format) "
+        "in domain D; needs --zenoh-connect",
+    )
+    p.add_argument(
+        "--zenoh-connect",
+        default=None,
+        metavar="LOCATOR",
+        help="Zenoh router of the ROS 2 system, e.g. tcp/127.0.0.1:7447",
+    )
+    p.add_argument(
+        "--zenoh-config",
+        default=None,
+        metavar="FILE.json5",
+        help="a Zenoh configuration file for that session (TLS/mTLS, access control)",
+    )
     p.set_defaults(func=run)
 
 
@@ -100,6 +120,9 @@ def run(args: argparse.Namespace) -> int:
             start_task_servers=False if args.no_task_servers else None,
             start_robot=False if args.no_robot else None,
             viser_port=args.viser_port,
+            ros2_domain=args.ros2_domain,
+            zenoh_connect=args.zenoh_connect,
+            zenoh_config=args.zenoh_config,
         )
         # Refuse bad files here, with a message, before the server starts.
         if settings.locations is not None:

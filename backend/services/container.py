@@ -76,6 +76,19 @@ class Services:
             self.supervisor.start()
         self.health = HealthMonitor(self.locations)
         self.health.start()
+        if self.settings.ros2_domain is not None and self.settings.zenoh_connect:
+            from backend.services.ros2_topics import Ros2Topics
+
+            topics = Ros2Topics(
+                self.runs,
+                domain=self.settings.ros2_domain,
+                connect=(self.settings.zenoh_connect,),
+                zenoh_config=str(self.settings.zenoh_config)
+                if self.settings.zenoh_config
+                else None,
+            )
+            topics.start()
+            self.extras["ros2_topics"] = topics
         # after the task servers are up: a series left running goes on
         self.series.recover()
 
@@ -86,6 +99,8 @@ class Services:
         await self.runs.shutdown()
         if self.health is not None:
             await self.health.stop()
+        if "ros2_topics" in self.extras:
+            self.extras.pop("ros2_topics").close()
         if self.supervisor is not None:
             self.supervisor.stop()
 

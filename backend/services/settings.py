@@ -37,6 +37,10 @@ class Settings:
     viser_port: int = 8080
     start_robot: bool = True
     ws_heartbeat_s: float = 5.0
+    # ROS 2 topics out (/rtm/records, /rtm/marking) over Zenoh; off when None
+    ros2_domain: int | None = None
+    zenoh_connect: str | None = None
+    zenoh_config: Path | None = None
 
     @property
     def loopback(self) -> bool:
@@ -56,7 +60,14 @@ class Settings:
 
 def _coerce(name: str, value: Any, default: Any) -> Any:
     try:
-        if name in ("data", "examples", "frontend", "locations", "local_processes"):
+        if name == "ros2_domain":
+            if value in (None, ""):
+                return None
+            v = int(value)
+            if not 0 <= v <= 232:
+                raise ValueError("not a ROS domain id (0..232)")
+            return v
+        if name in ("data", "examples", "frontend", "locations", "local_processes", "zenoh_config"):
             return None if value in (None, "") else Path(value)
         if name in ("port", "viser_port"):
             v = int(value)
@@ -80,7 +91,7 @@ def _coerce(name: str, value: Any, default: Any) -> Any:
             return tuple(value)
         return None if value is None else str(value)
     except (TypeError, ValueError) as err:
-        why = f": {err}" if "TCP port" in str(err) else ""
+        why = f": {err}" if "TCP port" in str(err) or "domain id" in str(err) else ""
         raise NetError(f"setting {name}", f"bad value {value!r}{why}") from None
 
 
@@ -109,6 +120,11 @@ def load_settings(
             if key not in names:
                 raise NetError(f"flag {key}", "unknown setting")
             setattr(s, key, _coerce(key, value, getattr(s, key)))
+    if (s.ros2_domain is None) != (s.zenoh_connect is None):
+        raise NetError(
+            "ros2_domain" if s.ros2_domain is None else "zenoh_connect",
+            "ROS 2 topics need both --ros2-domain D and --zenoh-connect LOCATOR",
+        )
     # Off loopback without a token, ``rtm serve`` generates one (printed once).
     if s.api_token is not None and (weak := token_weakness(s.api_token)):
         raise NetError("api_token", f"the API token (--api-token or RTM_API_TOKEN) {weak}")

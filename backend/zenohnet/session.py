@@ -69,7 +69,6 @@ def make_config(spec: SessionSpec) -> Any:
         "scouting/multicast/enabled": False,
         "transport/link/tx/lease": int(spec.lease_s * 1000),
         "transport/link/tx/keep_alive": 4,
-        **spec.extra,
     }
     if spec.connect:
         settings["connect/endpoints"] = list(spec.connect)
@@ -78,6 +77,7 @@ def make_config(spec: SessionSpec) -> Any:
         settings["connect/exit_on_failure"] = {spec.mode: True}
     if spec.listen:
         settings["listen/endpoints"] = list(spec.listen)
+    settings.update(spec.extra)
     for key, value in settings.items():
         try:
             config.insert_json5(key, json.dumps(value))
