@@ -36,6 +36,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from backend.taskserver.config import ActionSpec
+from backend.taskserver.reaper import OrphanReaper
 from backend.taskserver.warden import Warden, kill_tagged
 
 STATUSES = ("success", "failure", "error")
@@ -64,9 +65,11 @@ class ActionRun:
         on_event: Callable[[str], None],
         on_progress: Callable[[float | None, str | None], None],
         warden: Warden | None = None,
+        reaper: OrphanReaper | None = None,
     ) -> None:
         self.spec = spec
         self.warden = warden
+        self.reaper = reaper
         self.argv = argv
         self.cwd = cwd
         self.env = env
@@ -84,15 +87,18 @@ class ActionRun:
     async def run(self) -> RunResult:
         t0 = time.monotonic()
         try:
-            self.proc = await asyncio.create_subprocess_exec(
-                *self.argv,
-                cwd=self.cwd,
-                env=self.env,
-                stdin=asyncio.subprocess.DEVNULL,
-                stdout=asyncio.subprocess.PIPE,
-                stderr=asyncio.subprocess.PIPE,
-                start_new_session=True,  # own process group: kill reaches children
-            )
+            with self.reaper.spawning() if self.reaper else contextlib.nullcontext():
+                self.proc = await asyncio.create_subprocess_exec(
+                    *self.argv,
+                    cwd=self.cwd,
+                    env=self.env,
+                    stdin=asyncio.subprocess.DEVNULL,
+                    stdout=asyncio.subprocess.PIPE,
+                    stderr=asyncio.subprocess.PIPE,
+                    start_new_session=True,  # own process group: kill reaches children
+                )
+                if self.reaper is not None:
+                    self.reaper.leaders.add(self.proc.pid)
         except OSError as err:
             return RunResult("error", time.monotonic() - t0, message=f"cannot start: {err}")
         if self.warden is not None:
@@ -105,6 +111,9 @@ class ActionRun:
                 self._kill_leftovers()
             if self.warden is not None:
                 self.warden.forget(self.proc.pid)
+            # Reaped by the child watcher once its status is known: no longer ours to skip.
+            if self.reaper is not None and self.proc.returncode is not None:
+                self.reaper.leaders.discard(self.proc.pid)
 
     def _leader_exit(self) -> asyncio.Future[None]:
         """Resolves when the command's own process ends.

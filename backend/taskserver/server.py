@@ -42,6 +42,7 @@ from websockets.exceptions import ConnectionClosed
 
 from backend.taskserver import protocol as M
 from backend.taskserver.config import ConfigError, TaskConfig, build_argv
+from backend.taskserver.reaper import OrphanReaper
 from backend.taskserver.runner import ActionRun
 from backend.taskserver.warden import TAG_ENV, Warden
 
@@ -102,6 +103,7 @@ class TaskServer:
         self.executions = 0
         self._tasks: set[asyncio.Task[None]] = set()
         self.warden: Warden | None = None
+        self.reaper: OrphanReaper | None = None
         self.tag = secrets.token_hex(8)
 
     def _spawn(self, coro: Coroutine[object, object, None]) -> None:
@@ -122,6 +124,7 @@ class TaskServer:
         lease = None
         if sys.platform.startswith("linux"):
             _become_subreaper()
+            self.reaper = OrphanReaper()
             self.warden = Warden(self.tag)
             lease = asyncio.create_task(self._renew_lease(self.warden))
         try:
@@ -148,7 +151,14 @@ class TaskServer:
         lease_s = self.config.server.effective_lease_s
         while True:
             warden.renew(lease_s)
+            self._sweep()
             await asyncio.sleep(lease_s / 3)
+
+    def _sweep(self) -> None:
+        """End and reap the orphans of ended actions (the server is their subreaper)."""
+        if self.reaper is not None:
+            keep = frozenset({self.warden.proc.pid} if self.warden is not None else ())
+            self.reaper.sweep(set(self.running), keep)
 
     async def _handle(self, ws: ServerConnection) -> None:
         conn = _Conn(ws)
@@ -303,7 +313,9 @@ class TaskServer:
         def on_progress(fraction: float | None, message: str | None) -> None:
             holder["r"].owner.send(M.Progress(id=rid, fraction=fraction, message=message))
 
-        run = ActionRun(spec, argv, cwd, env, on_event, on_progress, warden=self.warden)
+        run = ActionRun(
+            spec, argv, cwd, env, on_event, on_progress, warden=self.warden, reaper=self.reaper
+        )
         req = _Request(rid, spec.name, run, conn)
         holder["r"] = req
         self.running[rid] = req
@@ -332,6 +344,7 @@ class TaskServer:
             self.results.popitem(last=False)
         self.running.pop(req.id, None)
         req.owner.send(fin)
+        self._sweep()
 
     async def _control(self, conn: _Conn, msg: M.Cancel | M.Suspend | M.Resume) -> None:
         op = msg.type

@@ -41,6 +41,22 @@ def with_request_id(rid: str) -> list[int]:
     return found
 
 
+def zombie_children(pid: int) -> list[int]:
+    """Children of pid that have ended but were never reaped."""
+    found = []
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat", "rb") as fh:
+                fields = fh.read().rsplit(b")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] == b"Z" and int(fields[1]) == pid:
+            found.append(int(name))
+    return found
+
+
 def stopped(pid: int) -> bool:
     with open(f"/proc/{pid}/stat", "rb") as fh:
         return fh.read().rsplit(b")", 1)[1].split()[0] in (b"T", b"t")
@@ -117,7 +133,8 @@ def test_frozen_server_actions_die_within_the_lease(servers, tools):
 
 
 def test_what_an_action_leaves_behind_ends_with_it(servers, tools):
-    leaves = ["sh", "-c", "sleep 1000 & echo started"]
+    # one leftover in the group, one in its own session without the pipes
+    leaves = ["sh", "-c", "sleep 1000 & setsid sleep 1000 >/dev/null 2>&1 & echo started"]
     server = servers.start("lb", [{"name": "leaves", "argv": leaves}])
 
     async def main():
@@ -126,7 +143,11 @@ def test_what_an_action_leaves_behind_ends_with_it(servers, tools):
         fin = await finished(ws, rid)
         assert fin.status == "success"
         await asyncio.to_thread(
-            tools.wait_until, lambda: not with_request_id(rid), 10, "the leftover sleep"
+            tools.wait_until, lambda: not with_request_id(rid), 10, "the leftover sleeps"
+        )
+        # the server, their subreaper, reaped them too
+        await asyncio.to_thread(
+            tools.wait_until, lambda: not zombie_children(server.proc.pid), 10, "no zombies"
         )
         await ws.close()
 
