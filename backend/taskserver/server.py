@@ -104,6 +104,7 @@ class TaskServer:
         self._tasks: set[asyncio.Task[None]] = set()
         self.warden: Warden | None = None
         self.reaper: OrphanReaper | None = None
+        self._lease: asyncio.Task[None] | None = None
         self.tag = secrets.token_hex(8)
 
     def _spawn(self, coro: Coroutine[object, object, None]) -> None:
@@ -121,12 +122,7 @@ class TaskServer:
         stop: asyncio.Event | None = None,
     ) -> None:
         """Listen until ``stop`` is set (forever without one)."""
-        lease = None
-        if sys.platform.startswith("linux"):
-            _become_subreaper()
-            self.reaper = OrphanReaper()
-            self.warden = Warden(self.tag)
-            lease = asyncio.create_task(self._renew_lease(self.warden))
+        self._guard()
         try:
             async with serve(
                 self._handle, host, port, ping_interval=None, max_size=1 << 20
@@ -140,10 +136,23 @@ class TaskServer:
                 for req in list(self.running.values()):
                     await req.run.cancel()
         finally:
-            if lease is not None:
-                lease.cancel()
+            if self._lease is not None:
+                self._lease.cancel()
             if self.warden is not None:
                 await asyncio.to_thread(self.warden.close)
+
+    def _guard(self) -> None:
+        """Become a subreaper and start the warden and its lease (Linux), once.
+
+        Called by :meth:`serve` and, for a transport that drives the server
+        without it, at the first execute.
+        """
+        if self.warden is not None or not sys.platform.startswith("linux"):
+            return
+        _become_subreaper()
+        self.reaper = OrphanReaper()
+        self.warden = Warden(self.tag)
+        self._lease = asyncio.create_task(self._renew_lease(self.warden))
 
     async def _renew_lease(self, warden: Warden) -> None:
         """Renew the warden's lease from the event loop, three times per lease:
@@ -299,6 +308,7 @@ class TaskServer:
         except ConfigError as err:
             conn.send(M.Error(code="bad_parameter", id=msg.id, message=str(err)))
             return
+        self._guard()
         env = dict(os.environ) if spec.inherit_env else {"PATH": os.environ.get("PATH", "")}
         env.update(spec.env)
         env["RTM_REQUEST_ID"] = msg.id
