@@ -21,12 +21,17 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
+from backend.api.messages import Heartbeat, Snapshot
 from backend.services import Services
+from backend.services.run_views import StateMsg
 
 
 def _message(encoded: list[str], batch: bool) -> str:
     """``record`` (one) or ``records`` (``batch``) message of encoded records
-    (backend.api.messages.RecordMsg / RecordsMsg), built by concatenation."""
+    (backend.api.messages.RecordMsg / RecordsMsg). Each record is encoded once
+    for every client, so the frame is put together from those texts rather
+    than re-encoded per client through the model (tests validate every frame
+    against the models)."""
     if batch:
         return '{"type": "records", "records": [' + ", ".join(encoded) + "]}"
     return '{"type": "record", "record": ' + encoded[0] + "}"
@@ -78,25 +83,25 @@ class Hub:
         services.runs.add_listener(self.publish)
 
     def publish(
-        self, run_id: str, records: list[dict[str, Any]], state: Callable[[], dict[str, Any]]
+        self, run_id: str, records: list[dict[str, Any]], state: Callable[[], StateMsg]
     ) -> None:
         subs = self.subscribers.get(run_id)
         if not subs:
             return
         # encoded once for every client
         encoded = [(r["seq"], json.dumps(r)) for r in records]
-        state_text = json.dumps(state())
+        state_text = state().model_dump_json()
         for sub in subs:
             sub.offer(encoded, state_text)
 
     def subscribe(
         self, run_id: str, after: int | None, batch: int = 0
-    ) -> tuple[Subscriber, dict[str, Any]]:
+    ) -> tuple[Subscriber, Snapshot]:
         """Register a client and take its snapshot in one step (no await in
         between, so no record can fall between the snapshot and the stream)."""
-        snap = self.services.runs.state_message(run_id)
-        snap["type"] = "snapshot"
-        last = snap["last_seq"]
+        status = self.services.runs.state_message(run_id)
+        snap = Snapshot.model_validate(status.model_dump(exclude={"type"}))
+        last = snap.last_seq
         cursor = last if after is None else max(0, min(after, last))
         sub = Subscriber(run_id, cursor, last, self.max_queue, batch)
         self.subscribers.setdefault(run_id, set()).add(sub)
@@ -162,5 +167,5 @@ class Hub:
                 await asyncio.wait_for(sub.wake.wait(), max(0.0, timeout))
             except TimeoutError:
                 if sub.state is None:
-                    await send(json.dumps({"type": "heartbeat", "t": time.time()}))
+                    await send(Heartbeat(t=time.time()).model_dump_json())
                     last_sent = loop.time()

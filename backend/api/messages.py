@@ -13,6 +13,8 @@ Server to client on ``/ws/runs/{id}?after=SEQ``:
 * ``heartbeat`` -- when nothing else was sent for a while;
 * ``error`` -- the connection is refused (unknown run), then it closes.
 
+``snapshot`` and ``state`` share their fields (:class:`RunStatus`, defined
+with the run manager that produces them, ``backend/services/run_views.py``).
 The frontend checks itself against ``docs/ws-messages.schema.json``, which
 :func:`json_schema` produces (a test keeps the file current).
 """
@@ -23,19 +25,27 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
+from backend.services.run_views import RunningAction, RunStatus, Snapshot, StateMsg
+
+__all__ = [
+    "ADAPTER",
+    "ErrorMsg",
+    "Heartbeat",
+    "RecordBody",
+    "RecordMsg",
+    "RecordsMsg",
+    "RunStatus",
+    "RunningAction",
+    "Snapshot",
+    "StateMsg",
+    "WsMessage",
+    "json_schema",
+    "parse_ws_message",
+]
+
 
 class _Msg(BaseModel):
     model_config = ConfigDict(extra="forbid")
-
-
-class RunningAction(_Msg):
-    place: str
-    action: str
-    server: str | None = None
-    request_id: str
-    started_at: float | None = Field(
-        default=None, description="wall-clock seconds when its task server reported it started"
-    )
 
 
 class RecordBody(BaseModel):
@@ -45,20 +55,6 @@ class RecordBody(BaseModel):
 
     seq: int = Field(ge=1)
     type: str
-
-
-class Snapshot(_Msg):
-    type: Literal["snapshot"] = "snapshot"
-    run_id: str
-    state: str
-    marking: dict[str, int]
-    enabled: list[str]
-    running: list[RunningAction]
-    last_seq: int = Field(ge=0)
-    stepping: bool = Field(
-        default=False, description="held in step mode (a net without a step place)"
-    )
-    step_pending: int = Field(default=0, ge=0, description="step grants not spent yet")
 
 
 class RecordMsg(_Msg):
@@ -72,20 +68,6 @@ class RecordsMsg(_Msg):
 
     type: Literal["records"] = "records"
     records: list[RecordBody] = Field(min_length=1)
-
-
-class StateMsg(_Msg):
-    type: Literal["state"] = "state"
-    run_id: str
-    state: str
-    marking: dict[str, int]
-    enabled: list[str]
-    running: list[RunningAction]
-    last_seq: int = Field(ge=0)
-    stepping: bool = Field(
-        default=False, description="held in step mode (a net without a step place)"
-    )
-    step_pending: int = Field(default=0, ge=0, description="step grants not spent yet")
 
 
 class Heartbeat(_Msg):

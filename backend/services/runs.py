@@ -53,19 +53,38 @@ from backend.executor import (
     record_from_dict,
     replay_marking,
 )
+from backend.executor.records import ActionStarted, Fired, Resumed, RunFinished
 from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
 from backend.services.errors import Refused, StateConflict, Unavailable
 from backend.services.learning_policy import LearningPolicy, NetLearners
+from backend.services.run_views import (
+    Breakpoints,
+    MarkingAt,
+    RunningAction,
+    RunSummary,
+    RunView,
+    StateMsg,
+)
 from backend.services.runs_sim import SimulatedBackend
-from backend.services.runs_state import FINAL, LIVE, STARTABLE, RunState
+from backend.services.runs_state import (
+    FINAL,
+    LIVE,
+    STARTABLE,
+    IllegalMove,
+    RunState,
+    allowed,
+    move,
+    sources,
+    state_after,
+)
 from backend.store import NotFound, RunRow, Store
 from backend.taskserver.transports import client_for
 
 log = logging.getLogger("rtm.runs")
 
-Listener = Callable[[str, list[dict[str, Any]], Callable[[], dict[str, Any]]], None]
+Listener = Callable[[str, list[dict[str, Any]], Callable[[], StateMsg]], None]
 """(run id, records just written, the state message on demand) -> None; must
 not block."""
 
@@ -111,12 +130,20 @@ def _refused(err: NetError) -> Refused:
     return Refused(str(err), element=err.element, problem=err.problem)
 
 
-def _stepping(live: LiveRun | None) -> dict[str, Any]:
+def _stepping(live: LiveRun | None) -> dict[str, bool | int]:
     """Step mode of a run without a step place: held, and how many firings
     the operator has granted that have not happened yet."""
     if live is None or not live.interp.stepping:
         return {"stepping": False, "step_pending": 0}
     return {"stepping": True, "step_pending": live.interp.step_pending}
+
+
+_STEP_FIELDS: dict[type[BaseModel], str] = {Fired: "step_pending", Resumed: "cleared_steps"}
+"""Step-mode fields written only where they say something: the stored
+records of runs that never step stay exactly as they were."""
+
+DISPATCHED = ("dispatched", "running", "suspended")
+"""Instance states of an action sent to its task server and not yet over."""
 
 
 def _with_marking(doc: NetDocument, marking: dict[str, int]) -> NetDocument:
@@ -150,7 +177,8 @@ class LiveRun:
         self.last_seq = row.last_seq
         self.state = RunState.RUNNING
         self.pending: list[dict[str, Any]] = []
-        self.running: dict[str, dict[str, Any]] = {}
+        self.pending_state: RunState | None = None
+        self.started_at: dict[str, float] = {}  # request id -> wall clock of action_started
         self.reason: str | None = None
         self.shutting_down = False
         self._scheduled = False
@@ -194,31 +222,34 @@ class LiveRun:
     def _sink(self, record: BaseModel) -> None:
         d = record.model_dump(mode="json")
         d["seq"] = self.base + d["seq"] + 1
-        kind = d["type"]
-        # Step-mode fields only where they say something: stored records of
-        # runs that never step stay exactly as they were.
-        if kind == "fired" and d.get("step_pending") is None:
-            d.pop("step_pending", None)
-        elif kind == "resumed" and d.get("cleared_steps") is None:
-            d.pop("cleared_steps", None)
-        if kind == "dispatched":
-            self.running[d["request_id"]] = {
-                "place": d["place"],
-                "action": d["action"],
-                "server": d["server"],
-                "request_id": d["request_id"],
-                "started_at": None,
-            }
-        elif kind == "action_started":
-            info = self.running.get(d["request_id"])
-            if info is not None:
-                info["started_at"] = time.time()
-        elif (kind == "action_finished" and not d.get("ignored")) or kind == "action_cancelled":
-            self.running.pop(d["request_id"], None)
+        sparse = _STEP_FIELDS.get(type(record))
+        if sparse is not None and d.get(sparse) is None:
+            del d[sparse]
+        if isinstance(record, ActionStarted):
+            self.started_at[record.request_id] = time.time()
+        after = state_after(record, self.pending_state or self.state)
+        if after is not (self.pending_state or self.state):
+            self.pending_state = after
+        if isinstance(record, RunFinished):
+            self.reason = record.reason
         self.pending.append(d)
         if not self._scheduled:
             self._scheduled = True
             asyncio.get_running_loop().call_soon(self._scheduled_flush)
+
+    def running(self) -> list[RunningAction]:
+        """The actions on their task servers now, as the interpreter holds them."""
+        return [
+            RunningAction(
+                place=i.place,
+                action=i.action,
+                server=i.server,
+                request_id=i.request_id,
+                started_at=self.started_at.get(i.request_id),
+            )
+            for i in self.interp.instances()
+            if i.state in DISPATCHED
+        ]
 
     def _scheduled_flush(self) -> None:
         self._scheduled = False
@@ -236,29 +267,25 @@ class LiveRun:
             if self.learners is not None
             else []
         )
-        new_state: RunState | None = None
-        for r in records:
-            kind = r["type"]
-            if kind == "paused":
-                new_state = RunState.PAUSED
-            elif kind == "resumed":
-                new_state = RunState.RUNNING
-            elif kind == "run_finished":
-                self.reason = r["reason"]
-                new_state = RunState.STOPPED if r["reason"] == "stopped" else RunState.FINISHED
-        self.manager.store.append_records(
+        new_state = self.pending_state
+        found = self.manager.store.append_records(
             self.id,
             records,
             self.interp.marking_dict(),
             learned=learned,
             state=None if new_state is None else new_state.value,
+            state_from=() if new_state is None else sources(new_state),
         )
         # Forgotten only once written: a failed write is retried by the next flush.
         del self.pending[: len(records)]
         if self.learners is not None:
             self.learners.dirty.difference_update(t for _, t, _ in learned)
         if new_state is not None:
-            self.state = new_state
+            self.pending_state = None
+            if found is not None and allowed(found, new_state):
+                self.state = new_state
+            else:  # the store refused the move: its state stands
+                log.error("run %s: %s -> %s refused by the lifecycle", self.id, found, new_state)
         if records:
             self.last_seq = records[-1]["seq"]
             self.manager.publish(self.id, records)
@@ -305,9 +332,9 @@ class RunManager:
     def publish(self, run_id: str, records: list[dict[str, Any]]) -> None:
         if not self.listeners:
             return
-        cached: list[dict[str, Any]] = []
+        cached: list[StateMsg] = []
 
-        def state() -> dict[str, Any]:
+        def state() -> StateMsg:
             if not cached:
                 cached.append(self.state_message(run_id))
             return cached[0]
@@ -349,7 +376,7 @@ class RunManager:
         return found
 
     # ---------------------------------------------------------------- create
-    def create(self, net_id: str, options: RunOptions) -> dict[str, Any]:
+    def create(self, net_id: str, options: RunOptions) -> RunView:
         rec = self.store.get_net(net_id)
         doc, _ = self._doc(net_id, rec.revision)
         self._check(doc, options, self.exempt_conflicts(net_id, rec.revision))
@@ -384,7 +411,7 @@ class RunManager:
                 ) from None
 
     # ----------------------------------------------------------------- start
-    async def start(self, run_id: str) -> dict[str, Any]:
+    async def start(self, run_id: str) -> RunView:
         """Start a created run, or continue an interrupted one."""
         if run_id in self.live or run_id in self._starting:
             raise StateConflict(f"run {run_id!r} is already running", element=f"run {run_id}")
@@ -416,7 +443,7 @@ class RunManager:
                     code="task_server_unreachable",
                 ) from None
             self.store.set_run_options(run_id, {**row.options, "incarnation": incarnation})
-            self.store.set_run_state(run_id, RunState.RUNNING.value)
+            move(self.store, run_id, RunState.RUNNING)
             self.live[run_id] = live
         finally:
             self._starting.discard(run_id)
@@ -465,12 +492,14 @@ class RunManager:
             with contextlib.suppress(Exception):
                 live.flush()
             self.live.pop(live.id, None)
-            if live.shutting_down:
-                self.store.set_run_state(live.id, RunState.INTERRUPTED.value)
-            elif failure is not None:
-                row = self.store.get_run(live.id)
-                self.store.set_run_options(live.id, {**row.options, "error": failure})
-                self.store.set_run_state(live.id, RunState.FAILED.value)
+            # A run that finished on its own just before stays finished.
+            with contextlib.suppress(IllegalMove):
+                if live.shutting_down:
+                    move(self.store, live.id, RunState.INTERRUPTED)
+                elif failure is not None:
+                    row = self.store.get_run(live.id)
+                    self.store.set_run_options(live.id, {**row.options, "error": failure})
+                    move(self.store, live.id, RunState.FAILED)
             self.publish(live.id, [])
 
     async def shutdown(self) -> None:
@@ -495,7 +524,7 @@ class RunManager:
             )
         return live
 
-    def _operate(self, live: LiveRun, command: Callable[[], None]) -> dict[str, Any]:
+    def _operate(self, live: LiveRun, command: Callable[[], None]) -> RunView:
         try:
             command()
         except NetError as err:
@@ -504,11 +533,11 @@ class RunManager:
         live.flush()
         return self.view(live.id)
 
-    def pause(self, run_id: str, who: str, why: str, suspend: bool = False) -> dict[str, Any]:
+    def pause(self, run_id: str, who: str, why: str, suspend: bool = False) -> RunView:
         live = self._live(run_id, "pause")
         return self._operate(live, lambda: live.driver.pause(who=who, why=why, suspend=suspend))
 
-    async def resume(self, run_id: str, who: str, why: str) -> dict[str, Any]:
+    async def resume(self, run_id: str, who: str, why: str) -> RunView:
         if run_id not in self.live:
             row = self.store.get_run(run_id)
             if row.state in STARTABLE:
@@ -516,7 +545,7 @@ class RunManager:
         live = self._live(run_id, "resume")
         return self._operate(live, lambda: live.driver.resume(who=who, why=why))
 
-    def stop(self, run_id: str, who: str, why: str) -> dict[str, Any]:
+    def stop(self, run_id: str, who: str, why: str) -> RunView:
         live = self.live.get(run_id)
         if live is None:
             row = self.store.get_run(run_id)
@@ -525,12 +554,12 @@ class RunManager:
                     f"run {run_id!r} is already {row.state}",
                     element=f"run {run_id}",
                 )
-            self.store.set_run_state(run_id, RunState.STOPPED.value)
+            move(self.store, run_id, RunState.STOPPED)
             self.publish(run_id, [])
             return self.view(run_id)
         return self._operate(live, lambda: live.driver.stop(who=who, why=why))
 
-    def step(self, run_id: str, who: str, why: str = "step") -> dict[str, Any]:
+    def step(self, run_id: str, who: str, why: str = "step") -> RunView:
         """One step (docs/execution.md): a token into the net's step place,
         or, without one, hold the run and grant it one more firing."""
         live = self._live(run_id, "step")
@@ -538,7 +567,7 @@ class RunManager:
 
     def tokens(
         self, run_id: str, place: str, delta: int, who: str, why: str, force: bool = False
-    ) -> dict[str, Any]:
+    ) -> RunView:
         live = self._live(run_id, "a token change")
         if delta > 0:
             return self._operate(
@@ -548,7 +577,7 @@ class RunManager:
             live, lambda: live.driver.remove_tokens(place, -delta, who=who, why=why, force=force)
         )
 
-    def breakpoint(self, run_id: str, element: str, enabled: bool) -> dict[str, Any]:
+    def breakpoint(self, run_id: str, element: str, enabled: bool) -> RunView:
         row = self.store.get_run(run_id)
         _, cn = self._doc(row.net_id, row.net_revision)
         if element in cn.transition_index:
@@ -583,32 +612,26 @@ class RunManager:
         mask = cn.enabled_mask(vec)
         return [t for t, ok in zip(cn.transition_ids, mask.tolist(), strict=True) if ok]
 
-    def view(self, run_id: str) -> dict[str, Any]:
+    def view(self, run_id: str) -> RunView:
         """The public view: state, marking, last seq, enabled, running actions."""
         live = self.live.get(run_id)
         if live is not None:
             live.flush()
         row = self.store.get_run(run_id)
         marking = live.interp.marking_dict() if live is not None else row.marking
-        return {
-            "id": row.id,
-            "net_id": row.net_id,
-            "net_revision": row.net_revision,
-            "state": row.state,
-            "marking": marking,
-            "last_seq": row.last_seq,
-            "enabled": self._enabled(row.net_id, row.net_revision, marking),
-            "running": list(live.running.values()) if live is not None else [],
-            "paused": row.state == RunState.PAUSED,
+        return RunView(
+            **self._summary(row).model_dump(),
+            marking=marking,
+            enabled=self._enabled(row.net_id, row.net_revision, marking),
+            running=live.running() if live is not None else [],
+            paused=row.state == RunState.PAUSED,
             **_stepping(live),
-            "created_at": row.created_at,
-            "updated_at": row.updated_at,
-            "options": {k: v for k, v in row.options.items() if k != "breakpoints"},
-            "breakpoints": row.options.get("breakpoints", {"transitions": [], "places": []}),
-            "t_origin_monotonic": live.t_origin if live is not None else None,
-        }
+            options={k: v for k, v in row.options.items() if k != "breakpoints"},
+            breakpoints=Breakpoints.model_validate(row.options.get("breakpoints", {})),
+            t_origin_monotonic=live.t_origin if live is not None else None,
+        )
 
-    def state_message(self, run_id: str) -> dict[str, Any]:
+    def state_message(self, run_id: str) -> StateMsg:
         """The coalescable ``state`` websocket message of a run."""
         live = self.live.get(run_id)
         if live is not None:
@@ -618,30 +641,30 @@ class RunManager:
             row = self.store.get_run(run_id)
             marking, state, last_seq = row.marking, row.state, row.last_seq
             net_id, revision = row.net_id, row.net_revision
-        return {
-            "type": "state",
-            "run_id": run_id,
-            "state": state,
-            "marking": marking,
-            "last_seq": last_seq,
-            "enabled": self._enabled(net_id, revision, marking),
-            "running": list(live.running.values()) if live is not None else [],
+        return StateMsg(
+            run_id=run_id,
+            state=state,
+            marking=marking,
+            last_seq=last_seq,
+            enabled=self._enabled(net_id, revision, marking),
+            running=live.running() if live is not None else [],
             **_stepping(live),
-        }
+        )
 
-    def list(self, net_id: str | None = None) -> list[dict[str, Any]]:
-        return [
-            {
-                "id": r.id,
-                "net_id": r.net_id,
-                "net_revision": r.net_revision,
-                "state": r.state,
-                "last_seq": r.last_seq,
-                "created_at": r.created_at,
-                "updated_at": r.updated_at,
-            }
-            for r in self.store.list_runs(net_id)
-        ]
+    @staticmethod
+    def _summary(row: RunRow) -> RunSummary:
+        return RunSummary(
+            id=row.id,
+            net_id=row.net_id,
+            net_revision=row.net_revision,
+            state=row.state,
+            last_seq=row.last_seq,
+            created_at=row.created_at,
+            updated_at=row.updated_at,
+        )
+
+    def list(self, net_id: str | None = None) -> list[RunSummary]:
+        return [self._summary(r) for r in self.store.list_runs(net_id)]
 
     def records(self, run_id: str, after: int = 0, limit: int = 1000) -> list[dict[str, Any]]:
         live = self.live.get(run_id)
@@ -649,7 +672,7 @@ class RunManager:
             live.flush()
         return self.store.records(run_id, after=max(0, after), limit=max(1, min(limit, MAX_PAGE)))
 
-    def marking_at(self, run_id: str, seq: int) -> dict[str, Any]:
+    def marking_at(self, run_id: str, seq: int) -> MarkingAt:
         """The marking right after record ``seq``, rebuilt from the records
         alone (state equation, :func:`backend.executor.replay_marking`)."""
         row = self.store.get_run(run_id)
@@ -658,7 +681,7 @@ class RunManager:
         doc, _ = self._doc(row.net_id, row.net_revision)
         records = [record_from_dict(r) for r in self.store.records(run_id, 0, 1 << 62, upto=seq)]
         marking = replay_marking(doc, records, seq)
-        return {"run_id": run_id, "seq": seq, "marking": dict(marking.items())}
+        return MarkingAt(run_id=run_id, seq=seq, marking=dict(marking.items()))
 
     def reset_learning(self, net_id: str) -> dict[str, Any]:
         """Forget what the runs of ``net_id`` learned: every primitive task's

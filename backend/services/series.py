@@ -194,7 +194,7 @@ class SeriesManager:
         k = len(row.run_ids)
         if options.seed is not None:
             options = options.model_copy(update={"seed": options.seed + k})
-        run_id = self.runs.create(row.net_id, options)["id"]
+        run_id = self.runs.create(row.net_id, options).id
         run = self.store.get_run(run_id)
         self.store.set_run_options(
             run_id, {**run.options, "series": {"id": row.id, "index": k + 1, "of": row.total}}

@@ -311,29 +311,21 @@ class Store:
             rows = self._query("SELECT * FROM runs WHERE net_id = ? ORDER BY created_at", (net_id,))
         return [self._run(r) for r in rows]
 
-    def set_run_state(self, run_id: str, state: str) -> None:
-        with self.transaction() as c:
-            if (
-                c.execute(
-                    "UPDATE runs SET state = ?, updated_at = ? WHERE id = ?",
-                    (state, self._clock(), run_id),
-                ).rowcount
-                == 0
-            ):
-                raise NotFound("run", run_id)
-
-    def set_run_state_if(self, run_id: str, state: str, allowed_from: tuple[str, ...]) -> str:
-        """Move a run to ``state`` only from one of ``allowed_from``; return the
-        state found (the move happened when it is in ``allowed_from``)."""
+    def move_run_state(self, run_id: str, state: str, allowed_from: tuple[str, ...]) -> str:
+        """Write ``state`` only if the run's state is one of ``allowed_from``
+        (one conditional UPDATE, so racing writers cannot both move it);
+        return the state found, the move happened when it is in ``allowed_from``.
+        The lifecycle table that gives ``allowed_from`` is the services'
+        (``backend/services/runs_state.py``)."""
+        marks = ",".join("?" for _ in allowed_from) or "NULL"
         with self.transaction() as c:
             row = c.execute("SELECT state FROM runs WHERE id = ?", (run_id,)).fetchone()
             if row is None:
                 raise NotFound("run", run_id)
-            if row["state"] in allowed_from:
-                c.execute(
-                    "UPDATE runs SET state = ?, updated_at = ? WHERE id = ?",
-                    (state, self._clock(), run_id),
-                )
+            c.execute(
+                f"UPDATE runs SET state = ?, updated_at = ? WHERE id = ? AND state IN ({marks})",
+                (state, self._clock(), run_id, *allowed_from),
+            )
             return str(row["state"])
 
     def set_run_options(self, run_id: str, options: dict[str, Any]) -> None:
@@ -361,11 +353,6 @@ class Store:
             )
         return ids
 
-    def delete_run(self, run_id: str) -> None:
-        with self.transaction() as c:
-            if c.execute("DELETE FROM runs WHERE id = ?", (run_id,)).rowcount == 0:
-                raise NotFound("run", run_id)
-
     def append_records(
         self,
         run_id: str,
@@ -374,12 +361,19 @@ class Store:
         *,
         learned: list[tuple[str, str, dict[str, Any]]] | None = None,
         state: str | None = None,
-    ) -> None:
+        state_from: tuple[str, ...] = (),
+    ) -> str | None:
         """Append records (each with a strictly increasing ``seq``) and the
         marking after them, in one transaction; with ``learned`` (net id,
-        task, state) rows and a new run ``state`` in the same transaction."""
+        task, state) rows and a new run ``state`` in the same transaction,
+        written only from one of ``state_from`` (as :meth:`move_run_state`).
+
+        Returns:
+            The run's state before, when a ``state`` was given.
+        """
         if not records and not learned and state is None:
-            return
+            return None
+        found: str | None = None
         with self.transaction() as c:
             if learned:
                 now = self._clock()
@@ -390,12 +384,17 @@ class Store:
                     [(n, t, json.dumps(st), now) for n, t, st in learned],
                 )
             if state is not None:
+                row = c.execute("SELECT state FROM runs WHERE id = ?", (run_id,)).fetchone()
+                if row is None:
+                    raise NotFound("run", run_id)
+                found = str(row["state"])
+                marks = ",".join("?" for _ in state_from) or "NULL"
                 c.execute(
-                    "UPDATE runs SET state = ?, updated_at = ? WHERE id = ?",
-                    (state, self._clock(), run_id),
+                    f"UPDATE runs SET state = ?, updated_at = ? WHERE id = ? AND state IN ({marks})",
+                    (state, self._clock(), run_id, *state_from),
                 )
             if not records:
-                return
+                return found
             row = c.execute("SELECT last_seq FROM runs WHERE id = ?", (run_id,)).fetchone()
             if row is None:
                 raise NotFound("run", run_id)
@@ -419,6 +418,7 @@ class Store:
                     "UPDATE runs SET last_seq = ?, marking = ?, updated_at = ? WHERE id = ?",
                     (last, json.dumps(marking), self._clock(), run_id),
                 )
+        return found
 
     def records(
         self, run_id: str, after: int = 0, limit: int = 1000, upto: int | None = None

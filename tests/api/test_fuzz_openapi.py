@@ -53,7 +53,7 @@ class Env:
         )
         stepped = json.loads((ROOT / "nets/examples/exec/stepped.json").read_text())
         net = self.services.nets.create(stepped).id
-        self.run = self.services.runs.create(net, RunOptions(backend="simulated"))["id"]
+        self.run = self.services.runs.create(net, RunOptions(backend="simulated")).id
         self.net = net
         self.schema = self.app.openapi()
 

@@ -71,9 +71,9 @@ async def test_a_blocked_client_neither_slows_the_run_nor_loses_records(tmp_path
 
             return send
 
-        sub_slow, snap = hub.subscribe(run["id"], after=0)
-        sub_fast, _ = hub.subscribe(run["id"], after=0)
-        sub_batch, _ = hub.subscribe(run["id"], after=0, batch=7)
+        sub_slow, snap = hub.subscribe(run.id, after=0)
+        sub_fast, _ = hub.subscribe(run.id, after=0)
+        sub_batch, _ = hub.subscribe(run.id, after=0, batch=7)
 
         async def batch_send(text: str) -> None:
             msg = json.loads(text)
@@ -81,21 +81,25 @@ async def test_a_blocked_client_neither_slows_the_run_nor_loses_records(tmp_path
                 sizes.append(len(msg["records"]))
             await sender(batched, False)(text)
 
-        assert snap["type"] == "snapshot" and snap["state"] == "created"
+        assert snap.type == "snapshot" and snap.state == "created"
         streams = [
             asyncio.create_task(hub.stream(sub_slow, sender(slow, True))),
             asyncio.create_task(hub.stream(sub_fast, sender(fast, False))),
             asyncio.create_task(hub.stream(sub_batch, batch_send)),
         ]
-        await services.runs.start(run["id"])
-        while services.runs.view(run["id"])["state"] != "finished":
-            await asyncio.sleep(0.005)
+        await services.runs.start(run.id)
+
+        async def finished() -> None:
+            while services.runs.view(run.id).state != "finished":
+                await asyncio.sleep(0.005)
+
+        await asyncio.wait_for(finished(), 60)  # a run that never ends fails, not hangs
         # the run ended while the slow client had not taken a single record
         assert slow == []
         assert sub_slow.overflows > 0 and len(sub_slow.queue) <= 8
         gate.set()
         await asyncio.wait_for(asyncio.gather(*streams, return_exceptions=True), 20)
-        stored = services.store.records(run["id"], limit=100_000)
+        stored = services.store.records(run.id, limit=100_000)
         assert len(stored) > 400
         assert slow == stored and fast == stored and batched == stored
         assert max(sizes) <= 7 and max(sizes) > 1  # consecutive records share frames
@@ -156,7 +160,7 @@ async def test_the_api_token_guards_run_websockets(tmp_path: Path) -> None:
     services = Services.open(settings)
     try:
         app = create_app(services=services)
-        run_id = services.runs.create("mutex", RunOptions(accept_priority=True))["id"]
+        run_id = services.runs.create("mutex", RunOptions(accept_priority=True)).id
         refused = await _ws_call(app, f"/ws/runs/{run_id}")
         assert refused == [{"type": "websocket.close", "code": 4401}]
         wrong = await _ws_call(app, f"/ws/runs/{run_id}", "token=guess")

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Query, WebSocket, WebSocketDisconnect
@@ -13,7 +12,9 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from backend.api.deps import ServicesDep
 from backend.api.hub import Hub
+from backend.api.messages import ErrorMsg
 from backend.services import NotFound
+from backend.services.run_views import MarkingAt, RunSummary, RunView
 from backend.services.runs import RunOptions
 
 router = APIRouter(tags=["runs"])
@@ -61,18 +62,18 @@ def get_hub(app: Any) -> Hub:
 
 
 @router.get("/api/runs")
-def list_runs(services: ServicesDep, net_id: str | None = None) -> list[dict[str, Any]]:
+def list_runs(services: ServicesDep, net_id: str | None = None) -> list[RunSummary]:
     return services.runs.list(net_id)
 
 
 @router.post("/api/runs", status_code=201)
-def create_run(body: RunCreate, services: ServicesDep) -> dict[str, Any]:
+def create_run(body: RunCreate, services: ServicesDep) -> RunView:
     options = RunOptions.model_validate(body.model_dump(exclude={"net_id"}))
     return services.runs.create(body.net_id, options)
 
 
 @router.get("/api/runs/{run_id}")
-async def get_run(run_id: str, services: ServicesDep) -> dict[str, Any]:
+async def get_run(run_id: str, services: ServicesDep) -> RunView:
     # async, so it runs on the event loop: the view flushes the live run's
     # pending records, which from a worker thread raced the loop's own flush
     # (the same records written twice: "record seq N is not after M").
@@ -80,36 +81,36 @@ async def get_run(run_id: str, services: ServicesDep) -> dict[str, Any]:
 
 
 @router.post("/api/runs/{run_id}/start")
-async def start_run(run_id: str, services: ServicesDep) -> dict[str, Any]:
+async def start_run(run_id: str, services: ServicesDep) -> RunView:
     return await services.runs.start(run_id)
 
 
 @router.post("/api/runs/{run_id}/pause")
-async def pause_run(run_id: str, services: ServicesDep, body: NoteBody = None) -> dict[str, Any]:
+async def pause_run(run_id: str, services: ServicesDep, body: NoteBody = None) -> RunView:
     note = body or OperatorNote()
     return services.runs.pause(run_id, WHO, note.reason or "pause", suspend=note.suspend)
 
 
 @router.post("/api/runs/{run_id}/resume")
-async def resume_run(run_id: str, services: ServicesDep, body: NoteBody = None) -> dict[str, Any]:
+async def resume_run(run_id: str, services: ServicesDep, body: NoteBody = None) -> RunView:
     note = body or OperatorNote()
     return await services.runs.resume(run_id, WHO, note.reason or "resume")
 
 
 @router.post("/api/runs/{run_id}/stop")
-async def stop_run(run_id: str, services: ServicesDep, body: NoteBody = None) -> dict[str, Any]:
+async def stop_run(run_id: str, services: ServicesDep, body: NoteBody = None) -> RunView:
     note = body or OperatorNote()
     return services.runs.stop(run_id, WHO, note.reason or "stop")
 
 
 @router.post("/api/runs/{run_id}/step")
-async def step_run(run_id: str, services: ServicesDep, body: NoteBody = None) -> dict[str, Any]:
+async def step_run(run_id: str, services: ServicesDep, body: NoteBody = None) -> RunView:
     note = body or OperatorNote()
     return services.runs.step(run_id, WHO, note.reason or "step")
 
 
 @router.post("/api/runs/{run_id}/tokens")
-async def change_tokens(run_id: str, body: TokenChange, services: ServicesDep) -> dict[str, Any]:
+async def change_tokens(run_id: str, body: TokenChange, services: ServicesDep) -> RunView:
     if body.delta == 0:
         from backend.petri.errors import NetError
 
@@ -118,7 +119,7 @@ async def change_tokens(run_id: str, body: TokenChange, services: ServicesDep) -
 
 
 @router.post("/api/runs/{run_id}/breakpoints")
-async def set_breakpoint(run_id: str, body: Breakpoint, services: ServicesDep) -> dict[str, Any]:
+async def set_breakpoint(run_id: str, body: Breakpoint, services: ServicesDep) -> RunView:
     return services.runs.breakpoint(run_id, body.element, body.enabled)
 
 
@@ -135,7 +136,7 @@ async def run_records(
 @router.get("/api/runs/{run_id}/marking")
 async def run_marking(
     run_id: str, services: ServicesDep, seq: int = Query(ge=1, le=2**62)
-) -> dict[str, Any]:
+) -> MarkingAt:
     return services.runs.marking_at(run_id, seq)
 
 
@@ -167,7 +168,7 @@ async def run_socket(websocket: WebSocket, run_id: str) -> None:
         await _refuse(websocket, "not_found", str(err), close=4404)
         return
     try:
-        await websocket.send_text(json.dumps(snapshot))
+        await websocket.send_text(snapshot.model_dump_json())
         streamer = asyncio.create_task(hub.stream(sub, websocket.send_text))
         reader = asyncio.create_task(_drain_client(websocket))
         done, pending = await asyncio.wait({streamer, reader}, return_when=asyncio.FIRST_COMPLETED)
@@ -193,5 +194,5 @@ async def _drain_client(websocket: WebSocket) -> None:
 
 
 async def _refuse(websocket: WebSocket, code: str, message: str, close: int = 1008) -> None:
-    await websocket.send_text(json.dumps({"type": "error", "code": code, "message": message}))
+    await websocket.send_text(ErrorMsg(code=code, message=message).model_dump_json())
     await websocket.close(code=close)
