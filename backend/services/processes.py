@@ -10,9 +10,14 @@ SIGTERM to every group it started, then SIGKILL after a grace period.
 
 A ``kill -9`` of the service cannot run that shutdown, so (1) children get
 SIGTERM from the kernel when the service dies (Linux ``PR_SET_PDEATHSIG``),
-(2) the groups started are written to ``<data>/processes.json`` and the next
-start kills any that survive, (3) ports are picked free at each start and
-stale socket files named in ``stale`` are removed before a process starts.
+(2) the groups started are written to ``<data>/processes.json`` with their
+leader's start time, the machine's boot id and the service's tag, and the
+next start kills what survives: each whole group (also when its leader is
+gone: a group id is not reused while a member lives) and every process
+whose environment carries the tag (``RTM_SERVICE_TAG``, inherited by every
+descendant, also those that left the group: a task server's actions),
+(3) ports are picked free at each start and stale socket files named in
+``stale`` are removed before a process starts.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ from pydantic import BeforeValidator, Field, PrivateAttr, field_validator
 from backend.executor import LocationMap, ServerAddress
 from backend.petri.errors import NetError
 from backend.petri.tomlfile import TomlModel, read_toml, validate_toml
+from backend.taskserver.warden import SERVICE_TAG_ENV as TAG_ENV
 
 log = logging.getLogger("rtm.processes")
 
@@ -175,6 +181,59 @@ def free_port(host: str = "127.0.0.1") -> int:
         return int(s.getsockname()[1])
 
 
+def boot_id() -> str:
+    """This boot of the machine (pids and start times are per boot)."""
+    try:
+        return Path("/proc/sys/kernel/random/boot_id").read_text(encoding="ascii").strip()
+    except OSError:
+        return ""
+
+
+def _stat(pid: int) -> tuple[str, int, int] | None:
+    """(state, pgid, start time in clock ticks since boot) from /proc/PID/stat."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            fields = fh.read().rsplit(b")", 1)[1].split()
+    except OSError:
+        return None
+    # fields[0] is field 3 of proc(5): state; pgid is field 5, starttime 22
+    return fields[0].decode(), int(fields[2]), int(fields[19])
+
+
+def start_ticks(pid: int) -> int | None:
+    st = _stat(pid)
+    return None if st is None else st[2]
+
+
+def _pids() -> list[int]:
+    return [int(d) for d in os.listdir("/proc") if d.isdigit()]
+
+
+def _tagged(value: str) -> list[int]:
+    """Processes of this user whose environment has RTM_SERVICE_TAG=value."""
+    needle = f"{TAG_ENV}={value}".encode()
+    found = []
+    for pid in _pids():
+        try:
+            with open(f"/proc/{pid}/environ", "rb") as fh:
+                if needle in fh.read().split(b"\0"):
+                    found.append(pid)
+        except OSError:
+            continue
+    return found
+
+
+def _group_is_ours(pgid: int, started: int) -> bool:
+    """A group whose leader is gone is still the one started when a live
+    member is not older than the recorded leader (ids are not reused while
+    a member lives)."""
+    for pid in _pids():
+        st = _stat(pid)
+        if st is not None and st[1] == pgid and st[0] != "Z" and st[2] >= started:
+            return True
+    return False
+
+
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child
     # PR_SET_PDEATHSIG = 1: SIGTERM when the parent dies, also by kill -9.
     with contextlib.suppress(Exception):
@@ -193,6 +252,7 @@ class Child:
     url: str | None = None
     token: str | None = None
     started_at: float | None = None
+    start_ticks: int | None = None  # the leader's start time (/proc), for reuse checks
     exit_code: int | None = None
     tail: deque[str] = field(default_factory=lambda: deque(maxlen=40))
     proc: subprocess.Popen[str] | None = None
@@ -243,6 +303,9 @@ class Supervisor:
         self._viser_checked = False
         self._lock = threading.Lock()
         self._stopping = False
+        # Inherited by every descendant: how the next start finds leftovers
+        # that left their process group.
+        self.tag = secrets.token_hex(12)
 
     # -------------------------------------------------------------- start
     def _viser(self) -> int:
@@ -275,38 +338,77 @@ class Supervisor:
         return out
 
     def kill_stale(self) -> list[int]:
-        """Kill the process groups a previous, killed service left behind."""
+        """Kill what a previous, killed service left behind; the pids and
+        group ids signalled.
+
+        Each recorded group is killed whole when it is still the one that
+        was started (same boot; the leader alive with its recorded start
+        time, or gone with a member no older than it); then every process
+        carrying a recorded tag. Entries without a start time (older pid
+        files) are trusted only when the leader's command line matches.
+        """
         path = self.data / PIDFILE
         killed: list[int] = []
         try:
             entries = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             return killed
+        boot = boot_id()
+        tags: set[str] = set()
         for entry in entries.values() if isinstance(entries, dict) else []:
-            pgid, cmd = entry.get("pgid"), entry.get("cmdline", "")
-            if not isinstance(pgid, int) or pgid <= 1:
+            if not isinstance(entry, dict):
                 continue
-            try:
-                with open(f"/proc/{pgid}/cmdline", "rb") as fh:
-                    alive_cmd = fh.read().replace(b"\0", b" ").decode(errors="replace").strip()
-            except OSError:
+            pgid = entry.get("pgid")
+            if not isinstance(pgid, int) or isinstance(pgid, bool) or pgid <= 1:
                 continue
-            if alive_cmd != cmd:  # the pid was reused by something else: leave it
-                continue
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.killpg(pgid, signal.SIGKILL)
-                killed.append(pgid)
+            started = entry.get("start_ticks")
+            if isinstance(started, int) and entry.get("boot_id") == boot:
+                tag = entry.get("tag")
+                if isinstance(tag, str) and tag:
+                    tags.add(tag)
+                leader = start_ticks(pgid)
+                ours = leader == started if leader is not None else _group_is_ours(pgid, started)
+            elif "start_ticks" not in entry:
+                ours = self._cmdline(pgid) == entry.get("cmdline", "")
+            else:
+                continue  # another boot: nothing of it is alive
+            if ours:
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.killpg(pgid, signal.SIGKILL)
+                    killed.append(pgid)
+        for tag in sorted(tags):
+            for pid in _tagged(tag):
+                if pid == os.getpid():
+                    continue
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)
         with contextlib.suppress(OSError):
             path.unlink()
         if killed:
-            log.warning("killed stale local process groups %s", killed)
+            log.warning("killed stale local processes and groups %s", killed)
         return killed
+
+    @staticmethod
+    def _cmdline(pid: int) -> str | None:
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                return fh.read().replace(b"\0", b" ").decode(errors="replace").strip()
+        except OSError:
+            return None
 
     def _write_pidfile(self) -> None:
         entries = {}
+        boot = boot_id()
         for name, c in self.children.items():
             if c.proc is not None and c.state in ("starting", "running"):
-                entries[name] = {"pgid": c.pid, "cmdline": " ".join(c.proc.args)}  # type: ignore[arg-type]
+                entries[name] = {
+                    "pgid": c.pid,
+                    "cmdline": " ".join(c.proc.args),  # type: ignore[arg-type]
+                    "start_ticks": c.start_ticks,
+                    "boot_id": boot,
+                    "tag": self.tag,
+                }
         path = self.data / PIDFILE
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(entries), encoding="utf-8")
@@ -367,6 +469,7 @@ class Supervisor:
         argv = [self._subst(a, child) for a in spec.argv]
         env = {**os.environ, **{k: self._subst(v, child) for k, v in spec.env.items()}}
         env["PYTHONUNBUFFERED"] = "1"
+        env[TAG_ENV] = self.tag
         if spec.server:
             child.url = self._subst(spec.server.url, child)
         try:
@@ -387,6 +490,7 @@ class Supervisor:
             log.error("%s: %s", spec.name, child.message)
             return False
         child.proc, child.pid = proc, proc.pid
+        child.start_ticks = start_ticks(proc.pid)
         child.state, child.started_at = "starting", time.time()
         self._write_pidfile()
         threading.Thread(target=self._read, args=(child,), daemon=True).start()
@@ -459,6 +563,10 @@ class Supervisor:
                 self._kill(child)
                 if child.state in ("starting", "running"):
                     child.state = "stopped"
+        # Descendants that left their group (their own session) carry the tag.
+        for pid in _tagged(self.tag):
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(pid, signal.SIGKILL)
         with contextlib.suppress(OSError):
             (self.data / PIDFILE).unlink()
 

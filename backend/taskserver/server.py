@@ -44,7 +44,7 @@ from backend.taskserver import protocol as M
 from backend.taskserver.config import ConfigError, TaskConfig, build_argv
 from backend.taskserver.reaper import OrphanReaper
 from backend.taskserver.runner import ActionRun
-from backend.taskserver.warden import TAG_ENV, Warden
+from backend.taskserver.warden import SERVICE_TAG_ENV, TAG_ENV, Warden
 
 HELLO_TIMEOUT_S = 5.0
 PR_SET_CHILD_SUBREAPER = 36
@@ -313,6 +313,8 @@ class TaskServer:
         env.update(spec.env)
         env["RTM_REQUEST_ID"] = msg.id
         env[TAG_ENV] = self.tag  # how the warden finds descendants that left the group
+        if SERVICE_TAG_ENV in os.environ:  # and how a restarted rtm serve finds them
+            env[SERVICE_TAG_ENV] = os.environ[SERVICE_TAG_ENV]
         cwd = os.path.join(self.config.config_dir, spec.cwd or ".")
         rid = msg.id
         holder: dict[str, _Request] = {}

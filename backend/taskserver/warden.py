@@ -41,6 +41,9 @@ import sys
 import time
 
 TAG_ENV = "RTM_TASK_SERVER_TAG"
+# Set by ``rtm serve`` on the processes it starts; kept in every action's
+# environment so its next start finds what a killed service left behind.
+SERVICE_TAG_ENV = "RTM_SERVICE_TAG"
 POLL_S = 0.02
 
 

@@ -1,0 +1,90 @@
+"""kill -9 of a real ``rtm serve`` whose local process has grandchildren
+(``sh -c "sleep 1000 & sleep 1000; wait"``): the kernel's parent-death
+signal reaches only the shell, the sleeps live on with PPID 1; the next
+start on the same data directory kills them all. Processes are found
+independently of the code under test, by a marker in their environment."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import signal
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+
+_spec = importlib.util.spec_from_file_location(
+    "_rtm_ws_server_helpers_leftovers", Path(__file__).with_name("test_ws_server.py")
+)
+assert _spec is not None and _spec.loader is not None
+_ws = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_ws)
+Server = _ws.Server
+
+
+def marked(mark: str) -> dict[int, int]:
+    """Live processes with HYGIENE_MARK=mark: pid -> start time (clock ticks)."""
+    needle = f"HYGIENE_MARK={mark}".encode()
+    found = {}
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/environ", "rb") as fh:
+                env = fh.read().split(b"\0")
+            with open(f"/proc/{name}/stat", "rb") as fh:
+                fields = fh.read().rsplit(b")", 1)[1].split()
+        except OSError:
+            continue
+        if needle in env and fields[0] != b"Z":
+            found[int(name)] = int(fields[19])
+    return found
+
+
+def wait_until(predicate, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+@pytest.mark.slow
+def test_grandchildren_of_a_killed_service_die_at_its_next_start(tmp_path: Path) -> None:
+    mark = uuid.uuid4().hex
+    local = tmp_path / "local.toml"
+    local.write_text(
+        f"""
+[[process]]
+name = "family"
+argv = ["sh", "-c", "sleep 1000 & sleep 1000; wait"]
+env = {{ HYGIENE_MARK = "{mark}" }}
+""",
+        encoding="utf-8",
+    )
+    first = Server(tmp_path / "data", local).start()
+    second = None
+    try:
+        wait_until(lambda: len(marked(mark)) == 3, 30, "sh and its two sleeps")
+        old = marked(mark)
+        assert first.proc is not None
+        os.kill(first.proc.pid, signal.SIGKILL)  # no shutdown runs
+        first.proc.wait(10)
+        # the shell got the parent-death signal; its children did not
+        wait_until(lambda: len(set(marked(mark)) & set(old)) == 2, 30, "the orphaned sleeps")
+        second = Server(tmp_path / "data", local).start()
+
+        def old_gone() -> bool:
+            now = marked(mark)
+            return not any(now.get(pid) == started for pid, started in old.items())
+
+        wait_until(old_gone, 30, "the previous service's sleeps to be killed")
+        assert len(marked(mark)) == 3  # the new service's own family runs
+    finally:
+        if second is not None:
+            second.stop()
+        first.stop()
+        for pid in marked(mark):
+            os.kill(pid, signal.SIGKILL)
