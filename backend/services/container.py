@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from backend.executor import LocationMap, load_locations
 from backend.services.analysis_jobs import AnalysisService
@@ -17,6 +18,9 @@ from backend.services.runs_health import HealthMonitor
 from backend.services.series import SeriesManager
 from backend.services.settings import REPO_ROOT, Settings
 from backend.store import Store
+
+if TYPE_CHECKING:  # imported when --ros2-domain asks for it (zenoh is heavy)
+    from backend.services.ros2_topics import Ros2Topics
 
 log = logging.getLogger("rtm.services")
 
@@ -35,6 +39,8 @@ class Services:
     supervisor: Supervisor | None = None
     health: HealthMonitor | None = None
     configured_locations: LocationMap | None = None
+    ros2_topics: Ros2Topics | None = None
+    """Publishes records and markings as ROS 2 topics (``--ros2-domain``)."""
 
     @classmethod
     def open(cls, settings: Settings) -> Services:
@@ -88,7 +94,7 @@ class Services:
                 else None,
             )
             topics.start()
-            self.extras["ros2_topics"] = topics
+            self.ros2_topics = topics
         # after the task servers are up: a series left running goes on
         self.series.recover()
 
@@ -99,8 +105,9 @@ class Services:
         await self.runs.shutdown()
         if self.health is not None:
             await self.health.stop()
-        if "ros2_topics" in self.extras:
-            self.extras.pop("ros2_topics").close()
+        if self.ros2_topics is not None:
+            self.ros2_topics.close()
+            self.ros2_topics = None
         if self.supervisor is not None:
             self.supervisor.stop()
 
