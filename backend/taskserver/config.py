@@ -38,9 +38,10 @@ import sys
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from backend.petri.tomlfile import TomlModel, read_toml, validate_toml
+from backend.taskserver.ros2_spec import Kind, Ros2Target
 
 PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
 BUILTINS = frozenset({"python", "request_id", "config_dir"})
@@ -69,11 +70,18 @@ class ParamSpec(TomlModel):
 
 
 class ActionSpec(TomlModel):
-    """One primitive action: its command, parameters, timeout, cwd, env and status detection."""
+    """One primitive action: its command, parameters, timeout, cwd, env and status detection.
+
+    ``kind = "ros2_action"`` or ``"ros2_service"`` calls a ROS 2 action or
+    service instead of a command (``[action.ros2]``,
+    :mod:`backend.taskserver.ros2_spec`).
+    """
 
     name: str = Field(min_length=1)
     primitive_task: str = ""
-    argv: list[str] = Field(min_length=1)
+    kind: Kind = "command"
+    argv: list[str] = Field(default=None, validate_default=True)  # type: ignore[assignment]
+    ros2: Ros2Target | None = Field(default=None, validate_default=True)
     parameters: dict[str, ParamSpec] = Field(default_factory=dict)
     timeout_s: float = Field(default=60.0, gt=0)
     cwd: str | None = None
@@ -84,8 +92,39 @@ class ActionSpec(TomlModel):
     suspendable: bool = False
     kill_grace_s: float = Field(default=2.0, ge=0)
 
+    @field_validator("argv", mode="before")
+    @classmethod
+    def _argv(cls, argv: object, info: ValidationInfo) -> object:
+        if info.data.get("kind", "command") != "command":
+            if argv is not None:
+                raise ValueError("a ROS 2 action or service takes no argv")
+            return []
+        if argv is None:
+            raise ValueError("argv is required")
+        if isinstance(argv, list) and not argv:
+            raise ValueError("argv must not be empty")
+        return argv
+
+    @field_validator("ros2")
+    @classmethod
+    def _ros2(cls, ros2: Ros2Target | None, info: ValidationInfo) -> Ros2Target | None:
+        kind = info.data.get("kind", "command")
+        if kind == "command" and ros2 is not None:
+            raise ValueError('[action.ros2] needs kind = "ros2_action" or "ros2_service"')
+        if kind != "command" and ros2 is None:
+            raise ValueError(f"kind = {kind!r} needs an [action.ros2] table")
+        if ros2 is not None and ros2.type.split("/")[1] != kind.removeprefix("ros2_").replace(
+            "service", "srv"
+        ):
+            what = "an action" if kind == "ros2_action" else "a service"
+            raise ValueError(f"type {ros2.type!r} is not {what} type")
+        return ros2
+
     @model_validator(mode="after")
     def _placeholders(self) -> ActionSpec:
+        if self.ros2 is not None:
+            for name in sorted(self.ros2.placeholders() - set(self.parameters)):
+                raise ValueError(f"ros2.goal uses {{{name}}}, which is not a declared parameter")
         for arg in self.argv:
             for name in PLACEHOLDER.findall(arg):
                 if name not in self.parameters and name not in BUILTINS:
@@ -130,6 +169,14 @@ class TaskConfig(TomlModel):
     server: ServerSpec = Field(default_factory=ServerSpec)
     action: list[ActionSpec] = Field(default_factory=list)
     config_dir: str = "."
+
+    @model_validator(mode="after")
+    def _ros2_files(self) -> TaskConfig:
+        for action in self.action:
+            for path in action.ros2.definitions if action.ros2 else []:
+                if not (Path(self.config_dir) / path).is_file():
+                    raise ValueError(f"action {action.name}: ros2.definitions: no file {path}")
+        return self
 
     @model_validator(mode="after")
     def _unique(self) -> TaskConfig:
@@ -208,6 +255,27 @@ def _check_value(action: str, name: str, spec: ParamSpec, value: Any) -> str:
     return text
 
 
+def checked_parameters(spec: ActionSpec, parameters: dict[str, Any]) -> dict[str, tuple[Any, str]]:
+    """Each declared parameter's value (given, else its default), checked: (value, text).
+
+    Raises:
+        ConfigError: an undeclared, missing or invalid parameter.
+    """
+    for name in parameters:
+        if name not in spec.parameters:
+            raise ConfigError(f"action {spec.name} parameter {name}", "not declared")
+    values: dict[str, tuple[Any, str]] = {}
+    for name, ps in spec.parameters.items():
+        if name in parameters:
+            value = parameters[name]
+        elif ps.default is not None:
+            value = ps.default
+        else:
+            raise ConfigError(f"action {spec.name} parameter {name}", "required, not given")
+        values[name] = (value, _check_value(spec.name, name, ps, value))
+    return values
+
+
 def build_argv(
     config: TaskConfig, spec: ActionSpec, parameters: dict[str, Any], request_id: str
 ) -> list[str]:
@@ -216,19 +284,10 @@ def build_argv(
     Raises:
         ConfigError: an undeclared, missing or invalid parameter.
     """
-    for name in parameters:
-        if name not in spec.parameters:
-            raise ConfigError(f"action {spec.name} parameter {name}", "not declared")
     values: dict[str, str] = {
         "python": sys.executable,
         "request_id": request_id,
         "config_dir": config.config_dir,
     }
-    for name, ps in spec.parameters.items():
-        if name in parameters:
-            values[name] = _check_value(spec.name, name, ps, parameters[name])
-        elif ps.default is not None:
-            values[name] = _check_value(spec.name, name, ps, ps.default)
-        else:
-            raise ConfigError(f"action {spec.name} parameter {name}", "required, not given")
+    values.update({n: text for n, (_, text) in checked_parameters(spec, parameters).items()})
     return [PLACEHOLDER.sub(lambda m: values[m.group(1)], arg) for arg in spec.argv]

@@ -35,16 +35,20 @@ import sys
 from collections import OrderedDict
 from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from pydantic import BaseModel
 from websockets.asyncio.server import ServerConnection, serve
 from websockets.exceptions import ConnectionClosed
 
 from backend.taskserver import protocol as M
-from backend.taskserver.config import ConfigError, TaskConfig, build_argv
+from backend.taskserver.config import ConfigError, TaskConfig, build_argv, checked_parameters
 from backend.taskserver.reaper import OrphanReaper
 from backend.taskserver.runner import ActionRun
 from backend.taskserver.warden import SERVICE_TAG_ENV, TAG_ENV, Warden
+
+if TYPE_CHECKING:  # imported on first use: rosbags and zenoh only when needed
+    from backend.taskserver.ros2_actions import Ros2Connections, Ros2Run
 
 HELLO_TIMEOUT_S = 5.0
 PR_SET_CHILD_SUBREAPER = 36
@@ -84,7 +88,7 @@ class _Conn:
 class _Request:
     id: str
     action: str
-    run: ActionRun
+    run: ActionRun | Ros2Run
     owner: _Conn
     task: asyncio.Task[None] | None = None
     done: bool = False
@@ -106,6 +110,7 @@ class TaskServer:
         self.reaper: OrphanReaper | None = None
         self._lease: asyncio.Task[None] | None = None
         self.tag = secrets.token_hex(8)
+        self.ros2: Ros2Connections | None = None  # opened on the first ROS 2 action
 
     def _spawn(self, coro: Coroutine[object, object, None]) -> None:
         # The kill grace must not block the message loop; keep a reference.
@@ -304,7 +309,10 @@ class TaskServer:
             )
             return
         try:
-            argv = build_argv(self.config, spec, msg.parameters, msg.id)
+            if spec.kind == "command":
+                argv = build_argv(self.config, spec, msg.parameters, msg.id)
+            else:
+                values = {n: v for n, (v, _) in checked_parameters(spec, msg.parameters).items()}
         except ConfigError as err:
             conn.send(M.Error(code="bad_parameter", id=msg.id, message=str(err)))
             return
@@ -325,15 +333,26 @@ class TaskServer:
         def on_progress(fraction: float | None, message: str | None) -> None:
             holder["r"].owner.send(M.Progress(id=rid, fraction=fraction, message=message))
 
-        run = ActionRun(
-            spec, argv, cwd, env, on_event, on_progress, warden=self.warden, reaper=self.reaper
-        )
+        run: ActionRun | Ros2Run
+        if spec.kind == "command":
+            run = ActionRun(
+                spec, argv, cwd, env, on_event, on_progress, warden=self.warden, reaper=self.reaper
+            )
+        else:  # a ROS 2 action or service (backend.taskserver.ros2_actions)
+            run = self._ros2().run(spec, values, on_event, on_progress)
         req = _Request(rid, spec.name, run, conn)
         holder["r"] = req
         self.running[rid] = req
         self.executions += 1
         conn.send(M.Started(id=rid))
         req.task = asyncio.create_task(self._run(req))
+
+    def _ros2(self) -> Ros2Connections:
+        if self.ros2 is None:
+            from backend.taskserver.ros2_actions import Ros2Connections
+
+            self.ros2 = Ros2Connections(self.config.config_dir)
+        return self.ros2
 
     async def _run(self, req: _Request) -> None:
         try:

@@ -71,6 +71,16 @@ class ZenohTaskServer:
         Raises:
             ConnectionError: the endpoints cannot be reached or listened on.
         """
+        self.server._guard()  # the warden and its lease, as for websocket v1
+        try:
+            await self._serve(ready, stop)
+        finally:
+            if self.server._lease is not None:
+                self.server._lease.cancel()
+            if self.server.warden is not None:
+                await asyncio.to_thread(self.server.warden.close)
+
+    async def _serve(self, ready: Any, stop: asyncio.Event | None) -> None:
         loop = asyncio.get_running_loop()
         session = await asyncio.to_thread(open_session, self.spec)
         self.session = session

@@ -55,6 +55,8 @@ class RmwNode:
         self.node = NodeName(domain, str(session.zid()), 0, name, namespace)
         self._ids = itertools.count(10)  # rmw_zenoh numbers a node's entities from 10
         self._declared: list[Any] = []
+        self._clients: dict[tuple[str, str], RmwServiceClient] = {}
+        self._subscriptions: dict[tuple[str, str], RmwSubscription] = {}
         if style == "rmw_zenoh":
             self._declared.append(session.liveliness().declare_token(self.node.token()))
 
@@ -84,28 +86,32 @@ class RmwNode:
         return publisher
 
     def service_client(self, service: str, type_name: str) -> RmwServiceClient:
-        """A client of ``service`` (a service type ``pkg/srv/X`` or an action's part)."""
+        """The client of ``service`` (a service type ``pkg/srv/X`` or an action's part).
+
+        One per service and type for the node's life: one ``SC`` token, one GID.
+        """
+        cached = self._clients.get((service, type_name))
+        if cached is not None:
+            return cached
         key = self._key(service, type_name)
         gid = b""
         if self.style == "rmw_zenoh":
             _, gid = self._token("SC", service, type_name, QoS(depth=10))
         types = self.interfaces.service(type_name)
-        return RmwServiceClient(self, key, types.request, types.response, gid)
+        client = RmwServiceClient(self, key, types.request, types.response, gid)
+        self._clients[(service, type_name)] = client
+        return client
 
-    def subscribe(self, topic: str, type_name: str, callback: Any) -> Any:
-        """Subscribe to ``topic``; ``callback(value, attachment_bytes)`` on a Zenoh thread."""
-        key = self._key(topic, type_name)
-
-        def on_sample(sample: Any) -> None:
-            value = self.interfaces.decode(type_name, sample.payload.to_bytes())
-            att = sample.attachment.to_bytes() if sample.attachment is not None else None
-            callback(value, att)
-
-        sub = self.session.declare_subscriber(key, on_sample)
-        if self.style == "rmw_zenoh":
-            self._token("MS", topic, type_name, QoS(depth=10))
-        self._declared.append(sub)
-        return sub
+    def subscription(self, topic: str, type_name: str) -> RmwSubscription:
+        """The node's one subscription to ``topic`` (callbacks are added to it)."""
+        cached = self._subscriptions.get((topic, type_name))
+        if cached is None:
+            cached = RmwSubscription(self, self._key(topic, type_name), type_name)
+            if self.style == "rmw_zenoh":
+                self._token("MS", topic, type_name, QoS(depth=10))
+            self._declared.append(cached.zenoh)
+            self._subscriptions[(topic, type_name)] = cached
+        return cached
 
     def close(self) -> None:
         for entity in reversed(self._declared):
@@ -132,6 +138,35 @@ class RmwPublisher:
         if self.node.style == "rmw_zenoh":
             attachment = Attachment(self.sequence, time.time_ns(), self.gid).encode()
         self.zenoh.put(payload, attachment=attachment)
+
+
+class RmwSubscription:
+    """One Zenoh subscriber fanning decoded samples out to callbacks.
+
+    Callbacks run on a Zenoh thread with ``(value, attachment_bytes)``.
+    """
+
+    def __init__(self, node: RmwNode, key: str, type_name: str) -> None:
+        self.node = node
+        self.type_name = type_name
+        self.callbacks: list[Any] = []
+        self.zenoh = node.session.declare_subscriber(key, self._on_sample)
+
+    def _on_sample(self, sample: Any) -> None:
+        try:
+            value = self.node.interfaces.decode(self.type_name, sample.payload.to_bytes())
+        except ValueError:
+            return  # not a sample of this type: dropped, as a ROS subscriber would
+        att = sample.attachment.to_bytes() if sample.attachment is not None else None
+        for callback in list(self.callbacks):
+            callback(value, att)
+
+    def add(self, callback: Any) -> None:
+        self.callbacks.append(callback)
+
+    def remove(self, callback: Any) -> None:
+        with contextlib.suppress(ValueError):
+            self.callbacks.remove(callback)
 
 
 class RmwServiceClient:
