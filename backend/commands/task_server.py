@@ -96,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
         def ready(url: str) -> None:
             print(f"rtm task-server {config.server.name} listening on {url}", flush=True)
 
+        await _prepare_ros2(server)
+
         await server.serve(args.host, args.port, ready=ready, stop=stop)
 
     try:
@@ -136,6 +138,8 @@ def _run_zenoh(args: argparse.Namespace, server: TaskServer) -> int:
         def ready(where: str) -> None:
             print(f"rtm task-server {name} listening on {where}", flush=True)
 
+        await _prepare_ros2(server)
+
         await zserver.serve(ready=ready, stop=stop)
 
     try:
@@ -165,3 +169,10 @@ def _loopback(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False
+
+
+async def _prepare_ros2(server: TaskServer) -> None:
+    """Connect the ROS 2 actions before serving (imports Zenoh only when there are some)."""
+    actions = [a for a in server.config.action if a.kind != "command"]
+    if actions:
+        await server._ros2().prepare(actions, server.log)

@@ -83,6 +83,27 @@ class Ros2Connections:
                 )
             return self._nodes[key]
 
+    async def prepare(self, specs: list[ActionSpec], log: Callable[[str], None]) -> None:
+        """Open the nodes and feedback subscriptions of every ROS 2 action now.
+
+        A ROS action client subscribes to feedback when it is created, long
+        before its first goal; a subscription declared just before
+        ``send_goal`` could miss the first feedback while its declaration
+        travels. A target that cannot be reached yet is opened again at its
+        first call.
+        """
+        for spec in specs:
+            if spec.kind != "ros2_action" or spec.ros2 is None:
+                continue
+            try:
+                node = await self.node(spec.ros2)
+                types = node.interfaces.action(spec.ros2.type)
+                node.subscription(
+                    action_part_name(spec.ros2.name, "feedback"), types.feedback_message
+                )
+            except (ConnectionError, ValueError) as err:
+                log(f"action {spec.name}: ROS 2 side not ready ({err}); retried at its first call")
+
     def run(
         self,
         spec: ActionSpec,
