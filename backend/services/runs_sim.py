@@ -37,7 +37,7 @@ class SimulatedBackend:
         prior = _a_priori(doc)
         conditions = doc.conditions()
         net = doc.net
-        self._spec: dict[tuple[str, str], tuple[float, float, str, list[str]]] = {}
+        self._spec: dict[tuple[str, str], tuple[float, float, str, list[str], list[str]]] = {}
         for task in doc.interpretation.primitive_tasks:
             outputs = tuple(
                 a.target for a in net.arcs if a.source == task.place and a.kind.value == "normal"
@@ -46,13 +46,10 @@ class SimulatedBackend:
             unsuccessful = "failure"
             if not task.failure_transitions and task.error_transitions:
                 unsuccessful = "error"
-            events: list[str] = []
-            for t in outputs:
-                if t in targets["success"]:
-                    found = satisfying_assignment(conditions[t])
-                    if found is not None:
-                        events = sorted(e for e, v in found.items() if v)
-                        break
+            events = _events_for(outputs, targets["success"], conditions)
+            # An unsuccessful end reports its exit's events too (the Puma net's
+            # error exit waits for object_not_found), else the run went dead.
+            failed = _events_for(outputs, targets[unsuccessful], conditions)
             rel = {name: r for name, r, _ in prior.get(task.place, [])}
             for a in task.actions:
                 self._spec[(task.place, a.name)] = (
@@ -60,6 +57,7 @@ class SimulatedBackend:
                     rel.get(a.name, a.reliability),
                     unsuccessful,
                     events,
+                    failed,
                 )
 
     async def start(self, listener: ActionListener) -> None:
@@ -76,16 +74,17 @@ class SimulatedBackend:
             self._play(request.request_id, spec, ok)
         )
 
-    async def _play(self, rid: str, spec: tuple[float, float, str, list[str]], ok: bool) -> None:
+    async def _play(
+        self, rid: str, spec: tuple[float, float, str, list[str], list[str]], ok: bool
+    ) -> None:
         lst = self._listener
         assert lst is not None
-        duration, _, unsuccessful, events = spec
+        duration, _, unsuccessful, events, failed = spec
         lst.action_started(rid)
         await asyncio.sleep(duration)
         self._tasks.pop(rid, None)
-        if ok:
-            for e in events:
-                lst.action_event(rid, e)
+        for e in events if ok else failed:
+            lst.action_event(rid, e)
         lst.action_finished(rid, "success" if ok else unsuccessful, duration, None, "simulated")
 
     async def cancel(self, request_id: str) -> None:
@@ -105,3 +104,14 @@ class SimulatedBackend:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
         self._tasks.clear()
+
+
+def _events_for(outputs: tuple[str, ...], exits: Any, conditions: dict[str, Any]) -> list[str]:
+    """The events of a satisfying assignment of the condition of the first
+    of ``outputs`` among ``exits`` (none when no condition can hold)."""
+    for t in outputs:
+        if t in exits:
+            found = satisfying_assignment(conditions[t])
+            if found is not None:
+                return sorted(e for e, v in found.items() if v)
+    return []

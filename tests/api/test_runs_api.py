@@ -575,3 +575,35 @@ async def test_runs_without_a_seed_get_fresh_ones_so_a_series_explores(
     # an explicit seed is kept as given
     r = await client.post("/api/runs", json={"net_id": net_id, "backend": "simulated", "seed": 7})
     assert r.json()["options"]["seed"] == 7
+
+
+async def test_simulated_errors_report_their_exit_events_so_the_puma_net_recovers(
+    client: httpx.AsyncClient,
+) -> None:
+    """On the simulated backend an unsuccessful action reports the events of
+    its exit's condition (the Puma net's t_not_found needs object_not_found);
+    without them a failed locate left the run dead instead of recovering."""
+    doc = json.loads((ROOT / "nets/examples/puma_pick_and_place.json").read_text("utf-8"))
+    net_id = (await client.post("/api/nets", json=doc)).json()["id"]
+    errors = 0
+    for seed in range(6):
+        r = await client.post(
+            "/api/runs",
+            json={
+                "net_id": net_id,
+                "backend": "simulated",
+                "time_scale": 0,
+                "seed": seed,
+                "policy": "first",
+            },
+        )
+        run_id = r.json()["id"]
+        await client.post(f"/api/runs/{run_id}/start")
+        view = await _wait_state(client, run_id, {"finished"})
+        records = (await client.get(f"/api/runs/{run_id}/records?limit=10000")).json()
+        errors += sum(
+            1 for x in records if x["type"] == "action_finished" and x["status"] == "error"
+        )
+        assert records[-1]["reason"] == "goal", records[-1]
+        assert view["marking"] == {"done": 1} or view["marking"].get("done") == 1
+    assert errors >= 1  # locate_avg1 (R = 0.55) failed in some run and was recovered from

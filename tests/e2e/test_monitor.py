@@ -109,7 +109,9 @@ def test_late_attach_and_an_operator_token_into_a_control_place(page, service):
         '[data-testid="record-log"] li[data-type="token_changed"]:has-text("e2e operator")'
     )
     line = page.locator('[data-testid="record-log"] li[data-type="token_changed"]').first
-    assert "e2e operator" in line.inner_text()
+    # text_content: the log's lines are content-visibility: auto, so one
+    # scrolled out of view has no rendered text (inner_text is empty)
+    assert "e2e operator" in line.text_content()
     assert service.api("GET", f"/api/runs/{run['id']}")["marking"].get("p") == 2
     # Removing from an empty place is refused by the server, and said so.
     page.console_watch.allow("409")
@@ -305,15 +307,47 @@ def test_a_series_of_runs_trains_the_learning_scheme(page, service):
         for r in runs
     )
     assert after["tasks"]["locate"]["steps"] == before + locate_runs >= before + 4
-    # The panel shows the service's learned state after the last run.
-    shown = page.locator('[data-testid="learned-probabilities"] [data-task="locate"]')
-    page.wait_for_function(
-        "(n) => document.querySelector('[data-testid=learned-probabilities] [data-task=locate]')"
-        ".textContent.includes(`(${n} steps`)",
-        arg=after["tasks"]["locate"]["steps"],
+    # The panel shows the service's learned state after the last run: per
+    # action the trials equal the locate records of every run of the net.
+    page.wait_for_selector(
+        f'[data-testid="learned-probabilities"] [data-task="locate"]'
+        f'[data-steps="{after["tasks"]["locate"]["steps"]}"]'
     )
+    finished: dict[str, int] = {}
+    errors: dict[str, int] = {}
+    last_dispatch = None
+    for r in sorted(service.api("GET", f"/api/runs?net_id={net}"), key=lambda r: r["created_at"]):
+        for rec in service.api("GET", f"/api/runs/{r['id']}/records?after=0&limit=10000"):
+            if rec.get("place") != "locate":
+                continue
+            if rec["type"] == "action_finished" and not rec.get("ignored"):
+                finished[rec["action"]] = finished.get(rec["action"], 0) + 1
+                errors[rec["action"]] += rec["status"] == "error"
+            elif rec["type"] == "dispatched":
+                errors.setdefault(rec["action"], 0)
+                last_dispatch = rec
     for a in after["tasks"]["locate"]["actions"]:
-        assert f"{a['name']} p={a['probability']:.3f}" in shown.inner_text()
+        row = page.locator(
+            f'[data-testid="learned-probabilities"] [data-task="locate"] tr[data-action="{a["name"]}"]'
+        )
+        assert int(row.get_attribute("data-trials")) == finished.get(a["name"], 0) == a["trials"]
+        assert int(row.get_attribute("data-errors")) == errors.get(a["name"], 0) == a["errors"]
+        assert float(row.get_attribute("data-p")) == a["probability"]
+    # the last selection is marked, with why; every dispatch of the run shown says why
+    why = page.locator(
+        '[data-testid="learned-probabilities"] [data-task="locate"] [data-testid="learned-why"]'
+    )
+    assert why.get_attribute("data-action") == last_dispatch["action"]
+    assert last_dispatch["selection"]["reason"] in why.text_content()
+    shown_run = page.evaluate("window.rtm.monitor.runId")
+    for rec in service.api("GET", f"/api/runs/{shown_run}/records?after=0&limit=10000"):
+        if rec["type"] == "dispatched":
+            line = page.locator(f'[data-testid="record-log"] li[data-seq="{rec["seq"]}"]')
+            assert rec["selection"]["reason"] in line.text_content()
+    assert "eq. (9)" in page.get_by_test_id("learning-note").text_content()
+    curve = page.locator('[data-testid="learning-curve"][data-task="locate"]')
+    assert int(curve.get_attribute("data-points")) == sum(finished.values())
+    assert int(curve.get_attribute("data-runs")) >= 4
 
 
 def test_the_run_list_leads_back_to_a_run_left(page, service):

@@ -138,6 +138,32 @@ export class ApiClient {
     return this.request('POST', `/api/runs/${encodeURIComponent(runId)}/breakpoints`, { json: { element, enabled } });
   }
 
+  marking(runId, seq) {
+    return this.request('GET', `/api/runs/${encodeURIComponent(runId)}/marking?seq=${seq}`);
+  }
+
+  createSeries(netId, runs, options = {}) {
+    return this.request('POST', '/api/series', { json: { net_id: netId, runs, options } });
+  }
+
+  getSeries(seriesId) {
+    return this.request('GET', `/api/series/${encodeURIComponent(seriesId)}`);
+  }
+
+  listSeries(netId, state = null) {
+    const q = new URLSearchParams({ net_id: netId });
+    if (state) q.set('state', state);
+    return this.request('GET', `/api/series?${q}`);
+  }
+
+  stopSeries(seriesId, reason = '') {
+    return this.request('POST', `/api/series/${encodeURIComponent(seriesId)}/stop`, { json: { reason } });
+  }
+
+  learningCurve(netId, task) {
+    return this.request('GET', `/api/nets/${encodeURIComponent(netId)}/learning/curve?task=${encodeURIComponent(task)}`);
+  }
+
   learning(netId) {
     return this.request('GET', `/api/nets/${encodeURIComponent(netId)}/learning`);
   }

@@ -8,6 +8,7 @@ import { h } from '../editor/dom.js';
 
 const KEEP = 5;
 const NOTE_MS = 6000;
+const ERROR_MS = 20000; // errors stay longer than notes, but not for ever (× closes sooner)
 const ELEMENT_PREFIX = /^(arc|primitive task|transition|place|layout of|timing of|condition of) /;
 
 export class Messages {
@@ -26,7 +27,7 @@ export class Messages {
     const line = h('div', { class: `msg ${level}`, testid: `msg-${level}` }, text, h('button', { type: 'button', class: 'close', onclick: (e) => e.target.parentElement.remove() }, '×'));
     this.bar.prepend(line);
     while (this.bar.children.length > KEEP) this.bar.lastChild.remove();
-    if (level !== 'error') setTimeout(() => line.remove(), NOTE_MS);
+    setTimeout(() => line.remove(), level === 'error' ? ERROR_MS : NOTE_MS);
     if (err instanceof ApiError || err instanceof RuleError) {
       const id = (err.element ?? '').replace(ELEMENT_PREFIX, '');
       if (id && this.core.selected.exists(id)) this.core.selected.select([id]);

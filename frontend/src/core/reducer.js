@@ -263,7 +263,8 @@ export function describeRecord(r) {
     case 'fired':
       return `fired ${r.transition}${r.events?.length ? ` on ${r.events.join(', ')}` : ''}${Number.isInteger(r.step_pending) ? ` (step, ${r.step_pending} pending)` : ''}`;
     case 'dispatched':
-      return `dispatched ${r.action} for ${r.place}${r.server ? ` on ${r.server}` : ''}`;
+      // the selection says how the action was chosen (policy; exploration draw or from p)
+      return `dispatched ${r.action} for ${r.place}${r.server ? ` on ${r.server}` : ''}${r.selection?.reason ? ` — ${r.selection.reason}` : ''}`;
     case 'action_started':
       return `started ${r.request_id} (${r.place})`;
     case 'event':

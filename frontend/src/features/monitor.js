@@ -12,15 +12,19 @@ import { incidenceOf } from '../core/incidence.js';
 import { describeRecord, initialRunState, reduceRun } from '../core/reducer.js';
 import { DRAG_THRESHOLD } from '../editor/canvas.js';
 import { h, modal } from '../editor/dom.js';
+import { curveChart, LEARNING_NOTE, taskTable } from './learning_view.js';
+import { ReplayControl } from './replay.js';
+import { RunHistory } from './run_history.js';
+import { ServerHealthPanel } from './server_health.js';
+import { TimelineView } from './timeline_view.js';
 
 /** Records of a run's history fetched on attach (the service's page size). */
 const HISTORY_PAGE = 1000;
 
 const LOG_DOM_LIMIT = 400;
-// The series in progress, in this tab's session storage, so that a reload
-// attaching to its current run goes on with the rest of the series.
-const SERIES_KEY = 'rtm-monitor-series';
-const SERIES_PAUSE_MS = 500; // between the runs of a series: the end of one stays visible
+const TIMELINE_LIMIT = 100_000; // records fetched for the timeline of a finished run
+const SERIES_POLL_MS = 1000; // a series lives in the service: its state is read this often
+const ENDED = ['finished', 'stopped', 'failed', 'interrupted'];
 const GAP_RESYNC_MS = 1000;
 const LEARNING_REFRESH_MS = 1000;
 const LOG_REFRESH_MS = 200; // the log is read by people: 5 updates/s; the canvas follows every frame
@@ -68,30 +72,45 @@ export class Monitor {
       const id = this.runList.value;
       if (id && id !== this.runId) this.attach(id).catch((e) => app.messages.notify(e));
     });
-    this.series = null; // {total, index, options, chainedFrom}: runs started one after another
+    this.series = null; // the service's view of the series followed (GET /api/series/{id})
+    this.seriesTimer = null;
+    this.lastDispatch = {}; // place -> the newest dispatched record of this run (its selection)
+    this.curves = {}; // task -> learning curve (GET /api/nets/{id}/learning/curve)
+    this.shownNet = null;
+    this.learnedNote = h('p', { class: 'note', testid: 'learning-note' }, LEARNING_NOTE);
+    this.curveBox = h('div', { class: 'learning-curves' });
+    this.timeline = new TimelineView({ onBar: (bar, model) => this.showBar(bar, model) });
+    this.replay = new ReplayControl({ api: app.api, onMarking: (m, seq) => this.showReplay(m, seq), onError: (e) => app.messages.notify(e) });
+    this.history = new RunHistory({ onOpen: (id) => id !== this.runId && this.attach(id).catch((e) => app.messages.notify(e)) });
+    this.health = new ServerHealthPanel(app.api.base);
+    app.bus.on('service.status', ({ online }) => online && this.health.start());
+    app.bus.on('doc.replaced', ({ netId }) => this.netShown(netId));
     root.append(
       h('div', { class: 'run-line' }, 'Actions on ', this.backend, ' time scale ', this.timeScale, ' runs ', this.repeat),
       h('label', { class: 'run-line', title: 'transitions in conflict whose conditions can hold together fire by GSPN priority, then declaration order' }, this.acceptPriority, ' resolve non-exclusive conflicts by priority order'),
       h('label', { class: 'run-line', title: 'the run starts held: every firing waits for Step (Resume runs freely)' }, this.stepMode, ' start in step mode'),
       h('div', { class: 'run-line' }, 'Run: ', this.runState, ' ', this.seriesText),
       h('div', { class: 'run-line' }, 'Follow ', this.runList),
-      h('h4', {}, 'Running primitive actions'), this.runningList, h('h4', {}, 'Learned probabilities'), this.learnedBox, this.viser);
+      h('h4', {}, 'Running primitive actions'), this.runningList,
+      h('h4', {}, 'Timeline'), this.timeline.el, this.replay.el, this.viser);
+    // Below the record log: the log stays near the top of the panel.
+    this.log.after(
+      h('div', { class: 'monitor-more' },
+        h('h4', {}, 'Learned probabilities'), this.learnedBox, this.learnedNote, this.curveBox,
+        h('h4', {}, 'Run history'), this.history.el,
+        h('h4', {}, 'Task-server health'), this.health.el),
+    );
     // The run's controls, as actions of the toolbar: what the run's state allows.
     const act = (name, fn, enabled) => app.actions.register(name, fn, { owner: this, enabled });
     const rs = () => this.state.runState;
-    const ended = () => ['finished', 'stopped', 'failed', 'interrupted'].includes(rs());
+    const ended = () => ENDED.includes(rs());
     const inRun = () => this.runId !== null;
-    act('run.start', () => this.startRun(), () => !inRun());
+    // Once a run ended, Run starts the next one at once (no Editor first).
+    act('run.start', () => this.startRun(), () => !inRun() || (ended() && !this.seriesRunning()));
     act('run.step', () => this.control('step'), () => inRun() && !ended());
     act('run.pause', () => this.control('pause'), () => inRun() && rs() === 'running');
     act('run.resume', () => this.control('resume'), () => inRun() && (rs() === 'paused' || rs() === 'interrupted'));
-    act('run.stop', () => {
-      if (this.series) {
-        this.series.total = this.series.index; // Stop ends the series too
-        this.keepSeries();
-      }
-      return this.control('stop');
-    }, () => inRun() && !ended());
+    act('run.stop', () => (this.seriesRunning() ? this.stopSeries() : this.control('stop')), () => inRun() && (!ended() || this.seriesRunning()));
     act('run.leave', () => this.detach(), inRun);
     app.bus.on('run.attach', ({ runId }) => this.attach(runId));
     app.bus.on('canvas.redrawn', () => this.redecorate());
@@ -112,7 +131,7 @@ export class Monitor {
 
   /** The toolbar follows the run's state (only when it changes: a frame would else restyle the toolbar). */
   stateChanged() {
-    const key = `${this.runId}|${this.state.runState}`;
+    const key = `${this.runId}|${this.state.runState}|${this.series?.state}`;
     if (key === this.shownKey) return;
     this.shownKey = key;
     this.app.bus.emit('state.changed');
@@ -126,67 +145,79 @@ export class Monitor {
     if (this.acceptPriority.checked) options.accept_priority = true;
     if (this.stepMode.checked) options.step_mode = true;
     const total = Math.max(1, Math.floor(Number(this.repeat.value) || 1));
-    this.series = total > 1 ? { total, index: 1, options, chainedFrom: null } : null;
+    if (total > 1) {
+      // A series lives in the service (POST /api/series): it goes on when this page closes.
+      const series = await app.api.createSeries(app.documents.netId, total, options);
+      this.follow(series);
+      await this.attach(series.current);
+      return;
+    }
+    this.endSeries('', 'idle');
     await this.launch(options);
   }
 
   async launch(options) {
     const run = await this.app.api.createRun(this.app.documents.netId, options);
     await this.attach(run.id);
-    this.keepSeries();
-    this.showSeries();
     await this.control('start');
   }
 
-  /**
-   * Repeated runs (the paper's learning scheme converges across runs, III.C):
-   * when the current run of a series finishes (goal or dead), the next one
-   * starts; a stopped or failed run ends the series.
-   */
-  continueSeries() {
+  seriesRunning() {
+    return this.series?.state === 'running';
+  }
+
+  /** Follow a series of the service: show it, and attach each of its runs as it starts. */
+  follow(series) {
+    this.series = series;
+    this.showSeries();
+    if (!this.seriesTimer) this.seriesTimer = setInterval(() => this.pollSeries(), SERIES_POLL_MS);
+  }
+
+  async pollSeries() {
     const series = this.series;
-    const rs = this.state.runState;
-    if (!series || series.chainedFrom === this.runId) return;
-    if (rs === 'stopped' || rs === 'failed') {
-      this.endSeries(`series stopped at run ${series.index} of ${series.total}`, 'stopped');
-      return;
+    if (!series) return;
+    let view;
+    try {
+      view = await this.app.api.getSeries(series.id);
+    } catch {
+      return; // the service is away for a moment: ask again at the next tick
     }
-    if (rs !== 'finished') return;
-    series.chainedFrom = this.runId;
-    if (series.index >= series.total) {
-      this.endSeries(`series of ${series.total} runs done`, 'done');
-      return;
+    if (this.series?.id !== view.id) return;
+    this.series = view;
+    this.showSeries();
+    if (view.state !== 'running') {
+      clearInterval(this.seriesTimer);
+      this.seriesTimer = null;
     }
-    series.index += 1;
-    setTimeout(() => this.launch(series.options).catch((e) => this.app.messages.notify(e)), SERIES_PAUSE_MS);
+    // Each run of the series as it starts (and its last one once it ended).
+    if (view.current && view.current !== this.runId) await this.attach(view.current);
+    this.stateChanged();
+  }
+
+  async stopSeries() {
+    const view = await this.app.api.stopSeries(this.series.id, 'operator pressed Stop');
+    this.series = view;
+    this.showSeries();
+    this.stateChanged();
   }
 
   endSeries(text, state) {
+    if (this.seriesTimer) clearInterval(this.seriesTimer);
+    this.seriesTimer = null;
     this.series = null;
-    this.keepSeries();
     this.showSeries(text, state);
   }
 
-  /** Remember the series under its current run (or forget it when there is none). */
-  keepSeries() {
+  /** A run of a series (its options say so) that still runs: follow the series. */
+  async followSeriesOf(run) {
+    const id = run.options?.series?.id;
+    if (!id || this.series?.id === id) return;
     try {
-      const series = this.series;
-      if (series && this.runId) sessionStorage.setItem(SERIES_KEY, JSON.stringify({ runId: this.runId, total: series.total, index: series.index, options: series.options }));
-      else sessionStorage.removeItem(SERIES_KEY);
+      const view = await this.app.api.getSeries(id);
+      if (view.state === 'running' || this.series === null) this.follow(view);
     } catch {
-      // storage disabled: a reload ends the series, as before
+      // an older service, or the series was deleted: the run alone
     }
-  }
-
-  /** The series whose current run is `runId`, as kept before a reload; null if none. */
-  storedSeries(runId) {
-    try {
-      const kept = JSON.parse(sessionStorage.getItem(SERIES_KEY) ?? 'null');
-      if (kept?.runId === runId && kept.index < kept.total) return { total: kept.total, index: kept.index, options: kept.options, chainedFrom: null };
-    } catch {
-      // unreadable: no series
-    }
-    return null;
   }
 
   /** Fill the run list from GET /api/runs?net_id= (on attach and whenever the list gets the focus). */
@@ -206,11 +237,50 @@ export class Monitor {
       ...runs.map((r) => h('option', { value: r.id, 'data-state': r.state }, `${r.id} · ${r.state} · ${when(r.created_at)}`)),
     );
     this.runList.value = runs.some((r) => r.id === this.runId) ? this.runId : '';
+    this.history.set(runs, this.runId);
   }
 
-  showSeries(text = null, state = 'running') {
+  /**
+   * The document shown changed (open, New, Import, restore): the monitor's
+   * panels belong to a net, so another net's runs, learning and log go.
+   */
+  netShown(netId) {
+    if (netId === this.shownNet) return;
+    this.shownNet = netId;
+    this.learned = null;
+    this.learnedShown = undefined;
+    this.curves = {};
+    this.curveBox.replaceChildren();
+    this.lastDispatch = {};
+    this.history.set([], null);
+    this.runList.replaceChildren(h('option', { value: '' }, netId ? 'runs of this net…' : 'no run (the net is not saved)'));
+    if (this.runId !== null && this.attachedNet !== netId) this.detach();
+    this.log.textContent = '';
+    this.renderedLast = -1;
+    this.renderedCount = 0;
+    this.timeline.reset();
+    this.replay.close();
+    this.renderLearning();
+    if (netId) {
+      this.refreshRuns();
+      this.refreshLearning(true);
+      this.app.api.listSeries(netId, 'running').then(
+        (list) => list.length && !this.series && this.follow(list[list.length - 1]),
+        () => {},
+      );
+    }
+  }
+
+  showSeries(text = null, state = null) {
     const series = this.series;
-    const t = text ?? (series ? `run ${series.index} of ${series.total}` : '');
+    if (series && text === null) {
+      const k = series.run_list?.length ?? 1;
+      if (series.state === 'running') [text, state] = [`run ${k} of ${series.runs}`, 'running'];
+      else if (series.state === 'finished') [text, state] = [`series of ${series.runs} runs done`, 'done'];
+      else [text, state] = [`series ${series.state} at run ${k} of ${series.runs}${series.message ? `: ${series.message}` : ''}`, 'stopped'];
+    }
+    state ??= 'idle';
+    const t = text ?? '';
     if (this.seriesText.textContent !== t) this.seriesText.textContent = t;
     if (this.seriesText.dataset.state !== state) this.seriesText.dataset.state = state;
   }
@@ -220,11 +290,11 @@ export class Monitor {
     const app = this.app;
     this.detachSocket();
     this.runId = runId;
-    // A reload in the middle of a series: go on with it from this run.
-    if (!this.series) {
-      this.series = this.storedSeries(runId);
-      if (this.series) this.showSeries();
-    }
+    this.closeTokenDialog();
+    this.replay.close();
+    this.timeline.reset();
+    this.replayMarking = null;
+    this.lastDispatch = {};
     this.renderedLast = -1;
     this.renderedCount = 0;
     this.log.textContent = '';
@@ -234,10 +304,12 @@ export class Monitor {
     this.state = initialRunState(incidenceOf(app.doc));
     try {
       const run = await app.api.getRun(runId);
+      this.attachedNet = run.net_id;
       if (run.net_id && run.net_id !== app.documents.netId) {
         await app.documents.openNet(run.net_id);
         this.state = initialRunState(incidenceOf(app.doc));
       }
+      this.followSeriesOf(run);
       this.showOptions(run.options);
       this.onMessage({ type: 'snapshot', marking: run.marking, enabled: run.enabled, running: run.running, last_seq: run.last_seq ?? -1, state: run.state, breakpoints: run.breakpoints, stepping: run.stepping, step_pending: run.step_pending });
       this.showViser(run.viser_url ?? app.documents.health?.viser_url ?? null);
@@ -248,6 +320,7 @@ export class Monitor {
       // the snapshot already accounts for.
       const last = run.last_seq ?? 0;
       if (last > 0) this.onMessage({ type: 'records', records: await app.api.records(runId, Math.max(0, last - HISTORY_PAGE)) });
+      this.loadTimeline(runId, last);
     } catch (err) {
       app.messages.notify(err);
     }
@@ -263,6 +336,46 @@ export class Monitor {
     });
     this.stateChanged();
     app.refresh();
+  }
+
+  /** The timeline of the run from its first record (the log keeps only the newest page). */
+  async loadTimeline(runId, last) {
+    let after = 0;
+    while (after < last && after < TIMELINE_LIMIT && this.runId === runId) {
+      const page = await this.app.api.records(runId, after, 10000);
+      if (!page.length || this.runId !== runId) break;
+      this.timeline.add(page);
+      after = page[page.length - 1].seq;
+    }
+    if (this.runId === runId) this.scheduleRender();
+  }
+
+  /** A click on a bar of the timeline: the action and its records. */
+  showBar(bar, model) {
+    const seqs = new Set(model.records.get(bar.id) ?? []);
+    const recs = this.state.log.filter((r) => seqs.has(r.seq));
+    const fetched = recs.length === seqs.size ? Promise.resolve(recs) : this.app.api.records(this.runId, Math.min(...seqs) - 1, Math.max(...seqs) - Math.min(...seqs) + 1).then((all) => all.filter((r) => seqs.has(r.seq)));
+    fetched.then(
+      (list) =>
+        this.timeline.details.replaceChildren(
+          h('div', { 'data-request': bar.id, 'data-outcome': bar.outcome }, h('strong', {}, `${bar.action}`), ` (${bar.place}) on ${bar.lane}: ${bar.outcome}, ${bar.start.toFixed(2)}–${bar.end === null ? '…' : bar.end.toFixed(2)} s`),
+          h('ol', { class: 'bar-records' }, ...list.map((r) => h('li', { 'data-seq': r.seq, 'data-type': r.type }, `#${r.seq} ${describeRecord(r)}`))),
+        ),
+      (e) => this.app.messages.notify(e),
+    );
+  }
+
+  /** The replay slider painted the marking after record `seq`. */
+  showReplay(marking, seq) {
+    this.replayMarking = marking;
+    this.replaySeq = seq;
+    this.app.renderer.patchMarking(marking);
+  }
+
+  /** A token dialog left open when its run ended (or another run is shown) closes. */
+  closeTokenDialog() {
+    const dlg = document.querySelector('dialog[data-testid="token-dialog"]');
+    if (dlg?.open) dlg.close();
   }
 
   /** The form shows how the attached run was started (after a reload or a late attach too, not the defaults). */
@@ -287,6 +400,8 @@ export class Monitor {
 
   detach() {
     this.endSeries('', 'idle');
+    this.closeTokenDialog();
+    this.replay.close();
     const app = this.app;
     this.detachSocket();
     this.runId = null;
@@ -318,16 +433,32 @@ export class Monitor {
       this.detachSocket();
       this.setConnection('closed');
     }
-    if (msg.type === 'record' && msg.record?.type === 'action_finished') this.refreshLearning();
-    if (msg.type === 'records' && msg.records?.some((r) => r.type === 'action_finished')) this.refreshLearning();
+    const recs = msg.type === 'record' ? [msg.record] : msg.type === 'records' ? msg.records ?? [] : [];
+    if (recs.length) {
+      this.timeline.add(recs);
+      this.lastRecordAt = performance.now();
+      for (const r of recs) if (r.type === 'dispatched' && (this.lastDispatch[r.place]?.seq ?? -1) < r.seq) this.lastDispatch[r.place] = r;
+      if (recs.some((r) => r.type === 'action_finished' || r.type === 'dispatched')) this.refreshLearning();
+    }
+    const before = this.state.runState;
     this.state = reduceRun(this.state, msg);
-    this.continueSeries();
+    if (this.state.runState !== before && ENDED.includes(this.state.runState)) this.runEnded();
     for (const r of this.state.running) if (!this.seenAt.has(r.request_id)) this.seenAt.set(r.request_id, Date.now() / 1000);
     if (this.state.gap) {
       this.gapSince ??= performance.now();
       if (performance.now() - this.gapSince > GAP_RESYNC_MS) this.resync();
     } else this.gapSince = null;
     this.scheduleRender();
+  }
+
+  /** The run ended: its dialog closes, the lists and the learning catch up, its replay is offered. */
+  runEnded() {
+    this.closeTokenDialog();
+    this.refreshRuns();
+    this.refreshLearning(true);
+    if (this.state.runState !== 'interrupted') this.replay.open(this.runId, this.state.lastSeq);
+    if (this.seriesRunning()) this.pollSeries();
+    this.stateChanged();
   }
 
   /** A gap that does not fill by itself (a lost message): fetch the missing records over REST. */
@@ -367,8 +498,14 @@ export class Monitor {
       return;
     }
     this.learnedAt = now;
+    const netId = docs.netId;
     try {
-      this.learned = await this.app.api.learning(docs.netId);
+      const learned = await this.app.api.learning(netId);
+      if (docs.netId !== netId) return;
+      this.learned = learned;
+      const curves = await Promise.all(Object.keys(learned.tasks ?? {}).map((t) => this.app.api.learningCurve(netId, t).catch(() => null)));
+      if (docs.netId !== netId) return;
+      this.curves = Object.fromEntries(curves.filter(Boolean).map((c) => [c.task, c]));
       this.scheduleRender();
     } catch {
       this.learned = null; // a net without primitive tasks, or an older service
@@ -380,7 +517,10 @@ export class Monitor {
     if (this.runId === null) return;
     const s = this.state;
     const r = app.renderer;
-    r.patchMarking(s.marking);
+    r.patchMarking(this.replayMarking ?? s.marking);
+    const live = !ENDED.includes(s.runState);
+    const runNow = live && this.lastRecordAt ? this.timeline.model.end + (performance.now() - this.lastRecordAt) / 1000 : null;
+    this.timeline.render(runNow);
     r.markSet('enabled', s.enabled);
     r.markSet('breakpoint', s.breakpoints);
     r.markSet('running', s.running.map((x) => x.place));
@@ -414,19 +554,13 @@ export class Monitor {
       this.runningKey = runningKey;
       this.runningList.replaceChildren(...s.running.map((x) => h('li', { 'data-request': x.request_id }, `${x.place}: ${badges[x.place]}`)));
     }
-    if (this.learnedShown !== this.learned) {
-      this.learnedShown = this.learned;
-      this.learnedBox.replaceChildren(
-        ...Object.entries(this.learned?.tasks ?? {}).map(([p, t]) =>
-          h(
-            'div',
-            { 'data-task': p },
-            h('strong', {}, p),
-            ` (${t.steps} steps, best ${t.best ?? '?'}): `,
-            (t.actions ?? []).map((a) => `${a.name} p=${Number(a.probability).toFixed(3)} R̂=${Number(a.estimate).toFixed(3)}`).join('; '),
-          ),
-        ),
-      );
+    this.renderLearning();
+    // "In this run: N token(s)" of a selected place follows the marking.
+    const sel = [...app.selected.ids];
+    const tokensKey = sel.map((id) => `${id}:${s.marking[id] ?? 0}`).join('|');
+    if (tokensKey !== this.tokensKey) {
+      this.tokensKey = tokensKey;
+      if (sel.length) app.properties.render();
     }
     const now = performance.now();
     if (now - (this.logAt ?? 0) >= LOG_REFRESH_MS) {
@@ -439,6 +573,17 @@ export class Monitor {
       }, LOG_REFRESH_MS);
     }
     this.stateChanged();
+  }
+
+  /** The learning view: a table per task (with the last selection and why) and its curve. */
+  renderLearning() {
+    const key = [this.learned, this.curves, ...Object.values(this.lastDispatch).map((r) => r.seq)];
+    if (this.learnedKey && key.length === this.learnedKey.length && key.every((x, i) => x === this.learnedKey[i])) return;
+    this.learnedKey = key;
+    const tasks = Object.entries(this.learned?.tasks ?? {});
+    this.learnedBox.replaceChildren(...tasks.map(([p, t]) => taskTable(p, t, this.lastDispatch[p] ?? null)));
+    this.learnedNote.hidden = !tasks.length;
+    this.curveBox.replaceChildren(...tasks.filter(([p]) => this.curves[p]).map(([p]) => curveChart(this.curves[p])));
   }
 
   /** The record log, newest first (prepending needs no scrolling, hence no forced layout per frame). */
