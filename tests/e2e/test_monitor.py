@@ -334,6 +334,13 @@ def test_a_series_of_runs_trains_the_learning_scheme(page, service):
         assert int(row.get_attribute("data-errors")) == errors.get(a["name"], 0) == a["errors"]
         assert float(row.get_attribute("data-p")) == a["probability"]
     # the last selection is marked, with why; every dispatch of the run shown says why
+    newest = max(runs, key=lambda r: r["created_at"])["id"]
+    page.wait_for_function("(id) => window.rtm.monitor.runId === id", arg=newest)
+    page.wait_for_function(
+        "(r) => document.querySelector('[data-testid=learned-probabilities] [data-task=locate]"
+        " [data-testid=learned-why]')?.textContent.includes(r)",
+        arg=last_dispatch["selection"]["reason"],
+    )
     why = page.locator(
         '[data-testid="learned-probabilities"] [data-task="locate"] [data-testid="learned-why"]'
     )
@@ -344,7 +351,7 @@ def test_a_series_of_runs_trains_the_learning_scheme(page, service):
         if rec["type"] == "dispatched":
             line = page.locator(f'[data-testid="record-log"] li[data-seq="{rec["seq"]}"]')
             assert rec["selection"]["reason"] in line.text_content()
-    assert "eq. (9)" in page.get_by_test_id("learning-note").text_content()
+    assert "eq. (9)" in page.get_by_test_id("learned-note").text_content()
     curve = page.locator('[data-testid="learning-curve"][data-task="locate"]')
     assert int(curve.get_attribute("data-points")) == sum(finished.values())
     assert int(curve.get_attribute("data-runs")) >= 4

@@ -77,7 +77,7 @@ export class Monitor {
     this.lastDispatch = {}; // place -> the newest dispatched record of this run (its selection)
     this.curves = {}; // task -> learning curve (GET /api/nets/{id}/learning/curve)
     this.shownNet = null;
-    this.learnedNote = h('p', { class: 'note', testid: 'learning-note' }, LEARNING_NOTE);
+    this.learnedNote = h('p', { class: 'note', testid: 'learned-note' }, LEARNING_NOTE);
     this.curveBox = h('div', { class: 'learning-curves' });
     this.timeline = new TimelineView({ onBar: (bar, model) => this.showBar(bar, model) });
     this.replay = new ReplayControl({ api: app.api, onMarking: (m, seq) => this.showReplay(m, seq), onError: (e) => app.messages.notify(e) });
@@ -577,7 +577,7 @@ export class Monitor {
 
   /** The learning view: a table per task (with the last selection and why) and its curve. */
   renderLearning() {
-    const key = [this.learned, this.curves, ...Object.values(this.lastDispatch).map((r) => r.seq)];
+    const key = [this.learned, this.curves, ...Object.values(this.lastDispatch)]; // records by identity: another run's may have the same seq
     if (this.learnedKey && key.length === this.learnedKey.length && key.every((x, i) => x === this.learnedKey[i])) return;
     this.learnedKey = key;
     const tasks = Object.entries(this.learned?.tasks ?? {});
