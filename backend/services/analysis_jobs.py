@@ -10,11 +10,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from backend.analysis.catalogue import Params, parse_params
+from backend.analysis.catalogue import PARAMS, RESULTS, JobRequest, Params, parse_params
 from backend.petri.errors import NetError
 from backend.services.errors import Failed, TimedOut
 from backend.services.jobs import Job, JobManager, JobState
 from backend.store import NotFound, Store
+
+__all__ = ["PARAMS", "RESULTS", "SYNC_TIMEOUT_S", "AnalysisService", "JobRequest", "Params"]
 
 SYNC_TIMEOUT_S = 600.0
 """A synchronous analysis (``POST .../analysis/{kind}``) is cancelled after this."""

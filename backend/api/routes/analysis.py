@@ -2,7 +2,7 @@
 background jobs with progress and cancel.
 
 One ``POST /api/nets/{id}/analysis/{kind}`` route per kind of the catalogue
-(:mod:`backend.analysis.catalogue`), each with its parameter model as the
+(``backend/analysis/catalogue.py``, through the service), each with its parameter model as the
 body and its result model as the response, so OpenAPI documents every
 parameter and every result.
 """
@@ -16,10 +16,9 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body
 from fastapi.concurrency import run_in_threadpool
 
-from backend.analysis.catalogue import PARAMS, RESULTS, JobRequest, Params
 from backend.api.deps import ServicesDep
 from backend.api.schemas import JobView
-from backend.services.analysis_jobs import SYNC_TIMEOUT_S
+from backend.services.analysis_jobs import PARAMS, RESULTS, SYNC_TIMEOUT_S, JobRequest, Params
 
 router = APIRouter(prefix="/api", tags=["analysis"])
 
