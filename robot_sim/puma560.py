@@ -156,10 +156,6 @@ class Puma560:
         """All analytic IK solutions within the joint limits (list of (6,))."""
         return kinematics.ikine_puma(self.model, T_base_ee)
 
-    def ikine_config(self, T_base_ee: Any, config: str = "lun") -> np.ndarray | None:
-        """The IK solution of one configuration ("l"/"r", "u"/"d", "n"/"f")."""
-        return kinematics.ikine_puma_config(self.model, T_base_ee, config)
-
     def rne(self, q_rad: Any, qd_rad_s: Any, qdd_rad_s2: Any) -> np.ndarray:
         """Joint torques (6,) N.m with gravity, armature and friction."""
         return dynamics.rne(self.model, q_rad, qd_rad_s, qdd_rad_s2)

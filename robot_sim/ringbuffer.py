@@ -89,11 +89,6 @@ class RingBuffer:
         """Number of slots the producer may still fill."""
         return self.capacity - len(self)
 
-    @property
-    def held_reference(self) -> np.ndarray:
-        """The position reference that an empty buffer returns."""
-        return self._hold.copy()
-
     def write(self, ref: Reference, timeout_s: float = 0.0) -> WriteStatus:
         """Append one reference; never overwrites unread data.
 

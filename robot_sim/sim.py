@@ -301,10 +301,6 @@ class Simulation:
         if target > self._k:
             self.step(target - self._k)
 
-    def reset_pacing(self) -> None:
-        """Forget the pacing origin (after a pause, so the loop does not catch up)."""
-        self._pace_origin = None
-
     def _pace(self) -> None:
         assert self._pace_origin is not None
         wall0, k0, factor = self._pace_origin

@@ -78,10 +78,6 @@ class GspnModel:
     weight: np.ndarray
     priority: np.ndarray
 
-    @property
-    def has_immediate(self) -> bool:
-        return bool((~self.timed).any())
-
     def enabled(self, m: np.ndarray) -> np.ndarray:
         """Enabled mask (k, T) of a batch of markings (k, P): structure only.
 

@@ -10,7 +10,7 @@ from backend.executor.actions import (
     InstantOutcome,
     RoutingBackend,
 )
-from backend.executor.conflicts import Conflict, find_conflicts
+from backend.executor.exclusive_conditions import Conflict, find_conflicts
 from backend.executor.driver import Driver
 from backend.executor.interpreter import (
     Cancel,

@@ -112,10 +112,6 @@ class Driver:
             await coro  # type: ignore[misc]
 
     # ------------------------------------------------------ operator control
-    def poke(self) -> None:
-        """Wake the loop after calling the interpreter directly."""
-        self._wake.set()
-
     def insert_tokens(
         self, place: str, n: int = 1, *, who: str, why: str, force: bool = False
     ) -> None:

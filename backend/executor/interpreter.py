@@ -51,7 +51,7 @@ from typing import Any
 from pydantic import BaseModel
 
 from backend.executor import records as R
-from backend.executor.conflicts import find_conflicts
+from backend.executor.exclusive_conditions import find_conflicts
 from backend.executor.policy import HighestReliabilityPolicy, SelectionPolicy
 from backend.executor.tables import STATUSES, ExecTables
 from backend.petri.document import NetDocument

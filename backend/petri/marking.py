@@ -86,9 +86,6 @@ class Marking(Mapping[str, TokenCount]):
         inner = ", ".join(f"{p}: {n!r}" for p, n in sorted(self._tokens.items()))
         return f"Marking({{{inner}}})"
 
-    def with_tokens(self, place: str, n: TokenCount) -> Marking:
-        return Marking({**self._tokens, place: n})
-
     def as_dict(self) -> dict[str, TokenCount]:
         return dict(self._tokens)
 

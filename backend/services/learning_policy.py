@@ -25,7 +25,7 @@ from backend.petri.errors import NetError
 from backend.petri.interpretation import PrimitiveAction
 
 
-def _a_priori(doc: NetDocument) -> dict[str, list[tuple[str, float, float]]]:
+def a_priori_figures(doc: NetDocument) -> dict[str, list[tuple[str, float, float]]]:
     """task -> [(action, R, C)] by eqs. (1)-(4); the declared figures when the
     trial tables cannot be evaluated (the run still needs a learner)."""
     try:
@@ -57,7 +57,7 @@ class NetLearners:
         exploration: float = 1.0,
     ) -> None:
         self.net_id = net_id
-        self.figures = _a_priori(doc)
+        self.figures = a_priori_figures(doc)
         self.rho = default_rho_of(self.figures)
         self.learners: dict[str, ActionLearner] = {}
         self.dirty: set[str] = set()
@@ -93,7 +93,7 @@ class NetLearners:
 
     def matches(self, doc: NetDocument) -> bool:
         """Whether ``doc`` has the same tasks, actions and costs as these learners."""
-        figures = _a_priori(doc)
+        figures = a_priori_figures(doc)
         if set(figures) != set(self.learners) or default_rho_of(figures) != self.rho:
             return False
         return all(self._fits(self.learners[t], rows) for t, rows in figures.items())

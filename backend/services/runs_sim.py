@@ -21,7 +21,7 @@ from typing import Any
 from backend.executor import ActionListener, status_targets
 from backend.petri.conditions import satisfying_assignment
 from backend.petri.document import NetDocument
-from backend.services.learning_policy import _a_priori
+from backend.services.learning_policy import a_priori_figures
 
 
 class SimulatedBackend:
@@ -34,7 +34,7 @@ class SimulatedBackend:
         self.time_scale = time_scale
         self._listener: ActionListener | None = None
         self._tasks: dict[str, asyncio.Task[None]] = {}
-        prior = _a_priori(doc)
+        prior = a_priori_figures(doc)
         conditions = doc.conditions()
         net = doc.net
         self._spec: dict[tuple[str, str], tuple[float, float, str, list[str], list[str]]] = {}

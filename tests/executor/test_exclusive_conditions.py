@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from backend.executor.conflicts import find_conflicts
+from backend.executor.exclusive_conditions import find_conflicts
 from backend.executor.tables import ExecTables
 from backend.petri.conditions import parse_condition
 from backend.petri.document import document_from_dict
