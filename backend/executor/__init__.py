@@ -10,8 +10,8 @@ from backend.executor.actions import (
     InstantOutcome,
     RoutingBackend,
 )
-from backend.executor.exclusive_conditions import Conflict, find_conflicts
 from backend.executor.driver import Driver
+from backend.executor.exclusive_conditions import Conflict, find_conflicts
 from backend.executor.interpreter import (
     Cancel,
     Dispatch,
