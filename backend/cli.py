@@ -24,6 +24,8 @@ COMMAND_MODULES = (
     "evaluate",
     "learn",
     "run",
+    "export_runs",
+    "conformance",
     "task_server",
     "zenoh_router",
     "serve",

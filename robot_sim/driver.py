@@ -54,6 +54,7 @@ from robot_sim.model import SerialModel
 from robot_sim.protocol import as_list, grasp_pose
 from robot_sim.puma560 import puma560_model
 from robot_sim.sim import Clock, Simulation, WallClock
+from robot_sim.trace import TraceWriter
 from robot_sim.viewer import SceneState, SceneViewer
 from robot_sim.vision import Camera, LocateAlgorithm, expected_reliability
 from robot_sim.workcell import Table, Workcell, WorkObject
@@ -180,6 +181,8 @@ class PumaDriver:
         layout: The workcell layout.
         clock: Time source of the pacing (default the wall clock; tests
             inject :class:`~robot_sim.sim.ManualClock`).
+        trace: Records joint states and task frames at the driver's rate
+            (:mod:`robot_sim.trace`); None: no trace.
     """
 
     def __init__(
@@ -190,6 +193,7 @@ class PumaDriver:
         viewer: SceneViewer | None = None,
         layout: CellLayout = DEMO_LAYOUT,
         clock: Clock | None = None,
+        trace: TraceWriter | None = None,
     ) -> None:
         if not (math.isfinite(realtime_factor) and realtime_factor >= 0):
             raise RobotSimError("realtime_factor", f"must be >= 0, got {realtime_factor!r}")
@@ -198,6 +202,7 @@ class PumaDriver:
         self.realtime_factor = float(realtime_factor)
         self.viewer = viewer
         self.clock: Clock = clock if clock is not None else WallClock()
+        self.trace = trace
         self.workcell = Workcell(
             layout.table,
             [WorkObject(OBJECT_NAME, layout.object_pose(self.seed), layout.object_size_m)],
@@ -244,6 +249,8 @@ class PumaDriver:
             self.cond.notify_all()
         if self._thread is not None:
             self._thread.join(timeout=5)
+        if self.trace is not None:
+            self.trace.flush()
         if self.viewer is not None:
             self.viewer.close()
 
@@ -284,6 +291,8 @@ class PumaDriver:
                     return
                 if not self._busy():
                     origin = None
+                    if self.trace is not None:
+                        self.trace.flush()
                     frame = self._frame(force=self._frame_dirty)
                     if frame is None:
                         self.cond.wait(0.05)
@@ -291,6 +300,8 @@ class PumaDriver:
                 else:
                     self.sim.step(CHUNK_STEPS)
                     self._supervise()
+                    if self.trace is not None:
+                        self._trace_sample()
                     self.cond.notify_all()
                     frame = self._frame()
                     k = self.sim.counters.steps
@@ -316,6 +327,20 @@ class PumaDriver:
                     origin = (now, k)  # fell behind (loaded machine): do not catch up
             else:
                 time.sleep(0)  # let request threads take the GIL
+
+    def _trace_sample(self) -> None:
+        assert self.trace is not None
+        q = self.sim.plant.q_rad
+        frames = {"tcp": as_list(self._world_tcp(q))}
+        for o in self.workcell.objects.values():
+            frames[o.name] = as_list(o.T_world_obj)
+        self.trace.sample(
+            self.sim.t_s,
+            [float(v) for v in q],
+            [float(v) for v in self.sim.plant.qd_rad_s],
+            frames,
+            self.label,
+        )
 
     def _supervise(self) -> None:
         m = self._motion
@@ -745,6 +770,12 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=None,
         help=f"seeds the camera noise and the object poses (default ${SEED_ENV} or 0)",
     )
+    ap.add_argument(
+        "--trace",
+        metavar="FILE",
+        help="append joint states and task frames at the driver's rate (JSON lines; "
+        "rtm run --mcap --robot-trace FILE, the service's MCAP export)",
+    )
     return ap.parse_args(argv)
 
 
@@ -795,7 +826,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: viser port {args.viser_port}: {err.strerror}", file=sys.stderr)
             return 2
         where = f"viewer http://{args.viser_host}:{viewer.port}/"
-    driver = PumaDriver(seed=args.seed, realtime_factor=args.realtime_factor, viewer=viewer)
+    trace = TraceWriter(args.trace) if args.trace else None
+    driver = PumaDriver(
+        seed=args.seed, realtime_factor=args.realtime_factor, viewer=viewer, trace=trace
+    )
     driver.start()
     try:
         server = serve(driver, args.socket)

@@ -26,6 +26,8 @@ ALLOWED: dict[str, set[str]] = {
     "backend.ros2": set(),
     # Zenoh sessions and rmw_zenoh entities on top of the wire format
     "backend.zenohnet": {"backend.ros2"},
+    # run exports (XES, CSV, MCAP) read the executor's records
+    "backend.export": {"backend.petri", "backend.executor"},
     "backend.services": {
         "backend.petri",
         "backend.analysis",
@@ -35,6 +37,7 @@ ALLOWED: dict[str, set[str]] = {
         "backend.taskserver",
         "backend.ros2",
         "backend.zenohnet",
+        "backend.export",
     },
     "backend.api": {"backend.services", "backend.petri"},
     "backend.commands": {
@@ -49,6 +52,7 @@ ALLOWED: dict[str, set[str]] = {
         "backend.store",
         "backend.api",
         "backend.commands",
+        "backend.export",
     },
     "robot_sim": set(),
 }
@@ -70,6 +74,7 @@ FORBIDDEN_THIRD_PARTY: dict[str, set[str]] = {
     "backend.learning": {"fastapi", "starlette", "uvicorn", "websockets", "httpx", "viser"},
     "backend.ros2": {"zenoh", "fastapi", "starlette", "uvicorn", "websockets", "httpx", "socket"},
     "backend.zenohnet": {"fastapi", "starlette", "uvicorn", "websockets", "httpx"},
+    "backend.export": {"fastapi", "starlette", "uvicorn", "websockets", "httpx", "viser"},
     "robot_sim": {"fastapi", "starlette", "uvicorn"},
 }
 # viser is allowed in robot_sim only inside robot_sim/viewer/

@@ -17,6 +17,8 @@ from backend.api.docs import install_docs
 from backend.api.errors import error_body, install_error_handlers
 from backend.api.routes import (
     analysis,
+    conformance,
+    exports,
     health,
     learning,
     nets,
@@ -110,12 +112,15 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
     install_docs(app)
     app.include_router(health.router)
     app.include_router(nets.router)
+    # before analysis: its POST /nets/{id}/analysis/{kind} would take the path
+    app.include_router(conformance.router)
     app.include_router(analysis.router)
     app.include_router(reachability_graph.router)
     app.include_router(runs.router)
     app.include_router(learning.router)
     app.include_router(servers.router)
     app.include_router(series.router)
+    app.include_router(exports.router)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

@@ -3,8 +3,13 @@
 The net's concurrent branches are reduced to macro-places, the strings are
 read from the coverability tree of the reduced net, and each string gets
 its reliability and cost by eqs. (6)-(7) and J = 1 - R + rho C (eq. (5));
-the strings are ranked by J and the best is named. Exit codes: 0 done,
-2 bad input, 3 the string limit was reached (partial list).
+the strings are ranked by J and the best is named. The method needs a
+bounded net: on an unbounded one (omega in the coverability tree) the
+command stops with exit 2 naming the unbounded places, unless
+``--allow-unbounded`` asks for the language cut by the cycle bound, which is
+then marked as truncated (``unbounded_places``, ``truncated_language`` in
+the JSON). Exit codes: 0 done, 2 bad input, 3 the string limit was reached
+(partial list).
 """
 
 from __future__ import annotations
@@ -15,11 +20,17 @@ from pathlib import Path
 
 from backend.analysis.catalogue import EvaluateParams
 from backend.analysis.cost import Evaluation, evaluate_document
+from backend.analysis.coverability import coverability_tree
 from backend.analysis.language import text
 from backend.commands._common import EXIT_LIMIT, UsageError, load_document, print_json
 from backend.commands._options import add_options, params_from_args
 from backend.learning.automaton import LearningError, LearningState
+from backend.petri.compiled import CompiledNet
+from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
+
+UNBOUNDED_CHECK_NODES = 50_000
+"""Coverability-tree nodes built to find omega places before evaluating."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,6 +47,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--state", help="learning state file (rtm learn --save-state) for --policy learned"
     )
     add_options(p, EvaluateParams, ["max_strings"])
+    p.add_argument(
+        "--allow-unbounded",
+        action="store_true",
+        help="on an unbounded net, list the language cut by the cycle bound (marked truncated)",
+    )
     p.add_argument(
         "--tree",
         action="store_true",
@@ -102,9 +118,27 @@ def evaluation_to_dict(ev: Evaluation, name: str, tree: bool = False) -> dict[st
     }
 
 
+def unbounded_places(doc: NetDocument) -> list[str]:
+    """Places holding omega in the net's coverability tree (Karp-Miller; Murata
+    1989, sec. IV-A): the places that can hold arbitrarily many tokens."""
+    tree = coverability_tree(CompiledNet.from_net(doc.net), max_nodes=UNBOUNDED_CHECK_NODES)
+    return list(tree.omega_places)
+
+
 def run(args: argparse.Namespace) -> int:
     params = params_from_args(EvaluateParams, args)
     doc = load_document(args.file)
+    try:
+        unbounded = unbounded_places(doc)
+    except NetError as err:
+        raise UsageError(str(err)) from None
+    if unbounded and not args.allow_unbounded:
+        raise UsageError(
+            f"the net is unbounded: place(s) {', '.join(unbounded)} can hold arbitrarily many "
+            "tokens (omega in the coverability tree), and the task language of the paper's "
+            "method needs a bounded net; --allow-unbounded lists the language cut by the "
+            "cycle bound, marked as truncated"
+        )
     probabilities = None
     if args.policy == "learned":
         if not args.state:
@@ -124,9 +158,16 @@ def run(args: argparse.Namespace) -> int:
     except NetError as err:
         raise UsageError(str(err)) from None
     out = evaluation_to_dict(ev, doc.name or Path(args.file).name, args.tree)
+    out["unbounded_places"] = unbounded
+    out["truncated_language"] = bool(unbounded)
     if args.json:
         print_json(out)
     else:
+        if unbounded:
+            print(
+                f"unbounded net (place(s) {', '.join(unbounded)}): the language below is "
+                f"truncated by the cycle bound {args.cycle_bound}, not the net's whole language"
+            )
         print(f"rho = {ev.rho:.6g}, policy {ev.policy}, {len(ev.strings)} string(s)")
         for m in ev.reduced.macros.values():
             print(f"  macro {m.place} [{m.condition or 'true'}] = {text(m.body)}")

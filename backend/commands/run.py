@@ -13,16 +13,20 @@ import argparse
 import asyncio
 import math
 import sys
+import time
 
 from pydantic import BaseModel
 
 from backend.analysis.conflicts import never_enabled_together
 from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document
+from backend.commands.run_outputs import RunOutputs
+from backend.commands.run_policy import RunPolicy, add_policy_arguments
 from backend.executor.actions import RoutingBackend
 from backend.executor.driver import Driver
 from backend.executor.interpreter import Interpreter
 from backend.executor.locations import load_locations
-from backend.executor.records import JsonLinesSink
+from backend.executor.records import FanOutSink, JsonLinesSink
+from backend.export import TraceInfo
 from backend.petri.errors import NetError
 from backend.taskserver.client import TaskServerUnreachable
 from backend.taskserver.transports import client_for
@@ -34,7 +38,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="execute a net against its task servers")
     p.add_argument("file", metavar="FILE", help="net document (JSON or PNML)")
     p.add_argument("--locations", required=True, metavar="LOC.toml", help="location file")
-    p.add_argument("--seed", type=int, default=0, help="seed of the action selection (default 0)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of every random choice of the run (action selection, exploration; default 0)",
+    )
+    add_policy_arguments(p)
     p.add_argument("--json", action="store_true", help="print records as JSON lines")
     p.add_argument(
         "--accept-priority",
@@ -48,6 +58,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--connect-timeout", type=float, default=3.0, help="seconds to reach each task server"
+    )
+    p.add_argument("--xes", metavar="FILE", help="write the run's XES event log (IEEE 1849-2016)")
+    p.add_argument("--csv", metavar="FILE", help="write the run's event log as CSV rows")
+    p.add_argument("--mcap", metavar="FILE", help="write an MCAP recording (Foxglove)")
+    p.add_argument(
+        "--robot-trace",
+        metavar="TRACE",
+        help="the Puma driver's trace (python -m robot_sim.driver --trace TRACE): joint "
+        "states and task frames in the MCAP recording",
     )
     p.set_defaults(func=run)
 
@@ -68,13 +87,18 @@ def run(args: argparse.Namespace) -> int:
     for flag, value in (("--timeout", args.timeout), ("--connect-timeout", args.connect_timeout)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise UsageError(f"{flag} must be a finite number of seconds > 0, got {value}")
+    choice = RunPolicy(args, doc)
+    outputs = RunOutputs(args.xes, args.csv, args.mcap, args.robot_trace)
+    printer = JsonLinesSink(sys.stdout) if args.json else _human
     try:
         locations = load_locations(args.locations)
         locations.check(doc)
         interp = Interpreter(
             doc,
+            policy=choice.policy,
             seed=args.seed,
-            sink=JsonLinesSink(sys.stdout) if args.json else _human,
+            sink=FanOutSink(printer, outputs.sink) if outputs.sink else printer,
+            wall_clock=time.time,
             accept_priority=args.accept_priority,
             server_for=locations.server_for,
             max_firings=args.max_firings,
@@ -115,7 +139,22 @@ def run(args: argparse.Namespace) -> int:
 
     reason = asyncio.run(main())
     if reason is None:
+        outputs.close()
         return EXIT_UNREACHABLE
+    choice.save()
+    try:
+        outputs.write(
+            doc,
+            TraceInfo(
+                run_id=interp.run_id,
+                net=doc.name or None,
+                seed=args.seed,
+                policy=choice.name,
+                origin_unix_s=interp.t_unix_origin or 0.0,
+            ),
+        )
+    finally:
+        outputs.close()
     if reason in ("dead", "goal"):
         return 0
     eprint(f"rtm run: run ended ({reason}) before a dead or goal marking")

@@ -147,6 +147,9 @@ class Interpreter:
             marking reachable from m0 (the caller proves it, e.g. with
             :func:`backend.analysis.conflicts.never_enabled_together`):
             no choice between them, so no exclusivity is required.
+        wall_clock: Unix time (e.g. ``time.time``); when given, ``run_started``
+            carries the Unix time of t = 0 (``t_unix_origin``), which event
+            logs and recordings need for absolute timestamps.
         start_stepping: on a net without a step place, start held in step
             mode (``paused``, why "step mode", no grant yet) right after the
             primitive tasks of m0 are dispatched, so the first firing already
@@ -173,6 +176,7 @@ class Interpreter:
         record_markings: bool = False,
         exempt_conflicts: Collection[frozenset[str]] = (),
         start_stepping: bool = False,
+        wall_clock: Callable[[], float] | None = None,
     ) -> None:
         self.doc = doc
         self.tables = tb = ExecTables.from_document(doc)
@@ -224,6 +228,8 @@ class Interpreter:
         self.stepping = False
         self.step_pending = 0
         self._start_stepping = start_stepping
+        self._wall_clock = wall_clock
+        self.t_unix_origin: float | None = None
         self._granted = False
 
     # ------------------------------------------------------------------ output
@@ -272,8 +278,11 @@ class Interpreter:
         if self.started:
             raise OperatorRefused("run", "already started")
         self.started = True
+        if self._wall_clock is not None:
+            self.t_unix_origin = self._wall_clock() - (self._clock() - self._t0)
         self._emit(
             R.RunStarted,
+            t_unix_origin=self.t_unix_origin,
             run_id=self.run_id,
             net=self.doc.name,
             seed=self.seed,

@@ -37,6 +37,10 @@ class RunStarted(_Record):
     seed: int
     marking: dict[str, int]
     accepted_conflicts: list[list[str]] = Field(default_factory=list)
+    t_unix_origin: float | None = Field(
+        default=None,
+        description="Unix time of t = 0 (wall clock), so exports carry absolute timestamps",
+    )
 
 
 class Fired(_Record):

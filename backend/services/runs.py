@@ -209,6 +209,7 @@ class LiveRun:
             finish_on_dead=finish_on_dead,
             exempt_conflicts=manager.exempt_conflicts(row.net_id, row.net_revision),
             start_stepping=options.step_mode,
+            wall_clock=time.time,
         )
         bps = row.options.get("breakpoints", {})
         for t in bps.get("transitions", []):

@@ -9,6 +9,7 @@ the object's pose is read back from the driver.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import select
@@ -57,14 +58,16 @@ def _stop(proc: subprocess.Popen[str]) -> None:
         proc.communicate()
 
 
-@pytest.fixture(scope="module")
-def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Path]]:
+@contextlib.contextmanager
+def puma_stack(tmp: Path, *driver_args: str) -> Iterator[tuple[str, Path]]:
+    """The unpaced driver (seed 1 unless ``driver_args`` say otherwise) and the
+    Puma task server; yields the driver's socket and a location file."""
     sock = os.path.join(tempfile.mkdtemp(prefix="rtm-puma-", dir="/tmp"), "d.sock")
     env = {**os.environ, "RTM_PUMA_SOCKET": sock, "RTM_TASK_SERVER_TOKEN": TOKEN}
     drv = subprocess.Popen(
         [
             *(sys.executable, "-m", "robot_sim.driver", "--socket", sock),
-            *("--no-viewer", "--realtime-factor", "0", "--seed", "1"),
+            *("--no-viewer", "--realtime-factor", "0", "--seed", "1", *driver_args),
         ],
         cwd=ROOT,
         env=env,
@@ -84,7 +87,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Path]
     try:
         line = _wait_line(ts, "listening on", "the puma task server")
         url = line.split("listening on", 1)[1].strip()
-        loc = tmp_path_factory.mktemp("puma-e2e") / "locations.toml"
+        loc = tmp / "locations.toml"
         loc.write_text(
             f'[servers.puma]\nurl = "{url}"\ntoken_env = "RTM_TASK_SERVER_TOKEN"\n',
             encoding="utf-8",
@@ -95,11 +98,19 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Path]
         _stop(drv)
 
 
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Path]]:
+    with puma_stack(tmp_path_factory.mktemp("puma-e2e")) as found:
+        yield found
+
+
 def run_net(loc: Path, *extra: str) -> tuple[int, list[dict[str, Any]], str]:
     out = subprocess.run(
         [
             *(sys.executable, "-m", "backend.cli", "run", str(NET)),
             *("--locations", str(loc), "--seed", "1", "--json", *extra),
+            # the fixed choice (locate_avg16) whose firing sequence the tests name
+            *("--policy", "highest_reliability"),
         ],
         cwd=ROOT,
         env={**os.environ, "RTM_TASK_SERVER_TOKEN": TOKEN},

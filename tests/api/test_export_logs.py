@@ -1,0 +1,120 @@
+"""XES and CSV exports of runs, read back by pm4py (an independent reader)
+and counted against the run's records."""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from backend.export import CSV_COLUMNS, read_xes
+from tests.export.helpers import exec_doc, finished_run, read_xes_pm4py, records_of
+
+pytestmark = pytest.mark.anyio
+
+OPERATOR = {"token_changed", "paused", "resumed", "step_granted", "stopped"}
+
+
+def expected_events(records: list[dict[str, Any]]) -> Counter[tuple[str, str]]:
+    """(activity, lifecycle) of every record that is an event, counted
+    straight from the records (the mapping of docs/execution.md)."""
+    action = {r["request_id"]: r["action"] for r in records if r["type"] == "dispatched"}
+    out: Counter[tuple[str, str]] = Counter()
+    for r in records:
+        if r["type"] == "action_started":
+            out[(action[r["request_id"]], "start")] += 1
+        elif r["type"] == "action_finished" and not r.get("ignored"):
+            out[(action[r["request_id"]], "complete")] += 1
+        elif r["type"] == "action_cancelled":
+            out[(action[r["request_id"]], "ate_abort")] += 1
+        elif r["type"] == "fired":
+            out[(r["transition"], "complete")] += 1
+        elif r["type"] in OPERATOR:
+            out[(f"operator:{r['type']}", "complete")] += 1
+    return out
+
+
+async def test_pm4py_reads_a_run_with_exactly_its_records_events(
+    client: httpx.AsyncClient, tmp_path: Path
+) -> None:
+    net = (await client.post("/api/nets", json=exec_doc("pick_place.json"))).json()
+    run_id = await finished_run(client, net["id"], seed=3, policy="first")
+    records = await records_of(client, run_id)
+    r = await client.get(f"/api/runs/{run_id}/export", params={"format": "xes"})
+    assert r.status_code == 200 and r.headers["content-type"].startswith("application/xml")
+    path = tmp_path / "run.xes"
+    path.write_bytes(r.content)
+    log = read_xes_pm4py(path)
+    assert len(log) == 1
+    trace = log[0]
+    assert trace.attributes["concept:name"] == run_id
+    assert trace.attributes["rtm:seed"] == 3 and trace.attributes["rtm:policy"] == "first"
+    got = Counter((e["concept:name"], e["lifecycle:transition"]) for e in trace)
+    want = expected_events(records)
+    assert got == want and sum(want.values()) > 6
+    servers = {e.get("org:resource") for e in trace if e["rtm:kind"] == "action"}
+    assert servers == {None} or servers <= {"arm", "vision", None}
+    done = [
+        e for e in trace if e["lifecycle:transition"] == "complete" and e["rtm:kind"] == "action"
+    ]
+    assert {e["rtm:outcome"] for e in done} <= {"success", "failure", "error"}
+    times = [e["time:timestamp"] for e in trace]
+    assert times == sorted(times)
+    # the timestamps are the run's wall-clock origin plus each record's t
+    origin = records[0]["t_unix_origin"]
+    seqs = {r["seq"]: r["t"] for r in records}
+    first = trace[0]
+    assert first["time:timestamp"].timestamp() == pytest.approx(
+        origin + seqs[first["rtm:seq"]], abs=1e-5
+    )
+
+
+async def test_csv_has_the_rows_of_the_xes_log(client: httpx.AsyncClient) -> None:
+    net = (await client.post("/api/nets", json=exec_doc("pick_place.json"))).json()
+    run_id = await finished_run(client, net["id"])
+    xes = await client.get(f"/api/runs/{run_id}/export", params={"format": "xes"})
+    text = await client.get(f"/api/runs/{run_id}/export", params={"format": "csv"})
+    assert text.status_code == 200 and text.headers["content-type"].startswith("text/csv")
+    rows = list(csv.DictReader(io.StringIO(text.text)))
+    assert tuple(rows[0].keys()) == CSV_COLUMNS
+    [trace] = list(read_xes(io.BytesIO(xes.content)))
+    assert [(r["activity"], r["lifecycle"], int(r["seq"])) for r in rows] == [
+        (e.name, e.lifecycle, e.attributes["rtm:seq"]) for e in trace.events
+    ]
+    assert {r["case"] for r in rows} == {run_id}
+
+
+async def test_all_runs_of_a_net_one_trace_each_paged(
+    client: httpx.AsyncClient, tmp_path: Path
+) -> None:
+    net = (await client.post("/api/nets", json=exec_doc("pick_place.json"))).json()
+    runs = [await finished_run(client, net["id"], seed=s) for s in range(3)]
+    r = await client.get(f"/api/nets/{net['id']}/runs/export", params={"limit": 2})
+    assert r.status_code == 200
+    assert r.headers["x-next-offset"] == "2" and 'rel="next"' in r.headers["link"]
+    (tmp_path / "p1.xes").write_bytes(r.content)
+    nxt = await client.get(f"/api/nets/{net['id']}/runs/export", params={"offset": 2, "limit": 2})
+    assert "link" not in nxt.headers
+    (tmp_path / "p2.xes").write_bytes(nxt.content)
+    logs = [read_xes_pm4py(tmp_path / f) for f in ("p1.xes", "p2.xes")]
+    names = [t.attributes["concept:name"] for log in logs for t in log]
+    assert names == runs
+    for log in logs:
+        for trace in log:
+            records = await records_of(client, trace.attributes["concept:name"])
+            got = Counter((e["concept:name"], e["lifecycle:transition"]) for e in trace)
+            assert got == expected_events(records)
+
+
+async def test_export_errors_name_the_element(client: httpx.AsyncClient) -> None:
+    r = await client.get("/api/runs/nope/export")
+    assert r.status_code == 404 and "nope" in r.json()["error"]["message"]
+    r = await client.get("/api/nets/fig1a/runs/export", params={"format": "pdf"})
+    assert r.status_code == 422 and "format" in r.text
+    r = await client.get("/api/nets/nope/runs/export")
+    assert r.status_code == 404
