@@ -112,9 +112,8 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
     install_docs(app)
     app.include_router(health.router)
     app.include_router(nets.router)
-    # before analysis: its POST /nets/{id}/analysis/{kind} would take the path
-    app.include_router(conformance.router)
     app.include_router(analysis.router)
+    app.include_router(conformance.router)
     app.include_router(reachability_graph.router)
     app.include_router(runs.router)
     app.include_router(learning.router)
