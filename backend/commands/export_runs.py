@@ -85,6 +85,7 @@ def _from_logs(args: argparse.Namespace) -> Iterator[bytes]:
                 run_id=str(first.get("run_id") or Path(path).stem),
                 net=first.get("net"),
                 seed=first.get("seed"),
+                policy=first.get("policy"),
                 origin_unix_s=first.get("t_unix_origin") or 0.0,
             )
         )

@@ -99,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             sink=FanOutSink(printer, outputs.sink) if outputs.sink else printer,
             wall_clock=time.time,
+            policy_name=choice.name,
             accept_priority=args.accept_priority,
             server_for=locations.server_for,
             max_firings=args.max_firings,

@@ -147,6 +147,8 @@ class Interpreter:
             marking reachable from m0 (the caller proves it, e.g. with
             :func:`backend.analysis.conflicts.never_enabled_together`):
             no choice between them, so no exclusivity is required.
+        policy_name: the policy's name for ``run_started`` (e.g. ``learned``),
+            so logs of the run say how it chose its actions.
         wall_clock: Unix time (e.g. ``time.time``); when given, ``run_started``
             carries the Unix time of t = 0 (``t_unix_origin``), which event
             logs and recordings need for absolute timestamps.
@@ -177,6 +179,7 @@ class Interpreter:
         exempt_conflicts: Collection[frozenset[str]] = (),
         start_stepping: bool = False,
         wall_clock: Callable[[], float] | None = None,
+        policy_name: str | None = None,
     ) -> None:
         self.doc = doc
         self.tables = tb = ExecTables.from_document(doc)
@@ -229,6 +232,7 @@ class Interpreter:
         self.step_pending = 0
         self._start_stepping = start_stepping
         self._wall_clock = wall_clock
+        self.policy_name = policy_name
         self.t_unix_origin: float | None = None
         self._granted = False
 
@@ -283,6 +287,7 @@ class Interpreter:
         self._emit(
             R.RunStarted,
             t_unix_origin=self.t_unix_origin,
+            policy=self.policy_name,
             run_id=self.run_id,
             net=self.doc.name,
             seed=self.seed,

@@ -41,6 +41,9 @@ class RunStarted(_Record):
         default=None,
         description="Unix time of t = 0 (wall clock), so exports carry absolute timestamps",
     )
+    policy: str | None = Field(
+        default=None, description="the selection policy's name, when the caller gives it"
+    )
 
 
 class Fired(_Record):

@@ -228,16 +228,3 @@ def log_events(records: Iterable[dict[str, Any]], origin_unix_s: float = 0.0) ->
                 delta=r.get("delta"),
                 why=r.get("why"),
             )
-
-
-def trace_info(records: Iterable[dict[str, Any]], base: TraceInfo) -> TraceInfo:
-    """``base`` completed from the run's first ``run_started`` record (net, seed)."""
-    for r in records:
-        if r.get("type") == "run_started":
-            return base.model_copy(
-                update={
-                    "net": base.net if base.net is not None else r.get("net"),
-                    "seed": base.seed if base.seed is not None else r.get("seed"),
-                }
-            )
-    return base

@@ -210,6 +210,7 @@ class LiveRun:
             exempt_conflicts=manager.exempt_conflicts(row.net_id, row.net_revision),
             start_stepping=options.step_mode,
             wall_clock=time.time,
+            policy_name=options.policy,
         )
         bps = row.options.get("breakpoints", {})
         for t in bps.get("transitions", []):
