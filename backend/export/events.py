@@ -60,7 +60,9 @@ class LogEvent:
         outcome: success, failure or error (completed actions).
         cost: the cost the action reported.
         delta: the token change of an operator insertion (> 0) or removal.
-        selection: how the action was chosen, when the dispatch record says so.
+        selection: how the action was chosen, the dispatch record's
+            ``selection.draw``: fixed (a policy that does not draw),
+            exploration or probability (the learning automaton).
         why: the operator's reason, or why an action was cancelled.
     """
 
@@ -124,12 +126,9 @@ def iso_timestamp(unix_s: float) -> str:
 
 
 def _selection(record: dict[str, Any]) -> str | None:
+    """The dispatch's ``selection.draw``: fixed, exploration or probability."""
     sel = record.get("selection")
-    if sel is None:
-        return None
-    if isinstance(sel, dict):
-        return str(sel.get("by") or sel.get("how") or sel.get("kind") or sel)
-    return str(sel)
+    return sel.get("draw") if isinstance(sel, dict) else None
 
 
 def log_events(records: Iterable[dict[str, Any]], origin_unix_s: float = 0.0) -> Iterator[LogEvent]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -118,3 +119,42 @@ async def test_export_errors_name_the_element(client: httpx.AsyncClient) -> None
     assert r.status_code == 422 and "format" in r.text
     r = await client.get("/api/nets/nope/runs/export")
     assert r.status_code == 404
+
+
+async def test_mcap_of_a_run_has_its_records_markings_and_the_robot_trace_of_its_span(
+    client: httpx.AsyncClient, services: Any
+) -> None:
+    from mcap.reader import make_reader
+
+    net = (await client.post("/api/nets", json=exec_doc("pick_place.json"))).json()
+    run_id = await finished_run(client, net["id"], time_scale=0.01)
+    records = await records_of(client, run_id)
+    origin, end = records[0]["t_unix_origin"], records[0]["t_unix_origin"] + records[-1]["t"]
+    # a driver trace in the data directory: samples before, during and after the run
+    eye = [[1.0, 0, 0, 0.5], [0, 1.0, 0, 0], [0, 0, 1.0, 0.4], [0, 0, 0, 1.0]]
+    times = [origin - 1.0, *(origin + k * (end - origin) / 9 for k in range(10)), end + 1.0]
+    lines = [
+        json.dumps({"unix_s": t, "t_s": i * 0.005, "q_rad": [0.1 * i] * 6, "qd_rad_s": [0.0] * 6,
+                    "frames": {"tcp": eye, "box": eye}, "label": "x"})
+        for i, t in enumerate(times)
+    ]  # fmt: skip
+    (services.settings.data / "puma-trace.jsonl").write_text("\n".join(lines) + "\n")
+    r = await client.get(f"/api/runs/{run_id}/export", params={"format": "mcap"})
+    assert r.status_code == 200 and r.headers["content-type"] == "application/octet-stream"
+    counts = Counter(ch.topic for _, ch, _ in make_reader(io.BytesIO(r.content)).iter_messages())
+    tasks = Counter(
+        r["place"]
+        for r in records
+        if r["type"] in ("action_started", "action_cancelled")
+        or (r["type"] == "action_finished" and not r.get("ignored"))
+    )
+    inside = sum(origin <= t <= end for t in times)
+    assert dict(counts) == {
+        "/rtm/records": len(records),
+        "/rtm/marking": sum(
+            r["type"] in ("run_started", "fired", "token_changed") for r in records
+        ),
+        "/puma/joint_states": inside,
+        "/tf": 2 * inside,
+        **{f"/rtm/task/{p}": n for p, n in tasks.items()},
+    }

@@ -56,6 +56,11 @@ def test_run_writes_logs_that_pm4py_reads_and_that_replay_with_fitness_one(
     jsonl.write_text(out.stdout, encoding="utf-8")
     records = [json.loads(line) for line in out.stdout.splitlines()]
     assert "t_grasp_error" in [r.get("transition") for r in records]
+    # dispatches say how their action was chosen, as in service runs
+    dispatched = [r for r in records if r["type"] == "dispatched"]
+    assert {(d["selection"]["policy"], d["selection"]["draw"]) for d in dispatched} == {
+        ("first", "fixed")
+    }
     [trace] = list(read_xes_pm4py(xes))
     assert trace.attributes["rtm:seed"] == 4 and trace.attributes["rtm:policy"] == "first"
     assert trace.attributes["concept:name"] == records[0]["run_id"]
@@ -66,6 +71,7 @@ def test_run_writes_logs_that_pm4py_reads_and_that_replay_with_fitness_one(
     for e in trace:
         if e["rtm:kind"] == "action":
             assert e["org:resource"] == servers[e["rtm:request_id"]]
+            assert e["rtm:selection"] == "fixed"
     with table.open(encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     assert [(r["activity"], r["lifecycle"]) for r in rows] == [

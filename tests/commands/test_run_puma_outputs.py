@@ -86,6 +86,9 @@ def test_learned_runs_with_state_raise_p_of_locate_avg4(
         code, recs, err = rtm_run(loc, "--state", str(state), "--seed", str(seed))
         assert code == 0, err
         action = {r["request_id"]: r["action"] for r in recs if r["type"] == "dispatched"}
+        # each dispatch says how its action was chosen, as in service runs
+        draws = {r["selection"]["draw"] for r in recs if r["type"] == "dispatched"}
+        assert draws <= {"exploration", "probability"}, draws
         finished.update(
             action[r["request_id"]]
             for r in recs
