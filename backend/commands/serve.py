@@ -83,6 +83,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="Zenoh router of the ROS 2 system, e.g. tcp/127.0.0.1:7447",
     )
     p.add_argument(
+        "--ros2-style",
+        choices=("rmw_zenoh", "bridge"),
+        default=None,
+        help="ROS 2 keys: rmw_zenoh (default; Rolling/Kilted) or bridge "
+        "(zenoh-bridge-ros2dds, for DDS-based Humble/Jazzy)",
+    )
+    p.add_argument(
         "--zenoh-config",
         default=None,
         metavar="FILE.json5",
@@ -123,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
             ros2_domain=args.ros2_domain,
             zenoh_connect=args.zenoh_connect,
             zenoh_config=args.zenoh_config,
+            ros2_style=args.ros2_style,
         )
         # Refuse bad files here, with a message, before the server starts.
         if settings.locations is not None:

@@ -88,6 +88,7 @@ class Services:
             topics = Ros2Topics(
                 self.runs,
                 domain=self.settings.ros2_domain,
+                style=self.settings.ros2_style,
                 connect=(self.settings.zenoh_connect,),
                 zenoh_config=str(self.settings.zenoh_config)
                 if self.settings.zenoh_config

@@ -9,7 +9,8 @@ CDR, attachment, liveliness tokens: :mod:`backend.zenohnet.rmw`):
   ``{"run", "seq", "transition", "marking"}``.
 
 So ``ros2 topic echo /rtm/records`` on an rmw_zenoh system connected to
-the same router shows them. The marking after a firing is rebuilt with the
+the same router shows them. With ``style="bridge"`` the keys are
+zenoh-bridge-ros2dds' (``rtm/records``), for DDS systems behind the bridge. The marking after a firing is rebuilt with the
 state equation m' = m + C[:, t] (Murata 1989, eq. (6)) from the run's
 ``run_started`` marking, the firings and the operator's token changes, as
 :func:`backend.executor.replay_markings` does for a stored log. Records are
@@ -49,10 +50,12 @@ class Ros2Topics:
         *,
         domain: int,
         connect: tuple[str, ...],
+        style: str = "rmw_zenoh",
         zenoh_config: str | None = None,
     ) -> None:
         self.runs = runs
         self.domain = domain
+        self.style = style
         self.connect = connect
         self.zenoh_config = zenoh_config
         self._session: Any = None
@@ -75,7 +78,13 @@ class Ros2Topics:
             extra={"connect/exit_on_failure": {"client": False}},
         )
         self._session = open_session(spec)
-        self._node = RmwNode(self._session, Interfaces(), domain=self.domain, name="rtm")
+        self._node = RmwNode(
+            self._session,
+            Interfaces(),
+            domain=self.domain,
+            name="rtm",
+            style="bridge" if self.style == "bridge" else "rmw_zenoh",
+        )
         self._records = self._node.publisher("/rtm/records", STRING)
         self._marking = self._node.publisher("/rtm/marking", STRING)
         self.runs.add_listener(self.on_records)

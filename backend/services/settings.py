@@ -41,6 +41,7 @@ class Settings:
     ros2_domain: int | None = None
     zenoh_connect: str | None = None
     zenoh_config: Path | None = None
+    ros2_style: str = "rmw_zenoh"  # or "bridge": zenoh-bridge-ros2dds' keys
 
     @property
     def loopback(self) -> bool:
@@ -67,6 +68,10 @@ def _coerce(name: str, value: Any, default: Any) -> Any:
             if not 0 <= v <= 232:
                 raise ValueError("not a ROS domain id (0..232)")
             return v
+        if name == "ros2_style":
+            if value not in ("rmw_zenoh", "bridge"):
+                raise ValueError("not a ROS 2 key style (rmw_zenoh or bridge)")
+            return value
         if name in ("data", "examples", "frontend", "locations", "local_processes", "zenoh_config"):
             return None if value in (None, "") else Path(value)
         if name in ("port", "viser_port"):
@@ -91,7 +96,9 @@ def _coerce(name: str, value: Any, default: Any) -> Any:
             return tuple(value)
         return None if value is None else str(value)
     except (TypeError, ValueError) as err:
-        why = f": {err}" if "TCP port" in str(err) or "domain id" in str(err) else ""
+        why = (
+            f": {err}" if any(w in str(err) for w in ("TCP port", "domain id", "key style")) else ""
+        )
         raise NetError(f"setting {name}", f"bad value {value!r}{why}") from None
 
 

@@ -155,3 +155,43 @@ def test_ros2_topics_need_both_flags(tmp_path):
     assert r.returncode == 2 and "--zenoh-connect" in r.stderr and "Traceback" not in r.stderr
     with pytest.raises(NetError, match=r"ros2_domain: bad value 999: not a ROS domain id"):
         load_settings(env={}, ros2_domain=999, zenoh_connect="tcp/127.0.0.1:1")
+
+
+@pytest.mark.anyio
+async def test_bridge_style_uses_ros_names_as_keys(router, services, client):
+    import asyncio
+
+    from backend.services.ros2_topics import Ros2Topics
+
+    session, locator = router
+    got: dict[str, list] = {"rtm/records": [], "rtm/marking": []}
+    subs = [
+        session.declare_subscriber(
+            key, lambda s, key=key: got[key].append((s.payload.to_bytes(), s.attachment))
+        )
+        for key in got
+    ]
+    topics = Ros2Topics(services.runs, domain=0, connect=(locator,), style="bridge")
+    topics.start()
+    try:
+        doc = json.loads((REPO / "nets" / "examples" / "exec" / "pick_place.json").read_text())
+        net = (await client.post("/api/nets", json=doc)).json()
+        body = {"net_id": net["id"], "backend": "simulated", "seed": 0, "time_scale": 0.0}
+        run = (await client.post("/api/runs", json=body)).json()
+        await client.post(f"/api/runs/{run['id']}/start")
+        for _ in range(500):
+            if (await client.get(f"/api/runs/{run['id']}")).json()["state"] == "finished":
+                break
+            await asyncio.sleep(0.02)
+        n = len((await client.get(f"/api/runs/{run['id']}/records")).json())
+        await asyncio.to_thread(wait_for, lambda: len(got["rtm/records"]) >= n, "records", 10)
+        tokens = list(session.liveliness().get("@ros2_lv/**", timeout=1.0))
+    finally:
+        topics.close()
+        for sub in subs:
+            sub.undeclare()
+    records = [json.loads(cdr_string(p)) for p, _ in got["rtm/records"]]
+    assert records[-1]["type"] == "run_finished" and all(a is None for _, a in got["rtm/records"])
+    markings = [json.loads(cdr_string(p)) for p, _ in got["rtm/marking"]]
+    assert [m["transition"] for m in markings] == ["t_start", "t_located", "t_grasped"]
+    assert tokens == []  # the bridge, not rtm, declares the ROS graph
