@@ -126,7 +126,10 @@ async def measure(urls: dict[str, str], router: str, peer: str, rounds: int, blo
     clients: dict[str, tuple[TaskServerClient, Listener]] = {}
     for name, client in (
         ("websocket v1", TaskServerClient("ws", urls["ws"], TOKEN)),
-        ("zenoh client mode (router)", ZenohTaskServerClient("zc", SessionSpec(connect=(router,)), TOKEN)),
+        (
+            "zenoh client mode (router)",
+            ZenohTaskServerClient("zc", SessionSpec(connect=(router,)), TOKEN),
+        ),
         ("zenoh peer mode", ZenohTaskServerClient("zp", SessionSpec(connect=(peer,)), TOKEN)),
     ):
         lst = Listener()
