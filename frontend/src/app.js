@@ -29,6 +29,7 @@ import { CanvasController } from './editor/canvas.js';
 import { EditGestures } from './editor/gestures.js';
 import { PropertiesPanel } from './editor/properties.js';
 import { AnalysisPanel } from './features/analysis.js';
+import { ConformanceView } from './features/conformance.js';
 import { Monitor, RunGestures } from './features/monitor.js';
 import { TokenGame, TokenGameEntry } from './features/token_game.js';
 
@@ -41,7 +42,7 @@ export const CORE_MODULES = [Messages, Selection, Viewport, Documents, CanvasCon
  * viewer of a run. A module listed in no set is always active (CORE_MODULES).
  */
 export const MODULE_SETS = {
-  edit: [Editing, EditGestures, Clipboard, Files, Revisions, AnalysisPanel, TokenGameEntry],
+  edit: [Editing, EditGestures, Clipboard, Files, Revisions, AnalysisPanel, ConformanceView, TokenGameEntry],
   tokens: [TokenGame],
   monitor: [RunGestures],
 };
