@@ -8,13 +8,12 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
-from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend import __version__
+from backend.api.bodies import BoundedBody
 from backend.api.docs import install_docs
-from backend.api.errors import error_body, install_error_handlers
+from backend.api.errors import install_error_handlers
 from backend.api.routes import (
     analysis,
     conformance,
@@ -29,54 +28,6 @@ from backend.api.routes import (
 )
 from backend.api.security import HostOriginGuard, TokenGuard
 from backend.services import Services, Settings
-
-
-class BodyLimit:
-    """Refuse request bodies over ``limit`` bytes with 413, whether or not a
-    Content-Length is sent (chunked bodies are counted as they arrive)."""
-
-    def __init__(self, app: ASGIApp, limit: int) -> None:
-        self.app = app
-        self.limit = limit
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        declared = dict(scope.get("headers") or []).get(b"content-length")
-        if declared is not None and declared.isdigit() and int(declared) > self.limit:
-            await self._too_large(send)
-            return
-        seen = 0
-
-        async def counted() -> Message:
-            nonlocal seen
-            message = await receive()
-            if message["type"] == "http.request":
-                seen += len(message.get("body", b""))
-                if seen > self.limit:
-                    raise _TooLarge
-            return message
-
-        try:
-            await self.app(scope, counted, send)
-        except _TooLarge:
-            await self._too_large(send)
-
-    async def _too_large(self, send: Send) -> None:
-        response = JSONResponse(
-            status_code=413,
-            content=error_body("too_large", f"request body over the limit of {self.limit} bytes"),
-        )
-        await response({"type": "http"}, _empty_receive, send)
-
-
-class _TooLarge(Exception):
-    pass
-
-
-async def _empty_receive() -> Message:
-    return {"type": "http.request", "body": b"", "more_body": False}
 
 
 def create_app(settings: Settings | None = None, services: Services | None = None) -> FastAPI:
@@ -127,16 +78,16 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
             allow_methods=["*"],
             allow_headers=["*"],
         )
+    # The last added runs first: Host and Origin, then the token, then the
+    # body is read (so no unauthorised client makes the service buffer one).
+    app.add_middleware(BoundedBody, limit=settings.max_body_bytes)
     app.add_middleware(TokenGuard, token=settings.api_token, reads=not settings.loopback)
-    # outermost but the body limit: a foreign Host or Origin is refused
-    # before the token is even looked at
     app.add_middleware(
         HostOriginGuard,
         host=settings.host,
         allowed_hosts=settings.allowed_hosts,
         cors_origins=settings.cors_origins,
     )
-    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     if settings.frontend and (settings.frontend / "index.html").is_file():
         app.mount("/", StaticFiles(directory=settings.frontend, html=True), name="frontend")
     return app

@@ -208,7 +208,10 @@ class TokenGuard:
         if self.token is None or scope["type"] not in ("http", "websocket"):
             await self.app(scope, receive, send)
             return
-        if scope["type"] == "http" and scope["method"] in SAFE_METHODS and not self.reads:
+        if scope["type"] == "http" and (
+            scope["method"] == "OPTIONS"  # CORS preflights carry no credentials
+            or (scope["method"] in SAFE_METHODS and not self.reads)
+        ):
             await self.app(scope, receive, send)
             return
         given, from_query = _given_token(scope)

@@ -26,6 +26,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 from backend.petri.errors import NetError
+from backend.petri.limits import MAX_CONDITION_CHARS, MAX_CONDITION_DEPTH, MAX_CONDITION_EVENTS
 
 KEYWORDS = frozenset({"and", "or", "not", "true", "false"})
 _TOKEN = re.compile(
@@ -162,9 +163,19 @@ def _tokenize(text: str) -> list[tuple[str, str, int]]:
 
 class _Parser:
     def __init__(self, text: str) -> None:
+        # Bounded before the descent: it recurses once per "(" and "not".
+        if len(text) > MAX_CONDITION_CHARS:
+            raise ConditionSyntaxError(
+                text[:40] + "...",
+                MAX_CONDITION_CHARS,
+                f"a condition of {len(text)} characters; at most {MAX_CONDITION_CHARS} "
+                "are accepted",
+            )
         self.text = text
         self.tokens = _tokenize(text)
         self.i = 0
+        self.depth = 0
+        self.events: set[str] = set()
 
     def peek(self) -> tuple[str, str, int]:
         return self.tokens[self.i]
@@ -204,19 +215,36 @@ class _Parser:
     def factor(self) -> Expr:
         tok = self.take()
         kind = tok[0]
-        if kind == "not":
-            return Not(self.factor())
-        if kind == "(":
-            inner = self.expr()
-            close = self.take()
-            if close[0] != ")":
-                raise self.fail(close, "')' to close the '(' at position " + str(tok[2]))
-            return inner
+        if kind in ("not", "("):
+            self.depth += 1
+            if self.depth > MAX_CONDITION_DEPTH:
+                raise ConditionSyntaxError(
+                    self.text, tok[2], f"nested more than {MAX_CONDITION_DEPTH} levels deep"
+                )
+            try:
+                return self._nested(tok)
+            finally:
+                self.depth -= 1
         if kind in ("true", "false"):
             return Const(kind == "true")
         if kind == "event":
+            self.events.add(tok[1])
+            # the conflict check expands over the events one by one
+            if len(self.events) > MAX_CONDITION_EVENTS:
+                raise ConditionSyntaxError(
+                    self.text, tok[2], f"more than {MAX_CONDITION_EVENTS} distinct events"
+                )
             return Event(tok[1])
         raise self.fail(tok, "an event name, 'not', 'true', 'false' or '('")
+
+    def _nested(self, tok: tuple[str, str, int]) -> Expr:
+        if tok[0] == "not":
+            return Not(self.factor())
+        inner = self.expr()
+        close = self.take()
+        if close[0] != ")":
+            raise self.fail(close, "')' to close the '(' at position " + str(tok[2]))
+        return inner
 
 
 def parse_condition(text: str, element: str | None = None) -> Expr:

@@ -8,7 +8,6 @@ events used by conditions are declared, and the conditions parse.
 
 from __future__ import annotations
 
-import json
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -175,13 +174,11 @@ def document_from_dict(data: Any) -> NetDocument:
 
 
 def document_from_json(text: str | bytes) -> NetDocument:
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise NetError(
-            "document", f"invalid JSON at line {err.lineno} column {err.colno}: {err.msg}"
-        ) from None
-    return document_from_dict(data)
+    """Parse and validate a JSON net document within the input bounds of
+    :mod:`backend.petri.limits` (depth, digits, Unicode); raise NetError."""
+    from backend.petri.limits import loads_json
+
+    return document_from_dict(loads_json(text, "document"))
 
 
 def document_to_json(doc: NetDocument, indent: int | None = 2) -> str:

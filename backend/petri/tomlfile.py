@@ -19,6 +19,7 @@ from typing import Any, ClassVar, TypeVar
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from backend.petri.errors import NetError
+from backend.petri.limits import check_toml_text
 
 M = TypeVar("M", bound=BaseModel)
 ErrorFactory = Callable[[str, str], Exception]
@@ -45,7 +46,11 @@ def read_toml(path: str | Path, what: str = "file", error: ErrorFactory = NetErr
     """
     p = Path(path)
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
+        check_toml_text(text, str(p))
+        return tomllib.loads(text)
+    except NetError as err:
+        raise error(str(p), err.problem) from None
     except OSError as err:
         raise error(str(p), f"cannot read {what}: {err.strerror}") from None
     except UnicodeDecodeError as err:

@@ -12,7 +12,6 @@ Server to client: ``welcome``, ``started``, ``event``, ``progress``,
 
 from __future__ import annotations
 
-import json
 from typing import Annotated, Any, Literal
 
 from pydantic import (
@@ -24,6 +23,9 @@ from pydantic import (
     TypeAdapter,
     ValidationError,
 )
+
+from backend.petri.errors import NetError
+from backend.petri.limits import loads_json
 
 PROTOCOL_VERSION = 1
 
@@ -200,9 +202,9 @@ class ProtocolError(ValueError):
 def parse_message(frame: str | bytes) -> BaseModel:
     """Validate one frame; raise :class:`ProtocolError` naming the field at fault."""
     try:
-        data = json.loads(frame)
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ProtocolError(f"not JSON: {err}") from None
+        data = loads_json(frame, "frame")
+    except NetError as err:
+        raise ProtocolError(f"not JSON within bounds: {err.problem}") from None
     if not isinstance(data, dict):
         raise ProtocolError("a message must be a JSON object")
     try:

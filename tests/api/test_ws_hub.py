@@ -113,16 +113,19 @@ async def _ws_call(
     query: str = "",
     headers: list[Any] | None = None,
     extensions: dict[str, Any] | None = None,
+    frames: list[str] | None = None,
 ) -> list[dict[str, Any]]:
     """Drive the ASGI app with one websocket connection at the protocol level;
     return what the app sent until it closed or sent its first text frame."""
     sent: list[dict[str, Any]] = []
     inbox: asyncio.Queue[dict[str, Any]] = asyncio.Queue()
     await inbox.put({"type": "websocket.connect"})
+    for frame in frames or ():  # what the client sends after the handshake
+        await inbox.put({"type": "websocket.receive", "text": frame})
     done = asyncio.Event()
 
     async def receive() -> dict[str, Any]:
-        if done.is_set():
+        if done.is_set() and inbox.empty():
             return {"type": "websocket.disconnect", "code": 1000}
         try:
             return await asyncio.wait_for(inbox.get(), 0.5)

@@ -318,3 +318,25 @@ def test_bad_task_description_is_refused_with_exit_2(tools, tmp_path, capsys):
     assert main(["task-server", "--config", str(cfg), "--port", "0"]) == 2
     err = capsys.readouterr().err
     assert "bad.toml: action[x]: argv uses {nope}, which is not a declared parameter" in err
+
+
+def test_a_nul_byte_in_a_string_parameter_is_a_bad_parameter(arm, tools, tmp_path):
+    """No argv entry can hold a NUL byte: refused before anything is spawned,
+    not an exec failure inside the server."""
+    log = str(tmp_path / "log")
+
+    async def main():
+        client, rec = await client_for(arm, tools.TOKEN)
+        await client.submit(req("t5:a", "logged_move", speed=0.5, log=log + "\x00.txt"))
+        await client.submit(req("t5:b", "logged_move", speed=10.0**300, log=log))
+        await rec.wait(lambda: len(rec.finished) == 2)
+        await client.close()
+        return rec
+
+    rec = asyncio.run(main())
+    status, _, message = rec.finished["t5:a"]
+    assert status == "error" and message.startswith("bad_parameter: ")
+    assert "parameter log: must not contain a NUL byte" in message
+    status, _, message = rec.finished["t5:b"]
+    assert status == "error" and "parameter speed: must be a finite number" in message
+    assert not Path(log).exists()

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from backend.petri.document import NetDocument, document_from_json, document_to_json
 from backend.petri.errors import NetError
+from backend.petri.limits import check_size
 
 __all__ = ["first_char", "load_net_file", "load_net_text", "save_net_file"]
 
@@ -49,7 +50,8 @@ def first_char(raw: bytes) -> str:
 
 def load_net_text(data: bytes | str, hint: str = "") -> NetDocument:
     """Parse a net from bytes: JSON when it looks like JSON, else PNML."""
-    raw = data.encode() if isinstance(data, str) else data
+    raw = data.encode("utf-8", "surrogatepass") if isinstance(data, str) else data
+    check_size(raw, hint or "file")
     head = first_char(raw)
     if head in ("{", "["):
         return document_from_json(raw)

@@ -34,6 +34,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from backend.petri.errors import NetError
 from backend.petri.interpretation import Interpretation
 from backend.petri.layout import Point
+from backend.petri.limits import loads_json
 from backend.petri.net import PlaceRole
 from backend.petri.timing import Timing
 
@@ -84,9 +85,9 @@ def parse_payload(text: str, version: str | None, line: int) -> RtmPayload:
             where, f"version {version!r} is not supported (this rtm reads {RTM_TOOL_VERSION!r})"
         )
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise NetError(where, f"invalid JSON payload: {err.msg} at position {err.pos}") from None
+        data = loads_json(text, where)
+    except NetError as err:
+        raise NetError(where, f"invalid JSON payload: {err.problem}") from None
     if not isinstance(data, dict):
         raise NetError(where, "the payload must be a JSON object")
     try:

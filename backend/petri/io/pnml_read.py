@@ -36,6 +36,7 @@ from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
 from backend.petri.io.pnml_payload import RTM_TOOL, PlaceExtra, RtmPayload, parse_payload
 from backend.petri.io.pnml_xml import XmlNode, parse_xml
+from backend.petri.limits import bounded_int
 
 __all__ = ["read_pnml"]
 
@@ -138,7 +139,7 @@ def _count(text: str, where: str, what: str, line: int) -> int:
     s = text.strip()
     if "," not in s:
         if _INT.fullmatch(s):
-            return int(s)
+            return bounded_int(s, f"{where}: {what} (line {line})")
         if _NEG_INT.fullmatch(s):
             raise NetError(where, f"{what} {s} is negative (line {line})")
         raise NetError(where, f"{what} {s!r} is not a non-negative integer (line {line})")
@@ -361,7 +362,7 @@ class _NetReader:
             text = tags["priority"].strip()
             if not (_INT.fullmatch(text) or _NEG_INT.fullmatch(text)):
                 raise NetError(where, f"priority {text!r} is not an integer")
-            priority = int(text)
+            priority = bounded_int(text, f"{where}: priority")
         if timed:
             return {
                 "kind": "timed",

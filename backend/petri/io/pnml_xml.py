@@ -13,6 +13,7 @@ from __future__ import annotations
 from xml.parsers import expat
 
 from backend.petri.errors import NetError
+from backend.petri.limits import MAX_DEPTH
 
 __all__ = ["XmlNode", "parse_xml"]
 
@@ -78,6 +79,13 @@ def parse_xml(data: bytes | str) -> XmlNode:
         if parts is None:
             ns, _, local = name.rpartition("}")
             parts = split_cache[name] = (local, ns)
+        if len(stack) >= MAX_DEPTH:
+            # checked as the file streams in: the tree is never built deeper
+            raise NetError(
+                "document",
+                f"line {parser.CurrentLineNumber}: elements nested more than {MAX_DEPTH} "
+                "levels deep",
+            )
         node = XmlNode(parts[0], parts[1], attrs, parser.CurrentLineNumber)
         if stack:
             stack[-1].children.append(node)
