@@ -180,7 +180,7 @@ class Api:
             transport=httpx.ASGITransport(app=self.app), base_url="http://127.0.0.1"
         )
         self.net = self.services.nets.create(json.loads(STEPPED)).id
-        self.run = self.services.runs.create(self.net, RunOptions(backend="simulated"))["id"]
+        self.run = self.services.runs.create(self.net, RunOptions(backend="simulated")).id
 
     def post(self, url: str, content: bytes, ctype: str = "application/json") -> httpx.Response:
         r = self.loop.run(self.client.post(url, content=content, headers={"content-type": ctype}))

@@ -116,7 +116,7 @@ async def test_a_foreign_origin_gets_no_websocket(services: Services) -> None:
 
     app = create_app(services=services)
     net = services.nets.create(_stepped()).id
-    run_id = services.runs.create(net, RunOptions(backend="simulated"))["id"]
+    run_id = services.runs.create(net, RunOptions(backend="simulated")).id
     path = f"/ws/runs/{run_id}"
     refused = await _ws_call(
         app, path, headers=[(b"host", b"127.0.0.1"), (b"origin", EVIL.encode())]

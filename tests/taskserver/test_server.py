@@ -327,16 +327,16 @@ def test_a_nul_byte_in_a_string_parameter_is_a_bad_parameter(arm, tools, tmp_pat
 
     async def main():
         client, rec = await client_for(arm, tools.TOKEN)
-        await client.submit(req("t5:a", "logged_move", speed=0.5, log=log + "\x00.txt"))
-        await client.submit(req("t5:b", "logged_move", speed=10.0**300, log=log))
+        await client.submit(req("nul:a", "logged_move", speed=0.5, log=log + "\x00.txt"))
+        await client.submit(req("nul:b", "logged_move", speed=10.0**300, log=log))
         await rec.wait(lambda: len(rec.finished) == 2)
         await client.close()
         return rec
 
     rec = asyncio.run(main())
-    status, _, message = rec.finished["t5:a"]
+    status, _, message = rec.finished["nul:a"]
     assert status == "error" and message.startswith("bad_parameter: ")
     assert "parameter log: must not contain a NUL byte" in message
-    status, _, message = rec.finished["t5:b"]
+    status, _, message = rec.finished["nul:b"]
     assert status == "error" and "parameter speed: must be a finite number" in message
     assert not Path(log).exists()
