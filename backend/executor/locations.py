@@ -26,7 +26,7 @@ in the net document. Parsing is pure (no connection is made here).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
@@ -186,5 +186,16 @@ def _address(name: str, entry: ServerEntry) -> ServerAddress:
 
 
 def load_locations(path: str | Path) -> LocationMap:
-    """Read and validate a location file; raise NetError naming the element."""
-    return parse_locations(read_toml(path), str(path))
+    """Read and validate a location file; raise NetError naming the element.
+
+    A relative ``zenoh_config`` is relative to the location file.
+    """
+    locations = parse_locations(read_toml(path), str(path))
+    base = Path(path).resolve().parent
+    servers = {
+        name: replace(addr, zenoh_config=str(base / addr.zenoh_config))
+        if addr.zenoh_config is not None and not Path(addr.zenoh_config).is_absolute()
+        else addr
+        for name, addr in locations.servers.items()
+    }
+    return LocationMap(servers, locations.actions)

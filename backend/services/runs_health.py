@@ -59,6 +59,19 @@ class ServerHealth:
         }
 
 
+class _NoRequests:
+    """The probe's listener: it sends no requests, so nothing is reported."""
+
+    def action_started(self, request_id: str) -> None:
+        return None
+
+    def action_event(self, request_id: str, event: str) -> None:
+        return None
+
+    def action_finished(self, *args: Any, **kwargs: Any) -> None:
+        return None
+
+
 class HealthMonitor:
     """Keeps one probe per server of ``locations()`` (re-read every ``retry_s``)."""
 
@@ -91,6 +104,9 @@ class HealthMonitor:
 
     async def _probe(self, addr: ServerAddress) -> None:
         h = self.health[addr.name]
+        if addr.transport == "zenoh":
+            await self._probe_zenoh(addr, h)
+            return
         while True:
             try:
                 async with connect(addr.url, open_timeout=2.0, ping_interval=None) as ws:
@@ -113,6 +129,48 @@ class HealthMonitor:
             h.connected = False
             h.connected_since = None
             await asyncio.sleep(self.retry_s)
+
+    async def _probe_zenoh(self, addr: ServerAddress, h: ServerHealth) -> None:
+        """The same health over Zenoh: the executor's own client, with no requests,
+        mirrored every 0.2 s (liveliness and heartbeats decide ``connected``)."""
+        from backend.taskserver import TaskServerUnreachable
+        from backend.taskserver.transports import client_for
+
+        while True:
+            client: Any = client_for(
+                addr.name,
+                url=addr.url,
+                token=addr.token,
+                transport="zenoh",
+                connect=addr.connect,
+                zenoh_config=addr.zenoh_config,
+                connect_timeout_s=2.0,
+            )
+            try:
+                await client.start(_NoRequests())
+            except TaskServerUnreachable as err:
+                h.fail(err.problem)
+                await asyncio.sleep(self.retry_s)
+                continue
+            seen = 0
+            try:
+                while True:
+                    if client.connected.is_set():
+                        reply = client.welcome
+                        if client.connections != seen:
+                            seen = client.connections
+                            h.sessions += 1
+                            h.connected_since = time.time()
+                        h.connected, h.problem = True, None
+                        h.last_heartbeat = time.time() - client.silent_s
+                        h.actions = tuple(a.name for a in reply.actions)
+                        h.protocol_version, h.server = reply.version, reply.server
+                    elif h.connected:
+                        h.connected, h.connected_since = False, None
+                        h.fail(client.last_problem or "lost")
+                    await asyncio.sleep(0.2)
+            finally:
+                await client.close()
 
     async def _session(self, ws: Any, h: ServerHealth, welcome: Welcome) -> None:
         async def beat() -> None:

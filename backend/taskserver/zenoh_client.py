@@ -63,6 +63,7 @@ class ZenohTaskServerClient(TaskServerClient):
         self._declared: list[Any] = []
         self._last_heard = 0.0
         self._present = asyncio.Event()
+        self.last_problem: str | None = None
 
     # ------------------------------------------------------------ connect
     def _hello(self) -> bytes:
@@ -155,6 +156,11 @@ class ZenohTaskServerClient(TaskServerClient):
     def _on_beat(self, sample: Any) -> None:
         self._last_heard = time.monotonic()
 
+    @property
+    def silent_s(self) -> float:
+        """Seconds since the server was last heard (heartbeat or report)."""
+        return time.monotonic() - self._last_heard
+
     def _on_presence(self, sample: Any) -> None:
         import zenoh
 
@@ -168,6 +174,7 @@ class ZenohTaskServerClient(TaskServerClient):
     def _lose(self, reason: str) -> None:
         self.connected.clear()
         self.losses += 1
+        self.last_problem = reason
         self._fail_inflight(f"task server {self.name!r} at {self.url} lost: {reason}")
 
     async def _supervise(self) -> None:

@@ -382,3 +382,49 @@ def test_mtls_refuses_a_peer_without_a_certificate(servers, tools, tmp_path, cer
             await attempt(bare)
 
     asyncio.run(main())
+
+
+def test_service_health_probe_reaches_zenoh_servers(vision, router, tools, tmp_path):
+    from backend.executor.locations import LocationMap, ServerAddress
+    from backend.services.runs_health import HealthMonitor
+
+    locations = LocationMap(
+        {
+            "vision": ServerAddress(
+                "vision", f"zenoh {router}", tools.TOKEN, "zenoh", router, None
+            ),
+            "nobody": ServerAddress(
+                "nobody", f"zenoh {router}", tools.TOKEN, "zenoh", router, None
+            ),
+        }
+    )
+
+    async def main():
+        monitor = HealthMonitor(lambda: locations, retry_s=0.2)
+        monitor.start()
+        try:
+            for _ in range(200):
+                h = monitor.health.get("vision")
+                if h is not None and h.connected:
+                    break
+                await asyncio.sleep(0.05)
+            return {p["name"]: p for p in monitor.public()}
+        finally:
+            await monitor.stop()
+
+    health = asyncio.run(main())
+    assert health["vision"]["connected"] and health["vision"]["actions"] == ["locate_blob"]
+    assert (
+        health["vision"]["url"] == f"zenoh {router}" and health["vision"]["protocol_version"] == 1
+    )
+    assert not health["nobody"]["connected"] and "no answer" in (health["nobody"]["problem"] or "")
+
+
+def test_zenoh_config_is_relative_to_the_location_file(tmp_path):
+    (tmp_path / "sub").mkdir()
+    path = tmp_path / "sub" / "loc.toml"
+    path.write_text(
+        '[servers.a]\ntransport = "zenoh"\nconnect = "tls/127.0.0.1:7447"\n'
+        'token = "t0123456789"\nzenoh_config = "client.json5"\n'
+    )
+    assert load_locations(path).servers["a"].zenoh_config == str(tmp_path / "sub" / "client.json5")
