@@ -428,3 +428,62 @@ def test_zenoh_config_is_relative_to_the_location_file(tmp_path):
         'token = "t0123456789"\nzenoh_config = "client.json5"\n'
     )
     assert load_locations(path).servers["a"].zenoh_config == str(tmp_path / "sub" / "client.json5")
+
+
+ARM_ONLY = {
+    "access_control": {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": [
+            {
+                "id": "arm-only",
+                "permission": "allow",
+                "flows": ["ingress", "egress"],
+                "messages": [
+                    "put",
+                    "delete",
+                    "declare_subscriber",
+                    "query",
+                    "declare_queryable",
+                    "reply",
+                    "liveliness_token",
+                    "declare_liveliness_subscriber",
+                    "liveliness_query",
+                ],
+                "key_exprs": ["rtm/task-server/arm/**"],
+            }
+        ],
+        "subjects": [{"id": "loopback", "interfaces": ["lo"]}],
+        "policies": [{"rules": ["arm-only"], "subjects": ["loopback"]}],
+    }
+}
+
+
+def test_router_access_control_lets_through_only_the_allowed_server(servers, tools, tmp_path):
+    acl = tmp_path / "acl.json5"
+    acl.write_text(json.dumps(ARM_ONLY), encoding="utf-8")
+    proc, locator = start_router(tmp_path, "--zenoh-config", str(acl))
+    try:
+        for name in ("arm", "vision"):
+            cfg = tools.write_config(
+                tmp_path / f"{name}.toml", name, [{"name": "x", "argv": tools.act()}]
+            )
+            servers.start_config(name, cfg, args=zenoh_args(connect=locator))
+
+        async def main():
+            arm = ZenohTaskServerClient("arm", SessionSpec(connect=(locator,)), tools.TOKEN)
+            await arm.start(Recorder())
+            assert arm.welcome is not None and arm.welcome.server == "arm"
+            await arm.close()
+            vision = ZenohTaskServerClient(
+                "vision", SessionSpec(connect=(locator,)), tools.TOKEN, connect_timeout_s=1.0
+            )
+            with pytest.raises(TaskServerUnreachable, match="no answer"):
+                await vision.start(Recorder())
+
+        asyncio.run(main())
+    finally:
+        proc.kill()
+        proc.wait(10)
+        assert proc.stdout is not None
+        proc.stdout.close()
