@@ -487,3 +487,41 @@ def test_router_access_control_lets_through_only_the_allowed_server(servers, too
         proc.wait(10)
         assert proc.stdout is not None
         proc.stdout.close()
+
+
+def test_every_query_is_admitted_by_its_hello(vision, router, tools):
+    """A query's attachment is its hello: version and token checked each time."""
+    from backend.taskserver import protocol as M
+    from backend.zenohnet.session import open_session, query
+
+    async def main():
+        session = await asyncio.to_thread(open_session, SessionSpec(connect=(router,)))
+        key = "rtm/task-server/vision/execute"
+        execute = M.encode(M.Execute(id="q:1", action="locate_blob")).encode()
+
+        async def ask(attachment: bytes | None) -> M.Error:
+            raw, _ = await query(session, key, execute, attachment=attachment)
+            reply = M.parse_message(raw)
+            assert isinstance(reply, M.Error)
+            return reply
+
+        try:
+            old = json.dumps({"type": "hello", "version": 2, "token": tools.TOKEN, "client": "c"})
+            wrong = json.dumps({"type": "hello", "version": 1, "token": "nope-nope", "client": "c"})
+            bad_id = json.dumps(
+                {"type": "hello", "version": 1, "token": tools.TOKEN, "client": "a/b"}
+            )
+            return [
+                await ask(old.encode()),
+                await ask(wrong.encode()),
+                await ask(None),
+                await ask(bad_id.encode()),
+            ]
+        finally:
+            await asyncio.to_thread(session.close)
+
+    old, wrong, none, bad_id = asyncio.run(main())
+    assert old.code == "version_mismatch" and "version 2" in old.message
+    assert wrong.code == "unauthorized"
+    assert none.code == "bad_message" and "attachment (hello)" in none.message
+    assert bad_id.code == "bad_message" and "hello.client 'a/b'" in bad_id.message
