@@ -525,3 +525,57 @@ def test_every_query_is_admitted_by_its_hello(vision, router, tools):
     assert wrong.code == "unauthorized"
     assert none.code == "bad_message" and "attachment (hello)" in none.message
     assert bad_id.code == "bad_message" and "hello.client 'a/b'" in bad_id.message
+
+
+def test_a_run_mixes_websocket_and_zenoh_servers(servers, vision, home, router, tools, tmp_path):
+    log = tmp_path / "grasp.log"
+    actions = [
+        {
+            "name": "grasp_object",
+            "primitive_task": "grasp",
+            "argv": tools.act("--log", str(log)),
+            "parameters": {"force": {"type": "float", "min": 0, "max": 1}},
+        }
+    ]
+    arm = servers.start("arm", actions)  # websocket v1
+    locations = write_locations(tmp_path, router, home, tools)
+    text = locations.read_text().replace(
+        f'[servers.arm]\ntransport = "zenoh"\nconnect = "{router}"',
+        f'[servers.arm]\nurl = "{arm.url}"',
+    )
+    locations.write_text(text)
+    driver, sink, clients = make_driver(locations)
+    assert type(clients["arm"]).__name__ == "TaskServerClient"
+    assert isinstance(clients["vision"], ZenohTaskServerClient)
+    assert asyncio.run(driver.run(timeout_s=60)) == "goal"
+    assert [r.status for r in sink.of_type("action_finished")] == ["success", "success"]
+
+
+@pytest.mark.parametrize(
+    ("flags", "problem"),
+    [
+        (["--transport", "zenoh"], "needs --connect LOCATOR (client) or --listen LOCATOR (peer)"),
+        (["--connect", "tcp/127.0.0.1:7447"], "need --transport zenoh"),
+        (
+            [
+                "--transport",
+                "zenoh",
+                "--connect",
+                "tcp/127.0.0.1:1",
+                "--zenoh-config",
+                "nope.json5",
+            ],
+            "zenoh config nope.json5: no such file",
+        ),
+    ],
+)
+def test_task_server_zenoh_flags_are_checked(flags, problem, tools, tmp_path):
+    cfg = tools.write_config(tmp_path / "t.toml", "t", [{"name": "x", "argv": tools.act()}])
+    out = subprocess.run(
+        [sys.executable, "-m", "backend.cli", "task-server", "--config", str(cfg), *flags],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2 and problem in out.stderr and "Traceback" not in out.stderr
