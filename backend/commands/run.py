@@ -54,6 +54,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-firings", type=int, default=None, help="stop after N firings (exit 3)")
     p.add_argument("--timeout", type=float, default=None, help="stop after S seconds (exit 3)")
     p.add_argument(
+        "--clear-fences-after",
+        type=float,
+        default=None,
+        metavar="S",
+        help="lift the fence of an action whose task server was lost once S seconds pass "
+        "without the server confirming it gone (default: wait for the server)",
+    )
+    p.add_argument(
         "--markings", action="store_true", help="add marking_after to every firing record"
     )
     p.add_argument(
@@ -84,7 +92,11 @@ def run(args: argparse.Namespace) -> int:
     if args.max_firings is not None and args.max_firings < 1:
         raise UsageError("--max-firings must be at least 1")
     # NaN passes every comparison and a negative time is no limit: refuse both.
-    for flag, value in (("--timeout", args.timeout), ("--connect-timeout", args.connect_timeout)):
+    for flag, value in (
+        ("--timeout", args.timeout),
+        ("--connect-timeout", args.connect_timeout),
+        ("--clear-fences-after", args.clear_fences_after),
+    ):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise UsageError(f"{flag} must be a finite number of seconds > 0, got {value}")
     choice = RunPolicy(args, doc)
@@ -126,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
         for name, addr in sorted(locations.servers.items())
         if name in used
     }
-    driver = Driver(interp, RoutingBackend(clients))
+    driver = Driver(interp, RoutingBackend(clients), clear_fences_after_s=args.clear_fences_after)
 
     async def main() -> str | None:
         try:

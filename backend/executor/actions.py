@@ -153,6 +153,12 @@ class RoutingBackend:
         server = self._owner.get(request_id)
         return server in self.backends and await self.backends[server].resume(request_id)
 
+    def clear_fence(self, request_id: str) -> None:
+        """Tell the request's backend to stop waiting for its server's word."""
+        forget = getattr(self.backends.get(self._owner.get(request_id, "")), "clear_fence", None)
+        if forget is not None:
+            forget(request_id)
+
     async def close(self) -> None:
         for backend in self.backends.values():
             await backend.close()

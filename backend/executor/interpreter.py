@@ -720,6 +720,39 @@ class Interpreter:
                     self._dispatch(inst)
         self._settle()
 
+    def note_fence(
+        self,
+        request_id: str,
+        *,
+        server: str | None,
+        resources: list[str],
+        message: str | None,
+    ) -> None:
+        """Record that a request's server was lost and the request is fenced.
+
+        Only a record: the marking is unchanged (the request's status comes
+        later, as for any other request); the driver holds the dispatches.
+        """
+        if self.finished is not None:
+            return
+        inst = self._by_id.get(request_id)
+        self._emit(
+            R.ActionFenced,
+            place=inst.place if inst else None,
+            request_id=request_id,
+            server=server,
+            resources=resources,
+            message=message,
+        )
+
+    def note_fence_cleared(
+        self, request_id: str, *, server: str | None, who: str, why: str
+    ) -> None:
+        """Record that a fence was lifted (its server confirmed, or an operator)."""
+        if self.finished is not None:
+            return
+        self._emit(R.FenceCleared, request_id=request_id, server=server, who=who, why=why)
+
     def stop(self, *, who: str, why: str) -> None:
         """Cancel every running action and end the run (reason ``stopped``)."""
         if self.finished is not None:

@@ -155,6 +155,32 @@ class ActionCancelled(_Record):
     dropped_events: list[str] = Field(default_factory=list)
 
 
+class ActionFenced(_Record):
+    """A running action's task server was lost: the action is fenced.
+
+    Until the fence is cleared the driver dispatches nothing to ``server``
+    nor to a place whose start consumes one of ``resources`` (the resource
+    places the lost action may hold); docs/execution.md, "Fencing".
+    """
+
+    type: Literal["action_fenced"] = "action_fenced"
+    place: str | None = None
+    request_id: str
+    server: str | None = None
+    resources: list[str] = Field(default_factory=list)
+    message: str | None = None
+
+
+class FenceCleared(_Record):
+    """A fence was lifted: its server confirmed the action gone, or an operator cleared it."""
+
+    type: Literal["fence_cleared"] = "fence_cleared"
+    request_id: str
+    server: str | None = None
+    who: str
+    why: str
+
+
 class TokenChanged(_Record):
     """An operator added (delta > 0) or removed tokens."""
 
@@ -233,6 +259,8 @@ Record = Annotated[
     | EventRecord
     | ActionFinished
     | ActionCancelled
+    | ActionFenced
+    | FenceCleared
     | TokenChanged
     | Paused
     | Resumed

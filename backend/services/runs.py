@@ -561,6 +561,19 @@ class RunManager:
             return self.view(run_id)
         return self._operate(live, lambda: live.driver.stop(who=who, why=why))
 
+    def clear_fences(self, run_id: str, request_id: str | None, who: str, why: str) -> RunView:
+        """An operator lifts a fence (or all): the lost action is known gone."""
+        live = self._live(run_id, "a fence clearing")
+        fences = live.driver.fences
+        if request_id is not None and request_id not in fences:
+            known = ", ".join(sorted(fences)) or "none"
+            raise _refused(NetError(f"request_id {request_id}", f"is not fenced (fenced: {known})"))
+
+        def clear() -> None:
+            live.driver.clear_fence(request_id, who=who, why=why)
+
+        return self._operate(live, clear)
+
     def step(self, run_id: str, who: str, why: str = "step") -> RunView:
         """One step (docs/execution.md): a token into the net's step place,
         or, without one, hold the run and grant it one more firing."""

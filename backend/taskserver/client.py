@@ -11,6 +11,17 @@ on it ends at once with status ``error`` so the net takes its recovery
 branch. The client then reconnects with a capped back-off; on reconnecting it
 cancels the requests it had given up (in case the server was only cut off)
 and never re-sends them, so nothing is executed twice.
+
+Fencing: a request lost that way is *fenced*. The listener hears
+``action_fenced`` at once, but the request's ``error`` comes only when the
+server's warden guarantees the action is gone: ``heartbeat_s + lease_s +
+kill_grace_s`` after the last message from the server (the lease and the
+grace are announced in ``welcome``; a server without a warden announces no
+lease and the error comes at once). So the net's recovery never overlaps
+the abandoned action. The fence itself lifts only when the server confirms
+the request is gone (a ``cancel`` answered "already finished" or "unknown
+request" after reconnecting; asked again every heartbeat while it is still
+being cancelled): the listener hears ``fence_cleared``.
 """
 
 from __future__ import annotations
@@ -18,6 +29,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import sys
+import time
 from typing import Any, Protocol
 
 from pydantic import BaseModel
@@ -42,6 +54,10 @@ class Listener(Protocol):
         cost: float | None = None,
         message: str | None = None,
     ) -> None: ...
+
+
+# Beyond the warden's bound: its /proc poll and the loop's scheduling.
+FENCE_SLACK_S = 0.25
 
 
 class TaskServerUnreachable(ConnectionError):
@@ -88,6 +104,10 @@ class TaskServerClient:
         self.connected = asyncio.Event()
         self.connections = 0
         self.losses = 0
+        # request id -> action name, until the server confirms it is gone
+        self.fenced: dict[str, str] = {}
+        self._last_heard = 0.0  # time.monotonic() of the last message
+        self._timers: set[asyncio.TimerHandle] = set()
 
     # ------------------------------------------------------------ connect
     async def _open(self) -> ClientConnection:
@@ -135,9 +155,11 @@ class TaskServerClient:
         if self._beat is not None:
             self._beat.cancel()
         self._beat = asyncio.create_task(self._heartbeat(ws))
+        self._last_heard = time.monotonic()
         # Requests given up on a lost connection may still run if the server
-        # was only cut off: cancel them, never re-send them.
-        for rid in sorted(self._given_up):
+        # was only cut off: cancel them, never re-send them. The answers
+        # confirm fenced requests gone.
+        for rid in sorted(self._given_up | set(self.fenced)):
             await self._send(M.Cancel(id=rid))
         self._given_up.clear()
 
@@ -184,6 +206,7 @@ class TaskServerClient:
                 return f"no heartbeat for {dead_after_s:g} s"
             except ConnectionClosed as err:
                 return f"connection closed ({err.rcvd.code if err.rcvd else 'no close frame'})"
+            self._last_heard = time.monotonic()
             try:
                 msg = M.parse_message(frame)
             except M.ProtocolError as err:
@@ -205,7 +228,17 @@ class TaskServerClient:
                 lst.action_started(msg.id)
         elif isinstance(msg, M.EventMsg):
             lst.action_event(msg.id, msg.event)
+        elif isinstance(msg, M.Ack):
+            if msg.op == "cancel" and msg.id in self.fenced:
+                if msg.ok:  # still being cancelled: ask again in a heartbeat
+                    self._later(
+                        self.welcome.heartbeat_s if self.welcome else 0.5, self._requery, msg.id
+                    )
+                else:
+                    self._confirmed(msg.id, msg.message or "gone")
         elif isinstance(msg, M.Finished):
+            if msg.id in self.fenced:
+                self._confirmed(msg.id, f"finished ({msg.status})")
             if self._inflight.pop(msg.id, None) is None:
                 return
             status, message = msg.status, msg.message
@@ -222,10 +255,57 @@ class TaskServerClient:
         lst = self._listener
         assert lst is not None
         lost = sorted(self._inflight)
+        requests = dict(self._inflight)
         self._inflight.clear()
         self._given_up.update(lost)
+        now = time.monotonic()
+        fenced = getattr(lst, "action_fenced", None)
         for rid in lost:
-            lst.action_finished(rid, "error", None, None, message)
+            bound = self._fence_bound(requests[rid].action)
+            if bound is None:
+                lst.action_finished(rid, "error", None, None, message)
+                continue
+            self.fenced[rid] = requests[rid].action
+            if fenced is not None:
+                fenced(rid, self.name, message)
+            delay = max(0.0, self._last_heard + bound - now)
+            why = f"{message}; fenced: the task server's warden ends the action {bound:g} s after its last message"
+            self._later(delay, lst.action_finished, rid, "error", None, None, why)
+
+    def _fence_bound(self, action: str) -> float | None:
+        """Seconds after the server's last message by which the warden has
+        killed this action (None: the server announced no warden)."""
+        w = self.welcome
+        if w is None or w.lease_s is None:
+            return None
+        grace = next((a.kill_grace_s for a in w.actions if a.name == action), None)
+        return w.heartbeat_s + w.lease_s + (grace or 0.0) + FENCE_SLACK_S
+
+    def _later(self, delay: float, fn: Any, *args: Any) -> None:
+        loop = asyncio.get_running_loop()
+
+        def fire() -> None:
+            self._timers.discard(handle)
+            fn(*args)
+
+        handle = loop.call_later(delay, fire)
+        self._timers.add(handle)
+
+    def _requery(self, rid: str) -> None:
+        if rid in self.fenced and self._ws is not None:
+            task = asyncio.ensure_future(self._send(M.Cancel(id=rid)))
+            task.add_done_callback(lambda t: t.exception())
+
+    def _confirmed(self, rid: str, how: str) -> None:
+        if self.fenced.pop(rid, None) is None:
+            return
+        cleared = getattr(self._listener, "fence_cleared", None)
+        if cleared is not None:
+            cleared(rid, self.name, f"confirmed by task server {self.name!r}: {how}")
+
+    def clear_fence(self, request_id: str) -> bool:
+        """Forget a fence without the server's word (an operator's decision)."""
+        return self.fenced.pop(request_id, None) is not None
 
     async def _send(self, msg: BaseModel) -> bool:
         ws = self._ws
@@ -277,6 +357,9 @@ class TaskServerClient:
 
     async def close(self) -> None:
         self._closing = True
+        for handle in list(self._timers):
+            handle.cancel()
+        self._timers.clear()
         if self._beat is not None:
             self._beat.cancel()
         ws = self._ws

@@ -64,6 +64,7 @@ class ActionInfo(_Msg):
     task: str
     suspendable: bool = False
     parameters: list[str] = Field(default_factory=list)
+    kill_grace_s: float | None = None  # SIGTERM -> SIGKILL grace of its process group
 
 
 class Welcome(_Msg):
@@ -75,6 +76,9 @@ class Welcome(_Msg):
     heartbeat_s: float
     dead_after_s: float
     actions: list[ActionInfo] = Field(default_factory=list)
+    # The warden's lease: an action is killed at most lease_s + its
+    # kill_grace_s after the server's last renewal (None: no warden).
+    lease_s: float | None = None
 
 
 class Execute(_Msg):

@@ -239,6 +239,7 @@ class TaskServer:
         if not hmac.compare_digest(hello.token.encode(), self.token.encode()):
             return M.Error(code="unauthorized", message="wrong token")
         spec = self.config.server
+        self._guard()  # the lease it announces must be held
         return M.Welcome(
             server=spec.name,
             heartbeat_s=spec.heartbeat_s,
@@ -249,9 +250,11 @@ class TaskServer:
                     task=a.primitive_task,
                     suspendable=a.suspendable,
                     parameters=sorted(a.parameters),
+                    kill_grace_s=a.kill_grace_s,
                 )
                 for a in self.config.action
             ],
+            lease_s=spec.effective_lease_s if self.warden is not None else None,
         )
 
     @staticmethod

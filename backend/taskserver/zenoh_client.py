@@ -119,9 +119,11 @@ class ZenohTaskServerClient(TaskServerClient):
         self.connected.set()
         # Requests given up while the server was unreachable may still run
         # there (it was only cut off): cancel them, never re-send them.
-        for rid in sorted(self._given_up):
+        for rid in sorted(self._given_up | set(self.fenced)):
             with contextlib.suppress(TaskServerUnreachable):
-                await self._ask(self.keys.control, M.Cancel(id=rid))
+                answer = await self._ask(self.keys.control, M.Cancel(id=rid))
+                if rid in self.fenced:
+                    self._dispatch(answer)  # the server's word on a fenced request
         self._given_up.clear()
 
     async def start(self, listener: Any) -> None:
@@ -216,6 +218,8 @@ class ZenohTaskServerClient(TaskServerClient):
         if isinstance(msg, M.Execute):
             self._report(reply)
             return True
+        if isinstance(reply, M.Ack) and reply.id in self.fenced:
+            self._dispatch(reply)
         return isinstance(reply, M.Ack) and reply.ok
 
     async def _close_session(self) -> None:

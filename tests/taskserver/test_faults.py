@@ -5,6 +5,7 @@ restarted server, and a run stopped / paused with actions running."""
 from __future__ import annotations
 
 import asyncio
+import time
 from pathlib import Path
 
 import pytest
@@ -207,3 +208,76 @@ def test_pause_lets_running_action_finish_without_new_firings(servers, aux, tool
     assert kinds.index("paused") < kinds.index("resumed")
     last_fire = sink.of_type("fired")[-1]
     assert last_fire.transition == "t_grasped" and last_fire.seq > sink.of_type("resumed")[0].seq
+
+
+def test_frozen_server_is_fenced_its_action_dies_before_the_recovery(servers, tools, tmp_path):
+    """SIGSTOP of the arm 0.5 s into a 3 s grasp: the warden kills the grasp
+    within its bound while the arm stays frozen; the net's recovery (go_home
+    on another server) starts only after that; nothing more goes to the arm
+    until, thawed, it confirms the grasp gone."""
+    home_log = tmp_path / "home.log"
+    arm, log = start_arm(servers, tools, tmp_path, ["--sleep", "3"])
+    aux = servers.start(
+        "aux_check",
+        [
+            {
+                "name": "locate_blob",
+                "argv": tools.act("--events", "object_seen", "--status", "success"),
+                "status_from": "json_lines",
+            },
+            {
+                "name": "go_home",
+                "argv": tools.act("--log", str(home_log), "--check-dead", str(log)),
+            },
+        ],
+    )
+    driver, sink, _ = make_driver(arm, aux, tools)
+    seen: dict[str, object] = {}
+
+    async def chaos():
+        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
+        started = time.monotonic()
+        grasp_pid = grasp_lines(log)[0][2]
+        await asyncio.to_thread(tools.wait_until, lambda: time.monotonic() >= started + 0.5)
+        arm.freeze()
+        try:
+            await asyncio.to_thread(
+                tools.wait_until, lambda: not tools.pid_alive(grasp_pid), 30, "the fence"
+            )
+            seen["frozen_when_killed"] = _stopped(arm.proc.pid)
+            # the retry of the grasp is held back while the arm cannot confirm
+            await asyncio.to_thread(tools.wait_until, lambda: driver.held, 30, "a held grasp")
+            seen["grasp_starts_while_frozen"] = len(grasp_lines(log))
+        finally:
+            arm.thaw()
+
+    async def main():
+        task = asyncio.create_task(chaos())
+        reason = await driver.run(timeout_s=90)
+        await task
+        return reason
+
+    reason = asyncio.run(main())
+    assert reason == "goal", "\n".join(r.model_dump_json(exclude_none=True) for r in sink.records)
+    assert seen["frozen_when_killed"] is True  # the warden, not the server
+    assert seen["grasp_starts_while_frozen"] == 1
+    first = next(r for r in sink.of_type("action_finished") if r.action == "grasp_object")
+    assert first.status == "error" and "no heartbeat" in first.message and "fenced" in first.message
+    fence = next(r for r in sink.of_type("action_fenced"))
+    cleared = next(r for r in sink.of_type("fence_cleared"))
+    assert fence.request_id == cleared.request_id == first.request_id and fence.server == "arm"
+    assert cleared.who == "task server" and "confirmed" in cleared.why
+    assert fence.seq < first.seq < cleared.seq
+    # no recovery action ran while the abandoned grasp was alive
+    checks = [ln.split() for ln in home_log.read_text().splitlines() if " alive " in ln]
+    assert checks and all(int(n) == 0 for _, _, n in checks)
+    # the next grasp started on the arm only after the arm confirmed
+    second = [r for r in sink.of_type("action_started") if r.place == "grasp"][1]
+    assert second.seq > cleared.seq
+    starts = [rid for rid, kind, _ in grasp_lines(log) if kind == "start"]
+    assert len(starts) == len(set(starts))
+
+
+def _stopped(pid: int) -> bool:
+    with open(f"/proc/{pid}/stat", "rb") as fh:
+        return fh.read().rsplit(b")", 1)[1].split()[0] in (b"T", b"t")

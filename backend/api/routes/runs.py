@@ -51,6 +51,15 @@ class Breakpoint(BaseModel):
     enabled: bool = True
 
 
+class FenceClear(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    request_id: str | None = Field(
+        default=None, min_length=1, max_length=200, description="one fence (default: all)"
+    )
+    reason: str = Field(min_length=1, max_length=2000, description="why the action is known gone")
+
+
 NoteBody = Annotated[OperatorNote | None, Body()]
 
 
@@ -107,6 +116,12 @@ async def stop_run(run_id: str, services: ServicesDep, body: NoteBody = None) ->
 async def step_run(run_id: str, services: ServicesDep, body: NoteBody = None) -> RunView:
     note = body or OperatorNote()
     return services.runs.step(run_id, WHO, note.reason or "step")
+
+
+@router.post("/api/runs/{run_id}/fences/clear")
+async def clear_fences(run_id: str, body: FenceClear, services: ServicesDep) -> RunView:
+    """Lift fences of requests whose task server was lost (docs/execution.md, "Fencing")."""
+    return services.runs.clear_fences(run_id, body.request_id, WHO, body.reason)
 
 
 @router.post("/api/runs/{run_id}/tokens")

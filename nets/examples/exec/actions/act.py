@@ -24,6 +24,24 @@ def say(obj: dict) -> None:
     sys.stdout.flush()
 
 
+def started_pids(log: str) -> list[int]:
+    try:
+        with open(log, encoding="utf-8") as f:
+            return [int(ln.split()[2]) for ln in f if ln.split()[1:2] == ["start"]]
+    except OSError:
+        return []
+
+
+def alive_pid(pid: int) -> bool:
+    """Running or stopped, not a zombie (/proc state Z): a killed action whose
+    frozen parent cannot reap it is dead."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return f.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except OSError:
+        return False
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--events", default="")
@@ -46,11 +64,21 @@ def main() -> int:
     ap.add_argument("--event-from-env", default=None, metavar="VAR", help="report $VAR as an event")
     ap.add_argument("--touch", default=None, help="create this file once running")
     ap.add_argument("--wait-file", default=None, help="finish only once this file exists")
+    ap.add_argument(
+        "--check-dead",
+        default=None,
+        metavar="LOG",
+        help="log how many processes started in another action's --log are still alive",
+    )
     a = ap.parse_args()
     rid = os.environ.get("RTM_REQUEST_ID", "?")
     if a.log:
         with open(a.log, "a", encoding="utf-8") as f:
             f.write(f"{rid} start {os.getpid()}\n")
+    if a.check_dead and a.log:
+        alive = sum(alive_pid(pid) for pid in started_pids(a.check_dead))
+        with open(a.log, "a", encoding="utf-8") as f:
+            f.write(f"{rid} alive {alive}\n")
     if a.hang_first:
         first = not os.path.exists(a.hang_first)
         open(a.hang_first, "a").close()
