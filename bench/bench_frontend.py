@@ -3,7 +3,9 @@
 1. Open and render a net of 1,000 places and 1,000 transitions (the MCC
    Philosophers net with n = 200, laid out on a grid as a saved net is):
    JSON text -> document -> SVG drawn and one frame painted. Target < 1 s.
-   Also: the same net without positions, with the automatic layered layout.
+   Also: the automatic layout (ELK, layered) of a net of 1,000 nodes (the
+   Philosophers net with n = 100) without positions, beside the open and
+   render of that net with positions in the same run. Target < 3 s.
 2. Drag a node in that net: pointer moves dispatched once per animation
    frame for 3 s; frames per second and the time each move costs. Target > 30 fps.
 3. Marking updates: 200 run records per second (each a firing with the
@@ -84,9 +86,11 @@ OPEN_JS = """async (text) => {
   const doc = normalizeDocument(JSON.parse(text));
   const lay = needsLayout(doc);
   window.rtm.setDocument(doc, { netId: null, revision: null, fit: !lay });
-  if (lay) window.rtm.autoLayout();
+  const t1 = performance.now();
+  if (lay) await window.rtm.autoLayout();
+  const t2 = performance.now();
   await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
-  return { ms: performance.now() - t0, drawn: document.querySelectorAll('[data-testid=canvas] [data-kind]').length };
+  return { ms: performance.now() - t0, layout_ms: t2 - t1, drawn: document.querySelectorAll('[data-testid=canvas] [data-kind]').length };
 }"""
 
 DRAG_JS = """async (seconds) => {
@@ -213,7 +217,6 @@ def main() -> int:
     threading.Thread(target=httpd.serve_forever, daemon=True).start()
     url = f"http://127.0.0.1:{httpd.server_address[1]}/index.html"
     with_pos = json.dumps(philosophers_document(200, positions=True))
-    without = json.dumps(philosophers_document(200, positions=False))
     out: dict[str, object] = {}
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
@@ -228,8 +231,18 @@ def main() -> int:
         out["elements_drawn"] = expected
         out["open_render_ms_median"] = statistics.median(r["ms"] for r in runs)
         out["open_render_ms_all"] = [round(r["ms"], 1) for r in runs]
-        runs = [page.evaluate(OPEN_JS, without) for _ in range(3)]
-        out["open_autolayout_render_ms_median"] = statistics.median(r["ms"] for r in runs)
+        # ELK on 1,000 nodes; its peer: the same net opened with positions.
+        page.evaluate(OPEN_JS, json.dumps(philosophers_document(10, positions=False)))  # loads ELK
+        small_with = json.dumps(philosophers_document(100, positions=True))
+        small_without = json.dumps(philosophers_document(100, positions=False))
+        peer = [page.evaluate(OPEN_JS, small_with) for _ in range(3)]
+        runs = [page.evaluate(OPEN_JS, small_without) for _ in range(3)]
+        out["layout_1000_nodes"] = {
+            "elk_layout_ms_median": statistics.median(r["layout_ms"] for r in runs),
+            "elk_layout_ms_all": [round(r["layout_ms"]) for r in runs],
+            "open_layout_render_ms_median": statistics.median(r["ms"] for r in runs),
+            "peer_open_render_with_positions_ms_median": statistics.median(r["ms"] for r in peer),
+        }
         # Baseline: the same drag in a net of 5 philosophers (25 places), to
         # separate what the machine allows (frames under load) from what the
         # big net costs.

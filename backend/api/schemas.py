@@ -52,6 +52,11 @@ def net_summary(rec: NetRecord) -> dict[str, Any]:
         "revision": rec.revision,
         "created_at": rec.created_at,
         "updated_at": rec.updated_at,
+        # The Open dialog tells nets of one name apart by their size too.
+        "size": {
+            k: len(rec.document.get("net", {}).get(k, []))
+            for k in ("places", "transitions", "arcs")
+        },
     }
 
 

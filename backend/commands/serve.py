@@ -177,6 +177,9 @@ def run(args: argparse.Namespace) -> int:
         timeout_graceful_shutdown=5,
     )
     server = uvicorn.Server(config)
+    from backend.commands.serve_announce import announce_in_background
+
+    announce_in_background(url, settings.api_token, robot=settings.start_robot)
     server.run(sockets=[sock])
     sys.stdout.flush()
     # uvicorn.run exits 3 when the application fails to start; keep that.

@@ -20,6 +20,7 @@ import { Clipboard } from './app/clipboard.js';
 import { Documents } from './app/documents.js';
 import { Editing } from './app/editing.js';
 import { Files } from './app/files.js';
+import { Layout } from './app/layout.js';
 import { Messages } from './app/messages.js';
 import { Revisions } from './app/revisions.js';
 import { Selection } from './app/selection.js';
@@ -34,7 +35,7 @@ import { Monitor, RunGestures } from './features/monitor.js';
 import { TokenGame, TokenGameEntry } from './features/token_game.js';
 
 /** Modules of every set, in the order they are built (a module may use those before it). */
-export const CORE_MODULES = [Messages, Selection, Viewport, Documents, CanvasController, PropertiesPanel, Monitor, Toolbar];
+export const CORE_MODULES = [Messages, Selection, Viewport, Layout, Documents, CanvasController, PropertiesPanel, Monitor, Toolbar];
 
 /**
  * The module sets. `edit` is the modeler; `tokens` its token game (no

@@ -77,3 +77,25 @@ test('random firings: the same seed, the same sequence; a dead marking stops the
   assert.ok(xs.every((x) => x >= 0 && x < 1));
   assert.ok(Math.abs(xs.reduce((s, x) => s + x, 0) / 1000 - 0.5) < 0.05);
 });
+
+test('graph layout: rows by BFS depth, the shortest sequence by parents, markings as keys', async () => {
+  const { graphRows, markingKey, pathTo } = await import('../src/core/graph_layout.js');
+  // m0 -a-> 1 -b-> 3, m0 -c-> 2 -d-> 3 (3 reached first through 1), 3 -e-> m0.
+  const graph = {
+    nodes: [
+      { id: 0, depth: 0, parent: null, via: null },
+      { id: 1, depth: 1, parent: 0, via: 'a' },
+      { id: 2, depth: 1, parent: 0, via: 'c' },
+      { id: 3, depth: 2, parent: 1, via: 'b' },
+    ],
+  };
+  const { pos, columns, rows } = graphRows(graph);
+  assert.equal(rows, 3);
+  assert.equal(columns, 2);
+  assert.deepEqual([0, 1, 2, 3].map((i) => pos.get(i).row), [0, 1, 1, 2]);
+  assert.ok(pos.get(1).col < pos.get(2).col);
+  assert.deepEqual(pathTo(graph, 3), ['a', 'b']);
+  assert.deepEqual(pathTo(graph, 0), []);
+  assert.equal(markingKey({ q: 2, p: 1, r: 0 }, ['p', 'q', 'r']), 'p:1 q:2');
+  assert.equal(markingKey({}, ['p']), '');
+});

@@ -1,9 +1,8 @@
-// Layout, folding, error branches, witness replay, geometry and chart axes.
+// Folding, error branches, witness replay, geometry and chart axes.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync } from 'node:fs';
 import { fileURLToPath } from 'node:url';
-import { layeredLayout } from '../src/core/autolayout.js';
 import { niceTicks, linearScale, chartFrame } from '../src/core/chart.js';
 import { concurrentRegion, errorBranches, foldOwning, foldsOf, macroLabel, makeFold, visibleGraph } from '../src/core/fold.js';
 import { boundaryPoint, fitView, snap, toScreen, toWorld, zoomAt, waypointInsertIndex, PLACE_RADIUS } from '../src/core/geometry.js';
@@ -27,38 +26,6 @@ function chain(n, cycle = true) {
   }
   return doc;
 }
-
-test('layered layout: a chain goes strictly left to right, every node placed, no two on one point', () => {
-  const doc = chain(20);
-  const pos = layeredLayout(doc);
-  const ids = [...doc.net.places, ...doc.net.transitions].map((x) => x.id);
-  assert.deepEqual(Object.keys(pos).sort(), ids.sort());
-  for (let i = 0; i < 20; i += 1) {
-    assert.ok(pos[`p${i}`].x < pos[`t${i}`].x && pos[`t${i}`].x < pos[`p${i + 1}`].x, `step ${i}`);
-  }
-  const keys = new Set(Object.values(pos).map((p) => `${p.x},${p.y}`));
-  assert.equal(keys.size, ids.length);
-});
-
-test('layered layout of the example nets: distinct points; forward arcs of the DFS tree point right', () => {
-  for (const name of ['puma_pick_and_place.json', 'dining_philosophers_5.json', 'producer_consumer.json', 'mutex.json']) {
-    const doc = example(name);
-    const pos = layeredLayout(doc);
-    const pts = Object.values(pos).map((p) => `${p.x},${p.y}`);
-    assert.equal(new Set(pts).size, pts.length, name);
-    assert.equal(pts.length, doc.net.places.length + doc.net.transitions.length);
-    // Layering: an arc goes right unless it closes a cycle; a net with cycles has some left arcs, but most go right.
-    const right = doc.net.arcs.filter((a) => pos[a.target].x > pos[a.source].x).length;
-    assert.ok(right >= doc.net.arcs.length / 2, `${name}: ${right}/${doc.net.arcs.length}`);
-  }
-});
-
-test('layered layout of a 1000+1000 net is deterministic', () => {
-  const a = layeredLayout(chain(1000));
-  const b = layeredLayout(chain(1000));
-  assert.deepEqual(a, b);
-  assert.equal(Object.keys(a).length, 2002);
-});
 
 test('error branches of the Puma example: the recovery place and its exits, nothing of the normal flow', () => {
   const doc = example('puma_pick_and_place.json');
@@ -148,7 +115,7 @@ test('needsLayout: missing or degenerate positions ask for a layout, a drawn net
   const { needsLayout } = await import('../src/core/model.js');
   const doc = chain(3, false);
   assert.equal(needsLayout(doc), true);
-  Object.assign(doc.layout.nodes, layeredLayout(doc));
+  [...doc.net.places, ...doc.net.transitions].forEach((n, i) => (doc.layout.nodes[n.id] = { x: 60 + 80 * i, y: 60 }));
   assert.equal(needsLayout(doc), false);
   for (const id of Object.keys(doc.layout.nodes)) doc.layout.nodes[id] = { x: 100, y: 100 };
   assert.equal(needsLayout(doc), true);

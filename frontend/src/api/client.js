@@ -55,6 +55,16 @@ export class ApiClient {
     return this.request('GET', '/api/nets');
   }
 
+  /** The reachability graph of a net's saved revision (JSON), cut at maxStates markings. */
+  reachabilityGraph(id, maxStates) {
+    return this.request('GET', `/api/nets/${encodeURIComponent(id)}/reachability-graph?max_states=${encodeURIComponent(maxStates)}`);
+  }
+
+  /** Where the graph is exported (format dot or graphml), for a download link. */
+  reachabilityGraphUrl(id, format, maxStates) {
+    return `${this.base}/api/nets/${encodeURIComponent(id)}/reachability-graph?format=${format}&max_states=${maxStates}`;
+  }
+
   createNet(document) {
     return this.request('POST', '/api/nets', { json: document });
   }

@@ -5,7 +5,6 @@
 // (app/files.js).
 
 import { ApiError } from '../api/client.js';
-import { layeredLayout } from '../core/autolayout.js';
 import { CommandStack } from '../core/commands.js';
 import { needsLayout, normalizeDocument } from '../core/model.js';
 import { h, modal } from '../editor/dom.js';
@@ -35,6 +34,7 @@ export class Documents {
     act('export.json', () => this.exportAs('json'));
     act('export.pnml', () => this.exportAs('pnml'));
     core.bus.on('state.changed', () => this.updateTitle());
+    window.addEventListener('hashchange', () => this.followHash());
   }
 
   async start() {
@@ -89,34 +89,71 @@ export class Documents {
     let doc = normalizeDocument(rec.document);
     // A net without positions (PNML from other tools) is laid out as it is
     // opened, not by an undoable edit: the user made no edit to discard, and
-    // the layout is deterministic, so the next opening looks the same.
+    // the layout is deterministic (ELK with a fixed seed), so the next opening looks the same.
     const lay = needsLayout(doc);
     if (lay) {
-      const laid = new CommandStack(doc);
-      laid.execute('nodes.position', { positions: layeredLayout(doc), clearWaypoints: true });
-      doc = laid.doc;
+      const laid = await this.core.layout.compute(doc);
+      const stack = new CommandStack(doc);
+      stack.execute('nodes.position', { positions: laid.positions, waypoints: laid.waypoints, labels: laid.labels, clearWaypoints: true });
+      doc = stack.doc;
     }
     this.setDocument(doc, { netId: rec.id, revision: rec.revision });
     this.layoutNotStored = lay; // an export is written here then, with the positions
     location.hash = `net=${encodeURIComponent(rec.id)}`;
   }
 
+  /** The nets of the service, told apart by id, revision, last change and size; a search box filters them. */
   async openDialog() {
     try {
       this.requireServer();
       const nets = await this.core.api.listNets();
-      const list = h(
-        'ul',
-        { class: 'net-list', testid: 'net-list' },
-        nets.map((n) =>
-          h('li', {}, h('button', { type: 'submit', value: `open:${n.id}`, testid: `open-net-${n.id}`, 'data-name': n.name }, `${n.name || n.id}`), h('small', {}, ` rev ${n.revision} · ${when(n.updated_at)}`)),
+      nets.sort((a, b) => (b.updated_at ?? 0) - (a.updated_at ?? 0));
+      const size = (n) => (n.size ? `${n.size.places} places, ${n.size.transitions} transitions, ${n.size.arcs} arcs` : '');
+      const items = nets.map((n) =>
+        h(
+          'li',
+          { 'data-net': n.id, 'data-search': `${n.name ?? ''} ${n.id}`.toLowerCase() },
+          h('button', { type: 'submit', value: `open:${n.id}`, testid: `open-net-${n.id}`, 'data-name': n.name }, `${n.name || n.id}`),
+          h('small', { class: 'net-meta', testid: `open-meta-${n.id}` }, ` ${n.id} · rev ${n.revision} · ${when(n.updated_at)} · ${size(n)}`),
         ),
       );
-      const res = await modal('Open a net', nets.length ? list : h('p', {}, 'no nets on the server yet'), [{ label: 'Cancel', value: 'cancel' }], 'open-dialog');
+      const list = h('ul', { class: 'net-list', testid: 'net-list' }, items);
+      const search = h('input', {
+        type: 'search',
+        testid: 'open-search',
+        placeholder: 'search by name or id',
+        // Enter would submit the dialog's form, i.e. open the first net.
+        onkeydown: (e) => e.key === 'Enter' && e.preventDefault(),
+        oninput: (e) => {
+          const q = e.target.value.trim().toLowerCase();
+          for (const li of items) li.hidden = Boolean(q) && !li.dataset.search.includes(q);
+        },
+      });
+      const body = nets.length ? h('div', {}, search, list) : h('p', {}, 'no nets on the server yet');
+      const res = await modal('Open a net', body, [{ label: 'Cancel', value: 'cancel' }], 'open-dialog');
       if (res?.value?.startsWith('open:')) {
         if (this.core.stack.isDirty() && !(await this.confirmDiscard())) return;
         await this.openNet(res.value.slice(5));
       }
+    } catch (err) {
+      this.core.messages.notify(err);
+    }
+  }
+
+  /**
+   * #net= changed in an open tab (typed, a link, back/forward): open that
+   * net, asking first about unsaved edits; declined, the hash goes back.
+   */
+  async followHash() {
+    const hash = new URLSearchParams(location.hash.slice(1));
+    const id = hash.get('net');
+    if (!this.server || !id || id === this.netId || hash.get('run')) return;
+    if (this.core.stack.isDirty() && !(await this.confirmDiscard())) {
+      history.replaceState(null, '', this.netId ? `#net=${encodeURIComponent(this.netId)}` : location.pathname + location.search);
+      return;
+    }
+    try {
+      await this.openNet(id);
     } catch (err) {
       this.core.messages.notify(err);
     }

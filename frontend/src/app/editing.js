@@ -5,7 +5,6 @@
 // (core/commands.js), so each is one undo step; the properties panel runs
 // its commands through the 'execute' action, which exists only here.
 
-import { layeredLayout } from '../core/autolayout.js';
 import { concurrentRegion, errorBranches } from '../core/fold.js';
 import { findPlace } from '../core/model.js';
 import { RuleError } from '../core/rules.js';
@@ -97,9 +96,14 @@ export class Editing {
     });
   }
 
-  autoLayout() {
-    const positions = layeredLayout(this.core.doc);
-    this.core.stack.execute('nodes.position', { positions, clearWaypoints: true });
+  /** Lay the net out with ELK (app/layout.js): positions, waypoints and labels in one undo step. */
+  async autoLayout() {
+    const { stack } = this.core;
+    const version = stack.version;
+    const laid = await this.core.layout.compute(this.core.doc);
+    // An edit made while ELK worked would be overwritten with positions computed without it.
+    if (stack.version !== version) throw new RuleError('layout', 'the net changed while it was being laid out; press Layout again');
+    stack.execute('nodes.position', { positions: laid.positions, waypoints: laid.waypoints, labels: laid.labels, clearWaypoints: true });
     this.core.viewport.fit();
   }
 

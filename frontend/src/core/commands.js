@@ -198,11 +198,21 @@ export const HANDLERS = {
     return { changed: [...changed] };
   },
 
+  // An automatic layout: node positions, and optionally the arcs' waypoints
+  // (clearWaypoints first drops the old ones) and the labels' offsets, all in one step.
   'nodes.position': (doc, p, j) => {
     for (const [id, pos] of Object.entries(p.positions)) setPosition(j, doc, id, pos.x, pos.y);
     const ids = new Set(Object.keys(p.positions));
     const arcs = doc.net.arcs.filter((a) => ids.has(a.source) || ids.has(a.target)).map((a) => a.id);
     if (p.clearWaypoints) for (const a of arcs) j.del(doc.layout.arcs, a);
+    for (const [id, pts] of Object.entries(p.waypoints ?? {})) {
+      if (!findArc(doc, id)) throw new RuleError(`arc ${id}`, 'no such arc');
+      j.set(doc.layout.arcs, id, pts.map((q) => ({ x: round(q.x), y: round(q.y) })));
+    }
+    for (const [id, off] of Object.entries(p.labels ?? {})) {
+      if (!ids.has(id)) continue;
+      j.set(doc.layout.labels, id, { x: round(off.x), y: round(off.y) });
+    }
     return { changed: [...ids, ...arcs] };
   },
 

@@ -6,10 +6,15 @@
 // quantitative results (task strings with R, C and J, the optimal one
 // highlighted), distributions and learning curves as SVG charts.
 
+import { pathTo } from '../core/graph_layout.js';
 import { replayTrace } from '../core/replay.js';
 import { RuleError } from '../core/rules.js';
 import { h } from '../editor/dom.js';
 import { lineChart, textWidth } from './chart_view.js';
+import { reachabilitySvg } from './reachability_view.js';
+
+/** Markings drawn in the reachability graph view unless asked for more (the route's default too). */
+export const GRAPH_LIMIT = 500;
 
 const NS = 'http://www.w3.org/2000/svg';
 const KINDS = ['qualitative', 'coverability', 'evaluate', 'gspn', 'reliability', 'learn'];
@@ -32,7 +37,11 @@ export class AnalysisPanel {
     this.decor = { highlight: [], conflict: [], omega: [], marking: null };
     this.build();
     core.actions.register('analyze', () => this.start(this.kind.value), { owner: this, enabled: () => !this.busy });
-    core.bus.on('doc.replaced', () => this.clear());
+    core.bus.on('doc.replaced', () => {
+      this.clear();
+      this.unsaved.replaceChildren();
+    });
+    core.bus.on('doc.saved', () => this.unsaved.replaceChildren());
     core.bus.on('doc.changed', () => this.netChanged());
     core.bus.on('canvas.redrawn', () => this.redecorate(), this);
   }
@@ -47,7 +56,16 @@ export class AnalysisPanel {
     this.progress = h('span', { class: 'progress', testid: 'analysis-progress' });
     this.cancelBtn = h('button', { type: 'button', testid: 'btn-cancel-analysis', disabled: true, onclick: () => this.cancel() }, 'Cancel');
     this.out = h('div', { class: 'analysis-result', testid: 'analysis-result' });
-    this.root.append(h('div', { class: 'analysis-bar' }, this.kind, this.cancelBtn, this.progress), this.params, this.out);
+    this.unsaved = h('div', { class: 'unsaved', testid: 'analysis-unsaved' });
+    this.graphMax = h('input', { testid: 'rg-max-states', type: 'number', min: 1, step: 1, value: String(GRAPH_LIMIT), style: 'width: 5em', title: 'draw at most this many markings' });
+    const graphBtn = h('button', { type: 'button', testid: 'btn-reachability-graph', onclick: () => this.showGraph().catch((e) => this.core.messages.notify(e)) }, 'Reachability graph');
+    this.root.append(
+      h('div', { class: 'analysis-bar' }, this.kind, this.cancelBtn, this.progress),
+      this.params,
+      h('div', { class: 'analysis-bar' }, graphBtn, ' up to ', this.graphMax, ' markings'),
+      this.unsaved,
+      this.out,
+    );
   }
 
   clear() {
@@ -91,11 +109,43 @@ export class AnalysisPanel {
     return v;
   }
 
+  /**
+   * Analyses run on the saved revision and never save: on a net never
+   * saved they offer to save first; with unsaved edits they say so (and
+   * offer to save and run again). Returns false when there is nothing saved to analyse.
+   */
+  checkSaved(again) {
+    const { documents, stack } = this.core;
+    documents.requireServer();
+    const offer = (text) =>
+      this.unsaved.replaceChildren(
+        h('span', {}, text, ' '),
+        h('button', { type: 'button', testid: 'btn-save-and-analyze', onclick: () => this.saveThen(again) }, 'save, then analyse'),
+      );
+    if (documents.netId === null) {
+      offer('This net is not saved yet: analyses run on a saved revision.');
+      this.unsaved.dataset.state = 'never-saved';
+      return false;
+    }
+    if (stack.isDirty()) {
+      offer(`Analysing saved revision ${documents.revision}: your unsaved edits are not included.`);
+      this.unsaved.dataset.state = 'edits-excluded';
+    } else {
+      this.unsaved.replaceChildren();
+      delete this.unsaved.dataset.state;
+    }
+    return true;
+  }
+
+  async saveThen(again) {
+    if (await this.core.actions.run('save')) await again();
+  }
+
   async start(kind) {
     const core = this.core;
     if (this.busy) return;
     const params = this.readParams();
-    if (!(await core.documents.ensureSaved())) return;
+    if (!this.checkSaved(() => this.start(kind))) return;
     this.clear();
     this.busy = true;
     core.bus.emit('state.changed');
@@ -158,6 +208,74 @@ export class AnalysisPanel {
     else this.showDistribution(kind, result);
   }
 
+  // ---- names -------------------------------------------------------------
+
+  /** The name the canvas shows for a place or transition id (the id when it has none). */
+  nameOf(id) {
+    const doc = this.core.doc;
+    const e = doc.net.places.find((p) => p.id === id) ?? doc.net.transitions.find((t) => t.id === id);
+    return e?.name || id;
+  }
+
+  /** A name in a table or a list, the id on hover. */
+  named(id) {
+    return h('span', { class: 'named', 'data-element': id, title: `id ${id}` }, this.nameOf(id));
+  }
+
+  /** Names joined by sep, each with its id on hover. */
+  namedList(ids, sep = ', ') {
+    return ids.flatMap((id, i) => (i ? [sep, this.named(id)] : [this.named(id)]));
+  }
+
+  /** A marking {place: n} as "name:n ..." (ω for omega), unmarked places left out. */
+  markingText(marking) {
+    return Object.entries(marking).filter(([, v]) => v !== 0).map(([k, v]) => `${this.nameOf(k)}:${v === 'omega' ? 'ω' : v}`).join(' ');
+  }
+
+  // ---- reachability graph ------------------------------------------------
+
+  /** The reachability graph of the saved revision (GET .../reachability-graph), drawn; a click paints a marking. */
+  async showGraph() {
+    const core = this.core;
+    if (!this.checkSaved(() => this.showGraph())) return;
+    const max = Math.max(1, Math.floor(Number(this.graphMax.value) || GRAPH_LIMIT));
+    const netId = core.documents.netId;
+    this.progress.textContent = 'reachability graph: exploring';
+    const g = await core.api.reachabilityGraph(netId, max);
+    this.clear();
+    this.result = { kind: 'reachability-graph', result: g };
+    this.progress.textContent = 'reachability graph: done';
+    const places = core.doc.net.places.map((p) => p.id);
+    const info = h('div', { class: 'cov-info', testid: 'rg-info' }, 'click a marking to show it on the net');
+    const path = h('div', { testid: 'rg-path' });
+    const exportAt = g.total_states ?? g.total_states_at_least ?? max;
+    const exports = ['dot', 'graphml'].map((f) =>
+      h('a', { href: core.api.reachabilityGraphUrl(netId, f, Math.min(exportAt, 1_000_000)), download: `${netId}.${f}`, testid: `rg-export-${f}` }, f === 'dot' ? 'DOT (Graphviz)' : 'GraphML (yEd, Gephi)'),
+    );
+    const total = g.total_states !== null ? `${g.total_states}` : `more than ${g.total_states_at_least}`;
+    const svg = reachabilitySvg(g, places, (n, node) => {
+      for (const other of svg.querySelectorAll('.rg-node.selected')) other.classList.remove('selected');
+      node.classList.add('selected');
+      const marks = [n.initial ? 'm0' : null, n.dead ? 'dead' : null, n.home ? 'home' : null, n.terminal_scc !== null ? `terminal SCC ${n.terminal_scc}` : null].filter(Boolean);
+      info.textContent = `M${n.id}${marks.length ? ` (${marks.join(', ')})` : ''}: ${this.markingText(n.marking) || 'empty marking'}`;
+      const full = Object.fromEntries(places.map((p) => [p, n.marking[p] ?? 0]));
+      this.decorate({ marking: full, highlight: n.via ? [n.via] : [] });
+      const trace = pathTo(g, n.id);
+      path.replaceChildren(this.witness(`Shortest firing sequence from m0 to M${n.id}`, trace, 'rg-path'));
+    });
+    add(
+      this.out,
+      h('h4', { testid: 'rg-summary' }, `Reachability graph: ${g.n_states} markings, ${g.n_edges} firings${g.complete ? '' : ' (cut)'}${g.terminal_sccs !== null ? `; ${g.terminal_sccs} terminal SCC${g.terminal_sccs === 1 ? '' : 's'}` : ''}`),
+      g.complete
+        ? null
+        : h('p', { class: 'warning', testid: 'rg-limit' }, `The net has ${total} reachable markings, more than the ${max} drawn here. Export the graph: `, exports[0], ' · ', exports[1]),
+      h('p', { class: 'legend' }, h('span', { class: 'rg-key initial' }, '● m0 '), h('span', { class: 'rg-key dead' }, '● dead '), h('span', { class: 'rg-key home' }, '◎ home '), h('span', { class: 'rg-key terminal' }, '● terminal SCC'), g.complete ? [' · export ', exports[0], ' · ', exports[1]] : null),
+      h('div', { class: 'tree-scroll' }, svg),
+      info,
+      path,
+    );
+  }
+
   // ---- qualitative -----------------------------------------------------
 
   showQualitative(r) {
@@ -171,7 +289,7 @@ export class AnalysisPanel {
       ['home markings', r.home_markings ?? '—'],
       ['coverability nodes', r.coverability_nodes ?? '—'],
       ['max tokens in a marking', r.max_tokens_in_marking ?? '—'],
-      ['omega places', (r.omega_places ?? []).join(', ') || 'none'],
+      ['omega places', (r.omega_places ?? []).map((p) => this.nameOf(p)).join(', ') || 'none'],
       ['P-semiflows', (r.p_semiflows ?? []).length],
       ['T-semiflows', (r.t_semiflows ?? []).length],
     ];
@@ -180,7 +298,8 @@ export class AnalysisPanel {
       this.out,
       h('h4', {}, 'Qualitative report', r.partial ? ' (partial)' : ''),
       h('table', { class: 'figures', testid: 'qualitative-figures' }, figures.map(([k, v]) => h('tr', { 'data-figure': k }, h('th', {}, k), h('td', {}, String(v))))),
-      dead.length ? h('p', {}, `dead transitions: ${dead.join(', ')}`) : null,
+      dead.length ? h('p', { testid: 'dead-transitions' }, 'dead transitions: ', this.namedList(dead)) : null,
+      this.semiflows(r.p_semiflows ?? [], r.t_semiflows ?? []),
       r.deadlock_trace ? this.witness('Deadlock trace', r.deadlock_trace, 'deadlock') : null,
       r.reversibility_counterexample ? this.witness('Non-reversibility path (no way back to m0 from its end)', r.reversibility_counterexample, 'reversibility') : null,
       this.conflicts(r.conflicts ?? []),
@@ -195,19 +314,56 @@ export class AnalysisPanel {
     let i = 0;
     const label = h('span', { testid: `witness-${name}-step` });
     const show = () => {
-      label.textContent = `step ${i} / ${trace.length}${i ? `: fired ${trace[i - 1]}` : ' (m0)'}`;
+      label.textContent = `step ${i} / ${trace.length}${i ? `: fired ${this.nameOf(trace[i - 1])}` : ' (m0)'}`;
+      label.title = i ? `transition id ${trace[i - 1]}` : '';
       this.decorate({ highlight: i ? [trace[i - 1]] : [], marking: markings[Math.min(i, markings.length - 1)], omega: this.result?.result?.omega_places ?? [] });
     };
     return h(
       'div',
       { class: 'witness', testid: `witness-${name}` },
-      h('h4', {}, `${title}: ${trace.length ? trace.join(' → ') : '(empty: m0 itself)'}`),
+      h('h4', {}, `${title}: `, trace.length ? this.namedList(trace, ' → ') : '(empty: m0 itself)'),
       error ? h('p', { class: 'warning' }, `cannot replay on the current net: ${error}`) : null,
       h('button', { type: 'button', testid: `witness-${name}-replay`, onclick: () => { i = 0; show(); } }, 'replay'),
       h('button', { type: 'button', testid: `witness-${name}-prev`, onclick: () => { i = Math.max(0, i - 1); show(); } }, '◀'),
       h('button', { type: 'button', testid: `witness-${name}-next`, onclick: () => { i = Math.min(markings.length - 1, i + 1); show(); } }, '▶'),
       h('button', { type: 'button', onclick: () => this.decorate({ omega: this.result?.result?.omega_places ?? [] }) }, 'clear'),
       label,
+    );
+  }
+
+  /**
+   * The P- and T-semiflows with their weights (Murata 1989, sec. VI: y·C = 0
+   * and C·x = 0). A P-semiflow y conserves the weighted token sum y·m = y·m0
+   * over every reachable marking (eq. 30), shown with its value; a click marks
+   * the support (the places or transitions with a non-zero weight) on the canvas.
+   */
+  semiflows(pFlows, tFlows) {
+    if (!pFlows.length && !tFlows.length) return h('p', { testid: 'semiflow-list' }, 'no P- or T-semiflows');
+    const m0 = Object.fromEntries(this.core.doc.net.places.map((p) => [p.id, p.initial_tokens]));
+    const terms = (flow) =>
+      Object.entries(flow).flatMap(([id, w], i) => [i ? ' + ' : '', w === 1 ? '' : `${w}·`, this.named(id)]);
+    const item = (kind, flow, i) => {
+      const support = Object.keys(flow);
+      const sum = kind === 'p' ? Object.entries(flow).reduce((acc, [p, w]) => acc + w * (m0[p] ?? 0), 0) : null;
+      const li = h(
+        'li',
+        { 'data-kind': kind, 'data-support': support.join(' '), 'data-weights': JSON.stringify(flow), 'data-conserved': sum === null ? null : String(sum), testid: `semiflow-${kind}-${i}`, title: 'click: mark the support on the net' },
+        `${kind.toUpperCase()}${i + 1}: `,
+        terms(flow),
+        kind === 'p' ? ` = ${sum} in every reachable marking` : ' (fired with these counts, a sequence returns to its marking)',
+      );
+      li.addEventListener('click', () => {
+        for (const other of li.parentElement.querySelectorAll('li.selected')) other.classList.remove('selected');
+        li.classList.add('selected');
+        this.decorate({ highlight: support, omega: this.result?.result?.omega_places ?? [] });
+      });
+      return li;
+    };
+    return h(
+      'div',
+      { class: 'semiflows' },
+      h('h4', {}, 'Invariants (semiflows)'),
+      h('ul', { testid: 'semiflow-list' }, pFlows.map((f, i) => item('p', f, i)), tFlows.map((f, i) => item('t', f, i))),
     );
   }
 
@@ -222,7 +378,7 @@ export class AnalysisPanel {
         { testid: 'conflict-list' },
         list.map((c) => {
           const detail = c.witness
-            ? ` — ${c.witness.transitions.join(' and ')} both enabled when ${Object.entries(c.witness.events).map(([e, v]) => `${e}=${v}`).join(', ') || 'no events'}`
+            ? ` — ${c.witness.transitions.map((t) => this.nameOf(t)).join(' and ')} both enabled when ${Object.entries(c.witness.events).map(([e, v]) => `${e}=${v}`).join(', ') || 'no events'}`
             : '';
           return h(
             'li',
@@ -231,7 +387,10 @@ export class AnalysisPanel {
               'data-place': c.place,
               onclick: () => this.decorate({ conflict: [c.place, ...(c.witness ? c.witness.transitions : c.transitions)], omega: this.result?.result?.omega_places ?? [] }),
             },
-            `${c.place}: ${c.transitions.join(', ')} ${c.exclusive ? '✓ exclusive' : '✗ not exclusive'}${detail}`,
+            this.named(c.place),
+            ': ',
+            this.namedList(c.transitions),
+            ` ${c.exclusive ? '✓ exclusive' : '✗ not exclusive'}${detail}`,
           );
         }),
       ),
@@ -266,7 +425,7 @@ export class AnalysisPanel {
     // nodes of one depth are at least a column apart: a column as wide as the
     // longest name keeps the names of one row apart (9 px text, measured; else 0.62 em a character).
     const nameWidth = textWidth(9) ?? ((t) => t.length * 9 * 0.62);
-    const longest = Math.max(0, ...[...new Set(nodes.map((n) => String(n.via ?? '')))].map(nameWidth));
+    const longest = Math.max(0, ...[...new Set(nodes.map((n) => (n.via ? this.nameOf(n.via) : '')))].map(nameWidth));
     const dx = Math.max(46, Math.ceil(longest) + 10);
     const dy = 56;
     const maxDepth = Math.max(0, ...nodes.map((n) => n.depth ?? 0));
@@ -286,13 +445,20 @@ export class AnalysisPanel {
       const line = document.createElementNS(NS, 'line');
       for (const [k, v] of Object.entries({ x1: a.x, y1: a.y, x2: b.x, y2: b.y, class: 'cov-edge' })) line.setAttribute(k, v);
       svg.appendChild(line);
+      // The name on the edge, the id on hover (a <title> beside the text, so the text holds the name only).
+      const via = document.createElementNS(NS, 'g');
+      const tip = document.createElementNS(NS, 'title');
+      tip.textContent = n.via ? `transition id ${n.via}` : '';
+      via.appendChild(tip);
       const t = document.createElementNS(NS, 'text');
       t.setAttribute('x', b.x);
       t.setAttribute('y', b.y - 13);
       t.setAttribute('text-anchor', 'middle');
       t.setAttribute('class', 'cov-via');
-      t.textContent = n.via ?? '';
-      svg.appendChild(t);
+      t.setAttribute('data-transition', n.via ?? '');
+      t.textContent = n.via ? this.nameOf(n.via) : '';
+      via.appendChild(t);
+      svg.appendChild(via);
     }
     const info = h('div', { class: 'cov-info', testid: 'coverability-info' }, 'click a node to show its marking on the net');
     for (const n of nodes) {
@@ -311,8 +477,8 @@ export class AnalysisPanel {
       g.appendChild(t);
       g.addEventListener('click', () => {
         const omega = Object.entries(n.marking).filter(([, v]) => v === 'omega').map(([k]) => k);
-        const m = Object.entries(n.marking).filter(([, v]) => v !== 0).map(([k, v]) => `${k}:${v === 'omega' ? 'ω' : v}`);
-        info.textContent = `node ${n.id} (${n.kind}${n.duplicate_of !== null && n.duplicate_of !== undefined ? ` of ${n.duplicate_of}` : ''}), depth ${n.depth}${n.via ? `, via ${n.via}` : ''}: ${m.join(' ') || 'empty marking'}`;
+        const m = this.markingText(n.marking);
+        info.textContent = `node ${n.id} (${n.kind}${n.duplicate_of !== null && n.duplicate_of !== undefined ? ` of ${n.duplicate_of}` : ''}), depth ${n.depth}${n.via ? `, via ${this.nameOf(n.via)}` : ''}: ${m || 'empty marking'}`;
         for (const other of svg.querySelectorAll('.cov-node.selected')) other.classList.remove('selected');
         g.classList.add('selected');
         this.decorate({ marking: n.marking, omega, highlight: n.via ? [n.via] : [] });
@@ -321,7 +487,7 @@ export class AnalysisPanel {
     }
     add(
       this.out,
-      h('h4', {}, `Coverability tree: ${nodes.length} nodes${r.complete === false ? ' (incomplete)' : ''}; omega places: ${(r.omega_places ?? []).join(', ') || 'none'}`),
+      h('h4', {}, `Coverability tree: ${nodes.length} nodes${r.complete === false ? ' (incomplete)' : ''}; omega places: ${(r.omega_places ?? []).map((p) => this.nameOf(p)).join(', ') || 'none'}`),
       h('p', { class: 'legend' }, h('span', { class: 'kind-new' }, '● new '), h('span', { class: 'kind-duplicate' }, '● duplicate '), h('span', { class: 'kind-terminal' }, '● terminal')),
       h('div', { class: 'tree-scroll' }, svg),
       info,
@@ -379,7 +545,7 @@ export class AnalysisPanel {
             'table',
             { class: 'tasks' },
             h('tr', {}, h('th', {}, 'primitive task'), h('th', {}, 'action'), h('th', {}, 'R'), h('th', {}, 'C'), h('th', {}, 'J')),
-            Object.entries(r.tasks).map(([p, t]) => h('tr', {}, h('td', {}, p), h('td', {}, t.action ?? ''), h('td', {}, fmt(t.R)), h('td', {}, fmt(t.C)), h('td', {}, fmt(t.J)))),
+            Object.entries(r.tasks).map(([p, t]) => h('tr', { 'data-task': p }, h('td', {}, this.named(p)), h('td', {}, t.action ?? ''), h('td', {}, fmt(t.R)), h('td', {}, fmt(t.C)), h('td', {}, fmt(t.J)))),
           )
         : null,
     );
@@ -404,7 +570,7 @@ export class AnalysisPanel {
 
   showSteadyState(r) {
     const table = (title, obj, testid) =>
-      h('div', {}, h('h4', {}, title), h('table', { class: 'figures', testid }, Object.entries(obj ?? {}).map(([k, v]) => h('tr', { 'data-id': k }, h('th', {}, k), h('td', {}, fmt(v))))));
+      h('div', {}, h('h4', {}, title), h('table', { class: 'figures', testid }, Object.entries(obj ?? {}).map(([k, v]) => h('tr', { 'data-id': k }, h('th', { title: `id ${k}` }, this.nameOf(k)), h('td', {}, fmt(v))))));
     add(
       this.out,
       h('p', {}, `${r.tangible_markings} tangible, ${r.vanishing_markings} vanishing markings; ${r.method ?? ''} residual ${fmt(r.residual)}`),
@@ -424,11 +590,11 @@ export class AnalysisPanel {
         }));
       add(
       this.out,
-        h('h4', { 'data-task': place }, `${place}: optimal ${t.optimal ?? '?'}, learned ${t.final_choice ?? '?'}`),
-        lineChart(curve('probabilities'), { title: `${place}: selection probabilities (eq. 10)`, xLabel: 'episode', yLabel: 'probability', yMin: 0, yMax: 1, testid: `learning-probabilities-${place}` }),
+        h('h4', { 'data-task': place, title: `id ${place}` }, `${this.nameOf(place)}: optimal ${t.optimal ?? '?'}, learned ${t.final_choice ?? '?'}`),
+        lineChart(curve('probabilities'), { title: `${this.nameOf(place)}: selection probabilities (eq. 10)`, xLabel: 'episode', yLabel: 'probability', yMin: 0, yMax: 1, testid: `learning-probabilities-${place}` }),
       );
       if (rows.some((c) => c.estimates))
-        add(this.out, lineChart(curve('estimates'), { title: `${place}: reliability estimates (eq. 8)`, xLabel: 'episode', yLabel: 'estimate', yMin: 0, yMax: 1, testid: `learning-estimates-${place}` }));
+        add(this.out, lineChart(curve('estimates'), { title: `${this.nameOf(place)}: reliability estimates (eq. 8)`, xLabel: 'episode', yLabel: 'estimate', yMin: 0, yMax: 1, testid: `learning-estimates-${place}` }));
       const fin = t.final?.actions ?? [];
       if (fin.length)
         add(

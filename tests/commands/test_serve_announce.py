@@ -1,0 +1,117 @@
+"""``rtm serve`` prints the editor URL (with the demo net) once the service
+answers, and the 3D scene URL once the scene answers, not before."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+import pytest
+
+from backend.commands.serve_announce import announce
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _server(routes: dict[str, bytes]) -> ThreadingHTTPServer:
+    class Handler(BaseHTTPRequestHandler):
+        def do_GET(self):
+            body = routes.get(self.path)
+            self.send_response(200 if body is not None else 404)
+            self.end_headers()
+            self.wfile.write(body or b"")
+
+        def log_message(self, *args):
+            pass
+
+    srv = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=srv.serve_forever, daemon=True).start()
+    return srv
+
+
+def test_the_scene_url_is_printed_only_once_the_scene_answers():
+    # A port for the scene that nothing listens on yet.
+    scene = _server({"/": b"<html>viser</html>"})
+    scene_port = scene.server_address[1]
+    scene.shutdown()
+    scene.server_close()
+    health = json.dumps({"status": "ok", "viser_url": f"http://127.0.0.1:{scene_port}/"}).encode()
+    svc = _server({"/api/health": health, "/api/nets/puma_pick_and_place": b"{}"})
+    base = f"http://127.0.0.1:{svc.server_address[1]}/"
+    lines: list[tuple[float, str]] = []
+    t = threading.Thread(
+        target=announce,
+        args=(base,),
+        kwargs={"out": lambda s: lines.append((time.monotonic(), s)), "wait_s": 30},
+    )
+    t.start()
+    deadline = time.monotonic() + 10
+    while not lines and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert [s for _, s in lines] == [f"rtm serve: editor {base}#net=puma_pick_and_place"]
+    time.sleep(0.6)
+    assert len(lines) == 1  # the scene does not answer yet: nothing more said
+    started = time.monotonic()
+    late = ThreadingHTTPServer(("127.0.0.1", scene_port), scene.RequestHandlerClass)
+    threading.Thread(target=late.serve_forever, daemon=True).start()
+    t.join(timeout=20)
+    assert [s for _, s in lines][1] == f"rtm serve: 3D scene http://127.0.0.1:{scene_port}/"
+    assert lines[1][0] >= started
+    for srv in (late, svc):
+        srv.shutdown()
+        srv.server_close()
+
+
+def test_rtm_serve_prints_the_editor_url_that_answers(tmp_path):
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "backend.cli",
+            "serve",
+            "--port",
+            "0",
+            "--data",
+            str(tmp_path),
+            "--no-robot",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        seen: list[str] = []
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not any("3D scene" in s for s in seen):
+            line = proc.stdout.readline()
+            if not line:
+                break
+            seen.append(line.strip())
+        editor = next((s for s in seen if s.startswith("rtm serve: editor ")), None)
+        assert editor, seen
+        url = editor.removeprefix("rtm serve: editor ")
+        assert url.endswith("/#net=puma_pick_and_place")
+        import urllib.request
+
+        with urllib.request.urlopen(
+            url.split("#")[0] + "api/nets/puma_pick_and_place", timeout=10
+        ) as r:
+            assert r.status == 200
+        assert "rtm serve: no 3D scene (started with --no-robot)" in seen
+        listening = next(s for s in seen if s.startswith("rtm serve: listening on "))
+        assert seen.index(listening) < seen.index(editor)
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            pytest.fail("rtm serve did not stop on SIGTERM")
+        finally:
+            proc.stdout.close()
