@@ -16,7 +16,7 @@ export const ELK_VERSION = '0.13.0';
 const LABEL_H = 14;
 const LABEL_GAP = 3;
 /** Nets above this many nodes are laid out with the quicker settings. */
-export const FAST_NODES = 300;
+export const FAST_NODES = 80;
 
 /** A text width estimate (px) for 11 px labels when the page cannot measure. */
 export function estimateWidth(text) {
