@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -21,10 +22,22 @@ DEFAULT_MAX_BYTES = 64 << 20
 
 
 class TraceWriter:
-    """Appends samples to a trace file, rotating it at ``max_bytes``."""
+    """Appends samples to a trace file, rotating it at ``max_bytes``.
 
-    def __init__(self, path: str | Path, max_bytes: int = DEFAULT_MAX_BYTES) -> None:
+    Args:
+        path: the trace file (appended to).
+        max_bytes: rotate to ``FILE.1`` before the file would pass this size.
+        clock: wall-clock seconds of a sample (tests inject one).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        max_bytes: int = DEFAULT_MAX_BYTES,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
         self.path = Path(path)
+        self._clock = clock
         self.max_bytes = max_bytes
         self._lines: list[str] = []
         self._size = self.path.stat().st_size if self.path.exists() else 0
@@ -42,7 +55,7 @@ class TraceWriter:
         self._lines.append(
             self._encode(
                 {
-                    "unix_s": time.time(),
+                    "unix_s": self._clock(),
                     "t_s": t_s,
                     "q_rad": q_rad,
                     "qd_rad_s": qd_rad_s,
