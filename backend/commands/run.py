@@ -29,7 +29,7 @@ from backend.executor.records import FanOutSink, JsonLinesSink
 from backend.export import TraceInfo
 from backend.petri.errors import NetError
 from backend.taskserver.client import TaskServerUnreachable
-from backend.taskserver.transports import client_for
+from backend.taskserver.transports import client_of
 
 EXIT_UNREACHABLE = 4
 
@@ -126,15 +126,7 @@ def run(args: argparse.Namespace) -> int:
         for a in task.actions
     }
     clients = {
-        name: client_for(
-            name,
-            url=addr.url,
-            token=addr.token,
-            transport=addr.transport,
-            connect=addr.connect,
-            zenoh_config=addr.zenoh_config,
-            connect_timeout_s=args.connect_timeout,
-        )
+        name: client_of(name, addr, args.connect_timeout)
         for name, addr in sorted(locations.servers.items())
         if name in used
     }

@@ -80,7 +80,7 @@ from backend.services.runs_state import (
     state_after,
 )
 from backend.store import NotFound, RunRow, Store
-from backend.taskserver.transports import client_for
+from backend.taskserver.transports import client_of
 
 log = logging.getLogger("rtm.runs")
 
@@ -466,15 +466,7 @@ class RunManager:
             for a in t.actions
         }
         clients = {
-            name: client_for(
-                name,
-                url=addr.url,
-                token=addr.token,
-                transport=addr.transport,
-                connect=addr.connect,
-                zenoh_config=addr.zenoh_config,
-                connect_timeout_s=self.connect_timeout_s,
-            )
+            name: client_of(name, addr, self.connect_timeout_s)
             for name, addr in sorted(locations.servers.items())
             if name in used
         }

@@ -134,18 +134,10 @@ class HealthMonitor:
         """The same health over Zenoh: the executor's own client, with no requests,
         mirrored every 0.2 s (liveliness and heartbeats decide ``connected``)."""
         from backend.taskserver import TaskServerUnreachable
-        from backend.taskserver.transports import client_for
+        from backend.taskserver.transports import client_of
 
         while True:
-            client: Any = client_for(
-                addr.name,
-                url=addr.url,
-                token=addr.token,
-                transport="zenoh",
-                connect=addr.connect,
-                zenoh_config=addr.zenoh_config,
-                connect_timeout_s=2.0,
-            )
+            client: Any = client_of(addr.name, addr, connect_timeout_s=2.0)
             try:
                 await client.start(_NoRequests())
             except TaskServerUnreachable as err:

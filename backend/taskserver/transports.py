@@ -7,9 +7,21 @@ The Zenoh client is imported only when a server uses it.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, Protocol
 
 from backend.taskserver.client import TaskServerClient
+
+Transport = Literal["websocket", "zenoh"]
+
+
+class Address(Protocol):
+    """A task server's address as the location file gives it (structurally)."""
+
+    url: str
+    token: str
+    transport: Transport
+    connect: str | None
+    zenoh_config: str | None
 
 
 def client_for(
@@ -17,7 +29,7 @@ def client_for(
     *,
     url: str,
     token: str,
-    transport: Literal["websocket", "zenoh"] = "websocket",
+    transport: Transport = "websocket",
     connect: str | None = None,
     zenoh_config: str | None = None,
     connect_timeout_s: float = 3.0,
@@ -35,3 +47,16 @@ def client_for(
         )
         return ZenohTaskServerClient(name, spec, token, connect_timeout_s=connect_timeout_s)
     return TaskServerClient(name, url, token, connect_timeout_s=connect_timeout_s)
+
+
+def client_of(name: str, address: Address, connect_timeout_s: float = 3.0) -> TaskServerClient:
+    """The client of task server ``name`` at a location-file ``address``."""
+    return client_for(
+        name,
+        url=address.url,
+        token=address.token,
+        transport=address.transport,
+        connect=address.connect,
+        zenoh_config=address.zenoh_config,
+        connect_timeout_s=connect_timeout_s,
+    )

@@ -15,7 +15,7 @@ from backend.api.app import create_app
 from backend.services import Services, Settings
 import backend.commands.serve, backend.commands.run, backend.commands.task_server
 from backend.executor.locations import load_locations
-from backend.taskserver.transports import client_for
+from backend.taskserver.transports import client_of
 from backend.taskserver.server import TaskServer
 from backend.taskserver.config import load_config
 import tempfile, pathlib
@@ -24,7 +24,7 @@ services = Services.open(Settings(data=d, local_processes=None))
 create_app(services=services)
 locs = load_locations("nets/examples/exec/locations.toml")
 for name, a in locs.servers.items():
-    client_for(name, url=a.url, token=a.token, transport=a.transport, connect=a.connect)
+    client_of(name, a)
 TaskServer(load_config("nets/examples/exec/tasks_arm.toml"), "token-0123456789")
 services.close()
 loaded = sorted(m for m in sys.modules if m.split(".")[0] in ("zenoh", "rosbags"))

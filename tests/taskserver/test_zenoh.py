@@ -23,7 +23,7 @@ from backend.executor.locations import load_locations
 from backend.executor.records import ListSink
 from backend.petri.io import load_net_file
 from backend.taskserver.client import TaskServerUnreachable
-from backend.taskserver.transports import client_for
+from backend.taskserver.transports import client_of
 from backend.taskserver.zenoh_client import ZenohTaskServerClient
 from backend.zenohnet.session import SessionSpec
 
@@ -146,17 +146,7 @@ def make_driver(locations: Path, *, max_firings: int = 400):
     locs = load_locations(locations)
     sink = ListSink()
     interp = Interpreter(doc, sink=sink, server_for=locs.server_for, max_firings=max_firings)
-    clients = {
-        name: client_for(
-            name,
-            url=addr.url,
-            token=addr.token,
-            transport=addr.transport,
-            connect=addr.connect,
-            zenoh_config=addr.zenoh_config,
-        )
-        for name, addr in locs.servers.items()
-    }
+    clients = {name: client_of(name, addr) for name, addr in locs.servers.items()}
     for client in clients.values():
         client.reconnect_delay_s = 0.05
     return Driver(interp, RoutingBackend(clients)), sink, clients
