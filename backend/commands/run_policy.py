@@ -2,19 +2,23 @@
 (``learned`` by default, ``highest_reliability``, ``first``), with the
 learning state loaded from and saved back to ``--state FILE`` (the
 ``rtm-learning-state`` format of ``rtm learn --save-state``, which
-``rtm evaluate --policy learned --state`` reads too)."""
+``rtm evaluate --policy learned --state`` reads too; the JSON of the
+service's learning view, ``GET /api/nets/{id}/learning``, is read as well,
+so a headless run can go on from what the service learned)."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from pathlib import Path
+from typing import Any
 
 from backend.commands._common import UsageError
 from backend.commands.evaluate import load_state
 from backend.commands.learn import _save
 from backend.executor.policy import FirstActionPolicy, HighestReliabilityPolicy, SelectionPolicy
-from backend.learning.automaton import LearningState
+from backend.learning.automaton import STATE_FORMAT, STATE_VERSION, LearningError, LearningState
 from backend.petri.document import NetDocument
 from backend.services.learning_policy import LearningPolicy, NetLearners
 
@@ -43,6 +47,45 @@ def add_policy_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def learning_view_states(view: dict[str, Any], exploration: float) -> dict[str, dict[str, Any]]:
+    """Task -> ``ActionLearner.to_dict`` form of the service's learning view
+    (``GET /api/nets/{id}/learning``: rho, and per task its steps and per
+    action cost, estimate, trials, errors, probability); the view carries
+    no exploration, so the run's is used."""
+    out = {}
+    for task, entry in view["tasks"].items():
+        out[task] = {
+            "task": task,
+            "rho": view["rho"],
+            "exploration": exploration,
+            "steps": entry["steps"],
+            "actions": [
+                {k: a[k] for k in ("name", "cost", "estimate", "trials", "errors", "probability")}
+                for a in entry["actions"]
+            ],
+        }
+    return out
+
+
+def _stored_states(path: str, exploration: float) -> dict[str, dict[str, Any]]:
+    """The learners saved in ``path``: an ``rtm-learning-state`` file, or the
+    JSON of the service's learning view of the net."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        data = None  # load_state names the problem
+    if isinstance(data, dict) and "format" not in data and "rho" in data and "tasks" in data:
+        try:
+            states = learning_view_states(data, exploration)
+            LearningState.from_dict(
+                {"format": STATE_FORMAT, "version": STATE_VERSION, "tasks": states}
+            )
+        except (KeyError, TypeError, AttributeError, LearningError) as err:
+            raise UsageError(f"{path}: not a learning view of the service ({err})") from None
+        return states
+    return {t: a.to_dict() for t, a in load_state(path).learners.items()}
+
+
 class RunPolicy:
     """The selection policy of one ``rtm run`` and, when learning, its learners."""
 
@@ -61,8 +104,7 @@ class RunPolicy:
             return
         stored = None
         if args.state and Path(args.state).exists():
-            state = load_state(args.state)
-            stored = {t: a.to_dict() for t, a in state.learners.items()}
+            stored = _stored_states(args.state, args.exploration)
         self.learners = NetLearners("rtm run", doc, stored, args.exploration)
         for task, saved in (stored or {}).items():
             kept = self.learners.learners.get(task)
