@@ -48,7 +48,13 @@ class _ZenohClient:
         if self.capture is not None:
             self.capture.append(msg)
         elif self.alive:
-            self.session.put(self.key, M.encode(msg).encode())
+            import zenoh
+
+            # Reports are never dropped under congestion (a websocket send
+            # waits too): Zenoh blocks, and closes a link stuck for long.
+            self.session.put(
+                self.key, M.encode(msg).encode(), congestion_control=zenoh.CongestionControl.BLOCK
+            )
 
 
 class ZenohTaskServer:
