@@ -27,6 +27,7 @@ from backend.api.routes import (
     servers,
 )
 from backend.api.security import HostOriginGuard, TokenGuard
+from backend.api.ws_limits import WebsocketLimits
 from backend.services import Services, Settings
 
 
@@ -81,6 +82,12 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
     # The last added runs first: Host and Origin, then the token, then the
     # body is read (so no unauthorised client makes the service buffer one).
     app.add_middleware(BoundedBody, limit=settings.max_body_bytes)
+    app.add_middleware(
+        WebsocketLimits,
+        max_total=settings.ws_max_connections,
+        max_per_client=settings.ws_max_per_client,
+        send_timeout_s=settings.ws_send_timeout_s,
+    )
     app.add_middleware(TokenGuard, token=settings.api_token, reads=not settings.loopback)
     app.add_middleware(
         HostOriginGuard,

@@ -60,7 +60,7 @@ class AnalysisService:
         error = job.error or {}
         if job.state is JobState.FAILED and error.get("code") == "bad_input":
             raise NetError(error.get("element"), error.get("problem", "bad input"))
-        if job.state is JobState.RUNNING:
+        if job.state in (JobState.RUNNING, JobState.QUEUED):  # queued: the pool was busy
             self.jobs.cancel(job.id)
             raise TimedOut(
                 f"{kind} analysis did not finish in {timeout_s:.0f} s; use /api/nets/{net_id}/jobs",

@@ -52,7 +52,7 @@ class Services:
             local = load_local(settings.local_processes)
         store = Store(settings.data / DB_NAME)
         nets = NetService(store)
-        services = cls(settings, store, nets, JobManager(), configured_locations=configured)
+        services = cls(settings, store, nets, _jobs(settings), configured_locations=configured)
         if local is not None:
             services.supervisor = Supervisor(
                 local,
@@ -125,3 +125,12 @@ class Services:
             self.supervisor.stop()
         self.jobs.shutdown()
         self.store.close()
+
+
+def _jobs(settings: Settings) -> JobManager:
+    """The analysis pool the settings ask for (docs/security.md, work limits)."""
+    mb = settings.analysis_memory_mb
+    return JobManager(
+        max_workers=settings.analysis_workers,
+        memory_limit_bytes="default" if mb is None else (mb * 2**20 or None),
+    )

@@ -37,6 +37,15 @@ class Settings:
     viser_port: int = 8080
     start_robot: bool = True
     ws_heartbeat_s: float = 5.0
+    # Work limits (docs/security.md): analysis processes at once (0: one per
+    # core) and the memory of each (MiB; None: a quarter of the RAM; 0: none).
+    analysis_workers: int = 0
+    analysis_memory_mb: int | None = None
+    # websockets open at once, in all and per client address; a client that
+    # takes longer than ws_send_timeout_s to take a message is dropped
+    ws_max_connections: int = 256
+    ws_max_per_client: int = 32
+    ws_send_timeout_s: float = 10.0
     # ROS 2 topics out (/rtm/records, /rtm/marking) over Zenoh; off when None
     ros2_domain: int | None = None
     zenoh_connect: str | None = None
@@ -79,8 +88,23 @@ def _coerce(name: str, value: Any, default: Any) -> Any:
             if not 0 <= v <= 65535:  # bind() would raise OverflowError
                 raise ValueError("not a TCP port (0..65535)")
             return v
-        if name == "max_body_bytes":
-            return int(value)
+        if name in ("max_body_bytes", "ws_max_connections", "ws_max_per_client"):
+            v = int(value)
+            if v < 1:
+                raise ValueError("must be at least 1")
+            return v
+        if name in ("analysis_workers", "analysis_memory_mb"):
+            if name == "analysis_memory_mb" and value in (None, ""):
+                return None
+            v = int(value)
+            if v < 0:
+                raise ValueError("must be 0 or more")
+            return v
+        if name == "ws_send_timeout_s":
+            v = float(value)
+            if not 0.01 <= v <= 3600:
+                raise ValueError("must be between 0.01 and 3600 s")
+            return v
         if name == "ws_heartbeat_s":
             v = float(value)
             if not 0.01 <= v <= 3600:
