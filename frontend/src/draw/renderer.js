@@ -50,6 +50,13 @@ export class Renderer {
     this.tokenSvg.setAttribute('aria-hidden', 'true');
     this.tokenViewport = el('g', { class: 'viewport' }, this.tokenSvg);
     this.tokenLayer = el('g', { class: 'token-layer' }, this.tokenViewport);
+    // The token game's enabled transitions, marked in a layer of their own
+    // for the same reason: a firing repaints a few marks, not every node.
+    this.gameSvg = layer('layer-game');
+    this.gameSvg.setAttribute('aria-hidden', 'true');
+    this.gameViewport = el('g', { class: 'viewport' }, this.gameSvg);
+    this.gameLayer = el('g', { class: 'game-layer' }, this.gameViewport);
+    this.gameMarks = new Map(); // transition id -> its mark in gameLayer
     this.dragSvg = layer('layer-drag');
     this.dragSvg.setAttribute('aria-hidden', 'true');
     this.dragViewport = el('g', { class: 'viewport' }, this.dragSvg);
@@ -76,6 +83,7 @@ export class Renderer {
     this.arcViewport.setAttribute('transform', m);
     this.viewport.setAttribute('transform', m);
     this.tokenViewport.setAttribute('transform', m);
+    this.gameViewport.setAttribute('transform', m);
     this.dragViewport.setAttribute('transform', m);
   }
 
@@ -94,6 +102,8 @@ export class Renderer {
     this.dragArcs.textContent = '';
     this.dragNodes.textContent = '';
     this.tokenLayer.textContent = '';
+    this.gameLayer.textContent = '';
+    this.gameMarks.clear();
     this.dragging = null;
     this.nodes.clear();
     this.arcs.clear();
@@ -400,27 +410,32 @@ export class Renderer {
   }
 
   /**
-   * The token game's verdict on transitions: data-enabled="true|false" and
-   * the class `enabled`, written only where it changed. `flags` maps
-   * transition ids to booleans; null removes the attribute from every
-   * transition (the game left).
+   * The token game's verdict on transitions: data-enabled="true|false" on
+   * each transition and a mark over the enabled ones in the game layer,
+   * written only where it changed. `flags` maps transition ids to booleans;
+   * null removes the attribute from every transition (the game left).
    */
   setEnabledFlags(flags) {
     if (flags === null) {
-      for (const rec of this.nodes.values()) {
-        if (rec.kind !== 'transition' || !rec.g.hasAttribute('data-enabled')) continue;
-        rec.g.removeAttribute('data-enabled');
-        rec.g.classList.remove('enabled');
-      }
+      for (const rec of this.nodes.values()) if (rec.kind === 'transition' && rec.g.hasAttribute('data-enabled')) rec.g.removeAttribute('data-enabled');
+      this.gameLayer.textContent = '';
+      this.gameMarks.clear();
       return;
     }
     for (const [id, on] of flags) {
       const rec = this.nodes.get(id);
       if (!rec) continue;
       const v = on ? 'true' : 'false';
-      if (rec.g.getAttribute('data-enabled') === v) continue;
-      rec.g.setAttribute('data-enabled', v);
-      rec.g.classList.toggle('enabled', on);
+      if (rec.g.getAttribute('data-enabled') !== v) rec.g.setAttribute('data-enabled', v); // no style reads it: no restyle
+      const mark = this.gameMarks.get(id);
+      if (on && !mark) {
+        const w = TRANSITION_W + 6;
+        const hgt = TRANSITION_H + 6;
+        this.gameMarks.set(id, el('rect', { class: 'game-enabled', x: rec.x - w / 2, y: rec.y - hgt / 2, width: w, height: hgt, rx: 2 }, this.gameLayer));
+      } else if (!on && mark) {
+        mark.remove();
+        this.gameMarks.delete(id);
+      }
     }
   }
 
