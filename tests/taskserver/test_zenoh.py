@@ -569,3 +569,23 @@ def test_task_server_zenoh_flags_are_checked(flags, problem, tools, tmp_path):
         timeout=60,
     )
     assert out.returncode == 2 and problem in out.stderr and "Traceback" not in out.stderr
+
+
+def test_stop_cancels_the_running_action_over_zenoh(servers, vision, home, router, tools, tmp_path):
+    _, log = start_arm(servers, tools, tmp_path, router, ["--hang"])
+    driver, sink, _ = make_driver(write_locations(tmp_path, router, home, tools))
+
+    async def operator():
+        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
+        driver.stop(who="op", why="emergency")
+
+    async def main():
+        task = asyncio.create_task(operator())
+        reason = await driver.run(timeout_s=60)
+        await task
+        return reason
+
+    assert asyncio.run(main()) == "stopped"
+    assert len(sink.of_type("stopped")[0].cancelled) == 1
+    pid = grasp_lines(log)[0][2]
+    tools.wait_until(lambda: not tools.pid_alive(pid), 15, "the cancelled grasp to die")
