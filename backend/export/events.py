@@ -31,6 +31,13 @@ from pydantic import BaseModel, ConfigDict
 EventKind = Literal["action", "firing", "operator"]
 Lifecycle = Literal["start", "complete", "ate_abort"]
 
+_LIFECYCLE: dict[str, Lifecycle] = {
+    "action_started": "start",
+    "action_finished": "complete",
+    "action_cancelled": "ate_abort",
+}
+"""Action records and the XES lifecycle transition of their event."""
+
 OPERATOR_RECORDS = ("token_changed", "paused", "resumed", "step_granted", "stopped")
 """Record types that are an operator's action."""
 
@@ -151,57 +158,31 @@ def log_events(records: Iterable[dict[str, Any]], origin_unix_s: float = 0.0) ->
                 origin = r["t_unix_origin"]
         elif kind == "dispatched":
             running[r["request_id"]] = (r["action"], r.get("server"), r["place"], _selection(r))
-        elif kind == "action_started":
-            action, server, place, sel = running.get(
-                r["request_id"], ("?", None, r.get("place"), None)
-            )
-            yield build(
-                seq=seq,
-                kind="action",
-                name=action,
-                lifecycle="start",
-                t_s=t,
-                unix_s=origin + t,
-                resource=server,
-                place=place,
-                request_id=r["request_id"],
-                selection=sel,
-            )
-        elif kind == "action_finished":
+        elif kind in _LIFECYCLE:
             if r.get("ignored"):
-                continue
-            action, server, place, sel = running.pop(
-                r["request_id"], (r.get("action") or "?", None, r.get("place"), None)
+                continue  # a report for a request no longer live: no event
+            rid = r["request_id"]
+            known = running.get(rid) if kind == "action_started" else running.pop(rid, None)
+            action, server, place, sel = known or (
+                r.get("action") or "?",
+                None,
+                r.get("place"),
+                None,
             )
+            finished = kind == "action_finished"
             yield build(
                 seq=seq,
                 kind="action",
                 name=action,
-                lifecycle="complete",
+                lifecycle=_LIFECYCLE[kind],
                 t_s=t,
                 unix_s=origin + t,
                 resource=server,
                 place=place,
-                request_id=r["request_id"],
-                outcome=r["status"],
-                cost=r.get("cost"),
-                selection=sel,
-            )
-        elif kind == "action_cancelled":
-            action, server, place, sel = running.pop(
-                r["request_id"], ("?", None, r.get("place"), None)
-            )
-            yield build(
-                seq=seq,
-                kind="action",
-                name=action,
-                lifecycle="ate_abort",
-                t_s=t,
-                unix_s=origin + t,
-                resource=server,
-                place=place,
-                request_id=r["request_id"],
-                why=r.get("reason"),
+                request_id=rid,
+                outcome=r["status"] if finished else None,
+                cost=r.get("cost") if finished else None,
+                why=r.get("reason") if kind == "action_cancelled" else None,
                 selection=sel,
             )
         elif kind == "fired":

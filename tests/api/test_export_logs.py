@@ -14,30 +14,15 @@ import httpx
 import pytest
 
 from backend.export import CSV_COLUMNS, read_xes
-from tests.export.helpers import exec_doc, finished_run, read_xes_pm4py, records_of
+from tests.export.helpers import (
+    exec_doc,
+    expected_events,
+    finished_run,
+    read_xes_pm4py,
+    records_of,
+)
 
 pytestmark = pytest.mark.anyio
-
-OPERATOR = {"token_changed", "paused", "resumed", "step_granted", "stopped"}
-
-
-def expected_events(records: list[dict[str, Any]]) -> Counter[tuple[str, str]]:
-    """(activity, lifecycle) of every record that is an event, counted
-    straight from the records (the mapping of docs/execution.md)."""
-    action = {r["request_id"]: r["action"] for r in records if r["type"] == "dispatched"}
-    out: Counter[tuple[str, str]] = Counter()
-    for r in records:
-        if r["type"] == "action_started":
-            out[(action[r["request_id"]], "start")] += 1
-        elif r["type"] == "action_finished" and not r.get("ignored"):
-            out[(action[r["request_id"]], "complete")] += 1
-        elif r["type"] == "action_cancelled":
-            out[(action[r["request_id"]], "ate_abort")] += 1
-        elif r["type"] == "fired":
-            out[(r["transition"], "complete")] += 1
-        elif r["type"] in OPERATOR:
-            out[(f"operator:{r['type']}", "complete")] += 1
-    return out
 
 
 async def test_pm4py_reads_a_run_with_exactly_its_records_events(

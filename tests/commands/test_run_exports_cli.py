@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.export.helpers import read_xes_pm4py
+from tests.export.helpers import expected_events, read_xes_pm4py
 
 ROOT = Path(__file__).resolve().parents[2]
 EXEC = ROOT / "nets" / "examples" / "exec"
@@ -26,21 +26,6 @@ assert _spec is not None and _spec.loader is not None
 _cli = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(_cli)
 pick_place_servers = _cli.pick_place_servers  # the module-scoped servers fixture
-
-
-def _events(records: list[dict]) -> Counter[tuple[str, str]]:
-    action = {r["request_id"]: r["action"] for r in records if r["type"] == "dispatched"}
-    out: Counter[tuple[str, str]] = Counter()
-    for r in records:
-        if r["type"] == "action_started":
-            out[(action[r["request_id"]], "start")] += 1
-        elif r["type"] == "action_finished" and not r.get("ignored"):
-            out[(action[r["request_id"]], "complete")] += 1
-        elif r["type"] == "action_cancelled":
-            out[(action[r["request_id"]], "ate_abort")] += 1
-        elif r["type"] == "fired":
-            out[(r["transition"], "complete")] += 1
-    return out
 
 
 def test_run_writes_logs_that_pm4py_reads_and_that_replay_with_fitness_one(
@@ -64,9 +49,9 @@ def test_run_writes_logs_that_pm4py_reads_and_that_replay_with_fitness_one(
     [trace] = list(read_xes_pm4py(xes))
     assert trace.attributes["rtm:seed"] == 4 and trace.attributes["rtm:policy"] == "first"
     assert trace.attributes["concept:name"] == records[0]["run_id"]
-    assert Counter((e["concept:name"], e["lifecycle:transition"]) for e in trace) == _events(
-        records
-    )
+    assert Counter(
+        (e["concept:name"], e["lifecycle:transition"]) for e in trace
+    ) == expected_events(records)
     servers = {r["request_id"]: r["server"] for r in records if r["type"] == "dispatched"}
     for e in trace:
         if e["rtm:kind"] == "action":

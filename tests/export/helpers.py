@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -58,3 +59,25 @@ def reliable_pick_place() -> dict[str, Any]:
         for action in task["actions"]:
             action["reliability"] = 1.0
     return doc
+
+
+OPERATOR_RECORDS = {"token_changed", "paused", "resumed", "step_granted", "stopped"}
+
+
+def expected_events(records: list[dict[str, Any]]) -> Counter[tuple[str, str]]:
+    """(activity, lifecycle) of every record that is an event, counted
+    straight from the records (the mapping of docs/execution.md)."""
+    action = {r["request_id"]: r["action"] for r in records if r["type"] == "dispatched"}
+    out: Counter[tuple[str, str]] = Counter()
+    for r in records:
+        if r["type"] == "action_started":
+            out[(action[r["request_id"]], "start")] += 1
+        elif r["type"] == "action_finished" and not r.get("ignored"):
+            out[(action[r["request_id"]], "complete")] += 1
+        elif r["type"] == "action_cancelled":
+            out[(action[r["request_id"]], "ate_abort")] += 1
+        elif r["type"] == "fired":
+            out[(r["transition"], "complete")] += 1
+        elif r["type"] in OPERATOR_RECORDS:
+            out[(f"operator:{r['type']}", "complete")] += 1
+    return out
