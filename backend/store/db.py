@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from backend.petri.limits import check_scalar_values
+
 SCHEMA_VERSION = 1
 
 _SCHEMA = """
@@ -174,6 +176,8 @@ class Store:
         now = self._clock()
         ident = net_id or uuid.uuid4().hex[:12]
         name = str(document.get("name") or ident)
+        _storable(ident, "net id")
+        _storable(name, "name")
         text = json.dumps(document, sort_keys=True)
         with self.transaction() as c:
             if c.execute("SELECT 1 FROM nets WHERE id = ?", (ident,)).fetchone():
@@ -232,6 +236,7 @@ class Store:
                 raise RevisionConflict(net_id, base_revision, row["revision"])
             rev = row["revision"] + 1
             name = str(document.get("name") or net_id)
+            _storable(name, "name")
             c.execute(
                 "UPDATE nets SET revision = ?, updated_at = ?, name = ? WHERE id = ?",
                 (rev, now, name, net_id),
@@ -459,3 +464,10 @@ class Store:
     def learned(self, net_id: str) -> dict[str, dict[str, Any]]:
         rows = self._query("SELECT task, state FROM learned WHERE net_id = ?", (net_id,))
         return {r["task"]: json.loads(r["state"]) for r in rows}
+
+
+def _storable(text: str, element: str) -> None:
+    """SQLite keeps text as UTF-8: a lone surrogate (which has no UTF-8 form)
+    is refused naming the element (a NetError, a 4xx), never a
+    UnicodeEncodeError from the driver. The JSON columns are ASCII-escaped."""
+    check_scalar_values(text, element)

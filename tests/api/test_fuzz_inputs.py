@@ -392,3 +392,20 @@ def test_task_server_protocol_frames(frame: bytes) -> None:
     for variant in (frame, frame.decode("utf-8", "replace")):
         with contextlib.suppress(ProtocolError):
             parse_message(variant)
+
+
+def test_the_store_refuses_a_lone_surrogate_naming_it(tmp_path: Path) -> None:
+    """Behind the API's bounds, the store itself: a name SQLite cannot encode
+    is a NetError (a 4xx), not the driver's UnicodeEncodeError (a 500)."""
+    from backend.store.db import Store
+
+    store = Store(tmp_path / "s.sqlite3")
+    try:
+        with pytest.raises(NetError, match="name: a lone surrogate U\\+D800"):
+            store.create_net({"name": "a\ud800"})
+        rec = store.create_net({"name": "fine"})
+        with pytest.raises(NetError, match="name: a lone surrogate U\\+DFFF"):
+            store.update_net(rec.id, 1, {"name": "\udfff"})
+        assert store.get_net(rec.id).revision == 1
+    finally:
+        store.close()
