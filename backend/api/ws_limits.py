@@ -80,7 +80,10 @@ class WebsocketLimits:
                 await send(message)
                 return
             try:
-                await asyncio.wait_for(send(message), self.send_timeout_s)
+                # asyncio.timeout, not wait_for: the send stays in the app's
+                # own task (no task per message, no reordering)
+                async with asyncio.timeout(self.send_timeout_s):
+                    await send(message)
             except TimeoutError:
                 dropped = True
                 close = {
