@@ -299,3 +299,74 @@ def test_bad_timeouts_exit_2_before_connecting(tmp_path, capsys, flag, value):
     )
     assert code == 2, err
     assert flag in err and "Traceback" not in err
+
+
+def test_clear_fences_after_lifts_the_fence_of_a_dead_server(tmp_path):
+    log = tmp_path / "grasp.log"
+    arm, arm_url, _ = start_server(
+        tmp_path,
+        "arm",
+        f"""
+[[action]]
+name = "grasp_object"
+primitive_task = "grasp"
+argv = ["{{python}}", "{ACT}", "--log", "{log}", "--hang"]
+kill_grace_s = 0.2
+[action.parameters]
+force = {{ type = "float", min = 0, max = 1 }}
+""",
+    )
+    vis, vis_url, _ = start_server(
+        tmp_path,
+        "vision",
+        f"""
+[[action]]
+name = "locate_blob"
+argv = ["{{python}}", "{ACT}", "--events", "object_seen", "--status", "success"]
+status_from = "json_lines"
+
+[[action]]
+name = "go_home"
+argv = ["{{python}}", "{ACT}"]
+""",
+    )
+    loc = tmp_path / "LOC.toml"
+    loc.write_text(
+        f'[servers.arm]\nurl = "{arm_url}"\ntoken = "{TOKEN}"\n'
+        f'[servers.vision]\nurl = "{vis_url}"\ntoken = "{TOKEN}"\n'
+        '[actions]\ngrasp_object = "arm"\ngo_home = "vision"\nlocate_blob = "vision"\n',
+        encoding="utf-8",
+    )
+    run = subprocess.Popen(
+        [
+            *(sys.executable, "-m", "backend.cli", "run", str(EXEC / "pick_place.json")),
+            *("--locations", str(loc), "--json", "--max-firings", "9"),
+            *("--clear-fences-after", "0.5", "--connect-timeout", "1", "--timeout", "60"),
+        ],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not (log.exists() and " start " in log.read_text()):
+            assert time.monotonic() < deadline and run.poll() is None, "no grasp started"
+            time.sleep(0.02)
+        arm.send_signal(signal.SIGKILL)  # never comes back: only the operator can clear
+        out, err = run.communicate(timeout=90)
+    finally:
+        for p in (arm, vis, run):
+            if p.poll() is None:
+                p.kill()
+            p.wait(10)
+        arm.stdout.close()
+        vis.stdout.close()
+    assert run.returncode == 3, err  # --max-firings: the run went on after the fence
+    records = records_from_json_lines(out)
+    fence = next(r for r in records if r.type == "action_fenced")
+    cleared = next(r for r in records if r.type == "fence_cleared")
+    assert fence.server == "arm" and cleared.request_id == fence.request_id
+    assert cleared.who == "operator" and "--clear-fences-after" in cleared.why
+    fired = [r.transition for r in records if r.type == "fired"]
+    assert fired[:3] == ["t_start", "t_located", "t_grasp_error"]
