@@ -222,6 +222,12 @@ class ZenohTaskServerClient(TaskServerClient):
             self._dispatch(reply)
         return isinstance(reply, M.Ack) and reply.ok
 
+    def _requery(self, rid: str) -> None:
+        # The websocket client asks again while its socket is open; here, while welcomed.
+        if rid in self.fenced and self.connected.is_set():
+            task = asyncio.ensure_future(self._send(M.Cancel(id=rid)))
+            task.add_done_callback(lambda t: t.exception())
+
     async def _close_session(self) -> None:
         for entity in reversed(self._declared):
             with contextlib.suppress(Exception):

@@ -221,6 +221,11 @@ def test_kill_9_is_seen_by_liveliness_and_the_net_recovers(
     starts = [rid for rid, kind, _ in grasp_lines(log) if kind == "start"]
     assert len(starts) == len(set(starts))  # nothing executed twice
     assert clients["arm"].connections >= 2  # welcomed again by the restarted server
+    # fenced until the warden surely killed it, cleared once the server said it is gone
+    fence = next(r for r in sink.of_type("action_fenced"))
+    cleared = next(r for r in sink.of_type("fence_cleared"))
+    assert fence.request_id == cleared.request_id == first.request_id and fence.server == "arm"
+    assert fence.seq < first.seq < cleared.seq and "fenced" in first.message
     hung_pid = next(pid for rid, kind, pid in grasp_lines(log) if rid == first.request_id)
     tools.wait_until(lambda: not tools.pid_alive(hung_pid), 15, "the orphaned action to die")
 
