@@ -19,6 +19,14 @@
    up to the frame painted after it, beside an empty frame of the same run.
    Target < 16 ms.
 
+5. The run timeline (a Gantt chart) of a 10,000-record run drawn from
+   scratch, up to the frame painted; beside it the same for 1,000 records
+   (the ratio shows how it scales). Target < 1 s.
+6. Live timeline: 200 records/s (dispatches and finishes on four task
+   servers, a pause now and then) for 5 s through the monitor (reducer,
+   canvas, log, timeline), frames per second counted by requestAnimationFrame,
+   beside the frame rate of the same page with no records. Target >= 30 fps.
+
 Run: python bench/bench_frontend.py   (needs chromium and playwright==1.66.0)
 """
 
@@ -209,6 +217,101 @@ TOKEN_JS = """async (n) => {
 }"""
 
 
+RECORDS_JS = """
+function runRecords(n, t0 = 0, first = 1) {
+  const servers = ['arm', 'vision', 'puma', 'gripper'];
+  const recs = [];
+  let seq = first;
+  let t = t0;
+  let k = 0;
+  const open = [];
+  while (recs.length < n) {
+    t += 0.01;
+    if (k % 100 === 99) recs.push({ seq: seq++, t, type: k % 200 === 199 ? 'resumed' : 'paused', who: 'bench', why: 'bench' });
+    else if (open.length < 4 && k % 2 === 0) {
+      const rid = `r:${k}`;
+      open.push(rid);
+      recs.push({ seq: seq++, t, type: 'dispatched', place: `p${k % 7}`, action: `a${k % 3}`, server: servers[k % 4], request_id: rid });
+    } else if (open.length) {
+      const rid = open.shift();
+      recs.push({ seq: seq++, t, type: 'action_finished', place: 'p', request_id: rid, action: 'a', status: k % 5 ? 'success' : 'error' });
+    }
+    k += 1;
+  }
+  return recs;
+}
+"""
+
+TIMELINE_JS = (
+    """async (n) => {
+  const { TimelineView } = await import('./src/features/timeline_view.js');
+"""
+    + RECORDS_JS
+    + """
+  const recs = runRecords(n);
+  const view = new TimelineView({ onBar() {} });
+  document.querySelector('[data-testid=monitor]').append(view.el);
+  const frame = () => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+  await frame();
+  const t0 = performance.now();
+  view.add(recs);
+  view.render(null);
+  view.svg.getBoundingClientRect(); // layout now, inside the timing
+  await frame();
+  const ms = performance.now() - t0;
+  const bars = view.svg.querySelectorAll('rect.tl-bar').length;
+  view.el.remove();
+  return { records: n, bars, ms };
+}"""
+)
+
+LIVE_JS = (
+    """async ([rate, seconds]) => {
+"""
+    + RECORDS_JS
+    + """
+  const app = window.rtm;
+  const mon = app.monitor;
+  const frames = async (ms) => { let n = 0; const t0 = performance.now();
+    await new Promise((done) => { const f = () => { n += 1; if (performance.now() - t0 < ms) requestAnimationFrame(f); else done(); }; requestAnimationFrame(f); });
+    return n / (ms / 1000); };
+  mon.runId = 'bench-live';
+  mon.state = (await import('./src/core/reducer.js')).initialRunState();
+  mon.timeline.reset();
+  mon.renderedLast = -1;
+  mon.renderedCount = 0;
+  mon.log.textContent = '';
+  app.setMode('monitor');
+  mon.onMessage({ type: 'snapshot', marking: {}, enabled: [], running: [], last_seq: 0, state: 'running' });
+  const idle_fps = await frames(2000);
+  const recs = runRecords(rate * seconds);
+  let sent = 0;
+  let n = 0;
+  const t0 = performance.now();
+  await new Promise((done) => {
+    const tick = () => {
+      n += 1;
+      const t = performance.now() - t0;
+      const due = Math.min(Math.floor((t / 1000) * rate), recs.length);
+      if (due > sent) {
+        mon.onMessage({ type: 'records', records: recs.slice(sent, due) });
+        sent = due;
+      }
+      if (t >= seconds * 1000) return done();
+      requestAnimationFrame(tick);
+    };
+    requestAnimationFrame(tick);
+  });
+  const fps = n / ((performance.now() - t0) / 1000);
+  await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+  const bars = document.querySelectorAll('[data-testid=run-timeline] rect.tl-bar').length;
+  const want = recs.filter((r) => r.type === 'dispatched').length;
+  mon.runId = null;
+  return { records_per_s: rate, seconds, sent, fps, idle_fps, fps_ratio_to_idle: fps / idle_fps, bars_drawn: bars, bars_expected: want };
+}"""
+)
+
+
 def main() -> int:
     from playwright.sync_api import sync_playwright
 
@@ -257,6 +360,13 @@ def main() -> int:
         out["marking_updates_zoom1"] = page.evaluate(MARKING_JS, [200, 5, "zoom1"])
         page.evaluate(OPEN_JS, with_pos)
         out["token_game"] = page.evaluate(TOKEN_JS, 100)
+        runs = [page.evaluate(TIMELINE_JS, 10_000) for _ in range(3)]
+        out["timeline_10000_records_ms_median"] = statistics.median(r["ms"] for r in runs)
+        out["timeline_10000_records_bars"] = runs[0]["bars"]
+        peer = [page.evaluate(TIMELINE_JS, 1_000) for _ in range(3)]
+        out["timeline_1000_records_ms_median"] = statistics.median(r["ms"] for r in peer)
+        page.evaluate(OPEN_JS, json.dumps(philosophers_document(5, positions=True)))
+        out["timeline_live"] = page.evaluate(LIVE_JS, [200, 5])
         browser.close()
     httpd.shutdown()
     out["load_average_1min"] = os.getloadavg()[0]

@@ -25,13 +25,13 @@ import json
 import os
 import sys
 import time
-from typing import Any
+from collections.abc import Iterator
 
 import httpx
 
 NET_ID = "puma_pick_and_place"
 TASK = "locate"
-RUN_TIMEOUT_S = 300.0
+RUN_TIMEOUT_S = 300.0  # per run of the series
 
 
 def _fail(message: str) -> int:
@@ -39,19 +39,39 @@ def _fail(message: str) -> int:
     return 2
 
 
-def _wait(api: httpx.Client, run_id: str) -> dict[str, Any]:
-    """The run's summary once it no longer runs.
+def _finished_runs(
+    api: httpx.Client, series_id: str, total: int
+) -> Iterator[tuple[str, dict[str, float]]]:
+    """(run id, p after it) of each run of the series, in order, as they finish.
 
-    Polls the run list, which reads the store only; the single-run view also
-    flushes the live run's pending records."""
-    deadline = time.monotonic() + RUN_TIMEOUT_S
-    while time.monotonic() < deadline:
-        rows = api.get("/api/runs", params={"net_id": NET_ID}).json()
-        row = next((r for r in rows if r["id"] == run_id), None)
-        if row is not None and row["state"] not in ("created", "running"):
-            return row
+    p after run k is what the learner held at run k + 1's first locate draw
+    (the ``selection`` of its dispatch, via the learning curve), and after
+    the last run the learner's state now; so each line is exact even when
+    several runs finished between two looks."""
+    deadline = time.monotonic() + RUN_TIMEOUT_S * total
+    done = 0
+    while done < total:
+        if time.monotonic() > deadline:
+            raise TimeoutError(
+                f"series {series_id} not finished after {RUN_TIMEOUT_S * total:.0f} s"
+            )
+        view = api.get(f"/api/series/{series_id}").json()
+        if view["state"] in ("stopped", "failed"):
+            raise RuntimeError(f"series {series_id} {view['state']}: {view['message']}")
+        run_list = view["run_list"]
+        curve = api.get(f"/api/nets/{NET_ID}/learning/curve", params={"task": TASK}).json()
+        first = {s["run_id"]: curve["points"][s["point"]] for s in curve["run_starts"]}
+        while done < total and done < len(run_list) and run_list[done]["state"] == "finished":
+            later = run_list[done + 1]["id"] if done + 1 < len(run_list) else None
+            if later in first:
+                p = first[later]["probabilities"]
+            elif done + 1 == total and view["state"] == "finished":
+                p = _probabilities(api)
+            else:
+                break  # the next run has not drawn its first locate yet
+            yield run_list[done]["id"], p
+            done += 1
         time.sleep(0.1)
-    raise TimeoutError(f"run {run_id} still running after {RUN_TIMEOUT_S:.0f} s")
 
 
 def _locates(api: httpx.Client, run_id: str) -> list[list[str]]:
@@ -96,26 +116,32 @@ def main() -> int:
             r = api.delete(f"/api/nets/{NET_ID}/learning")
             if r.status_code != 200:
                 return _fail(f"reset refused: {r.status_code} {r.text}")
-        for i in range(args.runs):
-            seed = args.first_seed + i
-            r = api.post("/api/runs", json={"net_id": NET_ID, "seed": seed})
-            if r.status_code != 201:
-                return _fail(f"run {i + 1}: POST /api/runs -> {r.status_code} {r.text}")
-            run_id = r.json()["id"]
-            api.post(f"/api/runs/{run_id}/start").raise_for_status()
-            try:
-                row = _wait(api, run_id)
-            except TimeoutError as err:
-                return _fail(str(err))
-            if row["state"] != "finished":
-                return _fail(f"run {run_id} ended {row['state']}")
-            p = _probabilities(api)
-            entry = {"run_id": run_id, "seed": seed, "locates": _locates(api, run_id)}
-            runs.append({**entry, "probabilities": p})
-            if not args.json:
-                tried = ", ".join(f"{a} {s}" for a, s in entry["locates"])
-                shown = "  ".join(f"{name} {v:.3f}" for name, v in p.items())
-                print(f"run {i + 1:3d}: {tried:<48} p: {shown}", flush=True)
+        # The runs are one series of the service (POST /api/series): it makes
+        # them one after another, and goes on if this script is stopped.
+        r = api.post(
+            "/api/series",
+            json={"net_id": NET_ID, "runs": args.runs, "options": {"seed": args.first_seed}},
+        )
+        if r.status_code != 201:
+            return _fail(f"POST /api/series -> {r.status_code} {r.text}")
+        series_id = r.json()["id"]
+        try:
+            for i, (run_id, p) in enumerate(_finished_runs(api, series_id, args.runs)):
+                entry = {
+                    "run_id": run_id,
+                    "seed": args.first_seed + i,
+                    "locates": _locates(api, run_id),
+                }
+                runs.append({**entry, "probabilities": p})
+                if not args.json:
+                    tried = ", ".join(f"{a} {s}" for a, s in entry["locates"])
+                    shown = "  ".join(f"{name} {v:.3f}" for name, v in p.items())
+                    print(f"run {i + 1:3d}: {tried:<48} p: {shown}", flush=True)
+        except (TimeoutError, RuntimeError) as err:
+            return _fail(str(err))
+        except KeyboardInterrupt:
+            api.post(f"/api/series/{series_id}/stop", json={"reason": "puma_learning interrupted"})
+            return _fail(f"interrupted: series {series_id} stopped")
         learned = api.get(f"/api/nets/{NET_ID}/learning").json()
     task = learned["tasks"][TASK]
     result = {"net_id": NET_ID, "rho": learned["rho"], "runs": runs, "task": task}

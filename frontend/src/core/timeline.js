@@ -15,6 +15,7 @@ export class TimelineModel {
     this.bars = []; // {id, lane, place, action, start, end|null, outcome}
     this.marks = []; // {seq, t, kind, text}
     this.byRequest = new Map(); // request id -> bar
+    this.running = new Set(); // bars not finished yet
     this.records = new Map(); // request id -> [seq...] (the records of a bar)
     this.end = 0; // the latest time seen
     this.lastSeq = -1;
@@ -50,23 +51,24 @@ export class TimelineModel {
         const bar = { id: rid, lane: this.lane(r.server ?? 'local'), place: r.place, action: r.action, start: t, end: null, outcome: 'running', selection: r.selection ?? null, seq: r.seq };
         this.bars.push(bar);
         this.byRequest.set(rid, bar);
+        this.running.add(bar);
         this.changed.push(bar);
       } else if ((r.type === 'action_finished' && !r.ignored) || r.type === 'action_cancelled') {
         const bar = this.byRequest.get(rid);
         if (bar && bar.end === null) {
           bar.end = t;
           bar.outcome = r.type === 'action_cancelled' ? 'cancelled' : r.status;
+          this.running.delete(bar);
           this.changed.push(bar);
         }
       } else if (r.type === 'run_started' && r.seq > 1) {
         // Actions of the earlier incarnation that never finished were dropped with it.
-        for (const bar of this.bars) {
-          if (bar.end === null) {
-            bar.end = t;
-            bar.outcome = 'interrupted';
-            this.changed.push(bar);
-          }
+        for (const bar of this.running) {
+          bar.end = t;
+          bar.outcome = 'interrupted';
+          this.changed.push(bar);
         }
+        this.running.clear();
       }
       if (MARKS.has(r.type)) {
         this.lane(OPERATOR_LANE);
@@ -85,7 +87,7 @@ export class TimelineModel {
 
   /** Bars still running (their right end follows the clock). */
   open() {
-    return this.bars.filter((b) => b.end === null);
+    return [...this.running];
   }
 }
 

@@ -28,7 +28,7 @@ export class TimelineView {
    */
   constructor({ onBar }) {
     this.onBar = onBar;
-    this.svg = svg('svg', { class: 'timeline', 'data-testid': 'run-timeline', width: WIDTH, height: AXIS_H + LANE_H, viewBox: `0 0 ${WIDTH} ${AXIS_H + LANE_H}` });
+    this.svg = svg('svg', { class: 'timeline', 'data-testid': 'run-timeline', width: WIDTH, height: AXIS_H + LANE_H, viewBox: `0 0 ${WIDTH} ${AXIS_H + LANE_H}`, style: `width: ${WIDTH}px; height: ${AXIS_H + LANE_H}px` });
     this.details = h('div', { class: 'timeline-details', testid: 'timeline-records' });
     this.el = h('div', { class: 'timeline-box' }, this.svg, this.details);
     this.svg.addEventListener('click', (e) => {
@@ -66,26 +66,50 @@ export class TimelineView {
   render(now = null) {
     const m = this.model;
     if (m.lanes.length !== this.shownLanes) this.layoutLanes();
-    for (const bar of m.take()) this.drawBar(bar);
-    while (this.marksDrawn < m.marks.length) {
-      const mk = m.marks[this.marksDrawn++];
-      const y = this.laneRows.get(OPERATOR_LANE) ?? 0;
-      this.marksG.append(svg('rect', { x: mk.t, y: y + 2, width: 0.0001, height: LANE_H - 4, class: `tl-mark tl-${mk.kind}`, 'data-kind': mk.kind, 'data-seq': mk.seq }));
+    const changed = m.take();
+    const fresh = [];
+    for (const bar of changed) {
+      const rect = this.rects.get(bar.id);
+      if (rect) {
+        rect.setAttribute('width', String(Math.max(0, (bar.end ?? m.end) - bar.start)));
+        rect.dataset.outcome = bar.outcome;
+      } else if (!fresh.includes(bar)) fresh.push(bar);
+    }
+    // New bars in one parse (a 10,000-record run is ~5,000 bars).
+    if (fresh.length) {
+      this.bars.insertAdjacentHTML('beforeend', fresh.map((b) => this.barHtml(b)).join(''));
+      const made = this.bars.children;
+      for (let i = made.length - fresh.length, k = 0; i < made.length; i += 1, k += 1) this.rects.set(fresh[k].id, made[i]);
+    }
+    if (this.marksDrawn < m.marks.length) {
+      const y = (this.laneRows.get(OPERATOR_LANE) ?? 0) + 2;
+      const html = m.marks.slice(this.marksDrawn).map((mk) => `<rect x="${mk.t}" y="${y}" width="${this.markWidth ?? 0}" height="${LANE_H - 4}" class="tl-mark tl-${mk.kind}" data-kind="${mk.kind}" data-seq="${mk.seq}"></rect>`);
+      this.marksG.insertAdjacentHTML('beforeend', html.join(''));
+      this.marksDrawn = m.marks.length;
     }
     const end = Math.max(m.end, now ?? 0, 0.001);
     const open = m.open();
     for (const bar of open) this.rects.get(bar.id)?.setAttribute('width', String(Math.max(0, end - bar.start)));
-    if (end !== this.shownEnd) {
-      this.shownEnd = end;
+    // Rescale only when the axis grew by a visible step: every rescale restyles each mark.
+    if (end > this.shownEnd || end < this.shownEnd / 1.5) {
+      this.shownEnd = end * 1.05; // a little room: the next rescales come seldom
       // One attribute: bars are in seconds; the nested svg maps [0, end] onto the plot's width.
-      this.plot.setAttribute('viewBox', `0 0 ${end} ${Math.max(1, m.lanes.length) * LANE_H}`);
+      this.plot.setAttribute('viewBox', `0 0 ${this.shownEnd} ${Math.max(1, m.lanes.length) * LANE_H}`);
       // Marks keep a visible width whatever the scale.
-      const px = end / (WIDTH - LABEL_W);
-      for (const r of this.marksG.children) r.setAttribute('width', String(2 * px));
-      this.axis.textContent = `${end.toFixed(1)} s`;
+      this.markWidth = (2 * this.shownEnd) / (WIDTH - LABEL_W);
+      for (const r of this.marksG.children) r.setAttribute('width', String(this.markWidth));
+      this.axis.textContent = `${this.shownEnd.toFixed(1)} s`;
     }
-    this.svg.dataset.bars = String(m.bars.length);
-    this.svg.dataset.running = String(open.length);
+    const bars = String(m.bars.length);
+    if (this.svg.dataset.bars !== bars) this.svg.dataset.bars = bars;
+    if (this.svg.dataset.running !== String(open.length)) this.svg.dataset.running = String(open.length);
+  }
+
+  barHtml(bar) {
+    const esc = (x) => String(x).replace(/[&<>"]/g, (c) => `&#${c.charCodeAt(0)};`);
+    const y = (this.laneRows.get(bar.lane) ?? 0) + 3;
+    const w = Math.max(0, (bar.end ?? this.model.end) - bar.start);
+    return `<rect class="tl-bar" data-id="${esc(bar.id)}" data-action="${esc(bar.action)}" data-place="${esc(bar.place)}" data-lane="${esc(bar.lane)}" data-outcome="${esc(bar.outcome)}" x="${bar.start}" y="${y}" height="${LANE_H - 6}" width="${w}"></rect>`;
   }
 
   layoutLanes() {
@@ -93,6 +117,7 @@ export class TimelineView {
     this.shownLanes = m.lanes.length;
     const height = AXIS_H + m.lanes.length * LANE_H;
     this.svg.setAttribute('height', String(height));
+    this.svg.style.height = `${height}px`; // contain: strict sizes by style, not content
     this.svg.setAttribute('viewBox', `0 0 ${WIDTH} ${height}`);
     this.plot.setAttribute('height', String(m.lanes.length * LANE_H));
     this.labels.replaceChildren();
@@ -104,20 +129,6 @@ export class TimelineView {
     });
     for (const bar of m.bars) this.placeBar(bar, this.rects.get(bar.id));
     this.shownEnd = -1;
-  }
-
-  drawBar(bar) {
-    let rect = this.rects.get(bar.id);
-    if (!rect) {
-      rect = svg('rect', { class: 'tl-bar', 'data-id': bar.id, 'data-action': bar.action, 'data-place': bar.place, 'data-lane': bar.lane });
-      const title = svg('title');
-      title.textContent = `${bar.action} (${bar.place}) on ${bar.lane}`;
-      rect.append(title);
-      this.rects.set(bar.id, rect);
-      this.bars.append(rect);
-    }
-    this.placeBar(bar, rect);
-    rect.dataset.outcome = bar.outcome;
   }
 
   placeBar(bar, rect) {
