@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import signal
 import sys
 from collections.abc import Callable
@@ -85,24 +86,28 @@ def run(name: str, args: argparse.Namespace, body: Body) -> int:
     call of this process is blocked waiting on the driver.
     """
     report = Report()
+    # The task server names the request in the environment: the scene's
+    # caption then says which dispatch (the monitor's record) moves the robot.
+    req = os.environ.get("RTM_REQUEST_ID")
+    tag = f" [{req}]" if req else ""
     signal.signal(signal.SIGTERM, _raise_cancelled)
     signal.signal(signal.SIGINT, _raise_cancelled)
     rsi: Rsi | None = None
     try:
         rsi = Rsi(args.socket)
-        rsi.set_label(getattr(args, "label", None) or name)
+        rsi.set_label((getattr(args, "label", None) or name) + tag)
         status, cost, message = body(rsi, report, args)
     except Cancelled:
         if rsi is not None:
             with contextlib.suppress(RsiError):
                 Rsi(rsi.socket_path).abort()
-                Rsi(rsi.socket_path).set_label(f"{name}: cancelled")
+                Rsi(rsi.socket_path).set_label(f"{name}: cancelled{tag}")
         print(f"{name}: cancelled, robot stopped", file=sys.stderr, flush=True)
         return EXIT_CANCELLED
     except RsiError as err:
         return report.finish("error", None, f"{name}: {err}")
     with contextlib.suppress(RsiError, Cancelled):
-        rsi.set_label(f"{name}: {status}")
+        rsi.set_label(f"{name}: {status}{tag}")
     return report.finish(status, cost, message)
 
 

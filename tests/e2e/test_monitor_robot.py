@@ -280,9 +280,24 @@ def test_a_run_on_the_real_robot_from_the_editor(page, robot_service):
         assert re.search(r"^\w+: \w+ @ puma \d+\.\d s", running.inner_text()), running.inner_text()
         page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=180_000)
     assert arm.errors == []
+    # The health panel shows the Puma task server connected, speaking protocol 1.
+    page.wait_for_selector(
+        '[data-testid="server-health"] li[data-server="puma"][data-connected="true"]'
+    )
+    health = page.locator('[data-testid="server-health"] li[data-server="puma"]').text_content()
+    assert "protocol 1" in health, health
     run = assert_canvas_and_log_match(page, robot_service, run_id, DEMO)
     records = records_of(robot_service, run_id)
     assert {r["server"] for r in records if r["type"] == "dispatched"} == {"puma"}
+    # The caption under the scene follows the record that moved the robot last.
+    moved_last = [
+        r
+        for r in records
+        if r["type"] in ("action_started", "action_finished") and not r.get("ignored")
+    ][-1]
+    caption = page.get_by_test_id("viser-caption")
+    assert caption.get_attribute("data-seq") == str(moved_last["seq"])
+    assert caption.get_attribute("data-request") == moved_last["request_id"]
     end = records[-1]
     assert end["type"] == "run_finished"
     if end["reason"] == "goal":

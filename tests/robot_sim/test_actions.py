@@ -269,3 +269,14 @@ def test_cancel_stops_the_robot(driver: str, rsi: Rsi) -> None:
     rsi.wait_sim(0.5)
     assert max(abs(v) for v in rsi.state()["qd_rad_s"]) < 0.05
     assert rsi.state()["label"] == "move_joints: cancelled"
+
+
+def test_the_scene_caption_names_the_request_that_moves_the_robot(
+    act, rsi: Rsi, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Under a task server (RTM_REQUEST_ID set) the caption carries the
+    request id of the dispatch record, so it is matched to the net's record."""
+    monkeypatch.setenv("RTM_REQUEST_ID", "run1-1:7")
+    out = act("home")
+    assert out.status == "success"
+    assert rsi.state()["label"] == "home: success [run1-1:7]"

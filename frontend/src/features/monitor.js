@@ -56,6 +56,10 @@ export class Monitor {
     this.runningList = h('ul', { class: 'running', testid: 'running-actions' });
     this.learnedBox = h('div', { class: 'learned', testid: 'learned-probabilities' });
     this.viser = h('div', { class: 'viser', testid: 'viser' });
+    // What the scene shows, from the records: the action that moves the robot
+    // (started) or moved it last (finished), with the request id the scene's
+    // own caption carries.
+    this.viserCaption = h('div', { class: 'viser-caption', testid: 'viser-caption' }, '');
     this.timeScale = h('input', { testid: 'run-time-scale', type: 'number', min: 0, step: 'any', value: '1', title: 'simulated durations = mean duration x this', style: 'width: 5em' });
     this.repeat = h('input', { testid: 'run-repeat', type: 'number', min: 1, step: 1, value: '1', title: 'runs in a row: the learning scheme (eqs. 8-10) learns across them', style: 'width: 4em' });
     // A conflict whose conditions are not exclusive is refused unless the run
@@ -295,6 +299,8 @@ export class Monitor {
     this.timeline.reset();
     this.replayMarking = null;
     this.lastDispatch = {};
+    this.captionSeq = -1;
+    this.viserCaption.textContent = '';
     this.renderedLast = -1;
     this.renderedCount = 0;
     this.log.textContent = '';
@@ -437,7 +443,10 @@ export class Monitor {
     if (recs.length) {
       this.timeline.add(recs);
       this.lastRecordAt = performance.now();
-      for (const r of recs) if (r.type === 'dispatched' && (this.lastDispatch[r.place]?.seq ?? -1) < r.seq) this.lastDispatch[r.place] = r;
+      for (const r of recs) {
+        if (r.type === 'dispatched' && (this.lastDispatch[r.place]?.seq ?? -1) < r.seq) this.lastDispatch[r.place] = r;
+        else if ((r.type === 'action_started' || (r.type === 'action_finished' && !r.ignored)) && r.seq > (this.captionSeq ?? -1)) this.caption(r);
+      }
       if (recs.some((r) => r.type === 'action_finished' || r.type === 'dispatched')) this.refreshLearning();
     }
     const before = this.state.runState;
@@ -449,6 +458,17 @@ export class Monitor {
       if (performance.now() - this.gapSince > GAP_RESYNC_MS) this.resync();
     } else this.gapSince = null;
     this.scheduleRender();
+  }
+
+  /** The scene's caption follows the record that moved the robot. */
+  caption(r) {
+    this.captionSeq = r.seq;
+    const bar = this.timeline.model.byRequest.get(r.request_id);
+    const action = r.action ?? bar?.action ?? r.place ?? '?';
+    const text = r.type === 'action_started' ? `moving: ${action} [${r.request_id}]` : `${action}: ${r.status} [${r.request_id}]`;
+    this.viserCaption.textContent = `#${r.seq} ${text}`;
+    this.viserCaption.dataset.request = r.request_id;
+    this.viserCaption.dataset.seq = String(r.seq);
   }
 
   /** The run ended: its dialog closes, the lists and the learning catch up, its replay is offered. */
@@ -730,6 +750,7 @@ export class Monitor {
     this.viser.replaceChildren(
       h('div', { class: 'viser-bar' }, h('h4', {}, '3D scene'), h('a', { href: url, target: '_blank', rel: 'noopener', testid: 'viser-link' }, 'open in a new tab'), enlarge),
       view,
+      this.viserCaption,
     );
     fitViserFrame(view, frame);
     this.viserResize?.disconnect();
