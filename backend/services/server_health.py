@@ -96,15 +96,15 @@ def servers_view(services: Services) -> list[ServerView]:
         ]
     running: dict[str, list[RunningAction]] = {}
     for run_id, live in list(services.runs.live.items()):
-        for info in list(live.running.values()):
-            if info.get("server"):
-                running.setdefault(info["server"], []).append(
+        for info in live.running():
+            if info.server:
+                running.setdefault(info.server, []).append(
                     RunningAction(
                         run_id=run_id,
-                        place=info["place"],
-                        action=info["action"],
-                        request_id=info["request_id"],
-                        started_at=info.get("started_at"),
+                        place=info.place,
+                        action=info.action,
+                        request_id=info.request_id,
+                        started_at=info.started_at,
                     )
                 )
     out = [
