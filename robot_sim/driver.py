@@ -226,6 +226,7 @@ class PumaDriver:
         self._stopping = False
         self._thread: threading.Thread | None = None
         self.frames_sent = 0
+        self.idle_passes = 0  # passes of the loop that found nothing to do (tests wait on it)
 
     # -- life cycle -------------------------------------------------------------------
     def _home_q(self) -> np.ndarray:
@@ -295,6 +296,7 @@ class PumaDriver:
                         self.trace.flush()
                     frame = self._frame(force=self._frame_dirty)
                     if frame is None:
+                        self.idle_passes += 1
                         self.cond.wait(0.05)
                         continue
                 else:

@@ -5,7 +5,6 @@ independent of bench/)."""
 from __future__ import annotations
 
 from collections import deque
-from pathlib import Path
 
 from backend.petri.marking import Marking
 from backend.petri.net import Arc, PetriNet, Place, Transition
@@ -95,19 +94,7 @@ def reference_graph(net: PetriNet, limit: int = 100_000):
     return depth, edges
 
 
-REFERENCE = Path(__file__).resolve().parents[2] / ".." / "shared" / "reference"
-
-
-def mcc_net(name: str) -> PetriNet:
-    """A net of the MCC reference folder (read with rtm's PNML loader)."""
-    import pytest
-
-    from backend.petri.io import load_net_file
-
-    path = REFERENCE / "mcc" / f"{name}.pnml"
-    if not path.is_file():
-        pytest.fail(f"reference net missing: {path} (the shared reference folder is required)")
-    return load_net_file(path).net
+from tests.conftest import REFERENCE, mcc_net  # noqa: E402, F401 (re-exported to its tests)
 
 
 def reference_graph_plain(net: PetriNet):

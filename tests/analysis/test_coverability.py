@@ -4,7 +4,6 @@ and checked node by node, plus the graph, the bounds and the limits."""
 from __future__ import annotations
 
 from collections import deque
-from pathlib import Path
 
 import pytest
 
@@ -20,32 +19,12 @@ from backend.petri.compiled import CompiledNet
 from backend.petri.errors import NetError
 from backend.petri.io.pnml import document_from_pnml
 from backend.petri.marking import OMEGA, Marking
-from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
+from backend.petri.net import ArcKind, PetriNet
 from backend.petri.semantics import enabled_transitions, fire
+from tests.conftest import make_net, reference
 
 W = OMEGA
 NEW, DUP, TERM = NodeClass.NEW, NodeClass.DUPLICATE, NodeClass.TERMINAL
-
-
-def make_net(
-    m0: dict[str, int],
-    transitions: dict[str, tuple[dict[str, int], dict[str, int]]],
-    capacity: dict[str, int] | None = None,
-    inhibitors: dict[str, dict[str, int]] | None = None,
-) -> PetriNet:
-    """A net from {t: (inputs, outputs)}; places in the order of ``m0``."""
-    capacity = capacity or {}
-    arcs = []
-    for t, (ins, outs) in transitions.items():
-        arcs += [Arc(source=p, target=t, weight=w) for p, w in ins.items()]
-        arcs += [Arc(source=t, target=p, weight=w) for p, w in outs.items()]
-    for t, inh in (inhibitors or {}).items():
-        arcs += [Arc(source=p, target=t, weight=w, kind=ArcKind.INHIBITOR) for p, w in inh.items()]
-    return PetriNet(
-        places=[Place(id=p, initial_tokens=n, capacity=capacity.get(p)) for p, n in m0.items()],
-        transitions=[Transition(id=t) for t in transitions],
-        arcs=arcs,
-    )
 
 
 def tree_of(net: PetriNet, **kw) -> CoverabilityTree:
@@ -311,7 +290,6 @@ def test_node_count_identity_on_a_mutual_exclusion_net():
 
 # --- nets written by others ---------------------------------------------------
 
-REFERENCE = Path(__file__).resolve().parents[2] / ".." / "shared" / "reference"
 
 SMALL_BOUNDED_MCC = [
     "CircadianClock-PT-000001",
@@ -332,12 +310,7 @@ SMALL_BOUNDED_MCC = [
 
 
 def load_reference(folder: str, name: str) -> PetriNet:
-    path = REFERENCE / folder / name
-    if not path.is_file():
-        pytest.fail(
-            f"reference net missing: {path.resolve()} (see /work/shared/reference/README.md)"
-        )
-    return document_from_pnml(path.read_bytes()).net
+    return document_from_pnml(reference(folder, name).read_bytes()).net
 
 
 def plain_bfs(net: PetriNet, limit: int = 100_000) -> tuple[set[tuple[int, ...]], int]:

@@ -7,7 +7,6 @@ counts of Ciardo and Tilgner 1996 on the MCC net."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,8 +25,7 @@ from backend.analysis.gspn_space import StateLimitReached, explore
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
 from backend.petri.io import load_net_file
-
-REFERENCE = Path(__file__).resolve().parents[2] / ".." / "shared" / "reference"
+from tests.conftest import REFERENCE
 
 
 def gspn(places: dict[str, int], transitions: dict[str, tuple], **extra: Any) -> NetDocument:

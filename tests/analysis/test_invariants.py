@@ -6,7 +6,6 @@ from __future__ import annotations
 import itertools
 import math
 from fractions import Fraction
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,22 +22,14 @@ from backend.analysis.invariants import (
 from backend.petri.compiled import CompiledNet
 from backend.petri.errors import NetError
 from backend.petri.io.pnml import document_from_pnml
-from backend.petri.net import Arc, PetriNet, Place, Transition
+from tests.conftest import make_net as build_net
+from tests.conftest import reference
 
 
 def make_net(
     m0: dict[str, int], transitions: dict[str, tuple[dict[str, int], dict[str, int]]]
 ) -> CompiledNet:
-    arcs = []
-    for t, (ins, outs) in transitions.items():
-        arcs += [Arc(source=p, target=t, weight=w) for p, w in ins.items()]
-        arcs += [Arc(source=t, target=p, weight=w) for p, w in outs.items()]
-    net = PetriNet(
-        places=[Place(id=p, initial_tokens=n) for p, n in m0.items()],
-        transitions=[Transition(id=t) for t in transitions],
-        arcs=arcs,
-    )
-    return CompiledNet.from_net(net)
+    return CompiledNet.from_net(build_net(m0, transitions))
 
 
 def as_set(flows) -> set[frozenset]:
@@ -262,7 +253,6 @@ def test_brute_force_on_random_matrices(rows):
 
 # --- reference nets of the Model Checking Contest ----------------------------
 
-REFERENCE = Path(__file__).resolve().parents[2] / ".." / "shared" / "reference" / "mcc"
 
 MCC_NETS = [
     "BridgeAndVehicles-PT-V04P05N02",
@@ -295,12 +285,9 @@ MCC_NETS = [
 
 
 def load_mcc(name: str) -> CompiledNet:
-    path = REFERENCE / f"{name}.pnml"
-    if not path.is_file():
-        pytest.fail(
-            f"reference net missing: {path.resolve()} (see /work/shared/reference/README.md)"
-        )
-    return CompiledNet.from_net(document_from_pnml(path.read_bytes()).net)
+    return CompiledNet.from_net(
+        document_from_pnml(reference("mcc", f"{name}.pnml").read_bytes()).net
+    )
 
 
 def random_walk(net: CompiledNet, rng: np.random.Generator, steps: int) -> list[np.ndarray]:

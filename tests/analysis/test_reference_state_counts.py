@@ -21,9 +21,8 @@ from backend.petri import CompiledNet, NetError
 from backend.petri.interpretation import Interpretation
 from backend.petri.io import load_net_file
 from backend.petri.timing import Timing, TransitionTiming
+from tests.conftest import REFERENCE
 
-ROOT = Path(__file__).resolve().parents[2]
-REFERENCE = ROOT.parent / "shared" / "reference"
 LIMIT = 3_500_000
 
 

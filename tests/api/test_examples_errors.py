@@ -5,21 +5,16 @@ prints its method, path, status and the service's message: examples/_cli.py)."""
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from tests.conftest import free_port as _free_port
+
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = ["run_net.py", "step_by_step.py", "learn_by_running.py", "puma_learning.py"]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _run(script: str, *args: str, url: str) -> subprocess.CompletedProcess[str]:

@@ -9,7 +9,6 @@ import asyncio
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -22,6 +21,7 @@ import pytest
 from websockets.asyncio.client import connect
 
 from backend.api.messages import parse_ws_message
+from tests.conftest import free_port
 
 pytestmark = pytest.mark.anyio
 
@@ -48,12 +48,6 @@ grasp_object = "arm"
 go_home = "arm"
 locate_blob = "vision"
 """
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Server:
@@ -191,8 +185,12 @@ async def test_reconnect_with_the_last_seq_gets_exactly_what_was_missed(server: 
             data = json.loads(await asyncio.wait_for(ws.recv(), 30))
             if data["type"] == "record":
                 first.append(data["record"])
-    # gone for a while: the run goes on without us
-    await asyncio.sleep(0.5)
+    # gone for a while: the run goes on without us, until it wrote records we missed
+    async with httpx.AsyncClient(base_url=server.url, timeout=30) as c:
+        deadline = time.monotonic() + 30
+        while (await c.get(f"/api/runs/{run_id}")).json()["last_seq"] <= first[-1]["seq"] + 2:
+            assert time.monotonic() < deadline, "the run wrote nothing while the client was away"
+            await asyncio.sleep(0.05)
     rest: list[dict[str, Any]] = []
     async with connect(ws_url + f"?after={first[-1]['seq']}") as ws:
         snap = json.loads(await ws.recv())

@@ -14,10 +14,9 @@ import pytest
 from backend.cli import main
 from backend.petri import Marking, enabled_transitions, fire
 from backend.petri.io import load_net_file
+from tests.conftest import REFERENCE, ROOT
 
-ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "nets" / "examples"
-REFERENCE = ROOT.parent / "shared" / "reference"
 
 REQUIRED_KEYS = {
     "places",

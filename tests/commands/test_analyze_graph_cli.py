@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import json
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import pytest
 
 from backend.cli import main
+from tests.conftest import REFERENCE
 
-ROOT = Path(__file__).resolve().parents[2]
-PHILOSOPHERS = ROOT / ".." / "shared" / "reference" / "mcc" / "Philosophers-PT-000005.pnml"
+PHILOSOPHERS = REFERENCE / "mcc" / "Philosophers-PT-000005.pnml"
 
 
 def test_graph_of_the_five_philosophers_as_dot_and_graphml(tmp_path, capsys):

@@ -18,9 +18,9 @@ from backend.analysis.gspn_model import build_model
 from backend.analysis.simulate import simulate_steady
 from backend.cli import main
 from backend.petri.io import load_net_file
+from tests.conftest import REFERENCE, ROOT
 
-ROOT = Path(__file__).resolve().parents[2]
-PIPE = ROOT / ".." / "shared" / "reference" / "pipe"
+PIPE = REFERENCE / "pipe"
 
 
 def pipe(name: str) -> Path:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -18,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.conftest import REFERENCE, ROOT, free_port, reference  # noqa: F401 (for the e2e tests)
+
 ARTIFACTS = ROOT / "artifacts"
-REFERENCE = ROOT / ".." / "shared" / "reference"
 CHROMIUM = os.environ.get("RTM_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = [
     "--headless",
@@ -33,22 +32,6 @@ CHROMIUM_ARGS = [
 ]
 WEBGL_ARGS = ["--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
 """Software WebGL for pages that draw a 3D scene (viser) under --disable-gpu."""
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def reference(*parts: str) -> Path:
-    """A net of ../shared/reference; fail (never skip) with the path when it is missing."""
-    path = REFERENCE.joinpath(*parts).resolve()
-    if not path.exists():
-        pytest.fail(
-            f"reference net missing: {path} (the folder ../shared/reference next to the repository)"
-        )
-    return path
 
 
 class Service:

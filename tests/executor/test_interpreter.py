@@ -231,7 +231,13 @@ def test_conflict_on_shared_task_place_with_overlapping_conditions_is_refused():
 
 def test_success_and_error_exits_are_exclusive_by_status():
     # pick_place's grasp has t_grasped (success) and t_grasp_error (error), no conditions
-    Interpreter(load("pick_place.json"))
+    doc = load("pick_place.json")
+    inputs = {
+        t: {a.source for a in doc.net.arcs if a.target == t} for t in ("t_grasped", "t_grasp_error")
+    }
+    assert "grasp" in inputs["t_grasped"] & inputs["t_grasp_error"]  # a structural conflict
+    # ... that needs no accepted priority: the statuses route the token
+    assert Interpreter(doc).accepted_conflicts == []
 
 
 def test_event_condition_without_task_input_is_refused():

@@ -45,10 +45,10 @@ from backend.petri import (
 )
 from backend.petri.io import load_net_file, save_net_file
 from backend.petri.io.pnml import document_from_pnml, document_to_pnml
+from tests.conftest import REFERENCE
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "nets" / "examples"
-REFERENCE = (ROOT / ".." / "shared" / "reference").resolve()
 
 NS = "{http://www.pnml.org/version-2009/grammar/pnml}"
 PTNET = "http://www.pnml.org/version-2009/grammar/ptnet"

@@ -18,9 +18,8 @@ import pytest
 
 from backend.petri import NetError, ServerSemantics, TransitionKind
 from backend.petri.io import load_net_file
+from tests.conftest import REFERENCE
 
-ROOT = Path(__file__).resolve().parents[2]
-REFERENCE = (ROOT / ".." / "shared" / "reference").resolve()
 FOLDERS = {"mcc": "*.pnml", "pipe": "*.xml", "woped": "*.pnml"}
 
 

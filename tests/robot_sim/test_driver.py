@@ -166,7 +166,12 @@ def test_wait_sim_advances_simulated_time(driver: PumaDriver) -> None:
 def test_idle_driver_does_not_step(driver: PumaDriver) -> None:
     driver.op_wait_sim(0.05)
     t0 = driver.op_state()["t_s"]
-    time.sleep(0.2)
+    # the loop passes its idle branch a few times (a bounded wait for that
+    # event, not a fixed sleep) and integrates nothing meanwhile
+    passes, deadline = driver.idle_passes, time.monotonic() + 30
+    while driver.idle_passes < passes + 3:
+        assert time.monotonic() < deadline, "the driver loop never went idle"
+        time.sleep(0.01)
     assert driver.op_state()["t_s"] == t0
 
 
