@@ -115,18 +115,27 @@ def _from_store(args: argparse.Namespace) -> Iterator[bytes]:
         raise UsageError(f"--data {args.data}: no rtm store ({DB_NAME}) in it")
     if bool(args.net_id) == bool(args.run_id):
         raise UsageError("with --data give exactly one of --net-id NET or --run-id RUN")
+    if args.net_id and args.format == "mcap":
+        raise UsageError("--format mcap records one run: give --run-id")
     trace = Path(args.robot_trace) if args.robot_trace else Path(args.data) / ROBOT_TRACE
-    exports = RunExports(RunManager(Store(db)), trace)
+    store = Store(db)
     try:
+        exports = RunExports(RunManager(store), trace)
         if args.run_id:
             export = exports.run(args.run_id, args.format)
         else:
-            if args.format == "mcap":
-                raise UsageError("--format mcap records one run: give --run-id")
             export = exports.net(args.net_id, args.format, 0, 1 << 62)
     except NotFound as err:
+        store.close()
         raise UsageError(str(err)) from None
-    return export.chunks
+    return _closing(export.chunks, store)
+
+
+def _closing(chunks: Iterator[bytes], store: Any) -> Iterator[bytes]:
+    try:
+        yield from chunks
+    finally:
+        store.close()
 
 
 def run(args: argparse.Namespace) -> int:

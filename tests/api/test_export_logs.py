@@ -143,3 +143,28 @@ async def test_mcap_of_a_run_has_its_records_markings_and_the_robot_trace_of_its
         "/tf": 2 * inside,
         **{f"/rtm/task/{p}": n for p, n in tasks.items()},
     }
+
+
+async def test_rtm_export_runs_reads_a_service_data_directory(
+    client: httpx.AsyncClient, services: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from mcap.reader import make_reader
+
+    from backend.cli import main
+
+    net = (await client.post("/api/nets", json=exec_doc("pick_place.json"))).json()
+    runs = [await finished_run(client, net["id"], seed=s) for s in range(2)]
+    data = str(services.settings.data)
+    out = tmp_path / "runs.xes"
+    assert main(["export-runs", "--data", data, "--net-id", net["id"], "-o", str(out)]) == 0
+    served = await client.get(f"/api/nets/{net['id']}/runs/export")
+    assert out.read_text(encoding="utf-8") == served.text
+    assert [t.attributes["concept:name"] for t in read_xes_pm4py(out)] == runs
+    rec = tmp_path / "run.mcap"
+    args = ["export-runs", "--data", data, "--run-id", runs[0], "--format", "mcap", "-o", str(rec)]
+    assert main(args) == 0
+    with rec.open("rb") as f:
+        counts = Counter(ch.topic for _, ch, _ in make_reader(f).iter_messages())
+    assert counts["/rtm/records"] == len(await records_of(client, runs[0]))
+    assert main(["export-runs", "--data", data, "--run-id", "nope"]) == 2
+    assert "nope" in capsys.readouterr().err
