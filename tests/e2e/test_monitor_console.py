@@ -317,3 +317,21 @@ def test_the_server_health_panel_lists_the_local_processes_live(page, console):
             panel.locator(f'li[data-server="{s["name"]}"]').get_attribute("data-connected")
             == str(s["connected"]).lower()
         )
+
+
+def test_stop_ends_the_series_in_the_service(page, console):
+    net = console.api("POST", "/api/nets", GRIP)["id"]
+    open_editor(page, console, f"#net={net}")
+    page.get_by_test_id("run-backend").select_option("simulated")
+    page.get_by_test_id("run-time-scale").fill("4")
+    page.get_by_test_id("run-repeat").fill("5")
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="run-series"][data-state="running"]')
+    page.wait_for_selector('[data-testid="run-state"][data-state="running"]')
+    page.get_by_test_id("btn-stop").click()
+    page.wait_for_selector('[data-testid="run-series"][data-state="stopped"]')
+    (series,) = console.api("GET", f"/api/series?net_id={net}")
+    assert series["state"] == "stopped" and len(series["run_list"]) < 5
+    run = console.api("GET", f"/api/runs/{series['current']}")
+    assert run["state"] in ("stopped", "finished")
+    assert page.get_by_test_id("btn-run").is_enabled()
