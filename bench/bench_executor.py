@@ -1,4 +1,4 @@
-"""Benchmark: the PN Executor and the PN Task Servers (issue 4).
+"""Benchmark: the PN Executor and the PN Task Servers.
 
 Run from the repository root::
 

@@ -1,4 +1,4 @@
-"""Frontend speed in headless Debian chromium (issue 6 targets).
+"""Frontend speed in headless Debian chromium, against its targets.
 
 1. Open and render a net of 1,000 places and 1,000 transitions (the MCC
    Philosophers net with n = 200, laid out on a grid as a saved net is):

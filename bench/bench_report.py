@@ -1,6 +1,6 @@
 """Full qualitative report (``rtm analyze``) on the Model Checking Contest nets.
 
-Target (issue 2): every net in ../shared/reference/mcc, up to about 3 million
+Target: every net in ../shared/reference/mcc, up to about 3 million
 reachable markings, gets its full report in under 2 minutes, in one process.
 Each net runs in a fresh subprocess so that peak memory (max RSS) is per net.
 

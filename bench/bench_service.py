@@ -1,4 +1,4 @@
-"""Benchmark: the service's run websocket and its responsiveness (issue 5).
+"""Benchmark: the service's run websocket and its responsiveness.
 
 Run from the repository root::
 

@@ -1,4 +1,4 @@
-"""Simulated Puma 560 (issue 7): model, kinematics, dynamics, the 1 kHz driver loop.
+"""Simulated Puma 560: model, kinematics, dynamics, the 1 kHz driver loop.
 
 robot_sim depends on numpy, scipy (a LAPACK solve) and numba (the compiled
 dynamics kernel of dynamics_fast.py) and never imports backend.

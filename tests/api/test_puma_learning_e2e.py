@@ -1,4 +1,4 @@
-"""Issue 7's demo: repeated runs of the Puma pick-and-place on the real
+"""The Puma learning demo: repeated runs of the Puma pick-and-place on the real
 simulated robot converge to the best locate-object action.
 
 ``rtm serve`` with the default local file (the Puma driver and the Puma task

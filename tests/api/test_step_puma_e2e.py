@@ -1,4 +1,4 @@
-"""Step-by-step execution of the Puma demo on the real system (issue 7; paper
+"""Step-by-step execution of the Puma demo on the real system (paper
 IV: "step-by-step execution is possible" by token insertion in special places).
 
 ``rtm serve`` with its default local process file (the simulated Puma driver

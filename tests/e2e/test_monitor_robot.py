@@ -1,4 +1,4 @@
-"""The monitor beside the live robot, end to end in a real browser (issues 6 and 7).
+"""The monitor beside the live robot, end to end in a real browser.
 
 ``rtm serve`` starts WITH its default local processes (nets/examples/local.toml:
 the simulated Puma driver with its viser scene and the Puma task server),

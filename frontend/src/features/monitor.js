@@ -720,7 +720,7 @@ export class Monitor {
   }
 
   /**
-   * The viser 3D scene of the robot beside the net (issue 6), embedded with a
+   * The viser 3D scene of the robot beside the net, embedded with a
    * link to open it in a tab of its own. Without a url the service is asked
    * (GET /api/health): on opening the editor, and on attaching a run when the
    * robot was not up yet. The same url keeps its frame (no reload, no lost
