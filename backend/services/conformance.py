@@ -161,20 +161,16 @@ def _stored_records(store: Any, run_id: str, page: int = 5_000) -> Iterator[dict
         after = chunk[-1]["seq"]
 
 
-def check_runs(
-    runs: Any,
-    net_id: str,
-    doc: NetDocument,
-    run_ids: list[str] | None = None,
-    final_marking: dict[str, int] | None = None,
-) -> ConformancePublic:
-    """Replay stored runs (all of the net's when ``run_ids`` is None) on ``doc``.
+def runs_to_check(runs: Any, net_id: str, run_ids: list[str] | None = None) -> list[str]:
+    """The stored runs to replay (all of the net's when ``run_ids`` is None),
+    live ones flushed first; call it on the event loop (the flush is the
+    loop's), the replay itself may run elsewhere.
 
     Args:
         runs: the :class:`~backend.services.runs.RunManager`.
 
     Raises:
-        NetError: a run of another net, or one that does not exist.
+        NetError: a run of another net. NotFound: a run that does not exist.
     """
     if run_ids is None:
         rows = runs.store.list_runs(net_id)
@@ -190,5 +186,16 @@ def check_runs(
     for row in rows:
         if row.id in runs.live:
             runs.records(row.id, 0, 1)  # flush what the live run has emitted
-    traces = [(row.id, list(steps_of_records(_stored_records(runs.store, row.id)))) for row in rows]
+    return [row.id for row in rows]
+
+
+def check_runs(
+    store: Any,
+    doc: NetDocument,
+    run_ids: list[str],
+    final_marking: dict[str, int] | None = None,
+) -> ConformancePublic:
+    """Replay the stored runs ``run_ids`` (:func:`runs_to_check`) on ``doc``,
+    one run's records at a time whatever the length of the history."""
+    traces = ((rid, steps_of_records(_stored_records(store, rid))) for rid in run_ids)
     return require_traces(check(doc, traces, final_marking))

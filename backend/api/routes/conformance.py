@@ -10,7 +10,12 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from backend.api.deps import ServicesDep
 from backend.petri.document import document_from_dict
-from backend.services.conformance import ConformancePublic, check_runs, check_xes_text
+from backend.services.conformance import (
+    ConformancePublic,
+    check_runs,
+    check_xes_text,
+    runs_to_check,
+)
 
 router = APIRouter(tags=["analysis"])
 
@@ -46,4 +51,5 @@ async def conformance(
         xes = request.xes
         return await run_in_threadpool(check_xes_text, doc, xes, request.final_marking)
     # On the event loop: live runs are flushed before their records are read.
-    return check_runs(services.runs, net_id, doc, request.run_ids, request.final_marking)
+    run_ids = runs_to_check(services.runs, net_id, request.run_ids)
+    return await run_in_threadpool(check_runs, services.store, doc, run_ids, request.final_marking)
