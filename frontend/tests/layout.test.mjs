@@ -68,6 +68,7 @@ function check(name, doc, laid) {
   const box = boxes(doc, pos);
   for (let i = 0; i < ids.length; i += 1) for (let j = i + 1; j < ids.length; j += 1) assert.ok(!overlap(box.get(ids[i]), box.get(ids[j])), `${name}: ${ids[i]} overlaps ${ids[j]}`);
   // Labels: centred on x + offset, baseline at y + offset, 11 px text.
+  const labelBoxes = new Map();
   for (const n of [...doc.net.places, ...doc.net.transitions]) {
     const off = laid.labels[n.id];
     assert.ok(off, `${name}: ${n.id} has a label position`);
@@ -76,6 +77,15 @@ function check(name, doc, laid) {
     const ly = pos[n.id].y + off.y;
     const label = { x0: lx - w / 2, x1: lx + w / 2, y0: ly - 10, y1: ly + 2 };
     for (const id of ids) assert.ok(!overlap(label, box.get(id)), `${name}: label of ${n.id} over ${id}`);
+    labelBoxes.set(n.id, label);
+  }
+  // Labels off the arcs: no arc of another node runs through a label.
+  for (const a of doc.net.arcs) {
+    const pts = [pos[a.source], ...(laid.waypoints[a.id] ?? []), pos[a.target]];
+    for (const [id, label] of labelBoxes) {
+      if (id === a.source || id === a.target) continue;
+      for (let k = 0; k + 1 < pts.length; k += 1) assert.ok(!crosses(pts[k], pts[k + 1], label), `${name}: arc ${a.id} runs over the label of ${id}`);
+    }
   }
   // Arcs: centre -> waypoints -> centre passes no node but its own two.
   for (const a of doc.net.arcs) {
