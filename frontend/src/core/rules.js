@@ -168,6 +168,11 @@ export class FiringRule {
         this.conditions[t] = { text, tree: null }; // a condition that does not parse never holds
       }
     }
+    // The tests run over a transition's places in the net's place order, as
+    // the server's compiled net does, so both name the same place at fault.
+    const order = new Map(doc.net.places.map((p, i) => [p.id, i]));
+    const sorted = (m) => Object.entries(m).sort((x, y) => (order.get(x[0]) ?? 0) - (order.get(y[0]) ?? 0));
+    this.tests = Object.fromEntries(this.transitions.map((t) => [t, { pre: sorted(incidence[t].pre), inhibit: sorted(this.inhibitors[t]), post: sorted(incidence[t].post) }]));
     // The transitions whose enabling a place can change: after a firing only those are tested again.
     this.byPlace = new Map();
     const touch = (p, t) => (this.byPlace.get(p) ?? this.byPlace.set(p, new Set()).get(p)).add(t);
@@ -180,21 +185,23 @@ export class FiringRule {
 
   /**
    * Why t cannot fire at m, or null when it can: the first failing test, in
-   * semantics.py's order (input places, inhibitors, capacities), then the condition.
+   * semantics.py's order (input places, inhibitors, capacities; each over the
+   * places in net order), then the condition.
    *
    * @returns {null|{kind: 'short'|'inhibitor'|'capacity'|'condition', place?: string, message: string}}
    */
   whyNot(m, t, events = null) {
-    const { pre, post } = this.incidence[t];
-    for (const [p, w] of Object.entries(pre)) {
+    const { pre } = this.incidence[t];
+    const tests = this.tests[t];
+    for (const [p, w] of tests.pre) {
       const n = m[p] ?? 0;
       if (n < w) return { kind: 'short', place: p, message: `place ${p} holds ${n} token(s), needs ${w}` };
     }
-    for (const [p, w] of Object.entries(this.inhibitors[t])) {
+    for (const [p, w] of tests.inhibit) {
       const n = m[p] ?? 0;
       if (n >= w) return { kind: 'inhibitor', place: p, message: `inhibitor place ${p} holds ${n} token(s), must hold fewer than ${w}` };
     }
-    for (const [p, w] of Object.entries(post)) {
+    for (const [p, w] of tests.post) {
       const cap = this.capacity.get(p);
       if (cap !== undefined && (m[p] ?? 0) - (pre[p] ?? 0) + w > cap) return { kind: 'capacity', place: p, message: `place ${p} would exceed its capacity ${cap}` };
     }
