@@ -96,3 +96,141 @@ def test_operator_control_from_another_task_and_timeout_stop():
 
     interp2 = Interpreter(doc, sink=ListSink(), finish_on_dead=False)
     assert asyncio.run(Driver(interp2, InProcessBackend()).run(timeout_s=0.05)) == "stopped"
+
+
+class ManualBackend:
+    """Records what it is sent; the test plays the task servers."""
+
+    def __init__(self) -> None:
+        self.submitted: list[tuple[str, str, str | None]] = []
+        self.changed = asyncio.Event()
+
+    async def start(self, listener):
+        self.listener = listener
+
+    async def submit(self, request):
+        self.submitted.append((request.request_id, request.task, request.server))
+        self.changed.set()
+
+    async def cancel(self, request_id):
+        pass
+
+    async def suspend(self, request_id):
+        return False
+
+    async def resume(self, request_id):
+        return False
+
+    async def close(self):
+        pass
+
+
+async def held(driver: Driver) -> None:
+    """Returns once the driver holds a dispatch back (yielding to its loop)."""
+    while not driver.held:
+        await asyncio.sleep(0)
+
+
+def shared_resource_net():
+    """a on server s1 and then b on server s2, both holding resource R."""
+    from backend.petri.document import document_from_dict
+
+    places = [
+        {"id": "R", "role": "resource", "initial_tokens": 1},
+        {"id": "ready", "initial_tokens": 1},
+        {"id": "a", "role": "primitive_task"},
+        {"id": "mid"},
+        {"id": "b", "role": "primitive_task"},
+        {"id": "end"},
+    ]
+    arcs = [
+        ("ready", "start_a"), ("R", "start_a"), ("start_a", "a"),
+        ("a", "a_done"), ("a_done", "R"), ("a_done", "mid"),
+        ("mid", "start_b"), ("R", "start_b"), ("start_b", "b"),
+        ("b", "b_done"), ("b_done", "R"), ("b_done", "end"),
+    ]  # fmt: skip
+    return document_from_dict(
+        {
+            "net": {
+                "places": places,
+                "transitions": [{"id": t} for t in ("start_a", "a_done", "start_b", "b_done")],
+                "arcs": [{"source": s, "target": t} for s, t in arcs],
+            },
+            "interpretation": {
+                "primitive_tasks": [
+                    {"place": "a", "actions": [{"name": "act_a"}]},
+                    {"place": "b", "actions": [{"name": "act_b"}]},
+                ],
+                "goal_marking": {"end": 1, "R": 1},
+            },
+        }
+    )
+
+
+def test_a_fenced_request_holds_its_resource_on_every_server_until_cleared():
+    doc = shared_resource_net()
+    sink = ListSink()
+    servers = {"act_a": "s1", "act_b": "s2"}
+    interp = Interpreter(
+        doc, sink=sink, server_for=lambda p, a, d: servers[a], accept_priority=True
+    )
+    backend = ManualBackend()
+    driver = Driver(interp, backend)
+
+    async def until(predicate):
+        while not predicate():
+            backend.changed.clear()
+            await asyncio.wait_for(backend.changed.wait(), 10)
+
+    async def main():
+        run = asyncio.create_task(driver.run(timeout_s=30))
+        await until(lambda: len(backend.submitted) == 1)
+        rid_a, place, server = backend.submitted[0]
+        assert (place, server) == ("a", "s1")
+        driver.action_fenced(rid_a, "s1", "task server 's1' lost: no heartbeat")
+        driver.action_finished(rid_a, "error", message="lost")  # the recovery returns R
+        await asyncio.wait_for(held(driver), 10)  # the driver fired start_b
+        # b runs on another server, but needs R, which the lost a may hold
+        assert len(backend.submitted) == 1 and len(driver.held) == 1
+        driver.fence_cleared(rid_a, "s1", "confirmed by task server 's1': already finished")
+        await until(lambda: len(backend.submitted) == 2)
+        rid_b, place, server = backend.submitted[1]
+        assert (place, server) == ("b", "s2") and not driver.held
+        driver.action_finished(rid_b, "success")
+        return await run
+
+    assert asyncio.run(main()) == "goal"
+    fence = sink.of_type("action_fenced")[0]
+    # every place of role resource (the default role) start_a consumes
+    assert fence.resources == ["R", "ready"] and fence.server == "s1" and fence.place == "a"
+    cleared = sink.of_type("fence_cleared")[0]
+    assert cleared.who == "task server" and cleared.seq > fence.seq
+
+
+def test_an_operator_clears_a_fence_and_a_held_dispatch_to_its_server_goes_out():
+    doc = shared_resource_net()
+    sink = ListSink()
+    interp = Interpreter(doc, sink=sink, server_for=lambda p, a, d: "s1", accept_priority=True)
+    backend = ManualBackend()
+    driver = Driver(interp, backend)
+
+    async def main():
+        run = asyncio.create_task(driver.run(timeout_s=30))
+        while not backend.submitted:
+            backend.changed.clear()
+            await asyncio.wait_for(backend.changed.wait(), 10)
+        rid_a = backend.submitted[0][0]
+        driver.action_fenced(rid_a, "s1", "lost")
+        driver.action_finished(rid_a, "error", message="lost")
+        await asyncio.wait_for(held(driver), 10)
+        assert len(backend.submitted) == 1
+        assert driver.clear_fence(who="operator", why="the arm is unplugged") == [rid_a]
+        while len(backend.submitted) < 2:
+            backend.changed.clear()
+            await asyncio.wait_for(backend.changed.wait(), 10)
+        driver.action_finished(backend.submitted[1][0], "success")
+        return await run
+
+    assert asyncio.run(main()) == "goal"
+    cleared = sink.of_type("fence_cleared")[0]
+    assert (cleared.who, cleared.why) == ("operator", "the arm is unplugged")
