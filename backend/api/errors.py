@@ -82,7 +82,7 @@ def install_error_handlers(app: FastAPI) -> None:
             content={
                 **error_body("revision_conflict", str(exc), element=f"net {exc.net_id}"),
                 "current_revision": exc.current,
-                "current": net_public(current),
+                "current": net_public(current).model_dump(mode="json"),
             },
         )
 

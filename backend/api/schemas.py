@@ -45,20 +45,65 @@ class JobView(BaseModel):
         return cls.model_validate(job.public())
 
 
-def net_summary(rec: NetRecord) -> dict[str, Any]:
+class NetSize(BaseModel):
+    places: int
+    transitions: int
+    arcs: int
+
+
+class NetSummary(BaseModel):
+    """One net of ``GET /api/nets``: its newest revision, without the document."""
+
+    id: str
+    name: str
+    revision: int
+    created_at: float
+    updated_at: float
+    size: NetSize = Field(description="the Open dialog tells nets of one name apart by size too")
+
+
+class NetView(NetSummary):
+    """A net with its document (``docs/net.schema.json``)."""
+
+    document: dict[str, JsonValue] = Field(
+        description="the net document (docs/net.schema.json), as stored"
+    )
+
+
+class Revision(BaseModel):
+    """One saved revision of ``GET /api/nets/{id}/history``."""
+
+    revision: int
+    saved_at: float
+    note: str
+    name: str
+
+
+class ConditionReport(BaseModel):
+    """``POST /api/validate/condition``: whether the condition parses, the
+    error naming the problem, the events it reads and its normal form."""
+
+    model_config = ConfigDict(extra="allow")
+
+    valid: bool
+    error: dict[str, JsonValue] | None
+
+
+def _summary_fields(rec: NetRecord) -> dict[str, Any]:
+    net = rec.document.get("net", {})
     return {
         "id": rec.id,
         "name": rec.name,
         "revision": rec.revision,
         "created_at": rec.created_at,
         "updated_at": rec.updated_at,
-        # The Open dialog tells nets of one name apart by their size too.
-        "size": {
-            k: len(rec.document.get("net", {}).get(k, []))
-            for k in ("places", "transitions", "arcs")
-        },
+        "size": NetSize(**{k: len(net.get(k, [])) for k in ("places", "transitions", "arcs")}),
     }
 
 
-def net_public(rec: NetRecord) -> dict[str, Any]:
-    return {**net_summary(rec), "document": rec.document}
+def net_summary(rec: NetRecord) -> NetSummary:
+    return NetSummary(**_summary_fields(rec))
+
+
+def net_public(rec: NetRecord) -> NetView:
+    return NetView(**_summary_fields(rec), document=rec.document)

@@ -9,11 +9,32 @@ from fastapi.responses import JSONResponse
 
 from backend.api.deps import ServicesDep
 from backend.api.errors import ApiError
-from backend.api.schemas import ConditionCheck, NetUpdate, RestoreRequest, net_public, net_summary
+from backend.api.schemas import (
+    ConditionCheck,
+    ConditionReport,
+    NetSummary,
+    NetUpdate,
+    NetView,
+    RestoreRequest,
+    Revision,
+    net_public,
+    net_summary,
+)
 from backend.petri.errors import NetError
+from backend.services import NetRecord
 from backend.services.nets import validate_condition
 
 router = APIRouter(prefix="/api", tags=["nets"])
+
+
+def _net(rec: NetRecord, status_code: int = 200) -> JSONResponse:
+    """A NetView as JSON, the stored document passed through as it is: the
+    route declares ``response_model=NetView`` for OpenAPI, while a document
+    of thousands of elements is encoded once by json.dumps rather than
+    walked by pydantic's serializer first (it was validated when written)."""
+    summary = net_summary(rec).model_dump(mode="json")
+    return JSONResponse({**summary, "document": rec.document}, status_code=status_code)
+
 
 IMPORT_TYPES = {
     "application/xml",
@@ -25,20 +46,19 @@ IMPORT_TYPES = {
 
 
 @router.get("/nets")
-def list_nets(services: ServicesDep) -> list[dict[str, Any]]:
+def list_nets(services: ServicesDep) -> list[NetSummary]:
     return [net_summary(r) for r in services.nets.list()]
 
 
 @router.post("/nets", status_code=201)
-def create_net(
-    services: ServicesDep, document: Annotated[dict[str, Any], Body()]
-) -> dict[str, Any]:
+def create_net(services: ServicesDep, document: Annotated[dict[str, Any], Body()]) -> NetView:
     return net_public(services.nets.create(document))
 
 
 @router.post(
     "/nets/import",
     status_code=201,
+    response_model=NetView,
     openapi_extra={
         "requestBody": {
             "required": True,
@@ -49,7 +69,7 @@ def create_net(
         }
     },
 )
-async def import_net(request: Request, services: ServicesDep) -> dict[str, Any]:
+async def import_net(request: Request, services: ServicesDep) -> JSONResponse:
     body = await request.body()
     if not body.strip():
         raise NetError("body", "empty body: send a PNML or JSON net")
@@ -61,20 +81,19 @@ async def import_net(request: Request, services: ServicesDep) -> dict[str, Any]:
             f"Content-Type {media or '(none)'}: send application/xml (PNML) or application/json",
             element="Content-Type",
         )
-    rec = services.nets.import_text(body, media)
-    return net_public(rec)
+    return _net(services.nets.import_text(body, media), 201)
 
 
-@router.get("/nets/{net_id}")
+@router.get("/nets/{net_id}", response_model=NetView)
 def get_net(
     net_id: str, services: ServicesDep, revision: int | None = Query(default=None, ge=1)
-) -> dict[str, Any]:
-    return net_public(services.nets.get(net_id, revision))
+) -> JSONResponse:
+    return _net(services.nets.get(net_id, revision))
 
 
-@router.put("/nets/{net_id}")
-def update_net(net_id: str, body: NetUpdate, services: ServicesDep) -> dict[str, Any]:
-    return net_public(services.nets.update(net_id, body.base_revision, body.document))
+@router.put("/nets/{net_id}", response_model=NetView)
+def update_net(net_id: str, body: NetUpdate, services: ServicesDep) -> JSONResponse:
+    return _net(services.nets.update(net_id, body.base_revision, body.document))
 
 
 @router.delete("/nets/{net_id}", status_code=204)
@@ -84,13 +103,13 @@ def delete_net(net_id: str, services: ServicesDep) -> Response:
 
 
 @router.get("/nets/{net_id}/history")
-def net_history(net_id: str, services: ServicesDep) -> list[dict[str, Any]]:
+def net_history(net_id: str, services: ServicesDep) -> list[Revision]:
     return services.nets.history(net_id)
 
 
-@router.post("/nets/{net_id}/restore")
-def restore_net(net_id: str, body: RestoreRequest, services: ServicesDep) -> dict[str, Any]:
-    return net_public(services.nets.restore(net_id, body.revision))
+@router.post("/nets/{net_id}/restore", response_model=NetView)
+def restore_net(net_id: str, body: RestoreRequest, services: ServicesDep) -> JSONResponse:
+    return _net(services.nets.restore(net_id, body.revision))
 
 
 @router.get("/nets/{net_id}/export")
@@ -118,5 +137,5 @@ def validate_net(
 
 
 @router.post("/validate/condition")
-def check_condition(body: ConditionCheck) -> dict[str, Any]:
+def check_condition(body: ConditionCheck) -> ConditionReport:
     return validate_condition(body.condition, body.events)
