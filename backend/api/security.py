@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import hmac
 import ipaddress
+import re
 from collections.abc import Iterable
 from urllib.parse import parse_qs, urlsplit
 
@@ -41,6 +42,8 @@ SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 WILDCARD_HOSTS = frozenset({"", "0.0.0.0", "::", "[::]"})
 DEFAULT_PORTS = {"http": 80, "ws": 80, "https": 443, "wss": 443}
 TOKEN_COOKIE = "rtm_token"
+# a token that is a valid cookie value as it is (generated ones are)
+_COOKIE_SAFE = re.compile(rb"[A-Za-z0-9._~-]+")
 CLOSE_UNAUTHORIZED = 4401
 CLOSE_FORBIDDEN = 4403
 
@@ -217,7 +220,7 @@ class TokenGuard:
         given, from_query = _given_token(scope)
         # bytes on both sides: a header that is not UTF-8 is just a wrong token
         if given is not None and hmac.compare_digest(given, self.token):
-            if from_query and scope["type"] == "http":
+            if from_query and scope["type"] == "http" and _COOKIE_SAFE.fullmatch(self.token):
                 send = _with_cookie(send, self.token)
             await self.app(scope, receive, send)
             return

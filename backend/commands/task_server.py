@@ -18,13 +18,17 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import ipaddress
 import os
 import secrets
 import signal
 
 from backend.commands._common import UsageError
-from backend.taskserver.config import ConfigError, load_config, token_weakness
+from backend.taskserver.config import (
+    ConfigError,
+    is_loopback_host,
+    load_config,
+    token_weakness,
+)
 from backend.taskserver.server import TaskServer
 
 TOKEN_ENV = "RTM_TASK_SERVER_TOKEN"
@@ -152,23 +156,14 @@ def _run_zenoh(args: argparse.Namespace, server: TaskServer) -> int:
 def _off_loopback(args: argparse.Namespace) -> str | None:
     """The flag that makes the server reachable from other machines, if any."""
     if args.transport != "zenoh":
-        return None if _loopback(args.host) else f"--host {args.host}"
+        return None if is_loopback_host(args.host) else f"--host {args.host}"
     for flag, locators in (("--listen", args.listen), ("--connect", args.connect)):
         for locator in locators or ():
             # tcp/HOST:PORT, udp/[::1]:PORT, ...
             address = locator.split("/", 1)[-1].rsplit(":", 1)[0].strip("[]")
-            if not _loopback(address):
+            if not is_loopback_host(address):
                 return f"{flag} {locator}"
     return None
-
-
-def _loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 async def _prepare_ros2(server: TaskServer) -> None:

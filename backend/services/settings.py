@@ -3,7 +3,6 @@ variables (RTM_*), then command-line flags; the later source wins."""
 
 from __future__ import annotations
 
-import ipaddress
 import os
 import tomllib
 from dataclasses import asdict, dataclass, field, fields
@@ -11,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from backend.petri.errors import NetError
-from backend.taskserver.config import token_weakness
+from backend.taskserver.config import is_loopback_host, token_weakness
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -55,12 +54,7 @@ class Settings:
     @property
     def loopback(self) -> bool:
         """Whether only this machine can reach the service."""
-        if self.host == "localhost":
-            return True
-        try:
-            return ipaddress.ip_address(self.host).is_loopback
-        except ValueError:
-            return False
+        return is_loopback_host(self.host)
 
     def public(self) -> dict[str, Any]:
         out = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(self).items()}

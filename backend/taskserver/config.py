@@ -32,6 +32,7 @@ declared parameters or the built-ins ``{python}`` (this interpreter),
 
 from __future__ import annotations
 
+import ipaddress
 import math
 import re
 import sys
@@ -211,6 +212,16 @@ EXAMPLE_TOKEN_MARK = "change-me"
 # A number wider than this is no robot's parameter (and str() of an int
 # of more than 4300 digits raises).
 MAX_NUMBER_ABS = 1e15
+
+
+def is_loopback_host(host: str) -> bool:
+    """Whether an address to bind reaches only this machine."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
 
 
 def token_weakness(token: str) -> str | None:

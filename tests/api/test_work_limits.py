@@ -90,10 +90,11 @@ def test_the_default_pool_is_one_worker_per_core_and_a_quarter_of_the_ram() -> N
 async def test_a_job_over_its_memory_limit_fails_saying_so_and_the_service_goes_on(
     tmp_path: Path,
 ) -> None:
-    """400 MiB of address space: enough for an analysis process and a small
-    net (the first job), not for 2**30 markings (the second)."""
+    """640 MiB of address space: enough for an analysis process (Python,
+    numpy, scipy and OpenBLAS's buffers map about 300 MiB) and a small net
+    (the first job), not for 2**30 markings (the second)."""
     settings = Settings(
-        data=tmp_path / "data", local_processes=None, analysis_memory_mb=400, analysis_workers=2
+        data=tmp_path / "data", local_processes=None, analysis_memory_mb=640, analysis_workers=2
     )
     services = Services.open(settings)
     try:
@@ -117,7 +118,7 @@ async def test_a_job_over_its_memory_limit_fails_saying_so_and_the_service_goes_
             assert views[huge]["state"] == "failed"
             error = views[huge]["error"]
             assert error["code"] == "memory_limit"
-            assert "more than 400 MiB" in error["message"] and "max_states" in error["message"]
+            assert "more than 640 MiB" in error["message"] and "max_states" in error["message"]
             assert (await c.get("/api/health")).status_code == 200
     finally:
         services.close()
