@@ -5,6 +5,7 @@ the settings it prints (docs/security.md)."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -137,6 +138,22 @@ def test_serve_off_loopback_generates_a_token_and_prints_it_once(tmp_path: Path)
         assert httpx.get(f"{base}/api/nets", timeout=10).status_code == 401
         auth = {"Authorization": f"Bearer {token}"}
         assert httpx.get(f"{base}/api/nets", headers=auth, timeout=10).status_code == 200
+        # Through uvicorn: a websocket from a foreign page is an HTTP 403 with the
+        # JSON error shape (the denial-response extension), before the token.
+        from websockets.exceptions import InvalidStatus
+        from websockets.sync.client import connect
+
+        with pytest.raises(InvalidStatus) as refused:
+            connect(
+                f"ws://127.0.0.1:{port}/ws/servers?token={token}",
+                origin="http://evil.example",  # type: ignore[arg-type]
+                proxy=None,
+                open_timeout=10,
+            )
+        assert refused.value.response.status_code == 403
+        assert json.loads(refused.value.response.body)["error"]["code"] == "forbidden_origin"
+        with connect(f"ws://127.0.0.1:{port}/ws/servers?token={token}", proxy=None) as ws:
+            assert json.loads(ws.recv(timeout=10))["type"] == "servers"
     finally:
         proc.terminate()
         proc.communicate(timeout=30)
