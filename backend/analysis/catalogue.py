@@ -22,6 +22,7 @@ CLI read the catalogue without loading the engines.
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, ClassVar, Literal, Union
 
 from pydantic import (
@@ -302,6 +303,11 @@ class GspnResult(Result):
     method: str
     iterations: int
 
+    @classmethod
+    def of(cls, res: Any) -> GspnResult:
+        """From :class:`backend.analysis.gspn.SteadyStateResult` (``rtm gspn`` and the API)."""
+        return cls(**{name: getattr(res, name) for name in cls.model_fields})
+
 
 class CdfPoint(BaseModel):
     t: float
@@ -316,6 +322,21 @@ class ReliabilityResult(Result):
     cdf_success: list[CdfPoint]
     tangible_markings: int
     vanishing_markings: int
+
+    @classmethod
+    def of(cls, res: Any, finite: bool = True) -> ReliabilityResult:
+        """From :class:`backend.analysis.gspn.ReliabilityResult`; an infinite mean
+        time is None unless ``finite`` is False (``rtm reliability`` prints inf)."""
+        mean = res.mean_time
+        return cls(
+            p_success=res.p_success,
+            p_failure=res.p_failure,
+            mean_time=None if finite and not math.isfinite(mean) else mean,
+            cdf=[CdfPoint(t=t, p=p) for t, p in res.cdf],
+            cdf_success=[CdfPoint(t=t, p=p) for t, p in res.cdf_success],
+            tangible_markings=res.tangible_markings,
+            vanishing_markings=res.vanishing_markings,
+        )
 
 
 # ---------------------------------------------------------------- the table

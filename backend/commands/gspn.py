@@ -16,7 +16,7 @@ import sys
 from collections.abc import Callable
 from typing import TypeVar
 
-from backend.analysis.catalogue import GspnParams, Params
+from backend.analysis.catalogue import GspnParams, GspnResult, Params
 from backend.analysis.ctmc import CtmcError
 from backend.analysis.gspn import analyze_steady_state
 from backend.analysis.gspn_space import StateLimitReached
@@ -76,15 +76,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if isinstance(res, int):
         return res
-    figures = {
-        "tangible_markings": res.tangible_markings,
-        "vanishing_markings": res.vanishing_markings,
-        "mean_tokens": res.mean_tokens,
-        "throughput": res.throughput,
-        "residual": res.residual,
-        "method": res.method,
-        "iterations": res.iterations,
-    }
+    figures = GspnResult.of(res).model_dump()
     if args.json:
         print_json(figures)
         return 0

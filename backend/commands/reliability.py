@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from backend.analysis.catalogue import ReliabilityParams
+from backend.analysis.catalogue import ReliabilityParams, ReliabilityResult
 from backend.analysis.gspn import analyze_reliability
 from backend.commands._common import UsageError, load_document, print_json
 from backend.commands._options import params_from_args
@@ -93,15 +93,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if isinstance(res, int):
         return res
-    figures = {
-        "p_success": res.p_success,
-        "p_failure": res.p_failure,
-        "mean_time": res.mean_time,
-        "cdf": [{"t": t, "p": p} for t, p in res.cdf],
-        "cdf_success": [{"t": t, "p": p} for t, p in res.cdf_success],
-        "tangible_markings": res.tangible_markings,
-        "vanishing_markings": res.vanishing_markings,
-    }
+    figures = ReliabilityResult.of(res, finite=False).model_dump()
     if args.json:
         print_json(figures)
         return 0

@@ -9,7 +9,6 @@ job's entry point and hands back the result as JSON data.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any
 
@@ -189,17 +188,7 @@ def gspn(doc: NetDocument, params: GspnParams, progress: Progress) -> Result:
 
     def run() -> Result:
         res = analyze_steady_state(doc, max_states=params.max_states, tol=params.tol)
-        return GspnResult.model_validate(
-            {
-                "tangible_markings": res.tangible_markings,
-                "vanishing_markings": res.vanishing_markings,
-                "mean_tokens": res.mean_tokens,
-                "throughput": res.throughput,
-                "residual": res.residual,
-                "method": res.method,
-                "iterations": res.iterations,
-            }
-        )
+        return GspnResult.of(res)
 
     return _gspn_errors(run, params.max_states)
 
@@ -218,17 +207,7 @@ def reliability(doc: NetDocument, params: ReliabilityParams, progress: Progress)
             reliability=params.reliability,
             max_states=params.max_states,
         )
-        return ReliabilityResult.model_validate(
-            {
-                "p_success": res.p_success,
-                "p_failure": res.p_failure,
-                "mean_time": res.mean_time if math.isfinite(res.mean_time) else None,
-                "cdf": [{"t": t, "p": p} for t, p in res.cdf],
-                "cdf_success": [{"t": t, "p": p} for t, p in res.cdf_success],
-                "tangible_markings": res.tangible_markings,
-                "vanishing_markings": res.vanishing_markings,
-            }
-        )
+        return ReliabilityResult.of(res)
 
     return _gspn_errors(run, params.max_states)
 
