@@ -274,7 +274,7 @@ def main() -> int:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
             start_new_session=True,
-            env={**os.environ, "RTM_WS_HEARTBEAT_S": "5"},
+            env={**os.environ, "RTM_WS_HEARTBEAT_S": "5", "RTM_WS_MAX_PER_CLIENT": "1000"},
         )
         try:
             deadline = time.monotonic() + 60

@@ -91,7 +91,7 @@ def start_service(tmp: Path) -> tuple[subprocess.Popen[bytes], str]:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
-        env={**os.environ, "RTM_WS_HEARTBEAT_S": "5"},
+        env={**os.environ, "RTM_WS_HEARTBEAT_S": "5", "RTM_WS_MAX_PER_CLIENT": "1000"},
     )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
