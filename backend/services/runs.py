@@ -58,6 +58,7 @@ from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
 from backend.services.errors import Refused, StateConflict, Unavailable
+from backend.services.learning_curve import LearningCurve, learning_curve
 from backend.services.learning_policy import LearningPolicy, NetLearners
 from backend.services.run_views import (
     Breakpoints,
@@ -712,6 +713,11 @@ class RunManager:
         for owner, task, state in learners.take_dirty():
             self.store.save_learned(owner, task, state)
         return self.learning(net_id)
+
+    def learning_curve(self, net_id: str, task: str | None, limit: int) -> LearningCurve:
+        """p and R_hat of every alternative at each selection across the
+        net's runs (:func:`backend.services.learning_curve.learning_curve`)."""
+        return learning_curve(self.store, net_id, task, limit)
 
     def learning(self, net_id: str) -> dict[str, Any]:
         rec = self.store.get_net(net_id)

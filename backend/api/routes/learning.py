@@ -7,7 +7,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Query
 
 from backend.api.deps import ServicesDep
-from backend.services.learning_curve import MAX_POINTS, LearningCurve, learning_curve
+from backend.services.learning_curve import MAX_POINTS, LearningCurve
 
 router = APIRouter(prefix="/api", tags=["learning"])
 
@@ -45,4 +45,4 @@ def net_learning_curve(
     """p (eq. 9) and R_hat (eq. 8) of each action of ``task`` at every
     selection across the net's runs (from the dispatch records), with the
     point where each run starts."""
-    return learning_curve(services.store, net_id, task, limit)
+    return services.runs.learning_curve(net_id, task, limit)
