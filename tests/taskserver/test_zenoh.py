@@ -398,9 +398,9 @@ def test_service_health_probe_reaches_zenoh_servers(vision, router, tools, tmp_p
         monitor = HealthMonitor(lambda: locations, retry_s=0.2)
         monitor.start()
         try:
-            for _ in range(200):
-                h = monitor.health.get("vision")
-                if h is not None and h.connected:
+            for _ in range(600):
+                h, n = monitor.health.get("vision"), monitor.health.get("nobody")
+                if h is not None and h.connected and n is not None and n.problem:
                     break
                 await asyncio.sleep(0.05)
             return {p["name"]: p for p in monitor.public()}
