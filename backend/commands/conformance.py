@@ -12,12 +12,12 @@ Logs of rtm (``rtm run --xes``, the service's export) and of other tools
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from backend.commands._common import UsageError, load_document, print_json
 from backend.export import read_xes
 from backend.petri.errors import NetError
+from backend.petri.limits import loads_json
 from backend.services.conformance import ConformancePublic, check_xes, require_traces
 
 
@@ -44,9 +44,9 @@ def _final(text: str | None) -> dict[str, int] | None:
     if text is None:
         return None
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise UsageError(f"--final-marking: invalid JSON: {err.msg}") from None
+        data = loads_json(text, "--final-marking")
+    except NetError as err:
+        raise UsageError(str(err)) from None
     if not isinstance(data, dict) or not all(
         isinstance(k, str) and isinstance(v, int) and not isinstance(v, bool)
         for k, v in data.items()

@@ -15,7 +15,6 @@ the JSON). Exit codes: 0 done, 2 bad input, 3 the string limit was reached
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from backend.analysis.catalogue import EvaluateParams
@@ -28,6 +27,7 @@ from backend.learning.automaton import LearningError, LearningState
 from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
+from backend.petri.limits import loads_json
 
 UNBOUNDED_CHECK_NODES = 50_000
 """Coverability-tree nodes built to find omega places before evaluating."""
@@ -64,11 +64,11 @@ def load_state(path: str) -> LearningState:
     if not Path(path).exists():
         raise UsageError(f"{path}: no such file")
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        data = loads_json(Path(path).read_text(encoding="utf-8"), path)
     except (OSError, UnicodeDecodeError) as err:
         raise UsageError(f"{path}: cannot read the learning state ({err})") from None
-    except json.JSONDecodeError as err:
-        raise UsageError(f"{path}: invalid JSON at line {err.lineno}: {err.msg}") from None
+    except NetError as err:  # invalid JSON, or beyond the input bounds
+        raise UsageError(str(err)) from None
     try:
         return LearningState.from_dict(data)
     except LearningError as err:

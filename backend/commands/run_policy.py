@@ -9,7 +9,6 @@ so a headless run can go on from what the service learned)."""
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,8 @@ from backend.commands.learn import _save
 from backend.executor.policy import FirstActionPolicy, HighestReliabilityPolicy, SelectionPolicy
 from backend.learning.automaton import STATE_FORMAT, STATE_VERSION, LearningError, LearningState
 from backend.petri.document import NetDocument
+from backend.petri.errors import NetError
+from backend.petri.limits import loads_json
 from backend.services.learning_policy import LearningPolicy, NetLearners
 
 POLICIES = ("learned", "highest_reliability", "first")
@@ -71,8 +72,8 @@ def _stored_states(path: str, exploration: float) -> dict[str, dict[str, Any]]:
     """The learners saved in ``path``: an ``rtm-learning-state`` file, or the
     JSON of the service's learning view of the net."""
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        data = loads_json(Path(path).read_text(encoding="utf-8"), path)
+    except (OSError, UnicodeDecodeError, NetError):
         data = None  # load_state names the problem
     if isinstance(data, dict) and "format" not in data and "rho" in data and "tasks" in data:
         try:

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import os
 import signal
 import time
@@ -35,6 +34,8 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from backend.petri.errors import NetError
+from backend.petri.limits import loads_json
 from backend.taskserver.config import ActionSpec
 from backend.taskserver.reaper import OrphanReaper
 from backend.taskserver.warden import Warden, kill_tagged
@@ -230,9 +231,9 @@ class ActionRun:
         # action's status comes from JSON lines.
         watch_status = self.spec.status_from in ("json_lines", "both")
         async for raw in self.proc.stdout:
-            try:
-                obj = json.loads(raw)
-            except (json.JSONDecodeError, UnicodeDecodeError):
+            try:  # bounded: an action may echo what it read (depth, digits)
+                obj = loads_json(raw, "output line")
+            except NetError:
                 continue
             if not isinstance(obj, dict):
                 continue

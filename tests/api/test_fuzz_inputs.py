@@ -409,3 +409,22 @@ def test_the_store_refuses_a_lone_surrogate_naming_it(tmp_path: Path) -> None:
         assert store.get_net(rec.id).revision == 1
     finally:
         store.close()
+
+
+LEARNING_STATE = {"format": "rtm-learning-state", "version": 1, "tasks": {}}
+
+
+@FUZZ
+@given(bad_json(LEARNING_STATE, ("tasks", "format")), json_fragment())
+def test_learning_state_files_and_final_markings_at_the_cli(
+    tmp_path: Path, state: bytes, marking: str
+) -> None:
+    """The JSON files and arguments of rtm evaluate, learn, run and
+    conformance go through the same bounds as net documents."""
+    fig1 = str(ROOT / "nets/examples/fig1a.json")
+    path = tmp_path / "state.json"
+    path.write_bytes(state)
+    assert cli("evaluate", fig1, "--policy", "learned", "--state", str(path))[0] in (0, 2, 3)
+    log = tmp_path / "log.xes"
+    log.write_text("<log/>", encoding="utf-8")
+    assert cli("conformance", fig1, str(log), "--final-marking", marking)[0] in (0, 2, 3)
