@@ -303,3 +303,32 @@ def place_bounds_from_p_semiflows(
             if p not in bounds or b < bounds[p]:
                 bounds[p] = b
     return {p: bounds[p] for p in net.place_ids if p in bounds}
+
+
+def has_positive_p_invariant(net: CompiledNet) -> bool:
+    """Whether some y >= 1 satisfies y^T C = 0, by linear programming on the
+    sparse incidence (scipy's HiGHS), for nets too large for the Farkas table.
+
+    Such a y exists exactly when every place lies in the support of some
+    P-semiflow (a nonnegative invariant is a nonnegative combination of the
+    minimal semiflows), so the answer equals :func:`covered_by_p_semiflows`
+    and means the net is structurally bounded (Murata 1989, sec. V).
+    """
+    import scipy.sparse
+    from scipy.optimize import linprog
+
+    if net.n_places == 0:
+        return False
+    d = net.delta
+    # Rows of A_eq are transitions: sum_p C[p, t] y_p = 0.
+    a_eq = scipy.sparse.csr_array(
+        (d.value.astype(float), d.index, d.ptr), shape=(net.n_transitions, net.n_places)
+    )
+    res = linprog(
+        np.ones(net.n_places),
+        A_eq=a_eq,
+        b_eq=np.zeros(net.n_transitions),
+        bounds=(1, None),
+        method="highs",
+    )
+    return bool(res.status == 0)

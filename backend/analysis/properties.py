@@ -32,12 +32,14 @@ from __future__ import annotations
 import weakref
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse
-from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from backend.analysis.reachability import StateSpace
+
+if TYPE_CHECKING:
+    import scipy.sparse
 
 __all__ = [
     "IncompleteStateSpace",
@@ -78,6 +80,10 @@ def _edge_chunks(ss: StateSpace, label: np.ndarray):
         yield sl, ls, ld, ls == ld
 
 
+# Graphs up to this many edges get their SCCs from the plain-Python Tarjan
+# below (no scipy to import); larger ones from scipy's csgraph.
+_SMALL_GRAPH = 50_000
+
 _cache: weakref.WeakKeyDictionary[StateSpace, _Components] = weakref.WeakKeyDictionary()
 
 
@@ -89,7 +95,7 @@ def _require_complete(ss: StateSpace, what: str) -> None:
         )
 
 
-def _graph(ss: StateSpace) -> scipy.sparse.csr_array:
+def _graph(ss: StateSpace) -> scipy.sparse.csr_array:  # scipy: imported when used
     """The graph as a CSR matrix whose data is a stride-0 view of ones.
 
     csgraph converts the data to float64 and ignores it for searches; a
@@ -98,6 +104,8 @@ def _graph(ss: StateSpace) -> scipy.sparse.csr_array:
     nets with two transitions of equal incidence can have parallel edges;
     those get a merged (canonical) matrix instead.
     """
+    import scipy.sparse
+
     n = ss.n_states
     data = np.broadcast_to(np.float64(1.0), (ss.n_edges,))
     src, dst = ss.src, ss.dst
@@ -120,11 +128,63 @@ def _graph(ss: StateSpace) -> scipy.sparse.csr_array:
     return scipy.sparse.csr_array((data, dst.astype(idx_t, copy=False), indptr), shape=(n, n))
 
 
+def _tarjan(ss: StateSpace) -> tuple[int, np.ndarray]:
+    """Strongly connected components by Tarjan's algorithm (Tarjan 1972),
+    iterative, in plain Python: (number of components, label of each state)."""
+    n = ss.n_states
+    succ: list[list[int]] = [[] for _ in range(n)]
+    for a, b in zip(ss.src.tolist(), ss.dst.tolist(), strict=True):
+        succ[a].append(b)
+    index = [-1] * n
+    low = [0] * n
+    label = [-1] * n
+    on_stack = [False] * n
+    stack: list[int] = []
+    counter = n_comp = 0
+    for root in range(n):
+        if index[root] >= 0:
+            continue
+        work = [(root, 0)]
+        while work:
+            v, i = work.pop()
+            if i == 0:
+                index[v] = low[v] = counter
+                counter += 1
+                stack.append(v)
+                on_stack[v] = True
+            else:
+                w = succ[v][i - 1]
+                low[v] = min(low[v], low[w])
+            for k in range(i, len(succ[v])):
+                w = succ[v][k]
+                if index[w] < 0:
+                    work.append((v, k + 1))
+                    work.append((w, 0))
+                    break
+                if on_stack[w]:
+                    low[v] = min(low[v], index[w])
+            else:
+                if low[v] == index[v]:
+                    while True:
+                        w = stack.pop()
+                        on_stack[w] = False
+                        label[w] = n_comp
+                        if w == v:
+                            break
+                    n_comp += 1
+    return n_comp, np.array(label, dtype=np.int32)
+
+
 def _components(ss: StateSpace) -> _Components:
     hit = _cache.get(ss)
     if hit is not None:
         return hit
-    n, label = connected_components(_graph(ss), directed=True, connection="strong")
+    if ss.n_edges <= _SMALL_GRAPH:
+        n, label = _tarjan(ss)
+    else:
+        from scipy.sparse.csgraph import connected_components
+
+        n, label = connected_components(_graph(ss), directed=True, connection="strong")
     label = label.astype(np.int32)
     bottom = np.ones(n, dtype=bool)
     for _, ls, _, inner in _edge_chunks(ss, label):
@@ -139,7 +199,7 @@ def place_bounds(ss: StateSpace) -> dict[str, int]:
 
     On a partial state space (``complete`` False) these are lower bounds.
     """
-    top = ss.markings.max(axis=0) if ss.n_states else np.zeros(ss.net.n_places, dtype=np.int64)
+    top = ss.place_maxima
     return {p: int(v) for p, v in zip(ss.net.place_ids, top, strict=True)}
 
 
@@ -157,6 +217,8 @@ def _parent_edges(ss: StateSpace) -> np.ndarray:
     if ss.parent_edge is not None:
         return ss.parent_edge
     # A StateSpace built elsewhere: recover a BFS tree with scipy.
+    from scipy.sparse.csgraph import breadth_first_order
+
     _, pred = breadth_first_order(_graph(ss), 0, directed=True, return_predecessors=True)
     # Any edge pred[v] -> v will do; pick the first such edge in edge order.
     parent = np.full(ss.n_states, -1, dtype=np.int64)
@@ -208,6 +270,8 @@ def shortest_path(ss: StateSpace, target_states: Iterable[int] | np.ndarray) -> 
     # a StateSpace built elsewhere falls back to true BFS distances.
     if ss.parent_edge is not None:
         return _path_to(ss, int(t.min()))
+    from scipy.sparse.csgraph import breadth_first_order
+
     order = breadth_first_order(_graph(ss), 0, directed=True, return_predecessors=False)
     rank = np.full(ss.n_states, ss.n_states, dtype=np.int64)
     rank[order] = np.arange(order.size)

@@ -25,12 +25,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from backend.analysis.catalogue import MAX_STATES
 from backend.analysis.conflicts import conflict_sets
 from backend.analysis.coverability import CoverabilityTree, NodeClass, coverability_tree
-from backend.analysis.invariants import p_semiflows, t_semiflows
+from backend.analysis.invariants import has_positive_p_invariant, p_semiflows, t_semiflows
 from backend.analysis.properties import (
     dead_states,
     liveness_levels,
@@ -66,6 +64,13 @@ class QualitativeReport:
 def _semiflows(
     cn: CompiledNet, notes: list[str]
 ) -> tuple[list[dict[str, int]], list[dict[str, int]], bool]:
+    if not cn.small_enough_for_dense:
+        notes.append(
+            f"P- and T-semiflows not enumerated: {cn.n_places} places x {cn.n_transitions} "
+            "transitions is too large for the Farkas table; structural boundedness was "
+            "decided by linear programming (y >= 1, y^T C = 0)"
+        )
+        return [], [], has_positive_p_invariant(cn)
     p = p_semiflows(cn, max_rows=SEMIFLOW_MAX_ROWS)
     t = t_semiflows(cn, max_rows=SEMIFLOW_MAX_ROWS)
     for label, res in (("P", p), ("T", t)):
@@ -113,12 +118,11 @@ def _bounded_figures(doc: NetDocument, ss: StateSpace) -> dict[str, Any]:
     trace = shortest_path(ss, dead) if len(dead) else None
     reversible, homes, _counter = reversibility(ss)
     levels = liveness_levels(ss)
-    totals = ss.markings.sum(axis=1, dtype=np.int64) if ss.n_states else np.zeros(1, np.int64)
     return {
         "bounded": True,
         "safe": all(b <= 1 for b in bounds.values()),
         "place_bounds": {p: int(bounds[p]) for p in cn.place_ids},
-        "max_tokens_in_marking": int(totals.max()),
+        "max_tokens_in_marking": int(ss.max_total),
         "reachable_markings": int(ss.n_states),
         "reachability_edges": int(ss.n_edges),
         "deadlock_markings": len(dead),
@@ -189,7 +193,7 @@ def qualitative_report(
     bounded: bool | None = True if structurally_bounded else None
     if structurally_bounded:
         notes.append("every place is covered by a P-semiflow: the net is structurally bounded")
-    else:
+    elif cn.small_enough_for_dense:  # Karp-Miller works on dense omega vectors
         say("coverability", 0)
         tree = coverability_tree(cn, max_nodes=min(max_states, TREE_BUDGET))
         if tree.complete:

@@ -23,7 +23,6 @@ import math
 from fractions import Fraction
 
 import numpy as np
-import scipy.linalg
 
 from backend.petri.compiled import CompiledNet
 
@@ -50,6 +49,8 @@ def key_places(net: CompiledNet) -> np.ndarray:
     changing = np.flatnonzero(np.any(c != 0, axis=1))
     if changing.size <= 1:
         return changing.astype(np.int64)
+    import scipy.linalg  # only here: the compiled search itself needs no scipy
+
     cf = c[changing].astype(np.float64)
     _, r_mat, piv = scipy.linalg.qr(cf.T, mode="economic", pivoting=True)
     diag = np.abs(np.diag(r_mat))

@@ -15,7 +15,6 @@ from hypothesis import strategies as st
 from backend.analysis import reachability
 from backend.analysis.reachability import StateLimitReached, explore, find_state
 from backend.analysis.statespace_keys import KeyCodec, key_places
-from backend.analysis.statespace_sort import group_keys
 from backend.petri.compiled import CompiledNet
 from backend.petri.marking import Marking
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
@@ -269,20 +268,6 @@ def test_random_bounded_nets_match_reference(net: PetriNet) -> None:
     assert_same_as_reference(net)
 
 
-@pytest.mark.parametrize(("key_bits", "n"), [(20, 5000), (46, 300_000), (60, 5000)])
-def test_group_keys_matches_numpy_unique(key_bits: int, n: int) -> None:
-    # Covers the packed sort, the chunked merge and the argsort fallback.
-    rng = np.random.default_rng(key_bits)
-    base = rng.integers(0, 2**key_bits, n // 2, dtype=np.uint64)
-    keys = np.concatenate([base, base[rng.integers(0, base.size, n - base.size)]])
-    uniq, rep, spread = group_keys(keys, key_bits)
-    ref_u, ref_first, ref_inv = np.unique(keys, return_index=True, return_inverse=True)
-    assert np.array_equal(uniq, ref_u)
-    assert np.array_equal(rep, ref_first)
-    assert np.array_equal(spread.inverse(), ref_inv)
-    assert np.array_equal(spread(uniq), keys)
-
-
 @pytest.mark.parametrize("batch", [1, 7, 64])
 def test_small_batches_give_the_same_graph(batch: int, monkeypatch: pytest.MonkeyPatch) -> None:
     # Levels are expanded in row batches of at most `batch` edges (one row at
@@ -389,28 +374,19 @@ def test_unbounded_counter_upgrades_dtype_under_the_limit() -> None:
     assert np.array_equal(ss.markings[:, 0], np.arange(70_000))
 
 
-def test_visited_runs_agree_with_a_dict_across_many_merges() -> None:
-    """The two-run visited set (small run folded into the large one) finds
-    exactly what a plain dict of every added key finds, over enough levels
-    that the small run is merged many times."""
-    from backend.analysis.reachability import _Visited
+def test_hash_table_agrees_with_a_dict() -> None:
+    """The compiled search's open-addressing table finds exactly the states a
+    dict of every packed key finds, for keys of one and of three words."""
+    from backend.analysis.explore_compiled import rebuild_table, table_lookup
 
     rng = np.random.default_rng(7)
-    universe = rng.choice(2**40, size=40_000, replace=False).astype(np.uint64)
-    seen: dict[int, int] = {}
-    visited = _Visited(universe[:3].copy(), np.arange(3, dtype=np.int32))
-    seen.update({int(k): i for i, k in enumerate(universe[:3])})
-    merges = 0
-    for _level in range(400):
-        probe = np.unique(rng.choice(universe, size=rng.integers(1, 200)))
-        ids = visited.find(probe)
-        expected = np.array([seen.get(int(k), -1) for k in probe], dtype=np.int32)
-        assert np.array_equal(ids, expected)
-        fresh = probe[ids < 0]
-        new_ids = np.arange(len(seen), len(seen) + fresh.size, dtype=np.int32)
-        before = visited.small.keys.size
-        visited.add(fresh, new_ids)
-        merges += visited.small.keys.size < before + fresh.size
-        seen.update({int(k): int(i) for k, i in zip(fresh, new_ids, strict=True)})
-        assert visited.size == len(seen)
-    assert merges >= 10, "the test must exercise the merge of the small run"
+    for n_words in (1, 3):
+        keys = rng.integers(0, 2**63, size=(5000, n_words), dtype=np.int64).astype(np.uint64)
+        keys = np.unique(keys, axis=0)
+        n = keys.shape[0] // 2
+        table = np.zeros((1 << 13, n_words + 1), dtype=np.uint64)
+        rebuild_table(keys, n, table)
+        seen = {tuple(k): i for i, k in enumerate(keys[:n].tolist())}
+        probe = keys[rng.permutation(keys.shape[0])]
+        got = [table_lookup(table, probe[i]) for i in range(probe.shape[0])]
+        assert got == [seen.get(tuple(k), -1) for k in probe.tolist()]

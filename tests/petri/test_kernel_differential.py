@@ -119,3 +119,58 @@ def test_sparse_relations_equal_the_dense_matrices(net: PetriNet) -> None:
 def test_compiled_once_per_net() -> None:
     net = PetriNet(places=[Place(id="a", initial_tokens=1)], transitions=[], arcs=[])
     assert CompiledNet.from_net(net) is CompiledNet.from_net(net)
+
+
+def reference_graph(net: PetriNet) -> tuple[set[tuple[int, ...]], set[tuple]]:
+    """Reachable markings and labelled edges by a plain BFS on ``reference_rule``."""
+    m0 = tuple(p.initial_tokens for p in net.places)
+    seen, edges, queue = {m0}, set(), [m0]
+    while queue:
+        m = queue.pop()
+        for t in net.transition_ids:
+            m2 = reference_rule(net, list(m), t)
+            if m2 is not None:
+                edges.add((m, t, tuple(m2)))
+                if tuple(m2) not in seen:
+                    seen.add(tuple(m2))
+                    queue.append(tuple(m2))
+    return seen, edges
+
+
+@st.composite
+def bounded_nets(draw) -> PetriNet:
+    """Random nets whose places all have a capacity (so the graph is finite)."""
+    net = draw(nets(max_places=4, max_transitions=4))
+    caps = [draw(st.integers(max(1, p.initial_tokens), 4)) for p in net.places]
+    return net.model_copy(
+        update={
+            "places": [
+                p.model_copy(update={"capacity": c}) for p, c in zip(net.places, caps, strict=True)
+            ]
+        }
+    )
+
+
+@SETTINGS
+@given(bounded_nets(), st.booleans())
+def test_compiled_search_matches_the_reference_graph(net: PetriNet, python_first: bool) -> None:
+    """Both searches (the plain-Python one for small spaces, the numba one) give
+    the reference graph, edge for edge, with fields widened on the way."""
+    from backend.analysis import reachability
+
+    old = reachability._SMALL_WORK
+    reachability._SMALL_WORK = old if python_first else 0
+    try:
+        ss = reachability.explore(CompiledNet.from_net(net))
+    finally:
+        reachability._SMALL_WORK = old
+    states, edges = reference_graph(net)
+    rows = [tuple(int(x) for x in r) for r in ss.markings]
+    assert ss.complete and set(rows) == states and len(rows) == len(states)
+    got = {
+        (rows[a], ss.net.transition_ids[t], rows[b])
+        for a, t, b in zip(ss.src.tolist(), ss.transition.tolist(), ss.dst.tolist(), strict=True)
+    }
+    assert got == edges and ss.n_edges == len(edges)
+    assert (ss.place_maxima == np.array(rows).max(axis=0)).all()
+    assert ss.max_total == max(sum(r) for r in rows)

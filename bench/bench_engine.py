@@ -1,0 +1,167 @@
+"""Benchmark: the whole ``rtm analyze`` process against the machine's limits.
+
+Each figure is one fresh ``rtm analyze FILE --json`` process (wall time and
+the child's own peak RSS), beside its peer measured in the same run:
+
+* philosophers N=12 (531,441 markings) against the packed C BFS in
+  ``../shared/limits/`` (compiled here with gcc, run on the same N);
+* philosophers N=14 (4,782,969 markings), whole report;
+* a ring of N places and transitions with one token (N markings);
+* a 2-philosopher net (9 markings) against the bare interpreter start
+  (``python -c pass``): the start-up cost.
+
+The first rtm process also fills numba's on-disk cache; every figure is the
+second (warm) run. The load average is printed beside the figures, since the
+machine is shared.
+
+    python bench/bench_engine.py                 # all
+    python bench/bench_engine.py --ring 100000 --skip-n14
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+LIMITS = ROOT.parent / "shared" / "limits" / "bfs_philo_packed.c"
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(ROOT))
+
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def _write_nets(folder: Path, ring_n: int) -> dict[str, Path]:
+    from netgen import philosophers
+
+    from backend.petri.document import NetDocument
+    from backend.petri.io import save_net_file
+    from backend.petri.net import Arc, PetriNet, Place, Transition
+
+    out = {}
+    for n in (2, 12, 14):
+        out[f"philo{n}"] = folder / f"philo{n}.json"
+        save_net_file(NetDocument(name=f"philo{n}", net=philosophers(n)), out[f"philo{n}"])
+    ring = PetriNet(
+        places=[Place(id=f"p{i}", initial_tokens=int(i == 0)) for i in range(ring_n)],
+        transitions=[Transition(id=f"t{i}") for i in range(ring_n)],
+        arcs=[
+            a
+            for i in range(ring_n)
+            for a in (
+                Arc(source=f"p{i}", target=f"t{i}"),
+                Arc(source=f"t{i}", target=f"p{(i + 1) % ring_n}"),
+            )
+        ],
+    )
+    out["ring"] = folder / f"ring{ring_n}.json"
+    save_net_file(NetDocument(name="ring", net=ring), out["ring"])
+    return out
+
+
+# The child runs a command and reports its own peak RSS and CPU time.
+_CHILD = """
+import resource, runpy, sys
+sys.argv = sys.argv[1:]
+try:
+    runpy.run_module(sys.argv[0], run_name="__main__", alter_sys=True)
+except SystemExit:
+    pass
+r = resource.getrusage(resource.RUSAGE_SELF)
+print("CHILD %d %.3f" % (r.ru_maxrss, r.ru_utime + r.ru_stime), file=sys.stderr)
+"""
+
+
+def _timed(argv: list[str], timeout_s: float) -> tuple[float, float, float, int, str]:
+    """(wall s, CPU s, peak RSS MiB, exit code, stdout) of one child process."""
+    start = time.perf_counter()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    try:
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s, check=False)
+    except subprocess.TimeoutExpired:
+        return float("inf"), float("inf"), float("nan"), -1, ""
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    m = re.search(r"CHILD (\d+) ", proc.stderr)
+    rss = int(m.group(1)) / 1024 if m else float("nan")
+    return wall, cpu, rss, proc.returncode, proc.stdout
+
+
+def _rtm(path: Path, timeout_s: float) -> tuple[float, float, float, int]:
+    wall, cpu, rss, code, _ = _timed(
+        [sys.executable, "-c", _CHILD, "backend.cli", "analyze", str(path), "--json"], timeout_s
+    )
+    return wall, cpu, rss, code
+
+
+def _c_bfs(work: Path, n: int) -> float | None:
+    gcc = shutil.which("gcc")
+    if gcc is None or not LIMITS.exists():
+        return None
+    exe = work / "bfs_packed"
+    subprocess.run([gcc, "-O2", "-o", str(exe), str(LIMITS)], check=True)
+    wall, cpu, _, code, out = _timed([str(exe), str(n)], 120)
+    return (wall, cpu) if code == 0 and "markings=" in out else None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--ring", type=int, default=100_000, help="ring size (places = transitions)")
+    ap.add_argument("--skip-n14", action="store_true")
+    ap.add_argument("--timeout", type=float, default=300.0)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        nets = _write_nets(work, args.ring)
+        print(f"load before: {_load()}")
+        _rtm(nets["philo2"], args.timeout)  # fills numba's cache: every figure below is warm
+        _rtm(nets["philo12"], args.timeout)
+        bare, bare_cpu, _, _, _ = _timed([sys.executable, "-c", "pass"], 60)
+        tiny, tiny_cpu, tiny_rss, _ = _rtm(nets["philo2"], args.timeout)
+        print(
+            f"tiny net (philo2) whole process: {tiny:.3f} s wall, {tiny_cpu:.3f} s CPU, "
+            f"{tiny_rss:.0f} MiB; python -c pass {bare:.3f} s wall, {bare_cpu:.3f} s CPU"
+        )
+        c = _c_bfs(work, 12)
+        p12, p12_cpu, p12_rss, _ = _rtm(nets["philo12"], args.timeout)
+        c2 = _c_bfs(work, 12)
+        runs = [x for x in (c, c2) if x is not None]
+        if runs:
+            c_wall, c_cpu = min(r[0] for r in runs), min(r[1] for r in runs)
+            ratio = (
+                f"{p12 / c_wall:.1f}x wall, {p12_cpu / c_cpu:.1f}x CPU of the packed C BFS "
+                f"({c_wall:.3f} s wall, {c_cpu:.3f} s CPU)"
+            )
+        else:
+            ratio = "no gcc: no C peer"
+        print(
+            f"philo12 whole process: {p12:.3f} s wall, {p12_cpu:.3f} s CPU, {p12_rss:.0f} MiB; {ratio}"
+        )
+        ring, ring_cpu, ring_rss, code = _rtm(nets["ring"], args.timeout)
+        print(
+            f"ring {args.ring} whole report: {ring:.3f} s wall, {ring_cpu:.3f} s CPU, "
+            f"{ring_rss:.0f} MiB, exit {code}"
+        )
+        if not args.skip_n14:
+            p14, p14_cpu, p14_rss, code = _rtm(nets["philo14"], args.timeout)
+            print(
+                f"philo14 whole report: {p14:.3f} s wall, {p14_cpu:.3f} s CPU, {p14_rss:.0f} MiB, "
+                f"exit {code}"
+            )
+        print(f"load after: {_load()}")
+
+
+if __name__ == "__main__":
+    main()
