@@ -306,7 +306,7 @@ class CompiledSearch:
                 a.resize(size, refcheck=False)
         room = n + self.net.n_transitions + 16
         if room > self.keys.shape[0]:
-            size = max(room, self.keys.shape[0] + self.keys.shape[0] // 2)
+            size = max(room, 2 * self.keys.shape[0])
             self.keys.resize((size, self.codec.n_words), refcheck=False)
             self.parent.resize(size, refcheck=False)
         if 10 * room > 7 * self.table.shape[0]:

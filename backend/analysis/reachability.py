@@ -42,11 +42,11 @@ __all__ = ["StateLimitReached", "StateSpace", "explore", "find_state"]
 
 _DTYPES = (np.uint8, np.uint16, np.uint32, np.uint64)
 # Edge room the search starts with; each time it fills, the search hands back
-# to Python (buffers grow by half, progress is reported) and resumes.
+# to Python (its buffers grow, progress is reported) and resumes.
 _BATCH_EDGES = 1 << 14
 # Transition tests (states x transitions) the plain-Python search may spend
 # before the compiled search takes over: below it, starting numba costs more.
-_SMALL_WORK = 200_000
+_SMALL_WORK = 50_000
 
 
 class StateSpace:
