@@ -98,13 +98,22 @@ def minimal_semiflows(
     remaining = set(range(m))
     eliminated: list[int] = []
     complete = True
+    # Positive and negative entries per column of the table, kept up to date
+    # as rows leave and join (recounting the whole table per step is cubic
+    # on long chains such as a ring).
+    n_pos = [0] * m
+    n_neg = [0] * m
+    for r in rows:
+        _count_signs(r[0], n_pos, n_neg, 1)
     while remaining:
-        j = _cheapest_column(rows, remaining)
+        j = _cheapest_column(n_pos, n_neg, remaining)
         remaining.discard(j)
         eliminated.append(j)
         keep = [r for r in rows if r[0][j] == 0]
         pos = [r for r in rows if r[0][j] > 0]
         neg = [r for r in rows if r[0][j] < 0]
+        for r in pos + neg:
+            _count_signs(r[0], n_pos, n_neg, -1)
         if not pos or not neg:
             rows = keep
             continue
@@ -132,6 +141,7 @@ def minimal_semiflows(
             c = [f_p * u + f_q * v for u, v in zip(rows_p[0], rows_q[0], strict=True)]
             g = math.gcd(*y)
             keep.append(([v // g for v in c], [v // g for v in y], rows_p[2] | rows_q[2]))
+            _count_signs(keep[-1][0], n_pos, n_neg, 1)
         rows = keep
     done = [tuple(r[1]) for r in rows if not any(r[0][k] for k in remaining)]
     done.sort(key=lambda y: (tuple(i for i, v in enumerate(y) if v), y))
@@ -145,22 +155,18 @@ def _rank(b: np.ndarray) -> int:
     return int(np.linalg.matrix_rank(b.astype(np.float64), tol=1e-8))
 
 
-def _cheapest_column(rows: list[tuple[list[int], list[int], int]], remaining: set[int]) -> int:
+def _count_signs(row: list[int], n_pos: list[int], n_neg: list[int], by: int) -> None:
+    """Add ``by`` to the positive or negative count of every nonzero column of ``row``."""
+    for k, v in enumerate(row):
+        if v > 0:
+            n_pos[k] += by
+        elif v < 0:
+            n_neg[k] += by
+
+
+def _cheapest_column(n_pos: list[int], n_neg: list[int], remaining: set[int]) -> int:
     """The column whose elimination adds the fewest rows (ties: lowest index)."""
-    cols = sorted(remaining)
-    if not rows:
-        return cols[0]
-    try:
-        signs = np.sign(np.array([r[0] for r in rows], dtype=np.int64)[:, cols])
-    except OverflowError:  # coefficients beyond int64: only the signs matter
-        signs = np.array(
-            [[(v > 0) - (v < 0) for v in (r[0][j] for j in cols)] for r in rows], dtype=np.int8
-        )
-    signs = signs.reshape(len(rows), len(cols))
-    n_pos = (signs > 0).sum(axis=0, dtype=np.int64)
-    n_neg = (signs < 0).sum(axis=0, dtype=np.int64)
-    cost = n_pos * n_neg - n_pos - n_neg
-    return cols[int(np.argmin(cost))]
+    return min(sorted(remaining), key=lambda j: n_pos[j] * n_neg[j] - n_pos[j] - n_neg[j])
 
 
 def _minimal_pairs(
