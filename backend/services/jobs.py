@@ -77,6 +77,28 @@ def _memory_message(limit: int | None) -> str:
     )
 
 
+def _exit_with_parent() -> None:
+    """End this job's process as soon as the service that started it is gone.
+
+    multiprocessing hands a spawned child the read end of a pipe whose other
+    end only the parent holds (``parent_process().sentinel``): it turns
+    readable when the parent exits, also by SIGKILL. A daemon thread waits
+    on it, so an exploration never outlives its service. (PR_SET_PDEATHSIG
+    would fire when the parent's *thread* that started the job ends, and
+    jobs are started from the server's worker threads.)"""
+    from multiprocessing.connection import wait
+
+    parent = mp.parent_process()
+    if parent is None or parent.sentinel is None:
+        return
+
+    def watch() -> None:
+        wait([parent.sentinel])
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def _child(
     kind: str,
     document: dict[str, Any],
@@ -84,6 +106,7 @@ def _child(
     out: Any,
     memory_limit: int | None = None,
 ) -> None:
+    _exit_with_parent()
     _limit_memory(memory_limit)
     from backend.petri.errors import NetError
     from backend.services.analyses import run_analysis
