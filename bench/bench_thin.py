@@ -9,8 +9,8 @@ The net is WoPeD's MailboxUnbounded (../shared/reference/woped): 5 places,
 4 transitions, one counter that grows without bound, so the breadth-first
 search has a handful of new markings per level and as many levels as
 markings. A search that touches every visited marking per level is
-quadratic here; rtm keeps its visited keys in two sorted runs
-(backend/analysis/reachability.py, ``_Visited``). Both tools stop after N
+quadratic here; rtm's compiled search keeps its visited markings in a
+hash table (backend/analysis/explore_compiled.py). Both tools stop after N
 markings (rtm: ``max_states``; SNAKES: its lazily built ``StateGraph`` is
 iterated N times). Printed: markings per second for each N, and the ratio
 rtm/SNAKES at SNAKES' largest N.
