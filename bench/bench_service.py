@@ -99,23 +99,42 @@ def pct(xs: list[float], q: float) -> float:
 
 
 async def follow(url: str, times: list[tuple[float, float]], seqs: list[int]) -> None:
-    """One client: (receipt monotonic, record t) for every record, until the end."""
+    """One client: (receipt monotonic, record t) for every record, until the end.
+
+    A frame is stamped on receipt and parsed only after the run: the 50
+    clients share the machine's 2 cores with the service, and parsing every
+    frame as it comes (a fifth of a client process's time) took CPU from the
+    service under test, so the bench measured its own clients' contention.
+    The receipt stamp is taken before any parsing either way."""
+    frames: list[tuple[float, str]] = []
     async with connect(url, max_queue=None) as ws:
         await ws.recv()  # snapshot
         async for frame in ws:
             now = time.monotonic()
-            msg = json.loads(frame)
-            if msg["type"] == "record":
-                batch = [msg["record"]]
-            elif msg["type"] == "records":
-                batch = msg["records"]
-            else:
-                continue
-            for rec in batch:
-                seqs.append(rec["seq"])
-                times.append((now, rec["t"]))
-            if batch[-1]["type"] == "run_finished":
-                return
+            frames.append((now, frame))  # type: ignore[arg-type]
+            # the last record; confirmed by parsing the frame
+            if '"run_finished"' in frame and _last(json.loads(frame)):
+                break
+    for now, frame in frames:
+        msg = json.loads(frame)
+        if msg["type"] == "record":
+            batch = [msg["record"]]
+        elif msg["type"] == "records":
+            batch = msg["records"]
+        else:
+            continue
+        for rec in batch:
+            seqs.append(rec["seq"])
+            times.append((now, rec["t"]))
+
+
+def _last(msg: dict[str, Any]) -> bool:
+    """Whether a message carries the run's last record."""
+    if msg["type"] == "record":
+        return bool(msg["record"]["type"] == "run_finished")
+    if msg["type"] == "records":
+        return bool(msg["records"][-1]["type"] == "run_finished")
+    return False
 
 
 def client_process(url: str, n: int, barrier: Any, out: Any) -> None:

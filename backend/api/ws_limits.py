@@ -69,6 +69,7 @@ class WebsocketLimits:
         self.total += 1
         self.per_client[client] += 1
         dropped = False
+        deadline = _SendDeadline(self.send_timeout_s)
 
         async def bounded(message: Message) -> None:
             nonlocal dropped
@@ -79,12 +80,13 @@ class WebsocketLimits:
             if message["type"] != "websocket.send":
                 await send(message)
                 return
+            deadline.begin()
             try:
-                # asyncio.timeout, not wait_for: the send stays in the app's
-                # own task (no task per message, no reordering)
-                async with asyncio.timeout(self.send_timeout_s):
-                    await send(message)
-            except TimeoutError:
+                await send(message)
+            except asyncio.CancelledError:
+                if not deadline.expired:
+                    raise  # cancelled by the app, not by the deadline
+                asyncio.current_task().uncancel()  # type: ignore[union-attr]
                 dropped = True
                 close = {
                     "type": "websocket.close",
@@ -94,6 +96,8 @@ class WebsocketLimits:
                 with contextlib.suppress(Exception):
                     await asyncio.wait_for(send(close), self.send_timeout_s)
                 raise ClientTooSlow from None
+            finally:
+                deadline.end()
 
         try:
             await self.app(scope, receive, bounded)
@@ -104,3 +108,51 @@ class WebsocketLimits:
             self.per_client[client] -= 1
             if not self.per_client[client]:
                 del self.per_client[client]
+            deadline.close()
+
+
+class _SendDeadline:
+    """One connection's send deadline, armed as one timer per
+    ``timeout_s`` rather than one per message.
+
+    A fan-out sends tens of thousands of frames a second, nearly all taken
+    by the transport at once; an ``asyncio.timeout`` around each of them
+    created and cancelled a timer handle per frame, about a fifth of the
+    event loop's time under load. Here a send only notes when it began; the
+    timer, when it fires, cancels the sending task if that send is still
+    waiting after ``timeout_s`` (and re-arms for a later send otherwise).
+    """
+
+    def __init__(self, timeout_s: float) -> None:
+        self.timeout_s = timeout_s
+        self.loop = asyncio.get_running_loop()
+        self.since: float | None = None  # when the send now waiting began
+        self.task: asyncio.Task[object] | None = None
+        self.timer: asyncio.TimerHandle | None = None
+        self.expired = False
+
+    def begin(self) -> None:
+        self.since = self.loop.time()
+        self.task = asyncio.current_task()
+        if self.timer is None:
+            self.timer = self.loop.call_at(self.since + self.timeout_s, self._check)
+
+    def end(self) -> None:
+        self.since = None
+        self.task = None
+
+    def _check(self) -> None:
+        self.timer = None
+        if self.since is None or self.task is None:
+            return  # no send waiting: the next one arms the timer again
+        due = self.since + self.timeout_s
+        if self.loop.time() >= due:
+            self.expired = True
+            self.task.cancel()
+        else:
+            self.timer = self.loop.call_at(due, self._check)
+
+    def close(self) -> None:
+        if self.timer is not None:
+            self.timer.cancel()
+            self.timer = None

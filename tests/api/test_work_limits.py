@@ -148,7 +148,15 @@ class Peer:
     """One websocket client at the ASGI level; ``reads`` False: it takes no
     message, so every send of the app blocks (a full TCP window)."""
 
-    def __init__(self, app: Any, path: str, client: str = "127.0.0.1", reads: bool = True):
+    def __init__(
+        self,
+        app: Any,
+        path: str,
+        client: str = "127.0.0.1",
+        reads: bool = True,
+        delay_s: float = 0.0,
+    ):
+        self.delay_s = delay_s  # how long the peer takes to read each message
         self.sent: list[dict[str, Any]] = []
         self.inbox: asyncio.Queue[dict[str, Any]] = asyncio.Queue()
         self.inbox.put_nowait({"type": "websocket.connect"})
@@ -163,6 +171,8 @@ class Peer:
     async def send(self, message: dict[str, Any]) -> None:
         if message["type"] == "websocket.send" and not self.reads:
             await asyncio.Event().wait()  # never returns: the peer does not read
+        if message["type"] == "websocket.send" and self.delay_s:
+            await asyncio.sleep(self.delay_s)
         self.sent.append(message)
         if message["type"] == "websocket.accept":
             self.accepted.set()
@@ -240,3 +250,34 @@ async def test_a_client_that_does_not_read_is_dropped_and_catches_up_on_reconnec
     assert json.loads(sent[1]["text"])["type"] == "snapshot"
     stored = capped.store.records(run_id, after=0, limit=10_000)
     assert stored, "the run wrote records while the client was away"
+
+
+@pytest.mark.anyio
+async def test_a_slow_reader_within_the_send_timeout_stays_connected(tmp_path: Path) -> None:
+    """Each message taken within the send timeout (0.15 s of 0.3 s), for
+    longer in all than the timeout (heartbeats every 0.05 s keep it
+    sending): the deadline is per message, not per connection, so the
+    client is not dropped."""
+    services = Services.open(
+        Settings(
+            data=tmp_path / "data",
+            local_processes=None,
+            ws_send_timeout_s=0.3,
+            ws_heartbeat_s=0.05,
+        )
+    )
+    try:
+        app = create_app(services=services)
+        run_id = services.runs.create(
+            "mutex", RunOptions(backend="simulated", accept_priority=True)
+        ).id
+        slow = Peer(app, f"/ws/runs/{run_id}", delay_s=0.15)
+        for _ in range(200):
+            if sum(m["type"] == "websocket.send" for m in slow.sent) >= 5:  # >= 0.75 s
+                break
+            await asyncio.sleep(0.05)
+        sends = sum(m["type"] == "websocket.send" for m in slow.sent)
+        assert sends >= 5 and slow.close_code is None and not slow.task.done()
+        await slow.leave()
+    finally:
+        services.close()
