@@ -266,9 +266,14 @@ class PumaDriver:
     # -- the simulation thread ----------------------------------------------------------
     def _busy(self) -> bool:
         m = self._motion
+        # A timer whose deadline has passed keeps nothing busy: its waiter is
+        # about to wake, and stepping on until it runs would advance simulated
+        # time by however long the scheduler takes to run it (at realtime
+        # factor 0, tens of milliseconds of simulated time under load).
+        t = self.sim.t_s
         return (
             (not self.sim.motion_done)
-            or bool(self._timers)
+            or any(deadline > t + 1e-9 for deadline in self._timers)
             or (m is not None and m.state in ("moving", "settling"))
         )
 
