@@ -1,19 +1,22 @@
 """What the tests share: the repository's and the reference nets' paths, free
-ports, a net builder and the reference-net loaders.
+ports, process checks, a net builder and the reference-net loaders.
 
 Tests import these helpers (``from tests.conftest import REFERENCE,
 free_port``); the reference nets written by others stay in
 ``../shared/reference`` and a missing one fails its test with the path,
-never skips it.
+never skips it. Subprocesses (``rtm serve``, ``rtm task-server``, the Puma
+driver) are started with :mod:`backend.launch`, which bench/ and examples/
+use too.
 """
 
 from __future__ import annotations
 
-import socket
+import os
 from pathlib import Path
 
 import pytest
 
+from backend.launch import free_port, socket_path, wait_until  # noqa: F401 (for the tests)
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,11 +41,17 @@ def mcc_net(name: str) -> PetriNet:
     return load_net_file(reference("mcc", f"{name}.pnml")).net
 
 
-def free_port(host: str = "127.0.0.1") -> int:
-    """A TCP port nobody listens on right now (the kernel's choice)."""
-    with socket.socket() as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (dead for our purpose)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
 
 
 def make_net(

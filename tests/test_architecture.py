@@ -55,6 +55,9 @@ ALLOWED: dict[str, set[str]] = {
         "backend.export",
     },
     "robot_sim": set(),
+    # starts rtm's processes for tests, bench/ and examples/ by their command
+    # lines only, so it may import no rtm package at all
+    "backend.launch": set(),
 }
 
 # third-party modules a package must never import
@@ -76,6 +79,8 @@ FORBIDDEN_THIRD_PARTY: dict[str, set[str]] = {
     "backend.zenohnet": {"fastapi", "starlette", "uvicorn", "websockets", "httpx"},
     "backend.export": {"fastapi", "starlette", "uvicorn", "websockets", "httpx", "viser"},
     "robot_sim": {"fastapi", "starlette", "uvicorn"},
+    # the standard library only: bench/ and examples/ import it without the service's stack
+    "backend.launch": {"fastapi", "starlette", "uvicorn", "websockets", "httpx", "viser", "pytest"},
 }
 # viser is allowed in robot_sim only inside robot_sim/viewer/
 VISER_ONLY_IN = "robot_sim.viewer"
@@ -125,6 +130,7 @@ def test_there_are_sources_to_check() -> None:
     names = {_module_name(p) for p in _sources()}
     assert "backend.petri.net" in names
     assert "backend.cli" in names
+    assert "backend.launch" in names
 
 
 def _problems(path: Path, module: str) -> list[str]:
