@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
@@ -16,7 +16,7 @@ class _Body(BaseModel):
 
 class NetUpdate(_Body):
     base_revision: int = Field(ge=1)
-    document: dict[str, Any]
+    document: dict[str, JsonValue] = Field(description="the net document (docs/net.schema.json)")
 
 
 class RestoreRequest(_Body):
@@ -73,37 +73,33 @@ class NetView(NetSummary):
 class Revision(BaseModel):
     """One saved revision of ``GET /api/nets/{id}/history``."""
 
+    model_config = ConfigDict(from_attributes=True)
+
     revision: int
     saved_at: float
     note: str
     name: str
 
 
-class ConditionReport(BaseModel):
-    """``POST /api/validate/condition``: whether the condition parses, the
-    error naming the problem, the events it reads and its normal form."""
-
-    model_config = ConfigDict(extra="allow")
-
-    valid: bool
-    error: dict[str, JsonValue] | None
-
-
-def _summary_fields(rec: NetRecord) -> dict[str, Any]:
-    net = rec.document.get("net", {})
-    return {
-        "id": rec.id,
-        "name": rec.name,
-        "revision": rec.revision,
-        "created_at": rec.created_at,
-        "updated_at": rec.updated_at,
-        "size": NetSize(**{k: len(net.get(k, [])) for k in ("places", "transitions", "arcs")}),
-    }
+def _size(document: dict[str, JsonValue]) -> NetSize:
+    """Element counts of a stored (validated) document's ``net``."""
+    net = document.get("net")
+    lists = net if isinstance(net, dict) else {}
+    return NetSize(
+        **{k: len(v) if isinstance(v := lists.get(k), list) else 0 for k in NetSize.model_fields}
+    )
 
 
 def net_summary(rec: NetRecord) -> NetSummary:
-    return NetSummary(**_summary_fields(rec))
+    return NetSummary(
+        id=rec.id,
+        name=rec.name,
+        revision=rec.revision,
+        created_at=rec.created_at,
+        updated_at=rec.updated_at,
+        size=_size(rec.document),
+    )
 
 
 def net_public(rec: NetRecord) -> NetView:
-    return NetView(**_summary_fields(rec), document=rec.document)
+    return NetView(**dict(net_summary(rec)), document=rec.document)

@@ -11,17 +11,24 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import Any
+
+from pydantic import ValidationError
 
 from backend.commands._common import UsageError
 from backend.commands.evaluate import load_state
 from backend.commands.learn import _save
 from backend.executor.policy import FirstActionPolicy, HighestReliabilityPolicy, SelectionPolicy
-from backend.learning.automaton import STATE_FORMAT, STATE_VERSION, LearningError, LearningState
+from backend.learning.automaton import (
+    STATE_FORMAT,
+    STATE_VERSION,
+    LearningError,
+    LearningState,
+    TaskState,
+)
 from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
 from backend.petri.limits import loads_json
-from backend.services.learning_policy import LearningPolicy, NetLearners
+from backend.services.learning_policy import LearningPolicy, LearningView, NetLearners
 
 POLICIES = ("learned", "highest_reliability", "first")
 
@@ -48,27 +55,34 @@ def add_policy_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def learning_view_states(view: dict[str, Any], exploration: float) -> dict[str, dict[str, Any]]:
+def learning_view_states(view: LearningView, exploration: float) -> dict[str, TaskState]:
     """Task -> ``ActionLearner.to_dict`` form of the service's learning view
     (``GET /api/nets/{id}/learning``: rho, and per task its steps and per
     action cost, estimate, trials, errors, probability); the view carries
     no exploration, so the run's is used."""
-    out = {}
-    for task, entry in view["tasks"].items():
-        out[task] = {
+    return {
+        task: {
             "task": task,
-            "rho": view["rho"],
+            "rho": view.rho,
             "exploration": exploration,
-            "steps": entry["steps"],
+            "steps": entry.steps,
             "actions": [
-                {k: a[k] for k in ("name", "cost", "estimate", "trials", "errors", "probability")}
-                for a in entry["actions"]
+                {
+                    "name": a.name,
+                    "cost": a.cost,
+                    "estimate": a.estimate,
+                    "trials": a.trials,
+                    "errors": a.errors,
+                    "probability": a.probability,
+                }
+                for a in entry.actions
             ],
         }
-    return out
+        for task, entry in view.tasks.items()
+    }
 
 
-def _stored_states(path: str, exploration: float) -> dict[str, dict[str, Any]]:
+def _stored_states(path: str, exploration: float) -> dict[str, TaskState]:
     """The learners saved in ``path``: an ``rtm-learning-state`` file, or the
     JSON of the service's learning view of the net."""
     try:
@@ -77,11 +91,11 @@ def _stored_states(path: str, exploration: float) -> dict[str, dict[str, Any]]:
         data = None  # load_state names the problem
     if isinstance(data, dict) and "format" not in data and "rho" in data and "tasks" in data:
         try:
-            states = learning_view_states(data, exploration)
+            states = learning_view_states(LearningView.model_validate(data), exploration)
             LearningState.from_dict(
                 {"format": STATE_FORMAT, "version": STATE_VERSION, "tasks": states}
             )
-        except (KeyError, TypeError, AttributeError, LearningError) as err:
+        except (ValidationError, LearningError) as err:
             raise UsageError(f"{path}: not a learning view of the service ({err})") from None
         return states
     return {t: a.to_dict() for t, a in load_state(path).learners.items()}

@@ -50,12 +50,45 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
 STATE_FORMAT = "rtm-learning-state"
 STATE_VERSION = 1
+
+
+
+class ActionRow(TypedDict):
+    """One alternative of a task's saved state: C_i, R_hat_i (eq. 8), n_i,
+    the errors among them and p_i (eq. 9)."""
+
+    name: str
+    cost: float
+    estimate: float
+    trials: int
+    errors: int
+    probability: float
+
+
+class TaskState(TypedDict):
+    """A learner as JSON (:meth:`ActionLearner.to_dict`): rho, the
+    exploration constant c, n = sum_i n_i and one row per action."""
+
+    task: str
+    rho: float
+    exploration: float
+    steps: int
+    actions: list[ActionRow]
+
+
+class LearningStateDoc(TypedDict):
+    """The learners of a net as one JSON document (:meth:`LearningState.to_dict`)."""
+
+    format: str
+    version: int
+    tasks: dict[str, TaskState]
+
 
 # Probabilities are checked against sum 1 within this tolerance on load.
 _SUM_TOLERANCE = 1e-9
@@ -316,7 +349,7 @@ class ActionLearner:
         self._steps = n + 1
 
     # -- persistence ---------------------------------------------------------
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> TaskState:
         return {
             "task": self.task,
             "rho": self.rho,
@@ -415,7 +448,7 @@ class LearningState:
             t: dict(zip(a.actions, a.probabilities, strict=True)) for t, a in self.learners.items()
         }
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> LearningStateDoc:
         return {
             "format": STATE_FORMAT,
             "version": STATE_VERSION,

@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, TypedDict
 
 import numpy as np
 
@@ -88,6 +88,28 @@ def decision_points(net: NetStructure, event_driven: Collection[str]) -> tuple[D
 
 def _marking_label(place_ids: tuple[str, ...], m: tuple[int, ...]) -> str:
     return ", ".join(f"{p}:{n}" for p, n in zip(place_ids, m, strict=True) if n) or "(empty)"
+
+
+class QEntry(TypedDict):
+    """One learned value Q(place, marking, transition) and its visit count."""
+
+    place: str
+    marking: list[int]
+    transition: str
+    q: float
+    visits: int
+
+
+class QDoc(TypedDict):
+    """Q-values as one JSON document (:meth:`QLearner.to_dict`)."""
+
+    format: str
+    places: list[str]
+    alpha: float | None
+    gamma: float
+    epsilon: float
+    initial: float
+    entries: list[QEntry]
 
 
 class QLearner:
@@ -171,7 +193,7 @@ class QLearner:
             out.setdefault(f"{place} @ {_marking_label(self.place_ids, marking)}", {})[t] = q
         return out
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> QDoc:
         return {
             "format": Q_FORMAT,
             "places": list(self.place_ids),

@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Mapping, Sequence
+
+from pydantic import BaseModel, Field, JsonValue
 
 from backend.analysis.cost import all_action_figures
 from backend.executor import Choice, Selection
 from backend.learning import ActionLearner, Draw, LearningError
+from backend.learning.automaton import TaskState
 from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
 from backend.petri.interpretation import PrimitiveAction
@@ -38,6 +40,38 @@ def a_priori_figures(doc: NetDocument) -> dict[str, list[tuple[str, float, float
         }
 
 
+class ActionLearning(BaseModel):
+    """One alternative of a task: the a-priori R, C and J = 1 - R + rho C of
+    eq. (5) beside the learned R_hat (eq. 8), J_hat = 1 - R_hat + rho C,
+    n_i, errors and p_i (eq. 9)."""
+
+    name: str
+    reliability: float = Field(description="a-priori R, eqs. (1)-(4)")
+    cost: float = Field(description="a-priori C, eqs. (1)-(4)")
+    J: float = Field(description="1 - R + rho C, eq. (5)")
+    estimate: float = Field(description="R_hat, eq. (8)")
+    J_hat: float = Field(description="1 - R_hat + rho C")
+    trials: int
+    errors: int
+    probability: float = Field(description="p, eq. (9)")
+
+
+class TaskLearning(BaseModel):
+    """A primitive task's learner: n = sum n_i, the action of highest p."""
+
+    steps: int
+    best: str
+    actions: list[ActionLearning]
+
+
+class LearningView(BaseModel):
+    """``GET /api/nets/{id}/learning``: rho and every primitive task's learner."""
+
+    net_id: str
+    rho: float
+    tasks: dict[str, TaskLearning]
+
+
 class NetLearners:
     """The learners of every primitive task of one net.
 
@@ -53,7 +87,7 @@ class NetLearners:
         self,
         net_id: str,
         doc: NetDocument,
-        stored: dict[str, dict[str, Any]] | None = None,
+        stored: Mapping[str, TaskState | dict[str, JsonValue]] | None = None,
         exploration: float = 1.0,
     ) -> None:
         self.net_id = net_id
@@ -114,13 +148,13 @@ class NetLearners:
             )
         self.dirty = set(self.learners)
 
-    def take_dirty(self) -> list[tuple[str, str, dict[str, Any]]]:
+    def take_dirty(self) -> list[tuple[str, str, TaskState]]:
         """(net id, task, state) of every task updated since the last call."""
         out = [(self.net_id, t, self.learners[t].to_dict()) for t in sorted(self.dirty)]
         self.dirty.clear()
         return out
 
-    def public(self) -> dict[str, Any]:
+    def public(self) -> LearningView:
         """Estimates and probabilities per primitive task and action, with the
         a-priori R, C and J = 1 - R + rho C of eq. (5) beside the learned
         J_hat = 1 - R_hat + rho C."""
@@ -128,25 +162,25 @@ class NetLearners:
         for task, learner in self.learners.items():
             prior = {name: (r, c) for name, r, c in self.figures[task]}
             j_hat = learner.cost_estimates()
-            tasks[task] = {
-                "steps": learner.steps,
-                "best": learner.best_action(),
-                "actions": [
-                    {
-                        "name": name,
-                        "reliability": prior[name][0],
-                        "cost": prior[name][1],
-                        "J": 1.0 - prior[name][0] + self.rho * prior[name][1],
-                        "estimate": learner.estimates[i],
-                        "J_hat": j_hat[i],
-                        "trials": learner.trials[i],
-                        "errors": learner.errors[i],
-                        "probability": learner.probabilities[i],
-                    }
+            tasks[task] = TaskLearning(
+                steps=learner.steps,
+                best=learner.best_action(),
+                actions=[
+                    ActionLearning(
+                        name=name,
+                        reliability=prior[name][0],
+                        cost=prior[name][1],
+                        J=1.0 - prior[name][0] + self.rho * prior[name][1],
+                        estimate=learner.estimates[i],
+                        J_hat=j_hat[i],
+                        trials=learner.trials[i],
+                        errors=learner.errors[i],
+                        probability=learner.probabilities[i],
+                    )
                     for i, name in enumerate(learner.actions)
                 ],
-            }
-        return {"net_id": self.net_id, "rho": self.rho, "tasks": tasks}
+            )
+        return LearningView(net_id=self.net_id, rho=self.rho, tasks=tasks)
 
 
 _NO_LEARNER = Selection(

@@ -5,14 +5,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from pydantic import BaseModel, ConfigDict, JsonValue
+
 from backend.petri.conditions import parse_condition
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
 from backend.petri.io import first_char, load_net_text
-from backend.store import NetRecord, Store
+from backend.store import NetRecord, RevisionRow, Store
 
 
-def _to_dict(doc: NetDocument) -> dict[str, Any]:
+def _to_dict(doc: NetDocument) -> dict[str, JsonValue]:
     return doc.model_dump(mode="json")
 
 
@@ -32,7 +34,7 @@ class NetService:
     def delete(self, net_id: str) -> None:
         self.store.delete_net(net_id)
 
-    def history(self, net_id: str) -> list[dict[str, Any]]:
+    def history(self, net_id: str) -> list[RevisionRow]:
         return self.store.history(net_id)
 
     def restore(self, net_id: str, revision: int) -> NetRecord:
@@ -93,22 +95,47 @@ class NetService:
         return created
 
 
-def validate_condition(condition: str, events: list[str] | None) -> dict[str, Any]:
+class ConditionError(BaseModel):
+    """What is wrong with a condition: the element, the problem and, for an
+    undeclared event, where it stands in the text."""
+
+    element: str | None
+    problem: str | None
+    message: str
+    position: int | None = None
+
+
+class ConditionReport(BaseModel):
+    """Whether a condition parses, the error naming the problem and, when it
+    does, the events it reads and its normal form (the two are left out of
+    an invalid condition's report)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    valid: bool
+    error: ConditionError | None
+    events: list[str] | None = None
+    normalized: str | None = None
+
+
+def validate_condition(condition: str, events: list[str] | None) -> ConditionReport:
     """Check one condition (and, when ``events`` is given, that it uses only those)."""
     try:
         expr = parse_condition(condition)
     except NetError as err:
-        return {"valid": False, "error": err.to_dict()}
+        return ConditionReport(valid=False, error=ConditionError(**err.to_dict()))
     if events is not None:
         unknown = sorted(expr.events() - set(events))
         if unknown:
-            return {
-                "valid": False,
-                "error": {
-                    "element": "condition",
-                    "problem": f"undeclared event(s) {', '.join(unknown)}",
-                    "message": f"condition uses undeclared event(s) {', '.join(unknown)}",
-                    "position": condition.find(unknown[0]),
-                },
-            }
-    return {"valid": True, "error": None, "events": sorted(expr.events()), "normalized": str(expr)}
+            return ConditionReport(
+                valid=False,
+                error=ConditionError(
+                    element="condition",
+                    problem=f"undeclared event(s) {', '.join(unknown)}",
+                    message=f"condition uses undeclared event(s) {', '.join(unknown)}",
+                    position=condition.find(unknown[0]),
+                ),
+            )
+    return ConditionReport(
+        valid=True, error=None, events=sorted(expr.events()), normalized=str(expr)
+    )

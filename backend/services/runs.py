@@ -59,7 +59,7 @@ from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
 from backend.services.errors import Refused, StateConflict, Unavailable
 from backend.services.learning_curve import LearningCurve, learning_curve
-from backend.services.learning_policy import LearningPolicy, NetLearners
+from backend.services.learning_policy import LearningPolicy, LearningView, NetLearners
 from backend.services.run_views import (
     Breakpoints,
     MarkingAt,
@@ -691,7 +691,7 @@ class RunManager:
         marking = replay_marking(doc, records, seq)
         return MarkingAt(run_id=run_id, seq=seq, marking=dict(marking.items()))
 
-    def reset_learning(self, net_id: str) -> dict[str, Any]:
+    def reset_learning(self, net_id: str) -> LearningView:
         """Forget what the runs of ``net_id`` learned: every primitive task's
         learner starts again from its initial state (paper III.C: R_hat = 1,
         uniform p, n = 0), in memory and in the store; the fresh view.
@@ -719,7 +719,7 @@ class RunManager:
         net's runs (:func:`backend.services.learning_curve.learning_curve`)."""
         return learning_curve(self.store, net_id, task, limit)
 
-    def learning(self, net_id: str) -> dict[str, Any]:
+    def learning(self, net_id: str) -> LearningView:
         rec = self.store.get_net(net_id)
         doc, _ = self._doc(net_id, rec.revision)
         live = self._learners.get(net_id)

@@ -15,11 +15,12 @@ import sqlite3
 import threading
 import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+
+from pydantic import JsonValue
 
 from backend.petri.limits import check_scalar_values
 
@@ -94,12 +95,25 @@ class RevisionConflict(StoreError):
 
 @dataclass(frozen=True)
 class NetRecord:
+    """A net at one revision; ``document`` is the net document's JSON
+    (docs/net.schema.json), validated by the services before it was written."""
+
     id: str
     name: str
     revision: int
     created_at: float
     updated_at: float
-    document: dict[str, Any]
+    document: dict[str, JsonValue]
+
+
+@dataclass(frozen=True)
+class RevisionRow:
+    """One saved revision of a net, without its document."""
+
+    revision: int
+    saved_at: float
+    note: str
+    name: str
 
 
 @dataclass(frozen=True)
@@ -112,7 +126,8 @@ class RunRow:
     updated_at: float
     last_seq: int
     marking: dict[str, int]
-    options: dict[str, Any]
+    options: dict[str, JsonValue]
+    """The services' run options as JSON (their model is the services')."""
 
 
 class Store:
@@ -153,7 +168,7 @@ class Store:
                 raise
             self._conn.execute("COMMIT")
 
-    def _query(self, sql: str, args: tuple[Any, ...] = ()) -> list[sqlite3.Row]:
+    def _query(self, sql: str, args: tuple[str | int | float | None, ...] = ()) -> list[sqlite3.Row]:
         with self._lock:
             return self._conn.execute(sql, args).fetchall()
 
@@ -171,7 +186,7 @@ class Store:
     # ---- nets ---------------------------------------------------------------
 
     def create_net(
-        self, document: dict[str, Any], net_id: str | None = None, note: str = "created"
+        self, document: dict[str, JsonValue], net_id: str | None = None, note: str = "created"
     ) -> NetRecord:
         now = self._clock()
         ident = net_id or uuid.uuid4().hex[:12]
@@ -222,7 +237,7 @@ class Store:
         )
 
     def update_net(
-        self, net_id: str, base_revision: int, document: dict[str, Any], note: str = "saved"
+        self, net_id: str, base_revision: int, document: dict[str, JsonValue], note: str = "saved"
     ) -> NetRecord:
         now = self._clock()
         text = json.dumps(document, sort_keys=True)
@@ -253,19 +268,16 @@ class Store:
                 raise NotFound("net", net_id)
             c.execute("DELETE FROM learned WHERE net_id = ?", (net_id,))
 
-    def history(self, net_id: str) -> list[dict[str, Any]]:
+    def history(self, net_id: str) -> list[RevisionRow]:
         self.get_net(net_id)
         rows = self._query(
             "SELECT revision, saved_at, note, document FROM net_revisions WHERE net_id = ? ORDER BY revision",
             (net_id,),
         )
         return [
-            {
-                "revision": r["revision"],
-                "saved_at": r["saved_at"],
-                "note": r["note"],
-                "name": json.loads(r["document"]).get("name", ""),
-            }
+            RevisionRow(
+                r["revision"], r["saved_at"], r["note"], json.loads(r["document"]).get("name", "")
+            )
             for r in rows
         ]
 
@@ -291,7 +303,11 @@ class Store:
     # ---- runs -----------------------------------------------------------------
 
     def create_run(
-        self, net_id: str, net_revision: int, marking: dict[str, int], options: dict[str, Any]
+        self,
+        net_id: str,
+        net_revision: int,
+        marking: dict[str, int],
+        options: dict[str, JsonValue],
     ) -> RunRow:
         now = self._clock()
         ident = uuid.uuid4().hex[:12]
@@ -333,7 +349,7 @@ class Store:
             )
             return str(row["state"])
 
-    def set_run_options(self, run_id: str, options: dict[str, Any]) -> None:
+    def set_run_options(self, run_id: str, options: dict[str, JsonValue]) -> None:
         with self.transaction() as c:
             if (
                 c.execute(
@@ -361,10 +377,10 @@ class Store:
     def append_records(
         self,
         run_id: str,
-        records: list[dict[str, Any]],
-        marking: dict[str, int] | None,
+        records: Sequence[Mapping[str, JsonValue]],
+        marking: Mapping[str, int] | None,
         *,
-        learned: list[tuple[str, str, dict[str, Any]]] | None = None,
+        learned: Sequence[tuple[str, str, Mapping[str, JsonValue]]] | None = None,
         state: str | None = None,
         state_from: tuple[str, ...] = (),
     ) -> str | None:
@@ -427,8 +443,8 @@ class Store:
 
     def records(
         self, run_id: str, after: int = 0, limit: int = 1000, upto: int | None = None
-    ) -> list[dict[str, Any]]:
-        """Records with ``after < seq`` (and ``seq <= upto``), in order, at most ``limit``."""
+    ) -> list[dict[str, JsonValue]]:
+        """Records (the JSON of the executor's record models) with ``after < seq`` (and ``seq <= upto``), in order, at most ``limit``."""
         self.get_run(run_id)
         rows = self._query(
             "SELECT record FROM run_records WHERE run_id = ? AND seq > ? AND seq <= ? "
@@ -453,7 +469,7 @@ class Store:
 
     # ---- learned estimates ----------------------------------------------------
 
-    def save_learned(self, net_id: str, task: str, state: dict[str, Any]) -> None:
+    def save_learned(self, net_id: str, task: str, state: Mapping[str, JsonValue]) -> None:
         with self.transaction() as c:
             c.execute(
                 "INSERT INTO learned(net_id, task, state, updated_at) VALUES (?, ?, ?, ?) "
@@ -461,7 +477,9 @@ class Store:
                 (net_id, task, json.dumps(state), self._clock()),
             )
 
-    def learned(self, net_id: str) -> dict[str, dict[str, Any]]:
+    def learned(self, net_id: str) -> dict[str, dict[str, JsonValue]]:
+        """Task -> the learner state saved for it (the learning package's
+        ``TaskState`` JSON)."""
         rows = self._query("SELECT task, state FROM learned WHERE net_id = ?", (net_id,))
         return {r["task"]: json.loads(r["state"]) for r in rows}
 

@@ -59,8 +59,8 @@ def test_a_state_learned_with_other_costs_starts_afresh() -> None:
     fresh = nl.learners["g"]
     assert fresh.steps == 0 and list(fresh.costs) == [1.0, 2.0]
     assert fresh.rho == pytest.approx(0.5)
-    view = nl.public()["tasks"]["g"]["actions"]
+    view = nl.public().tasks["g"].actions
     # J_hat = 1 - R_hat + rho C with the fresh R_hat = 1: rho C of the new figures
-    assert [a["J_hat"] for a in view] == pytest.approx([0.5 * 1.0, 0.5 * 2.0])
+    assert [a.J_hat for a in view] == pytest.approx([0.5 * 1.0, 0.5 * 2.0])
     # and learners built for the old costs no longer match the edited net
     assert not NetLearners("n", doc(4.0), stored).matches(doc(2.0))

@@ -39,7 +39,7 @@ def _trained() -> NetLearners:
 def test_the_service_learning_view_loads_as_the_same_learners(tmp_path: Path) -> None:
     service = _trained()
     view = tmp_path / "view.json"
-    view.write_text(json.dumps(service.public()), encoding="utf-8")
+    view.write_text(service.public().model_dump_json(), encoding="utf-8")
     policy = RunPolicy(_args(state=str(view)), load_net_file(PUMA))
     assert policy.learners is not None
     assert {t: a.to_dict() for t, a in policy.learners.learners.items()} == {

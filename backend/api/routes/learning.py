@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Query
 
 from backend.api.deps import ServicesDep
 from backend.services.learning_curve import MAX_POINTS, LearningCurve
+from backend.services.learning_policy import LearningView
 
 router = APIRouter(prefix="/api", tags=["learning"])
 
 
 @router.get("/nets/{net_id}/learning")
-async def net_learning(net_id: str, services: ServicesDep) -> dict[str, Any]:
+async def net_learning(net_id: str, services: ServicesDep) -> LearningView:
     """Per primitive task: steps, the best action and, per action, the
     a-priori R, C, J and the learned R_hat, J_hat, trials, errors, p (eqs. 8-10).
 
@@ -23,7 +24,7 @@ async def net_learning(net_id: str, services: ServicesDep) -> dict[str, Any]:
 
 
 @router.delete("/nets/{net_id}/learning")
-async def reset_net_learning(net_id: str, services: ServicesDep) -> dict[str, Any]:
+async def reset_net_learning(net_id: str, services: ServicesDep) -> LearningView:
     """Forget what the runs of ``net_id`` learned, for a fresh experiment:
     every primitive task's learner starts again from its initial state
     (paper III.C: R_hat = 1, uniform p, n = 0), in memory and in the store.

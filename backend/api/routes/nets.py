@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Body, Query, Request, Response
 from fastapi.responses import JSONResponse
+from pydantic import JsonValue
 
 from backend.api.deps import ServicesDep
 from backend.api.errors import ApiError
 from backend.api.schemas import (
     ConditionCheck,
-    ConditionReport,
     NetSummary,
     NetUpdate,
     NetView,
@@ -22,7 +22,7 @@ from backend.api.schemas import (
 )
 from backend.petri.errors import NetError
 from backend.services import NetRecord
-from backend.services.nets import validate_condition
+from backend.services.nets import ConditionReport, validate_condition
 
 router = APIRouter(prefix="/api", tags=["nets"])
 
@@ -51,7 +51,7 @@ def list_nets(services: ServicesDep) -> list[NetSummary]:
 
 
 @router.post("/nets", status_code=201)
-def create_net(services: ServicesDep, document: Annotated[dict[str, Any], Body()]) -> NetView:
+def create_net(services: ServicesDep, document: Annotated[dict[str, JsonValue], Body()]) -> NetView:
     return net_public(services.nets.create(document))
 
 
@@ -104,7 +104,7 @@ def delete_net(net_id: str, services: ServicesDep) -> Response:
 
 @router.get("/nets/{net_id}/history")
 def net_history(net_id: str, services: ServicesDep) -> list[Revision]:
-    return services.nets.history(net_id)
+    return [Revision.model_validate(r) for r in services.nets.history(net_id)]
 
 
 @router.post("/nets/{net_id}/restore", response_model=NetView)
@@ -127,7 +127,7 @@ def export_net(
 
 @router.post("/validate")
 def validate_net(
-    services: ServicesDep, document: Annotated[dict[str, Any], Body()]
+    services: ServicesDep, document: Annotated[dict[str, JsonValue], Body()]
 ) -> JSONResponse:
     try:
         services.nets.validate(document)
@@ -136,6 +136,6 @@ def validate_net(
     return JSONResponse({"valid": True, "error": None})
 
 
-@router.post("/validate/condition")
+@router.post("/validate/condition", response_model_exclude_unset=True)
 def check_condition(body: ConditionCheck) -> ConditionReport:
     return validate_condition(body.condition, body.events)
