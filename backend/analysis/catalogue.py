@@ -420,9 +420,9 @@ def _job_request(model: type[Params]) -> type[BaseModel]:
     )
 
 
-def defaults(kind: str) -> dict[str, Any]:
-    """Every parameter of ``kind`` with its default value."""
-    return PARAMS[kind]().model_dump()
+def defaults(kind: str) -> dict[str, JsonValue]:
+    """Every parameter of ``kind`` with its default value, as JSON."""
+    return PARAMS[kind]().model_dump(mode="json")
 
 
 JOBS: tuple[type[BaseModel], ...] = tuple(_job_request(m) for m in PARAMS.values())

@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
 from backend.services import NetRecord
-from backend.services.jobs import Job
 
 
 class _Body(BaseModel):
@@ -26,23 +23,6 @@ class RestoreRequest(_Body):
 class ConditionCheck(_Body):
     condition: str = Field(max_length=10_000)
     events: list[str] | None = None
-
-
-class JobView(BaseModel):
-    """An analysis job: its state, progress and, once done, its result (the
-    kind's result model of the catalogue) or its error."""
-
-    job_id: str
-    kind: str
-    net_id: str
-    state: Literal["queued", "running", "done", "failed", "cancelled"]
-    progress: dict[str, JsonValue]
-    result: JsonValue = None
-    error: dict[str, JsonValue] | None = None
-
-    @classmethod
-    def of(cls, job: Job) -> JobView:
-        return cls.model_validate(job.public())
 
 
 class NetSize(BaseModel):

@@ -12,6 +12,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from pydantic import JsonValue
+
 from backend.analysis.catalogue import (
     CoverabilityParams,
     CoverabilityResult,
@@ -223,8 +225,8 @@ ANALYSES: dict[str, Callable[[NetDocument, Any, Progress], Result]] = {
 
 
 def run_analysis(
-    kind: str, document: dict[str, Any], params: dict[str, Any], progress: Progress
-) -> dict[str, Any]:
+    kind: str, document: dict[str, JsonValue], params: dict[str, JsonValue], progress: Progress
+) -> dict[str, JsonValue]:
     """Entry point of a job process (:mod:`backend.services.jobs`): the
     result as JSON data."""
     _lower_priority()

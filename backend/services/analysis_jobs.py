@@ -8,15 +8,24 @@ started, and reports a failed or late analysis as a service error.
 
 from __future__ import annotations
 
-from typing import Any
+from pydantic import JsonValue
 
-from backend.analysis.catalogue import PARAMS, RESULTS, JobRequest, Params, parse_params
+from backend.analysis.catalogue import PARAMS, RESULTS, JobRequest, Params, Result, parse_params
 from backend.petri.errors import NetError
 from backend.services.errors import Failed, TimedOut
-from backend.services.jobs import Job, JobManager, JobState
+from backend.services.jobs import Job, JobManager, JobState, JobView
 from backend.store import NotFound, Store
 
-__all__ = ["PARAMS", "RESULTS", "SYNC_TIMEOUT_S", "AnalysisService", "JobRequest", "Params"]
+__all__ = [
+    "PARAMS",
+    "RESULTS",
+    "SYNC_TIMEOUT_S",
+    "AnalysisService",
+    "JobRequest",
+    "JobView",
+    "Params",
+    "Result",
+]
 
 SYNC_TIMEOUT_S = 600.0
 """A synchronous analysis (``POST .../analysis/{kind}``) is cancelled after this."""
@@ -32,11 +41,11 @@ class AnalysisService:
     def submit(self, net_id: str, params: Params) -> Job:
         """Start ``params.kind`` on the newest revision of ``net_id``."""
         rec = self.store.get_net(net_id)
-        return self.jobs.submit(params.kind, net_id, rec.document, params.model_dump())
+        return self.jobs.submit(params.kind, net_id, rec.document, params.model_dump(mode="json"))
 
     def run(
-        self, net_id: str, kind: str, params: Params | dict[str, Any] | None, timeout_s: float
-    ) -> dict[str, Any]:
+        self, net_id: str, kind: str, params: Params | dict[str, JsonValue] | None, timeout_s: float
+    ) -> Result:
         """Run an analysis and wait for its result (blocking: call it from a
         worker thread).
 
@@ -56,17 +65,17 @@ class AnalysisService:
         job = self.submit(net_id, params)
         self.jobs.wait(job, timeout_s)
         if job.state is JobState.DONE:
-            return job.result
-        error = job.error or {}
-        if job.state is JobState.FAILED and error.get("code") == "bad_input":
-            raise NetError(error.get("element"), error.get("problem", "bad input"))
+            return RESULTS[params.kind].model_validate(job.result)
+        error = job.error
+        if job.state is JobState.FAILED and error is not None and error["code"] == "bad_input":
+            raise NetError(error.get("element"), error.get("problem") or "bad input")
         if job.state in (JobState.RUNNING, JobState.QUEUED):  # queued: the pool was busy
             self.jobs.cancel(job.id)
             raise TimedOut(
                 f"{kind} analysis did not finish in {timeout_s:.0f} s; use /api/nets/{net_id}/jobs",
                 element=f"analysis {kind}",
             )
-        raise Failed(error.get("message", "analysis failed"), code="analysis_error")
+        raise Failed(error["message"] if error else "analysis failed", code="analysis_error")
 
     def job(self, job_id: str) -> Job:
         """The job ``job_id``; NotFound when unknown (or forgotten)."""

@@ -26,7 +26,10 @@ import uuid
 from collections import deque
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any, Literal
+from typing import Any, Literal, NotRequired
+
+from pydantic import BaseModel, JsonValue
+from typing_extensions import TypedDict  # pydantic reads typing's only from Python 3.12
 
 
 class JobState(StrEnum):
@@ -38,6 +41,39 @@ class JobState(StrEnum):
 
 
 FINAL = {JobState.DONE, JobState.FAILED, JobState.CANCELLED}
+
+
+class JobProgress(TypedDict, total=False):
+    """How far a running analysis is: its stage and the markings (or nodes,
+    episodes) it has counted; empty until the first report."""
+
+    stage: str
+    count: int
+
+
+class JobError(TypedDict):
+    """Why a job failed: ``bad_input`` (a NetError naming the element and
+    problem), ``memory_limit``, ``analysis_error`` (with a short traceback)
+    or ``job_died``."""
+
+    code: str
+    message: str
+    element: NotRequired[str | None]
+    problem: NotRequired[str | None]
+    detail: NotRequired[str]
+
+
+class JobView(BaseModel):
+    """An analysis job: its state, progress and, once done, its result (the
+    kind's result model of the catalogue, as JSON) or its error."""
+
+    job_id: str
+    kind: str
+    net_id: str
+    state: Literal["queued", "running", "done", "failed", "cancelled"]
+    progress: JobProgress
+    result: JsonValue = None
+    error: JobError | None = None
 
 
 MEMORY_FRACTION = 0.25
@@ -101,8 +137,8 @@ def _exit_with_parent() -> None:
 
 def _child(
     kind: str,
-    document: dict[str, Any],
-    params: dict[str, Any],
+    document: dict[str, JsonValue],
+    params: dict[str, JsonValue],
     out: Any,
     memory_limit: int | None = None,
 ) -> None:
@@ -117,23 +153,34 @@ def _child(
         now = time.monotonic()
         if now - last[0] >= 0.1:
             last[0] = now
-            out.put(("progress", {"stage": stage, "count": int(count)}))
+            out.put(("progress", JobProgress(stage=stage, count=int(count))))
 
     try:
         out.put(("done", run_analysis(kind, document, params, progress)))
     except NetError as err:
-        out.put(("failed", {"code": "bad_input", **err.to_dict()}))
+        named = err.to_dict()
+        out.put(
+            (
+                "failed",
+                JobError(
+                    code="bad_input",
+                    element=named["element"],
+                    problem=named["problem"],
+                    message=str(err),
+                ),
+            )
+        )
     except MemoryError:
-        out.put(("failed", {"code": "memory_limit", "message": _memory_message(memory_limit)}))
+        out.put(("failed", JobError(code="memory_limit", message=_memory_message(memory_limit))))
     except Exception as err:  # reported to the client as a failed job, never a 500
         out.put(
             (
                 "failed",
-                {
-                    "code": "analysis_error",
-                    "message": f"{type(err).__name__}: {err}",
-                    "detail": traceback.format_exc(limit=3),
-                },
+                JobError(
+                    code="analysis_error",
+                    message=f"{type(err).__name__}: {err}",
+                    detail=traceback.format_exc(limit=3),
+                ),
             )
         )
 
@@ -144,23 +191,23 @@ class Job:
     kind: str
     net_id: str
     state: JobState = JobState.QUEUED
-    progress: dict[str, Any] = field(default_factory=dict)
-    result: Any = None
-    error: dict[str, Any] | None = None
+    progress: JobProgress = field(default_factory=lambda: JobProgress())
+    result: JsonValue = None
+    error: JobError | None = None
     created_at: float = field(default_factory=time.time)
     finished: threading.Event = field(default_factory=threading.Event)
     _process: Any = None
 
-    def public(self, with_result: bool = True) -> dict[str, Any]:
-        return {
-            "job_id": self.id,
-            "kind": self.kind,
-            "net_id": self.net_id,
-            "state": self.state.value,
-            "progress": self.progress,
-            "result": self.result if with_result else None,
-            "error": self.error,
-        }
+    def public(self, with_result: bool = True) -> JobView:
+        return JobView(
+            job_id=self.id,
+            kind=self.kind,
+            net_id=self.net_id,
+            state=self.state.value,
+            progress=self.progress,
+            result=self.result if with_result else None,
+            error=self.error,
+        )
 
 
 class JobManager:
@@ -186,7 +233,7 @@ class JobManager:
         self._running = 0
 
     def submit(
-        self, kind: str, net_id: str, document: dict[str, Any], params: dict[str, Any]
+        self, kind: str, net_id: str, document: dict[str, JsonValue], params: dict[str, JsonValue]
     ) -> Job:
         """Queue a job; it starts at once when a worker is free."""
         job = Job(id=uuid.uuid4().hex[:12], kind=kind, net_id=net_id)
@@ -217,7 +264,7 @@ class JobManager:
                 proc.start()
             except OSError as err:  # no process to be had: the job fails, the pool goes on
                 job.state = JobState.FAILED
-                job.error = {"code": "job_died", "message": f"cannot start a process: {err}"}
+                job.error = JobError(code="job_died", message=f"cannot start a process: {err}")
                 self._release(job)
                 continue
             with self._lock:
@@ -263,14 +310,14 @@ class JobManager:
         self._release(job)
         self._start_waiting()
 
-    def _death(self, exitcode: int | None) -> dict[str, Any]:
+    def _death(self, exitcode: int | None) -> JobError:
         """Why a job's process ended without a word: a native allocation
         that hit the memory limit aborts the process instead of raising."""
         message = f"the analysis process exited with code {exitcode}"
         if self.memory_limit is not None and exitcode is not None and exitcode < 0:
             size = f"{self.memory_limit / 2**20:,.0f} MiB"
             message += f" (signal {-exitcode}; perhaps it hit the memory limit of {size})"
-        return {"code": "job_died", "message": message}
+        return JobError(code="job_died", message=message)
 
     def get(self, job_id: str) -> Job | None:
         with self._lock:

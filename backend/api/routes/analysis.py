@@ -11,22 +11,30 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Awaitable, Callable
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Body
 from fastapi.concurrency import run_in_threadpool
 
 from backend.api.deps import ServicesDep
-from backend.api.schemas import JobView
-from backend.services.analysis_jobs import PARAMS, RESULTS, SYNC_TIMEOUT_S, JobRequest, Params
+from backend.services import Services
+from backend.services.analysis_jobs import (
+    PARAMS,
+    RESULTS,
+    SYNC_TIMEOUT_S,
+    JobRequest,
+    JobView,
+    Params,
+    Result,
+)
 
 router = APIRouter(prefix="/api", tags=["analysis"])
 
 
-def _analysis_route(kind: str) -> Callable[..., Awaitable[dict[str, Any]]]:
+def _analysis_route(kind: str) -> Callable[..., Awaitable[Result]]:
     model = PARAMS[kind]
 
-    async def endpoint(net_id: str, services: Any, params: Params) -> dict[str, Any]:
+    async def endpoint(net_id: str, services: Services, params: Params) -> Result:
         return await run_in_threadpool(services.analyses.run, net_id, kind, params, SYNC_TIMEOUT_S)
 
     # FastAPI reads the body model from the signature; one signature per kind.
@@ -62,7 +70,7 @@ for _kind in PARAMS:
 @router.get("/nets/{net_id}/analysis/coverability", response_model=RESULTS["coverability"])
 async def coverability(
     net_id: str, services: ServicesDep, max_nodes: int = PARAMS["coverability"]().max_nodes
-) -> dict[str, Any]:
+) -> Result:
     return await run_in_threadpool(
         services.analyses.run, net_id, "coverability", {"max_nodes": max_nodes}, SYNC_TIMEOUT_S
     )
@@ -70,14 +78,14 @@ async def coverability(
 
 @router.post("/nets/{net_id}/jobs", status_code=202)
 def submit_job(net_id: str, body: Annotated[JobRequest, Body()], services: ServicesDep) -> JobView:
-    return JobView.of(services.analyses.submit(net_id, body.params))
+    return services.analyses.submit(net_id, body.params).public()
 
 
 @router.get("/jobs/{job_id}")
 def get_job(job_id: str, services: ServicesDep) -> JobView:
-    return JobView.of(services.analyses.job(job_id))
+    return services.analyses.job(job_id).public()
 
 
 @router.delete("/jobs/{job_id}")
 def cancel_job(job_id: str, services: ServicesDep) -> JobView:
-    return JobView.of(services.analyses.cancel(job_id))
+    return services.analyses.cancel(job_id).public()
