@@ -58,7 +58,6 @@ STATE_FORMAT = "rtm-learning-state"
 STATE_VERSION = 1
 
 
-
 class ActionRow(TypedDict):
     """One alternative of a task's saved state: C_i, R_hat_i (eq. 8), n_i,
     the errors among them and p_i (eq. 9)."""

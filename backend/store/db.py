@@ -168,7 +168,9 @@ class Store:
                 raise
             self._conn.execute("COMMIT")
 
-    def _query(self, sql: str, args: tuple[str | int | float | None, ...] = ()) -> list[sqlite3.Row]:
+    def _query(
+        self, sql: str, args: tuple[str | int | float | None, ...] = ()
+    ) -> list[sqlite3.Row]:
         with self._lock:
             return self._conn.execute(sql, args).fetchall()
 
