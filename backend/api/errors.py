@@ -8,20 +8,21 @@ to its code.
 
 from __future__ import annotations
 
-from typing import Any
-
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import JsonValue
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.petri.errors import NetError
-from backend.services import NotFound, RevisionConflict, StoreError
-from backend.services.errors import (
+from backend.services import (
     Failed,
+    NotFound,
     Refused,
+    RevisionConflict,
     ServiceError,
     StateConflict,
+    StoreError,
     TimedOut,
     Unavailable,
 )
@@ -39,7 +40,7 @@ class ApiError(ServiceError):
     """An error of the HTTP layer itself (a Content-Type the route cannot
     read), with its status code; services never raise it."""
 
-    def __init__(self, status: int, code: str, message: str, **extra: Any) -> None:
+    def __init__(self, status: int, code: str, message: str, **extra: JsonValue) -> None:
         super().__init__(message, code=code, **extra)
         self.status = status
 
@@ -50,7 +51,8 @@ def status_of(exc: ServiceError) -> int:
     return next((code for cls, code in STATUS.items() if isinstance(exc, cls)), 500)
 
 
-def error_body(code: str, message: str, **extra: Any) -> dict[str, Any]:
+def error_body(code: str, message: str, **extra: JsonValue) -> dict[str, JsonValue]:
+    """The one error shape: ``{"error": {"code", "message", ...extra}}``."""
     return {"error": {"code": code, "message": message, **extra}}
 
 

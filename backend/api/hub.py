@@ -21,6 +21,8 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
+from pydantic import JsonValue
+
 from backend.api.messages import Heartbeat, Snapshot
 from backend.services import Services
 from backend.services.run_views import StateMsg
@@ -83,7 +85,7 @@ class Hub:
         services.runs.add_listener(self.publish)
 
     def publish(
-        self, run_id: str, records: list[dict[str, Any]], state: Callable[[], StateMsg]
+        self, run_id: str, records: list[dict[str, JsonValue]], state: Callable[[], StateMsg]
     ) -> None:
         subs = self.subscribers.get(run_id)
         if not subs:

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, TypeAdapter
 
 from backend.services.run_views import RunningAction, RunStatus, Snapshot, StateMsg
 
@@ -94,7 +94,7 @@ def parse_ws_message(text: str | bytes) -> BaseModel:
     return ADAPTER.validate_json(text)
 
 
-def json_schema() -> dict[str, Any]:
+def json_schema() -> dict[str, JsonValue]:
     """The JSON Schema of every websocket message (docs/ws-messages.schema.json)."""
     schema = ADAPTER.json_schema()
     schema["title"] = "rtm run websocket messages"

@@ -58,23 +58,28 @@ def add_options(
         field = model.model_fields[name]
         args = [a for a in typing.get_args(field.annotation) if a is not type(None)]
         base = field.annotation if not args else args[0]
-        options: dict[str, Any] = {"dest": name, "help": field.description or ""}
+        choices = None
+        parse = None
         if typing.get_origin(field.annotation) is typing.Literal:
-            options["choices"] = typing.get_args(field.annotation)
+            choices = typing.get_args(field.annotation)
         elif base in (int, float):
-            options["type"] = _number(base)
+            parse = _number(base)
         else:
             raise TypeError(f"{model.__name__}.{name}: no command-line form for {base}")
-        if name in must:
-            options["required"] = True
-        else:
-            options["default"] = field.default
-            if field.default is not None:
-                shown = f"{field.default:,}" if base is int else f"{field.default}"
-                options["help"] += f" (default {shown})"
-        if metavar and name in metavar:
-            options["metavar"] = metavar[name]
-        parser.add_argument(flag(name), **options)
+        text = field.description or ""
+        if name not in must and field.default is not None:
+            shown = f"{field.default:,}" if base is int else f"{field.default}"
+            text += f" (default {shown})"
+        parser.add_argument(
+            flag(name),
+            dest=name,
+            help=text,
+            choices=choices,
+            type=parse,
+            required=name in must,
+            default=None if name in must else field.default,
+            metavar=(metavar or {}).get(name),
+        )
 
 
 def params_from_args(model: type[P], args: argparse.Namespace, **more: Any) -> P:

@@ -12,9 +12,8 @@ import argparse
 import os
 import sys
 import time
-from typing import Any
 
-from backend.analysis.catalogue import QualitativeParams
+from backend.analysis.catalogue import QualitativeParams, QualitativeResult
 from backend.commands._common import EXIT_LIMIT, EXIT_OK, UsageError, load_document, print_json
 from backend.commands._options import add_options, params_from_args
 
@@ -100,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(report.figures)
     else:
-        print(render_text(args.file, report.figures))
+        print(render_text(args.file, QualitativeResult.model_validate(report.figures)))
     return EXIT_LIMIT if report.partial else EXIT_OK
 
 
@@ -108,38 +107,35 @@ def _fmt_flow(flow: dict[str, int]) -> str:
     return " + ".join(f"{c}*{k}" if c != 1 else k for k, c in flow.items())
 
 
-def render_text(name: str, f: dict[str, Any]) -> str:
-    lines = [f"{name}: {f['places']} places, {f['transitions']} transitions"]
-    if f["partial"]:
+def render_text(name: str, f: QualitativeResult) -> str:
+    """The figures of ``rtm analyze`` for a terminal; ``?`` where unknown."""
+    lines = [f"{name}: {f.places} places, {f.transitions} transitions"]
+    if f.partial:
         lines.append("PARTIAL: the state limit was reached; figures marked ? are unknown")
 
     def yn(v: object) -> str:
         return "?" if v is None else ("yes" if v else "no")
 
-    lines.append(f"  bounded           {yn(f['bounded'])}")
-    lines.append(f"  safe              {yn(f['safe'])}")
-    if f.get("place_bounds"):
-        omega = f.get("omega_places") or []
-        lines.append(f"  max tokens        {f['max_tokens_in_marking']}")
-        if omega:
-            lines.append(f"  unbounded places  {', '.join(omega)}")
-    lines.append(
-        f"  reachable         {f['reachable_markings'] if f['reachable_markings'] is not None else '?'}"
-    )
-    lines.append(f"  coverability tree {f['coverability_nodes']} nodes")
-    dl = f["deadlock_markings"]
-    lines.append(f"  deadlocks         {dl if dl is not None else '?'}")
-    if f.get("deadlock_trace") is not None:
-        lines.append(
-            f"    e.g. after      {' '.join(f['deadlock_trace']) or '(the initial marking)'}"
-        )
-    lines.append(f"  live              {yn(f['live'])}")
-    lines.append(f"  reversible        {yn(f['reversible'])}")
-    if f.get("home_markings") is not None:
-        lines.append(f"  home markings     {f['home_markings']}")
-    levels = f.get("transition_liveness") or {}
+    def known(v: object) -> str:
+        return "?" if v is None else str(v)
+
+    lines.append(f"  bounded           {yn(f.bounded)}")
+    lines.append(f"  safe              {yn(f.safe)}")
+    if f.place_bounds:
+        lines.append(f"  max tokens        {f.max_tokens_in_marking}")
+        if f.omega_places:
+            lines.append(f"  unbounded places  {', '.join(f.omega_places)}")
+    lines.append(f"  reachable         {known(f.reachable_markings)}")
+    lines.append(f"  coverability tree {f.coverability_nodes} nodes")
+    lines.append(f"  deadlocks         {known(f.deadlock_markings)}")
+    if f.deadlock_trace is not None:
+        lines.append(f"    e.g. after      {' '.join(f.deadlock_trace) or '(the initial marking)'}")
+    lines.append(f"  live              {yn(f.live)}")
+    lines.append(f"  reversible        {yn(f.reversible)}")
+    if f.home_markings is not None:
+        lines.append(f"  home markings     {f.home_markings}")
     by_level: dict[str, list[str]] = {}
-    for t, lvl in levels.items():
+    for t, lvl in (f.transition_liveness or {}).items():
         by_level.setdefault(lvl or "undecided", []).append(t)
     for lvl in ("dead", "L1", "L2", "L3", "live", "undecided"):
         if lvl in by_level:
@@ -148,18 +144,18 @@ def render_text(name: str, f: dict[str, Any]) -> str:
                 f" ... (+{len(names) - 12})" if len(names) > 12 else ""
             )
             lines.append(f"    {lvl:<9} {shown}")
-    lines.append(f"  P-semiflows       {len(f['p_semiflows'])}")
-    for flow in f["p_semiflows"][:8]:
+    lines.append(f"  P-semiflows       {len(f.p_semiflows)}")
+    for flow in f.p_semiflows[:8]:
         lines.append(f"    {_fmt_flow(flow)}")
-    lines.append(f"  T-semiflows       {len(f['t_semiflows'])}")
-    for flow in f["t_semiflows"][:8]:
+    lines.append(f"  T-semiflows       {len(f.t_semiflows)}")
+    for flow in f.t_semiflows[:8]:
         lines.append(f"    {_fmt_flow(flow)}")
-    lines.append(f"  conflicts         {len(f['conflicts'])}")
-    for c in f["conflicts"][:12]:
-        status = "exclusive" if c["exclusive"] else "NOT exclusive"
-        lines.append(f"    {c['place']}: {', '.join(c['transitions'])} ({status})")
-        if c.get("witness"):
-            lines.append(f"      witness: {c['witness']}")
-    for note in f.get("notes", []):
+    lines.append(f"  conflicts         {len(f.conflicts)}")
+    for c in f.conflicts[:12]:
+        status = "exclusive" if c.exclusive else "NOT exclusive"
+        lines.append(f"    {c.place}: {', '.join(c.transitions)} ({status})")
+        if c.witness:
+            lines.append(f"      witness: {c.witness.model_dump(exclude_unset=True)}")
+    for note in f.notes:
         lines.append(f"  note: {note}")
     return "\n".join(lines)

@@ -25,6 +25,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from pydantic import JsonValue
+
 from backend.commands._common import UsageError, load_document
 from backend.commands.run_outputs import atomic_write
 from backend.export import TraceInfo, csv_stream, log_events, mcap_stream, read_trace, xes_stream
@@ -49,7 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _log_records(path: str) -> Iterator[dict[str, Any]]:
+def _log_records(path: str) -> Iterator[dict[str, JsonValue]]:
     try:
         with open(path, encoding="utf-8") as lines:
             for i, line in enumerate(lines, start=1):
@@ -66,7 +68,7 @@ def _log_records(path: str) -> Iterator[dict[str, Any]]:
         raise UsageError(f"{path}: cannot read ({err.strerror})") from None
 
 
-def _first(path: str) -> dict[str, Any]:
+def _first(path: str) -> dict[str, JsonValue]:
     first = next(_log_records(path), None)
     if first is None or first.get("type") != "run_started":
         raise UsageError(f"{path}: a run log starts with a run_started record")

@@ -15,7 +15,9 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import IO
+
+from pydantic import JsonValue
 
 from backend.commands._common import UsageError
 from backend.executor.records import JsonLinesSink
@@ -56,7 +58,7 @@ class RunOutputs:
     def wanted(self) -> bool:
         return any(self.targets.values())
 
-    def _records(self) -> Iterator[dict[str, Any]]:
+    def _records(self) -> Iterator[dict[str, JsonValue]]:
         assert self._spool is not None
         self._spool.seek(0)
         for line in self._spool:

@@ -24,9 +24,9 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import Any, Literal
+from typing import Literal
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, JsonValue
 
 EventKind = Literal["action", "firing", "operator"]
 Lifecycle = Literal["start", "complete", "ate_abort"]
@@ -132,13 +132,15 @@ def iso_timestamp(unix_s: float) -> str:
     return f"{prefix}.{frac:06d}+00:00"
 
 
-def _selection(record: dict[str, Any]) -> str | None:
+def _selection(record: dict[str, JsonValue]) -> str | None:
     """The dispatch's ``selection.draw``: fixed, exploration or probability."""
     sel = record.get("selection")
     return sel.get("draw") if isinstance(sel, dict) else None
 
 
-def log_events(records: Iterable[dict[str, Any]], origin_unix_s: float = 0.0) -> Iterator[LogEvent]:
+def log_events(
+    records: Iterable[dict[str, JsonValue]], origin_unix_s: float = 0.0
+) -> Iterator[LogEvent]:
     """The log events of one run's records, in record order.
 
     Args:

@@ -25,7 +25,7 @@ import math
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-from pydantic import TypeAdapter
+from pydantic import JsonValue, TypeAdapter
 
 from backend.executor.records import Record
 from backend.export.mcap_writer import McapWriter
@@ -192,7 +192,7 @@ def _robot_messages(ch: _Channels, s: TraceSample) -> None:
 
 
 def mcap_stream(
-    records: Iterable[dict[str, Any]],
+    records: Iterable[dict[str, JsonValue]],
     doc: NetDocument,
     origin_unix_s: float = 0.0,
     robot: Iterable[TraceSample] | None = None,
@@ -254,7 +254,7 @@ def mcap_stream(
 
 
 def _task_message(
-    ch: _Channels, r: dict[str, Any], ns: int, running: dict[str, tuple[str, str | None]]
+    ch: _Channels, r: dict[str, JsonValue], ns: int, running: dict[str, tuple[str, str | None]]
 ) -> None:
     kind = r.get("type")
     if kind == "dispatched":

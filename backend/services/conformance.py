@@ -15,7 +15,7 @@ import io
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
 from backend.analysis.conformance import Step, TraceFitness, final_marking_of, token_replay
 from backend.export import XesTrace, log_events, read_xes
@@ -84,7 +84,7 @@ def steps_of(trace: XesTrace, labels: dict[str, str]) -> list[Step]:
     return steps
 
 
-def steps_of_records(records: Iterable[dict[str, Any]]) -> Iterator[Step]:
+def steps_of_records(records: Iterable[dict[str, JsonValue]]) -> Iterator[Step]:
     """The replay steps of one stored run, straight from its records."""
     for e in log_events(records):
         if e.kind == "firing":
@@ -151,7 +151,7 @@ def require_traces(result: ConformancePublic) -> ConformancePublic:
     return result
 
 
-def _stored_records(store: Any, run_id: str, page: int = 5_000) -> Iterator[dict[str, Any]]:
+def _stored_records(store: Any, run_id: str, page: int = 5_000) -> Iterator[dict[str, JsonValue]]:
     after = 0
     while True:
         chunk = store.records(run_id, after=after, limit=page)

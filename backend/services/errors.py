@@ -8,7 +8,9 @@ never which HTTP status that is.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
+
+from pydantic import JsonValue
 
 
 class ServiceError(Exception):
@@ -23,7 +25,7 @@ class ServiceError(Exception):
         element: str | None = None,
         problem: str | None = None,
         code: str | None = None,
-        **extra: Any,
+        **extra: JsonValue,
     ) -> None:
         super().__init__(message)
         self.message = message
@@ -33,8 +35,9 @@ class ServiceError(Exception):
             self.code = code
         self.extra = extra
 
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON error body's fields (None ones left out)."""
+    def to_dict(self) -> dict[str, JsonValue]:
+        """The JSON error body's fields (None ones left out, ``extra`` after
+        them: what a client may act on, such as a run's ``state``)."""
         named = {"element": self.element, "problem": self.problem}
         return {
             "code": self.code,

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from pydantic import JsonValue
+
 from backend.export import (
     TraceInfo,
     csv_stream,
@@ -70,7 +72,7 @@ class RunExports:
         self.store = runs.store
         self.robot_trace = robot_trace
 
-    def _records(self, row: RunRow) -> Iterator[dict[str, Any]]:
+    def _records(self, row: RunRow) -> Iterator[dict[str, JsonValue]]:
         upto, after = row.last_seq, 0
         while after < upto:
             page = self.store.records(row.id, after=after, limit=PAGE, upto=upto)

@@ -37,9 +37,9 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, ClassVar
+from typing import Annotated, ClassVar
 
-from pydantic import BeforeValidator, Field, PrivateAttr, field_validator
+from pydantic import BaseModel, BeforeValidator, Field, PrivateAttr, field_validator
 
 from backend.executor import LocationMap, ServerAddress
 from backend.petri.errors import NetError
@@ -140,8 +140,9 @@ class LocalConfig(TomlModel):
         return self._source
 
 
-def parse_local(data: dict[str, Any], source: str = "local.toml") -> LocalConfig:
-    """Validate a parsed local-process file; NetError names the element.
+def parse_local(data: object, source: str = "local.toml") -> LocalConfig:
+    """Validate a parsed local-process file (the table ``tomllib`` read);
+    NetError names the element.
 
     Beyond each entry's own checks (the models above): names are unique,
     ``after`` names a process listed before, only a task_server has (and
@@ -240,6 +241,21 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)
 
 
+class ProcessView(BaseModel):
+    """A local process of the service's local-process file."""
+
+    name: str
+    kind: str
+    state: str = Field(description="pending|skipped|starting|running|failed|exited|stopped")
+    message: str = ""
+    pid: int | None = None
+    url: str | None = None
+    started_at: float | None = None
+    exit_code: int | None = None
+    output_tail: list[str] = Field(default_factory=list)
+    restarts: int = Field(default=0, description="the supervisor never restarts a process")
+
+
 @dataclass
 class Child:
     """A started (or skipped) local process and what is known about it."""
@@ -258,18 +274,18 @@ class Child:
     proc: subprocess.Popen[str] | None = None
     ready: threading.Event = field(default_factory=threading.Event)
 
-    def public(self) -> dict[str, Any]:
-        return {
-            "name": self.spec.name,
-            "kind": self.spec.kind,
-            "state": self.state,
-            "message": self.message,
-            "pid": self.pid,
-            "url": self.url,
-            "started_at": self.started_at,
-            "exit_code": self.exit_code,
-            "output_tail": list(self.tail)[-10:],
-        }
+    def public(self) -> ProcessView:
+        return ProcessView(
+            name=self.spec.name,
+            kind=self.spec.kind,
+            state=self.state,
+            message=self.message,
+            pid=self.pid,
+            url=self.url,
+            started_at=self.started_at,
+            exit_code=self.exit_code,
+            output_tail=list(self.tail)[-10:],
+        )
 
 
 class Supervisor:
@@ -583,7 +599,7 @@ class Supervisor:
         actions = {k: v for k, v in self.config.actions.items() if v in servers}
         return LocationMap(servers, actions)
 
-    def public(self) -> list[dict[str, Any]]:
+    def public(self) -> list[ProcessView]:
         return [c.public() for c in self.children.values()]
 
     def viser_url(self) -> str | None:

@@ -24,6 +24,8 @@ import logging
 from dataclasses import dataclass
 from typing import Any
 
+from pydantic import JsonValue
+
 from backend.petri.compiled import CompiledNet
 from backend.services.runs import RunManager
 
@@ -113,7 +115,7 @@ class Ros2Topics:
         self._tracked[run_id] = tracked
         return tracked
 
-    def on_records(self, run_id: str, records: list[dict[str, Any]], state: Any) -> None:
+    def on_records(self, run_id: str, records: list[dict[str, JsonValue]], state: Any) -> None:
         """The run manager's listener: publish each record, and the marking after firings."""
         for record in records:
             # the record as the REST API serves it, plus the service's run id

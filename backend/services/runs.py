@@ -40,7 +40,7 @@ import time
 from collections.abc import Callable
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
 from backend.analysis.conflicts import never_enabled_together
 from backend.executor import (
@@ -85,7 +85,7 @@ from backend.taskserver.transports import client_of
 
 log = logging.getLogger("rtm.runs")
 
-Listener = Callable[[str, list[dict[str, Any]], Callable[[], StateMsg]], None]
+Listener = Callable[[str, list[dict[str, JsonValue]], Callable[[], StateMsg]], None]
 """(run id, records just written, the state message on demand) -> None; must
 not block."""
 
@@ -177,7 +177,7 @@ class LiveRun:
         self.base = row.last_seq
         self.last_seq = row.last_seq
         self.state = RunState.RUNNING
-        self.pending: list[dict[str, Any]] = []
+        self.pending: list[dict[str, JsonValue]] = []
         self.pending_state: RunState | None = None
         self.started_at: dict[str, float] = {}  # request id -> wall clock of action_started
         self.reason: str | None = None
@@ -332,7 +332,7 @@ class RunManager:
         if listener not in self.listeners:
             self.listeners.append(listener)
 
-    def publish(self, run_id: str, records: list[dict[str, Any]]) -> None:
+    def publish(self, run_id: str, records: list[dict[str, JsonValue]]) -> None:
         if not self.listeners:
             return
         cached: list[StateMsg] = []
@@ -674,7 +674,7 @@ class RunManager:
     def list(self, net_id: str | None = None) -> list[RunSummary]:
         return [self._summary(r) for r in self.store.list_runs(net_id)]
 
-    def records(self, run_id: str, after: int = 0, limit: int = 1000) -> list[dict[str, Any]]:
+    def records(self, run_id: str, after: int = 0, limit: int = 1000) -> list[dict[str, JsonValue]]:
         live = self.live.get(run_id)
         if live is not None:
             live.flush()

@@ -16,12 +16,29 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from pydantic import BaseModel, Field
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidURI
 
 from backend.executor import LocationMap, ServerAddress
 from backend.taskserver import PROTOCOL_VERSION, ProtocolError, encode, parse_message
 from backend.taskserver.protocol import Heartbeat, Hello, Welcome
+
+
+class ServerStatus(BaseModel):
+    """A task server of the location map as its probe sees it."""
+
+    name: str
+    url: str
+    connected: bool
+    last_heartbeat: float | None = None
+    problem: str | None = Field(default=None, description="why it is not connected now")
+    actions: list[str] = Field(default_factory=list, description="the actions it hosts")
+    protocol_version: int | None = None
+    connected_since: float | None = None
+    reconnects: int = Field(default=0, description="probe sessions after the first")
+    last_error: str | None = None
+    last_error_at: float | None = None
 
 
 @dataclass
@@ -43,20 +60,20 @@ class ServerHealth:
         self.problem = problem
         self.last_error, self.last_error_at = problem, time.time()
 
-    def public(self) -> dict[str, Any]:
-        return {
-            "name": self.name,
-            "url": self.url,
-            "connected": self.connected,
-            "last_heartbeat": self.last_heartbeat,
-            "problem": self.problem,
-            "actions": list(self.actions),
-            "protocol_version": self.protocol_version,
-            "connected_since": self.connected_since,
-            "reconnects": max(0, self.sessions - 1),
-            "last_error": self.last_error,
-            "last_error_at": self.last_error_at,
-        }
+    def public(self) -> ServerStatus:
+        return ServerStatus(
+            name=self.name,
+            url=self.url,
+            connected=self.connected,
+            last_heartbeat=self.last_heartbeat,
+            problem=self.problem,
+            actions=list(self.actions),
+            protocol_version=self.protocol_version,
+            connected_since=self.connected_since,
+            reconnects=max(0, self.sessions - 1),
+            last_error=self.last_error,
+            last_error_at=self.last_error_at,
+        )
 
 
 class _NoRequests:
@@ -180,7 +197,7 @@ class HealthMonitor:
         finally:
             beater.cancel()
 
-    def public(self) -> list[dict[str, Any]]:
+    def public(self) -> list[ServerStatus]:
         known = self.locations().servers
         out = []
         for name, addr in sorted(known.items()):

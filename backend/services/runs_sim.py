@@ -16,10 +16,11 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import random
+from collections.abc import Collection, Mapping
 from typing import Any
 
 from backend.executor import ActionListener, status_targets
-from backend.petri.conditions import satisfying_assignment
+from backend.petri.conditions import Expr, satisfying_assignment
 from backend.petri.document import NetDocument
 from backend.services.learning_policy import a_priori_figures
 
@@ -106,7 +107,9 @@ class SimulatedBackend:
         self._tasks.clear()
 
 
-def _events_for(outputs: tuple[str, ...], exits: Any, conditions: dict[str, Any]) -> list[str]:
+def _events_for(
+    outputs: tuple[str, ...], exits: Collection[str], conditions: Mapping[str, Expr]
+) -> list[str]:
     """The events of a satisfying assignment of the condition of the first
     of ``outputs`` among ``exits`` (none when no condition can hold)."""
     for t in outputs:

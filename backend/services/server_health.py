@@ -19,23 +19,12 @@ from typing import TYPE_CHECKING, Literal
 
 from pydantic import BaseModel, Field
 
+from backend import __version__
+from backend.services.processes import ProcessView
+from backend.services.runs_health import ServerStatus
+
 if TYPE_CHECKING:
     from backend.services.container import Services
-
-
-class ProcessView(BaseModel):
-    """A local process of the service's local-process file."""
-
-    name: str
-    kind: str
-    state: str = Field(description="pending|skipped|starting|running|failed|exited|stopped")
-    message: str = ""
-    pid: int | None = None
-    url: str | None = None
-    started_at: float | None = None
-    exit_code: int | None = None
-    output_tail: list[str] = Field(default_factory=list)
-    restarts: int = Field(default=0, description="the supervisor never restarts a process")
 
 
 class RunningAction(BaseModel):
@@ -48,22 +37,20 @@ class RunningAction(BaseModel):
     started_at: float | None = Field(description="wall clock, once the server started it")
 
 
-class ServerView(BaseModel):
-    """A task server of the location map and its health."""
+class ServerView(ServerStatus):
+    """A task server of the location map, its health and what runs on it."""
 
-    name: str
-    url: str
-    connected: bool
-    last_heartbeat: float | None = None
-    problem: str | None = Field(default=None, description="why it is not connected now")
-    actions: list[str] = Field(default_factory=list, description="the actions it hosts")
-    protocol_version: int | None = None
-    connected_since: float | None = None
-    reconnects: int = Field(default=0, description="probe sessions after the first")
-    last_error: str | None = None
-    last_error_at: float | None = None
     running: list[RunningAction] = Field(default_factory=list)
     process: ProcessView | None = Field(default=None, description="its local process, if any")
+
+
+class ServiceHealth(BaseModel):
+    """``GET /api/health``: the service is up, its version and, when the
+    simulated Puma runs, the address of its viser 3D scene."""
+
+    status: Literal["ok"] = "ok"
+    version: str
+    viser_url: str | None
 
 
 class HealthMessage(BaseModel):
@@ -75,9 +62,16 @@ class HealthMessage(BaseModel):
     processes: list[ProcessView]
 
 
+def service_health(services: Services) -> ServiceHealth:
+    supervisor = services.supervisor
+    return ServiceHealth(
+        version=__version__, viser_url=supervisor.viser_url() if supervisor else None
+    )
+
+
 def processes_view(services: Services) -> list[ProcessView]:
     supervisor = services.supervisor
-    return [ProcessView.model_validate(p) for p in (supervisor.public() if supervisor else [])]
+    return supervisor.public() if supervisor else []
 
 
 def servers_view(services: Services) -> list[ServerView]:
@@ -86,12 +80,12 @@ def servers_view(services: Services) -> list[ServerView]:
         rows = services.health.public()
     else:
         rows = [
-            {
-                "name": name,
-                "url": addr.url,
-                "connected": False,
-                "problem": "not probed (no server event loop)",
-            }
+            ServerStatus(
+                name=name,
+                url=addr.url,
+                connected=False,
+                problem="not probed (no server event loop)",
+            )
             for name, addr in sorted(services.locations().servers.items())
         ]
     running: dict[str, list[RunningAction]] = {}
@@ -108,7 +102,7 @@ def servers_view(services: Services) -> list[ServerView]:
                     )
                 )
     out = [
-        ServerView(**row, running=running.get(row["name"], []), process=processes.get(row["name"]))
+        ServerView(**dict(row), running=running.get(row.name, []), process=processes.get(row.name))
         for row in rows
     ]
     # A local task server that is not up is out of the location map, but an

@@ -9,6 +9,8 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from pydantic import JsonValue
+
 from backend.petri.errors import NetError
 from backend.taskserver.config import is_loopback_host, token_weakness
 
@@ -56,8 +58,12 @@ class Settings:
         """Whether only this machine can reach the service."""
         return is_loopback_host(self.host)
 
-    def public(self) -> dict[str, Any]:
-        out = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(self).items()}
+    def public(self) -> dict[str, JsonValue]:
+        """The settings as JSON (printed at start), the API token hidden."""
+        out: dict[str, JsonValue] = {
+            k: str(v) if isinstance(v, Path) else list(v) if isinstance(v, tuple) else v
+            for k, v in asdict(self).items()
+        }
         out["api_token"] = "(set)" if self.api_token else None
         return out
 

@@ -13,6 +13,8 @@ import uuid
 from dataclasses import dataclass
 from typing import Any
 
+from pydantic import JsonValue
+
 from backend.store.db import NotFound, Store
 
 _SCHEMA = """
@@ -37,7 +39,7 @@ class SeriesRow:
     net_id: str
     state: str
     total: int
-    options: dict[str, Any]
+    options: dict[str, JsonValue]
     run_ids: list[str]
     message: str | None
     created_at: float
@@ -53,7 +55,7 @@ class SeriesTable:
             for stmt in filter(None, (s.strip() for s in _SCHEMA.split(";"))):
                 c.execute(stmt)
 
-    def create(self, net_id: str, total: int, options: dict[str, Any]) -> SeriesRow:
+    def create(self, net_id: str, total: int, options: dict[str, JsonValue]) -> SeriesRow:
         now = self.store._clock()
         ident = "s" + uuid.uuid4().hex[:11]
         with self.store.transaction() as c:

@@ -167,7 +167,7 @@ ready = "ready"
             time.sleep(0.05)
         child = sup.children["short"]
         assert child.state == "exited" and child.exit_code == 0 and child.pid == first
-        assert "exited with code 0" in child.public()["message"]
+        assert "exited with code 0" in child.public().message
     finally:
         sup.stop()
 

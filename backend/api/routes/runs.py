@@ -8,7 +8,7 @@ import contextlib
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Query, WebSocket, WebSocketDisconnect
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
 from backend.api.deps import ServicesDep
 from backend.api.hub import Hub
@@ -144,7 +144,7 @@ async def run_records(
     services: ServicesDep,
     after: int = Query(default=0, ge=0, le=2**62),
     limit: int = Query(default=1000, ge=1, le=10_000),
-) -> list[dict[str, Any]]:
+) -> list[dict[str, JsonValue]]:
     return services.runs.records(run_id, after, limit)
 
 
