@@ -120,7 +120,7 @@ class Hub:
         """Send records after the cursor in order, then the newest state (at
         most one every ``state_interval_s``), and a heartbeat when idle,
         until ``send`` raises (the client went away)."""
-        store = self.services.store
+        runs = self.services.runs
         loop = asyncio.get_running_loop()
         last_sent = loop.time()
         while True:
@@ -129,7 +129,7 @@ class Hub:
             sub.wake.clear()
             while True:
                 if sub.cursor < sub.high and (not sub.queue or sub.queue[0][0] > sub.cursor + 1):
-                    page = store.records(sub.run_id, after=sub.cursor, limit=self.page)
+                    page = runs.stored_records(sub.run_id, after=sub.cursor, limit=self.page)
                     if not page:  # defensive: never spin on a store that has less
                         sub.high = sub.cursor
                     step = sub.batch or 1

@@ -11,9 +11,9 @@ firing of the transition whose id, else whose label, is its concept:name.
 
 from __future__ import annotations
 
+import asyncio
 import io
 from collections.abc import Iterable, Iterator
-from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
@@ -22,6 +22,8 @@ from backend.export import XesTrace, log_events, read_xes
 from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
+from backend.services.nets import NetService
+from backend.services.runs import RunManager
 
 
 class ConformancePublic(BaseModel):
@@ -151,51 +153,78 @@ def require_traces(result: ConformancePublic) -> ConformancePublic:
     return result
 
 
-def _stored_records(store: Any, run_id: str, page: int = 5_000) -> Iterator[dict[str, JsonValue]]:
+def _stored_records(
+    runs: RunManager, run_id: str, page: int = 5_000
+) -> Iterator[dict[str, JsonValue]]:
     after = 0
     while True:
-        chunk = store.records(run_id, after=after, limit=page)
+        chunk = runs.stored_records(run_id, after=after, limit=page)
         if not chunk:
             return
         yield from chunk
         after = chunk[-1]["seq"]
 
 
-def runs_to_check(runs: Any, net_id: str, run_ids: list[str] | None = None) -> list[str]:
-    """The stored runs to replay (all of the net's when ``run_ids`` is None),
-    live ones flushed first; call it on the event loop (the flush is the
-    loop's), the replay itself may run elsewhere.
-
-    Args:
-        runs: the :class:`~backend.services.runs.RunManager`.
-
-    Raises:
-        NetError: a run of another net. NotFound: a run that does not exist.
-    """
-    if run_ids is None:
-        rows = runs.store.list_runs(net_id)
-    else:
-        rows = []
-        for rid in run_ids:
-            row = runs.store.get_run(rid)
-            if row.net_id != net_id:
-                raise NetError(
-                    f"run_ids: run {rid}", f"is a run of net {row.net_id!r}, not {net_id!r}"
-                )
-            rows.append(row)
-    for row in rows:
-        if row.id in runs.live:
-            runs.records(row.id, 0, 1)  # flush what the live run has emitted
-    return [row.id for row in rows]
-
-
 def check_runs(
-    store: Any,
+    runs: RunManager,
     doc: NetDocument,
     run_ids: list[str],
     final_marking: dict[str, int] | None = None,
 ) -> ConformancePublic:
-    """Replay the stored runs ``run_ids`` (:func:`runs_to_check`) on ``doc``,
-    one run's records at a time whatever the length of the history."""
-    traces = ((rid, steps_of_records(_stored_records(store, rid))) for rid in run_ids)
+    """Replay the stored runs ``run_ids`` on ``doc``, one run's records at a
+    time whatever the length of the history."""
+    traces = ((rid, steps_of_records(_stored_records(runs, rid))) for rid in run_ids)
     return require_traces(check(doc, traces, final_marking))
+
+
+class ConformanceService:
+    """``POST /api/nets/{id}/analysis/conformance``: an XES log, or stored
+    runs of the net, replayed on its newest revision."""
+
+    def __init__(self, nets: NetService, runs: RunManager) -> None:
+        self.nets = nets
+        self.runs = runs
+
+    async def check(
+        self,
+        net_id: str,
+        xes: str | None = None,
+        run_ids: list[str] | None = None,
+        final_marking: dict[str, int] | None = None,
+    ) -> ConformancePublic:
+        """Replay ``xes`` when given, else the runs ``run_ids`` (default: all
+        of the net's); call it on the event loop, which flushes the live runs
+        before the replay reads their records in a worker thread.
+
+        Raises:
+            NotFound: no net ``net_id``, or a run that does not exist.
+            NetError: a run of another net, a log without traces, a final
+                marking that names an unknown place or cannot be found.
+        """
+        doc = self.nets.document(net_id)
+        if xes is not None:
+            return await asyncio.to_thread(check_xes_text, doc, xes, final_marking)
+        ids = self.runs_to_check(net_id, run_ids)
+        return await asyncio.to_thread(check_runs, self.runs, doc, ids, final_marking)
+
+    def runs_to_check(self, net_id: str, run_ids: list[str] | None = None) -> list[str]:
+        """The stored runs to replay (all of the net's when ``run_ids`` is
+        None), live ones flushed first.
+
+        Raises:
+            NetError: a run of another net. NotFound: a run that does not exist.
+        """
+        if run_ids is None:
+            rows = self.runs.list(net_id)
+        else:
+            rows = []
+            for rid in run_ids:
+                row = self.runs.summary(rid)
+                if row.net_id != net_id:
+                    raise NetError(
+                        f"run_ids: run {rid}", f"is a run of net {row.net_id!r}, not {net_id!r}"
+                    )
+                rows.append(row)
+        for row in rows:
+            self.runs.flush(row.id)
+        return [row.id for row in rows]

@@ -674,11 +674,30 @@ class RunManager:
     def list(self, net_id: str | None = None) -> list[RunSummary]:
         return [self._summary(r) for r in self.store.list_runs(net_id)]
 
+    def summary(self, run_id: str) -> RunSummary:
+        """The run ``run_id`` without its marking; NotFound when there is none."""
+        return self._summary(self.store.get_run(run_id))
+
     def records(self, run_id: str, after: int = 0, limit: int = 1000) -> list[dict[str, JsonValue]]:
+        """Records after ``after`` (at most ``limit``, up to :data:`MAX_PAGE`),
+        the live run's emitted ones written first."""
+        self.flush(run_id)
+        return self.stored_records(run_id, after=max(0, after), limit=max(1, min(limit, MAX_PAGE)))
+
+    def flush(self, run_id: str) -> None:
+        """Write what the live run ``run_id`` has emitted (on the event loop);
+        a run that is not live has nothing pending."""
         live = self.live.get(run_id)
         if live is not None:
             live.flush()
-        return self.store.records(run_id, after=max(0, after), limit=max(1, min(limit, MAX_PAGE)))
+
+    def stored_records(
+        self, run_id: str, after: int = 0, limit: int = 1000
+    ) -> list[dict[str, JsonValue]]:
+        """Records already in the store after ``after``, without a flush: for
+        readers that get the newer ones from the listeners (the websocket
+        hub) or flushed before (a replay in a worker thread)."""
+        return self.store.records(run_id, after=after, limit=limit)
 
     def marking_at(self, run_id: str, seq: int) -> MarkingAt:
         """The marking right after record ``seq``, rebuilt from the records

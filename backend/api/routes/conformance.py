@@ -5,17 +5,10 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Body
-from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend.api.deps import ServicesDep
-from backend.petri.document import document_from_dict
-from backend.services.conformance import (
-    ConformancePublic,
-    check_runs,
-    check_xes_text,
-    runs_to_check,
-)
+from backend.services.conformance import ConformancePublic
 
 router = APIRouter(tags=["analysis"])
 
@@ -46,10 +39,6 @@ async def conformance(
     """Token-based replay (van der Aalst, Process Mining, 2016, sec. 8.2): fitness
     per trace and overall, failing transitions and places (docs/service.md)."""
     request = body or ConformanceRequest()
-    doc = document_from_dict(services.store.get_net(net_id).document)
-    if request.xes is not None:
-        xes = request.xes
-        return await run_in_threadpool(check_xes_text, doc, xes, request.final_marking)
-    # On the event loop: live runs are flushed before their records are read.
-    run_ids = runs_to_check(services.runs, net_id, request.run_ids)
-    return await run_in_threadpool(check_runs, services.store, doc, run_ids, request.final_marking)
+    return await services.conformance.check(
+        net_id, request.xes, request.run_ids, request.final_marking
+    )
