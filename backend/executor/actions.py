@@ -2,10 +2,11 @@
 
 The interpreter emits :class:`~backend.executor.interpreter.Dispatch`
 effects; an :class:`ActionBackend` carries them out and reports back through
-an :class:`ActionListener`. Both are structural protocols over plain types,
-so the websocket client of the task servers
-(:mod:`backend.taskserver.client`) implements them without importing the
-executor. Unreachable servers raise :class:`ConnectionError` (or a
+an :class:`~backend.petri.action_reports.ActionListener`. Both are
+structural protocols over plain types (the request and the listener are
+defined in :mod:`backend.petri.action_reports`), so the websocket client of
+the task servers (:mod:`backend.taskserver.client`) implements them without
+importing the executor. Unreachable servers raise :class:`ConnectionError` (or a
 subclass) from ``start`` or ``submit``.
 """
 
@@ -13,34 +14,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
-
-class ActionListener(Protocol):
-    """Receives the reports of running actions (called in the event loop)."""
-
-    def action_started(self, request_id: str) -> None: ...
-
-    def action_event(self, request_id: str, event: str) -> None: ...
-
-    def action_finished(
-        self,
-        request_id: str,
-        status: str,
-        duration_s: float | None = None,
-        cost: float | None = None,
-        message: str | None = None,
-    ) -> None: ...
-
-
-class ActionRequestLike(Protocol):
-    """What a backend needs of a request (the interpreter's ``Dispatch``)."""
-
-    request_id: str
-    task: str
-    action: str
-    server: str | None
-    parameters: Mapping[str, Any]
+from backend.petri.action_reports import ActionListener, ActionRequest
 
 
 class ActionBackend(Protocol):
@@ -48,7 +24,7 @@ class ActionBackend(Protocol):
 
     async def start(self, listener: ActionListener) -> None: ...
 
-    async def submit(self, request: ActionRequestLike) -> None: ...
+    async def submit(self, request: ActionRequest) -> None: ...
 
     async def cancel(self, request_id: str) -> None: ...
 
@@ -68,7 +44,7 @@ class InstantOutcome:
     cost: float | None = None
 
 
-Handler = Callable[[ActionRequestLike], InstantOutcome]
+Handler = Callable[[ActionRequest], InstantOutcome]
 
 
 class InProcessBackend:
@@ -86,7 +62,7 @@ class InProcessBackend:
     async def start(self, listener: ActionListener) -> None:
         self._listener = listener
 
-    async def submit(self, request: ActionRequestLike) -> None:
+    async def submit(self, request: ActionRequest) -> None:
         listener = self._listener
         assert listener is not None, "start() first"
         self.submitted.append(request.request_id)
@@ -135,7 +111,7 @@ class RoutingBackend:
             raise ConnectionError(f"no task server named {server!r} in the location file")
         return self.backends[server]
 
-    async def submit(self, request: ActionRequestLike) -> None:
+    async def submit(self, request: ActionRequest) -> None:
         backend = self._for(request.server)
         self._owner[request.request_id] = request.server or ""
         await backend.submit(request)

@@ -54,6 +54,7 @@ from backend.executor import records as R
 from backend.executor.exclusive_conditions import find_conflicts
 from backend.executor.policy import HighestReliabilityPolicy, SelectionPolicy
 from backend.executor.tables import STATUSES, ExecTables
+from backend.petri.action_reports import ActionParameters
 from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
 from backend.petri.marking import Marking
@@ -74,7 +75,7 @@ class Dispatch:
     task: str
     action: str
     server: str | None
-    parameters: dict[str, Any]
+    parameters: ActionParameters
 
 
 @dataclass(frozen=True)
@@ -115,7 +116,7 @@ class Instance:
     p: int
     action: str
     server: str | None
-    parameters: dict[str, Any]
+    parameters: ActionParameters
     selection: R.Selection | None = None
     state: str = "queued"
     events: dict[str, None] = field(default_factory=dict)
@@ -522,34 +523,28 @@ class Interpreter:
             return
         inst = self._by_id.get(request_id)
         place = inst.place if inst else None
-        if inst is None or inst.state not in ("dispatched", "running", "suspended"):
-            if inst is None:
-                reason = "no running action with this request id"
-            elif inst.status is not None:
-                reason = "action already finished"
-            else:
-                reason = "action not dispatched yet"
-            self._emit(
-                R.EventRecord,
-                place=place,
-                request_id=request_id,
-                event=event,
-                ignored=True,
-                reason=reason,
+        if inst is None:
+            ignored = "no running action with this request id"
+        elif inst.state not in ("dispatched", "running", "suspended"):
+            ignored = (
+                "action already finished"
+                if inst.status is not None
+                else "action not dispatched yet"
             )
+        elif event not in self.declared_events:
+            ignored = "undeclared event"
+        else:
+            inst.events[event] = None
+            self._emit(R.EventRecord, place=place, request_id=request_id, event=event)
             return
-        if event not in self.declared_events:
-            self._emit(
-                R.EventRecord,
-                place=place,
-                request_id=request_id,
-                event=event,
-                ignored=True,
-                reason="undeclared event",
-            )
-            return
-        inst.events[event] = None
-        self._emit(R.EventRecord, place=place, request_id=request_id, event=event)
+        self._emit(
+            R.EventRecord,
+            place=place,
+            request_id=request_id,
+            event=event,
+            ignored=True,
+            reason=ignored,
+        )
 
     def action_finished(
         self,

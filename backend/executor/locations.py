@@ -26,9 +26,10 @@ in the net document. Parsing is pure (no connection is made here).
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import ClassVar, Literal
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
@@ -160,7 +161,7 @@ class LocationFile(TomlModel):
     )
 
 
-def parse_locations(data: dict[str, Any], source: str = "locations") -> LocationMap:
+def parse_locations(data: Mapping[str, object], source: str = "locations") -> LocationMap:
     """Validate a parsed location file; NetError names the element."""
     file = validate_toml(LocationFile, data, source)
     for key, server in file.actions.items():

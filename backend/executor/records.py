@@ -10,20 +10,20 @@ so a run can be logged as JSON lines, persisted and replayed.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
-from typing import Annotated, Any, Literal, TextIO
+from collections.abc import Callable, Mapping
+from typing import Annotated, Any, Literal, TextIO, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import BaseModel, Field, JsonValue, TypeAdapter, ValidationError
 
+from backend.petri.action_reports import ActionStatus
 from backend.petri.errors import NetError
+from backend.petri.frozen import FrozenModel
 
-Status = Literal["success", "failure", "error"]
+Status = ActionStatus
 FinishReason = Literal["dead", "goal", "stopped", "limit"]
 
 
-class _Record(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
+class _Record(FrozenModel):
     seq: int = Field(ge=0)
     t: float
 
@@ -64,7 +64,7 @@ class Fired(_Record):
     )
 
 
-class Selection(BaseModel):
+class Selection(FrozenModel):
     """How the action of a dispatch was chosen (paper III.B: "the first step
     consists of selecting which of its translating primitive actions will
     actually run").
@@ -75,8 +75,6 @@ class Selection(BaseModel):
     exploration share eps_n of q (uniform over the alternatives) and
     ``probability`` when it was drawn from p, the distribution eq. (9) keeps.
     """
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     policy: str = Field(description="learned | highest_reliability | first | another policy's name")
     draw: Literal["fixed", "exploration", "probability"]
@@ -106,7 +104,7 @@ class Dispatched(_Record):
     action: str
     server: str | None = None
     request_id: str
-    parameters: dict[str, Any] = Field(default_factory=dict)
+    parameters: dict[str, JsonValue] = Field(default_factory=dict)
     selection: Selection | None = Field(
         default=None, description="how the action was chosen (policy, draw, p at that moment)"
     )
@@ -273,14 +271,19 @@ Record = Annotated[
 
 _ADAPTER: TypeAdapter[Record] = TypeAdapter(Record)
 
-_DEFAULTS: dict[type[BaseModel], tuple[dict[str, Any], list[tuple[str, Callable[[], Any]]]]] = {}
+_Defaults = tuple[dict[str, object], list[tuple[str, Callable[[], object]]]]
+"""A record class's static defaults by field, and its fields made by a factory."""
+
+_DEFAULTS: dict[type[BaseModel], _Defaults] = {}
+
+RecordT = TypeVar("RecordT", bound=BaseModel)
 
 
-def _defaults(cls: type[BaseModel]) -> tuple[dict[str, Any], list[tuple[str, Callable[[], Any]]]]:
+def _defaults(cls: type[BaseModel]) -> _Defaults:
     found = _DEFAULTS.get(cls)
     if found is None:
-        static: dict[str, Any] = {}
-        factories: list[tuple[str, Callable[[], Any]]] = []
+        static: dict[str, object] = {}
+        factories: list[tuple[str, Callable[[], object]]] = []
         for name, info in cls.model_fields.items():
             if info.default_factory is not None:
                 factories.append((name, info.default_factory))  # type: ignore[arg-type]
@@ -290,7 +293,7 @@ def _defaults(cls: type[BaseModel]) -> tuple[dict[str, Any], list[tuple[str, Cal
     return found
 
 
-def build_record(cls: type[BaseModel], fields: dict[str, Any]) -> BaseModel:
+def build_record(cls: type[RecordT], fields: Mapping[str, object]) -> RecordT:
     """Make a record from fields the executor built itself, without validation.
 
     This is what ``model_construct`` does, with the defaults resolved once
@@ -316,7 +319,7 @@ EventSink = Callable[[BaseModel], None]
 """Anything that accepts records, one call per record, in ``seq`` order."""
 
 
-def record_from_dict(data: Any) -> BaseModel:
+def record_from_dict(data: object) -> BaseModel:
     """Validate one record (e.g. a parsed JSON line); raise NetError naming the line."""
     try:
         return _ADAPTER.validate_python(data)

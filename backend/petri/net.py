@@ -10,13 +10,16 @@ section VII).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from enum import StrEnum
 from functools import cached_property
-from typing import Annotated, Any
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
+from pydantic.config import JsonDict
 
 from backend.petri.errors import NetError
+from backend.petri.frozen import FrozenModel
 
 # Ids come from other tools too (PNML files of PIPE, WoPeD, the MCC), so the
 # only rule is: non-empty, no surrounding whitespace.
@@ -42,11 +45,7 @@ class ArcKind(StrEnum):
     INHIBITOR = "inhibitor"
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class Place(_Model):
+class Place(FrozenModel):
     id: ElementId
     name: str = ""
     initial_tokens: int = Field(default=0, ge=0, le=MAX_TOKENS)
@@ -63,19 +62,19 @@ class Place(_Model):
         return self
 
 
-class Transition(_Model):
+class Transition(FrozenModel):
     id: ElementId
     name: str = ""
 
 
-def _optional_arc_id(schema: dict[str, Any]) -> None:
+def _optional_arc_id(schema: JsonDict) -> None:
     schema["required"] = [k for k in schema.get("required", []) if k != "id"]
     schema["properties"]["id"]["description"] = (
         "optional: SOURCE->TARGET when left out (SOURCE->TARGET-o for an inhibitor arc)"
     )
 
 
-class Arc(_Model):
+class Arc(FrozenModel):
     """An arc place->transition or transition->place with weight w >= 1.
 
     An inhibitor arc (place->transition only) with weight w disables its
@@ -103,7 +102,7 @@ class Arc(_Model):
         return data
 
 
-class PetriNet(_Model):
+class PetriNet(FrozenModel):
     """P, T and the weighted arcs A, w; validated so that every arc joins a
     place and a transition that exist, and ids are unique across nodes."""
 
@@ -120,7 +119,9 @@ class PetriNet(_Model):
     def _index(self) -> _NetIndex:
         return _NetIndex(self)
 
-    def model_copy(self, *, update: dict[str, Any] | None = None, deep: bool = False) -> PetriNet:
+    def model_copy(
+        self, *, update: Mapping[str, object] | None = None, deep: bool = False
+    ) -> PetriNet:
         """Copy without the lookup tables, which ``update`` may have made stale."""
         copy = super().model_copy(update=update, deep=deep)
         copy.__dict__.pop("_index", None)

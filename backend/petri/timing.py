@@ -14,8 +14,9 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
+from backend.petri.frozen import FrozenModel
 from backend.petri.net import ElementId
 
 
@@ -29,11 +30,7 @@ class ServerSemantics(StrEnum):
     INFINITE = "infinite"
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class TransitionTiming(_Model):
+class TransitionTiming(FrozenModel):
     kind: TransitionKind = TransitionKind.TIMED
     rate_per_s: float | None = Field(default=None, gt=0.0)
     server: ServerSemantics = ServerSemantics.SINGLE
@@ -50,12 +47,12 @@ class TransitionTiming(_Model):
         return self
 
 
-class PlaceTiming(_Model):
+class PlaceTiming(FrozenModel):
     """P-timed model: exponential sojourn of rate ``rate_per_s`` in the place."""
 
     rate_per_s: float = Field(gt=0.0)
 
 
-class Timing(_Model):
+class Timing(FrozenModel):
     transitions: dict[ElementId, TransitionTiming] = Field(default_factory=dict)
     places: dict[ElementId, PlaceTiming] = Field(default_factory=dict)

@@ -12,31 +12,34 @@ turns the first validation error into ``<file>: <dotted.element>: <problem>``
 from __future__ import annotations
 
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, ClassVar, TypeVar
+from typing import ClassVar, TypeVar
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ValidationError
+from pydantic_core import ErrorDetails
 
 from backend.petri.errors import NetError
+from backend.petri.frozen import FrozenModel
 from backend.petri.limits import check_toml_text
 
 M = TypeVar("M", bound=BaseModel)
 ErrorFactory = Callable[[str, str], Exception]
 
 
-class TomlModel(BaseModel):
+class TomlModel(FrozenModel):
     """Base of a file's models: unknown keys are refused, values frozen.
 
     ``sections`` (a class attribute) names the top-level tables for the
     message about an unknown section.
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
     sections: ClassVar[str] = ""
 
 
-def read_toml(path: str | Path, what: str = "file", error: ErrorFactory = NetError) -> Any:
+def read_toml(
+    path: str | Path, what: str = "file", error: ErrorFactory = NetError
+) -> dict[str, object]:
     """The parsed TOML of ``path``; ``error(element, problem)`` when unreadable.
 
     Args:
@@ -59,7 +62,7 @@ def read_toml(path: str | Path, what: str = "file", error: ErrorFactory = NetErr
         raise error(str(p), f"invalid TOML: {err}") from None
 
 
-def element_path(data: Any, loc: tuple[Any, ...]) -> str:
+def element_path(data: object, loc: tuple[int | str, ...]) -> str:
     """The dotted name of the element at pydantic's ``loc`` in ``data``.
 
     An entry of an array of tables is named by its ``name`` key when it has
@@ -71,7 +74,7 @@ def element_path(data: Any, loc: tuple[Any, ...]) -> str:
     'servers.a.url'
     """
     parts: list[str] = []
-    node = data
+    node: object = data
     for key in loc:
         if isinstance(key, int) and isinstance(node, list) and parts:
             node = node[key] if key < len(node) else None
@@ -83,7 +86,7 @@ def element_path(data: Any, loc: tuple[Any, ...]) -> str:
     return ".".join(parts)
 
 
-def _problem(first: Any, sections: str) -> str:
+def _problem(first: ErrorDetails, sections: str) -> str:
     kind = first["type"]
     if kind == "extra_forbidden":
         if len(first["loc"]) == 1:
@@ -96,10 +99,10 @@ def _problem(first: Any, sections: str) -> str:
 
 def validate_toml(
     model: type[M],
-    data: Any,
+    data: object,
     source: str,
     error: ErrorFactory = NetError,
-    context: dict[str, Any] | None = None,
+    context: Mapping[str, object] | None = None,
 ) -> M:
     """``data`` validated as ``model``; the first error as ``error``.
 

@@ -10,6 +10,7 @@ from backend.ros2.interfaces import (
     ActionTypes,
     InterfaceError,
     Interfaces,
+    MessageData,
     ServiceTypes,
 )
 from backend.ros2.names import (
@@ -36,6 +37,7 @@ __all__ = [
     "AttachmentError",
     "InterfaceError",
     "Interfaces",
+    "MessageData",
     "NodeName",
     "QoS",
     "RosNameError",

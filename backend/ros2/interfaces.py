@@ -28,9 +28,14 @@ import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, TypedDict
+
+from pydantic import JsonValue
 
 from backend.ros2.names import split_type
+
+if TYPE_CHECKING:  # rosbags is imported where it is used (it is slow to import)
+    from rosbags.interfaces.typing import Constdefs, Fielddefs, FieldDesc, Typesdict
 
 STORES = ("humble", "iron", "jazzy", "kilted", "lyrical", "latest")
 DEFAULT_STORE = "kilted"
@@ -73,6 +78,38 @@ _NUMPY = {
 }
 
 
+MessageData = dict[str, JsonValue]
+"""A message as plain data: its fields by name, each a number, a string, a
+bool, a list or a nested message (what :meth:`Interfaces.encode` takes and
+:meth:`Interfaces.decode` gives)."""
+
+Definition = tuple["Constdefs", "Fielddefs"]
+"""A rosbags type definition: (constants, fields)."""
+
+
+class _FieldType(TypedDict):
+    """``type_description_interfaces/msg/FieldType``."""
+
+    type_id: int
+    capacity: int
+    string_capacity: int
+    nested_type_name: str
+
+
+class _Field(TypedDict):
+    """``type_description_interfaces/msg/Field`` (default value left out, as rosidl hashes it)."""
+
+    name: str
+    type: _FieldType
+
+
+class _TypeDescription(TypedDict):
+    """``type_description_interfaces/msg/IndividualTypeDescription``."""
+
+    type_name: str
+    fields: list[_Field]
+
+
 class InterfaceError(ValueError):
     """An unknown type, a bad definition file or a value that does not fit its type."""
 
@@ -101,25 +138,25 @@ class ActionTypes:
     status: str = "action_msgs/msg/GoalStatusArray"
 
 
-def _nested(name: str) -> tuple[Any, str]:
+def _nested(name: str) -> FieldDesc:
     from rosbags.interfaces import Nodetype
 
     return (Nodetype.NAME, name)
 
 
-def _base(name: str) -> tuple[Any, tuple[str, int]]:
+def _base(name: str) -> FieldDesc:
     from rosbags.interfaces import Nodetype
 
     return (Nodetype.BASE, (name, 0))
 
 
-def _sequence_of(name: str, bound: int) -> tuple[Any, Any]:
+def _sequence_of(name: str, bound: int) -> FieldDesc:
     from rosbags.interfaces import Nodetype
 
     return (Nodetype.SEQUENCE, ((Nodetype.NAME, name), bound))
 
 
-def _service_defs(name: str, request: Any, response: Any) -> dict[str, Any]:
+def _service_defs(name: str, request: Definition, response: Definition) -> Typesdict:
     """A service's four types as rosidl generates them (Request, Response, Event, the service)."""
     return {
         f"{name}_Request": request,
@@ -187,7 +224,7 @@ class Interfaces:
             self.load_file(path)
 
     # ------------------------------------------------------------- loading
-    def _parse(self, text: str, type_name: str, source: str) -> Any:
+    def _parse(self, text: str, type_name: str, source: str) -> Definition:
         from rosbags.typesys import get_types_from_msg
         from rosbags.typesys.base import TypesysError
 
@@ -198,7 +235,7 @@ class Interfaces:
         (definition,) = parsed.values()
         return definition
 
-    def _register(self, defs: dict[str, Any], source: str) -> None:
+    def _register(self, defs: Typesdict, source: str) -> None:
         from rosbags.typesys.base import TypesysError
 
         try:
@@ -206,7 +243,7 @@ class Interfaces:
         except TypesysError as err:
             raise InterfaceError(f"{source}: {err}") from None
 
-    def _add_service(self, name: str, request: Any, response: Any) -> ServiceTypes:
+    def _add_service(self, name: str, request: Definition, response: Definition) -> ServiceTypes:
         self._register(_service_defs(name, request, response), name)
         types = ServiceTypes(name, f"{name}_Request", f"{name}_Response")
         self.services[name] = types
@@ -283,7 +320,7 @@ class Interfaces:
         )
 
     # ------------------------------------------------------------- lookups
-    def _fields(self, type_name: str) -> list[tuple[str, Any]]:
+    def _fields(self, type_name: str) -> Fielddefs:
         defs = self.ts.fielddefs.get(type_name)
         if defs is None:
             raise InterfaceError(
@@ -311,9 +348,9 @@ class Interfaces:
         """
         from rosbags.interfaces import Nodetype
 
-        seen: dict[str, dict[str, Any]] = {}
+        seen: dict[str, _TypeDescription] = {}
 
-        def field(name: str, desc: Any) -> dict[str, Any]:
+        def field(name: str, desc: FieldDesc) -> _Field:
             increment, capacity, string_capacity, nested = 0, 0, 0, ""
             if desc[0] == Nodetype.ARRAY:
                 increment, capacity = _ARRAY, desc[1][1]
@@ -344,7 +381,7 @@ class Interfaces:
                 },
             }
 
-        def struct(name: str) -> dict[str, Any]:
+        def struct(name: str) -> _TypeDescription:
             if name not in seen:
                 fields = self._fields(name) or [
                     ("structure_needs_at_least_one_member", _base("uint8"))
@@ -361,7 +398,7 @@ class Interfaces:
         return "RIHS01_" + hashlib.sha256(json.dumps(description).encode()).hexdigest()
 
     # ----------------------------------------------------------------- CDR
-    def _build(self, type_name: str, value: Any, where: str) -> Any:
+    def _build(self, type_name: str, value: JsonValue, where: str) -> object:
         import numpy as np
         from rosbags.interfaces import Nodetype
 
@@ -372,7 +409,7 @@ class Interfaces:
         extra = sorted(set(value) - names)
         if extra:
             raise InterfaceError(f"{where}.{extra[0]}: {type_name} has no such field")
-        args: dict[str, Any] = {}
+        args: dict[str, object] = {}  # the message class's constructor arguments
         for name, desc in fields:
             here = f"{where}.{name}"
             given = value.get(name)
@@ -409,7 +446,7 @@ class Interfaces:
         return self.ts.types[type_name](**args)
 
     @staticmethod
-    def _scalar(base: str, value: Any, where: str) -> Any:
+    def _scalar(base: str, value: JsonValue, where: str) -> str | bool | int | float:
         if base == "string":
             if value is None:
                 return ""
@@ -432,7 +469,7 @@ class Interfaces:
             raise InterfaceError(f"{where}: expected an integer, got {value!r}")
         return int(value)
 
-    def encode(self, type_name: str, value: Mapping[str, Any]) -> bytes:
+    def encode(self, type_name: str, value: Mapping[str, JsonValue]) -> bytes:
         """CDR bytes (with the 4-byte header) of ``value`` as ``type_name``.
 
         Fields left out take ROS's defaults (0, "", false, empty).
@@ -446,16 +483,19 @@ class Interfaces:
         except (OverflowError, ValueError, TypeError) as err:
             raise InterfaceError(f"{type_name}: cannot serialise: {err}") from None
 
-    def decode(self, type_name: str, data: bytes) -> dict[str, Any]:
+    def decode(self, type_name: str, data: bytes) -> MessageData:
         """The plain value (dicts, lists, numbers, strings) of CDR bytes."""
         try:
             message = self.ts.deserialize_cdr(bytes(data), type_name)
         except Exception as err:  # truncated or foreign bytes: any parser error
             raise InterfaceError(f"{type_name}: cannot deserialise: {err}") from None
-        return _plain(message)
+        plain = _plain(message)
+        assert isinstance(plain, dict)  # a message deserialises to a dataclass
+        return plain
 
 
-def _plain(value: Any) -> Any:
+def _plain(value: object) -> JsonValue:
+    """A deserialised rosbags value as plain data (dataclasses to dicts, arrays to lists)."""
     if hasattr(value, "__dataclass_fields__"):
         return {
             k: _plain(getattr(value, k))

@@ -1,7 +1,8 @@
 """The executor's websocket client of one PN Task Server.
 
 It implements the executor's ``ActionBackend`` protocol structurally (it
-imports nothing from the executor): ``start(listener)``, ``submit``,
+imports nothing from the executor; requests and listeners are the protocols
+of :mod:`backend.petri.action_reports`): ``start(listener)``, ``submit``,
 ``cancel``, ``suspend``, ``resume``, ``close``; reports go to the listener's
 ``action_started`` / ``action_event`` / ``action_finished``.
 
@@ -30,31 +31,14 @@ import asyncio
 import contextlib
 import sys
 import time
-from typing import Any, Protocol
+from typing import Any
 
 from pydantic import BaseModel
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidURI
 
+from backend.petri.action_reports import ActionListener, ActionRequest
 from backend.taskserver import protocol as M
-
-
-class Listener(Protocol):
-    """Receives action reports (the executor's ActionListener, structurally)."""
-
-    def action_started(self, request_id: str) -> None: ...
-
-    def action_event(self, request_id: str, event: str) -> None: ...
-
-    def action_finished(
-        self,
-        request_id: str,
-        status: str,
-        duration_s: float | None = None,
-        cost: float | None = None,
-        message: str | None = None,
-    ) -> None: ...
-
 
 # Beyond the warden's bound: its /proc poll and the loop's scheduling.
 FENCE_SLACK_S = 0.25
@@ -95,8 +79,8 @@ class TaskServerClient:
         self.client_name = client_name
         self.welcome: M.Welcome | None = None
         self._ws: ClientConnection | None = None
-        self._listener: Listener | None = None
-        self._inflight: dict[str, Any] = {}
+        self._listener: ActionListener | None = None
+        self._inflight: dict[str, ActionRequest] = {}
         self._given_up: set[str] = set()
         self._supervisor: asyncio.Task[None] | None = None
         self._beat: asyncio.Task[None] | None = None
@@ -142,7 +126,7 @@ class TaskServerClient:
         self.connections += 1
         return ws
 
-    async def start(self, listener: Listener) -> None:
+    async def start(self, listener: ActionListener) -> None:
         """Connect once (raise :class:`TaskServerUnreachable`), then supervise."""
         self._listener = listener
         ws = await self._open()
@@ -318,7 +302,7 @@ class TaskServerClient:
         return True
 
     # ------------------------------------------------------- ActionBackend
-    async def submit(self, request: Any) -> None:
+    async def submit(self, request: ActionRequest) -> None:
         """Send one execute; raise :class:`TaskServerUnreachable` when down."""
         if not self.connected.is_set():
             raise TaskServerUnreachable(self.name, self.url, "not connected")

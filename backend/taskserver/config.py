@@ -36,17 +36,18 @@ import ipaddress
 import math
 import re
 import sys
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import ClassVar, Literal
 
-from pydantic import Field, ValidationInfo, field_validator, model_validator
+from pydantic import Field, JsonValue, ValidationInfo, field_validator, model_validator
 
+from backend.petri.action_reports import ActionStatus
 from backend.petri.tomlfile import TomlModel, read_toml, validate_toml
 from backend.taskserver.ros2_spec import Kind, Ros2Target
 
 PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
 BUILTINS = frozenset({"python", "request_id", "config_dir"})
-StatusName = Literal["success", "failure", "error"]
 
 
 class ConfigError(ValueError):
@@ -67,7 +68,7 @@ class ParamSpec(TomlModel):
     max: float | None = Field(default=None, allow_inf_nan=False)
     choices: list[str | int | float] | None = None
     pattern: str | None = None
-    default: Any = None
+    default: JsonValue = None
 
 
 class ActionSpec(TomlModel):
@@ -89,7 +90,7 @@ class ActionSpec(TomlModel):
     env: dict[str, str] = Field(default_factory=dict)
     inherit_env: bool = True
     status_from: Literal["exit_code", "json_lines", "both"] = "exit_code"
-    exit_codes: dict[int, StatusName] = Field(default_factory=lambda: {0: "success"})
+    exit_codes: dict[int, ActionStatus] = Field(default_factory=lambda: {0: "success"})
     suspendable: bool = False
     kill_grace_s: float = Field(default=2.0, ge=0)
 
@@ -191,7 +192,7 @@ class TaskConfig(TomlModel):
         return next((a for a in self.action if a.name == name), None)
 
 
-def parse_config(data: dict[str, Any], source: str = "tasks", config_dir: str = ".") -> TaskConfig:
+def parse_config(data: object, source: str = "tasks", config_dir: str = ".") -> TaskConfig:
     """Validate a parsed task description; raise ConfigError naming the element."""
     if not isinstance(data, dict):
         raise ConfigError(source, "must be a table")
@@ -235,7 +236,7 @@ def token_weakness(token: str) -> str | None:
     return None
 
 
-def _check_value(action: str, name: str, spec: ParamSpec, value: Any) -> str:
+def _check_value(action: str, name: str, spec: ParamSpec, value: JsonValue) -> str:
     where = f"action {action} parameter {name}"
     if spec.type == "bool":
         if not isinstance(value, bool):
@@ -266,7 +267,9 @@ def _check_value(action: str, name: str, spec: ParamSpec, value: Any) -> str:
     return text
 
 
-def checked_parameters(spec: ActionSpec, parameters: dict[str, Any]) -> dict[str, tuple[Any, str]]:
+def checked_parameters(
+    spec: ActionSpec, parameters: Mapping[str, JsonValue]
+) -> dict[str, tuple[JsonValue, str]]:
     """Each declared parameter's value (given, else its default), checked: (value, text).
 
     Raises:
@@ -275,7 +278,7 @@ def checked_parameters(spec: ActionSpec, parameters: dict[str, Any]) -> dict[str
     for name in parameters:
         if name not in spec.parameters:
             raise ConfigError(f"action {spec.name} parameter {name}", "not declared")
-    values: dict[str, tuple[Any, str]] = {}
+    values: dict[str, tuple[JsonValue, str]] = {}
     for name, ps in spec.parameters.items():
         if name in parameters:
             value = parameters[name]
@@ -288,7 +291,7 @@ def checked_parameters(spec: ActionSpec, parameters: dict[str, Any]) -> dict[str
 
 
 def build_argv(
-    config: TaskConfig, spec: ActionSpec, parameters: dict[str, Any], request_id: str
+    config: TaskConfig, spec: ActionSpec, parameters: Mapping[str, JsonValue], request_id: str
 ) -> list[str]:
     """The argument list for one request, parameters validated and substituted.
 

@@ -12,12 +12,12 @@ Server to client: ``welcome``, ``started``, ``event``, ``progress``,
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from pydantic import (
     BaseModel,
-    ConfigDict,
     Field,
+    JsonValue,
     StrictInt,
     StrictStr,
     TypeAdapter,
@@ -25,6 +25,7 @@ from pydantic import (
 )
 
 from backend.petri.errors import NetError
+from backend.petri.frozen import FrozenModel
 from backend.petri.limits import loads_json
 
 PROTOCOL_VERSION = 1
@@ -43,8 +44,8 @@ ErrorCode = Literal[
 ]
 
 
-class _Msg(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+class _Msg(FrozenModel):
+    """A protocol message: unknown keys are a protocol error."""
 
 
 class Hello(_Msg):
@@ -88,7 +89,7 @@ class Execute(_Msg):
     id: RequestId
     task: str = ""
     action: str
-    parameters: dict[str, Any] = Field(default_factory=dict)
+    parameters: dict[str, JsonValue] = Field(default_factory=dict)
 
 
 class Cancel(_Msg):

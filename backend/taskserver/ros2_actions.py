@@ -27,12 +27,17 @@ import time
 import uuid
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
-from backend.ros2 import InterfaceError, Interfaces, action_part_name
+from pydantic import JsonValue
+
+from backend.ros2 import InterfaceError, Interfaces, MessageData, action_part_name
 from backend.taskserver.config import ActionSpec
 from backend.taskserver.ros2_spec import Ros2Target, fill
 from backend.taskserver.runner import RunResult
+
+if TYPE_CHECKING:  # Zenoh is imported when the first ROS 2 action runs
+    from backend.zenohnet.rmw import RmwNode, RmwServiceClient
 
 SUCCEEDED, CANCELED, ABORTED = 4, 5, 6
 _STATUS = {SUCCEEDED: "success", CANCELED: "cancelled", ABORTED: "failure"}
@@ -43,10 +48,10 @@ class Ros2Connections:
 
     def __init__(self, config_dir: str) -> None:
         self.config_dir = config_dir
-        self._nodes: dict[tuple[Any, ...], Any] = {}
+        self._nodes: dict[tuple[object, ...], RmwNode] = {}
         self._lock = asyncio.Lock()
 
-    async def node(self, target: Ros2Target) -> Any:
+    async def node(self, target: Ros2Target) -> RmwNode:
         from backend.zenohnet.rmw import RmwNode
         from backend.zenohnet.session import SessionSpec, open_session
 
@@ -107,7 +112,7 @@ class Ros2Connections:
     def run(
         self,
         spec: ActionSpec,
-        values: dict[str, Any],
+        values: dict[str, JsonValue],
         on_event: Callable[[str], None],
         on_progress: Callable[[float | None, str | None], None],
     ) -> Ros2Run:
@@ -121,7 +126,7 @@ class Ros2Run:
         self,
         connections: Ros2Connections,
         spec: ActionSpec,
-        values: dict[str, Any],
+        values: dict[str, JsonValue],
         on_event: Callable[[str], None],
         on_progress: Callable[[float | None, str | None], None],
     ) -> None:
@@ -136,8 +141,8 @@ class Ros2Run:
         self.cancelled = False
         self._cancel_sent = False
         self._accepted = False
-        self._node: Any = None
-        self._cancel_client: Any = None
+        self._node: RmwNode | None = None
+        self._cancel_client: RmwServiceClient | None = None
 
     async def run(self) -> RunResult:
         t0 = time.monotonic()
@@ -173,7 +178,7 @@ class Ros2Run:
         )
         loop = asyncio.get_running_loop()
 
-        def on_feedback(value: dict[str, Any], _attachment: bytes | None) -> None:
+        def on_feedback(value: MessageData, _attachment: bytes | None) -> None:
             if value.get("goal_id", {}).get("uuid") == self.goal_id:
                 loop.call_soon_threadsafe(self._feedback, value.get("feedback", {}))
 
@@ -197,7 +202,7 @@ class Ros2Run:
             result.get("result")
         )
 
-    def _feedback(self, feedback: dict[str, Any]) -> None:
+    def _feedback(self, feedback: JsonValue) -> None:
         if self.target.feedback_event:
             self.on_event(self.target.feedback_event)
         self.on_progress(None, json.dumps(feedback)[:1000])

@@ -29,9 +29,10 @@ fetched at run time.
 from __future__ import annotations
 
 import re
-from typing import Any, Literal
+from collections.abc import Mapping
+from typing import Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, JsonValue, field_validator
 
 from backend.petri.tomlfile import TomlModel
 from backend.ros2 import STORES, RosNameError, fully_qualified
@@ -53,7 +54,9 @@ class Ros2Target(TomlModel):
     namespace: str = ""
     store: str = "kilted"
     definitions: list[str] = Field(default_factory=list)
-    goal: dict[str, Any] = Field(default_factory=dict)
+    goal: dict[str, JsonValue] = Field(
+        default_factory=dict, description='the goal or request, with "{parameter}" placeholders'
+    )
     feedback_event: str | None = None
     success_field: str | None = Field(
         default=None, description="services: the response's bool field that says success"
@@ -87,7 +90,7 @@ class Ros2Target(TomlModel):
         """Parameter names the goal template uses."""
         found: set[str] = set()
 
-        def walk(node: Any) -> None:
+        def walk(node: JsonValue) -> None:
             if isinstance(node, dict):
                 for v in node.values():
                     walk(v)
@@ -101,7 +104,7 @@ class Ros2Target(TomlModel):
         return found
 
 
-def fill(template: Any, values: dict[str, Any]) -> Any:
+def fill(template: JsonValue, values: Mapping[str, JsonValue]) -> JsonValue:
     """The goal: ``template`` with ``"{name}"`` replaced by ``values[name]``.
 
     A string that is exactly one placeholder takes the value with its type

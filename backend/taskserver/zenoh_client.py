@@ -24,6 +24,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
+from backend.petri.action_reports import ActionListener
 from backend.taskserver import protocol as M
 from backend.taskserver.client import TaskServerClient, TaskServerUnreachable
 from backend.taskserver.zenoh_keys import ServerKeys
@@ -126,7 +127,7 @@ class ZenohTaskServerClient(TaskServerClient):
                     self._dispatch(answer)  # the server's word on a fenced request
         self._given_up.clear()
 
-    async def start(self, listener: Any) -> None:
+    async def start(self, listener: ActionListener) -> None:
         """Open the session, get ``welcome`` (raise :class:`TaskServerUnreachable`), supervise."""
         self._listener = listener
         await self._open_session()

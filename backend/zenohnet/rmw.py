@@ -18,12 +18,15 @@ from __future__ import annotations
 import contextlib
 import itertools
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, Literal
+
+from pydantic import JsonValue
 
 from backend.ros2 import (
     Attachment,
     Interfaces,
+    MessageData,
     NodeName,
     QoS,
     bridge_key,
@@ -34,6 +37,8 @@ from backend.ros2 import (
 from backend.zenohnet.session import query
 
 Style = Literal["rmw_zenoh", "bridge"]
+SampleCallback = Callable[[MessageData, bytes | None], None]
+"""Called on a Zenoh thread with a decoded sample and its attachment bytes."""
 
 
 class RmwNode:
@@ -131,7 +136,7 @@ class RmwPublisher:
         self.sequence = 0
         self.zenoh = node.session.declare_publisher(key)
 
-    def publish(self, value: Mapping[str, Any]) -> None:
+    def publish(self, value: Mapping[str, JsonValue]) -> None:
         payload = self.node.interfaces.encode(self.type_name, value)
         self.sequence += 1
         attachment = None
@@ -149,7 +154,7 @@ class RmwSubscription:
     def __init__(self, node: RmwNode, key: str, type_name: str) -> None:
         self.node = node
         self.type_name = type_name
-        self.callbacks: list[Any] = []
+        self.callbacks: list[SampleCallback] = []
         self.zenoh = node.session.declare_subscriber(key, self._on_sample)
 
     def _on_sample(self, sample: Any) -> None:
@@ -161,10 +166,10 @@ class RmwSubscription:
         for callback in list(self.callbacks):
             callback(value, att)
 
-    def add(self, callback: Any) -> None:
+    def add(self, callback: SampleCallback) -> None:
         self.callbacks.append(callback)
 
-    def remove(self, callback: Any) -> None:
+    def remove(self, callback: SampleCallback) -> None:
         with contextlib.suppress(ValueError):
             self.callbacks.remove(callback)
 
@@ -180,7 +185,7 @@ class RmwServiceClient:
         self.gid = gid
         self.sequence = 0
 
-    async def call(self, value: Mapping[str, Any], timeout_s: float = 10.0) -> dict[str, Any]:
+    async def call(self, value: Mapping[str, JsonValue], timeout_s: float = 10.0) -> MessageData:
         """Send the request; return the decoded response.
 
         Raises:

@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from pydantic import JsonValue
+
 Mode = Literal["client", "peer", "router"]
 
 
@@ -43,7 +45,8 @@ class SessionSpec:
     # its liveliness tokens are deleted (kill -9 closes the socket, so that
     # is seen at once; the lease bounds a frozen or cut-off peer).
     lease_s: float = 3.0
-    extra: dict[str, Any] = field(default_factory=dict)
+    # More Zenoh settings, key path -> JSON value, applied last.
+    extra: dict[str, JsonValue] = field(default_factory=dict)
 
     def describe(self) -> str:
         ends = [*self.listen, *self.connect]
@@ -64,7 +67,7 @@ def make_config(spec: SessionSpec) -> Any:
             raise ZenohConfigError(f"zenoh config {path}: {err}") from None
     else:
         config = zenoh.Config()
-    settings: dict[str, Any] = {
+    settings: dict[str, JsonValue] = {
         "mode": spec.mode,
         "scouting/multicast/enabled": False,
         "transport/link/tx/lease": int(spec.lease_s * 1000),

@@ -29,9 +29,10 @@ from __future__ import annotations
 
 import json
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field, ValidationError
 
 from backend.petri.errors import NetError
+from backend.petri.frozen import FrozenModel
 from backend.petri.interpretation import Interpretation
 from backend.petri.layout import Point
 from backend.petri.limits import loads_json
@@ -44,18 +45,14 @@ RTM_TOOL = "rtm"
 RTM_TOOL_VERSION = "1"
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class PlaceExtra(_Model):
+class PlaceExtra(FrozenModel):
     """What standard PNML cannot say about a place."""
 
     role: PlaceRole = PlaceRole.RESOURCE
     capacity: int | None = Field(default=None, ge=1)
 
 
-class RtmPayload(_Model):
+class RtmPayload(FrozenModel):
     """The JSON object inside the rtm toolspecific block (see module docstring)."""
 
     name: str

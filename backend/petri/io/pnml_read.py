@@ -30,13 +30,15 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Literal, Required, TypedDict
 
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
+from backend.petri.interpretation import Interpretation
 from backend.petri.io.pnml_payload import RTM_TOOL, PlaceExtra, RtmPayload, parse_payload
 from backend.petri.io.pnml_xml import XmlNode, parse_xml
 from backend.petri.limits import bounded_int
+from backend.petri.timing import Timing
 
 __all__ = ["read_pnml"]
 
@@ -49,6 +51,67 @@ _NEG_INT = re.compile(r"-[0-9]+")
 _MAX_ID = 400
 _DEFAULT_CLASS = "Default"
 _DEFAULT_EXTRA = PlaceExtra()
+
+
+# What the reader gathers, key for key the JSON document that
+# document_from_dict then validates (so its errors name the elements).
+class _NodeDraft(TypedDict, total=False):
+    """A place or a transition."""
+
+    id: Required[str]
+    name: Required[str]
+    initial_tokens: int
+    capacity: int | None
+    role: str
+
+
+class _ArcDraft(TypedDict):
+    id: str
+    source: str
+    target: str
+    weight: int
+    kind: str
+
+
+class _NetDraft(TypedDict):
+    places: list[_NodeDraft]
+    transitions: list[_NodeDraft]
+    arcs: list[_ArcDraft]
+
+
+class _TransitionTimingDraft(TypedDict, total=False):
+    """PIPE's timing of one transition (see :meth:`_NetReader._pipe_timing`)."""
+
+    kind: Required[Literal["timed", "immediate"]]
+    rate_per_s: float | None
+    server: Literal["single", "infinite"]
+    weight: float | None
+    priority: Required[int]
+
+
+class _TimingDraft(TypedDict):
+    transitions: dict[str, _TransitionTimingDraft]
+
+
+class _PointDraft(TypedDict):
+    x: float
+    y: float
+
+
+class _LayoutDraft(TypedDict, total=False):
+    nodes: Required[dict[str, _PointDraft]]
+    arcs: Required[dict[str, list[_PointDraft]]]
+    labels: Required[dict[str, _PointDraft]]
+    folds: dict[str, list[str]]
+
+
+class _DocumentDraft(TypedDict, total=False):
+    name: Required[str]
+    description: str
+    net: Required[_NetDraft]
+    interpretation: Interpretation
+    timing: Required[_TimingDraft | Timing]
+    layout: Required[_LayoutDraft]
 
 
 def read_pnml(data: bytes | str) -> NetDocument:
@@ -336,7 +399,7 @@ class _NetReader:
             waypoints = path[1:-1]
         return _Arc(rid[ident], rid[src], rid[dst], weight, kind, waypoints)
 
-    def _pipe_timing(self, node: XmlNode, where: str) -> dict[str, Any] | None:
+    def _pipe_timing(self, node: XmlNode, where: str) -> _TransitionTimingDraft | None:
         """PIPE's transition tags as GSPN timing (Ajmone Marsan et al. 1995, ch. 2).
 
         timed=true: exponential with rate ``<rate>``, infinite server when
@@ -387,17 +450,17 @@ class _NetReader:
         nodes = self._resolve_refs()
 
         woped = self._written_by_woped()
-        places: list[dict[str, Any]] = []
-        transitions: list[dict[str, Any]] = []
+        places: list[_NodeDraft] = []
+        transitions: list[_NodeDraft] = []
         positions: dict[str, tuple[float, float]] = {}
         offsets: dict[str, tuple[float, float]] = {}
-        timing: dict[str, Any] = {}
+        timing: dict[str, _TransitionTimingDraft] = {}
         for kind, node in self.nodes:
             pid = node.attrib["id"]
             ident = rid[pid]
             where = f"{kind} {pid}"
             name_node = node.child("name")
-            element: dict[str, Any] = {"id": ident, "name": (_label_text(name_node) or "").strip()}
+            element: _NodeDraft = {"id": ident, "name": (_label_text(name_node) or "").strip()}
             graphics = node.child("graphics")
             pos = graphics.child("position") if graphics is not None else None
             if pos is not None:
@@ -441,7 +504,7 @@ class _NetReader:
             else:
                 first.weight += arc.weight
 
-        doc: dict[str, Any] = {
+        doc: _DocumentDraft = {
             "name": (self.net_name or "").strip() or self.net.attrib.get("id", ""),
             "net": {
                 "places": places,
@@ -483,7 +546,7 @@ def _boolean(text: str | None, where: str, what: str) -> bool:
     return s == "true"
 
 
-def _apply_payload(doc: dict[str, Any], payload: RtmPayload, arc_ids: set[str]) -> None:
+def _apply_payload(doc: _DocumentDraft, payload: RtmPayload, arc_ids: set[str]) -> None:
     """Overlay the rtm block: it is authoritative for everything it carries."""
     net = doc["net"]
     places = {p["id"]: p for p in net["places"]}
@@ -513,5 +576,6 @@ def _apply_payload(doc: dict[str, Any], payload: RtmPayload, arc_ids: set[str]) 
     doc["layout"]["labels"] = {k: p.model_dump() for k, p in payload.labels.items()}
     if payload.folds:
         doc["layout"]["folds"] = {k: list(v) for k, v in payload.folds.items()}
-    doc["interpretation"] = payload.interpretation.model_dump(mode="python")
-    doc["timing"] = payload.timing.model_dump(mode="python")
+    # Validated already: the document takes the models as they are.
+    doc["interpretation"] = payload.interpretation
+    doc["timing"] = payload.timing

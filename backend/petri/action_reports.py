@@ -1,0 +1,50 @@
+"""What runs a primitive action and what hears its reports (paper II.B, IV.B).
+
+A primitive action is requested by the executor and run elsewhere (in the
+process, on a PN Task Server, as a ROS 2 action); while it runs it reports
+that it started, the events it saw and, once, how it finished: "success",
+"failure" or "error" (paper II.B: a primitive task has a successful exit and
+exits upon an error situation). The executor hears those reports through an
+:class:`ActionListener`; the task server clients deliver them. Both sides
+import these structural protocols from here, so neither imports the other.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Literal, Protocol
+
+from pydantic import JsonValue
+
+ActionStatus = Literal["success", "failure", "error"]
+"""How a primitive action ended; each status routes to its exit transitions."""
+
+ActionParameters = Mapping[str, JsonValue]
+"""An action's parameters as the net declares them: name -> JSON value."""
+
+
+class ActionRequest(Protocol):
+    """What a runner needs of a request (the executor's ``Dispatch``)."""
+
+    request_id: str
+    task: str
+    action: str
+    server: str | None
+    parameters: ActionParameters
+
+
+class ActionListener(Protocol):
+    """Receives the reports of running actions (called in the event loop)."""
+
+    def action_started(self, request_id: str) -> None: ...
+
+    def action_event(self, request_id: str, event: str) -> None: ...
+
+    def action_finished(
+        self,
+        request_id: str,
+        status: str,
+        duration_s: float | None = None,
+        cost: float | None = None,
+        message: str | None = None,
+    ) -> None: ...
