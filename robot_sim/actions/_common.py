@@ -75,7 +75,10 @@ def _raise_cancelled(signum: int, frame: Any) -> None:
     raise Cancelled(signal.Signals(signum).name)
 
 
-Body = Callable[[Rsi, Report, argparse.Namespace], tuple[str, float | None, str | None]]
+Outcome = tuple[str, float | None, str | None]
+"""(status, cost, message) of one action."""
+
+Body = Callable[[Rsi, Report, argparse.Namespace], Outcome]
 
 
 def run(name: str, args: argparse.Namespace, body: Body) -> int:
@@ -155,6 +158,67 @@ def move(
     if res["state"] == "aborted":
         raise MotionFailed("aborted by another RSI client")
     return res
+
+
+Miss = Callable[[dict[str, Any]], str | None]
+"""Why a finished motion missed its goal (from the driver's wait result), or None."""
+
+
+def arrive(
+    rsi: Rsi,
+    report: Report,
+    name: str,
+    t0_s: float,
+    motions: Callable[[], dict[str, Any]],
+    event: str,
+    miss: Miss,
+) -> Outcome:
+    """The outcome of a motion action: run ``motions``, then judge the arrival.
+
+    A :class:`MotionFailed` is an error with the event ``fault``; otherwise
+    the action reports ``event`` and succeeds, or fails (the specification
+    not fully met, execution may proceed) when ``miss`` says why.
+
+    Args:
+        rsi: The RSI.
+        report: Where events go.
+        name: The action, the first word of every message.
+        t0_s: Simulated time the action began (its cost is the time since).
+        motions: Queues and waits for the motions; returns the last wait result.
+        event: Reported on arrival, met or not.
+        miss: Why the arrival missed the goal, or None.
+    """
+    try:
+        res = motions()
+    except MotionFailed as err:
+        report.event("fault")
+        return "error", elapsed(rsi, t0_s), f"{name}: {err}"
+    report.event(event)
+    cost = elapsed(rsi, t0_s)
+    why = miss(res)
+    if why is not None:
+        return "failure", cost, f"{name}: {why}"
+    return "success", cost, None
+
+
+def tcp_miss(tolerance_m: float, goal: str) -> Miss:
+    """A miss when the TCP settled farther than ``tolerance_m`` from ``goal``."""
+
+    def miss(res: dict[str, Any]) -> str | None:
+        err = res["tcp_error_m"]
+        return f"TCP {err * 1000:.1f} mm from {goal}" if err > tolerance_m else None
+
+    return miss
+
+
+def joints_miss(tolerance_rad: float, goal: str) -> Miss:
+    """A miss when a joint settled farther than ``tolerance_rad`` from ``goal``."""
+
+    def miss(res: dict[str, Any]) -> str | None:
+        err = res["q_error_rad"]
+        return f"joints {err:.4f} rad from {goal}" if err > tolerance_rad else None
+
+    return miss
 
 
 def lifted(T: Any, dz_m: float) -> np.ndarray:

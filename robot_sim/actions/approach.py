@@ -23,25 +23,17 @@ def _body(rsi, report, args):
         report.event("fault")
         return "error", 0.0, "approach: no located object (run locate_object first)"
     T_grasp = np.array(st["located"]["T_world_tcp"])
-    try:
+
+    def motions():
         report.progress(0.0, "moving above the object")
         _common.move(
             rsi, "pose", _common.lifted(T_grasp, args.height_m), args.duration_s, args.timeout_s
         )
         report.progress(0.6, "descending")
-        res = _common.move(rsi, "line", T_grasp, args.descend_s, args.timeout_s)
-    except _common.MotionFailed as err:
-        report.event("fault")
-        return "error", _common.elapsed(rsi, t0), f"approach: {err}"
-    report.event("at_object")
-    cost = _common.elapsed(rsi, t0)
-    if res["tcp_error_m"] > args.tolerance_m:
-        return (
-            "failure",
-            cost,
-            f"approach: TCP {res['tcp_error_m'] * 1000:.1f} mm from the grasp pose",
-        )
-    return "success", cost, None
+        return _common.move(rsi, "line", T_grasp, args.descend_s, args.timeout_s)
+
+    miss = _common.tcp_miss(args.tolerance_m, "the grasp pose")
+    return _common.arrive(rsi, report, "approach", t0, motions, "at_object", miss)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,7 +20,8 @@ from robot_sim.actions import _common
 def _body(rsi, report, args):
     st = rsi.state()
     t0 = st["t_s"]
-    try:
+
+    def motions():
         if args.recover:
             report.progress(0.0, "recovering: stop, open, lift")
             rsi.abort()
@@ -30,15 +31,10 @@ def _body(rsi, report, args):
             with contextlib.suppress(_common.MotionFailed):
                 _common.move(rsi, "line", _common.lifted(T, args.lift_m), 0.5, args.timeout_s)
         report.progress(0.3, "going home")
-        res = _common.move(rsi, "joints", st["home_q_rad"], args.duration_s, args.timeout_s)
-    except _common.MotionFailed as err:
-        report.event("fault")
-        return "error", _common.elapsed(rsi, t0), f"home: {err}"
-    report.event("at_home")
-    cost = _common.elapsed(rsi, t0)
-    if res["q_error_rad"] > args.tolerance_rad:
-        return "failure", cost, f"home: joints {res['q_error_rad']:.4f} rad from home"
-    return "success", cost, None
+        return _common.move(rsi, "joints", st["home_q_rad"], args.duration_s, args.timeout_s)
+
+    miss = _common.joints_miss(args.tolerance_rad, "home")
+    return _common.arrive(rsi, report, "home", t0, motions, "at_home", miss)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,7 +16,8 @@ from robot_sim.actions import _common
 def _body(rsi, report, args):
     st = rsi.state()
     t0 = st["t_s"]
-    try:
+
+    def motions():
         if args.q == "home":
             q = st["home_q_rad"]
         else:
@@ -26,15 +27,10 @@ def _body(rsi, report, args):
                 raise _common.MotionFailed(
                     f"--q must be 6 comma-separated angles, got {args.q!r}"
                 ) from None
-        res = _common.move(rsi, "joints", q, args.duration_s, args.timeout_s)
-    except _common.MotionFailed as err:
-        report.event("fault")
-        return "error", _common.elapsed(rsi, t0), f"move_joints: {err}"
-    report.event(args.event)
-    cost = _common.elapsed(rsi, t0)
-    if res["q_error_rad"] > args.tolerance_rad:
-        return "failure", cost, f"move_joints: joints {res['q_error_rad']:.4f} rad from the goal"
-    return "success", cost, None
+        return _common.move(rsi, "joints", q, args.duration_s, args.timeout_s)
+
+    miss = _common.joints_miss(args.tolerance_rad, "the goal")
+    return _common.arrive(rsi, report, "move_joints", t0, motions, args.event, miss)
 
 
 def main(argv: list[str] | None = None) -> int:

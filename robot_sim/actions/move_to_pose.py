@@ -31,7 +31,8 @@ def _target(st, text: str) -> np.ndarray:
 def _body(rsi, report, args):
     st = rsi.state()
     t0 = st["t_s"]
-    try:
+
+    def motions():
         T_goal = _target(st, args.target)
         via = T_goal[2, 3] + args.via_height_m
         T_now = np.array(st["T_world_tcp"])
@@ -45,19 +46,10 @@ def _body(rsi, report, args):
             rsi, "pose", _common.lifted(T_goal, args.via_height_m), args.duration_s, args.timeout_s
         )
         report.progress(0.8, "descending")
-        res = _common.move(rsi, "line", T_goal, args.descend_s, args.timeout_s)
-    except _common.MotionFailed as err:
-        report.event("fault")
-        return "error", _common.elapsed(rsi, t0), f"move_to_pose: {err}"
-    report.event(args.event)
-    cost = _common.elapsed(rsi, t0)
-    if res["tcp_error_m"] > args.tolerance_m:
-        return (
-            "failure",
-            cost,
-            f"move_to_pose: TCP {res['tcp_error_m'] * 1000:.1f} mm from the target",
-        )
-    return "success", cost, None
+        return _common.move(rsi, "line", T_goal, args.descend_s, args.timeout_s)
+
+    miss = _common.tcp_miss(args.tolerance_m, "the target")
+    return _common.arrive(rsi, report, "move_to_pose", t0, motions, args.event, miss)
 
 
 def main(argv: list[str] | None = None) -> int:
