@@ -21,6 +21,7 @@ import asyncio
 import os
 import secrets
 import signal
+from collections.abc import Awaitable, Callable
 
 from backend.commands._common import UsageError
 from backend.taskserver.config import (
@@ -91,21 +92,10 @@ def run(args: argparse.Namespace) -> int:
     if args.connect or args.listen or args.zenoh_config:
         raise UsageError("--connect, --listen and --zenoh-config need --transport zenoh")
 
-    async def main() -> None:
-        stop = asyncio.Event()
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            loop.add_signal_handler(sig, stop.set)
-
-        def ready(url: str) -> None:
-            print(f"rtm task-server {config.server.name} listening on {url}", flush=True)
-
-        await _prepare_ros2(server)
-
-        await server.serve(args.host, args.port, ready=ready, stop=stop)
-
     try:
-        asyncio.run(main())
+        _serve_until_signalled(
+            server, lambda ready, stop: server.serve(args.host, args.port, ready=ready, stop=stop)
+        )
     except OSError as err:
         raise UsageError(
             f"cannot listen on {args.host}:{args.port}: {err.strerror or err}"
@@ -133,6 +123,24 @@ def _run_zenoh(args: argparse.Namespace, server: TaskServer) -> int:
     except ValueError as err:
         raise UsageError(f"[server] name: {err}") from None
 
+    try:
+        _serve_until_signalled(server, lambda ready, stop: zserver.serve(ready=ready, stop=stop))
+    except (ConnectionError, ZenohConfigError) as err:
+        raise UsageError(f"rtm task-server {name}: {err}") from None
+    return 0
+
+
+Serve = Callable[[Callable[[str], None], asyncio.Event], Awaitable[None]]
+"""Runs a transport until ``stop`` is set, calling ``ready(address)`` once it listens."""
+
+
+def _serve_until_signalled(server: TaskServer, serve: Serve) -> None:
+    """Run ``serve`` until SIGTERM or SIGINT, the ROS 2 actions prepared first.
+
+    The ready line ``rtm task-server NAME listening on ADDRESS`` is what
+    whoever started the server waits for.
+    """
+
     async def main() -> None:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
@@ -140,17 +148,12 @@ def _run_zenoh(args: argparse.Namespace, server: TaskServer) -> int:
             loop.add_signal_handler(sig, stop.set)
 
         def ready(where: str) -> None:
-            print(f"rtm task-server {name} listening on {where}", flush=True)
+            print(f"rtm task-server {server.config.server.name} listening on {where}", flush=True)
 
         await _prepare_ros2(server)
+        await serve(ready, stop)
 
-        await zserver.serve(ready=ready, stop=stop)
-
-    try:
-        asyncio.run(main())
-    except (ConnectionError, ZenohConfigError) as err:
-        raise UsageError(f"rtm task-server {name}: {err}") from None
-    return 0
+    asyncio.run(main())
 
 
 def _off_loopback(args: argparse.Namespace) -> str | None:
