@@ -108,28 +108,28 @@ class Not(Expr):
 
 
 @dataclass(frozen=True)
-class And(Expr):
-    operands: tuple[Expr, ...]
+class _Connective(Expr):
+    """A connective of two or more operands (``and``, ``or``)."""
 
-    def _eval(self, truth: Mapping[str, bool]) -> bool:
-        return all(o._eval(truth) for o in self.operands)
+    operands: tuple[Expr, ...]
 
     def events(self) -> frozenset[str]:
         return frozenset().union(*(o.events() for o in self.operands))
+
+
+@dataclass(frozen=True)
+class And(_Connective):
+    def _eval(self, truth: Mapping[str, bool]) -> bool:
+        return all(o._eval(truth) for o in self.operands)
 
     def __str__(self) -> str:
         return " and ".join(f"({o})" if isinstance(o, Or) else str(o) for o in self.operands)
 
 
 @dataclass(frozen=True)
-class Or(Expr):
-    operands: tuple[Expr, ...]
-
+class Or(_Connective):
     def _eval(self, truth: Mapping[str, bool]) -> bool:
         return any(o._eval(truth) for o in self.operands)
-
-    def events(self) -> frozenset[str]:
-        return frozenset().union(*(o.events() for o in self.operands))
 
     def __str__(self) -> str:
         return " or ".join(str(o) for o in self.operands)
