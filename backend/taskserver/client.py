@@ -31,7 +31,7 @@ import asyncio
 import contextlib
 import sys
 import time
-from typing import Any
+from typing import Any, TypedDict
 
 from pydantic import BaseModel
 from websockets.asyncio.client import ClientConnection, connect
@@ -52,6 +52,17 @@ class TaskServerUnreachable(ConnectionError):
         self.url = url
         self.problem = problem
         super().__init__(f"task server {name!r} at {url}: {problem}")
+
+
+class ClientOptions(TypedDict, total=False):
+    """How a client connects and reconnects (the keyword options of
+    :class:`TaskServerClient`, passed on by the other transports' clients)."""
+
+    connect_timeout_s: float
+    reconnect: bool
+    reconnect_delay_s: float
+    reconnect_max_delay_s: float
+    client_name: str
 
 
 class TaskServerClient:

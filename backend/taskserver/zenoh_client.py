@@ -20,13 +20,13 @@ import asyncio
 import contextlib
 import secrets
 import time
-from typing import Any
+from typing import Any, Unpack
 
 from pydantic import BaseModel
 
 from backend.petri.action_reports import ActionListener
 from backend.taskserver import protocol as M
-from backend.taskserver.client import TaskServerClient, TaskServerUnreachable
+from backend.taskserver.client import ClientOptions, TaskServerClient, TaskServerUnreachable
 from backend.taskserver.zenoh_keys import ServerKeys
 from backend.zenohnet.session import SessionSpec, ZenohConfigError, open_session, query, to_loop
 
@@ -41,25 +41,12 @@ class ZenohTaskServerClient(TaskServerClient):
         token: str,
         *,
         server_name: str | None = None,
-        connect_timeout_s: float = 3.0,
-        reconnect: bool = True,
-        reconnect_delay_s: float = 0.1,
-        reconnect_max_delay_s: float = 2.0,
-        client_name: str = "rtm-executor",
+        **options: Unpack[ClientOptions],
     ) -> None:
-        super().__init__(
-            name,
-            spec.describe(),
-            token,
-            connect_timeout_s=connect_timeout_s,
-            reconnect=reconnect,
-            reconnect_delay_s=reconnect_delay_s,
-            reconnect_max_delay_s=reconnect_max_delay_s,
-            client_name=client_name,
-        )
+        super().__init__(name, spec.describe(), token, **options)
         self.spec = spec
         self.keys = ServerKeys(server_name or name)
-        self.client_id = f"{client_name}.{secrets.token_hex(8)}"
+        self.client_id = f"{self.client_name}.{secrets.token_hex(8)}"
         self._session: Any = None
         self._declared: list[Any] = []
         self._last_heard = 0.0
