@@ -324,13 +324,22 @@ def _rne(P, n, R, o, I0s, qd, qdd, a0x, a0y, a0z, tau):
 
 
 @_jit()
-def _terms(P, n, q, qd, with_gravity, M, c, g):
+def _placed_links(P, n, q):
+    # The links at q: frame rotations R (n + 1, 3, 3), origins o (n + 1, 3)
+    # and each link's inertia about its centre of mass in base axes I0s
+    # (n, 3, 3), what both the mass matrix and the Newton-Euler pass start from.
     R = np.empty((n + 1, 3, 3))
     o = np.empty((n + 1, 3))
     _frames(P, n, q, R, o)
     I0s = np.empty((n, 3, 3))
     for i in range(n):
         _link_inertia(P, n, R, i, I0s[i])
+    return R, o, I0s
+
+
+@_jit()
+def _terms(P, n, q, qd, with_gravity, M, c, g):
+    R, o, I0s = _placed_links(P, n, q)
     _crba(P, n, R, o, I0s, M)
     for j in range(n):
         M[j, j] += P[_O_ARM * n + j]
@@ -370,12 +379,7 @@ def _friction(P, n, qd, v_s, f):
 def rne_kernel(P, q, qd, qdd, with_gravity, motor, with_friction, v_s, tau):
     """Inverse dynamics with armature and friction into ``tau`` (dynamics.rne)."""
     n = q.shape[0]
-    R = np.empty((n + 1, 3, 3))
-    o = np.empty((n + 1, 3))
-    _frames(P, n, q, R, o)
-    I0s = np.empty((n, 3, 3))
-    for i in range(n):
-        _link_inertia(P, n, R, i, I0s[i])
+    R, o, I0s = _placed_links(P, n, q)
     gx, gy, gz = _gravity(P, n) if with_gravity else (0.0, 0.0, 0.0)
     _rne(P, n, R, o, I0s, qd, qdd, -gx, -gy, -gz, tau)
     if motor:
