@@ -22,12 +22,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from collections.abc import Iterator
 
 import httpx
+from _cli import api_client, print_learned_actions, service_url  # beside this script
 
 NET_ID = "puma_pick_and_place"
 TASK = "locate"
@@ -102,11 +102,9 @@ def main() -> int:
         return _fail("--runs must be at least 1")
     if args.first_seed < 0:
         return _fail("--first-seed must be >= 0")
-    token = os.environ.get("RTM_API_TOKEN")
-    headers = {"Authorization": f"Bearer {token}"} if token else {}
-    url = os.environ.get("RTM_URL", "http://127.0.0.1:8000")
+    url = service_url()
     runs = []
-    with httpx.Client(base_url=url, headers=headers, timeout=60) as api:
+    with api_client(timeout_s=60) as api:
         try:
             if api.get(f"/api/nets/{NET_ID}").status_code != 200:
                 return _fail(f"the service at {url} has no net {NET_ID!r}")
@@ -149,12 +147,7 @@ def main() -> int:
         print(json.dumps(result))
     else:
         print(f"after {task['steps']} locate actions (rho = {learned['rho']:.4g}):")
-        for a in task["actions"]:
-            print(
-                f"  {a['name']}: p={a['probability']:.3f} R_hat={a['estimate']:.3f} "
-                f"(a priori R={a['reliability']}) trials={a['trials']} "
-                f"J_hat={a['J_hat']:.3f} (a priori J={a['J']:.3f})"
-            )
+        print_learned_actions(task, a_priori_j=True)
         print(f"converged choice: {task['best']}")
     return 0
 

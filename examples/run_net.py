@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import time
 from pathlib import Path
 
-import httpx
+from _cli import api_client, run_main, wait_run  # beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -31,10 +29,7 @@ def main() -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
 
-    token = os.environ.get("RTM_API_TOKEN")
-    headers = {"Authorization": f"Bearer {token}"} if token else {}
-    url = os.environ.get("RTM_URL", "http://127.0.0.1:8000")
-    with httpx.Client(base_url=url, headers=headers, timeout=30) as api:
+    with api_client() as api:
         document = json.loads(Path(args.net).read_text(encoding="utf-8"))
         net = api.post("/api/nets", json=document)
         net.raise_for_status()
@@ -48,12 +43,8 @@ def main() -> int:
         run_id = run.json()["id"]
         api.post(f"/api/runs/{run_id}/start").raise_for_status()
 
-        deadline = time.monotonic() + args.timeout
-        while (view := api.get(f"/api/runs/{run_id}").json())["state"] in ("running", "paused"):
-            if time.monotonic() > deadline:
-                api.post(f"/api/runs/{run_id}/stop", json={"reason": "example timeout"})
-                break
-            time.sleep(0.05)
+        if wait_run(api, run_id, args.timeout, ("running", "paused")) is None:
+            api.post(f"/api/runs/{run_id}/stop", json={"reason": "example timeout"})
 
         records, after = [], 0
         while page := api.get(f"/api/runs/{run_id}/records", params={"after": after}).json():
@@ -86,6 +77,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    from _cli import run_main  # examples/_cli.py, beside this script
-
     run_main(main, __file__)

@@ -11,10 +11,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 
-import httpx
+from _cli import api_client, run_main  # beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -25,11 +24,8 @@ def main() -> int:
     )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    token = os.environ.get("RTM_API_TOKEN")
-    headers = {"Authorization": f"Bearer {token}"} if token else {}
-    url = os.environ.get("RTM_URL", "http://127.0.0.1:8000")
     document = json.loads((ROOT / "nets/examples/exec/stepped.json").read_text(encoding="utf-8"))
-    with httpx.Client(base_url=url, headers=headers, timeout=30) as api:
+    with api_client() as api:
         net_id = api.post("/api/nets", json=document).json()["id"]
         run_id = api.post("/api/runs", json={"net_id": net_id, "backend": "simulated"}).json()["id"]
         api.post(f"/api/runs/{run_id}/start").raise_for_status()
@@ -68,6 +64,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    from _cli import run_main  # examples/_cli.py, beside this script
-
     run_main(main, __file__)
