@@ -26,17 +26,16 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import selectors
-import statistics
-import subprocess
+import contextlib
 import sys
 import tempfile
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from _task_servers import NOOP, DoneListener, Request, pct, task_server  # noqa: E402  (beside this file)
 
 from backend.executor.actions import InProcessBackend, InstantOutcome, RoutingBackend  # noqa: E402
 from backend.executor.driver import Driver  # noqa: E402
@@ -104,60 +103,16 @@ def bench_reference(n: int, k: int, firings: int) -> float:
     return firings / (time.perf_counter() - t0)
 
 
-def start_server(tmp: Path, name: str, actions: str) -> tuple[subprocess.Popen[str], str]:
-    cfg = tmp / f"{name}.toml"
-    cfg.write_text(f'[server]\nname = "{name}"\ntoken = "{TOKEN}"\n\n{actions}')
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "backend.cli", "task-server", "--config", str(cfg), "--port", "0"],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)  # type: ignore[arg-type]
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        if sel.select(0.5):
-            line = proc.stdout.readline()  # type: ignore[union-attr]
-            if " listening on " in line:
-                return proc, line.split(" listening on ")[1].strip()
-    proc.kill()
-    raise RuntimeError(f"task server {name} did not start")
-
-
-class Listener:
-    def __init__(self) -> None:
-        self.done: dict[str, tuple[str, float]] = {}
-        self.event = asyncio.Event()
-
-    def action_started(self, rid: str) -> None:
-        pass
-
-    def action_event(self, rid: str, event: str) -> None:
-        pass
-
-    def action_finished(self, rid, status, duration_s=None, cost=None, message=None) -> None:
-        self.done[rid] = (status, time.perf_counter())
-        self.event.set()
-
-
 async def round_trips(url: str, n: int) -> tuple[list[float], list[float]]:
-    lst = Listener()
+    lst = DoneListener()
     client = TaskServerClient("s", url, TOKEN)
     await client.start(lst)
     action_ms: list[float] = []
     for i in range(n):
         rid = f"rt:{i}"
-        lst.event.clear()
         t0 = time.perf_counter()
-        await client.submit(
-            SimpleNamespace(request_id=rid, task="", action="noop", server="s", parameters={})
-        )
-        while rid not in lst.done:
-            lst.event.clear()
-            await lst.event.wait()
-        action_ms.append((lst.done[rid][1] - t0) * 1e3)
+        await client.submit(Request(rid))
+        action_ms.append((await lst.wait(rid) - t0) * 1e3)
     # bare protocol round trip: a cancel of an unknown id is acknowledged
     from websockets.asyncio.client import connect
 
@@ -177,10 +132,6 @@ async def round_trips(url: str, n: int) -> tuple[list[float], list[float]]:
             proto_ms.append((time.perf_counter() - t0) * 1e3)
     await client.close()
     return action_ms, proto_ms
-
-
-def pct(values: list[float], q: float) -> float:
-    return statistics.quantiles(values, n=100, method="inclusive")[int(q) - 1]
 
 
 def fork_join(n: int):
@@ -235,12 +186,8 @@ def main() -> None:
     rounds = 100 if args.quick else 400
     with tempfile.TemporaryDirectory() as tmp:
         tmpd = Path(tmp)
-        proc, url = start_server(tmpd, "rt", '[[action]]\nname = "noop"\nargv = ["true"]\n')
-        try:
-            action_ms, proto_ms = asyncio.run(round_trips(url, rounds))
-        finally:
-            proc.kill()
-            proc.wait()
+        with task_server(tmpd, "rt", TOKEN, NOOP) as server:
+            action_ms, proto_ms = asyncio.run(round_trips(server.url, rounds))
         print(f"\n## 2. loopback round trips ({rounds} sequential)")
         print(
             f"no-op action (spawn `true`): p50 {pct(action_ms, 50):.2f} ms  p99 {pct(action_ms, 99):.2f} ms"
@@ -253,13 +200,12 @@ def main() -> None:
         actions = "".join(
             f'[[action]]\nname = "act{i}"\nargv = ["sleep", "{sleep_s}"]\n\n' for i in range(n_act)
         )
-        procs = [start_server(tmpd, f"s{i}", actions) for i in range(4)]
-        try:
-            wall, fired, reason = asyncio.run(concurrent([u for _, u in procs], n_act, sleep_s))
-        finally:
-            for p, _ in procs:
-                p.kill()
-                p.wait()
+        with contextlib.ExitStack() as servers:
+            urls = [
+                servers.enter_context(task_server(tmpd, f"s{i}", TOKEN, actions)).url
+                for i in range(4)
+            ]
+            wall, fired, reason = asyncio.run(concurrent(urls, n_act, sleep_s))
         print(f"\n## 3. {n_act} concurrent actions (sleep {sleep_s} s) over 4 task servers")
         print(
             f"run ended: {reason}; firings {fired} (fork + join = 2 means all {n_act} "

@@ -14,84 +14,34 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import os
-import selectors
-import socket
-import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from _task_servers import NOOP, DoneListener, Request, pct, task_server  # noqa: E402  (beside this file)
+
+from backend import launch  # noqa: E402
 from backend.taskserver import protocol as M  # noqa: E402
 from backend.taskserver.client import TaskServerClient  # noqa: E402
 from backend.taskserver.zenoh_client import ZenohTaskServerClient  # noqa: E402
 from backend.zenohnet.session import SessionSpec  # noqa: E402
 
 TOKEN = "bench-token-0123456789"
-NOOP = '[[action]]\nname = "noop"\nargv = ["true"]\n'
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start(argv: list[str]) -> tuple[subprocess.Popen[str], str]:
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "backend.cli", *argv],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)  # type: ignore[arg-type]
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        if sel.select(0.5):
-            line = proc.stdout.readline()  # type: ignore[union-attr]
-            if " listening on " in line:
-                return proc, line.split(" listening on ")[1].strip()
-    proc.kill()
-    raise RuntimeError(f"{argv[0]} did not start")
-
-
-class Listener:
-    def __init__(self) -> None:
-        self.done: dict[str, float] = {}
-        self.event = asyncio.Event()
-
-    def action_started(self, rid: str) -> None:
-        pass
-
-    def action_event(self, rid: str, event: str) -> None:
-        pass
-
-    def action_finished(self, rid, status, duration_s=None, cost=None, message=None) -> None:
-        assert status == "success", (rid, status, message)
-        self.done[rid] = time.perf_counter()
-        self.event.set()
-
-
-async def block(client: TaskServerClient, lst: Listener, tag: str, n: int) -> tuple[list, list]:
+async def block(client: TaskServerClient, lst: DoneListener, tag: str, n: int) -> tuple[list, list]:
     action_ms, proto_ms = [], []
     for i in range(n):
         rid = f"{tag}:{i}"
         t0 = time.perf_counter()
-        await client.submit(
-            SimpleNamespace(request_id=rid, task="", action="noop", server="s", parameters={})
-        )
-        while rid not in lst.done:
-            lst.event.clear()
-            await lst.event.wait()
-        action_ms.append((lst.done[rid] - t0) * 1e3)
+        await client.submit(Request(rid))
+        action_ms.append((await lst.wait(rid) - t0) * 1e3)
     for i in range(n):
         t0 = time.perf_counter()
         await client._send(M.Cancel(id=f"{tag}:none:{i}"))
@@ -118,12 +68,8 @@ async def ws_protocol(url: str, n: int) -> list[float]:
     return out
 
 
-def pct(values: list[float], q: int) -> float:
-    return statistics.quantiles(values, n=100, method="inclusive")[q - 1]
-
-
 async def measure(urls: dict[str, str], router: str, peer: str, rounds: int, blocks: int):
-    clients: dict[str, tuple[TaskServerClient, Listener]] = {}
+    clients: dict[str, tuple[TaskServerClient, DoneListener]] = {}
     for name, client in (
         ("websocket v1", TaskServerClient("ws", urls["ws"], TOKEN)),
         (
@@ -132,7 +78,7 @@ async def measure(urls: dict[str, str], router: str, peer: str, rounds: int, blo
         ),
         ("zenoh peer mode", ZenohTaskServerClient("zp", SessionSpec(connect=(peer,)), TOKEN)),
     ):
-        lst = Listener()
+        lst = DoneListener(expect_success=True)
         await client.start(lst)
         clients[name] = (client, lst)
     action = {name: [] for name in clients}
@@ -154,31 +100,24 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=400)
     parser.add_argument("--blocks", type=int, default=8)
     args = parser.parse_args()
-    procs: list[subprocess.Popen[str]] = []
-    with tempfile.TemporaryDirectory() as tmp:
-        try:
-            router = f"tcp/127.0.0.1:{free_port()}"
-            peer = f"tcp/127.0.0.1:{free_port()}"
-            proc, _ = start(["zenoh-router", "--listen", router])
-            procs.append(proc)
-            urls = {}
-            for name, flags in (
-                ("ws", ["--port", "0"]),
-                ("zc", ["--transport", "zenoh", "--connect", router]),
-                ("zp", ["--transport", "zenoh", "--listen", peer]),
-            ):
-                cfg = Path(tmp) / f"{name}.toml"
-                cfg.write_text(f'[server]\nname = "{name}"\ntoken = "{TOKEN}"\n\n{NOOP}')
-                proc, url = start(["task-server", "--config", str(cfg), *flags])
-                procs.append(proc)
-                urls[name] = url
-            load_before = os.getloadavg()[0]
-            action, proto = asyncio.run(measure(urls, router, peer, args.rounds, args.blocks))
-            load_after = os.getloadavg()[0]
-        finally:
-            for proc in procs:
-                proc.kill()
-                proc.wait(10)
+    with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as procs:
+        router = f"tcp/127.0.0.1:{launch.free_port()}"
+        peer = f"tcp/127.0.0.1:{launch.free_port()}"
+        zenohd = procs.enter_context(
+            launch.Launched(launch.rtm("zenoh-router", "--listen", router), name="zenoh router")
+        )
+        zenohd.wait_line(" listening on ", 60)
+        urls = {}
+        for name, flags in (
+            ("ws", ["--port", "0"]),
+            ("zc", ["--transport", "zenoh", "--connect", router]),
+            ("zp", ["--transport", "zenoh", "--listen", peer]),
+        ):
+            server = procs.enter_context(task_server(Path(tmp), name, TOKEN, NOOP, flags))
+            urls[name] = server.url
+        load_before = os.getloadavg()[0]
+        action, proto = asyncio.run(measure(urls, router, peer, args.rounds, args.blocks))
+        load_after = os.getloadavg()[0]
     print(
         f"# no-op action round trip, {args.rounds} sequential per transport "
         f"(interleaved in {args.blocks} blocks); load average {load_before:.1f} -> {load_after:.1f}"
