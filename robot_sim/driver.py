@@ -216,7 +216,7 @@ class PumaDriver:
         )
         self.cond = threading.Condition()
         self.label = "idle"
-        self.located: dict[str, Any] | None = None
+        self.located: protocol.Located | None = None
         self._motion: Motion | None = None
         self._motions = 0
         self._resets = 0
@@ -413,7 +413,7 @@ class PumaDriver:
         )
 
     # -- requests ----------------------------------------------------------------------
-    def handle(self, op: str, args: dict[str, Any]) -> dict[str, Any]:
+    def handle(self, op: str, args: protocol.JsonObject) -> protocol.Result:
         """Serve one request (``op`` and ``args`` as checked by :mod:`protocol`).
 
         Raises:
@@ -422,10 +422,10 @@ class PumaDriver:
         fn = getattr(self, f"op_{op}")
         return fn(**args)
 
-    def op_ping(self) -> dict[str, Any]:
+    def op_ping(self) -> protocol.PingResult:
         return {"version": protocol.PROTOCOL_VERSION, "pid": os.getpid()}
 
-    def op_state(self) -> dict[str, Any]:
+    def op_state(self) -> protocol.StateResult:
         with self.cond:
             sim, wc, m = self.sim, self.workcell, self._motion
             faults = sim.faults
@@ -474,7 +474,7 @@ class PumaDriver:
         self.sim.abort()  # drop any leftover, start from where the arm is
         return self.sim.plant.q_rad.copy()
 
-    def op_move_joints(self, q_rad: Any, duration_s: Any) -> dict[str, Any]:
+    def op_move_joints(self, q_rad: Any, duration_s: Any) -> protocol.MotionQueued:
         dur = protocol.number("move_joints", "duration_s", duration_s, lo=0.01, hi=120)
         with self.cond:
             q = self.sim.model.check_q(q_rad, "move_joints.q_rad")
@@ -490,7 +490,7 @@ class PumaDriver:
             m = self._new_motion(q)
             return {"motion": m.ident, "duration_s": dur}
 
-    def op_move_pose(self, T_world_tcp: Any, duration_s: Any) -> dict[str, Any]:
+    def op_move_pose(self, T_world_tcp: Any, duration_s: Any) -> protocol.MotionQueued:
         T = protocol.pose("move_pose", "T_world_tcp", T_world_tcp)
         dur = protocol.number("move_pose", "duration_s", duration_s, lo=0.01, hi=120)
         with self.cond:
@@ -504,7 +504,7 @@ class PumaDriver:
             m = self._new_motion(q)
             return {"motion": m.ident, "duration_s": dur, "goal_q_rad": [float(v) for v in q]}
 
-    def op_move_line(self, T_world_tcp: Any, duration_s: Any) -> dict[str, Any]:
+    def op_move_line(self, T_world_tcp: Any, duration_s: Any) -> protocol.MotionQueued:
         T = protocol.pose("move_line", "T_world_tcp", T_world_tcp)
         dur = protocol.number("move_line", "duration_s", duration_s, lo=0.01, hi=120)
         with self.cond:
@@ -516,7 +516,7 @@ class PumaDriver:
             m = self._new_motion(traj.q[-1])
             return {"motion": m.ident, "duration_s": dur}
 
-    def op_wait(self, timeout_s: Any = 30.0) -> dict[str, Any]:
+    def op_wait(self, timeout_s: Any = 30.0) -> protocol.WaitResult:
         timeout = protocol.number("wait", "timeout_s", timeout_s, lo=0, hi=3600)
         with self.cond:
             m = self._motion
@@ -549,7 +549,7 @@ class PumaDriver:
                 "q_error_rad": float(np.abs(q - m.goal_q).max()),
             }
 
-    def op_wait_sim(self, duration_s: Any) -> dict[str, Any]:
+    def op_wait_sim(self, duration_s: Any) -> protocol.TimeResult:
         dur = protocol.number("wait_sim", "duration_s", duration_s, lo=0, hi=600)
         with self.cond:
             self._sleep_sim(dur)
@@ -567,7 +567,7 @@ class PumaDriver:
         finally:
             self._timers.remove(deadline)
 
-    def op_abort(self) -> dict[str, Any]:
+    def op_abort(self) -> protocol.AbortResult:
         with self.cond:
             self.sim.abort()
             m = self._motion
@@ -577,7 +577,7 @@ class PumaDriver:
             self.cond.notify_all()
             return {"q_rad": [float(v) for v in self.sim.plant.q_rad]}
 
-    def op_gripper(self, close: Any) -> dict[str, Any]:
+    def op_gripper(self, close: Any) -> protocol.GripperResult:
         if not isinstance(close, bool):
             raise RobotSimError("gripper.close", f"must be true or false, got {close!r}")
         with self.cond:
@@ -597,7 +597,7 @@ class PumaDriver:
                 "offset_m": offset,
             }
 
-    def op_locate(self, pictures: Any) -> dict[str, Any]:
+    def op_locate(self, pictures: Any) -> protocol.LocateResult:
         n = protocol.number("locate", "pictures", pictures, lo=1, hi=256)
         if not float(n).is_integer():
             raise RobotSimError("locate.pictures", f"must be an integer, got {pictures!r}")
@@ -629,7 +629,7 @@ class PumaDriver:
                 ),
             }
 
-    def op_fault(self, kind: Any, joint: Any = None) -> dict[str, Any]:
+    def op_fault(self, kind: Any, joint: Any = None) -> protocol.FaultResult:
         if kind not in protocol.FAULT_KINDS:
             raise RobotSimError("fault.kind", f"{kind!r} is not one of {protocol.FAULT_KINDS}")
         with self.cond:
@@ -649,7 +649,7 @@ class PumaDriver:
                 "camera_blind": self.camera.blind,
             }
 
-    def op_reset_workcell(self, seed: Any = None) -> dict[str, Any]:
+    def op_reset_workcell(self, seed: Any = None) -> protocol.ResetResult:
         with self.cond:
             self._resets += 1
             if seed is None:
@@ -668,7 +668,7 @@ class PumaDriver:
             self.cond.notify_all()
             return {"seed": s, "T_world_obj": as_list(self.layout.object_pose(s))}
 
-    def op_set_label(self, text: Any) -> dict[str, Any]:
+    def op_set_label(self, text: Any) -> protocol.LabelResult:
         if not isinstance(text, str) or len(text) > 200:
             raise RobotSimError("set_label.text", "must be a string of at most 200 characters")
         with self.cond:

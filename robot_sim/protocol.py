@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any
+from typing import Any, Literal, TypedDict
 
 import numpy as np
 
@@ -48,8 +48,149 @@ FAULT_KINDS = ("stall_joint", "blind_camera", "clear")
 MAX_LINE_BYTES = 1 << 20
 """Longest accepted request line; longer input is refused, not buffered."""
 
+Pose = list[list[float]]
+"""A homogeneous transform as 4 nested rows of 4 (metres)."""
 
-def encode(obj: dict[str, Any]) -> bytes:
+MotionState = Literal["moving", "settling", "done", "fault", "aborted"]
+
+
+# -- the results of the operations (the ``result`` of an ok reply) ----------------------
+class PingResult(TypedDict):
+    version: int
+    pid: int
+
+
+class Located(TypedDict):
+    """The last successful locate: the object's estimated xy and the grasp pose there."""
+
+    xy_m: list[float]
+    T_world_tcp: Pose
+
+
+class GripperState(TypedDict):
+    width_m: float
+    held: str | None
+
+
+class ObjectState(TypedDict):
+    T_world_obj: Pose
+    size_m: list[float]
+
+
+class MotionInfo(TypedDict):
+    id: int
+    state: MotionState
+    fault: str | None
+
+
+class FaultState(TypedDict):
+    stalled: list[int]
+    joint_limit: list[int]
+    torque_saturated: list[int]
+    camera_blind: bool
+
+
+class StateResult(TypedDict):
+    """Everything an action needs to know about the cell (op ``state``)."""
+
+    t_s: float
+    q_rad: list[float]
+    qd_rad_s: list[float]
+    home_q_rad: list[float]
+    T_world_tcp: Pose
+    gripper: GripperState
+    objects: dict[str, ObjectState]
+    place_T_world_tcp: Pose
+    object_z_m: float
+    located: Located | None
+    label: str
+    motion: MotionInfo | None
+    motion_done: bool
+    faults: FaultState
+    underruns: int
+    frames_sent: int
+
+
+class MotionQueued(TypedDict, total=False):
+    """A motion was queued (``move_joints``, ``move_pose``, ``move_line``)."""
+
+    motion: int
+    duration_s: float
+    goal_q_rad: list[float]  # move_pose: the IK solution chosen
+
+
+class WaitResult(TypedDict, total=False):
+    """How the last motion ended (``wait``); without a motion only state, fault, t_s, timeout."""
+
+    motion: int
+    state: MotionState
+    fault: str | None
+    timeout: bool
+    t_s: float
+    elapsed_s: float
+    tcp_error_m: float
+    q_error_rad: float
+
+
+class TimeResult(TypedDict):
+    t_s: float
+
+
+class AbortResult(TypedDict):
+    q_rad: list[float]
+
+
+class GripperResult(TypedDict):
+    held: str | None
+    object: str | None
+    width_m: float
+    offset_m: float | None
+
+
+class LocateResult(TypedDict):
+    success: bool
+    reason: str
+    estimate_xy_m: list[float] | None
+    error_m: float | None
+    cost: float
+    duration_s: float
+    reliability: float
+
+
+class FaultResult(TypedDict):
+    stalled: list[int]
+    camera_blind: bool
+
+
+class ResetResult(TypedDict):
+    seed: int
+    T_world_obj: Pose
+
+
+class LabelResult(TypedDict):
+    label: str
+
+
+Result = (
+    PingResult
+    | StateResult
+    | MotionQueued
+    | WaitResult
+    | TimeResult
+    | AbortResult
+    | GripperResult
+    | LocateResult
+    | FaultResult
+    | ResetResult
+    | LabelResult
+)
+"""The ``result`` of an ok reply, by operation."""
+
+JsonObject = dict[str, object]
+"""A decoded JSON object whose keys are checked where it is used."""
+
+
+def encode(obj: JsonObject | Result) -> bytes:
     """One JSON line (UTF-8, newline terminated)."""
     return (json.dumps(obj, separators=(",", ":"), allow_nan=False) + "\n").encode()
 
@@ -59,7 +200,7 @@ def request(op: str, **args: Any) -> bytes:
     return encode({"op": op, "args": args})
 
 
-def parse_request(line: bytes) -> tuple[str, dict[str, Any]]:
+def parse_request(line: bytes) -> tuple[str, JsonObject]:
     """Decode and check one request line.
 
     Returns:
@@ -89,7 +230,7 @@ def parse_request(line: bytes) -> tuple[str, dict[str, Any]]:
     return op, args
 
 
-def reply_ok(result: dict[str, Any]) -> bytes:
+def reply_ok(result: Result) -> bytes:
     """Encode a successful reply."""
     return encode({"ok": True, "result": result})
 
@@ -99,7 +240,7 @@ def reply_error(element: str, problem: str) -> bytes:
     return encode({"ok": False, "element": element, "problem": problem})
 
 
-def parse_reply(line: bytes) -> dict[str, Any]:
+def parse_reply(line: bytes) -> JsonObject:
     """Decode a reply; a refusal is raised as :class:`RobotSimError`."""
     try:
         obj = json.loads(line)

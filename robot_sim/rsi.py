@@ -26,7 +26,7 @@ import json
 import os
 import socket
 import sys
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -73,7 +73,7 @@ class Rsi:
             f"start it with python -m robot_sim.driver --socket {p}",
         )
 
-    def call(self, op: str, wait: bool = False, **args: Any) -> dict[str, Any]:
+    def call(self, op: str, wait: bool = False, **args: Any) -> protocol.JsonObject:
         """Send one request and return the driver's result.
 
         Args:
@@ -121,61 +121,64 @@ class Rsi:
             raise RsiError(err.element, err.problem) from None
 
     # -- the RSI calls ------------------------------------------------------------------
-    def ping(self) -> dict[str, Any]:
+    def ping(self) -> protocol.PingResult:
         """Protocol version and driver pid."""
-        return self.call("ping")
+        return cast(protocol.PingResult, self.call("ping"))
 
-    def state(self) -> dict[str, Any]:
+    def state(self) -> protocol.StateResult:
         """Joints, gripper, objects, faults, simulated time, current label."""
-        return self.call("state")
+        return cast(protocol.StateResult, self.call("state"))
 
-    def move_joints(self, q_rad: Any, duration_s: float) -> dict[str, Any]:
+    def move_joints(self, q_rad: Any, duration_s: float) -> protocol.MotionQueued:
         """Queue a joint-space quintic to ``q_rad`` (fills the driver's ring buffer)."""
-        return self.call("move_joints", q_rad=[float(v) for v in q_rad], duration_s=duration_s)
+        result = self.call("move_joints", q_rad=[float(v) for v in q_rad], duration_s=duration_s)
+        return cast(protocol.MotionQueued, result)
 
-    def move_pose(self, T_world_tcp: Any, duration_s: float) -> dict[str, Any]:
+    def move_pose(self, T_world_tcp: Any, duration_s: float) -> protocol.MotionQueued:
         """Queue a joint-space move to the IK solution of a TCP pose nearest the arm."""
-        return self.call(
-            "move_pose", T_world_tcp=as_list(np.asarray(T_world_tcp)), duration_s=duration_s
+        T = as_list(np.asarray(T_world_tcp))
+        return cast(
+            protocol.MotionQueued, self.call("move_pose", T_world_tcp=T, duration_s=duration_s)
         )
 
-    def move_line(self, T_world_tcp: Any, duration_s: float) -> dict[str, Any]:
+    def move_line(self, T_world_tcp: Any, duration_s: float) -> protocol.MotionQueued:
         """Queue a Cartesian straight line of the TCP."""
-        return self.call(
-            "move_line", T_world_tcp=as_list(np.asarray(T_world_tcp)), duration_s=duration_s
+        T = as_list(np.asarray(T_world_tcp))
+        return cast(
+            protocol.MotionQueued, self.call("move_line", T_world_tcp=T, duration_s=duration_s)
         )
 
-    def wait(self, timeout_s: float = 30.0) -> dict[str, Any]:
+    def wait(self, timeout_s: float = 30.0) -> protocol.WaitResult:
         """Wait (simulated time) until the last motion is done, faulted or aborted."""
-        return self.call("wait", wait=True, timeout_s=timeout_s)
+        return cast(protocol.WaitResult, self.call("wait", wait=True, timeout_s=timeout_s))
 
-    def wait_sim(self, duration_s: float) -> dict[str, Any]:
+    def wait_sim(self, duration_s: float) -> protocol.TimeResult:
         """Let ``duration_s`` of simulated time pass."""
-        return self.call("wait_sim", wait=True, duration_s=duration_s)
+        return cast(protocol.TimeResult, self.call("wait_sim", wait=True, duration_s=duration_s))
 
-    def abort(self) -> dict[str, Any]:
+    def abort(self) -> protocol.AbortResult:
         """Stop: drop queued references and hold the current position."""
-        return self.call("abort")
+        return cast(protocol.AbortResult, self.call("abort"))
 
-    def gripper(self, close: bool) -> dict[str, Any]:
+    def gripper(self, close: bool) -> protocol.GripperResult:
         """Close (grasp within tolerance) or open (release) the jaws."""
-        return self.call("gripper", wait=True, close=bool(close))
+        return cast(protocol.GripperResult, self.call("gripper", wait=True, close=bool(close)))
 
-    def locate(self, pictures: int) -> dict[str, Any]:
+    def locate(self, pictures: int) -> protocol.LocateResult:
         """Locate the object by averaging ``pictures`` camera pictures."""
-        return self.call("locate", wait=True, pictures=int(pictures))
+        return cast(protocol.LocateResult, self.call("locate", wait=True, pictures=int(pictures)))
 
-    def fault(self, kind: str, joint: int | None = None) -> dict[str, Any]:
+    def fault(self, kind: str, joint: int | None = None) -> protocol.FaultResult:
         """Fault switch: ``stall_joint`` (0-based joint), ``blind_camera`` or ``clear``."""
-        return self.call("fault", kind=kind, joint=joint)
+        return cast(protocol.FaultResult, self.call("fault", kind=kind, joint=joint))
 
-    def reset_workcell(self, seed: int | None = None) -> dict[str, Any]:
+    def reset_workcell(self, seed: int | None = None) -> protocol.ResetResult:
         """Object back on the table (pose drawn from ``seed``), gripper open."""
-        return self.call("reset_workcell", seed=seed)
+        return cast(protocol.ResetResult, self.call("reset_workcell", seed=seed))
 
-    def set_label(self, text: str) -> dict[str, Any]:
+    def set_label(self, text: str) -> protocol.LabelResult:
         """The primitive action shown in the scene."""
-        return self.call("set_label", text=text)
+        return cast(protocol.LabelResult, self.call("set_label", text=text))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,7 +16,8 @@ import os
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+
+from robot_sim.protocol import Pose
 
 DEFAULT_MAX_BYTES = 64 << 20
 
@@ -48,7 +49,7 @@ class TraceWriter:
         t_s: float,
         q_rad: list[float],
         qd_rad_s: list[float],
-        frames: dict[str, Any],
+        frames: dict[str, Pose],
         label: str,
     ) -> None:
         """Keep one sample (written at the next :meth:`flush`)."""

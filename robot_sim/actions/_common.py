@@ -12,11 +12,12 @@ import json
 import os
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
+from robot_sim.protocol import WaitResult
 from robot_sim.rsi import Rsi, RsiError
 
 EXIT_CODES = {"success": 0, "failure": 1, "error": 2}
@@ -34,7 +35,7 @@ class Report:
         self.events: list[str] = []
 
     @staticmethod
-    def _say(obj: dict[str, Any]) -> None:
+    def _say(obj: Mapping[str, object]) -> None:
         sys.stdout.write(json.dumps(obj) + "\n")
         sys.stdout.flush()
 
@@ -49,7 +50,7 @@ class Report:
 
     def finish(self, status: str, cost: float | None, message: str | None = None) -> int:
         """Report the end; the message (why, for failure and error) goes to stderr."""
-        line: dict[str, Any] = {"status": status}
+        line: dict[str, object] = {"status": status}
         if cost is not None:
             line["cost"] = round(max(float(cost), 0.0), 6)
         if message:
@@ -120,7 +121,7 @@ class MotionFailed(Exception):
 
 def move(
     rsi: Rsi, kind: str, target: Any, duration_s: float, timeout_s: float | None
-) -> dict[str, Any]:
+) -> WaitResult:
     """Queue one motion and wait for it (simulated time).
 
     Args:
@@ -160,7 +161,7 @@ def move(
     return res
 
 
-Miss = Callable[[dict[str, Any]], str | None]
+Miss = Callable[[WaitResult], str | None]
 """Why a finished motion missed its goal (from the driver's wait result), or None."""
 
 
@@ -169,7 +170,7 @@ def arrive(
     report: Report,
     name: str,
     t0_s: float,
-    motions: Callable[[], dict[str, Any]],
+    motions: Callable[[], WaitResult],
     event: str,
     miss: Miss,
 ) -> Outcome:
@@ -204,7 +205,7 @@ def arrive(
 def tcp_miss(tolerance_m: float, goal: str) -> Miss:
     """A miss when the TCP settled farther than ``tolerance_m`` from ``goal``."""
 
-    def miss(res: dict[str, Any]) -> str | None:
+    def miss(res: WaitResult) -> str | None:
         err = res["tcp_error_m"]
         return f"TCP {err * 1000:.1f} mm from {goal}" if err > tolerance_m else None
 
@@ -214,7 +215,7 @@ def tcp_miss(tolerance_m: float, goal: str) -> Miss:
 def joints_miss(tolerance_rad: float, goal: str) -> Miss:
     """A miss when a joint settled farther than ``tolerance_rad`` from ``goal``."""
 
-    def miss(res: dict[str, Any]) -> str | None:
+    def miss(res: WaitResult) -> str | None:
         err = res["q_error_rad"]
         return f"joints {err:.4f} rad from {goal}" if err > tolerance_rad else None
 
