@@ -10,6 +10,14 @@ from the store instead (records are written before they are published, so
 the store has everything up to the newest published ``seq``): records are
 never dropped, memory stays bounded, and a reconnect with ``after=SEQ``
 uses the same path. ``state`` messages coalesce: a client gets the newest.
+
+A client that is live (nothing queued, its cursor at the newest published
+``seq``) on a connection with a :class:`~backend.api.ws_frames.FrameWriter`
+gets a publish's records without its stream task: the frames are built
+once per publish (per batch size) and written to its transport in one
+write, in the publisher's call. Anything else (catching up, a paused
+transport, a connection without a writer) goes through the queue and the
+stream task's ASGI sends, which carry the slow-client deadline.
 """
 
 from __future__ import annotations
@@ -24,6 +32,7 @@ from typing import Any
 from pydantic import JsonValue
 
 from backend.api.messages import Heartbeat, Snapshot
+from backend.api.ws_frames import FrameWriter, text_frames
 from backend.services import Services
 from backend.services.run_views import StateMsg
 
@@ -39,6 +48,15 @@ def _message(encoded: list[str], batch: bool) -> str:
     return '{"type": "record", "record": ' + encoded[0] + "}"
 
 
+def _messages(encoded: list[tuple[int, str]], batch: int) -> list[str]:
+    """The messages of consecutive encoded records: one each, or ``records``
+    messages of up to ``batch``, as the stream task would send them."""
+    texts = [text for _, text in encoded]
+    if not batch:
+        return [_message([text], False) for text in texts]
+    return [_message(texts[i : i + batch], True) for i in range(0, len(texts), batch)]
+
+
 class Subscriber:
     def __init__(self, run_id: str, cursor: int, high: int, max_queue: int, batch: int = 0) -> None:
         self.run_id = run_id
@@ -49,8 +67,16 @@ class Subscriber:
         self.max_queue = max_queue
         self.state: str | None = None  # the newest state message, encoded
         self.state_sent_at = 0.0
+        self.last_sent = 0.0  # loop time of the last message, for heartbeats
         self.wake = asyncio.Event()
         self.overflows = 0
+        self.writer: FrameWriter | None = None  # set while the stream runs
+
+    def live_after(self, seq: int) -> bool:
+        """Whether the next record this client needs is ``seq + 1`` and
+        nothing is queued or being sent before it (the stream task moves the
+        cursor only after a send returns)."""
+        return not self.queue and self.cursor == self.high == seq
 
     def offer(self, records: list[tuple[int, str]], state: str | None) -> None:
         if records:
@@ -60,9 +86,22 @@ class Subscriber:
                 self.overflows += 1
             else:
                 self.queue.extend(records)
+            self.wake.set()
         if state is not None:
-            self.state = state
-        self.wake.set()
+            self.offer_state(state)
+
+    def offer_state(self, state: str) -> None:
+        """Keep the newest state; wake the stream task only for the first one
+        pending (it then sleeps until that one is due: one wake per state
+        interval, not one per publish)."""
+        first = self.state is None
+        self.state = state
+        if first:
+            self.wake.set()
+
+    def sent_direct(self, last_seq: int, now: float) -> None:
+        self.cursor = self.high = last_seq
+        self.last_sent = now
 
 
 class Hub:
@@ -93,8 +132,25 @@ class Hub:
         # encoded once for every client
         encoded = [(r["seq"], json.dumps(r)) for r in records]
         state_text = state().model_dump_json()
+        if not encoded:
+            for sub in subs:
+                sub.offer_state(state_text)
+            return
+        first, last = encoded[0][0], encoded[-1][0]
+        consecutive = last - first == len(encoded) - 1
+        frames: dict[int, bytes] = {}  # batch size -> this publish's frames, built once
+        now = asyncio.get_running_loop().time()
         for sub in subs:
-            sub.offer(encoded, state_text)
+            writer = sub.writer
+            if consecutive and writer is not None and sub.live_after(first - 1) and writer.ready():
+                data = frames.get(sub.batch)
+                if data is None:
+                    data = frames[sub.batch] = text_frames(_messages(encoded, sub.batch))
+                writer.write(data)
+                sub.sent_direct(last, now)
+                sub.offer_state(state_text)
+            else:
+                sub.offer(encoded, state_text)
 
     def subscribe(
         self, run_id: str, after: int | None, batch: int = 0
@@ -116,13 +172,25 @@ class Hub:
             if not subs:
                 del self.subscribers[sub.run_id]
 
-    async def stream(self, sub: Subscriber, send: Callable[[str], Any]) -> None:
+    async def stream(
+        self, sub: Subscriber, send: Callable[[str], Any], writer: FrameWriter | None = None
+    ) -> None:
         """Send records after the cursor in order, then the newest state (at
         most one every ``state_interval_s``), and a heartbeat when idle,
-        until ``send`` raises (the client went away)."""
+        until ``send`` raises (the client went away). With a ``writer``,
+        :meth:`publish` writes live records itself while this task waits."""
+        try:
+            await self._stream(sub, send, writer)
+        finally:
+            sub.writer = None
+
+    async def _stream(
+        self, sub: Subscriber, send: Callable[[str], Any], writer: FrameWriter | None
+    ) -> None:
         runs = self.services.runs
         loop = asyncio.get_running_loop()
-        last_sent = loop.time()
+        sub.last_sent = loop.time()
+        sub.writer = writer
         while True:
             # Cleared before draining: a publish during one of the sends below
             # sets it again, so the wait at the end cannot miss it.
@@ -137,7 +205,7 @@ class Hub:
                         chunk = page[i : i + step]
                         await send(_message([json.dumps(r) for r in chunk], sub.batch > 0))
                         sub.cursor = chunk[-1]["seq"]
-                    last_sent = loop.time()
+                    sub.last_sent = loop.time()
                     continue
                 if sub.queue:
                     seq, text = sub.queue.popleft()
@@ -152,22 +220,24 @@ class Hub:
                         texts.append(text)
                     await send(_message(texts, sub.batch > 0))
                     sub.cursor = seq
-                    last_sent = loop.time()
+                    sub.last_sent = loop.time()
                     continue
                 break
             now = loop.time()
             if sub.state is not None and now - sub.state_sent_at >= self.state_interval_s:
                 state, sub.state = sub.state, None
-                sub.state_sent_at = last_sent = now
+                sub.state_sent_at = sub.last_sent = now
                 await send(state)
                 continue
             if sub.state is not None:
                 timeout = sub.state_sent_at + self.state_interval_s - now
             else:
-                timeout = last_sent + self.heartbeat_s - now
+                timeout = sub.last_sent + self.heartbeat_s - now
             try:
                 await asyncio.wait_for(sub.wake.wait(), max(0.0, timeout))
             except TimeoutError:
-                if sub.state is None:
+                # direct writes move last_sent without waking this task
+                idle = loop.time() - sub.last_sent >= self.heartbeat_s
+                if sub.state is None and idle:
                     await send(Heartbeat(t=time.time()).model_dump_json())
-                    last_sent = loop.time()
+                    sub.last_sent = loop.time()

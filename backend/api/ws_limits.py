@@ -12,6 +12,13 @@ buffers. So, for every websocket route alike:
 * a message the client has not taken within ``send_timeout_s`` drops the
   connection with close code 4408. Records live in the store, so the client
   reconnects with ``?after=<last seq>`` and gets everything it missed.
+
+The connection's :class:`~backend.api.ws_frames.FrameWriter` (when the
+server is uvicorn's sans-I/O protocol) is made here and put in the scope
+under :data:`FRAME_WRITER`, so the deadline and the direct writes share one
+notion of "dropped": a dropped client's writer is retired. Direct writes
+never wait; they stop as soon as the client's transport is paused, and the
+sends that then wait are the ones the deadline bounds.
 """
 
 from __future__ import annotations
@@ -23,9 +30,11 @@ from collections import Counter
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend.api.security import refuse
+from backend.api.ws_frames import FrameWriter
 
 CLOSE_TOO_SLOW = 4408
 CLOSE_TOO_MANY = 4429
+FRAME_WRITER = "rtm.frame_writer"  # scope key of the connection's FrameWriter, if any
 
 
 class ClientTooSlow(Exception):
@@ -70,6 +79,9 @@ class WebsocketLimits:
         self.per_client[client] += 1
         dropped = False
         deadline = _SendDeadline(self.send_timeout_s)
+        writer = FrameWriter.of(send)
+        if writer is not None:
+            scope = {**scope, FRAME_WRITER: writer}
 
         async def bounded(message: Message) -> None:
             nonlocal dropped
@@ -88,6 +100,8 @@ class WebsocketLimits:
                     raise  # cancelled by the app, not by the deadline
                 asyncio.current_task().uncancel()  # type: ignore[union-attr]
                 dropped = True
+                if writer is not None:
+                    writer.retire()
                 close = {
                     "type": "websocket.close",
                     "code": CLOSE_TOO_SLOW,

@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, JsonValue
 from backend.api.deps import ServicesDep
 from backend.api.hub import Hub
 from backend.api.messages import ErrorMsg
+from backend.api.ws_limits import FRAME_WRITER
 from backend.services import NotFound
 from backend.services.run_views import MarkingAt, RunSummary, RunView
 from backend.services.runs import RunOptions
@@ -184,7 +185,8 @@ async def run_socket(websocket: WebSocket, run_id: str) -> None:
         return
     try:
         await websocket.send_text(snapshot.model_dump_json())
-        streamer = asyncio.create_task(hub.stream(sub, websocket.send_text))
+        writer = websocket.scope.get(FRAME_WRITER)  # live records below ASGI, if it can
+        streamer = asyncio.create_task(hub.stream(sub, websocket.send_text, writer))
         reader = asyncio.create_task(_drain_client(websocket))
         done, pending = await asyncio.wait({streamer, reader}, return_when=asyncio.FIRST_COMPLETED)
         for task in pending:
