@@ -74,6 +74,26 @@ class DoneListener:
         return self.done[request_id][1]
 
 
+async def protocol_round_trips(url: str, token: str, n: int) -> list[float]:
+    """Milliseconds of ``n`` bare websocket protocol round trips: a cancel of
+    an unknown request id, answered by an ack (no process started)."""
+    from websockets.asyncio.client import connect
+
+    from backend.taskserver import protocol as M
+
+    out: list[float] = []
+    async with connect(url) as ws:
+        await ws.send(M.encode(M.Hello(version=M.PROTOCOL_VERSION, token=token)))
+        await ws.recv()
+        for i in range(n):
+            t0 = time.perf_counter()
+            await ws.send(M.encode(M.Cancel(id=f"none:{i}")))
+            while not isinstance(M.parse_message(await ws.recv()), M.Ack):
+                pass
+            out.append((time.perf_counter() - t0) * 1e3)
+    return out
+
+
 def pct(values: list[float], q: int) -> float:
     """The q-th percentile (inclusive method)."""
     return statistics.quantiles(values, n=100, method="inclusive")[q - 1]

@@ -35,7 +35,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from _task_servers import NOOP, DoneListener, Request, pct, task_server  # noqa: E402  (beside this file)
+from _task_servers import NOOP, DoneListener, Request, pct, protocol_round_trips, task_server  # noqa: E402  (beside this file)
 
 from backend.executor.actions import InProcessBackend, InstantOutcome, RoutingBackend  # noqa: E402
 from backend.executor.driver import Driver  # noqa: E402
@@ -113,23 +113,7 @@ async def round_trips(url: str, n: int) -> tuple[list[float], list[float]]:
         t0 = time.perf_counter()
         await client.submit(Request(rid))
         action_ms.append((await lst.wait(rid) - t0) * 1e3)
-    # bare protocol round trip: a cancel of an unknown id is acknowledged
-    from websockets.asyncio.client import connect
-
-    from backend.taskserver import protocol as M
-
-    proto_ms: list[float] = []
-    async with connect(url) as ws:
-        await ws.send(M.encode(M.Hello(version=1, token=TOKEN)))
-        await ws.recv()
-        for i in range(n):
-            t0 = time.perf_counter()
-            await ws.send(M.encode(M.Cancel(id=f"none:{i}")))
-            while True:
-                msg = M.parse_message(await ws.recv())
-                if isinstance(msg, M.Ack):
-                    break
-            proto_ms.append((time.perf_counter() - t0) * 1e3)
+    proto_ms = await protocol_round_trips(url, TOKEN, n)
     await client.close()
     return action_ms, proto_ms
 

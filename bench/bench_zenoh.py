@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from _task_servers import NOOP, DoneListener, Request, pct, task_server  # noqa: E402  (beside this file)
+from _task_servers import NOOP, DoneListener, Request, pct, protocol_round_trips, task_server  # noqa: E402  (beside this file)
 
 from backend import launch  # noqa: E402
 from backend.taskserver import protocol as M  # noqa: E402
@@ -52,22 +52,6 @@ async def block(client: TaskServerClient, lst: DoneListener, tag: str, n: int) -
     return action_ms, proto_ms
 
 
-async def ws_protocol(url: str, n: int) -> list[float]:
-    from websockets.asyncio.client import connect
-
-    out = []
-    async with connect(url) as ws:
-        await ws.send(M.encode(M.Hello(version=1, token=TOKEN)))
-        await ws.recv()
-        for i in range(n):
-            t0 = time.perf_counter()
-            await ws.send(M.encode(M.Cancel(id=f"none:{i}")))
-            while not isinstance(M.parse_message(await ws.recv()), M.Ack):
-                pass
-            out.append((time.perf_counter() - t0) * 1e3)
-    return out
-
-
 async def measure(urls: dict[str, str], router: str, peer: str, rounds: int, blocks: int):
     clients: dict[str, tuple[TaskServerClient, DoneListener]] = {}
     for name, client in (
@@ -89,7 +73,7 @@ async def measure(urls: dict[str, str], router: str, peer: str, rounds: int, blo
             a, p = await block(client, lst, f"{name[:2]}{b}", per)
             action[name] += a
             proto[name] += p
-    proto["websocket v1"] = await ws_protocol(urls["ws"], rounds)
+    proto["websocket v1"] = await protocol_round_trips(urls["ws"], TOKEN, rounds)
     for client, _ in clients.values():
         await client.close()
     return action, proto

@@ -22,7 +22,7 @@ False
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 from backend.petri.errors import NetError
@@ -199,18 +199,20 @@ class _Parser:
         return expr
 
     def expr(self) -> Expr:
-        items = [self.term()]
-        while self.peek()[0] == "or":
-            self.take()
-            items.append(self.term())
-        return items[0] if len(items) == 1 else Or(tuple(items))
+        return self._joined("or", self.term, Or)
 
     def term(self) -> Expr:
-        items = [self.factor()]
-        while self.peek()[0] == "and":
+        return self._joined("and", self.factor, And)
+
+    def _joined(
+        self, word: str, operand: Callable[[], Expr], connective: type[_Connective]
+    ) -> Expr:
+        # operand (word operand)*: one operand alone, else their connective
+        items = [operand()]
+        while self.peek()[0] == word:
             self.take()
-            items.append(self.factor())
-        return items[0] if len(items) == 1 else And(tuple(items))
+            items.append(operand())
+        return items[0] if len(items) == 1 else connective(tuple(items))
 
     def factor(self) -> Expr:
         tok = self.take()

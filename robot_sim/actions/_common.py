@@ -222,6 +222,38 @@ def joints_miss(tolerance_rad: float, goal: str) -> Miss:
     return miss
 
 
+def descend_onto(
+    rsi: Rsi,
+    report: Report,
+    T_goal: Any,
+    height_m: float,
+    durations_s: tuple[float, float],
+    timeout_s: float | None,
+    progress: tuple[float, str, float],
+) -> WaitResult:
+    """A joint move to ``height_m`` above ``T_goal``, then a Cartesian line down onto it.
+
+    Args:
+        rsi: The RSI.
+        report: Where the progress goes.
+        T_goal: The TCP pose to end at.
+        height_m: How far above it the joint move ends.
+        durations_s: Durations of the joint move and of the line down.
+        timeout_s: Extra simulated time each motion may take (see :func:`move`).
+        progress: (fraction, message) reported before the joint move, and the
+            fraction reported with "descending" before the line.
+
+    Returns:
+        The line's wait result.
+    """
+    above_s, down_s = durations_s
+    over_at, over_message, down_at = progress
+    report.progress(over_at, over_message)
+    move(rsi, "pose", lifted(T_goal, height_m), above_s, timeout_s)
+    report.progress(down_at, "descending")
+    return move(rsi, "line", T_goal, down_s, timeout_s)
+
+
 def lifted(T: Any, dz_m: float) -> np.ndarray:
     """The pose translated by dz along world z."""
     out = np.array(T, dtype=float)

@@ -25,12 +25,11 @@ def _body(rsi, report, args):
     T_grasp = np.array(st["located"]["T_world_tcp"])
 
     def motions():
-        report.progress(0.0, "moving above the object")
-        _common.move(
-            rsi, "pose", _common.lifted(T_grasp, args.height_m), args.duration_s, args.timeout_s
+        durations = (args.duration_s, args.descend_s)
+        progress = (0.0, "moving above the object", 0.6)
+        return _common.descend_onto(
+            rsi, report, T_grasp, args.height_m, durations, args.timeout_s, progress
         )
-        report.progress(0.6, "descending")
-        return _common.move(rsi, "line", T_grasp, args.descend_s, args.timeout_s)
 
     miss = _common.tcp_miss(args.tolerance_m, "the grasp pose")
     return _common.arrive(rsi, report, "approach", t0, motions, "at_object", miss)

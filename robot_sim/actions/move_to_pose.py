@@ -41,12 +41,11 @@ def _body(rsi, report, args):
             _common.move(
                 rsi, "line", _common.lifted(T_now, via - T_now[2, 3]), args.lift_s, args.timeout_s
             )
-        report.progress(0.3, "moving over the target")
-        _common.move(
-            rsi, "pose", _common.lifted(T_goal, args.via_height_m), args.duration_s, args.timeout_s
+        durations = (args.duration_s, args.descend_s)
+        progress = (0.3, "moving over the target", 0.8)
+        return _common.descend_onto(
+            rsi, report, T_goal, args.via_height_m, durations, args.timeout_s, progress
         )
-        report.progress(0.8, "descending")
-        return _common.move(rsi, "line", T_goal, args.descend_s, args.timeout_s)
 
     miss = _common.tcp_miss(args.tolerance_m, "the target")
     return _common.arrive(rsi, report, "move_to_pose", t0, motions, args.event, miss)
