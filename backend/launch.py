@@ -76,10 +76,10 @@ def socket_path(prefix: str = "rtm-puma-") -> str:
 
 def wait_until(
     predicate: Callable[[], T | None],
-    timeout_s: float,
-    what: str,
+    timeout_s: float = 20.0,
+    what: str = "the condition",
     *,
-    interval_s: float = 0.05,
+    interval_s: float = 0.02,
 ) -> T:
     """The first truthy value of ``predicate()``, tried every ``interval_s``
     until ``timeout_s`` have passed; then :class:`LaunchError` naming ``what``.
@@ -208,16 +208,20 @@ class Launched:
         state = "running" if code is None else f"exit code {code}"
         return LaunchError(f"{self.name}: {why} ({state}); its output:\n{self.output()}")
 
-    def wait_line(self, needle: str, timeout_s: float, *, start: int = 0) -> str:
+    def wait_line(
+        self, needle: str | Callable[[str], bool], timeout_s: float, *, start: int = 0
+    ) -> str:
         """The first output line from index ``start`` on that contains
-        ``needle``; waits for it until ``timeout_s`` (then
-        :class:`LaunchError`), or fails at once when the output ends first."""
+        ``needle`` (or for which ``needle(line)`` is true); waits for it until
+        ``timeout_s`` (then :class:`LaunchError`), or fails at once when the
+        output ends first."""
+        found = needle if callable(needle) else lambda line: needle in line
         deadline = time.monotonic() + timeout_s
         i = start
         with self._seen:
             while True:
                 while i < len(self.lines):
-                    if needle in self.lines[i]:
+                    if found(self.lines[i]):
                         return self.lines[i]
                     i += 1
                 left = deadline - time.monotonic()
@@ -397,8 +401,8 @@ class PumaDriver(Launched):
 def puma_driver(
     socket_file: str | None = None,
     *,
-    seed: int = 1,
-    realtime_factor: float = 0.0,
+    seed: int | None = 1,
+    realtime_factor: float | None = 0.0,
     viewer: bool = False,
     args: Sequence[str] = (),
     env: Mapping[str, str] | None = None,
@@ -409,8 +413,10 @@ def puma_driver(
 
     Args:
         socket_file: its socket; a fresh short path by default.
-        seed: the work cell's seed (``--seed``).
-        realtime_factor: 0 steps as fast as it goes, 1 in real time.
+        seed: the work cell's seed (``--seed``); None leaves it to the
+            driver (``RTM_PUMA_SEED`` in its environment).
+        realtime_factor: 0 steps as fast as it goes, 1 in real time; None
+            leaves it to the driver (``RTM_PUMA_REALTIME_FACTOR``).
         viewer: start the viser scene too (off: ``--no-viewer``).
         args: further driver options (later ones win over the above).
         env: the environment; default this process's.
@@ -419,8 +425,9 @@ def puma_driver(
     """
     path = socket_file or socket_path()
     argv = [sys.executable, "-m", "robot_sim.driver", "--socket", path]
-    argv += [*([] if viewer else ["--no-viewer"]), "--realtime-factor", f"{realtime_factor:g}"]
-    argv += ["--seed", str(seed), *args]
+    argv += [] if viewer else ["--no-viewer"]
+    argv += [] if realtime_factor is None else ["--realtime-factor", f"{realtime_factor:g}"]
+    argv += [*([] if seed is None else ["--seed", str(seed)]), *args]
     drv = PumaDriver(argv, name="puma driver", env=env, log=log)
     drv.socket = path
     return _ready(drv, lambda: drv.wait_line("ready", timeout_s))

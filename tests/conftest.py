@@ -11,17 +11,28 @@ use too.
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import json
 import os
+import subprocess
+import sys
+from collections.abc import Awaitable, Callable, Iterator, Mapping
 from pathlib import Path
+from typing import Any, TypeVar
 
+import httpx
 import pytest
 
-from backend.launch import free_port, socket_path, wait_until  # noqa: F401 (for the tests)
+from backend import launch
+from backend.launch import free_port, socket_path, wait_until
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "nets" / "examples"
 REFERENCE = (ROOT.parent / "shared" / "reference").resolve()
+
+T = TypeVar("T")
 
 
 def reference(*parts: str) -> Path:
@@ -39,6 +50,161 @@ def mcc_net(name: str) -> PetriNet:
     from backend.petri.io import load_net_file
 
     return load_net_file(reference("mcc", f"{name}.pnml")).net
+
+
+def rtm_serve(
+    data: Path,
+    *args: str,
+    env: Mapping[str, str] | None = None,
+    timeout_s: float = 90.0,
+) -> launch.Service:
+    """``rtm serve --port FREE --data DATA ARGS``, answering; its output goes
+    to ``serve-PORT.log`` beside the data directory. Use it as a context
+    manager (the clean stop of :class:`backend.launch.Launched`)."""
+    port = free_port()
+    log = Path(data).parent / f"serve-{port}.log"
+    return launch.serve(data, port=port, args=args, env=env, log=log, timeout_s=timeout_s)
+
+
+EXEC_LOCAL = """
+[[process]]
+name = "arm"
+kind = "task_server"
+argv = ["{python}", "-m", "backend.cli", "task-server", "--config", "{root}/nets/examples/exec/tasks_arm.toml", "--port", "{port}"]
+ready = "listening on"
+server = { url = "ws://127.0.0.1:{port}", token = "change-me-arm-token" }
+
+[[process]]
+name = "vision"
+kind = "task_server"
+argv = ["{python}", "-m", "backend.cli", "task-server", "--config", "{root}/nets/examples/exec/tasks_vision.toml", "--port", "{port}"]
+ready = "listening on"
+server = { url = "ws://127.0.0.1:{port}", token = "change-me-vision-token" }
+
+[actions]
+grasp_object = "arm"
+go_home = "arm"
+locate_blob = "vision"
+"""
+"""A local process file: the arm and vision task servers of nets/examples/exec
+on ports ``rtm serve`` picks, and which actions each one runs."""
+
+
+def local_serve(
+    tmp: Path, local: str, *args: str, env: Mapping[str, str] | None = None
+) -> launch.Service:
+    """``rtm serve --no-robot --local TMP/local.toml ARGS`` on ``TMP/data``,
+    the local process file written from ``local`` (TOML text; "" for none)."""
+    path = tmp / "local.toml"
+    path.write_text(local, encoding="utf-8")
+    return rtm_serve(tmp / "data", "--no-robot", "--local", str(path), *args, env=env)
+
+
+def looping_pick_place(cycles: int) -> dict[str, Any]:
+    """pick_place.json with the success branch back to the start: each cycle
+    runs locate_blob (vision) and grasp_object (arm) on the real task servers."""
+    doc = json.loads((EXAMPLES / "exec" / "pick_place.json").read_text(encoding="utf-8"))
+    for arc in doc["net"]["arcs"]:
+        if arc == {"source": "t_grasped", "target": "done"}:
+            arc["target"] = "ready"
+    doc["interpretation"].pop("goal_marking")
+    doc["name"] = f"pick and place, {cycles} cycles"
+    return doc
+
+
+def puma_serve(data: Path, *args: str, env: Mapping[str, str] | None = None) -> launch.Service:
+    """``rtm serve`` with its default local process file: the simulated Puma
+    driver (its 3D scene on a free port of its own) and the Puma task server."""
+    env = {**os.environ, "RTM_VISER_PORT": str(free_port()), **(env or {})}
+    return rtm_serve(data, *args, env=env, timeout_s=120.0)
+
+
+@contextlib.contextmanager
+def puma_driver(
+    *args: str,
+    seed: int | None = 1,
+    realtime_factor: float | None = 0.0,
+    viewer: bool = False,
+    env: Mapping[str, str] | None = None,
+    socket_file: str | None = None,
+    timeout_s: float = 90.0,
+) -> Iterator[launch.PumaDriver]:
+    """The simulated Puma driver (:func:`backend.launch.puma_driver`) for a
+    block; afterwards the test fails unless SIGTERM ended it with exit 0 and
+    it removed its socket (the driver's documented stop)."""
+    drv = launch.puma_driver(
+        socket_file,
+        seed=seed,
+        realtime_factor=realtime_factor,
+        viewer=viewer,
+        args=args,
+        env=env,
+        timeout_s=timeout_s,
+    )
+    try:
+        yield drv
+    finally:
+        code = drv.stop()
+    assert code == 0, drv.fail("did not stop with exit 0 on SIGTERM")
+    assert not os.path.exists(drv.socket), f"the driver left its socket {drv.socket}"
+
+
+@contextlib.contextmanager
+def zenoh_router() -> Iterator[tuple[Any, str]]:
+    """A Zenoh router session in this process on a free loopback port (no
+    multicast scouting); yields the session and its locator."""
+    import zenoh
+
+    locator = f"tcp/127.0.0.1:{free_port()}"
+    config = zenoh.Config()
+    config.insert_json5("mode", '"router"')
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("listen/endpoints", json.dumps([locator]))
+    session = zenoh.open(config)
+    try:
+        yield session, locator
+    finally:
+        session.close()
+
+
+PUMA_TOKEN = "puma-e2e-token-0123456789"
+PUMA_NET = EXAMPLES / "puma_pick_and_place.json"
+PUMA_TASKS = EXAMPLES / "puma" / "tasks.toml"
+
+
+@contextlib.contextmanager
+def puma_stack(tmp: Path, *driver_args: str) -> Iterator[tuple[str, Path]]:
+    """The demo's deployment minus the browser and ``rtm serve``: the unpaced
+    driver (seed 1 unless ``driver_args`` say otherwise) and ``rtm
+    task-server --config nets/examples/puma/tasks.toml``; yields the driver's
+    socket and a location file naming the task server."""
+    sock = socket_path()
+    env = {**os.environ, "RTM_PUMA_SOCKET": sock, "RTM_TASK_SERVER_TOKEN": PUMA_TOKEN}
+    with (
+        puma_driver(*driver_args, socket_file=sock, env=env),
+        launch.task_server(PUMA_TASKS, env=env) as ts,
+    ):
+        loc = tmp / "locations.toml"
+        loc.write_text(
+            f'[servers.puma]\nurl = "{ts.url}"\ntoken_env = "RTM_TASK_SERVER_TOKEN"\n',
+            encoding="utf-8",
+        )
+        yield sock, loc
+
+
+def rtm_run_puma(loc: Path, *extra: str) -> tuple[int, list[dict[str, Any]], str]:
+    """``rtm run nets/examples/puma_pick_and_place.json --locations LOC --json
+    EXTRA`` (a :func:`puma_stack`'s location file): exit code, records, stderr."""
+    out = subprocess.run(
+        [*launch.rtm("run", str(PUMA_NET), "--locations", str(loc), "--json"), *extra],
+        cwd=ROOT,
+        env={**os.environ, "RTM_TASK_SERVER_TOKEN": PUMA_TOKEN},
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    recs = [json.loads(x) for x in out.stdout.splitlines() if x.startswith("{")]
+    return out.returncode, recs, out.stderr
 
 
 def pid_alive(pid: int) -> bool:
@@ -75,3 +241,205 @@ def make_net(
         transitions=[Transition(id=t) for t in transitions],
         arcs=arcs,
     )
+
+
+# --- the command line
+
+
+def run_python(
+    *args: str, timeout: float = 120, env: Mapping[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    """``python ARGS`` (this interpreter) in the repository, text output
+    captured, never a shell; ``env`` adds to (or overrides) this environment."""
+    return subprocess.run(
+        [sys.executable, *args],
+        cwd=ROOT,
+        env={**os.environ, **(env or {})},
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def rtm_cli(
+    *args: str, timeout: float = 120, env: Mapping[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    """``rtm ARGS`` as a process (:func:`run_python` of ``-m backend.cli``)."""
+    return run_python("-m", "backend.cli", *args, timeout=timeout, env=env)
+
+
+def run_example(
+    script: str, *args: str, url: str, timeout: float = 60
+) -> subprocess.CompletedProcess[str]:
+    """``python examples/SCRIPT ARGS`` against the service at ``url`` (``RTM_URL``)."""
+    path = str(ROOT / "examples" / script)
+    return run_python(path, *args, env={"RTM_URL": url}, timeout=timeout)
+
+
+def cli_main(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    """``rtm ARGS`` through its entry point in this process (for the many
+    bad-input cases): exit code, stdout, stderr."""
+    from backend.cli import main
+
+    code = main(list(args))
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+# --- task servers: their configuration files and processes
+
+TASK_TOKEN = "test-token-0123456789"
+"""The token of the task servers the tests write configurations for."""
+
+
+def toml_value(v: Any) -> str:
+    """``v`` as a TOML value (strings escaped, lists and inline tables nested)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f'"{k}" = {toml_value(x)}' for k, x in v.items()) + "}"
+    raise TypeError(v)
+
+
+def write_config(
+    path: Path,
+    name: str,
+    actions: list[dict[str, Any]] | str,
+    *,
+    token: str | None = TASK_TOKEN,
+    heartbeat_s: float = 0.2,
+    missed: int = 5,
+) -> Path:
+    """A task server's configuration file: ``[server]`` (name, token,
+    heartbeat) and its ``[[action]]`` tables, given as dicts or as TOML text."""
+    lines = ["[server]", f"name = {toml_value(name)}"]
+    if token is not None:
+        lines.append(f"token = {toml_value(token)}")
+    lines += [f"heartbeat_s = {heartbeat_s}", f"dead_after_missed = {missed}", ""]
+    if isinstance(actions, str):
+        lines.append(actions)
+    for action in actions if isinstance(actions, list) else []:
+        lines.append("[[action]]")
+        lines += [f"{k} = {toml_value(v)}" for k, v in action.items()]
+        lines.append("")
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+def start_task_server(
+    tmp: Path, name: str, actions: list[dict[str, Any]] | str, **config: Any
+) -> launch.TaskServer:
+    """``rtm task-server`` on a port the kernel picks, with the configuration
+    :func:`write_config` writes to ``TMP/NAME.toml``; stop it (or use it as
+    a context manager)."""
+    cfg = write_config(tmp / f"{name}.toml", name, actions, **config)
+    return launch.task_server(cfg, log=tmp / f"{name}.log", timeout_s=30)
+
+
+# --- waiting on the service: a run's view and records over HTTP, each with a deadline
+
+Until = set[str] | Callable[[dict[str, Any]], bool]
+"""A run is there once its state is one of these, or once this predicate of its view holds."""
+
+
+def _holds(until: Until, view: dict[str, Any]) -> bool:
+    return view["state"] in until if isinstance(until, set) else bool(until(view))
+
+
+async def await_until(
+    probe: Callable[[], Awaitable[T | None]],
+    timeout_s: float = 20.0,
+    what: str | Callable[[], str] = "the condition",
+    *,
+    interval_s: float = 0.02,
+) -> T:
+    """The first truthy value of ``await probe()``, tried every ``interval_s``;
+    the test fails after ``timeout_s`` naming ``what`` (a callable is asked
+    then, so the message can show the last state seen)."""
+    deadline = asyncio.get_running_loop().time() + timeout_s
+    while True:
+        value = await probe()
+        if value:
+            return value
+        if asyncio.get_running_loop().time() >= deadline:
+            pytest.fail(
+                f"after {timeout_s:g} s still waiting for {what() if callable(what) else what}"
+            )
+        await asyncio.sleep(interval_s)
+
+
+async def post_run(
+    c: httpx.AsyncClient, net: dict[str, Any] | str, *, start: bool = False, **options: Any
+) -> str:
+    """The id of a new run of ``net`` (a document, posted first, or a stored
+    net's id), on the simulated backend unless ``options`` say otherwise;
+    started when ``start``."""
+    if isinstance(net, dict):
+        r = await c.post("/api/nets", json=net)
+        assert r.status_code == 201, r.text
+        net = r.json()["id"]
+    r = await c.post("/api/runs", json={"net_id": net, "backend": "simulated", **options})
+    assert r.status_code == 201, r.text
+    run_id = r.json()["id"]
+    if start:
+        r = await c.post(f"/api/runs/{run_id}/start")
+        assert r.status_code == 200, r.text
+    return run_id
+
+
+async def await_run(
+    c: httpx.AsyncClient, run_id: str, until: Until, timeout_s: float = 10.0
+) -> dict[str, Any]:
+    """The run's view (``GET /api/runs/{id}``) once ``until`` holds."""
+    last: dict[str, Any] = {}
+
+    async def probe() -> dict[str, Any] | None:
+        last.update((await c.get(f"/api/runs/{run_id}")).json())
+        return dict(last) if _holds(until, last) else None
+
+    return await await_until(
+        probe,
+        timeout_s,
+        lambda: f"run {run_id} ({until}); it stays {last.get('state')}",
+        interval_s=0.01,
+    )
+
+
+async def await_records(
+    c: httpx.AsyncClient,
+    run_id: str,
+    until: Callable[[list[dict[str, Any]]], bool],
+    timeout_s: float = 10.0,
+) -> list[dict[str, Any]]:
+    """The run's records once ``until(records)`` holds."""
+    last: list[dict[str, Any]] = []
+
+    async def probe() -> list[dict[str, Any]] | None:
+        last[:] = (await c.get(f"/api/runs/{run_id}/records", params={"limit": 10_000})).json()
+        return list(last) if until(last) else None
+
+    return await await_until(
+        probe, timeout_s, lambda: f"records of run {run_id}; last: {last[-3:]}", interval_s=0.01
+    )
+
+
+def wait_run(
+    c: httpx.Client, run_id: str, until: Until, timeout_s: float = 120.0
+) -> dict[str, Any]:
+    """:func:`await_run` for a synchronous client (a service in a subprocess)."""
+    last: dict[str, Any] = {}
+
+    def probe() -> dict[str, Any] | None:
+        last.update(c.get(f"/api/runs/{run_id}").json())
+        return dict(last) if _holds(until, last) else None
+
+    try:
+        return wait_until(probe, timeout_s, f"run {run_id} ({until})", interval_s=0.1)
+    except launch.LaunchError as err:
+        pytest.fail(f"{err}; it stays {last.get('state')}")

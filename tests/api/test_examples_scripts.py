@@ -4,55 +4,31 @@ independent recomputations (state equation, eqs. 8-10)."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import os
-import subprocess
-import sys
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 
+from backend import launch
 from backend.learning import ActionLearner
-
-ROOT = Path(__file__).resolve().parents[2]
-_spec = importlib.util.spec_from_file_location(
-    "_rtm_ws_server_helpers_examples", Path(__file__).with_name("test_ws_server.py")
-)
-assert _spec is not None and _spec.loader is not None
-_ws = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_ws)
+from tests.conftest import ROOT, local_serve, run_example
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    tmp = tmp_path_factory.mktemp("examples")
-    local = tmp / "local.toml"
-    local.write_text("", encoding="utf-8")  # no local processes
-    srv = _ws.Server(tmp / "data", local).start()
-    try:
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[launch.Service]:
+    with local_serve(tmp_path_factory.mktemp("examples"), "") as srv:  # no local processes
         yield srv
-    finally:
-        srv.stop()
 
 
-def _script(server: Any, name: str, *args: str) -> dict[str, Any]:
-    out = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / name), "--json", *args],
-        env={**os.environ, "RTM_URL": server.url},
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
+def _script(server: launch.Service, name: str, *args: str) -> dict[str, Any]:
+    out = run_example(name, "--json", *args, url=server.url, timeout=120)
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout)
 
 
-def test_run_net(server: Any) -> None:
+def test_run_net(server: launch.Service) -> None:
     result = _script(server, "run_net.py")
     assert result["state"] == "finished" and result["reason"] == "goal"
     assert result["fired"] == ["t_start", "t_located", "t_grasped"]
@@ -62,7 +38,7 @@ def test_run_net(server: Any) -> None:
     assert view["last_seq"] == result["last_seq"]
 
 
-def test_step_by_step(server: Any) -> None:
+def test_step_by_step(server: launch.Service) -> None:
     result = _script(server, "step_by_step.py")
     assert result["state"] == "finished"
     assert result["markings"][0] == {"m1": 1}
@@ -86,7 +62,7 @@ def test_step_by_step(server: Any) -> None:
         assert step["marking"] == {p: n for p, n in m.items() if n}, rec
 
 
-def test_learn_by_running(server: Any) -> None:
+def test_learn_by_running(server: launch.Service) -> None:
     result = _script(server, "learn_by_running.py", "--runs", "25")
     ref = ActionLearner("grasp", ["grasp_rough", "grasp_fine"], [1.0, 1.5], 1 / 1.5)
     for action, status in result["outcomes"]:

@@ -5,15 +5,12 @@ nobody (docs/security.md, "Processes and fencing")."""
 
 from __future__ import annotations
 
-import os
 import signal
-import subprocess
 import sys
 import textwrap
-import time
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+from backend import launch
+from tests.conftest import pid_alive, wait_until
 
 OWNER = textwrap.dedent(
     """
@@ -41,31 +38,11 @@ OWNER = textwrap.dedent(
 )
 
 
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
-
-
 def test_a_job_process_dies_when_its_service_is_killed() -> None:
-    owner = subprocess.Popen(
-        [sys.executable, "-c", OWNER], cwd=ROOT, stdout=subprocess.PIPE, text=True
-    )
-    try:
-        line = owner.stdout.readline() if owner.stdout else ""
-        assert line.strip().isdigit(), "the job never reported progress"
-        child = int(line)
-        assert _alive(child)
-        os.kill(owner.pid, signal.SIGKILL)
-        owner.wait(10)
-        deadline = time.monotonic() + 10
-        while _alive(child) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not _alive(child), f"job process {child} outlived its killed service"
-    finally:
-        if owner.poll() is None:
-            owner.kill()
-        if owner.stdout:
-            owner.stdout.close()
+    with launch.Launched([sys.executable, "-c", OWNER], name="the job's owner") as owner:
+        child = int(owner.wait_line(lambda line: line.strip().isdigit(), 60))
+        assert pid_alive(child)
+        owner.send(signal.SIGKILL)
+        owner.wait_exit(10)
+        # the job is in the owner's process group: only the stop at the end kills the group
+        wait_until(lambda: not pid_alive(child), 10, f"job process {child} to die with its service")

@@ -6,49 +6,20 @@ stops the service and every process group it started."""
 
 from __future__ import annotations
 
-import importlib.util
-import os
 import signal
-import time
 from pathlib import Path
-from typing import Any
 
 import httpx
 import pytest
 
-_spec = importlib.util.spec_from_file_location(
-    "_rtm_ws_server_helpers", Path(__file__).with_name("test_ws_server.py")
-)
-assert _spec is not None and _spec.loader is not None
-_ws = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_ws)
-Server, LOCAL, looping_pick_place = _ws.Server, _ws.LOCAL, _ws.looping_pick_place
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie is dead for our purpose
-        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
-    except OSError:
-        return False
-
-
-def _wait(cond: Any, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not cond():
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out waiting for {what}")
-        time.sleep(0.1)
+from backend import launch
+from tests.conftest import EXEC_LOCAL, local_serve, looping_pick_place, pid_alive, wait_until
 
 
 @pytest.mark.slow
 def test_kill_9_loses_nothing_acknowledged_and_the_run_resumes(tmp_path: Path) -> None:
-    local = tmp_path / "local.toml"
-    local.write_text(LOCAL, encoding="utf-8")
-    srv = Server(tmp_path / "data", local).start()
+    srv = local_serve(tmp_path, EXEC_LOCAL)
+    srv2: launch.Service | None = None
     try:
         c = httpx.Client(base_url=srv.url, timeout=30)
         doc = looping_pick_place(100)
@@ -56,9 +27,9 @@ def test_kill_9_loses_nothing_acknowledged_and_the_run_resumes(tmp_path: Path) -
         net = c.post("/api/nets", json=doc).json()
         run_id = c.post("/api/runs", json={"net_id": net["id"], "max_firings": 300}).json()["id"]
         assert c.post(f"/api/runs/{run_id}/start").status_code == 200
-        _wait(lambda: c.get(f"/api/runs/{run_id}").json()["last_seq"] >= 12, 60, "12 records")
+        wait_until(lambda: c.get(f"/api/runs/{run_id}").json()["last_seq"] >= 12, 60, "12 records")
         children = [p["pid"] for p in c.get("/api/processes").json()]
-        assert len(children) == 2 and all(_alive(p) for p in children)
+        assert len(children) == 2 and all(map(pid_alive, children))
 
         # acknowledged writes, then kill -9 without waiting
         changed = doc | {"description": "edited just before the crash"}
@@ -71,16 +42,13 @@ def test_kill_9_loses_nothing_acknowledged_and_the_run_resumes(tmp_path: Path) -
         assert r.status_code == 200
         acked_seq = r.json()["last_seq"]
         seen = c.get(f"/api/runs/{run_id}/records").json()
-        assert srv.proc is not None
-        os.kill(srv.proc.pid, signal.SIGKILL)
-        srv.proc.wait(10)
+        srv.send(signal.SIGKILL)
+        srv.wait_exit(10)
         c.close()
         # the task servers follow their parent (parent-death signal)
-        _wait(lambda: not any(_alive(p) for p in children), 20, "orphaned task servers to exit")
+        wait_until(lambda: not any(map(pid_alive, children)), 20, "orphaned task servers to exit")
 
-        srv2 = Server(tmp_path / "data", local).start()
-        srv.proc = srv2.proc
-        srv.url = srv2.url
+        srv2 = local_serve(tmp_path, EXEC_LOCAL)
         c = httpx.Client(base_url=srv2.url, timeout=30)
         got = c.get(f"/api/nets/{net['id']}").json()
         assert got["revision"] == 2 and got["document"]["description"] == changed["description"]
@@ -105,7 +73,7 @@ def test_kill_9_loses_nothing_acknowledged_and_the_run_resumes(tmp_path: Path) -
         assert r.status_code == 200, r.text
         assert r.json()["state"] == "running"
         last = view["last_seq"]
-        _wait(
+        wait_until(
             lambda: any(
                 x["type"] == "action_finished" and x["status"] == "success"
                 for x in c.get(f"/api/runs/{run_id}/records?after={last}").json()
@@ -122,7 +90,9 @@ def test_kill_9_loses_nothing_acknowledged_and_the_run_resumes(tmp_path: Path) -
         # SIGTERM: the service stops cleanly and takes its process groups along
         # (uvicorn re-raises the signal after its graceful shutdown: -15)
         assert srv2.stop() in (0, -signal.SIGTERM)
-        _wait(lambda: not any(_alive(p) for p in children), 20, "task servers to stop")
+        wait_until(lambda: not any(map(pid_alive, children)), 20, "task servers to stop")
         assert not (tmp_path / "data" / "processes.json").exists()  # shutdown ran
     finally:
         srv.stop()
+        if srv2 is not None:
+            srv2.stop()

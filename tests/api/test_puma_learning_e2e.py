@@ -25,12 +25,7 @@ one ``rtm serve`` starts, p(avg4) = 0.914 after 35 steps. docs/learning.md,
 
 from __future__ import annotations
 
-import asyncio
-import importlib.util
 import json
-import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -39,14 +34,7 @@ import httpx
 import pytest
 
 from backend.learning import ActionLearner
-
-ROOT = Path(__file__).resolve().parents[2]
-_spec = importlib.util.spec_from_file_location(
-    "_rtm_puma_e2e_helpers_learning", Path(__file__).with_name("test_runs_puma_e2e.py")
-)
-assert _spec is not None and _spec.loader is not None
-_puma = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_puma)
+from tests.conftest import await_run, free_port, post_run, puma_serve, run_example
 
 NET_ID = "puma_pick_and_place"
 RUNS = 30
@@ -138,118 +126,83 @@ def test_closed_form_by_hand() -> None:
 
 @pytest.mark.slow
 def test_repeated_puma_runs_converge_to_locate_avg4(tmp_path: Path) -> None:
-    srv = _puma.DefaultServer(tmp_path / "data", ROOT / "nets/examples/local.toml")
-    srv.extra_args = ("--robot-realtime-factor", "0")  # the robot as fast as it goes
-    srv.start()
-    try:
-        with httpx.Client(base_url=srv.url, timeout=60) as c:
-            before = c.get(f"/api/nets/{NET_ID}/learning").json()
-            assert before["tasks"]["locate"]["steps"] == 0  # fresh data directory
-            outcomes: list[tuple[str, str]] = []
-            for seed in range(RUNS):
-                r = c.post("/api/runs", json={"net_id": NET_ID, "seed": seed})
-                assert r.status_code == 201, r.text
-                run_id = r.json()["id"]
-                assert c.post(f"/api/runs/{run_id}/start").status_code == 200
-                row = _finished(c, run_id)
-                assert row["state"] == "finished", row
-                got = _locate_outcomes(c, run_id)
-                # Recovery retries the locate only after an error: every
-                # locate of a run but its last one failed.
-                assert got, run_id
-                assert all(s == "error" for _, s in got[:-1]), got
-                outcomes += got
-            learning = c.get(f"/api/nets/{NET_ID}/learning").json()
-            assert learning["rho"] == pytest.approx(1 / 16)  # 1 / max C (III.A)
-            task = learning["tasks"]["locate"]
-            _check_learner(task, outcomes, learning["rho"])
-            # (d) convergence to the action of least J
-            probs = {a["name"]: a["probability"] for a in task["actions"]}
-            assert task["best"] == "locate_avg4" == max(probs, key=probs.__getitem__), probs
-            assert probs["locate_avg4"] > 0.5, (probs, outcomes)
+    with (
+        puma_serve(tmp_path / "data", "--robot-realtime-factor", "0") as srv,  # unpaced robot
+        httpx.Client(base_url=srv.url, timeout=60) as c,
+    ):
+        before = c.get(f"/api/nets/{NET_ID}/learning").json()
+        assert before["tasks"]["locate"]["steps"] == 0  # fresh data directory
+        outcomes: list[tuple[str, str]] = []
+        for seed in range(RUNS):
+            r = c.post("/api/runs", json={"net_id": NET_ID, "seed": seed})
+            assert r.status_code == 201, r.text
+            run_id = r.json()["id"]
+            assert c.post(f"/api/runs/{run_id}/start").status_code == 200
+            row = _finished(c, run_id)
+            assert row["state"] == "finished", row
+            got = _locate_outcomes(c, run_id)
+            # Recovery retries the locate only after an error: every
+            # locate of a run but its last one failed.
+            assert got, run_id
+            assert all(s == "error" for _, s in got[:-1]), got
+            outcomes += got
+        learning = c.get(f"/api/nets/{NET_ID}/learning").json()
+        assert learning["rho"] == pytest.approx(1 / 16)  # 1 / max C (III.A)
+        task = learning["tasks"]["locate"]
+        _check_learner(task, outcomes, learning["rho"])
+        # (d) convergence to the action of least J
+        probs = {a["name"]: a["probability"] for a in task["actions"]}
+        assert task["best"] == "locate_avg4" == max(probs, key=probs.__getitem__), probs
+        assert probs["locate_avg4"] > 0.5, (probs, outcomes)
 
-            # The user-facing script continues the same learner.
-            script = [sys.executable, str(ROOT / "examples/puma_learning.py"), "--json"]
-            out = subprocess.run(
-                [*script, "--runs", str(EXTRA_RUNS), "--first-seed", str(RUNS)],
-                env={**os.environ, "RTM_URL": srv.url},
-                capture_output=True,
-                text=True,
-                timeout=600,
-                check=False,
+        # The user-facing script continues the same learner.
+        extra = ("--runs", str(EXTRA_RUNS), "--first-seed", str(RUNS))
+        out = run_example("puma_learning.py", "--json", *extra, url=srv.url, timeout=600)
+        assert out.returncode == 0, out.stderr
+        result = json.loads(out.stdout)
+        assert [r["seed"] for r in result["runs"]] == list(range(RUNS, RUNS + EXTRA_RUNS))
+        for entry in result["runs"]:
+            assert entry["locates"] == [list(x) for x in _locate_outcomes(c, entry["run_id"])], (
+                entry
             )
-            assert out.returncode == 0, out.stderr
-            result = json.loads(out.stdout)
-            assert [r["seed"] for r in result["runs"]] == list(range(RUNS, RUNS + EXTRA_RUNS))
-            for entry in result["runs"]:
-                assert entry["locates"] == [
-                    list(x) for x in _locate_outcomes(c, entry["run_id"])
-                ], entry
-                outcomes += [tuple(x) for x in entry["locates"]]
-                # What it printed after each run: eq. 9 on the outcomes so far.
-                _, probs = closed_form(outcomes, {n: float(k) for n, k in PICTURES.items()}, 1 / 16)
-                assert entry["probabilities"] == pytest.approx(probs, abs=1e-12)
-            final = c.get(f"/api/nets/{NET_ID}/learning").json()["tasks"]["locate"]
-            assert result["task"] == final
-            _check_learner(final, outcomes, learning["rho"])
+            outcomes += [tuple(x) for x in entry["locates"]]
+            # What it printed after each run: eq. 9 on the outcomes so far.
+            _, probs = closed_form(outcomes, {n: float(k) for n, k in PICTURES.items()}, 1 / 16)
+            assert entry["probabilities"] == pytest.approx(probs, abs=1e-12)
+        final = c.get(f"/api/nets/{NET_ID}/learning").json()["tasks"]["locate"]
+        assert result["task"] == final
+        _check_learner(final, outcomes, learning["rho"])
 
-            # --reset: a fresh experiment; the learner then knows one run only.
-            out = subprocess.run(
-                [*script, "--reset", "--runs", "1", "--first-seed", "0"],
-                env={**os.environ, "RTM_URL": srv.url},
-                capture_output=True,
-                text=True,
-                timeout=600,
-                check=False,
-            )
-            assert out.returncode == 0, out.stderr
-            (entry,) = json.loads(out.stdout)["runs"]
-            fresh = c.get(f"/api/nets/{NET_ID}/learning").json()["tasks"]["locate"]
-            _check_learner(fresh, [tuple(x) for x in entry["locates"]], learning["rho"])
-    finally:
-        srv.stop()
-
-
-def _script(*args: str, url: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, str(ROOT / "examples/puma_learning.py"), *args],
-        env={**os.environ, "RTM_URL": url},
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-    )
+        # --reset: a fresh experiment; the learner then knows one run only.
+        out = run_example(
+            "puma_learning.py",
+            "--json",
+            "--reset",
+            "--runs",
+            "1",
+            "--first-seed",
+            "0",
+            url=srv.url,
+            timeout=600,
+        )
+        assert out.returncode == 0, out.stderr
+        (entry,) = json.loads(out.stdout)["runs"]
+        fresh = c.get(f"/api/nets/{NET_ID}/learning").json()["tasks"]["locate"]
+        _check_learner(fresh, [tuple(x) for x in entry["locates"]], learning["rho"])
 
 
 def test_example_script_refuses_bad_input_with_exit_2() -> None:
-    url = f"http://127.0.0.1:{_puma._ws.free_port()}"  # nothing listens there
-    out = _script("--runs", "0", url=url)
+    url = f"http://127.0.0.1:{free_port()}"  # nothing listens there
+    out = run_example("puma_learning.py", "--runs", "0", url=url)
     assert out.returncode == 2 and "--runs must be at least 1" in out.stderr, out
-    out = _script("--first-seed", "-1", url=url)
+    out = run_example("puma_learning.py", "--first-seed", "-1", url=url)
     assert out.returncode == 2 and "--first-seed must be >= 0" in out.stderr, out
-    out = _script("--runs", "1", url=url)
+    out = run_example("puma_learning.py", "--runs", "1", url=url)
     assert out.returncode == 2 and f"no service at {url}" in out.stderr, out
     assert "Traceback" not in out.stderr
 
 
 # -- DELETE /api/nets/{id}/learning: a fresh experiment without a fresh data dir --
-
-
-async def _sim_run(c: httpx.AsyncClient, seed: int, time_scale: float = 0.0) -> str:
-    body = {"net_id": NET_ID, "backend": "simulated", "seed": seed, "time_scale": time_scale}
-    r = await c.post("/api/runs", json=body)
-    assert r.status_code == 201, r.text
-    run_id = r.json()["id"]
-    assert (await c.post(f"/api/runs/{run_id}/start")).status_code == 200
-    return run_id
-
-
-async def _until(c: httpx.AsyncClient, run_id: str, states: set[str]) -> None:
-    for _ in range(2000):
-        if (await c.get(f"/api/runs/{run_id}")).json()["state"] in states:
-            return
-        await asyncio.sleep(0.01)
-    pytest.fail(f"run {run_id} never reached {states}")
 
 
 async def _locates_async(c: httpx.AsyncClient, run_id: str) -> list[tuple[str, str]]:
@@ -266,8 +219,8 @@ async def test_reset_learning_starts_every_learner_afresh(
     client: httpx.AsyncClient, services: Any
 ) -> None:
     for seed in range(4):
-        run_id = await _sim_run(client, seed)
-        await _until(client, run_id, {"finished"})
+        run_id = await post_run(client, NET_ID, start=True, seed=seed, time_scale=0.0)
+        await await_run(client, run_id, {"finished"}, 30)
     before = (await client.get(f"/api/nets/{NET_ID}/learning")).json()
     assert before["tasks"]["locate"]["steps"] >= 4
     r = await client.delete(f"/api/nets/{NET_ID}/learning")
@@ -286,8 +239,8 @@ async def test_reset_learning_starts_every_learner_afresh(
     fresh = ActionLearner("locate", list(PICTURES), costs, view["rho"], exploration=1.0)
     assert services.store.learned(NET_ID)["locate"] == fresh.to_dict()
     # the next run learns from scratch: steps are its own locate records only
-    run_id = await _sim_run(client, 99)
-    await _until(client, run_id, {"finished"})
+    run_id = await post_run(client, NET_ID, start=True, seed=99, time_scale=0.0)
+    await await_run(client, run_id, {"finished"}, 30)
     after = (await client.get(f"/api/nets/{NET_ID}/learning")).json()["tasks"]["locate"]
     mine = await _locates_async(client, run_id)
     assert after["steps"] == len(mine) >= 1
@@ -303,12 +256,13 @@ async def test_reset_learning_refuses_unknown_nets_and_live_runs(
     r = await client.delete("/api/nets/no_such_net/learning")
     assert r.status_code == 404
     assert r.json()["error"]["element"] == "net no_such_net"
-    run_id = await _sim_run(client, 0, time_scale=1.0)  # seconds per action: still live
+    # seconds per action: still live
+    run_id = await post_run(client, NET_ID, start=True, seed=0, time_scale=1.0)
     assert (await client.post(f"/api/runs/{run_id}/pause")).status_code == 200
     r = await client.delete(f"/api/nets/{NET_ID}/learning")
     assert r.status_code == 409, r.text
     err = r.json()["error"]
     assert err["element"] == f"net {NET_ID}" and run_id in err["message"]
     assert (await client.post(f"/api/runs/{run_id}/stop")).status_code == 200
-    await _until(client, run_id, {"stopped", "finished"})
+    await await_run(client, run_id, {"stopped", "finished"}, 30)
     assert (await client.delete(f"/api/nets/{NET_ID}/learning")).status_code == 200

@@ -6,8 +6,8 @@ the attachment are unpacked by hand."""
 
 from __future__ import annotations
 
+import asyncio
 import json
-import socket
 import struct
 import subprocess
 import sys
@@ -17,21 +17,15 @@ from pathlib import Path
 
 import httpx
 import pytest
-import zenoh
 
 from backend.petri.errors import NetError
 from backend.services import load_settings
+from tests.conftest import await_run, rtm_serve, wait_run, wait_until, zenoh_router
 
 REPO = Path(__file__).resolve().parents[2]
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
 
 pytestmark = pytest.mark.slow
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def cdr_string(payload: bytes) -> str:
@@ -44,23 +38,8 @@ def cdr_string(payload: bytes) -> str:
 
 @pytest.fixture
 def router():
-    locator = f"tcp/127.0.0.1:{free_port()}"
-    config = zenoh.Config()
-    config.insert_json5("mode", '"router"')
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("listen/endpoints", json.dumps([locator]))
-    session = zenoh.open(config)
-    yield session, locator
-    session.close()
-
-
-def wait_for(predicate, what: str, timeout_s: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
+    with zenoh_router() as found:
+        yield found
 
 
 def test_records_and_markings_are_ros2_topics(router, tmp_path):
@@ -82,40 +61,27 @@ def test_records_and_markings_are_ros2_topics(router, tmp_path):
         )
         for topic in got
     ]
-    port = free_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "backend.cli", "serve", "--data", str(tmp_path / "data"),
-         "--port", str(port), "--no-robot", "--no-task-servers",
-         "--ros2-domain", "7", "--zenoh-connect", locator],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-    )  # fmt: skip
+    args = ["--no-robot", "--no-task-servers", "--ros2-domain", "7", "--zenoh-connect", locator]
+    doc = json.loads((REPO / "nets" / "examples" / "exec" / "pick_place.json").read_text())
     try:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            if "listening on http://" in line:
-                break
-        base = f"http://127.0.0.1:{port}"
-        doc = json.loads((REPO / "nets" / "examples" / "exec" / "pick_place.json").read_text())
-        with httpx.Client(base_url=base, timeout=10) as c:
-            wait_for(lambda: c.get("/api/health").status_code == 200, "the service")
+        with (
+            rtm_serve(tmp_path / "data", *args) as srv,
+            httpx.Client(base_url=srv.url, timeout=10) as c,
+        ):
             net = c.post("/api/nets", json=doc).json()
             run = c.post(
                 "/api/runs", json={"net_id": net["id"], "backend": "simulated", "seed": 0}
             ).json()
             assert c.post(f"/api/runs/{run['id']}/start").status_code == 200
-            wait_for(lambda: c.get(f"/api/runs/{run['id']}").json()["state"] == "finished", "run")
-            final = c.get(f"/api/runs/{run['id']}").json()
+            final = wait_run(c, run["id"], {"finished"}, 30)
             stored = c.get(f"/api/runs/{run['id']}/records").json()
             # the rmw_zenoh graph: the node and its two publishers
             tokens = [str(r.ok.key_expr) for r in session.liveliness().get("@ros2_lv/7/**") if r.ok]
     finally:
-        proc.terminate()
-        proc.wait(20)
-        proc.stdout.close()
         for sub in subs:
             sub.undeclare()
     stored = stored.get("records", stored) if isinstance(stored, dict) else stored
-    wait_for(lambda: len(got["records"]) >= len(stored), "every record on /rtm/records", 10)
+    wait_until(lambda: len(got["records"]) >= len(stored), 10, "every record on /rtm/records")
     with lock:
         records = [json.loads(cdr_string(p)) for p, _ in got["records"]]
         markings = [json.loads(cdr_string(p)) for p, _ in got["marking"]]
@@ -159,8 +125,6 @@ def test_ros2_topics_need_both_flags(tmp_path):
 
 @pytest.mark.anyio
 async def test_bridge_style_uses_ros_names_as_keys(router, services, client):
-    import asyncio
-
     from backend.services.ros2_topics import Ros2Topics
 
     session, locator = router
@@ -178,13 +142,10 @@ async def test_bridge_style_uses_ros_names_as_keys(router, services, client):
         net = (await client.post("/api/nets", json=doc)).json()
         body = {"net_id": net["id"], "backend": "simulated", "seed": 0, "time_scale": 0.0}
         run = (await client.post("/api/runs", json=body)).json()
-        await client.post(f"/api/runs/{run['id']}/start")
-        for _ in range(500):
-            if (await client.get(f"/api/runs/{run['id']}")).json()["state"] == "finished":
-                break
-            await asyncio.sleep(0.02)
+        assert (await client.post(f"/api/runs/{run['id']}/start")).status_code == 200
+        await await_run(client, run["id"], {"finished"}, 10)
         n = len((await client.get(f"/api/runs/{run['id']}/records")).json())
-        await asyncio.to_thread(wait_for, lambda: len(got["rtm/records"]) >= n, "records", 10)
+        await asyncio.to_thread(wait_until, lambda: len(got["rtm/records"]) >= n, 10, "records")
         tokens = list(session.liveliness().get("@ros2_lv/**", timeout=1.0))
     finally:
         topics.close()

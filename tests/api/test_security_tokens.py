@@ -6,18 +6,18 @@ the settings it prints (docs/security.md)."""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import httpx
 import pytest
 
+from backend import launch
 from backend.api.app import create_app
 from backend.petri.errors import NetError
 from backend.services import Services, Settings, load_settings
 from tests.api.test_ws_hub import _ws_call
+from tests.conftest import rtm_cli
 
 pytestmark = pytest.mark.anyio
 
@@ -87,14 +87,7 @@ def test_a_weak_api_token_is_refused_at_start(tmp_path: Path, token: str) -> Non
 
 
 def _rtm(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "backend.cli", *args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env={**os.environ, **(env or {})},
-    )
+    return rtm_cli(*args, env=env, timeout=60)
 
 
 def test_serve_exits_2_naming_a_short_api_token(tmp_path: Path) -> None:
@@ -106,27 +99,13 @@ def test_serve_exits_2_naming_a_short_api_token(tmp_path: Path) -> None:
 
 
 def test_serve_off_loopback_generates_a_token_and_prints_it_once(tmp_path: Path) -> None:
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "backend.cli",
-            "serve",
-            *("--host", "0.0.0.0", "--port", "0", "--data", str(tmp_path / "data")),
-            *("--no-robot", "--no-task-servers"),
-        ],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
+    argv = launch.rtm(
+        *("serve", "--host", "0.0.0.0", "--port", "0", "--data", str(tmp_path / "data")),
+        *("--no-robot", "--no-task-servers"),
     )
-    try:
-        assert proc.stdout is not None
-        lines: list[str] = []
-        while not any("?token=" in line for line in lines):
-            line = proc.stdout.readline()
-            assert line, "".join(lines)
-            lines.append(line)
+    with launch.Launched(argv, name="rtm serve off loopback") as proc:
+        opened = proc.wait_line("?token=", 60)
+        lines = proc.lines[: proc.lines.index(opened) + 1]
         settings_line = next(line for line in lines if line.startswith("rtm serve settings"))
         assert '"api_token": "(set)"' in settings_line
         url = next(line.split("open ", 1)[1].strip() for line in lines if "?token=" in line)
@@ -154,9 +133,6 @@ def test_serve_off_loopback_generates_a_token_and_prints_it_once(tmp_path: Path)
         assert json.loads(refused.value.response.body)["error"]["code"] == "forbidden_origin"
         with connect(f"ws://127.0.0.1:{port}/ws/servers?token={token}", proxy=None) as ws:
             assert json.loads(ws.recv(timeout=10))["type"] == "servers"
-    finally:
-        proc.terminate()
-        proc.communicate(timeout=30)
 
 
 TASKS = """\

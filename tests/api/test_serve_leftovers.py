@@ -6,22 +6,14 @@ independently of the code under test, by a marker in their environment."""
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
-import time
 import uuid
 from pathlib import Path
 
 import pytest
 
-_spec = importlib.util.spec_from_file_location(
-    "_rtm_ws_server_helpers_leftovers", Path(__file__).with_name("test_ws_server.py")
-)
-assert _spec is not None and _spec.loader is not None
-_ws = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_ws)
-Server = _ws.Server
+from tests.conftest import local_serve, wait_until
 
 
 def marked(mark: str) -> dict[int, int]:
@@ -43,38 +35,25 @@ def marked(mark: str) -> dict[int, int]:
     return found
 
 
-def wait_until(predicate, timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            pytest.fail(f"timed out waiting for {what}")
-        time.sleep(0.05)
-
-
 @pytest.mark.slow
 def test_grandchildren_of_a_killed_service_die_at_its_next_start(tmp_path: Path) -> None:
     mark = uuid.uuid4().hex
-    local = tmp_path / "local.toml"
-    local.write_text(
-        f"""
+    local = f"""
 [[process]]
 name = "family"
 argv = ["sh", "-c", "sleep 1000 & sleep 1000; wait"]
 env = {{ HYGIENE_MARK = "{mark}" }}
-""",
-        encoding="utf-8",
-    )
-    first = Server(tmp_path / "data", local).start()
+"""
+    first = local_serve(tmp_path, local)
     second = None
     try:
         wait_until(lambda: len(marked(mark)) == 3, 30, "sh and its two sleeps")
         old = marked(mark)
-        assert first.proc is not None
-        os.kill(first.proc.pid, signal.SIGKILL)  # no shutdown runs
-        first.proc.wait(10)
+        first.send(signal.SIGKILL)  # no shutdown runs
+        first.wait_exit(10)
         # the shell got the parent-death signal; its children did not
         wait_until(lambda: len(set(marked(mark)) & set(old)) == 2, 30, "the orphaned sleeps")
-        second = Server(tmp_path / "data", local).start()
+        second = local_serve(tmp_path, local)
 
         def old_gone() -> bool:
             now = marked(mark)

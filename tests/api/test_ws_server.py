@@ -9,8 +9,6 @@ import asyncio
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,111 +18,26 @@ import httpx
 import pytest
 from websockets.asyncio.client import connect
 
+from backend import launch
 from backend.api.messages import parse_ws_message
-from tests.conftest import free_port
+from tests.conftest import EXEC_LOCAL, local_serve, looping_pick_place
 
 pytestmark = pytest.mark.anyio
 
 ROOT = Path(__file__).resolve().parents[2]
 EXEC = ROOT / "nets" / "examples" / "exec"
 
-LOCAL = """
-[[process]]
-name = "arm"
-kind = "task_server"
-argv = ["{python}", "-m", "backend.cli", "task-server", "--config", "{root}/nets/examples/exec/tasks_arm.toml", "--port", "{port}"]
-ready = "listening on"
-server = { url = "ws://127.0.0.1:{port}", token = "change-me-arm-token" }
-
-[[process]]
-name = "vision"
-kind = "task_server"
-argv = ["{python}", "-m", "backend.cli", "task-server", "--config", "{root}/nets/examples/exec/tasks_vision.toml", "--port", "{port}"]
-ready = "listening on"
-server = { url = "ws://127.0.0.1:{port}", token = "change-me-vision-token" }
-
-[actions]
-grasp_object = "arm"
-go_home = "arm"
-locate_blob = "vision"
-"""
-
-
-class Server:
-    """``python -m backend.cli serve`` in its own process group."""
-
-    def __init__(self, data: Path, local: Path, env: dict[str, str] | None = None) -> None:
-        self.data, self.local = data, local
-        self.env = {**os.environ, "RTM_WS_HEARTBEAT_S": "0.3", **(env or {})}
-        self.port = free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.log = data.parent / f"serve-{self.port}.log"
-        self.proc: subprocess.Popen[bytes] | None = None
-
-    def serve_args(self) -> list[str]:
-        """What follows ``rtm serve --port P --data D``."""
-        return ["--no-robot", "--local", str(self.local)]
-
-    def start(self, timeout: float = 90.0) -> Server:
-        cmd = [sys.executable, "-m", "backend.cli", "serve", "--port", str(self.port)]
-        cmd += ["--data", str(self.data), *self.serve_args()]
-        with open(self.log, "ab") as out:
-            self.proc = subprocess.Popen(
-                cmd,
-                cwd=ROOT,
-                env=self.env,
-                stdout=out,
-                stderr=subprocess.STDOUT,
-                start_new_session=True,
-            )
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                pytest.fail(f"rtm serve exited {self.proc.returncode}: {self.log.read_text()}")
-            try:
-                if httpx.get(self.url + "/api/health", timeout=1).status_code == 200:
-                    return self
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.2)
-        pytest.fail(f"rtm serve did not come up in {timeout} s: {self.log.read_text()}")
-
-    def stop(self) -> int | None:
-        if self.proc is None or self.proc.poll() is not None:
-            return None if self.proc is None else self.proc.returncode
-        self.proc.send_signal(signal.SIGTERM)
-        try:
-            return self.proc.wait(30)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-            return self.proc.wait(10)
-
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
-    tmp = tmp_path_factory.mktemp("ws")
-    local = tmp / "local.toml"
-    local.write_text(LOCAL, encoding="utf-8")
-    srv = Server(tmp / "data", local).start()
-    try:
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[launch.Service]:
+    """``rtm serve`` whose local file starts the arm and vision task servers;
+    heartbeats every 0.3 s."""
+    env = {**os.environ, "RTM_WS_HEARTBEAT_S": "0.3"}
+    with local_serve(tmp_path_factory.mktemp("ws"), EXEC_LOCAL, env=env) as srv:
         yield srv
-    finally:
-        srv.stop()
 
 
-def looping_pick_place(cycles: int) -> dict[str, Any]:
-    """pick_place.json with the success branch back to the start: each cycle
-    runs locate_blob (vision) and grasp_object (arm) on the real task servers."""
-    doc = json.loads((EXEC / "pick_place.json").read_text(encoding="utf-8"))
-    for arc in doc["net"]["arcs"]:
-        if arc == {"source": "t_grasped", "target": "done"}:
-            arc["target"] = "ready"
-    doc["interpretation"].pop("goal_marking")
-    doc["name"] = f"pick and place, {cycles} cycles"
-    return doc
-
-
-def new_run(srv: Server, cycles: int) -> str:
+def new_run(srv: launch.Service, cycles: int) -> str:
     with httpx.Client(base_url=srv.url, timeout=30) as c:
         net = c.post("/api/nets", json=looping_pick_place(cycles)).json()
         r = c.post("/api/runs", json={"net_id": net["id"], "max_firings": 3 * cycles})
@@ -143,7 +56,7 @@ async def read_until_finished(ws: Any, into: list[dict[str, Any]], kinds: list[s
                 return
 
 
-async def test_snapshot_then_every_record_once_in_order(server: Server) -> None:
+async def test_snapshot_then_every_record_once_in_order(server: launch.Service) -> None:
     run_id = new_run(server, cycles=3)
     ws_url = server.url.replace("http", "ws") + f"/ws/runs/{run_id}"
     async with connect(ws_url) as a, connect(ws_url + "?after=0") as b:
@@ -173,7 +86,9 @@ async def test_snapshot_then_every_record_once_in_order(server: Server) -> None:
     assert "state" in kinds_a
 
 
-async def test_reconnect_with_the_last_seq_gets_exactly_what_was_missed(server: Server) -> None:
+async def test_reconnect_with_the_last_seq_gets_exactly_what_was_missed(
+    server: launch.Service,
+) -> None:
     run_id = new_run(server, cycles=3)
     ws_url = server.url.replace("http", "ws") + f"/ws/runs/{run_id}"
     first: list[dict[str, Any]] = []
@@ -211,7 +126,7 @@ async def test_reconnect_with_the_last_seq_gets_exactly_what_was_missed(server: 
     assert late == stored
 
 
-async def test_unknown_run_and_bad_after_are_refused(server: Server) -> None:
+async def test_unknown_run_and_bad_after_are_refused(server: launch.Service) -> None:
     base = server.url.replace("http", "ws")
     async with connect(base + "/ws/runs/nope") as ws:
         msg = json.loads(await ws.recv())
@@ -221,7 +136,7 @@ async def test_unknown_run_and_bad_after_are_refused(server: Server) -> None:
         assert msg["type"] == "error" and "after" in msg["message"]
 
 
-def test_servers_are_started_and_healthy(server: Server) -> None:
+def test_servers_are_started_and_healthy(server: launch.Service) -> None:
     deadline = time.monotonic() + 20
     while True:
         rows = httpx.get(server.url + "/api/servers").json()
@@ -235,7 +150,7 @@ def test_servers_are_started_and_healthy(server: Server) -> None:
 
 
 async def test_server_health_is_live_over_its_websocket_and_a_killed_server_shows(
-    server: Server,
+    server: launch.Service,
 ) -> None:
     """/ws/servers: every task server with its protocol version, its running
     actions (each one a dispatch of a live run, on that server), and, once

@@ -4,14 +4,10 @@ JSON-lines records, and replay of a recorded run."""
 from __future__ import annotations
 
 import json
-import selectors
 import signal
-import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
-from types import SimpleNamespace
 
 import pytest
 
@@ -19,92 +15,16 @@ from backend.executor.records import records_from_json_lines
 from backend.executor.replay import replay_markings
 from backend.petri.io import load_net_file
 from backend.petri.marking import Marking
+from tests.commands.conftest import ACT, CLI_TOKEN
+from tests.conftest import EXAMPLES, ROOT, cli_main, free_port, rtm_cli, start_task_server
 
-REPO = Path(__file__).resolve().parents[2]
-EXEC = REPO / "nets" / "examples" / "exec"
-ACT = str(EXEC / "actions" / "act.py")
-TOKEN = "cli-test-token-42"
-
-
-def rtm(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "backend.cli", *args],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-
-
-def start_server(tmp: Path, name: str, actions_toml: str, token: str = TOKEN):
-    cfg = tmp / f"{name}.toml"
-    cfg.write_text(
-        f'[server]\nname = "{name}"\ntoken = "{token}"\nheartbeat_s = 0.2\ndead_after_missed = 5\n\n'
-        + actions_toml,
-        encoding="utf-8",
-    )
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "backend.cli", "task-server", "--config", str(cfg), "--port", "0"],
-        cwd=REPO,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)
-    deadline = time.monotonic() + 30
-    lines = []
-    while time.monotonic() < deadline and proc.poll() is None:
-        if sel.select(0.2):
-            line = proc.stdout.readline()
-            lines.append(line)
-            if " listening on " in line:
-                return proc, line.split(" listening on ")[1].strip(), lines
-    proc.kill()
-    raise AssertionError(f"server {name} did not start: {lines}")
-
-
-@pytest.fixture(scope="module")
-def pick_place_servers(tmp_path_factory):
-    tmp_path = tmp_path_factory.mktemp("servers")
-    arm_actions = f"""
-[[action]]
-name = "grasp_object"
-primitive_task = "grasp"
-argv = ["{{python}}", "{ACT}", "--status-seq", "error,success", "--state", "{tmp_path / "n"}", "--cost", "{{force}}"]
-status_from = "both"
-[action.parameters]
-force = {{ type = "float", min = 0, max = 1 }}
-
-[[action]]
-name = "go_home"
-argv = ["{{python}}", "{ACT}"]
-"""
-    vision_actions = f"""
-[[action]]
-name = "locate_blob"
-argv = ["{{python}}", "{ACT}", "--events", "object_seen", "--status", "success"]
-status_from = "json_lines"
-"""
-    arm, arm_url, _ = start_server(tmp_path, "arm", arm_actions)
-    vis, vis_url, _ = start_server(tmp_path, "vision", vision_actions)
-    loc = tmp_path / "LOC.toml"
-    loc.write_text(
-        f'[servers.arm]\nurl = "{arm_url}"\ntoken = "{TOKEN}"\n'
-        f'[servers.vision]\nurl = "{vis_url}"\ntoken = "{TOKEN}"\n'
-        '[actions]\ngrasp_object = "arm"\ngo_home = "arm"\nlocate_blob = "vision"\n',
-        encoding="utf-8",
-    )
-    yield SimpleNamespace(loc=loc, grasp_state=tmp_path / "n")
-    for p in (arm, vis):
-        p.send_signal(signal.SIGKILL)
-        p.wait(10)
-        p.stdout.close()
+EXEC = EXAMPLES / "exec"
+TOKEN = CLI_TOKEN
 
 
 def test_run_reaches_goal_through_recovery_and_replays(pick_place_servers):
     pick_place_servers.grasp_state.unlink(missing_ok=True)  # first grasp: error
-    out = rtm(
+    out = rtm_cli(
         "run",
         str(EXEC / "pick_place.json"),
         "--locations",
@@ -140,17 +60,11 @@ def test_run_reaches_goal_through_recovery_and_replays(pick_place_servers):
 
 @pytest.mark.slow
 def test_human_output_without_json(pick_place_servers):
-    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(pick_place_servers.loc))
+    out = rtm_cli("run", str(EXEC / "pick_place.json"), "--locations", str(pick_place_servers.loc))
     assert out.returncode == 0, out.stderr
     assert "run_finished" in out.stdout and "reason=goal" in out.stdout
     with pytest.raises(json.JSONDecodeError):
         json.loads(out.stdout.splitlines()[0])
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_unreachable_server_exits_4_naming_it(tmp_path):
@@ -161,7 +75,7 @@ def test_unreachable_server_exits_4_naming_it(tmp_path):
         f'[servers.arm]\nurl = "ws://127.0.0.1:{port}"\ntoken = "x"\n'
         '[actions]\ngrasp_object = "arm"\ngo_home = "arm"\nlocate_blob = "vision"\n'
     )
-    out = rtm(
+    out = rtm_cli(
         "run", str(EXEC / "pick_place.json"), "--locations", str(loc), "--connect-timeout", "2"
     )
     assert out.returncode == 4
@@ -173,18 +87,9 @@ def test_wrong_token_exits_4(pick_place_servers, tmp_path):
     text = pick_place_servers.loc.read_text()
     loc = tmp_path / "LOC.toml"
     loc.write_text(text.replace(f'token = "{TOKEN}"', 'token = "wrong-token"', 1))
-    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(loc))
+    out = rtm_cli("run", str(EXEC / "pick_place.json"), "--locations", str(loc))
     assert out.returncode == 4 and "unauthorized: wrong token" in out.stderr
     assert "task server 'arm' at ws://127.0.0.1:" in out.stderr
-
-
-def in_process(capsys, *args: str) -> tuple[int, str, str]:
-    """The same entry point without a process (for the many bad-input cases)."""
-    from backend.cli import main
-
-    code = main(list(args))
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
 
 
 def test_bad_inputs_exit_2(tmp_path, capsys):
@@ -192,19 +97,17 @@ def test_bad_inputs_exit_2(tmp_path, capsys):
     loc.write_text(
         '[servers.arm]\nurl = "ws://127.0.0.1:1"\ntoken = "x"\n[actions]\ngrasp_object = "arm"\n'
     )
-    out = rtm("run", str(EXEC / "pick_place.json"), "--locations", str(loc))  # one real process
+    out = rtm_cli("run", str(EXEC / "pick_place.json"), "--locations", str(loc))  # one real process
     assert out.returncode == 2
     assert (
         "primitive task locate action locate_blob: no task server for it in the location file"
         in out.stderr
     )
-    code, _, err = in_process(
-        capsys, "run", str(tmp_path / "missing.json"), "--locations", str(loc)
-    )
+    code, _, err = cli_main(capsys, "run", str(tmp_path / "missing.json"), "--locations", str(loc))
     assert code == 2 and "no such file" in err
     bad_loc = tmp_path / "bad.toml"
     bad_loc.write_text("[servers.arm]\nurl = 3\n")
-    code, _, err = in_process(
+    code, _, err = cli_main(
         capsys, "run", str(EXEC / "pick_place.json"), "--locations", str(bad_loc)
     )
     assert code == 2 and "servers.arm.url: must be a ws://" in err
@@ -227,9 +130,9 @@ def test_bad_inputs_exit_2(tmp_path, capsys):
     )
     empty_loc = tmp_path / "empty.toml"
     empty_loc.write_text("")
-    code, _, err = in_process(capsys, "run", str(race), "--locations", str(empty_loc))
+    code, _, err = cli_main(capsys, "run", str(race), "--locations", str(empty_loc))
     assert code == 2 and "transitions ta, tb: conflict on place p" in err
-    code, out, err = in_process(
+    code, out, err = cli_main(
         capsys, "run", str(race), "--locations", str(empty_loc), "--accept-priority", "--json"
     )
     assert code == 0
@@ -252,7 +155,7 @@ def test_max_firings_exits_3(tmp_path, capsys):
     )
     empty_loc = tmp_path / "empty.toml"
     empty_loc.write_text("")
-    code, out, err = in_process(
+    code, out, err = cli_main(
         capsys, "run", str(loop), "--locations", str(empty_loc), "--max-firings", "10", "--json"
     )
     assert code == 3 and "limit" in err
@@ -264,7 +167,7 @@ def test_task_server_generates_and_prints_a_token_once(tmp_path):
     cfg.write_text('[server]\nname = "x"\n[[action]]\nname = "noop"\nargv = ["true"]\n')
     proc = subprocess.Popen(
         [sys.executable, "-m", "backend.cli", "task-server", "--config", str(cfg), "--port", "0"],
-        cwd=REPO,
+        cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
@@ -294,7 +197,7 @@ def test_bad_timeouts_exit_2_before_connecting(tmp_path, capsys, flag, value):
         '[servers.vision]\nurl = "ws://127.0.0.1:1"\ntoken = "x"\n'
         '[actions]\ngrasp_object = "arm"\ngo_home = "arm"\nlocate_blob = "vision"\n'
     )
-    code, _, err = in_process(
+    code, _, err = cli_main(
         capsys, "run", str(EXEC / "pick_place.json"), "--locations", str(loc), flag, value
     )
     assert code == 2, err
@@ -303,7 +206,7 @@ def test_bad_timeouts_exit_2_before_connecting(tmp_path, capsys, flag, value):
 
 def test_clear_fences_after_lifts_the_fence_of_a_dead_server(tmp_path):
     log = tmp_path / "grasp.log"
-    arm, arm_url, _ = start_server(
+    arm = start_task_server(
         tmp_path,
         "arm",
         f"""
@@ -315,8 +218,9 @@ kill_grace_s = 0.2
 [action.parameters]
 force = {{ type = "float", min = 0, max = 1 }}
 """,
+        token=TOKEN,
     )
-    vis, vis_url, _ = start_server(
+    vis = start_task_server(
         tmp_path,
         "vision",
         f"""
@@ -329,11 +233,12 @@ status_from = "json_lines"
 name = "go_home"
 argv = ["{{python}}", "{ACT}"]
 """,
+        token=TOKEN,
     )
     loc = tmp_path / "LOC.toml"
     loc.write_text(
-        f'[servers.arm]\nurl = "{arm_url}"\ntoken = "{TOKEN}"\n'
-        f'[servers.vision]\nurl = "{vis_url}"\ntoken = "{TOKEN}"\n'
+        f'[servers.arm]\nurl = "{arm.url}"\ntoken = "{TOKEN}"\n'
+        f'[servers.vision]\nurl = "{vis.url}"\ntoken = "{TOKEN}"\n'
         '[actions]\ngrasp_object = "arm"\ngo_home = "vision"\nlocate_blob = "vision"\n',
         encoding="utf-8",
     )
@@ -343,7 +248,7 @@ argv = ["{{python}}", "{ACT}"]
             *("--locations", str(loc), "--json", "--max-firings", "9"),
             *("--clear-fences-after", "0.5", "--connect-timeout", "1", "--timeout", "60"),
         ],
-        cwd=REPO,
+        cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -353,15 +258,14 @@ argv = ["{{python}}", "{ACT}"]
         while not (log.exists() and " start " in log.read_text()):
             assert time.monotonic() < deadline and run.poll() is None, "no grasp started"
             time.sleep(0.02)
-        arm.send_signal(signal.SIGKILL)  # never comes back: only the operator can clear
+        arm.send(signal.SIGKILL)  # never comes back: only the operator can clear
         out, err = run.communicate(timeout=90)
     finally:
-        for p in (arm, vis, run):
-            if p.poll() is None:
-                p.kill()
-            p.wait(10)
-        arm.stdout.close()
-        vis.stdout.close()
+        if run.poll() is None:
+            run.kill()
+        run.wait(10)
+        arm.stop()
+        vis.stop()
     assert run.returncode == 3, err  # --max-firings: the run went on after the fence
     records = records_from_json_lines(out)
     fence = next(r for r in records if r.type == "action_fenced")

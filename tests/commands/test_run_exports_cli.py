@@ -6,26 +6,18 @@ recovery branch), and their bad input (exit 2, the flag named)."""
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 from collections import Counter
 from pathlib import Path
 
 import pytest
 
+from tests.conftest import cli_main, rtm_cli
 from tests.export.helpers import expected_events, read_xes_pm4py
 
 ROOT = Path(__file__).resolve().parents[2]
 EXEC = ROOT / "nets" / "examples" / "exec"
 NET = EXEC / "pick_place.json"
-
-_spec = importlib.util.spec_from_file_location(
-    "_rtm_run_cli_helpers", Path(__file__).with_name("test_run_cli.py")
-)
-assert _spec is not None and _spec.loader is not None
-_cli = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_cli)
-pick_place_servers = _cli.pick_place_servers  # the module-scoped servers fixture
 
 
 def test_run_writes_logs_that_pm4py_reads_and_that_replay_with_fitness_one(
@@ -33,7 +25,7 @@ def test_run_writes_logs_that_pm4py_reads_and_that_replay_with_fitness_one(
 ) -> None:
     pick_place_servers.grasp_state.unlink(missing_ok=True)  # first grasp: error
     xes, table, jsonl = tmp_path / "run.xes", tmp_path / "run.csv", tmp_path / "run.jsonl"
-    out = _cli.rtm(
+    out = rtm_cli(
         *("run", str(NET), "--locations", str(pick_place_servers.loc), "--json"),
         *("--seed", "4", "--policy", "first", "--xes", str(xes), "--csv", str(table)),
     )
@@ -64,10 +56,10 @@ def test_run_writes_logs_that_pm4py_reads_and_that_replay_with_fitness_one(
     ]
     # the same log again from the printed records
     again = tmp_path / "again.xes"
-    assert _cli.in_process(capsys, "export-runs", str(jsonl), "-o", str(again))[0] == 0
+    assert cli_main(capsys, "export-runs", str(jsonl), "-o", str(again))[0] == 0
     assert again.read_text(encoding="utf-8") == xes.read_text(encoding="utf-8")
     # rtm's own run, recovery branch included, fits its net
-    code, printed, err = _cli.in_process(capsys, "conformance", str(NET), str(xes), "--json")
+    code, printed, err = cli_main(capsys, "conformance", str(NET), str(xes), "--json")
     assert code == 0, err
     result = json.loads(printed)
     assert result["fitness"] == 1.0 and result["per_trace"][0]["steps"] == sum(
@@ -81,13 +73,13 @@ def test_bad_input_exits_2_naming_the_flag(
     loc = tmp_path / "LOC.toml"
     loc.write_text('[servers.arm]\nurl = "ws://127.0.0.1:1"\ntoken = "x"\n', encoding="utf-8")
     run = ("run", str(NET), "--locations", str(loc))
-    code, _, err = _cli.in_process(capsys, *run, "--policy", "first", "--state", "s.json")
+    code, _, err = cli_main(capsys, *run, "--policy", "first", "--state", "s.json")
     assert code == 2 and "--state is only used with --policy learned" in err
-    code, _, err = _cli.in_process(capsys, *run, "--robot-trace", "t.jsonl")
+    code, _, err = cli_main(capsys, *run, "--robot-trace", "t.jsonl")
     assert code == 2 and "--robot-trace is only used with --mcap" in err
-    code, _, err = _cli.in_process(capsys, *run, "--exploration", "nan")
+    code, _, err = cli_main(capsys, *run, "--exploration", "nan")
     assert code == 2 and "--exploration" in err
-    code, _, err = _cli.in_process(capsys, *run, "--xes", str(tmp_path / "no" / "x.xes"))
+    code, _, err = cli_main(capsys, *run, "--xes", str(tmp_path / "no" / "x.xes"))
     assert code == 2 and "--xes" in err and "no such directory" in err
     other = tmp_path / "other.json"
     other.write_text(
@@ -97,14 +89,14 @@ def test_bad_input_exits_2_naming_the_flag(
                          "errors": 0, "probability": 1.0}]}}}),
         encoding="utf-8",
     )  # fmt: skip
-    code, _, err = _cli.in_process(capsys, *run, "--state", str(other))
+    code, _, err = cli_main(capsys, *run, "--state", str(other))
     assert code == 2 and "learning state of p2: not a primitive task of this net" in err
-    code, _, err = _cli.in_process(capsys, "export-runs")
+    code, _, err = cli_main(capsys, "export-runs")
     assert code == 2 and "nothing to export" in err
-    code, _, err = _cli.in_process(capsys, "export-runs", "--data", str(tmp_path), "--net-id", "x")
+    code, _, err = cli_main(capsys, "export-runs", "--data", str(tmp_path), "--net-id", "x")
     assert code == 2 and "no rtm store" in err
     bad = tmp_path / "bad.jsonl"
     bad.write_text('{"seq": 1, "t": 0, "type": "run_started", "marking": {}}\nnot json\n')
-    code, _, err = _cli.in_process(capsys, "export-runs", str(bad), "-o", str(tmp_path / "o.xes"))
+    code, _, err = cli_main(capsys, "export-runs", str(bad), "-o", str(tmp_path / "o.xes"))
     assert code == 2 and "line 2: invalid JSON" in err
     assert not (tmp_path / "o.xes").exists() and not (tmp_path / "o.xes.tmp").exists()

@@ -2,40 +2,26 @@
 the learned policy with ``--state`` over repeated runs, and the run's MCAP
 recording and XES log read back by the ``mcap`` and pm4py readers.
 
-The stack is the demo's minus the browser (as tests/robot_sim/test_actions_e2e.py):
+The stack is the demo's minus the browser (tests/conftest.py's ``puma_stack``):
 ``python -m robot_sim.driver --realtime-factor 0 --trace FILE`` and
 ``rtm task-server --config nets/examples/puma/tasks.toml``.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import os
-import subprocess
-import sys
 from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import pytest
 
+from tests.conftest import puma_stack, rtm_run_puma
 from tests.export.helpers import read_xes_pm4py
 
-ROOT = Path(__file__).resolve().parents[2]
-NET = ROOT / "nets" / "examples" / "puma_pick_and_place.json"
 RUNS = 20
 
 pytestmark = pytest.mark.slow
-
-# The stack helpers of the Puma e2e test (loaded by path, as tests/api does).
-_spec = importlib.util.spec_from_file_location(
-    "_rtm_puma_actions_e2e_helpers", ROOT / "tests" / "robot_sim" / "test_actions_e2e.py"
-)
-assert _spec is not None and _spec.loader is not None
-_e2e = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_e2e)
 
 
 @pytest.fixture(scope="module")
@@ -43,31 +29,8 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, Path
     tmp = tmp_path_factory.mktemp("puma-outputs")
     trace = tmp / "trace.jsonl"
     # driver seed 0, the one rtm serve starts (docs/learning.md has its learning curve)
-    with _e2e.puma_stack(tmp, "--seed", "0", "--trace", str(trace)) as (_, loc):
+    with puma_stack(tmp, "--seed", "0", "--trace", str(trace)) as (_, loc):
         yield loc, trace
-
-
-def rtm_run(loc: Path, *extra: str) -> tuple[int, list[dict[str, Any]], str]:
-    out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "backend.cli",
-            "run",
-            str(NET),
-            "--locations",
-            str(loc),
-            "--json",
-            *extra,
-        ],
-        cwd=ROOT,
-        env={**os.environ, "RTM_TASK_SERVER_TOKEN": _e2e.TOKEN},
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    recs = [json.loads(x) for x in out.stdout.splitlines() if x.startswith("{")]
-    return out.returncode, recs, out.stderr
 
 
 def locate_p(state: Path) -> dict[str, float]:
@@ -83,7 +46,7 @@ def test_learned_runs_with_state_raise_p_of_locate_avg4(
     finished: Counter[str] = Counter()
     history = []
     for seed in range(RUNS):
-        code, recs, err = rtm_run(loc, "--state", str(state), "--seed", str(seed))
+        code, recs, err = rtm_run_puma(loc, "--state", str(state), "--seed", str(seed))
         assert code == 0, err
         action = {r["request_id"]: r["action"] for r in recs if r["type"] == "dispatched"}
         # each dispatch says how its action was chosen, as in service runs
@@ -114,7 +77,7 @@ def test_mcap_and_xes_of_a_puma_run_hold_every_channel(
 
     loc, trace = stack
     mcap_path, xes_path = tmp_path / "run.mcap", tmp_path / "run.xes"
-    code, recs, err = rtm_run(
+    code, recs, err = rtm_run_puma(
         loc,
         *("--policy", "highest_reliability", "--seed", "5"),
         *("--mcap", str(mcap_path), "--robot-trace", str(trace), "--xes", str(xes_path)),

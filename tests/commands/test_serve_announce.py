@@ -4,15 +4,13 @@ answers, and the 3D scene URL once the scene answers, not before."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
+import signal
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
-import pytest
-
+from backend import launch
 from backend.commands.serve_announce import announce
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -68,31 +66,11 @@ def test_the_scene_url_is_printed_only_once_the_scene_answers():
 
 
 def test_rtm_serve_prints_the_editor_url_that_answers(tmp_path):
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "backend.cli",
-            "serve",
-            "--port",
-            "0",
-            "--data",
-            str(tmp_path),
-            "--no-robot",
-        ],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    argv = launch.rtm("serve", "--port", "0", "--data", str(tmp_path), "--no-robot")
+    proc = launch.Launched(argv, name="rtm serve")
     try:
-        seen: list[str] = []
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not any("3D scene" in s for s in seen):
-            line = proc.stdout.readline()
-            if not line:
-                break
-            seen.append(line.strip())
+        last = proc.wait_line("3D scene", 60)
+        seen = [line.strip() for line in proc.lines[: proc.lines.index(last) + 1]]
         editor = next((s for s in seen if s.startswith("rtm serve: editor ")), None)
         assert editor, seen
         url = editor.removeprefix("rtm serve: editor ")
@@ -107,11 +85,5 @@ def test_rtm_serve_prints_the_editor_url_that_answers(tmp_path):
         listening = next(s for s in seen if s.startswith("rtm serve: listening on "))
         assert seen.index(listening) < seen.index(editor)
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            pytest.fail("rtm serve did not stop on SIGTERM")
-        finally:
-            proc.stdout.close()
+        code = proc.stop(timeout_s=15)
+    assert code != -signal.SIGKILL, "rtm serve did not stop on SIGTERM"

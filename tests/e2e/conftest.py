@@ -7,16 +7,13 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
-import time
-import urllib.error
 import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
+from backend import launch
 from tests.conftest import REFERENCE, ROOT, free_port, reference  # noqa: F401 (for the e2e tests)
 
 ARTIFACTS = ROOT / "artifacts"
@@ -35,7 +32,8 @@ WEBGL_ARGS = ["--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
 
 
 class Service:
-    """``python -m backend.cli serve`` in a subprocess; can be restarted on the same port and data.
+    """``rtm serve`` (via :func:`backend.launch.serve`) on a free port; can be
+    restarted on the same port and data.
 
     By default without the robot (``--no-robot``); ``robot=True`` starts the
     default local processes (the simulated Puma driver with its viser scene
@@ -56,7 +54,7 @@ class Service:
         self.robot = robot
         self.args = list(args)
         self.timeout = timeout
-        self.proc: subprocess.Popen[bytes] | None = None
+        self.proc: launch.Service | None = None
         self.log = data.parent / f"serve-{self.port}.log"
 
     @property
@@ -65,51 +63,15 @@ class Service:
 
     def start(self) -> None:
         self.data.mkdir(parents=True, exist_ok=True)
-        with self.log.open("ab") as out:
-            self.proc = subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    "backend.cli",
-                    "serve",
-                    "--port",
-                    str(self.port),
-                    "--data",
-                    str(self.data),
-                    *([] if self.robot else ["--no-robot"]),
-                    *self.args,
-                ],
-                cwd=ROOT,
-                stdout=out,
-                stderr=subprocess.STDOUT,
-            )
-        deadline = time.monotonic() + self.timeout
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                pytest.fail(
-                    f"rtm serve exited with {self.proc.returncode}: {self.log.read_text()[-2000:]}"
-                )
-            try:
-                with urllib.request.urlopen(f"{self.url}/api/health", timeout=2) as r:
-                    if json.load(r).get("status") == "ok":
-                        return
-            except (urllib.error.URLError, ConnectionError, TimeoutError, json.JSONDecodeError):
-                time.sleep(0.2)
-        pytest.fail(
-            f"rtm serve did not answer /api/health in {self.timeout:.0f} s: "
-            f"{self.log.read_text()[-2000:]}"
+        args = [*([] if self.robot else ["--no-robot"]), *self.args]
+        self.proc = launch.serve(
+            self.data, port=self.port, args=args, log=self.log, timeout_s=self.timeout
         )
 
     def stop(self) -> None:
-        if self.proc is None:
-            return
-        self.proc.terminate()
-        try:
-            self.proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait(timeout=15)
-        self.proc = None
+        if self.proc is not None:
+            self.proc.stop(timeout_s=15)
+            self.proc = None
 
     def api(self, method: str, path: str, body: object | None = None) -> object:
         data = None if body is None else json.dumps(body).encode()

@@ -8,81 +8,33 @@ orange region changed (the scene is fed from the simulation, not static).
 
 from __future__ import annotations
 
-import os
-import select
-import signal
-import subprocess
-import sys
-import tempfile
 import time
 from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from robot_sim.rsi import Rsi
 from robot_sim.viewer.scene import LINK_RGB
-from tests.conftest import free_port as _free_port
+from tests.conftest import free_port, puma_driver
+from tests.e2e.conftest import ARTIFACTS, WEBGL_ARGS, launch_chromium
 
-ROOT = Path(__file__).resolve().parents[2]
-ARTIFACTS = ROOT / "artifacts"
-CHROMIUM = os.environ.get("RTM_CHROMIUM", "/usr/bin/chromium")
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-gl=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 VIEW = {"width": 1000, "height": 700}
 
 
 @pytest.fixture(scope="module")
 def viser_driver() -> Iterator[tuple[str, int]]:
-    sock = os.path.join(tempfile.mkdtemp(prefix="rtm-puma-", dir="/tmp"), "d.sock")
-    port = _free_port()
-    proc = subprocess.Popen(
-        [
-            *(sys.executable, "-m", "robot_sim.driver", "--socket", sock),
-            *("--viser-port", str(port), "--realtime-factor", "1"),
-        ],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    assert proc.stdout is not None
-    ready, _, _ = select.select([proc.stdout], [], [], 120)
-    line = proc.stdout.readline() if ready else ""
-    if "ready" not in line:
-        proc.kill()
-        _, err = proc.communicate()
-        pytest.fail(f"driver with viewer did not get ready: {line!r} {err[-2000:]}")
-    assert f"http://127.0.0.1:{port}/" in line
-    yield sock, port
-    proc.send_signal(signal.SIGTERM)
-    proc.communicate(timeout=30)
-    assert proc.returncode == 0
-    assert not os.path.exists(sock)
+    port = free_port()
+    with puma_driver(
+        "--viser-port", str(port), seed=None, realtime_factor=1, viewer=True, timeout_s=120
+    ) as drv:
+        assert f"http://127.0.0.1:{port}/" in drv.wait_line("ready", 0)
+        yield drv.socket, port
 
 
 @pytest.fixture(scope="module")
 def viser_browser() -> Iterator[object]:
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        pytest.fail("playwright is not installed: pip install playwright==1.66.0")
-    if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} not found: apt-get install -y chromium")
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
+    yield from launch_chromium(WEBGL_ARGS)
 
 
 def link_mask(png: bytes) -> np.ndarray:

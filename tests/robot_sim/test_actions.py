@@ -11,11 +11,9 @@ from __future__ import annotations
 import importlib
 import json
 import os
-import select
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -26,38 +24,15 @@ import pytest
 
 from robot_sim.rsi import Rsi
 from robot_sim.vision import expected_reliability
+from tests.conftest import puma_driver
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def sock_path() -> str:
-    return os.path.join(tempfile.mkdtemp(prefix="rtm-puma-", dir="/tmp"), "d.sock")
-
-
 @pytest.fixture(scope="module")
 def driver() -> Iterator[str]:
-    path = sock_path()
-    proc = subprocess.Popen(
-        [
-            *(sys.executable, "-m", "robot_sim.driver", "--socket", path),
-            *("--no-viewer", "--realtime-factor", "0", "--seed", "2"),
-        ],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    assert proc.stdout is not None
-    ready, _, _ = select.select([proc.stdout], [], [], 90)
-    line = proc.stdout.readline() if ready else ""
-    if "ready" not in line:
-        proc.kill()
-        proc.communicate()
-        pytest.fail(f"driver did not get ready: {line!r}")
-    yield path
-    proc.send_signal(signal.SIGTERM)
-    proc.communicate(timeout=20)
-    assert proc.returncode == 0
+    with puma_driver(seed=2) as drv:  # asserts exit 0 on SIGTERM at the end
+        yield drv.socket
 
 
 @dataclass

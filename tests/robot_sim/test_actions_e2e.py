@@ -9,14 +9,7 @@ the object's pose is read back from the driver.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import select
-import signal
-import subprocess
-import sys
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -27,75 +20,9 @@ import pytest
 from backend.executor import records_from_json_lines, replay_markings
 from backend.petri.io import load_net_file
 from robot_sim.rsi import Rsi
-
-ROOT = Path(__file__).resolve().parents[2]
-NET = ROOT / "nets" / "examples" / "puma_pick_and_place.json"
-TASKS = ROOT / "nets" / "examples" / "puma" / "tasks.toml"
-TOKEN = "puma-e2e-token-0123456789"
+from tests.conftest import PUMA_NET, puma_stack, rtm_run_puma
 
 pytestmark = pytest.mark.slow
-
-
-def _wait_line(proc: subprocess.Popen[str], needle: str, what: str) -> str:
-    assert proc.stdout is not None
-    while True:
-        ready, _, _ = select.select([proc.stdout], [], [], 120)
-        line = proc.stdout.readline() if ready else ""
-        if not line:
-            proc.kill()
-            _, err = proc.communicate()
-            pytest.fail(f"{what} did not print {needle!r}: {err[-2000:]}")
-        if needle in line:
-            return line
-
-
-def _stop(proc: subprocess.Popen[str]) -> None:
-    proc.send_signal(signal.SIGTERM)
-    try:
-        proc.communicate(timeout=30)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-
-
-@contextlib.contextmanager
-def puma_stack(tmp: Path, *driver_args: str) -> Iterator[tuple[str, Path]]:
-    """The unpaced driver (seed 1 unless ``driver_args`` say otherwise) and the
-    Puma task server; yields the driver's socket and a location file."""
-    sock = os.path.join(tempfile.mkdtemp(prefix="rtm-puma-", dir="/tmp"), "d.sock")
-    env = {**os.environ, "RTM_PUMA_SOCKET": sock, "RTM_TASK_SERVER_TOKEN": TOKEN}
-    drv = subprocess.Popen(
-        [
-            *(sys.executable, "-m", "robot_sim.driver", "--socket", sock),
-            *("--no-viewer", "--realtime-factor", "0", "--seed", "1", *driver_args),
-        ],
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    _wait_line(drv, "ready", "the puma driver")
-    ts = subprocess.Popen(
-        [sys.executable, "-m", "backend.cli", "task-server", "--config", str(TASKS), "--port", "0"],
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        line = _wait_line(ts, "listening on", "the puma task server")
-        url = line.split("listening on", 1)[1].strip()
-        loc = tmp / "locations.toml"
-        loc.write_text(
-            f'[servers.puma]\nurl = "{url}"\ntoken_env = "RTM_TASK_SERVER_TOKEN"\n',
-            encoding="utf-8",
-        )
-        yield sock, loc
-    finally:
-        _stop(ts)
-        _stop(drv)
 
 
 @pytest.fixture(scope="module")
@@ -105,21 +32,8 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Path]
 
 
 def run_net(loc: Path, *extra: str) -> tuple[int, list[dict[str, Any]], str]:
-    out = subprocess.run(
-        [
-            *(sys.executable, "-m", "backend.cli", "run", str(NET)),
-            *("--locations", str(loc), "--seed", "1", "--json", *extra),
-            # the fixed choice (locate_avg16) whose firing sequence the tests name
-            *("--policy", "highest_reliability"),
-        ],
-        cwd=ROOT,
-        env={**os.environ, "RTM_TASK_SERVER_TOKEN": TOKEN},
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    recs = [json.loads(x) for x in out.stdout.splitlines() if x.startswith("{")]
-    return out.returncode, recs, out.stderr
+    # the fixed choice (locate_avg16) whose firing sequence the tests name
+    return rtm_run_puma(loc, "--seed", "1", *extra, "--policy", "highest_reliability")
 
 
 def fired(recs: list[dict[str, Any]]) -> list[str]:
@@ -157,7 +71,7 @@ def test_pick_and_place_reaches_the_goal(stack: tuple[str, Path], rsi: Rsi) -> N
         "t_homed",
     ]
     # Second method: the executor's state-equation replay of the records.
-    doc = load_net_file(NET)
+    doc = load_net_file(PUMA_NET)
     final = replay_markings(doc, records_from_json_lines([json.dumps(r) for r in recs]))[-1][1]
     assert final.get("done") == 1 and final.get("robot") == 1 and final.get("start") == 0
     costs = {r["request_id"]: r.get("cost") for r in recs if r["type"] == "action_finished"}

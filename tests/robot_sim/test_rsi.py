@@ -4,69 +4,28 @@ from __future__ import annotations
 
 import json
 import os
-import select
-import signal
 import socket
 import subprocess
 import sys
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from backend import launch
 from robot_sim import protocol
 from robot_sim.errors import RobotSimError
 from robot_sim.rsi import Rsi, RsiError
+from tests.conftest import puma_driver, socket_path
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def sock_path() -> str:
-    # Unix socket paths must stay short (108 bytes): not under pytest's tmp_path.
-    return os.path.join(tempfile.mkdtemp(prefix="rtm-puma-", dir="/tmp"), "d.sock")
-
-
-def start_driver(path: str, *extra: str) -> subprocess.Popen[str]:
-    proc = subprocess.Popen(
-        [
-            *(sys.executable, "-m", "robot_sim.driver", "--socket", path, "--no-viewer"),
-            *("--realtime-factor", "0", "--seed", "3", *extra),
-        ],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    assert proc.stdout is not None
-    ready, _, _ = select.select([proc.stdout], [], [], 90)
-    line = proc.stdout.readline() if ready else ""
-    if "ready" not in line:
-        proc.kill()
-        pytest.fail(
-            f"driver did not get ready: {line!r} {proc.stderr.read() if proc.stderr else ''}"
-        )
-    return proc
-
-
-def stop_driver(proc: subprocess.Popen[str]) -> int:
-    proc.send_signal(signal.SIGTERM)
-    try:
-        proc.communicate(timeout=20)  # also closes the pipes
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-        pytest.fail("driver did not stop on SIGTERM")
-    return proc.returncode
-
-
 @pytest.fixture(scope="module")
-def driver() -> Iterator[tuple[subprocess.Popen[str], str]]:
-    path = sock_path()
-    proc = start_driver(path)
-    yield proc, path
-    stop_driver(proc)
+def driver() -> Iterator[tuple[launch.PumaDriver, str]]:
+    with puma_driver(seed=3) as drv:
+        yield drv, drv.socket
 
 
 def test_not_running_is_a_clear_error(tmp_path: Path) -> None:
@@ -163,15 +122,15 @@ def test_rsi_command_line(driver) -> None:
 
 
 def test_life_cycle_stale_socket_live_socket_and_sigterm() -> None:
-    path = sock_path()
+    path = socket_path()
     # A socket file left behind by a killed driver: bound, never unlinked.
     stale = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     stale.bind(path)
     stale.close()
     assert os.path.exists(path)
-    proc = start_driver(path)
-    try:
-        assert Rsi(path).ping()["pid"] == proc.pid
+    # the block asserts the stop: exit 0 on SIGTERM and the socket removed
+    with puma_driver(seed=3, socket_file=path) as drv:
+        assert Rsi(path).ping()["pid"] == drv.pid
         second = subprocess.run(
             [sys.executable, "-m", "robot_sim.driver", "--socket", path, "--no-viewer"],
             cwd=ROOT,
@@ -181,10 +140,8 @@ def test_life_cycle_stale_socket_live_socket_and_sigterm() -> None:
         )
         assert second.returncode == 2
         assert f"a puma driver is already running at {path}" in second.stderr
-        assert Rsi(path).ping()["pid"] == proc.pid  # the first one is untouched
-    finally:
-        code = stop_driver(proc)
-    assert code == 0
+        assert Rsi(path).ping()["pid"] == drv.pid  # the first one is untouched
+    assert drv.returncode == 0
     assert not os.path.exists(path)
     with pytest.raises(RsiError, match="not running"):
         Rsi(path).ping()
@@ -193,7 +150,7 @@ def test_life_cycle_stale_socket_live_socket_and_sigterm() -> None:
 def test_bad_driver_arguments_exit_2() -> None:
     out = subprocess.run(
         [
-            *(sys.executable, "-m", "robot_sim.driver", "--socket", sock_path()),
+            *(sys.executable, "-m", "robot_sim.driver", "--socket", socket_path()),
             *("--no-viewer", "--realtime-factor", "-1"),
         ],
         cwd=ROOT,
@@ -240,20 +197,6 @@ def test_seed_defaults_from_the_environment() -> None:
     """``rtm serve --robot-seed`` reaches the driver only through
     RTM_PUMA_SEED: without --seed the driver takes it from its environment
     (a reset of the workcell draws seed * 1000 + the resets so far)."""
-    path = sock_path()
     env = {**os.environ, "RTM_PUMA_SEED": "5", "RTM_PUMA_REALTIME_FACTOR": "0"}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "robot_sim.driver", "--socket", path, "--no-viewer"],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-    try:
-        assert proc.stdout is not None
-        ready, _, _ = select.select([proc.stdout], [], [], 90)
-        assert ready and "ready" in proc.stdout.readline()
-        assert Rsi(path).reset_workcell()["seed"] // 1000 == 5  # seed * 1000 + resets
-    finally:
-        stop_driver(proc)
+    with puma_driver(seed=None, realtime_factor=None, env=env) as drv:
+        assert Rsi(drv.socket).reset_workcell()["seed"] // 1000 == 5  # seed * 1000 + resets

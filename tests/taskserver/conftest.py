@@ -1,62 +1,26 @@
 """Real ``rtm task-server`` processes on loopback for the tests.
 
-Each server is started with ``python -m backend.cli task-server --port 0``;
-the fixture waits for its "listening on ws://..." line and kills every
-process it started at teardown (SIGKILL).
+Each server is started by :func:`backend.launch.task_server` (``rtm
+task-server --port 0``, ready at its "listening on ws://..." line); the
+fixture kills every process it started at teardown (SIGKILL, then its group).
 """
 
 from __future__ import annotations
 
 import os
-import selectors
 import signal
-import subprocess
-import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from backend import launch
+from tests.conftest import TASK_TOKEN, pid_alive, wait_until, write_config
+
 REPO = Path(__file__).resolve().parents[2]
 ACT = str(REPO / "nets" / "examples" / "exec" / "actions" / "act.py")
-TOKEN = "test-token-0123456789"
-
-
-def toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int | float):
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f'"{k}" = {toml_value(x)}' for k, x in v.items()) + "}"
-    raise TypeError(v)
-
-
-def write_config(
-    path: Path,
-    name: str,
-    actions: list[dict[str, Any]],
-    *,
-    token: str | None = TOKEN,
-    heartbeat_s: float = 0.2,
-    missed: int = 5,
-) -> Path:
-    lines = ["[server]", f"name = {toml_value(name)}"]
-    if token is not None:
-        lines.append(f"token = {toml_value(token)}")
-    lines += [f"heartbeat_s = {heartbeat_s}", f"dead_after_missed = {missed}", ""]
-    for action in actions:
-        lines.append("[[action]]")
-        lines += [f"{k} = {toml_value(v)}" for k, v in action.items()]
-        lines.append("")
-    path.write_text("\n".join(lines), encoding="utf-8")
-    return path
+TOKEN = TASK_TOKEN
 
 
 def act(*args: str) -> list[str]:
@@ -66,43 +30,22 @@ def act(*args: str) -> list[str]:
 @dataclass
 class ServerProc:
     name: str
-    proc: subprocess.Popen[str]
+    proc: launch.TaskServer
     url: str
-    port: int
+    port: int | None
     config: Path
     args: tuple[str, ...] | None = None
 
     def kill(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGKILL)
-        self.proc.wait(10)
+        """SIGKILL, as a crash (no clean stop)."""
+        self.proc.send(signal.SIGKILL)
+        self.proc.wait_exit(10)
 
     def freeze(self) -> None:
         os.kill(self.proc.pid, signal.SIGSTOP)
 
     def thaw(self) -> None:
         os.kill(self.proc.pid, signal.SIGCONT)
-
-
-def wait_listening(proc: subprocess.Popen[str], timeout_s: float = 30.0) -> tuple[str, list[str]]:
-    assert proc.stdout is not None
-    sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)
-    lines: list[str] = []
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if not sel.select(timeout=0.2):
-            if proc.poll() is not None:
-                break
-            continue
-        line = proc.stdout.readline()
-        if not line:
-            break
-        lines.append(line.rstrip("\n"))
-        if " listening on " in line:
-            return line.split(" listening on ")[1].strip(), lines
-    proc.kill()
-    raise AssertionError(f"task server did not start: {lines}")
 
 
 class Servers:
@@ -120,25 +63,9 @@ class Servers:
         self, name: str, cfg: Path, *, port: int = 0, args: tuple[str, ...] | None = None
     ) -> ServerProc:
         """Start ``rtm task-server``; ``args`` replaces ``--port`` (e.g. Zenoh's flags)."""
-        err = open(self.tmp / f"{name}.{len(self.procs)}.err", "w")  # noqa: SIM115
-        proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "backend.cli",
-                "task-server",
-                "--config",
-                str(cfg),
-                *(("--port", str(port)) if args is None else args),
-            ],
-            cwd=REPO,
-            stdout=subprocess.PIPE,
-            stderr=err,
-            text=True,
-        )
-        err.close()
-        url, _ = wait_listening(proc)
-        sp = ServerProc(name, proc, url, int(url.rsplit(":", 1)[1].split()[0]), cfg, args)
+        log = self.tmp / f"{name}.{len(self.procs)}.log"
+        ts = launch.task_server(cfg, port=port, args=args, log=log, timeout_s=30)
+        sp = ServerProc(name, ts, ts.url, ts.port, cfg, args)
         self.procs.append(sp)
         return sp
 
@@ -148,11 +75,10 @@ class Servers:
 
     def close(self) -> None:
         for sp in self.procs:
-            if sp.proc.poll() is None:
+            if sp.proc.alive():
                 os.kill(sp.proc.pid, signal.SIGCONT)
-                sp.kill()
-            if sp.proc.stdout is not None:
-                sp.proc.stdout.close()
+            sp.proc.send(signal.SIGKILL)
+            sp.proc.stop(timeout_s=10)
 
 
 @pytest.fixture
@@ -160,28 +86,6 @@ def servers(tmp_path: Path):
     s = Servers(tmp_path)
     yield s
     s.close()
-
-
-def pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    # a zombie is dead for our purpose
-    try:
-        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
-
-
-def wait_until(predicate, timeout_s: float = 20.0, what: str = "condition") -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 @pytest.fixture(scope="session")

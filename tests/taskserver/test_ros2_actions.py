@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import socket
 import struct
 import threading
 import time
@@ -22,6 +21,7 @@ import pytest
 import zenoh
 
 from backend.taskserver.client import TaskServerClient
+from tests.conftest import zenoh_router
 
 pytestmark = pytest.mark.slow
 
@@ -159,25 +159,13 @@ class FakeFibonacciServer:
             entity.undeclare()
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def ros(tmp_path_factory):
     """A router whose session also hosts the fake ROS 2 servers."""
-    locator = f"tcp/127.0.0.1:{free_port()}"
-    config = zenoh.Config()
-    config.insert_json5("mode", '"router"')
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("listen/endpoints", json.dumps([locator]))
-    session = zenoh.open(config)
-    fake = FakeFibonacciServer(session)
-    yield locator, fake
-    fake.close()
-    session.close()
+    with zenoh_router() as (session, locator):
+        fake = FakeFibonacciServer(session)
+        yield locator, fake
+        fake.close()
 
 
 def write_task_file(tmp: Path, router: str, token: str) -> Path:

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import asyncio
 import json
-import socket
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from backend import launch
 from backend.executor.actions import RoutingBackend
 from backend.executor.driver import Driver
 from backend.executor.interpreter import Interpreter
@@ -26,32 +27,28 @@ from backend.taskserver.client import TaskServerUnreachable
 from backend.taskserver.transports import client_of
 from backend.taskserver.zenoh_client import ZenohTaskServerClient
 from backend.zenohnet.session import SessionSpec
+from tests.conftest import free_port
 
-from .conftest import REPO, wait_listening
+from .conftest import REPO
 
 pytestmark = pytest.mark.slow
 
 EXEC = REPO / "nets" / "examples" / "exec"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start_router(tmp: Path, *extra: str) -> tuple[subprocess.Popen[str], str]:
+def start_router(tmp: Path, *extra: str) -> tuple[launch.Launched, str]:
+    """``rtm zenoh-router`` on a free port, ready at its "listening on" line."""
     locator = f"tcp/127.0.0.1:{free_port()}"
-    err = open(tmp / "router.err", "w")  # noqa: SIM115
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "backend.cli", "zenoh-router", "--listen", locator, *extra],
-        cwd=REPO,
-        stdout=subprocess.PIPE,
-        stderr=err,
-        text=True,
+    proc = launch.Launched(
+        launch.rtm("zenoh-router", "--listen", locator, *extra),
+        name="rtm zenoh-router",
+        log=tmp / "router.log",
     )
-    err.close()
-    wait_listening(proc)
+    try:
+        proc.wait_line(" listening on ", 30)
+    except launch.LaunchError:
+        proc.stop(timeout_s=5)
+        raise
     return proc, locator
 
 
@@ -59,10 +56,8 @@ def start_router(tmp: Path, *extra: str) -> tuple[subprocess.Popen[str], str]:
 def router(tmp_path_factory):
     proc, locator = start_router(tmp_path_factory.mktemp("router"))
     yield locator
-    proc.kill()
-    proc.wait(10)
-    assert proc.stdout is not None
-    proc.stdout.close()
+    proc.send(signal.SIGKILL)
+    proc.stop(timeout_s=10)
 
 
 def zenoh_args(*, connect: str | None = None, listen: str | None = None) -> tuple[str, ...]:
@@ -478,10 +473,8 @@ def test_router_access_control_lets_through_only_the_allowed_server(servers, too
 
         asyncio.run(main())
     finally:
-        proc.kill()
-        proc.wait(10)
-        assert proc.stdout is not None
-        proc.stdout.close()
+        proc.send(signal.SIGKILL)
+        proc.stop(timeout_s=10)
 
 
 def test_every_query_is_admitted_by_its_hello(vision, router, tools):
