@@ -17,7 +17,7 @@ import json
 import os
 import subprocess
 import sys
-from collections.abc import Awaitable, Callable, Iterator, Mapping
+from collections.abc import Awaitable, Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -33,6 +33,11 @@ EXAMPLES = ROOT / "nets" / "examples"
 REFERENCE = (ROOT.parent / "shared" / "reference").resolve()
 
 T = TypeVar("T")
+
+
+def example_doc(path: str) -> dict[str, Any]:
+    """A net document of nets/examples (``path`` below it, e.g. ``exec/stepped.json``)."""
+    return json.loads((EXAMPLES / path).read_text(encoding="utf-8"))
 
 
 def reference(*parts: str) -> Path:
@@ -393,22 +398,28 @@ async def post_run(
     return run_id
 
 
+async def await_view(
+    c: httpx.AsyncClient, path: str, until: Until, timeout_s: float = 10.0
+) -> dict[str, Any]:
+    """The JSON of ``GET path`` (a run, a series: a view with a ``state``)
+    once ``until`` holds."""
+    last: dict[str, Any] = {}
+
+    async def probe() -> dict[str, Any] | None:
+        last.clear()
+        last.update((await c.get(path)).json())
+        return dict(last) if _holds(until, last) else None
+
+    return await await_until(
+        probe, timeout_s, lambda: f"{path} ({until}); it stays {last}", interval_s=0.01
+    )
+
+
 async def await_run(
     c: httpx.AsyncClient, run_id: str, until: Until, timeout_s: float = 10.0
 ) -> dict[str, Any]:
     """The run's view (``GET /api/runs/{id}``) once ``until`` holds."""
-    last: dict[str, Any] = {}
-
-    async def probe() -> dict[str, Any] | None:
-        last.update((await c.get(f"/api/runs/{run_id}")).json())
-        return dict(last) if _holds(until, last) else None
-
-    return await await_until(
-        probe,
-        timeout_s,
-        lambda: f"run {run_id} ({until}); it stays {last.get('state')}",
-        interval_s=0.01,
-    )
+    return await await_view(c, f"/api/runs/{run_id}", until, timeout_s)
 
 
 async def await_records(
@@ -417,11 +428,12 @@ async def await_records(
     until: Callable[[list[dict[str, Any]]], bool],
     timeout_s: float = 10.0,
 ) -> list[dict[str, Any]]:
-    """The run's records once ``until(records)`` holds."""
+    """The run's records (the first page, as ``GET /api/runs/{id}/records``
+    gives them) once ``until(records)`` holds."""
     last: list[dict[str, Any]] = []
 
     async def probe() -> list[dict[str, Any]] | None:
-        last[:] = (await c.get(f"/api/runs/{run_id}/records", params={"limit": 10_000})).json()
+        last[:] = (await c.get(f"/api/runs/{run_id}/records")).json()
         return list(last) if until(last) else None
 
     return await await_until(
@@ -436,6 +448,7 @@ def wait_run(
     last: dict[str, Any] = {}
 
     def probe() -> dict[str, Any] | None:
+        last.clear()
         last.update(c.get(f"/api/runs/{run_id}").json())
         return dict(last) if _holds(until, last) else None
 
@@ -443,3 +456,98 @@ def wait_run(
         return wait_until(probe, timeout_s, f"run {run_id} ({until})", interval_s=0.1)
     except launch.LaunchError as err:
         pytest.fail(f"{err}; it stays {last.get('state')}")
+
+
+# --- net documents (the JSON the API and the CLI read), written compactly
+
+
+def task(
+    place: str,
+    *actions: tuple[Any, ...] | dict[str, Any],
+    ok: Sequence[str] = (),
+    fail: Sequence[str] = (),
+    error: Sequence[str] = (),
+    **extra: Any,
+) -> dict[str, Any]:
+    """A primitive task of an interpretation: its place, its alternative
+    actions (``(name, reliability, cost)`` tuples, shorter ones leave the rest
+    out, or dicts), and its success, failure and error transitions (paper
+    III.A, the action alternatives of a primitive task)."""
+    keys = ("name", "reliability", "cost")
+    listed = [a if isinstance(a, dict) else dict(zip(keys, a, strict=False)) for a in actions]
+    out: dict[str, Any] = {"place": place, "actions": listed}
+    for key, ids in (("success", ok), ("failure", fail), ("error", error)):
+        if ids:
+            out[f"{key}_transitions"] = list(ids)
+    return out | extra
+
+
+def net_doc(
+    arcs: str,
+    *,
+    name: str = "net",
+    marking: Mapping[str, int] | None = None,
+    roles: Mapping[str, str | None] | None = None,
+    tasks: Sequence[dict[str, Any]] = (),
+    places: str | None = None,
+    transitions: str | None = None,
+    at: Mapping[str, tuple[float, float]] | None = None,
+    interpretation: Mapping[str, Any] | None = None,
+    **top: Any,
+) -> dict[str, Any]:
+    """A net document from paths of arcs, e.g. ``"idle>go>grip>ok>held grip>ko>idle"``.
+
+    Each space-separated path alternates place, transition, place, ... from a
+    place (``a>t`` is one arc); an arc met twice is written once, and a
+    weight is ``*w`` after the target (``a>t*2``). Places and transitions come
+    in the order of first appearance unless ``places`` / ``transitions`` list
+    them (space-separated). ``marking`` is the initial marking; the places of
+    ``tasks`` get the role ``primitive_task`` and ``roles`` sets others (None:
+    no role); ``at`` gives layout positions; ``interpretation`` adds keys such
+    as ``goal_marking`` next to the tasks; ``top`` adds top-level keys
+    (``timing``, ``format``, ...).
+    """
+    found_p: list[str] = []
+    found_t: list[str] = []
+    arc_list: list[dict[str, Any]] = []
+    seen: set[tuple[str, str]] = set()
+    for path in arcs.split():
+        nodes = path.split(">")
+        for k, node in enumerate(nodes):
+            plain = node.split("*")[0]
+            (found_p if k % 2 == 0 else found_t).append(plain)
+            if k == 0:
+                continue
+            source, target = nodes[k - 1].split("*")[0], plain
+            if (source, target) in seen:
+                continue
+            seen.add((source, target))
+            arc: dict[str, Any] = {"source": source, "target": target}
+            if "*" in node:
+                arc["weight"] = int(node.split("*")[1])
+            arc_list.append(arc)
+    order_p = places.split() if places else list(dict.fromkeys(found_p))
+    order_t = transitions.split() if transitions else list(dict.fromkeys(found_t))
+    assert set(order_p) == set(found_p) and set(order_t) == set(found_t), (order_p, order_t)
+    role_of: dict[str, str | None] = {t["place"]: "primitive_task" for t in tasks}
+    role_of.update(roles or {})
+    place_list = []
+    for p in order_p:
+        entry: dict[str, Any] = {"id": p}
+        if (marking or {}).get(p):
+            entry["initial_tokens"] = marking[p]
+        if role_of.get(p):
+            entry["role"] = role_of[p]
+        place_list.append(entry)
+    doc: dict[str, Any] = {"name": name, **top}
+    doc["net"] = {
+        "places": place_list,
+        "transitions": [{"id": t} for t in order_t],
+        "arcs": arc_list,
+    }
+    interp = {**({"primitive_tasks": list(tasks)} if tasks else {}), **(interpretation or {})}
+    if interp:
+        doc["interpretation"] = interp
+    if at:
+        doc["layout"] = {"nodes": {n: {"x": x, "y": y} for n, (x, y) in at.items()}}
+    return doc

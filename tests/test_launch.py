@@ -34,6 +34,7 @@ def test_free_port_is_bindable() -> None:
     port = launch.free_port()
     with socket.socket() as s:
         s.bind(("127.0.0.1", port))  # raises if somebody held it
+        assert s.getsockname() == ("127.0.0.1", port)
 
 
 def test_wait_until_returns_the_value_or_names_what_it_waited_for() -> None:

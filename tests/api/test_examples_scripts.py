@@ -13,7 +13,7 @@ import pytest
 
 from backend import launch
 from backend.learning import ActionLearner
-from tests.conftest import ROOT, local_serve, run_example
+from tests.conftest import example_doc, local_serve, run_example
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,7 @@ def test_step_by_step(server: launch.Service) -> None:
     assert result["markings"][1] == {"m1": 1, "step": 1}  # paused: the token waits
     assert result["markings"][-1] == {"p3": 1}
     # the replayed marking after every record, recomputed here from the arcs
-    doc = json.loads((ROOT / "nets/examples/exec/stepped.json").read_text())
+    doc = example_doc("exec/stepped.json")
     records = httpx.get(f"{server.url}/api/runs/{result['run_id']}/records").json()
     m: dict[str, int] = {}
     for rec, step in zip(records, result["replay"], strict=True):

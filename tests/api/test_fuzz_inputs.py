@@ -33,7 +33,7 @@ from backend.petri.io.pnml import document_to_pnml
 from backend.services import Services, Settings
 from backend.services.processes import load_local
 from backend.services.runs import RunOptions
-from backend.taskserver.protocol import ProtocolError, parse_message
+from backend.taskserver.protocol import ProtocolError, encode, parse_message
 from tests.api.test_ws_hub import _ws_call
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -390,8 +390,12 @@ HELLO = {"type": "hello", "version": 1, "token": "t" * 32, "client": "fuzz"}
 @given(bad_json(HELLO, ("type", "id", "parameters")))
 def test_task_server_protocol_frames(frame: bytes) -> None:
     for variant in (frame, frame.decode("utf-8", "replace")):
-        with contextlib.suppress(ProtocolError):
-            parse_message(variant)
+        try:
+            msg = parse_message(variant)
+        except ProtocolError as err:
+            assert str(err), "a refusal names what is wrong"
+        else:  # accepted: a protocol message that survives its own encoding
+            assert parse_message(encode(msg)) == msg
 
 
 def test_the_store_refuses_a_lone_surrogate_naming_it(tmp_path: Path) -> None:

@@ -21,8 +21,8 @@ from hypothesis import strategies as st
 from backend.api.app import create_app
 from backend.services import Services, Settings
 from backend.services.runs import RunOptions
+from tests.conftest import example_doc
 
-ROOT = Path(__file__).resolve().parents[2]
 SLOW_OPS = {"/api/nets/{net_id}/analysis/{kind}", "/api/nets/{net_id}/analysis/coverability"}
 SLOW_OPS |= {"/api/nets/{net_id}/jobs"}
 
@@ -51,7 +51,7 @@ class Env:
         self.client = httpx.AsyncClient(
             transport=httpx.ASGITransport(app=self.app), base_url="http://127.0.0.1"
         )
-        stepped = json.loads((ROOT / "nets/examples/exec/stepped.json").read_text())
+        stepped = example_doc("exec/stepped.json")
         net = self.services.nets.create(stepped).id
         self.run = self.services.runs.create(net, RunOptions(backend="simulated")).id
         self.net = net

@@ -20,7 +20,7 @@ import pytest
 
 from backend.petri.errors import NetError
 from backend.services import load_settings
-from tests.conftest import await_run, rtm_serve, wait_run, wait_until, zenoh_router
+from tests.conftest import await_run, example_doc, rtm_serve, wait_run, wait_until, zenoh_router
 
 REPO = Path(__file__).resolve().parents[2]
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
@@ -62,7 +62,7 @@ def test_records_and_markings_are_ros2_topics(router, tmp_path):
         for topic in got
     ]
     args = ["--no-robot", "--no-task-servers", "--ros2-domain", "7", "--zenoh-connect", locator]
-    doc = json.loads((REPO / "nets" / "examples" / "exec" / "pick_place.json").read_text())
+    doc = example_doc("exec/pick_place.json")
     try:
         with (
             rtm_serve(tmp_path / "data", *args) as srv,
@@ -138,7 +138,7 @@ async def test_bridge_style_uses_ros_names_as_keys(router, services, client):
     topics = Ros2Topics(services.runs, domain=0, connect=(locator,), style="bridge")
     topics.start()
     try:
-        doc = json.loads((REPO / "nets" / "examples" / "exec" / "pick_place.json").read_text())
+        doc = example_doc("exec/pick_place.json")
         net = (await client.post("/api/nets", json=doc)).json()
         body = {"net_id": net["id"], "backend": "simulated", "seed": 0, "time_scale": 0.0}
         run = (await client.post("/api/runs", json=body)).json()

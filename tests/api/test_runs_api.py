@@ -5,9 +5,6 @@ from the store, and learning shared by the runs of a net."""
 
 from __future__ import annotations
 
-import asyncio
-import json
-import socket
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +14,7 @@ import pytest
 from backend.api.app import create_app
 from backend.learning import ActionLearner
 from backend.services import Services, Settings
+from tests.conftest import await_records, await_run, example_doc, free_port, net_doc, post_run, task
 
 pytestmark = pytest.mark.anyio
 
@@ -24,63 +22,20 @@ ROOT = Path(__file__).resolve().parents[2]
 EXEC = ROOT / "nets" / "examples" / "exec"
 
 
-def _doc(name: str) -> dict[str, Any]:
-    return json.loads((EXEC / name).read_text(encoding="utf-8"))
-
-
-CHOICE = {
-    "name": "two grasps",
-    "net": {
-        "places": [
-            {"id": "ready", "initial_tokens": 1},
-            {"id": "work", "role": "primitive_task"},
-            {"id": "done"},
-            {"id": "failed"},
-        ],
-        "transitions": [{"id": "t_go"}, {"id": "t_ok"}, {"id": "t_fail"}],
-        "arcs": [
-            {"source": "ready", "target": "t_go"},
-            {"source": "t_go", "target": "work"},
-            {"source": "work", "target": "t_ok"},
-            {"source": "t_ok", "target": "done"},
-            {"source": "work", "target": "t_fail"},
-            {"source": "t_fail", "target": "failed"},
-        ],
-    },
-    "interpretation": {
-        "primitive_tasks": [
-            {
-                "place": "work",
-                "actions": [
-                    {"name": "grasp_rough", "reliability": 0.3, "cost": 1.0},
-                    {"name": "grasp_fine", "reliability": 0.95, "cost": 2.0},
-                ],
-                "success_transitions": ["t_ok"],
-                "failure_transitions": ["t_fail"],
-            }
-        ]
-    },
-}
-
-
-async def _wait_state(
-    c: httpx.AsyncClient, run_id: str, states: set[str], timeout: float = 10.0
-) -> dict[str, Any]:
-    deadline = asyncio.get_running_loop().time() + timeout
-    while True:
-        view = (await c.get(f"/api/runs/{run_id}")).json()
-        if view["state"] in states:
-            return view
-        if asyncio.get_running_loop().time() > deadline:
-            pytest.fail(f"run {run_id} stayed {view['state']}, expected one of {states}")
-        await asyncio.sleep(0.01)
-
-
-async def _new_run(c: httpx.AsyncClient, doc: dict[str, Any], **options: Any) -> str:
-    net = (await c.post("/api/nets", json=doc)).json()
-    r = await c.post("/api/runs", json={"net_id": net["id"], "backend": "simulated", **options})
-    assert r.status_code == 201, r.text
-    return r.json()["id"]
+CHOICE = net_doc(
+    "ready>t_go>work>t_ok>done work>t_fail>failed",
+    name="two grasps",
+    marking={"ready": 1},
+    tasks=[
+        task(
+            "work",
+            ("grasp_rough", 0.3, 1.0),
+            ("grasp_fine", 0.95, 2.0),
+            ok=["t_ok"],
+            fail=["t_fail"],
+        )
+    ],
+)
 
 
 def _replay(doc: dict[str, Any], records: list[dict[str, Any]]) -> dict[int, dict[str, int]]:
@@ -114,13 +69,13 @@ def _replay(doc: dict[str, Any], records: list[dict[str, Any]]) -> dict[int, dic
 
 
 async def test_a_run_goes_to_its_goal_and_its_records_replay(client: httpx.AsyncClient) -> None:
-    doc = _doc("pick_place.json")
-    run_id = await _new_run(client, doc, time_scale=0.0)
+    doc = example_doc("exec/pick_place.json")
+    run_id = await post_run(client, doc, time_scale=0.0)
     created = (await client.get(f"/api/runs/{run_id}")).json()
     assert created["state"] == "created" and created["marking"] == {"ready": 1}
     assert created["enabled"] == ["t_start"] and created["last_seq"] == 0
     assert (await client.post(f"/api/runs/{run_id}/start")).status_code == 200
-    view = await _wait_state(client, run_id, {"finished"})
+    view = await await_run(client, run_id, {"finished"})
     assert view["marking"] == {"done": 1} and view["running"] == []
 
     records = (await client.get(f"/api/runs/{run_id}/records")).json()
@@ -160,7 +115,7 @@ async def test_a_run_goes_to_its_goal_and_its_records_replay(client: httpx.Async
 
 
 async def test_operator_step_tokens_pause_resume_stop(client: httpx.AsyncClient) -> None:
-    run_id = await _new_run(client, _doc("stepped.json"))
+    run_id = await post_run(client, example_doc("exec/stepped.json"))
     assert (await client.post(f"/api/runs/{run_id}/step")).status_code == 409  # not started
     view = (await client.post(f"/api/runs/{run_id}/start")).json()
     assert view["state"] == "running" and view["marking"] == {"p0": 1}
@@ -172,7 +127,7 @@ async def test_operator_step_tokens_pause_resume_stop(client: httpx.AsyncClient)
         f"/api/runs/{run_id}/tokens", json={"place": "step", "delta": 1, "reason": "manual go"}
     )
     assert r.status_code == 200
-    view = await _wait_state(client, run_id, {"running"})
+    view = await await_run(client, run_id, {"running"})
     # m1's simulated action finishes at once, so t1 fired
     assert view["marking"] == {"m2": 1}
 
@@ -206,7 +161,7 @@ async def test_operator_step_tokens_pause_resume_stop(client: httpx.AsyncClient)
     assert [r["why"] for r in records if r["type"] == "paused"] == ["look"]
     assert records[-1] == {**records[-1], "type": "run_finished", "reason": "goal"}
 
-    other = await _new_run(client, _doc("stepped.json"))
+    other = await post_run(client, example_doc("exec/stepped.json"))
     await client.post(f"/api/runs/{other}/start")
     view = (await client.post(f"/api/runs/{other}/stop", json={"reason": "enough"})).json()
     assert view["state"] == "stopped"
@@ -216,13 +171,13 @@ async def test_operator_step_tokens_pause_resume_stop(client: httpx.AsyncClient)
 
 
 async def test_breakpoint_pauses_before_the_transition(client: httpx.AsyncClient) -> None:
-    run_id = await _new_run(client, _doc("pick_place.json"), time_scale=0.0)
+    run_id = await post_run(client, example_doc("exec/pick_place.json"), time_scale=0.0)
     r = await client.post(f"/api/runs/{run_id}/breakpoints", json={"element": "t_grasped"})
     assert r.status_code == 200 and r.json()["breakpoints"]["transitions"] == ["t_grasped"]
     r = await client.post(f"/api/runs/{run_id}/breakpoints", json={"element": "zzz"})
     assert r.status_code == 422 and r.json()["error"]["element"] == "element zzz"
     await client.post(f"/api/runs/{run_id}/start")
-    view = await _wait_state(client, run_id, {"paused"})
+    view = await await_run(client, run_id, {"paused"})
     assert view["marking"] == {"grasp": 1}
     records = (await client.get(f"/api/runs/{run_id}/records")).json()
     assert records[-2]["type"] == "breakpoint_hit" and records[-2]["transition"] == "t_grasped"
@@ -230,7 +185,7 @@ async def test_breakpoint_pauses_before_the_transition(client: httpx.AsyncClient
         f"/api/runs/{run_id}/breakpoints", json={"element": "t_grasped", "enabled": False}
     )
     view = (await client.post(f"/api/runs/{run_id}/resume")).json()
-    view = await _wait_state(client, run_id, {"finished"})
+    view = await await_run(client, run_id, {"finished"})
     assert view["marking"] == {"done": 1}
 
 
@@ -273,7 +228,7 @@ async def test_learning_is_shared_by_runs_and_equals_eqs_8_to_10_on_the_records(
         )
         run_id = r.json()["id"]
         await client.post(f"/api/runs/{run_id}/start")
-        await _wait_state(client, run_id, {"finished"})
+        await await_run(client, run_id, {"finished"})
         records += [
             rec
             for rec in (await client.get(f"/api/runs/{run_id}/records")).json()
@@ -323,7 +278,7 @@ async def test_an_interrupted_run_resumes_from_the_stored_marking(tmp_path: Path
     async with httpx.AsyncClient(
         transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1"
     ) as c:
-        run_id = await _new_run(c, _doc("stepped.json"))
+        run_id = await post_run(c, example_doc("exec/stepped.json"))
         await c.post(f"/api/runs/{run_id}/start")
         await c.post(f"/api/runs/{run_id}/step")
         before = (await c.get(f"/api/runs/{run_id}")).json()
@@ -353,19 +308,19 @@ async def test_an_interrupted_run_resumes_from_the_stored_marking(tmp_path: Path
             assert again[0]["request_id"].startswith(f"{run_id}-2:")
             await c.post(f"/api/runs/{run_id}/step")
             await c.post(f"/api/runs/{run_id}/step")
-            view = await _wait_state(c, run_id, {"finished"})
+            view = await await_run(c, run_id, {"finished"})
             assert view["marking"] == {"p3": 1}
             records = (await c.get(f"/api/runs/{run_id}/records")).json()
             assert [r["seq"] for r in records] == list(range(1, len(records) + 1))
-            assert _replay(_doc("stepped.json"), records)[records[-1]["seq"]] == {"p3": 1}
+            assert _replay(example_doc("exec/stepped.json"), records)[records[-1]["seq"]] == {
+                "p3": 1
+            }
     finally:
         second.close()
 
 
 async def test_an_unreachable_task_server_is_a_503_naming_it(tmp_path: Path) -> None:
-    with socket.socket() as s:  # a port nobody listens on
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_port()  # nobody listens there
     loc = tmp_path / "locations.toml"
     loc.write_text(
         f'[servers.arm]\nurl = "ws://127.0.0.1:{port}"\ntoken = "t"\n'
@@ -378,7 +333,7 @@ async def test_an_unreachable_task_server_is_a_503_naming_it(tmp_path: Path) -> 
         async with httpx.AsyncClient(
             transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1"
         ) as c:
-            net = (await c.post("/api/nets", json=_doc("pick_place.json"))).json()["id"]
+            net = (await c.post("/api/nets", json=example_doc("exec/pick_place.json"))).json()["id"]
             r = await c.post("/api/runs", json={"net_id": net})
             assert r.status_code == 201, r.text
             run_id = r.json()["id"]
@@ -394,52 +349,19 @@ async def test_an_unreachable_task_server_is_a_503_naming_it(tmp_path: Path) -> 
         services.close()
 
 
-GATED_CHAIN = {
-    "name": "gated chain without a step place",
-    "net": {
-        "places": [
-            {"id": "go", "role": "control"},
-            {"id": "m1", "role": "primitive_task"},
-            {"id": "m2", "role": "primitive_task"},
-            {"id": "done"},
-        ],
-        "transitions": [{"id": "t0"}, {"id": "t1"}, {"id": "t2"}],
-        "arcs": [
-            {"source": "go", "target": "t0"},
-            {"source": "t0", "target": "m1"},
-            {"source": "m1", "target": "t1"},
-            {"source": "t1", "target": "m2"},
-            {"source": "m2", "target": "t2"},
-            {"source": "t2", "target": "done"},
-        ],
-    },
-    "interpretation": {
-        "primitive_tasks": [
-            {"place": "m1", "actions": [{"name": "move_a"}]},
-            {"place": "m2", "actions": [{"name": "move_b"}]},
-        ],
-        "goal_marking": {"done": 1},
-    },
-}
-
-
-async def _wait_records(
-    c: httpx.AsyncClient, run_id: str, ok: Any, timeout: float = 10.0
-) -> list[dict[str, Any]]:
-    deadline = asyncio.get_running_loop().time() + timeout
-    while True:
-        records = (await c.get(f"/api/runs/{run_id}/records")).json()
-        if ok(records):
-            return records
-        if asyncio.get_running_loop().time() > deadline:
-            pytest.fail(f"run {run_id}: records never matched: {records[-3:]}")
-        await asyncio.sleep(0.01)
+GATED_CHAIN = net_doc(
+    "go>t0>m1>t1>m2>t2>done",
+    name="gated chain without a step place",
+    roles={"go": "control"},
+    tasks=[task("m1", ("move_a",)), task("m2", ("move_b",))],
+    interpretation={"goal_marking": {"done": 1}},
+)
 
 
 async def test_step_on_a_net_without_step_place_grants_one_firing_each(
     client: httpx.AsyncClient,
 ) -> None:
-    run_id = await _new_run(client, GATED_CHAIN, time_scale=0.0, finish_on_dead=False)
+    run_id = await post_run(client, GATED_CHAIN, time_scale=0.0, finish_on_dead=False)
     view = (await client.post(f"/api/runs/{run_id}/start")).json()
     assert view["state"] == "running" and not view["stepping"] and view["step_pending"] == 0
     view = (await client.post(f"/api/runs/{run_id}/step", json={"reason": "one by one"})).json()
@@ -452,7 +374,7 @@ async def test_step_on_a_net_without_step_place_grants_one_firing_each(
         f"/api/runs/{run_id}/tokens", json={"place": "go", "delta": 1, "reason": "object placed"}
     )
     assert r.status_code == 200
-    records = await _wait_records(
+    records = await await_records(
         client,
         run_id,
         lambda rs: [r["place"] for r in rs if r["type"] == "action_finished"] == ["m1", "m2"],
@@ -485,7 +407,7 @@ async def test_step_on_a_net_without_step_place_grants_one_firing_each(
 async def test_resume_leaves_step_mode_and_drops_unspent_grants(
     client: httpx.AsyncClient,
 ) -> None:
-    run_id = await _new_run(client, GATED_CHAIN, time_scale=0.0, finish_on_dead=False)
+    run_id = await post_run(client, GATED_CHAIN, time_scale=0.0, finish_on_dead=False)
     await client.post(f"/api/runs/{run_id}/start")
     for _ in range(3):
         await client.post(f"/api/runs/{run_id}/step")
@@ -494,7 +416,7 @@ async def test_resume_leaves_step_mode_and_drops_unspent_grants(
     await client.post(
         f"/api/runs/{run_id}/tokens", json={"place": "go", "delta": 1, "reason": "object placed"}
     )
-    view = await _wait_state(client, run_id, {"finished"})
+    view = await await_run(client, run_id, {"finished"})
     assert view["marking"] == {"done": 1}
     records = (await client.get(f"/api/runs/{run_id}/records")).json()
     (resumed,) = [r for r in records if r["type"] == "resumed"]
@@ -510,7 +432,7 @@ async def test_a_run_created_in_step_mode_holds_from_its_first_firing(
     doc["net"]["places"] = [
         {**p, "initial_tokens": 1} if p["id"] == "go" else p for p in GATED_CHAIN["net"]["places"]
     ]
-    run_id = await _new_run(client, doc, time_scale=0.0, step_mode=True)
+    run_id = await post_run(client, doc, time_scale=0.0, step_mode=True)
     view = (await client.post(f"/api/runs/{run_id}/start")).json()
     # t0 is fireable at m0, yet held: the run starts in step mode, no grant yet.
     assert (view["state"], view["stepping"], view["step_pending"]) == ("paused", True, 0)
@@ -518,12 +440,12 @@ async def test_a_run_created_in_step_mode_holds_from_its_first_firing(
     records = (await client.get(f"/api/runs/{run_id}/records")).json()
     assert [r["type"] for r in records] == ["run_started", "paused"]
     await client.post(f"/api/runs/{run_id}/step")
-    records = await _wait_records(
+    records = await await_records(
         client, run_id, lambda rs: any(r["type"] == "action_finished" for r in rs)
     )
     assert [r["transition"] for r in records if r["type"] == "fired"] == ["t0"]
     view = (await client.post(f"/api/runs/{run_id}/resume")).json()
-    await _wait_state(client, run_id, {"finished"})
+    await await_run(client, run_id, {"finished"})
     view = (await client.get(f"/api/runs/{run_id}")).json()
     assert view["marking"] == {"done": 1}
 
@@ -565,7 +487,7 @@ async def test_runs_without_a_seed_get_fresh_ones_so_a_series_explores(
         view = r.json()
         seeds.append(view["options"]["seed"])
         await client.post(f"/api/runs/{view['id']}/start")
-        await _wait_state(client, view["id"], {"finished"})
+        await await_run(client, view["id"], {"finished"})
         records = (await client.get(f"/api/runs/{view['id']}/records")).json()
         assert records[0]["seed"] == view["options"]["seed"]  # run_started: reproducible
     assert len(set(seeds)) == 12
@@ -583,7 +505,7 @@ async def test_simulated_errors_report_their_exit_events_so_the_puma_net_recover
     """On the simulated backend an unsuccessful action reports the events of
     its exit's condition (the Puma net's t_not_found needs object_not_found);
     without them a failed locate left the run dead instead of recovering."""
-    doc = json.loads((ROOT / "nets/examples/puma_pick_and_place.json").read_text("utf-8"))
+    doc = example_doc("puma_pick_and_place.json")
     net_id = (await client.post("/api/nets", json=doc)).json()["id"]
     errors = 0
     for seed in range(6):
@@ -599,7 +521,7 @@ async def test_simulated_errors_report_their_exit_events_so_the_puma_net_recover
         )
         run_id = r.json()["id"]
         await client.post(f"/api/runs/{run_id}/start")
-        view = await _wait_state(client, run_id, {"finished"})
+        view = await await_run(client, run_id, {"finished"})
         records = (await client.get(f"/api/runs/{run_id}/records?limit=10000")).json()
         errors += sum(
             1 for x in records if x["type"] == "action_finished" and x["status"] == "error"

@@ -15,6 +15,7 @@ import pytest
 
 from backend.petri.errors import NetError
 from backend.services.processes import PIDFILE, Supervisor, load_local, parse_local
+from tests.conftest import example_doc
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -250,7 +251,7 @@ def test_the_default_local_file_is_valid() -> None:
     config = load_local(ROOT / "nets" / "examples" / "local.toml")
     names = [p.name for p in config.processes]
     assert names == ["puma-driver", "puma"]
-    puma = json.loads((ROOT / "nets/examples/puma_pick_and_place.json").read_text())
+    puma = example_doc("puma_pick_and_place.json")
     actions = {a["name"] for t in puma["interpretation"]["primitive_tasks"] for a in t["actions"]}
     assert set(config.actions) == actions and set(config.actions.values()) == {"puma"}
 

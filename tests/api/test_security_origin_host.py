@@ -16,15 +16,15 @@ from backend.api.app import create_app
 from backend.api.security import OriginPolicy, split_host
 from backend.services import Services, Settings
 from backend.services.runs import RunOptions
+from tests.conftest import example_doc
 
 pytestmark = pytest.mark.anyio
 
-ROOT = Path(__file__).resolve().parents[2]
 EVIL = "http://evil.example"
 
 
 def _stepped() -> dict[str, Any]:
-    return json.loads((ROOT / "nets/examples/exec/stepped.json").read_text(encoding="utf-8"))
+    return example_doc("exec/stepped.json")
 
 
 async def _new_run(client: httpx.AsyncClient) -> str:

@@ -21,7 +21,6 @@ from tests.conftest import rtm_cli
 
 pytestmark = pytest.mark.anyio
 
-ROOT = Path(__file__).resolve().parents[2]
 TOKEN = "k" * 20 + "-0123456789ab"  # 33 characters
 
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import asyncio
 import itertools
-import json
 from pathlib import Path
 from typing import Any
 
@@ -16,90 +15,32 @@ import pytest
 from backend.api.app import create_app
 from backend.learning import ActionLearner
 from backend.services import Services, Settings
+from tests.conftest import await_run, await_view, example_doc, net_doc, task
 
 pytestmark = pytest.mark.anyio
 
 EXEC = Path(__file__).resolve().parents[2] / "nets" / "examples" / "exec"
 
 # One primitive task with a sure and an unsure alternative (eqs. 8-10 learn across runs).
-GRIP = {
-    "name": "grip series",
-    "net": {
-        "places": [
-            {"id": "idle", "initial_tokens": 1},
-            {"id": "grip", "role": "primitive_task"},
-            {"id": "held"},
-            {"id": "dropped"},
-        ],
-        "transitions": [{"id": "go"}, {"id": "ok"}, {"id": "ko"}],
-        "arcs": [
-            {"source": "idle", "target": "go"},
-            {"source": "go", "target": "grip"},
-            {"source": "grip", "target": "ok"},
-            {"source": "ok", "target": "held"},
-            {"source": "grip", "target": "ko"},
-            {"source": "ko", "target": "dropped"},
-        ],
-    },
-    "interpretation": {
-        "primitive_tasks": [
-            {
-                "place": "grip",
-                "actions": [
-                    {"name": "grip_soft", "reliability": 0.5, "cost": 1.0},
-                    {"name": "grip_firm", "reliability": 0.9, "cost": 2.0},
-                ],
-                "success_transitions": ["ok"],
-                "failure_transitions": ["ko"],
-            }
-        ]
-    },
-}
-
-
-def _doc(name: str) -> dict[str, Any]:
-    return json.loads((EXEC / name).read_text(encoding="utf-8"))
-
-
-async def _wait_state(
-    c: httpx.AsyncClient, run_id: str, states: set[str], timeout: float = 10.0
-) -> dict[str, Any]:
-    deadline = asyncio.get_running_loop().time() + timeout
-    while True:
-        view = (await c.get(f"/api/runs/{run_id}")).json()
-        if view["state"] in states:
-            return view
-        if asyncio.get_running_loop().time() > deadline:
-            pytest.fail(f"run {run_id} stayed {view['state']}, expected one of {states}")
-        await asyncio.sleep(0.02)
-
-
-async def _wait_series(
-    c: httpx.AsyncClient, series_id: str, states: set[str], timeout: float = 20.0
-) -> dict[str, Any]:
-    deadline = asyncio.get_running_loop().time() + timeout
-    while True:
-        view = (await c.get(f"/api/series/{series_id}")).json()
-        if view["state"] in states:
-            return view
-        if asyncio.get_running_loop().time() > deadline:
-            pytest.fail(f"series {series_id} stayed {view['state']}, expected one of {states}")
-        await asyncio.sleep(0.02)
+GRIP = net_doc(
+    "idle>go>grip>ok>held grip>ko>dropped",
+    name="grip series",
+    marking={"idle": 1},
+    tasks=[task("grip", ("grip_soft", 0.5, 1.0), ("grip_firm", 0.9, 2.0), ok=["ok"], fail=["ko"])],
+)
 
 
 async def _wait_current(
     c: httpx.AsyncClient, series_id: str, index: int, state: str = "running"
 ) -> str:
     """The id of run ``index`` of the series once it is ``state``."""
-    deadline = asyncio.get_running_loop().time() + 20.0
-    while True:
-        view = (await c.get(f"/api/series/{series_id}")).json()
+
+    def there(view: dict[str, Any]) -> bool:
         runs = view["run_list"]
-        if len(runs) >= index and runs[index - 1]["state"] == state:
-            return runs[index - 1]["id"]
-        if asyncio.get_running_loop().time() > deadline:
-            pytest.fail(f"series {series_id}: run {index} not {state}: {view}")
-        await asyncio.sleep(0.02)
+        return len(runs) >= index and runs[index - 1]["state"] == state
+
+    view = await await_view(c, f"/api/series/{series_id}", there, 20)
+    return view["run_list"][index - 1]["id"]
 
 
 async def test_a_series_makes_its_runs_one_after_another_and_the_learner_sees_each(
@@ -114,7 +55,7 @@ async def test_a_series_makes_its_runs_one_after_another_and_the_learner_sees_ea
     created = r.json()
     assert created["state"] == "running" and created["runs"] == 6
     assert len(created["run_list"]) == 1  # the first run is made at once
-    view = await _wait_series(client, created["id"], {"finished"})
+    view = await await_view(client, f"/api/series/{created['id']}", {"finished"}, 20)
     assert view["finished"] == 6 and [x["index"] for x in view["run_list"]] == [1, 2, 3, 4, 5, 6]
     assert all(x["state"] == "finished" for x in view["run_list"])
     assert view["current"] == view["run_list"][-1]["id"]
@@ -144,7 +85,7 @@ async def test_a_series_makes_its_runs_one_after_another_and_the_learner_sees_ea
 
 
 async def test_stop_ends_the_series_and_its_current_run(client: httpx.AsyncClient) -> None:
-    net_id = (await client.post("/api/nets", json=_doc("stepped.json"))).json()["id"]
+    net_id = (await client.post("/api/nets", json=example_doc("exec/stepped.json"))).json()["id"]
     sid = (
         await client.post(
             "/api/series", json={"net_id": net_id, "runs": 5, "options": {"backend": "simulated"}}
@@ -153,7 +94,7 @@ async def test_stop_ends_the_series_and_its_current_run(client: httpx.AsyncClien
     run_id = await _wait_current(client, sid, 1)
     view = (await client.post(f"/api/series/{sid}/stop", json={"reason": "enough"})).json()
     assert view["state"] == "stopped" and "enough" in view["message"]
-    await _wait_state(client, run_id, {"stopped"})
+    await await_run(client, run_id, {"stopped"})
     await asyncio.sleep(0.3)  # nothing more comes
     view = (await client.get(f"/api/series/{sid}")).json()
     assert [x["state"] for x in view["run_list"]] == ["stopped"]
@@ -162,7 +103,7 @@ async def test_stop_ends_the_series_and_its_current_run(client: httpx.AsyncClien
 async def test_an_operator_stopping_a_run_of_the_series_stops_the_series(
     client: httpx.AsyncClient,
 ) -> None:
-    net_id = (await client.post("/api/nets", json=_doc("stepped.json"))).json()["id"]
+    net_id = (await client.post("/api/nets", json=example_doc("exec/stepped.json"))).json()["id"]
     sid = (
         await client.post(
             "/api/series", json={"net_id": net_id, "runs": 3, "options": {"backend": "simulated"}}
@@ -170,7 +111,7 @@ async def test_an_operator_stopping_a_run_of_the_series_stops_the_series(
     ).json()["id"]
     run_id = await _wait_current(client, sid, 1)
     await client.post(f"/api/runs/{run_id}/stop", json={"reason": "hand in the cell"})
-    view = await _wait_series(client, sid, {"stopped"})
+    view = await await_view(client, f"/api/series/{sid}", {"stopped"}, 20)
     assert run_id in view["message"] and "stopped" in view["message"]
     assert len(view["run_list"]) == 1
 
@@ -199,7 +140,7 @@ async def test_a_series_goes_on_after_the_service_restarts(tmp_path: Path) -> No
     its current run interrupted; the next start resumes that run from its
     stored marking and makes the rest."""
     data = tmp_path / "data"
-    doc = _doc("stepped.json")
+    doc = example_doc("exec/stepped.json")
     first = Services.open(Settings(data=data, local_processes=None))
     async with httpx.AsyncClient(
         transport=httpx.ASGITransport(app=create_app(services=first)), base_url="http://127.0.0.1"
@@ -216,7 +157,7 @@ async def test_a_series_goes_on_after_the_service_restarts(tmp_path: Path) -> No
             await c.post(f"/api/runs/{one}/step")
         two = await _wait_current(c, sid, 2)
         await c.post(f"/api/runs/{two}/step")  # run 2 is halfway when the service stops
-        await _wait_state_marking(c, two, {"m1": 1})
+        await await_run(c, two, lambda v: v["marking"] == {"m1": 1})
     await first.series.shutdown()
     await first.runs.shutdown()
     first.close()
@@ -238,20 +179,12 @@ async def test_a_series_goes_on_after_the_service_restarts(tmp_path: Path) -> No
             three = await _wait_current(c, sid, 3)
             for _ in range(3):
                 await c.post(f"/api/runs/{three}/step")
-            view = await _wait_series(c, sid, {"finished"})
+            view = await await_view(c, f"/api/series/{sid}", {"finished"}, 20)
             assert [x["id"] for x in view["run_list"]] == [one, two, three]
             assert view["finished"] == 3
     finally:
         await second.series.shutdown()
         second.close()
-
-
-async def _wait_state_marking(c: httpx.AsyncClient, run_id: str, marking: dict[str, int]) -> None:
-    deadline = asyncio.get_running_loop().time() + 10.0
-    while (await c.get(f"/api/runs/{run_id}")).json()["marking"] != marking:
-        if asyncio.get_running_loop().time() > deadline:
-            pytest.fail(f"run {run_id} never reached {marking}")
-        await asyncio.sleep(0.02)
 
 
 async def test_the_learning_curve_is_what_each_dispatch_recorded_across_runs(
@@ -267,7 +200,7 @@ async def test_the_learning_curve_is_what_each_dispatch_recorded_across_runs(
             json={"net_id": net_id, "runs": 4, "options": {"backend": "simulated", "seed": 3}},
         )
     ).json()["id"]
-    view = await _wait_series(client, sid, {"finished"})
+    view = await await_view(client, f"/api/series/{sid}", {"finished"}, 20)
     curve = (await client.get(f"/api/nets/{net_id}/learning/curve", params={"task": "grip"})).json()
     runs = [x["id"] for x in view["run_list"]]
     assert [p["run_id"] for p in curve["points"]] == runs  # one grip per run

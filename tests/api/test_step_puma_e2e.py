@@ -13,7 +13,6 @@ for every interleaving is asserted.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -22,10 +21,10 @@ from typing import Any
 import httpx
 import pytest
 
-from tests.conftest import ROOT, puma_serve
+from tests.conftest import example_doc, puma_serve
 
 STEPS = 3
-_NET = json.loads((ROOT / "nets/examples/puma_pick_and_place.json").read_text(encoding="utf-8"))
+_NET = example_doc("puma_pick_and_place.json")
 _TASKS = {t["place"] for t in _NET["interpretation"]["primitive_tasks"]}
 STARTS = {
     t["id"]: sorted(

@@ -19,9 +19,9 @@ from backend.api.app import create_app
 from backend.services import Services, Settings
 from backend.services.jobs import JobManager, JobState
 from backend.services.runs import RunOptions
+from tests.conftest import example_doc
 
-ROOT = Path(__file__).resolve().parents[2]
-STEPPED = json.loads((ROOT / "nets/examples/exec/stepped.json").read_text(encoding="utf-8"))
+STEPPED = example_doc("exec/stepped.json")
 
 
 def _cycles(n: int) -> dict[str, Any]:
@@ -117,7 +117,7 @@ async def test_a_job_over_its_memory_limit_fails_saying_so_and_the_service_goes_
             assert views[fine]["state"] == "done", views[fine]
             assert views[huge]["state"] == "failed"
             error = views[huge]["error"]
-            assert error["code"] == "memory_limit"
+            assert error["code"] == "memory_limit", error
             assert "more than 640 MiB" in error["message"] and "max_states" in error["message"]
             assert (await c.get("/api/health")).status_code == 200
     finally:

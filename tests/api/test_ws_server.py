@@ -60,11 +60,11 @@ async def test_snapshot_then_every_record_once_in_order(server: launch.Service) 
     run_id = new_run(server, cycles=3)
     ws_url = server.url.replace("http", "ws") + f"/ws/runs/{run_id}"
     async with connect(ws_url) as a, connect(ws_url + "?after=0") as b:
-        snap = json.loads(await a.recv())
+        snap = json.loads(await asyncio.wait_for(a.recv(), 30))
         assert snap["type"] == "snapshot" and snap["state"] == "created"
         assert snap["marking"] == {"ready": 1} and snap["enabled"] == ["t_start"]
         assert snap["last_seq"] == 0 and snap["running"] == []
-        assert json.loads(await b.recv())["type"] == "snapshot"
+        assert json.loads(await asyncio.wait_for(b.recv(), 30))["type"] == "snapshot"
         async with httpx.AsyncClient(base_url=server.url, timeout=30) as c:
             r = await c.post(f"/api/runs/{run_id}/start")
             assert r.status_code == 200, r.text
@@ -93,7 +93,7 @@ async def test_reconnect_with_the_last_seq_gets_exactly_what_was_missed(
     ws_url = server.url.replace("http", "ws") + f"/ws/runs/{run_id}"
     first: list[dict[str, Any]] = []
     async with connect(ws_url + "?after=0") as ws:
-        await ws.recv()  # snapshot
+        await asyncio.wait_for(ws.recv(), 30)  # snapshot
         async with httpx.AsyncClient(base_url=server.url, timeout=30) as c:
             await c.post(f"/api/runs/{run_id}/start")
         while len(first) < 5:
@@ -108,7 +108,7 @@ async def test_reconnect_with_the_last_seq_gets_exactly_what_was_missed(
             await asyncio.sleep(0.05)
     rest: list[dict[str, Any]] = []
     async with connect(ws_url + f"?after={first[-1]['seq']}") as ws:
-        snap = json.loads(await ws.recv())
+        snap = json.loads(await asyncio.wait_for(ws.recv(), 30))
         assert snap["type"] == "snapshot" and snap["last_seq"] >= first[-1]["seq"]
         await asyncio.wait_for(read_until_finished(ws, rest, []), 60)
     stored = httpx.get(f"{server.url}/api/runs/{run_id}/records").json()
@@ -117,7 +117,7 @@ async def test_reconnect_with_the_last_seq_gets_exactly_what_was_missed(
     # a late joiner after the end gets the whole stream from the store
     late: list[dict[str, Any]] = []
     async with connect(ws_url + "?after=0") as ws:
-        snap = json.loads(await ws.recv())
+        snap = json.loads(await asyncio.wait_for(ws.recv(), 30))
         assert snap["state"] == "finished" and snap["last_seq"] == stored[-1]["seq"]
         await asyncio.wait_for(read_until_finished(ws, late, []), 30)
         # then only heartbeats (the server's interval is 0.3 s here)
@@ -129,10 +129,10 @@ async def test_reconnect_with_the_last_seq_gets_exactly_what_was_missed(
 async def test_unknown_run_and_bad_after_are_refused(server: launch.Service) -> None:
     base = server.url.replace("http", "ws")
     async with connect(base + "/ws/runs/nope") as ws:
-        msg = json.loads(await ws.recv())
+        msg = json.loads(await asyncio.wait_for(ws.recv(), 30))
         assert msg["type"] == "error" and msg["code"] == "not_found"
     async with connect(base + "/ws/runs/nope?after=x") as ws:
-        msg = json.loads(await ws.recv())
+        msg = json.loads(await asyncio.wait_for(ws.recv(), 30))
         assert msg["type"] == "error" and "after" in msg["message"]
 
 
@@ -159,7 +159,7 @@ async def test_server_health_is_live_over_its_websocket_and_a_killed_server_show
     run_id = new_run(server, 20)
     seen_running: list[dict[str, Any]] = []
     async with connect(ws_url) as ws:
-        first = json.loads(await ws.recv())
+        first = json.loads(await asyncio.wait_for(ws.recv(), 30))
         assert first["type"] == "servers"
         by_name = {s["name"]: s for s in first["servers"]}
         assert set(by_name) == {"arm", "vision"}

@@ -8,12 +8,9 @@ import signal
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from pathlib import Path
 
 from backend import launch
 from backend.commands.serve_announce import announce
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _server(routes: dict[str, bytes]) -> ThreadingHTTPServer:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 
+from tests.conftest import example_doc
 from tests.e2e.conftest import ARTIFACTS, ROOT, canvas_point, node, open_editor
 from tests.e2e.test_editor import draw_chain
 
@@ -66,7 +67,7 @@ def test_drag_a_label_one_undo_step_saved_and_reloaded(page, service):
 
 
 def test_fold_branches_save_reload_still_folded_drag_and_unfold(page, service):
-    doc = json.loads((ROOT / "nets" / "examples" / "fig1a.json").read_text(encoding="utf-8"))
+    doc = example_doc("fig1a.json")
     doc["name"] = "fig1a fold e2e"
     net_id = service.api("POST", "/api/nets", doc)["id"]
     open_editor(page, service, f"#net={net_id}")

@@ -65,7 +65,7 @@ def stopped(pid: int) -> bool:
 async def execute(url: str, token: str, rid: str, action: str):
     ws = await connect(url)
     await ws.send(M.encode(M.Hello(version=M.PROTOCOL_VERSION, token=token)))
-    assert isinstance(M.parse_message(await ws.recv()), M.Welcome)
+    assert isinstance(M.parse_message(await asyncio.wait_for(ws.recv(), 30)), M.Welcome)
     await ws.send(M.encode(M.Execute(id=rid, action=action)))
     return ws
 
@@ -99,6 +99,7 @@ def test_kill9_of_the_server_leaves_no_action_process(servers, tools):
         await ws.close()
 
     asyncio.run(main())
+    assert not server.proc.alive()
 
 
 def test_frozen_server_actions_die_within_the_lease(servers, tools):

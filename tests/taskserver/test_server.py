@@ -162,11 +162,11 @@ def test_version_mismatch_and_first_message_must_be_hello(arm, tools):
     async def main():
         async with connect(arm.url) as ws:
             await ws.send(json.dumps({"type": "hello", "version": 99, "token": tools.TOKEN}))
-            reply = json.loads(await ws.recv())
+            reply = json.loads(await asyncio.wait_for(ws.recv(), 30))
             assert reply["code"] == "version_mismatch" and "version 99" in reply["message"]
         async with connect(arm.url) as ws:
             await ws.send(json.dumps({"type": "execute", "id": "x", "action": "noop"}))
-            reply = json.loads(await ws.recv())
+            reply = json.loads(await asyncio.wait_for(ws.recv(), 30))
             assert reply["code"] == "bad_message" and "hello" in reply["message"]
 
     asyncio.run(main())
@@ -222,7 +222,7 @@ def test_requests_are_idempotent_by_id(arm, tools, tmp_path):
     async def main():
         async with connect(arm.url) as ws:
             await ws.send(json.dumps({"type": "hello", "version": 1, "token": tools.TOKEN}))
-            assert json.loads(await ws.recv())["type"] == "welcome"
+            assert json.loads(await asyncio.wait_for(ws.recv(), 30))["type"] == "welcome"
             execute = json.dumps(
                 {
                     "type": "execute",
@@ -235,12 +235,12 @@ def test_requests_are_idempotent_by_id(arm, tools, tmp_path):
             await ws.send(execute)  # while running
             seen = []
             while not any(m["type"] == "finished" for m in seen):
-                m = json.loads(await ws.recv())
+                m = json.loads(await asyncio.wait_for(ws.recv(), 30))
                 if m["type"] != "heartbeat":
                     seen.append(m)
             await ws.send(execute)  # after the end
             while True:
-                m = json.loads(await ws.recv())
+                m = json.loads(await asyncio.wait_for(ws.recv(), 30))
                 if m["type"] == "finished":
                     seen.append(m)
                     break
