@@ -71,14 +71,8 @@ def _size(document: dict[str, JsonValue]) -> NetSize:
 
 
 def net_summary(rec: NetRecord) -> NetSummary:
-    return NetSummary(
-        id=rec.id,
-        name=rec.name,
-        revision=rec.revision,
-        created_at=rec.created_at,
-        updated_at=rec.updated_at,
-        size=_size(rec.document),
-    )
+    head = {name: getattr(rec, name) for name in NetSummary.model_fields if name != "size"}
+    return NetSummary(**head, size=_size(rec.document))
 
 
 def net_public(rec: NetRecord) -> NetView:

@@ -23,6 +23,39 @@ class UsageError(Exception):
     """Bad input from the command line: printed on stderr, exit code 2."""
 
 
+def add_command(
+    sub: argparse._SubParsersAction, name: str, summary: str, description: str | None = None
+) -> argparse.ArgumentParser:
+    """Subcommand ``name``: ``summary`` in ``rtm --help``, ``description``
+    (a line, or the command module's docstring with its line breaks kept)
+    atop its own ``--help``."""
+    return sub.add_parser(
+        name,
+        help=summary,
+        description=description,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+
+
+def add_net_command(
+    sub: argparse._SubParsersAction,
+    name: str,
+    summary: str,
+    description: str | None = None,
+    *,
+    metavar: str | None = None,
+    json_flag: bool = True,
+) -> argparse.ArgumentParser:
+    """A subcommand that reads one net (``file``: JSON or PNML, opened with
+    :func:`load_document`) and, with ``json_flag``, prints one JSON object
+    under ``--json``."""
+    p = add_command(sub, name, summary, description)
+    p.add_argument("file", metavar=metavar, help="net document (JSON or PNML)")
+    if json_flag:
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+    return p
+
+
 def load_document(path: str) -> NetDocument:
     if not Path(path).exists():
         raise UsageError(f"{path}: no such file")

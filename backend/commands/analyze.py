@@ -14,18 +14,24 @@ import sys
 import time
 
 from backend.analysis.catalogue import QualitativeParams, QualitativeResult
-from backend.commands._common import EXIT_LIMIT, EXIT_OK, UsageError, load_document, print_json
+from backend.commands._common import (
+    EXIT_LIMIT,
+    EXIT_OK,
+    UsageError,
+    add_net_command,
+    load_document,
+    print_json,
+)
 from backend.commands._options import add_options, params_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
+    p = add_net_command(
+        sub,
         "analyze",
-        help="qualitative analysis: boundedness, liveness, reversibility, invariants, conflicts",
-        description="Qualitative analysis of a .pnml or .json net (paper II.D).",
+        "qualitative analysis: boundedness, liveness, reversibility, invariants, conflicts",
+        "Qualitative analysis of a .pnml or .json net (paper II.D).",
     )
-    p.add_argument("file", help="a .pnml or .json net")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
     add_options(p, QualitativeParams, ["max_states"], metavar={"max_states": "N"})
     p.add_argument(
         "--graph",

@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from backend.commands._common import UsageError, load_document, print_json
+from backend.commands._common import UsageError, add_net_command, load_document, print_json
 from backend.export import read_xes
 from backend.petri.errors import NetError
 from backend.petri.limits import loads_json
@@ -22,13 +22,13 @@ from backend.services.conformance import ConformancePublic, check_xes, require_t
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
+    p = add_net_command(
+        sub,
         "conformance",
-        help="token-based replay of an XES log on the net: fitness, failing places",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "token-based replay of an XES log on the net: fitness, failing places",
+        __doc__,
+        metavar="NET",
     )
-    p.add_argument("file", metavar="NET", help="net document (JSON or PNML)")
     p.add_argument("log", metavar="LOG.xes", help="XES event log")
     p.add_argument(
         "--final-marking",
@@ -36,7 +36,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="marking consumed at the end of each trace, e.g. '{\"done\": 1}' (default: the "
         "one reachable marking satisfying the goal marking, else the one dead marking)",
     )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
 

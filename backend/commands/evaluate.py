@@ -21,7 +21,13 @@ from backend.analysis.catalogue import EvaluateParams
 from backend.analysis.cost import Evaluation, evaluate_document
 from backend.analysis.coverability import coverability_tree
 from backend.analysis.language import text
-from backend.commands._common import EXIT_LIMIT, UsageError, load_document, print_json
+from backend.commands._common import (
+    EXIT_LIMIT,
+    UsageError,
+    add_net_command,
+    load_document,
+    print_json,
+)
 from backend.commands._options import add_options, params_from_args
 from backend.learning.automaton import LearningError, LearningState
 from backend.petri.compiled import CompiledNet
@@ -34,14 +40,9 @@ UNBOUNDED_CHECK_NODES = 50_000
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "evaluate",
-        help="task strings with reliability, cost and J (paper eqs. 1-7)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = add_net_command(
+        sub, "evaluate", "task strings with reliability, cost and J (paper eqs. 1-7)", __doc__
     )
-    p.add_argument("file", help="net document (JSON) or PNML file")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
     add_options(p, EvaluateParams, ["rho", "cycle_bound", "policy"])
     p.add_argument(
         "--state", help="learning state file (rtm learn --save-state) for --policy learned"

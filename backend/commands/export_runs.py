@@ -27,19 +27,14 @@ from typing import Any
 
 from pydantic import JsonValue
 
-from backend.commands._common import UsageError, load_document
+from backend.commands._common import UsageError, add_command, load_document
 from backend.commands.run_outputs import atomic_write
 from backend.export import TraceInfo, csv_stream, log_events, mcap_stream, read_trace, xes_stream
 from backend.petri.errors import NetError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "export-runs",
-        help="runs as XES/CSV event logs or an MCAP recording",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    p = add_command(sub, "export-runs", "runs as XES/CSV event logs or an MCAP recording", __doc__)
     p.add_argument("logs", nargs="*", metavar="LOG.jsonl", help="run logs of rtm run --json")
     p.add_argument("--format", choices=("xes", "csv", "mcap"), default="xes")
     p.add_argument("-o", "--output", metavar="FILE", help="write here (default: standard output)")

@@ -20,7 +20,14 @@ from backend.analysis.catalogue import GspnParams, GspnResult, Params
 from backend.analysis.ctmc import CtmcError
 from backend.analysis.gspn import analyze_steady_state
 from backend.analysis.gspn_space import StateLimitReached
-from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document, print_json
+from backend.commands._common import (
+    EXIT_LIMIT,
+    UsageError,
+    add_net_command,
+    eprint,
+    load_document,
+    print_json,
+)
 from backend.commands._options import add_options, params_from_args
 from backend.petri.errors import NetError
 
@@ -49,19 +56,28 @@ def solve(command: str, json_out: bool, compute: Callable[[], T]) -> T | int:
         return 1
 
 
-def add_common(p: argparse.ArgumentParser, model: type[Params]) -> None:
-    p.add_argument("file", help="a .pnml or .json net with GSPN timing")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+def add_gspn_command(
+    sub: argparse._SubParsersAction,
+    name: str,
+    summary: str,
+    description: str,
+    model: type[Params],
+) -> argparse.ArgumentParser:
+    """A subcommand on the GSPN of a net (with timing): the net, --json and
+    the catalogue's --max-states."""
+    p = add_net_command(sub, name, summary, description)
     add_options(p, model, ["max_states"], metavar={"max_states": "N"})
+    return p
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
+    p = add_gspn_command(
+        sub,
         "gspn",
-        help="GSPN steady state: mean tokens per place, throughput per transition",
-        description="Steady state of the GSPN of a net (paper II.C; docs/gspn.md).",
+        "GSPN steady state: mean tokens per place, throughput per transition",
+        "Steady state of the GSPN of a net (paper II.C; docs/gspn.md).",
+        GspnParams,
     )
-    add_common(p, GspnParams)
     add_options(p, GspnParams, ["tol"])
     p.set_defaults(func=run)
 

@@ -22,6 +22,7 @@ from backend.analysis.catalogue import LearnParams
 from backend.analysis.cost import all_action_figures, default_rho, task_figures
 from backend.commands._common import (
     UsageError,
+    add_net_command,
     fraction,
     load_document,
     non_negative_int,
@@ -39,15 +40,10 @@ from backend.petri.errors import NetError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "learn",
-        help="simulate the learning of the optimal actions (paper eqs. 8-10)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = add_net_command(
+        sub, "learn", "simulate the learning of the optimal actions (paper eqs. 8-10)", __doc__
     )
-    p.add_argument("file", help="net document (JSON) or PNML file")
     add_options(p, LearnParams, ["episodes", "seed"], required=["episodes", "seed"])
-    p.add_argument("--json", action="store_true", help="print one JSON object")
     add_options(p, LearnParams, ["rho", "exploration"])
     p.add_argument(
         "--error-share",

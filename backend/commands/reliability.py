@@ -20,7 +20,7 @@ from backend.analysis.catalogue import ReliabilityParams, ReliabilityResult
 from backend.analysis.gspn import analyze_reliability
 from backend.commands._common import UsageError, load_document, print_json
 from backend.commands._options import params_from_args
-from backend.commands.gspn import add_common, solve
+from backend.commands.gspn import add_gspn_command, solve
 
 
 def _pairs(values: list[str], what: str, kind: type) -> dict[str, float]:
@@ -37,12 +37,13 @@ def _pairs(values: list[str], what: str, kind: type) -> dict[str, float]:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
+    p = add_gspn_command(
+        sub,
         "reliability",
-        help="task reliability, mean completion time, P(T <= deadline)",
-        description="Reliability and completion time of a task GSPN (paper II.C; docs/gspn.md).",
+        "task reliability, mean completion time, P(T <= deadline)",
+        "Reliability and completion time of a task GSPN (paper II.C; docs/gspn.md).",
+        ReliabilityParams,
     )
-    add_common(p, ReliabilityParams)
     p.add_argument(
         "--deadline",
         action="extend",

@@ -18,7 +18,7 @@ import time
 from pydantic import BaseModel
 
 from backend.analysis.conflicts import never_enabled_together
-from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document
+from backend.commands._common import EXIT_LIMIT, UsageError, add_net_command, eprint, load_document
 from backend.commands.run_outputs import RunOutputs
 from backend.commands.run_policy import RunPolicy, add_policy_arguments
 from backend.executor.actions import RoutingBackend
@@ -28,15 +28,16 @@ from backend.executor.locations import load_locations
 from backend.executor.records import FanOutSink, JsonLinesSink
 from backend.export import TraceInfo
 from backend.petri.errors import NetError
+from backend.services.task_clients import task_server_clients
 from backend.taskserver.client import TaskServerUnreachable
-from backend.taskserver.transports import client_of
 
 EXIT_UNREACHABLE = 4
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("run", help="execute a net against its task servers")
-    p.add_argument("file", metavar="FILE", help="net document (JSON or PNML)")
+    p = add_net_command(
+        sub, "run", "execute a net against its task servers", metavar="FILE", json_flag=False
+    )
     p.add_argument("--locations", required=True, metavar="LOC.toml", help="location file")
     p.add_argument(
         "--seed",
@@ -120,16 +121,7 @@ def run(args: argparse.Namespace) -> int:
         )
     except NetError as err:
         raise UsageError(str(err)) from None
-    used = {
-        locations.server_for(task.place, a.name, a.location)
-        for task in doc.interpretation.primitive_tasks
-        for a in task.actions
-    }
-    clients = {
-        name: client_of(name, addr, args.connect_timeout)
-        for name, addr in sorted(locations.servers.items())
-        if name in used
-    }
+    clients = task_server_clients(doc, locations, args.connect_timeout)
     driver = Driver(interp, RoutingBackend(clients), clear_fences_after_s=args.clear_fences_after)
 
     async def main() -> str | None:

@@ -80,8 +80,8 @@ from backend.services.runs_state import (
     sources,
     state_after,
 )
+from backend.services.task_clients import task_server_clients
 from backend.store import NotFound, RunRow, Store
-from backend.taskserver.transports import client_of
 
 log = logging.getLogger("rtm.runs")
 
@@ -461,16 +461,7 @@ class RunManager:
         if options.backend == "simulated":
             return SimulatedBackend(doc, options.seed or 0, options.time_scale), None
         locations = self.locations()
-        used = {
-            locations.server_for(t.place, a.name, a.location)
-            for t in doc.interpretation.primitive_tasks
-            for a in t.actions
-        }
-        clients = {
-            name: client_of(name, addr, self.connect_timeout_s)
-            for name, addr in sorted(locations.servers.items())
-            if name in used
-        }
+        clients = task_server_clients(doc, locations, self.connect_timeout_s)
         return RoutingBackend(clients), locations.server_for
 
     async def _drive(self, live: LiveRun) -> None:
@@ -661,15 +652,7 @@ class RunManager:
 
     @staticmethod
     def _summary(row: RunRow) -> RunSummary:
-        return RunSummary(
-            id=row.id,
-            net_id=row.net_id,
-            net_revision=row.net_revision,
-            state=row.state,
-            last_seq=row.last_seq,
-            created_at=row.created_at,
-            updated_at=row.updated_at,
-        )
+        return RunSummary.model_validate(row, from_attributes=True)
 
     def list(self, net_id: str | None = None) -> list[RunSummary]:
         return [self._summary(r) for r in self.store.list_runs(net_id)]

@@ -60,20 +60,13 @@ class ServerHealth:
         self.problem = problem
         self.last_error, self.last_error_at = problem, time.time()
 
+    @property
+    def reconnects(self) -> int:
+        """Probe sessions after the first: the server restarted or was lost."""
+        return max(0, self.sessions - 1)
+
     def public(self) -> ServerStatus:
-        return ServerStatus(
-            name=self.name,
-            url=self.url,
-            connected=self.connected,
-            last_heartbeat=self.last_heartbeat,
-            problem=self.problem,
-            actions=list(self.actions),
-            protocol_version=self.protocol_version,
-            connected_since=self.connected_since,
-            reconnects=max(0, self.sessions - 1),
-            last_error=self.last_error,
-            last_error_at=self.last_error_at,
-        )
+        return ServerStatus.model_validate(self, from_attributes=True)
 
 
 class _NoRequests:

@@ -17,8 +17,9 @@ import time
 import uuid
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import TypeVar
 
 from pydantic import JsonValue
 
@@ -70,6 +71,13 @@ CREATE TABLE IF NOT EXISTS learned (
     PRIMARY KEY (net_id, task)
 );
 """
+
+_SAVE_LEARNED = (
+    "INSERT INTO learned(net_id, task, state, updated_at) VALUES (?, ?, ?, ?) "
+    "ON CONFLICT(net_id, task) DO UPDATE SET state = excluded.state, "
+    "updated_at = excluded.updated_at"
+)
+"""Write (net id, task, state JSON, time), replacing the task's row."""
 
 
 class StoreError(Exception):
@@ -214,7 +222,7 @@ class Store:
             "SELECT n.*, r.document FROM nets n JOIN net_revisions r "
             "ON r.net_id = n.id AND r.revision = n.revision ORDER BY n.created_at, n.id"
         )
-        return [self._net(row) for row in rows]
+        return [_from_row(NetRecord, row, "document") for row in rows]
 
     def get_net(self, net_id: str, revision: int | None = None) -> NetRecord:
         rows = self._query("SELECT * FROM nets WHERE id = ?", (net_id,))
@@ -291,17 +299,6 @@ class Store:
             net_id, head.revision, old.document, note=f"restored revision {revision}"
         )
 
-    @staticmethod
-    def _net(row: sqlite3.Row) -> NetRecord:
-        return NetRecord(
-            row["id"],
-            row["name"],
-            row["revision"],
-            row["created_at"],
-            row["updated_at"],
-            json.loads(row["document"]),
-        )
-
     # ---- runs -----------------------------------------------------------------
 
     def create_run(
@@ -325,14 +322,14 @@ class Store:
         rows = self._query("SELECT * FROM runs WHERE id = ?", (run_id,))
         if not rows:
             raise NotFound("run", run_id)
-        return self._run(rows[0])
+        return _from_row(RunRow, rows[0], "marking", "options")
 
     def list_runs(self, net_id: str | None = None) -> list[RunRow]:
         if net_id is None:
             rows = self._query("SELECT * FROM runs ORDER BY created_at")
         else:
             rows = self._query("SELECT * FROM runs WHERE net_id = ? ORDER BY created_at", (net_id,))
-        return [self._run(r) for r in rows]
+        return [_from_row(RunRow, r, "marking", "options") for r in rows]
 
     def move_run_state(self, run_id: str, state: str, allowed_from: tuple[str, ...]) -> str:
         """Write ``state`` only if the run's state is one of ``allowed_from``
@@ -400,12 +397,7 @@ class Store:
         with self.transaction() as c:
             if learned:
                 now = self._clock()
-                c.executemany(
-                    "INSERT INTO learned(net_id, task, state, updated_at) VALUES (?, ?, ?, ?) "
-                    "ON CONFLICT(net_id, task) DO UPDATE SET state = excluded.state, "
-                    "updated_at = excluded.updated_at",
-                    [(n, t, json.dumps(st), now) for n, t, st in learned],
-                )
+                c.executemany(_SAVE_LEARNED, [(n, t, json.dumps(st), now) for n, t, st in learned])
             if state is not None:
                 row = c.execute("SELECT state FROM runs WHERE id = ?", (run_id,)).fetchone()
                 if row is None:
@@ -455,35 +447,31 @@ class Store:
         )
         return [json.loads(r["record"]) for r in rows]
 
-    @staticmethod
-    def _run(row: sqlite3.Row) -> RunRow:
-        return RunRow(
-            row["id"],
-            row["net_id"],
-            row["net_revision"],
-            row["state"],
-            row["created_at"],
-            row["updated_at"],
-            row["last_seq"],
-            json.loads(row["marking"]),
-            json.loads(row["options"]),
-        )
-
     # ---- learned estimates ----------------------------------------------------
 
     def save_learned(self, net_id: str, task: str, state: Mapping[str, JsonValue]) -> None:
         with self.transaction() as c:
-            c.execute(
-                "INSERT INTO learned(net_id, task, state, updated_at) VALUES (?, ?, ?, ?) "
-                "ON CONFLICT(net_id, task) DO UPDATE SET state = excluded.state, updated_at = excluded.updated_at",
-                (net_id, task, json.dumps(state), self._clock()),
-            )
+            c.execute(_SAVE_LEARNED, (net_id, task, json.dumps(state), self._clock()))
 
     def learned(self, net_id: str) -> dict[str, dict[str, JsonValue]]:
         """Task -> the learner state saved for it (the learning package's
         ``TaskState`` JSON)."""
         rows = self._query("SELECT task, state FROM learned WHERE net_id = ?", (net_id,))
         return {r["task"]: json.loads(r["state"]) for r in rows}
+
+
+Row = TypeVar("Row", NetRecord, RunRow)
+
+
+def _from_row(cls: type[Row], row: sqlite3.Row, *json_columns: str) -> Row:
+    """The row dataclass ``cls`` from the columns of its fields' names, the
+    ``json_columns`` decoded (the others are SQLite scalars as they are)."""
+    return cls(
+        **{
+            f.name: json.loads(row[f.name]) if f.name in json_columns else row[f.name]
+            for f in fields(cls)
+        }
+    )
 
 
 def _storable(text: str, element: str) -> None:
