@@ -103,6 +103,16 @@ def _enabled_together_in(ss: StateSpace, pairs: set[frozenset[str]]) -> dict[fro
     A state enables exactly the transitions labelling its out-edges.
     """
     index = {t: j for j, t in enumerate(ss.net.transition_ids)}
+    from backend.analysis import native
+
+    if native.library() is not None and pairs:
+        from backend.analysis.properties import sorted_edges
+
+        listed = list(pairs)
+        ends = [tuple(index[t] for t in sorted(pair)) for pair in listed]
+        indptr, _, tr = sorted_edges(ss)
+        first = native.enabled_together(ss.n_states, ss.net.n_transitions, indptr, tr, ends)
+        return {pair: int(f) for pair, f in zip(listed, first.tolist(), strict=True) if f >= 0}
     enabled: dict[str, np.ndarray] = {}
     for t in {t for pair in pairs for t in pair}:
         mask = np.zeros(ss.n_states, dtype=bool)

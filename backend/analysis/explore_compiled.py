@@ -1,254 +1,55 @@
-"""Compiled breadth-first reachability search (numba) on the sparse kernel.
+"""Compiled breadth-first reachability search on the sparse kernel.
 
 The search is the one explicit model checkers run (LoLA, TAPAAL verifypn,
 LTSmin): a FIFO queue of states, each marking packed into a few 64-bit words
 (one bit field per place, sized by the largest count seen so far, so a safe
 place takes one bit), an open-addressing hash set of the packed markings
-(linear probing; Knuth 1998, sec. 6.4) and edges appended to flat arrays.
+(linear probing; Knuth 1998, sec. 6.4; a slot is the state's index with a
+hash tag, 8 bytes whatever the key width) and edges appended to flat arrays.
 
 On a small net every transition is tested per state; on a large one only
 those that can be enabled: the consumers of the marked places (the CSC of
 ``pre``) plus the transitions without inputs, so a state costs O(its marked
-places' arcs), not O(T). A
-successor key is the parent key plus the packed column C[:, t] (word-wise,
-modulo 2**64; exact while every field holds its count). When a count would
-outgrow its field the kernel stops before the state that needs it, the
-layout widens (:meth:`KeyCodec.widened`), the stored keys are re-encoded and
-the search resumes where it stopped.
+places' arcs), not O(T). A transition whose places all have one-bit fields
+and whose arcs have weight 1 is tested by bit masks on the key, as in a
+1-safe net's bit-vector search (:func:`_mask_tests`). A successor key is
+the parent key plus the packed column C[:, t] on the words t touches
+(word-wise, modulo 2**64; exact while every field holds its count), so the
+per-transition table is linear in the arcs. When a count would outgrow its
+field the kernel stops before the state that needs it, the layout widens
+(:meth:`KeyCodec.widened`), the stored keys are re-encoded and the search
+resumes where it stopped.
 
 States are numbered in discovery order, so state indices grow with BFS depth
 and ``parent`` is a shortest-path tree; edges come out sorted by source
-state, i.e. in CSR order. Kernels are compiled once and
-cached on disk (``cache=True``), so a second process starts warm.
+state, i.e. in CSR order. The kernel is C (``_reach.c`` through
+:mod:`backend.analysis.native`) when the library is built, else numba
+(:mod:`backend.analysis.explore_numba`, cached on disk); both give the same
+states, edges and numbering.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from backend.analysis import native
 from backend.analysis.statespace_keys import KeyCodec
 from backend.petri.compiled import CompiledNet
 
-# Kernel exit codes.
+# Kernel exit codes (the same in both kernels).
 DONE, GROW, WIDEN, LIMIT = 0, 1, 2, 3
 SMALL_NET = 128  # transitions up to which every one is tested per state
 
 
-@njit(cache=True, inline="always")
-def _hash(keys: np.ndarray, row: int, n_words: int) -> np.uint64:
-    h = np.uint64(0x9E3779B97F4A7C15)
-    for w in range(n_words):
-        x = keys[row, w] ^ h
-        x ^= x >> np.uint64(33)
-        x *= np.uint64(0xFF51AFD7ED558CCD)
-        x ^= x >> np.uint64(33)
-        x *= np.uint64(0xC4CEB9FE1A85EC53)
-        x ^= x >> np.uint64(33)
-        h = x
-    return h
-
-
-@njit(cache=True)
 def rebuild_table(keys: np.ndarray, n: int, table: np.ndarray) -> None:
-    """Insert states 0..n-1 into an empty ``table`` (rows a power of two).
+    """Insert states 0..n-1 into the empty hash ``table`` (C, else numba)."""
+    lib = native.library()
+    if lib is None:
+        from backend.analysis.explore_numba import rebuild_table as numba_rebuild
 
-    A slot holds the key words and, in the last column, the state index + 1
-    (0 = empty): one probe reads one cache line, as in a table of keys.
-    """
-    table[:] = 0
-    n_words = keys.shape[1]
-    mask = np.uint64(table.shape[0] - 1)
-    for s in range(n):
-        h = _hash(keys, s, n_words) & mask
-        while table[h, n_words] != 0:
-            h = (h + np.uint64(1)) & mask
-        for w in range(n_words):
-            table[h, w] = keys[s, w]
-        table[h, n_words] = s + 1
-
-
-@njit(cache=True)
-def bfs(
-    keys,
-    table,
-    src,
-    dst,
-    trans,
-    parent,
-    counters,
-    field_word,
-    field_shift,
-    field_max,
-    word_ptr,
-    word_places,
-    pre_ptr,
-    pre_idx,
-    pre_w,
-    inh_ptr,
-    inh_idx,
-    inh_w,
-    cap_ptr,
-    cap_idx,
-    cap_lim,
-    d_ptr,
-    d_idx,
-    d_val,
-    dkey,
-    cons_ptr,
-    cons_t,
-    free_t,
-    max_states,
-    bounds,
-    need,
-):
-    """Expand states from ``counters[1]`` (head) until the queue is empty or a
-    buffer is full; ``counters`` = [n_states, head, n_edges, max_total, widen place].
-
-    Returns an exit code: DONE, GROW (a buffer or the table needs room; the
-    state at ``head`` is not expanded yet), WIDEN (``need[p]`` holds the count
-    a field must hold), LIMIT (``max_states`` met; ``head`` is the first state
-    not fully expanded).
-    """
-    n, head, n_edges = counters[0], counters[1], counters[2]
-    max_total = counters[3]
-    n_words = keys.shape[1]
-    n_p = bounds.size
-    n_t = pre_ptr.size - 1
-    mask = np.uint64(table.shape[0] - 1)
-    m = np.zeros(n_p, dtype=np.int64)
-    touched = np.empty(n_p, dtype=np.int64)
-    stamp = np.full(n_t, -1, dtype=np.int64)
-    cand = np.empty(n_t, dtype=np.int64)
-    # Testing every transition beats gathering candidates on small nets.
-    all_candidates = n_t <= SMALL_NET
-    succ = np.empty((1, n_words), dtype=np.uint64)
-    code = DONE
-    while head < n:
-        s = head
-        # Decode the marked places of s (zero words are skipped).
-        n_touched = 0
-        total = 0
-        for w in range(n_words):
-            x = keys[s, w]
-            if x == 0:
-                continue
-            for a in range(word_ptr[w], word_ptr[w + 1]):
-                p = word_places[a]
-                v = np.int64((x >> field_shift[p]) & np.uint64(field_max[p]))
-                if v:
-                    m[p] = v
-                    touched[n_touched] = p
-                    n_touched += 1
-                    total += v
-                    if v > bounds[p]:
-                        bounds[p] = v
-        if total > max_total:
-            max_total = total
-        # Candidates: every transition of a small net; otherwise the consumers
-        # of the marked places and the input-free transitions.
-        n_cand = 0
-        if all_candidates:
-            n_cand = n_t
-        for i in range(n_touched if not all_candidates else 0):
-            p = touched[i]
-            for a in range(cons_ptr[p], cons_ptr[p + 1]):
-                t = cons_t[a]
-                if stamp[t] != s:
-                    stamp[t] = s
-                    cand[n_cand] = t
-                    n_cand += 1
-        for i in range(free_t.size if not all_candidates else 0):
-            cand[n_cand] = free_t[i]
-            n_cand += 1
-        # Room for every candidate's edge and state, or hand back to grow.
-        if (
-            n + n_cand > keys.shape[0]
-            or n_edges + n_cand > src.size
-            or 10 * (n + n_cand) > 7 * table.shape[0]
-        ):
-            code = GROW
-            for i in range(n_touched):
-                m[touched[i]] = 0
-            break
-        n0, e0 = n, n_edges
-        truncated = False
-        widen = False
-        for i in range(n_cand):
-            t = i if all_candidates else cand[i]
-            ok = True
-            for a in range(pre_ptr[t], pre_ptr[t + 1]):
-                if m[pre_idx[a]] < pre_w[a]:
-                    ok = False
-                    break
-            if ok:
-                for a in range(inh_ptr[t], inh_ptr[t + 1]):
-                    if m[inh_idx[a]] >= inh_w[a]:
-                        ok = False
-                        break
-            if ok:
-                for a in range(cap_ptr[t], cap_ptr[t + 1]):
-                    if m[cap_idx[a]] > cap_lim[a]:
-                        ok = False
-                        break
-            if not ok:
-                continue
-            for a in range(d_ptr[t], d_ptr[t + 1]):
-                p = d_idx[a]
-                v = m[p] + d_val[a]
-                if v > field_max[p]:
-                    if v > need[p]:
-                        need[p] = v
-                    widen = True
-            if widen:
-                continue
-            for w in range(n_words):
-                succ[0, w] = keys[s, w] + dkey[t, w]
-            h = _hash(succ, 0, n_words) & mask
-            found = -1
-            while True:
-                r = table[h, n_words]
-                if r == 0:
-                    break
-                same = True
-                for w in range(n_words):
-                    if table[h, w] != succ[0, w]:
-                        same = False
-                        break
-                if same:
-                    found = np.int64(r) - 1
-                    break
-                h = (h + np.uint64(1)) & mask
-            if found < 0:
-                if n >= max_states:
-                    truncated = True
-                    continue
-                for w in range(n_words):
-                    keys[n, w] = succ[0, w]
-                    table[h, w] = succ[0, w]
-                table[h, n_words] = n + 1
-                parent[n] = n_edges
-                found = n
-                n += 1
-            src[n_edges] = s
-            dst[n_edges] = found
-            trans[n_edges] = t
-            n_edges += 1
-        for i in range(n_touched):
-            m[touched[i]] = 0
-        if widen:
-            # Undo this state's expansion; the caller widens, re-encodes
-            # and rebuilds the table from the states before n0.
-            n, n_edges = n0, e0
-            code = WIDEN
-            break
-        head += 1
-        if truncated:
-            head -= 1
-            code = LIMIT
-            break
-    counters[0], counters[1], counters[2], counters[3] = n, head, n_edges, max_total
-    return code
+        numba_rebuild(keys, n, table)
+        return
+    lib.rtm_rebuild_table(native.ptr(keys), n, keys.shape[1], native.ptr(table), table.size)
 
 
 class CompiledSearch:
@@ -261,7 +62,8 @@ class CompiledSearch:
         self.codec = KeyCodec.initial(np.arange(n_p, dtype=np.int64), np.asarray(net.m0))
         self.keys = np.zeros((1 << 12, self.codec.n_words), dtype=np.uint64)
         self.keys[0] = self._encode(np.asarray(net.m0, dtype=np.int64)[:, None])[0]
-        self.table = np.zeros((1 << 13, self.codec.n_words + 1), dtype=np.uint64)
+        self.slots = 1 << 13
+        self.table = np.zeros(self.slots, dtype=np.uint64)
         rebuild_table(self.keys, 1, self.table)
         t_dtype = np.int16 if net.n_transitions < 2**15 else np.int32
         self.src = np.zeros(first_edges, dtype=np.int32)
@@ -281,26 +83,23 @@ class CompiledSearch:
     def _layout(self) -> None:
         """Field arrays of the current codec and the packed column of every transition."""
         c = self.codec
-        n_p = self.net.n_places
         self.field_word = c.word.astype(np.int64)
         self.field_shift = c.shift.astype(np.uint64)
-        self.field_max = np.array([c.max_value[p] for p in range(n_p)], dtype=np.int64).reshape(n_p)
+        self.field_max = c.field_max
         order = np.argsort(self.field_word, kind="stable")
         self.word_places = order.astype(np.int64)
         self.word_ptr = np.zeros(c.n_words + 1, dtype=np.int64)
         np.cumsum(np.bincount(self.field_word, minlength=c.n_words), out=self.word_ptr[1:])
-        d = self.net.delta
-        rows = d.rows
-        acc = np.zeros((self.net.n_transitions, c.n_words), dtype=object)
-        for t, p, v in zip(rows.tolist(), d.index.tolist(), d.value.tolist(), strict=True):
-            acc[t, int(self.field_word[p])] += v << int(self.field_shift[p])
-        self.dkey = (acc % (1 << 64)).astype(np.uint64) if acc.size else acc.astype(np.uint64)
+        self.dk_ptr, self.dk_word, self.dk_val = _key_deltas(
+            self.net, self.field_word, self.field_shift, c.n_words
+        )
+        self.masks = _mask_tests(self.net, self.field_word, self.field_shift, c.widths)
 
     def _grow(self) -> None:
         n, _, n_edges, _ = (int(x) for x in self.counters[:4])
         room = n_edges + self.net.n_transitions + 1
         if room > self.src.size:
-            size = max(room, self.src.size + self.src.size // 2)
+            size = max(room, 2 * self.src.size)
             for name in ("src", "dst", "trans"):
                 a = getattr(self, name)
                 a.resize(size, refcheck=False)
@@ -309,12 +108,11 @@ class CompiledSearch:
             size = max(room, 2 * self.keys.shape[0])
             self.keys.resize((size, self.codec.n_words), refcheck=False)
             self.parent.resize(size, refcheck=False)
-        if 10 * room > 7 * self.table.shape[0]:
-            size = self.table.shape[0]
-            while 10 * room > 7 * size:
-                size *= 2
+        if 10 * room > 7 * self.slots:
+            while 10 * room > 7 * self.slots:
+                self.slots *= 2
             self.table = np.empty(0, dtype=np.uint64)  # free the old one first
-            self.table = np.empty((size, self.codec.n_words + 1), dtype=np.uint64)
+            self.table = np.empty(self.slots, dtype=np.uint64)
             rebuild_table(self.keys, n, self.table)
 
     def _widen(self, need: np.ndarray) -> None:
@@ -326,7 +124,7 @@ class CompiledSearch:
         keys[:n] = self._encode(_by_place(rows))
         self.keys = keys
         self._layout()
-        self.table = np.empty((self.table.shape[0], self.codec.n_words + 1), dtype=np.uint64)
+        self.table = np.empty(self.slots, dtype=np.uint64)
         rebuild_table(self.keys, n, self.table)
 
     def run(self, progress=None) -> bool:
@@ -352,30 +150,40 @@ class CompiledSearch:
             d.value.astype(i64),
         ]
         cons_ptr, cons_t = cons.ptr.astype(i64), cons.index.astype(i64)
+        lib = native.library()
         while True:
             need = np.zeros(net.n_places, dtype=np.int64)
-            code = bfs(
-                self.keys,
-                self.table,
-                self.src,
-                self.dst,
-                self.trans,
-                self.parent,
-                self.counters,
-                self.field_word,
-                self.field_shift,
-                self.field_max,
-                self.word_ptr,
-                self.word_places,
-                *arrays,
-                self.dkey,
-                cons_ptr,
-                cons_t,
-                self.free_t,
-                self.max_states,
-                self.bounds,
-                need,
-            )
+            if lib is not None:
+                code = self._native_bfs(lib, arrays, cons_ptr, cons_t, need)
+            else:
+                from backend.analysis.explore_numba import bfs  # numba: only as the fallback
+
+                code = bfs(
+                    self.keys,
+                    self.table,
+                    self.src,
+                    self.dst,
+                    self.trans,
+                    self.parent,
+                    self.counters,
+                    self.field_word,
+                    self.field_shift,
+                    self.field_max,
+                    self.word_ptr,
+                    self.word_places,
+                    *arrays,
+                    self.dk_ptr,
+                    self.dk_word,
+                    self.dk_val,
+                    cons_ptr,
+                    cons_t,
+                    self.free_t,
+                    self.max_states,
+                    self.bounds,
+                    need,
+                )
+            if code in (DONE, LIMIT) and lib is not None:
+                self._native_bounds(lib, code)
             if code == DONE:
                 return True
             if code == LIMIT:
@@ -386,6 +194,46 @@ class CompiledSearch:
                     progress(int(self.counters[0]), int(self.counters[2]))
             elif code == WIDEN:
                 self._widen(need)
+            else:
+                raise native.NativeError("no memory for the reachability search's scratch arrays")
+
+    def _native_bfs(self, lib, arrays, cons_ptr, cons_t, need) -> int:
+        """One call of the C kernel (``rtm_bfs``) on the current buffers."""
+        p = native.ptr
+        layout = [self.field_word, self.field_max, self.word_ptr, self.word_places]
+        net_arrays = [*layout, self.field_shift, *arrays, self.dk_ptr, self.dk_word]
+        net_arrays += [self.dk_val, cons_ptr, cons_t, self.free_t, *self.masks[:7]]
+        c_net = native.Net(
+            *(p(a) for a in net_arrays),
+            self.free_t.size,
+            self.net.n_places,
+            self.net.n_transitions,
+            self.codec.n_words,
+            int(self.net.n_transitions > SMALL_NET or not self.masks[0].all()),
+        )
+        bufs = [self.keys, self.table, self.src, self.dst, self.trans, self.parent]
+        bufs += [self.counters, self.bounds, need]
+        c_buf = native.Buffers(
+            *(p(a) for a in bufs),
+            self.keys.shape[0],
+            self.slots,
+            self.src.size,
+            self.trans.itemsize,
+            self.max_states,
+        )
+        self._c_net = (c_net, net_arrays)  # the arrays stay alive with the struct
+        return int(lib.rtm_bfs(c_net, c_buf))
+
+    def _native_bounds(self, lib, code: int) -> None:
+        """Place bounds and the largest total over the expanded states (the
+        C search leaves them to this pass; the numba one tracks them)."""
+        n, head = int(self.counters[0]), int(self.counters[1])
+        upto = n if code == DONE else min(n, head + 1)
+        total = np.array([self.counters[3]], dtype=np.int64)
+        c_net = self._c_net[0]
+        p = native.ptr
+        lib.rtm_bounds(c_net, p(self.keys), upto, p(self.bounds), p(total))
+        self.counters[3] = total[0]
 
     def trim(self) -> None:
         """Cut the buffers to the states and edges found; drop the hash table."""
@@ -394,7 +242,7 @@ class CompiledSearch:
             getattr(self, name).resize(n_edges, refcheck=False)
         self.keys.resize((n, self.codec.n_words), refcheck=False)
         self.parent.resize(n, refcheck=False)
-        self.table = np.empty((0, 1), dtype=np.uint64)
+        self.table = np.empty(0, dtype=np.uint64)
 
     def find(self, v: np.ndarray) -> int | None:
         """State index of marking vector ``v``, or None."""
@@ -419,19 +267,73 @@ def _by_place(rows: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(rows.T)
 
 
-@njit(cache=True)
-def table_lookup(table: np.ndarray, key: np.ndarray) -> int:
-    """State index of packed ``key`` in ``table``, or -1."""
-    n_words = key.size
-    mask = np.uint64(table.shape[0] - 1)
-    h = _hash(key.reshape(1, n_words), 0, n_words) & mask
-    while table[h, n_words] != 0:
-        same = True
-        for w in range(n_words):
-            if table[h, w] != key[w]:
-                same = False
-                break
-        if same:
-            return np.int64(table[h, n_words]) - 1
-        h = (h + np.uint64(1)) & mask
-    return -1
+def _key_deltas(
+    net: CompiledNet, field_word: np.ndarray, field_shift: np.ndarray, n_words: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per transition, the packed change of its key on the words it touches.
+
+    CSR over transitions: ``dk_word[dk_ptr[t]:dk_ptr[t+1]]`` are the words
+    whose fields t changes, ``dk_val`` the word-wise sum of ``C[p, t] <<
+    shift(p)`` modulo 2**64 (two's complement, so a negative change wraps
+    back exactly). Memory is linear in the arcs, never transitions x words.
+    """
+    d = net.delta
+    t = d.rows.astype(np.int64)
+    word = field_word[d.index]
+    val = d.value.astype(np.int64).view(np.uint64) << field_shift[d.index]
+    group = t * n_words + word
+    order = np.argsort(group, kind="stable")
+    group, val = group[order], val[order]
+    starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]]) if group.size else group
+    sums = np.add.reduceat(val, starts) if group.size else val
+    keep = sums != 0
+    g = group[starts][keep]
+    ptr = np.zeros(net.n_transitions + 1, dtype=np.int64)
+    np.cumsum(np.bincount(g // n_words, minlength=net.n_transitions), out=ptr[1:])
+    return ptr, (g % n_words).astype(np.int64), sums[keep].astype(np.uint64)
+
+
+def _mask_tests(
+    net: CompiledNet, field_word: np.ndarray, field_shift: np.ndarray, widths: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """Bit-mask enabledness tests for the transitions of a safe part of the net.
+
+    A transition qualifies (``fast[t]``) when it has no inhibitor or
+    capacity arc, every input arc has weight 1 and every place it changes,
+    or reads, has a one-bit field, and each change is +-1. Then t is enabled
+    iff all its input bits are set (per word: ``key & mask == mask``), as in
+    a 1-safe net's bit-vector search, and its firing overflows a field
+    exactly when a place it adds a token to is already marked (``key &
+    grow != 0``): the search then takes the general rule, which widens.
+
+    Returns ``(fast, ft_ptr, ft_word, fg_ptr, fg_word, ft_mask, fg_mask)``,
+    the masks as CSR over transitions by word.
+    """
+    n_t = net.n_transitions
+    one_bit = widths == 1
+    pre, d = net.pre_csr, net.delta
+    pre_t, d_t = pre.rows.astype(np.int64), d.rows.astype(np.int64)
+    slow = np.zeros(n_t, dtype=bool)
+    slow[pre_t[(pre.value != 1) | ~one_bit[pre.index]]] = True
+    slow[d_t[(np.abs(d.value) != 1) | ~one_bit[d.index]]] = True
+    slow[np.flatnonzero(np.diff(net.inhibit_csr.ptr))] = True
+    slow[np.flatnonzero(np.diff(net.cap.ptr))] = True
+    grow = d.value > 0
+
+    def by_word(t: np.ndarray, places: np.ndarray) -> tuple[np.ndarray, ...]:
+        span = int(field_word.max(initial=0)) + 1
+        key = t * span + field_word[places]
+        bits = np.uint64(1) << field_shift[places]
+        order = np.argsort(key, kind="stable")
+        key, bits = key[order], bits[order]
+        starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if key.size else key
+        masks = np.bitwise_or.reduceat(bits, starts) if key.size else bits
+        k = key[starts] if key.size else key
+        ptr = np.zeros(n_t + 1, dtype=np.int64)
+        np.cumsum(np.bincount(k // span, minlength=n_t), out=ptr[1:])
+        return ptr, (k % span).astype(np.int64), masks.astype(np.uint64)
+
+    ft_ptr, ft_word, ft_mask = by_word(pre_t, pre.index.astype(np.int64))
+    fg_ptr, fg_word, fg_mask = by_word(d_t[grow], d.index[grow].astype(np.int64))
+    fast = (~slow).astype(np.uint8)
+    return fast, ft_ptr, ft_word, fg_ptr, fg_word, ft_mask, fg_mask

@@ -1,8 +1,11 @@
 """Behavioural properties read off a reachability graph (Murata 1989, sec. IV).
 
 All functions take a :class:`~backend.analysis.reachability.StateSpace`.
-Strongly connected components come from
-``scipy.sparse.csgraph.connected_components(connection="strong")``;
+Strongly connected components come from an iterative Tarjan (Tarjan 1972)
+in C (:mod:`backend.analysis.native`) with the per-transition liveness
+facts in the same pass over the edges; without the C library, from
+``scipy.sparse.csgraph.connected_components(connection="strong")`` (plain
+Python on small graphs);
 witnesses are paths in the BFS tree the search recorded, so they are
 shortest firing sequences from m0.
 
@@ -61,6 +64,9 @@ class _Components:
     label: np.ndarray  # (n_states,) SCC of each state
     n: int
     bottom: np.ndarray  # (n,) bool: no edge leaves the component
+    # Per transition, from the C kernel when it ran: labels an edge, labels an
+    # edge inside a component, number of bottom components with such an edge.
+    facts: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 # Edge arrays are walked in slices of this many edges, so that temporaries
@@ -175,10 +181,40 @@ def _tarjan(ss: StateSpace) -> tuple[int, np.ndarray]:
     return n_comp, np.array(label, dtype=np.int32)
 
 
+def sorted_edges(ss: StateSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(indptr, dst, transition)``: the graph in CSR form (int64 row
+    pointers); explore() stores edges sorted by source already."""
+    src, dst, tr = ss.src, ss.dst, ss.transition
+    if ss.n_edges and not bool(np.all(src[1:] >= src[:-1])):
+        order = np.argsort(src, kind="stable")
+        src, dst, tr = src[order], dst[order], tr[order]
+    from backend.analysis.native import csr_ptr
+
+    return csr_ptr(src, ss.n_states), dst, tr
+
+
+def _native_components(ss: StateSpace) -> _Components:
+    """SCCs by the C iterative Tarjan, with the per-transition liveness facts."""
+    from backend.analysis import native
+
+    indptr, dst, tr = sorted_edges(ss)
+    comps = native.scc(ss.n_states, indptr, dst)
+    bottom, fires, cyclic, per_t = native.liveness_facts(
+        ss.n_states, ss.net.n_transitions, indptr, dst, tr, comps
+    )
+    return _Components(label=comps[1], n=comps[0], bottom=bottom, facts=(fires, cyclic, per_t))
+
+
 def _components(ss: StateSpace) -> _Components:
     hit = _cache.get(ss)
     if hit is not None:
         return hit
+    from backend.analysis.native import library
+
+    if library() is not None and ss.n_states:
+        comp = _native_components(ss)
+        _cache[ss] = comp
+        return comp
     if ss.n_edges <= _SMALL_GRAPH:
         n, label = _tarjan(ss)
     else:
@@ -290,8 +326,11 @@ def liveness_levels(ss: StateSpace) -> dict[str, str]:
         IncompleteStateSpace: ``ss`` is partial.
     """
     _require_complete(ss, "liveness")
-    n_t = ss.net.n_transitions
     comp = _components(ss)
+    if comp.facts is not None:
+        fires, cyclic, per_t = comp.facts
+        return _levels(ss, per_t == int(comp.bottom.sum()), cyclic, fires)
+    n_t = ss.net.n_transitions
     n_bottom = int(comp.bottom.sum())
     b_rank = (np.cumsum(comp.bottom) - 1).astype(np.int64)  # bottom SCCs as 0..n_bottom-1
     fires = np.zeros(n_t, dtype=bool)
@@ -316,7 +355,12 @@ def liveness_levels(ss: StateSpace) -> dict[str, str]:
         per_t = np.bincount(np.unique(np.concatenate(pairs)) % n_t, minlength=n_t)
     else:
         per_t = np.zeros(n_t, dtype=np.int64)
-    live = per_t == n_bottom
+    return _levels(ss, per_t == n_bottom, cyclic, fires)
+
+
+def _levels(
+    ss: StateSpace, live: np.ndarray, cyclic: np.ndarray, fires: np.ndarray
+) -> dict[str, str]:
     out = {}
     for j, name in enumerate(ss.net.transition_ids):
         if live[j]:

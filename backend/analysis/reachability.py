@@ -3,7 +3,7 @@
 The reachability graph has one node per marking reachable from m0 and one
 edge m --t--> m' per enabled transition t with m' = m + C[:, t] (Murata 1989,
 sec. IV-A and eq. (6)). The search itself is :mod:`backend.analysis.explore_compiled`
-(numba): markings packed by their observed bounds into 64-bit words, a hash
+(C, or numba without the library): markings packed by their observed bounds into 64-bit words, a hash
 set of packed markings, successors from the sparse kernel of
 :class:`~backend.petri.compiled.CompiledNet`, edges in flat arrays.
 
@@ -212,7 +212,7 @@ def explore(
         if not ss.complete and on_limit == "raise":
             raise StateLimitReached(int(max_states), partial=ss)
         return ss
-    from backend.analysis.explore_compiled import CompiledSearch  # numba: load when needed
+    from backend.analysis.explore_compiled import CompiledSearch  # load when needed
 
     search = CompiledSearch(net, int(max_states), first_edges=max(1, _BATCH_EDGES))
     complete = search.run(progress)

@@ -104,34 +104,23 @@ class KeyCodec:
     def __init__(self, places: np.ndarray, widths: np.ndarray) -> None:
         self.places = np.asarray(places, dtype=np.int64)
         self.widths = np.asarray(widths, dtype=np.int64)
-        word, shift = [], []
-        used: list[int] = []
-        # First fit, widest first, so wide fields do not strand space.
-        for i in np.argsort(-self.widths, kind="stable"):
-            w = int(self.widths[i])
-            for k, u in enumerate(used):
-                if u + w <= WORD_BITS:
-                    word.append((i, k))
-                    shift.append(u)
-                    used[k] = u + w
-                    break
-            else:
-                word.append((i, len(used)))
-                shift.append(0)
-                used.append(w)
-        self.n_words = max(1, len(used))
-        self.key_bits = used[0] if len(used) == 1 else WORD_BITS  # bits a 1-word key uses
         self.word = np.zeros(self.places.size, dtype=np.int64)
         self.shift = np.zeros(self.places.size, dtype=np.uint64)
-        for (i, k), s in zip(word, shift, strict=True):
-            self.word[i] = k
-            self.shift[i] = s
+        used = _best_fit(self.widths, self.word, self.shift)
+        self.n_words = max(1, len(used))
+        self.key_bits = used[0] if len(used) == 1 else WORD_BITS  # bits a 1-word key uses
         self.max_value = {
             int(p): (1 << int(w)) - 1 for p, w in zip(self.places, self.widths, strict=True)
         }
         self.dtype = (
             np.dtype(np.uint64) if self.n_words == 1 else np.dtype((np.void, 8 * self.n_words))
         )
+
+    @property
+    def field_max(self) -> np.ndarray:
+        """Largest count each key place's field holds (int64, so at most 2**63 - 1)."""
+        w = np.minimum(self.widths, 63).astype(np.uint64)
+        return ((np.uint64(1) << w) - np.uint64(1)).astype(np.int64)
 
     @classmethod
     def initial(cls, places: np.ndarray, m0: np.ndarray) -> KeyCodec:
@@ -177,3 +166,49 @@ class KeyCodec:
         if self.n_words == 1:
             return words[:, 0].copy()
         return np.ascontiguousarray(words).view(self.dtype).ravel()
+
+
+def _best_fit(widths: np.ndarray, word: np.ndarray, shift: np.ndarray) -> list[int]:
+    """Place fields of ``widths`` bits into 64-bit words, widest first; fills
+    ``word``/``shift`` and returns the bits used per word.
+
+    Each field goes to the fullest word it still fits (best fit, Johnson 1974's
+    bin packing), from buckets of words by free room, so a layout costs
+    O(fields x 64) at worst and O(fields) for a run of equal widths; a field
+    never straddles two words.
+    """
+    used: list[int] = []
+    room: list[list[int]] = [[] for _ in range(WORD_BITS + 1)]  # words by free bits
+    order = np.argsort(-widths, kind="stable")
+    i = 0
+    while i < order.size:
+        w = int(widths[order[i]])
+        j = i
+        while j < order.size and int(widths[order[j]]) == w:
+            j += 1
+        k = i
+        while k < j:  # reuse partly filled words, fullest first
+            free = next((f for f in range(w, WORD_BITS + 1) if room[f]), None)
+            if free is None:
+                break
+            wd = room[free].pop()
+            word[order[k]], shift[order[k]] = wd, used[wd]
+            used[wd] += w
+            if WORD_BITS - used[wd]:
+                room[WORD_BITS - used[wd]].append(wd)
+            k += 1
+        per = WORD_BITS // w  # the rest: fresh words of `per` fields each
+        rest = order[k:j]
+        first = len(used)
+        slot = np.arange(rest.size)
+        word[rest] = first + slot // per
+        shift[rest] = ((slot % per) * w).astype(np.uint64)
+        n_new = -(-rest.size // per)
+        used.extend([per * w] * n_new)
+        if n_new and rest.size % per:
+            used[-1] = (rest.size % per) * w
+        for wd in range(first, first + n_new):
+            if WORD_BITS - used[wd]:
+                room[WORD_BITS - used[wd]].append(wd)
+        i = j
+    return used

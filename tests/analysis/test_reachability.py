@@ -375,18 +375,51 @@ def test_unbounded_counter_upgrades_dtype_under_the_limit() -> None:
 
 
 def test_hash_table_agrees_with_a_dict() -> None:
-    """The compiled search's open-addressing table finds exactly the states a
+    """The numba search's open-addressing table finds exactly the states a
     dict of every packed key finds, for keys of one and of three words."""
-    from backend.analysis.explore_compiled import rebuild_table, table_lookup
+    from backend.analysis.explore_numba import rebuild_table, table_lookup
 
     rng = np.random.default_rng(7)
     for n_words in (1, 3):
         keys = rng.integers(0, 2**63, size=(5000, n_words), dtype=np.int64).astype(np.uint64)
         keys = np.unique(keys, axis=0)
         n = keys.shape[0] // 2
-        table = np.zeros((1 << 13, n_words + 1), dtype=np.uint64)
+        table = np.zeros(1 << 13, dtype=np.uint64)
         rebuild_table(keys, n, table)
         seen = {tuple(k): i for i, k in enumerate(keys[:n].tolist())}
         probe = keys[rng.permutation(keys.shape[0])]
-        got = [table_lookup(table, probe[i]) for i in range(probe.shape[0])]
+        got = [table_lookup(table, keys, probe[i]) for i in range(probe.shape[0])]
         assert got == [seen.get(tuple(k), -1) for k in probe.tolist()]
+
+
+def test_key_layout_packs_fields_without_overlap() -> None:
+    """Every field lies inside one word, no two fields share a bit, and a run
+    of one-bit fields fills whole words (64 per word)."""
+    rng = np.random.default_rng(3)
+    for widths in (np.ones(1000, dtype=np.int64), rng.integers(1, 40, size=300)):
+        c = KeyCodec(np.arange(widths.size), widths)
+        bits = np.zeros((c.n_words, 64), dtype=np.int64)
+        for w, sh, width in zip(c.word, c.shift.astype(np.int64), widths, strict=True):
+            assert sh + width <= 64
+            bits[w, sh : sh + width] += 1
+        assert bits.max() == 1
+        # Best fit never leaves two words each at most half full.
+        assert c.n_words <= 2 * -(-int(widths.sum()) // 64)
+    assert KeyCodec(np.arange(1000), np.ones(1000, dtype=np.int64)).n_words == 16
+
+
+def test_key_changes_are_sparse_in_the_words() -> None:
+    """A ring of 2,000 places spans 32 key words, yet each transition's packed
+    change lists only the words its two arcs touch, and the search is exact."""
+    from backend.analysis.explore_compiled import CompiledSearch
+
+    cn = CompiledNet.from_net(netgen.ring(2000))
+    search = CompiledSearch(cn, max_states=10_000)
+    assert search.codec.n_words == 32
+    assert search.dk_word.size <= 2 * cn.n_transitions
+    assert search.run()
+    assert int(search.counters[0]) == 2000 and int(search.counters[2]) == 2000
+    m = search.decode(np.arange(2000))
+    assert np.array_equal(m.sum(axis=1), np.ones(2000)) and np.array_equal(
+        m.sum(axis=0), np.ones(2000)
+    )

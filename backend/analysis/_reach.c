@@ -1,0 +1,401 @@
+/* Compiled kernels of the reachability analysis, in C, loaded through ctypes.
+ *
+ * rtm_bfs is the breadth-first search of explore_compiled.bfs (the numba
+ * kernel, kept as the fallback when this library is not built) line for
+ * line: the same arguments, buffers, exit codes and state numbering, so the
+ * Python driver (explore_compiled.CompiledSearch) runs either. It exists
+ * because numba's start-up (import and loading cached machine code) costs a
+ * process about a second, several times the whole search of a net with half
+ * a million markings; a shared library loads in a millisecond.
+ *
+ * The other kernels read the graph the search leaves behind (edges sorted by
+ * source, i.e. CSR): strongly connected components by an iterative Tarjan
+ * (Tarjan 1972), the per-transition facts liveness needs (Murata 1989,
+ * sec. IV-C) and the first state enabling each given pair of transitions.
+ * No function keeps state between calls; every array is owned by the caller
+ * (numpy), scratch space is allocated here and freed before returning.
+ */
+#include <stdint.h>
+#include <limits.h>
+#include <stdlib.h>
+#include <string.h>
+
+enum { DONE = 0, GROW = 1, WIDEN = 2, LIMIT = 3, NO_MEMORY = 4 };
+#define SMALL_NET 128 /* transitions up to which every one is tested per state */
+#define TAG_MASK 0xFFFFFFFF00000000ULL
+#define INDEX_MASK 0xFFFFFFFFULL
+
+/* The same mix as explore_compiled._hash (murmur3's finaliser per word). */
+static inline uint64_t key_hash(const uint64_t *key, int64_t n_words) {
+    uint64_t h = 0x9E3779B97F4A7C15ULL;
+    for (int64_t w = 0; w < n_words; w++) {
+        uint64_t x = key[w] ^ h;
+        x ^= x >> 33;
+        x *= 0xFF51AFD7ED558CCDULL;
+        x ^= x >> 33;
+        x *= 0xC4CEB9FE1A85EC53ULL;
+        x ^= x >> 33;
+        h = x;
+    }
+    return h;
+}
+
+/* A hash slot is one word, the state index + 1 (0 = empty) below the hash's
+ * high half as a tag; a probe reads the key from keys[] only when the tags
+ * agree (a slot holding the one-word key itself measured no faster). */
+void rtm_rebuild_table(const uint64_t *keys, int64_t n, int64_t n_words, uint64_t *table,
+                       int64_t table_size) {
+    uint64_t mask = (uint64_t)table_size - 1;
+    memset(table, 0, sizeof(uint64_t) * (size_t)table_size);
+    for (int64_t s = 0; s < n; s++) {
+        uint64_t hv = key_hash(keys + s * n_words, n_words);
+        uint64_t h = hv & mask;
+        while (table[h] != 0) h = (h + 1) & mask;
+        table[h] = (hv & TAG_MASK) | (uint64_t)(s + 1);
+    }
+}
+
+/* Arrays of the net and of the key layout, as CompiledSearch holds them. */
+typedef struct {
+    const int64_t *field_word, *field_max, *word_ptr, *word_places;
+    const uint64_t *field_shift;
+    const int64_t *pre_ptr, *pre_idx, *pre_w, *inh_ptr, *inh_idx, *inh_w;
+    const int64_t *cap_ptr, *cap_idx, *cap_lim, *d_ptr, *d_idx, *d_val;
+    const int64_t *dk_ptr, *dk_word;
+    const uint64_t *dk_val;
+    const int64_t *cons_ptr, *cons_t, *free_t;
+    /* Mask tests (see explore_compiled._mask_tests): for a transition with
+     * fast[t], t is enabled iff every word w of ft has (key[w] & mask) ==
+     * mask, and its firing overflows a field iff some word of fg has
+     * key[w] & mask != 0 (then the general rule below decides). */
+    const uint8_t *fast;
+    const int64_t *ft_ptr, *ft_word, *fg_ptr, *fg_word;
+    const uint64_t *ft_mask, *fg_mask;
+    int64_t n_free, n_places, n_transitions, n_words, decode_always;
+} rtm_net;
+
+/* Search buffers; their sizes are the capacities the kernel must respect. */
+typedef struct {
+    uint64_t *keys, *table;
+    int32_t *src, *dst;
+    void *trans;
+    int64_t *parent, *counters, *bounds, *need;
+    int64_t key_rows, table_size, edge_room, trans_bytes, max_states;
+} rtm_buffers;
+
+/* The marked places of the state with key ks: m[p] set, their indices in
+ * touched (zero words are skipped); returns how many. */
+static inline int64_t decode(const rtm_net *net, const uint64_t *ks, int64_t *m, int64_t *touched) {
+    int64_t n_touched = 0;
+    for (int64_t w = 0; w < net->n_words; w++) {
+        const uint64_t x = ks[w];
+        if (x == 0) continue;
+        for (int64_t a = net->word_ptr[w]; a < net->word_ptr[w + 1]; a++) {
+            const int64_t p = net->word_places[a];
+            const int64_t v = (int64_t)((x >> net->field_shift[p]) & (uint64_t)net->field_max[p]);
+            if (v) m[p] = v, touched[n_touched++] = p;
+        }
+    }
+    return n_touched;
+}
+
+/* Place bounds and the largest token total over the states with keys
+ * 0..n-1 (bounds start from the caller's values: m0). */
+void rtm_bounds(const rtm_net *net, const uint64_t *keys, int64_t n, int64_t *bounds,
+                int64_t *max_total) {
+    for (int64_t s = 0; s < n; s++) {
+        const uint64_t *ks = keys + s * net->n_words;
+        int64_t total = 0;
+        for (int64_t w = 0; w < net->n_words; w++) {
+            const uint64_t x = ks[w];
+            if (x == 0) continue;
+            for (int64_t a = net->word_ptr[w]; a < net->word_ptr[w + 1]; a++) {
+                const int64_t p = net->word_places[a];
+                const int64_t v =
+                    (int64_t)((x >> net->field_shift[p]) & (uint64_t)net->field_max[p]);
+                total += v;
+                if (v > bounds[p]) bounds[p] = v;
+            }
+        }
+        if (total > *max_total) *max_total = total;
+    }
+}
+
+/* The search. Unlike the numba kernel it leaves bounds and counters[3] to
+ * rtm_bounds (a state's fields are not always decoded here). */
+int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
+    int64_t n = buf->counters[0], head = buf->counters[1], n_edges = buf->counters[2];
+    int64_t max_total = buf->counters[3];
+    const int64_t n_words = net->n_words, n_p = net->n_places, n_t = net->n_transitions;
+    const uint64_t mask = (uint64_t)buf->table_size - 1;
+    uint64_t *keys = buf->keys, *table = buf->table;
+    int16_t *trans16 = buf->trans_bytes == 2 ? (int16_t *)buf->trans : NULL;
+    int32_t *trans32 = buf->trans_bytes == 2 ? NULL : (int32_t *)buf->trans;
+    int64_t *m = calloc((size_t)n_p + 1, sizeof(int64_t));
+    int64_t *touched = malloc(sizeof(int64_t) * ((size_t)n_p + 1));
+    int64_t *stamp = malloc(sizeof(int64_t) * ((size_t)n_t + 1));
+    int64_t *cand = malloc(sizeof(int64_t) * ((size_t)n_t + 1));
+    uint64_t *succ = malloc(sizeof(uint64_t) * (size_t)n_words);
+    if (!m || !touched || !stamp || !cand || !succ) {
+        free(m), free(touched), free(stamp), free(cand), free(succ);
+        return NO_MEMORY;
+    }
+    for (int64_t t = 0; t < n_t; t++) stamp[t] = -1;
+    const int all_candidates = n_t <= SMALL_NET, one_word = n_words == 1;
+    int64_t code = DONE;
+    while (head < n) {
+        const int64_t s = head;
+        const uint64_t *ks = keys + s * n_words;
+        int64_t n_touched = 0;
+        int decoded = 0;
+        if (net->decode_always) n_touched = decode(net, ks, m, touched), decoded = 1;
+        /* Candidates: every transition of a small net; otherwise the
+         * consumers of the marked places and the input-free transitions. */
+        int64_t n_cand = 0;
+        if (all_candidates) {
+            n_cand = n_t;
+        } else {
+            for (int64_t i = 0; i < n_touched; i++) {
+                int64_t p = touched[i];
+                for (int64_t a = net->cons_ptr[p]; a < net->cons_ptr[p + 1]; a++) {
+                    int64_t t = net->cons_t[a];
+                    if (stamp[t] != s) {
+                        stamp[t] = s;
+                        cand[n_cand++] = t;
+                    }
+                }
+            }
+            for (int64_t i = 0; i < net->n_free; i++) cand[n_cand++] = net->free_t[i];
+        }
+        if (n + n_cand > buf->key_rows || n_edges + n_cand > buf->edge_room ||
+            10 * (n + n_cand) > 7 * buf->table_size) {
+            code = GROW;
+            for (int64_t i = 0; i < n_touched; i++) m[touched[i]] = 0;
+            break;
+        }
+        const int64_t n0 = n, e0 = n_edges;
+        int truncated = 0, widen = 0;
+        for (int64_t i = 0; i < n_cand; i++) {
+            const int64_t t = all_candidates ? i : cand[i];
+            int ok = 1;
+            if (net->fast[t]) {
+                for (int64_t a = net->ft_ptr[t]; ok && a < net->ft_ptr[t + 1]; a++)
+                    if ((ks[net->ft_word[a]] & net->ft_mask[a]) != net->ft_mask[a]) ok = 0;
+                if (!ok) continue;
+                int spill = 0;
+                for (int64_t a = net->fg_ptr[t]; a < net->fg_ptr[t + 1]; a++)
+                    if (ks[net->fg_word[a]] & net->fg_mask[a]) spill = 1;
+                if (spill && !decoded) n_touched = decode(net, ks, m, touched), decoded = 1;
+                if (!spill) goto fire;
+            } else {
+                for (int64_t a = net->pre_ptr[t]; ok && a < net->pre_ptr[t + 1]; a++)
+                    if (m[net->pre_idx[a]] < net->pre_w[a]) ok = 0;
+                for (int64_t a = net->inh_ptr[t]; ok && a < net->inh_ptr[t + 1]; a++)
+                    if (m[net->inh_idx[a]] >= net->inh_w[a]) ok = 0;
+                for (int64_t a = net->cap_ptr[t]; ok && a < net->cap_ptr[t + 1]; a++)
+                    if (m[net->cap_idx[a]] > net->cap_lim[a]) ok = 0;
+            }
+            if (!ok) continue;
+            for (int64_t a = net->d_ptr[t]; a < net->d_ptr[t + 1]; a++) {
+                int64_t p = net->d_idx[a];
+                int64_t v = m[p] + net->d_val[a];
+                if (v > net->field_max[p]) {
+                    if (v > buf->need[p]) buf->need[p] = v;
+                    widen = 1;
+                }
+            }
+            if (widen) continue;
+        fire:;
+            /* The successor's key: the parent's plus t's packed change on
+             * the words its arcs touch. */
+            if (one_word) {
+                succ[0] = ks[0];
+            } else {
+                for (int64_t w = 0; w < n_words; w++) succ[w] = ks[w];
+            }
+            for (int64_t a = net->dk_ptr[t]; a < net->dk_ptr[t + 1]; a++)
+                succ[net->dk_word[a]] += net->dk_val[a];
+            const uint64_t hv = key_hash(succ, n_words), tag = hv & TAG_MASK;
+            uint64_t h = hv & mask;
+            int64_t found = -1;
+            for (;;) {
+                uint64_t r = table[h];
+                if (r == 0) break;
+                if ((r & TAG_MASK) == tag) {
+                    const int64_t j = (int64_t)(r & INDEX_MASK) - 1;
+                    const uint64_t *kj = keys + j * n_words;
+                    int64_t w = 0;
+                    while (w < n_words && kj[w] == succ[w]) w++;
+                    if (w == n_words) {
+                        found = j;
+                        break;
+                    }
+                }
+                h = (h + 1) & mask;
+            }
+            if (found < 0) {
+                if (n >= buf->max_states) {
+                    truncated = 1;
+                    continue;
+                }
+                for (int64_t w = 0; w < n_words; w++) keys[n * n_words + w] = succ[w];
+                table[h] = tag | (uint64_t)(n + 1);
+                buf->parent[n] = n_edges;
+                found = n++;
+            }
+            buf->src[n_edges] = (int32_t)s;
+            buf->dst[n_edges] = (int32_t)found;
+            if (trans16) trans16[n_edges] = (int16_t)t;
+            else trans32[n_edges] = (int32_t)t;
+            n_edges++;
+        }
+        for (int64_t i = 0; i < n_touched; i++) m[touched[i]] = 0;
+        if (widen) {
+            /* Undo this state's expansion; the caller widens, re-encodes and
+             * rebuilds the table from the states before n0. */
+            n = n0, n_edges = e0;
+            code = WIDEN;
+            break;
+        }
+        if (truncated) {
+            code = LIMIT;
+            break;
+        }
+        head++;
+    }
+    buf->counters[0] = n, buf->counters[1] = head, buf->counters[2] = n_edges;
+    buf->counters[3] = max_total;
+    free(m), free(touched), free(stamp), free(cand), free(succ);
+    return code;
+}
+
+/* Strongly connected components of the graph with n states and CSR (ptr,
+ * dst), by Tarjan's algorithm with an explicit call stack. label[v] gets v's
+ * component (numbered in the order they close: reverse topological order);
+ * the states of component c are members[comp_ptr[c] .. comp_ptr[c+1]-1]
+ * (Tarjan pops them together). Returns the number of components, or -1 when
+ * scratch memory cannot be had. */
+int64_t rtm_scc(int64_t n, const int64_t *ptr, const int32_t *dst, int32_t *label,
+                int32_t *members, int64_t *comp_ptr) {
+    int32_t *index = malloc(sizeof(int32_t) * ((size_t)n + 1));
+    int32_t *low = malloc(sizeof(int32_t) * ((size_t)n + 1));
+    int32_t *stack = malloc(sizeof(int32_t) * ((size_t)n + 1));
+    int32_t *calls = malloc(sizeof(int32_t) * ((size_t)n + 1));
+    int64_t *next = malloc(sizeof(int64_t) * ((size_t)n + 1));
+    if (!index || !low || !stack || !calls || !next) {
+        free(index), free(low), free(stack), free(calls), free(next);
+        return -1;
+    }
+    for (int64_t v = 0; v < n; v++) index[v] = -1;
+    int64_t counter = 0, n_comp = 0, sp = 0, done = 0;
+    comp_ptr[0] = 0;
+    for (int64_t root = 0; root < n; root++) {
+        if (index[root] >= 0) continue;
+        int64_t top = 0;
+        calls[0] = (int32_t)root, next[0] = ptr[root];
+        index[root] = low[root] = (int32_t)counter++;
+        stack[sp++] = (int32_t)root;
+        while (top >= 0) {
+            const int32_t v = calls[top];
+            const int64_t e = next[top];
+            if (e < ptr[v + 1]) {
+                next[top] = e + 1;
+                const int32_t w = dst[e];
+                if (index[w] < 0) {
+                    index[w] = low[w] = (int32_t)counter++;
+                    stack[sp++] = w;
+                    top++;
+                    calls[top] = w, next[top] = ptr[w];
+                } else if (index[w] < low[v]) {
+                    low[v] = index[w]; /* w is on the stack (a closed one has index MAX) */
+                }
+                continue;
+            }
+            if (low[v] == index[v]) {
+                int32_t w;
+                do {
+                    w = stack[--sp];
+                    label[w] = (int32_t)n_comp;
+                    index[w] = INT32_MAX; /* closed: never lowers a link again */
+                    members[done++] = w;
+                } while (w != v);
+                comp_ptr[++n_comp] = done;
+            }
+            top--;
+            if (top >= 0 && low[v] < low[calls[top]]) low[calls[top]] = low[v];
+        }
+    }
+    free(index), free(low), free(stack), free(calls), free(next);
+    return n_comp;
+}
+
+/* The facts liveness and home markings need, from the components: bottom[c]
+ * = no edge leaves c; fires[t] = t labels an edge; cyclic[t] = t labels an
+ * edge inside a component; per_t[t] = the number of bottom components with
+ * an edge labelled t. Returns the number of bottom components, -1 when
+ * scratch memory cannot be had. */
+int64_t rtm_liveness(int64_t n, int64_t n_comp, int64_t n_t, const int64_t *ptr,
+                     const int32_t *dst, const void *trans, int64_t trans_bytes,
+                     const int32_t *label, const int32_t *members, const int64_t *comp_ptr,
+                     uint8_t *bottom, uint8_t *fires, uint8_t *cyclic, int64_t *per_t) {
+    const int16_t *t16 = trans_bytes == 2 ? (const int16_t *)trans : NULL;
+    const int32_t *t32 = trans_bytes == 2 ? NULL : (const int32_t *)trans;
+    int64_t *stamp = malloc(sizeof(int64_t) * ((size_t)n_t + 1));
+    if (!stamp) return -1;
+    for (int64_t c = 0; c < n_comp; c++) bottom[c] = 1;
+    for (int64_t t = 0; t < n_t; t++) fires[t] = cyclic[t] = 0, per_t[t] = 0, stamp[t] = -1;
+    for (int64_t v = 0; v < n; v++) {
+        const int32_t lv = label[v];
+        for (int64_t e = ptr[v]; e < ptr[v + 1]; e++) {
+            const int64_t t = t16 ? t16[e] : t32[e];
+            fires[t] = 1;
+            if (label[dst[e]] == lv) cyclic[t] = 1;
+            else bottom[lv] = 0;
+        }
+    }
+    int64_t n_bottom = 0;
+    for (int64_t c = 0; c < n_comp; c++) {
+        if (!bottom[c]) continue;
+        n_bottom++;
+        for (int64_t i = comp_ptr[c]; i < comp_ptr[c + 1]; i++) {
+            const int32_t v = members[i];
+            for (int64_t e = ptr[v]; e < ptr[v + 1]; e++) {
+                const int64_t t = t16 ? t16[e] : t32[e];
+                if (stamp[t] != c) stamp[t] = c, per_t[t]++;
+            }
+        }
+    }
+    free(stamp);
+    return n_bottom;
+}
+
+/* For each pair k = (pa[k], pb[k]) of transitions, the first state (lowest
+ * index) at which both label an out-edge, i.e. both are enabled; -1 when
+ * none. pt_ptr/pt_pair list the pairs of each transition (CSR). Returns -1
+ * when scratch memory cannot be had, else 0. */
+int64_t rtm_enabled_together(int64_t n, int64_t n_t, const int64_t *ptr, const void *trans,
+                             int64_t trans_bytes, int64_t n_pairs, const int64_t *pa,
+                             const int64_t *pb, const int64_t *pt_ptr, const int64_t *pt_pair,
+                             int64_t *first) {
+    const int16_t *t16 = trans_bytes == 2 ? (const int16_t *)trans : NULL;
+    const int32_t *t32 = trans_bytes == 2 ? NULL : (const int32_t *)trans;
+    int64_t *stamp = malloc(sizeof(int64_t) * ((size_t)n_t + 1));
+    if (!stamp) return -1;
+    for (int64_t t = 0; t < n_t; t++) stamp[t] = -1;
+    for (int64_t k = 0; k < n_pairs; k++) first[k] = -1;
+    int64_t left = n_pairs;
+    for (int64_t v = 0; v < n && left > 0; v++) {
+        for (int64_t e = ptr[v]; e < ptr[v + 1]; e++) stamp[t16 ? t16[e] : t32[e]] = v;
+        for (int64_t e = ptr[v]; e < ptr[v + 1]; e++) {
+            const int64_t t = t16 ? t16[e] : t32[e];
+            for (int64_t a = pt_ptr[t]; a < pt_ptr[t + 1]; a++) {
+                const int64_t k = pt_pair[a];
+                if (first[k] >= 0) continue;
+                const int64_t other = pa[k] == t ? pb[k] : pa[k];
+                if (stamp[other] == v) first[k] = v, left--;
+            }
+        }
+    }
+    free(stamp);
+    return 0;
+}
