@@ -26,7 +26,8 @@ import tempfile
 import time
 import tracemalloc
 from pathlib import Path
-from typing import Any
+
+from pydantic import JsonValue
 
 from backend.services.exports import RunExports
 from backend.services.runs import RunManager
@@ -56,8 +57,8 @@ NET = {
 }
 
 
-def records(n: int) -> list[dict[str, Any]]:
-    out: list[dict[str, Any]] = [
+def records(n: int) -> list[dict[str, JsonValue]]:
+    out: list[dict[str, JsonValue]] = [
         {"seq": 1, "t": 0.0, "type": "run_started", "run_id": "r", "net": "loop", "seed": 0,
          "marking": {"idle": 1}, "accepted_conflicts": [], "t_unix_origin": 1.8e9},
     ]  # fmt: skip

@@ -16,11 +16,13 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any
+from typing import Any, TypeVar, cast
 
 import numpy as np
 
 from robot_sim.errors import RobotSimError
+
+T = TypeVar("T")
 
 GRAVITY_M_S2 = np.array([0.0, 0.0, -9.81])
 """Gravity vector in the base frame (z up), as in the Robotics Toolbox."""
@@ -112,7 +114,7 @@ class SerialModel:
         object.__setattr__(self, "poses", MappingProxyType(poses))
         object.__setattr__(self, "_derived", {})
 
-    def derived(self, key: str, factory: Callable[[SerialModel], Any]) -> Any:
+    def derived(self, key: str, factory: Callable[[SerialModel], T]) -> T:
         """Constants derived from this (immutable) model, computed once per key.
 
         Algorithms use this for per-model precomputation (trigonometric DH
@@ -123,10 +125,10 @@ class SerialModel:
             key: Name of the derived quantity.
             factory: Computes it from the model on first use.
         """
-        cache: dict[str, Any] = self._derived  # type: ignore[attr-defined]
+        cache: dict[str, object] = self._derived  # type: ignore[attr-defined]
         if key not in cache:
             cache[key] = factory(self)
-        return cache[key]
+        return cast(T, cache[key])  # one factory per key: the value is the factory's type
 
     @property
     def n(self) -> int:
