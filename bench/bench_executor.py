@@ -35,6 +35,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from _nets import path_arcs  # noqa: E402  (beside this file)
 from _task_servers import NOOP, DoneListener, Request, pct, protocol_round_trips, task_server  # noqa: E402  (beside this file)
 
 from backend.executor.actions import InProcessBackend, InstantOutcome, RoutingBackend  # noqa: E402
@@ -54,12 +55,7 @@ def ring(n: int, k: int, tasks: bool = True):
         places.append({"id": f"r{i}", "initial_tokens": 1 if i % max(n // k, 1) == 0 else 0})
         places.append({"id": f"k{i}", "role": "primitive_task" if tasks else "resource"})
         transitions += [{"id": f"s{i}"}, {"id": f"d{i}"}]
-        arcs += [
-            {"source": f"r{i}", "target": f"s{i}"},
-            {"source": f"s{i}", "target": f"k{i}"},
-            {"source": f"k{i}", "target": f"d{i}"},
-            {"source": f"d{i}", "target": f"r{(i + 1) % n}"},
-        ]
+        arcs += path_arcs(f"r{i}", f"s{i}", f"k{i}", f"d{i}", f"r{(i + 1) % n}")
         if tasks:
             ptasks.append({"place": f"k{i}", "actions": [{"name": "noop"}]})
     return document_from_dict(

@@ -29,10 +29,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import os
-import signal
-import socket
-import subprocess
 import sys
 import tempfile
 import time
@@ -42,13 +38,12 @@ from typing import Any
 import httpx
 from websockets.asyncio.client import connect
 
-ROOT = Path(__file__).resolve().parents[1]
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+import _service  # noqa: E402  (beside this file)
+from _nets import path_arcs  # noqa: E402
 
 
 def loop_net(loops: int, duration: float) -> dict[str, Any]:
@@ -60,12 +55,7 @@ def loop_net(loops: int, duration: float) -> dict[str, Any]:
             {"id": f"work{k}", "role": "primitive_task"},
         ]
         transitions += [{"id": f"go{k}"}, {"id": f"done{k}"}]
-        arcs += [
-            {"source": f"idle{k}", "target": f"go{k}"},
-            {"source": f"go{k}", "target": f"work{k}"},
-            {"source": f"work{k}", "target": f"done{k}"},
-            {"source": f"done{k}", "target": f"idle{k}"},
-        ]
+        arcs += path_arcs(f"idle{k}", f"go{k}", f"work{k}", f"done{k}", f"idle{k}")
         tasks.append(
             {"place": f"work{k}", "actions": [{"name": f"tick{k}", "mean_duration_s": duration}]}
         )
@@ -81,12 +71,7 @@ def cycles_net(n: int) -> dict[str, Any]:
     for k in range(n):
         places += [{"id": f"a{k}", "initial_tokens": 1}, {"id": f"b{k}"}]
         transitions += [{"id": f"f{k}"}, {"id": f"g{k}"}]
-        arcs += [
-            {"source": f"a{k}", "target": f"f{k}"},
-            {"source": f"f{k}", "target": f"b{k}"},
-            {"source": f"b{k}", "target": f"g{k}"},
-            {"source": f"g{k}", "target": f"a{k}"},
-        ]
+        arcs += path_arcs(f"a{k}", f"f{k}", f"b{k}", f"g{k}", f"a{k}")
     return {
         "name": f"{n} cycles",
         "net": {"places": places, "transitions": transitions, "arcs": arcs},
@@ -271,69 +256,29 @@ def main() -> int:
     args = ap.parse_args()
     clients = args.clients or (10 if args.quick else 50)
     seconds = args.seconds or (4.0 if args.quick else 10.0)
-    with tempfile.TemporaryDirectory() as tmp:
-        (Path(tmp) / "local.toml").write_text("", encoding="utf-8")
-        port = free_port()
-        base = f"http://127.0.0.1:{port}"
-        proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "backend.cli",
-                "serve",
-                "--port",
-                str(port),
-                "--data",
-                f"{tmp}/data",
-                "--local",
-                f"{tmp}/local.toml",
-                "--no-robot",
-            ],
-            cwd=ROOT,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-            env={**os.environ, "RTM_WS_HEARTBEAT_S": "5", "RTM_WS_MAX_PER_CLIENT": "1000"},
+    with tempfile.TemporaryDirectory() as tmp, _service.serve(Path(tmp)) as svc:
+        base = svc.url
+        fan = asyncio.run(
+            fanout(base, clients, seconds, args.loops, args.duration, args.procs, args.batch)
         )
-        try:
-            deadline = time.monotonic() + 60
-            while True:
-                try:
-                    if httpx.get(base + "/api/health", timeout=1).status_code == 200:
-                        break
-                except httpx.HTTPError:
-                    pass
-                if time.monotonic() > deadline:
-                    print("rtm serve did not start", file=sys.stderr)
-                    return 1
-                time.sleep(0.2)
-            fan = asyncio.run(
-                fanout(base, clients, seconds, args.loops, args.duration, args.procs, args.batch)
-            )
-            print(
-                f"1. fan-out: {clients} websocket clients in {args.procs} processes, "
-                f"{fan['firings_per_s']:.0f} firings/s "
-                f"({fan['records_per_s']:.0f} records/s, {fan['records']} records, {fan['messages']} deliveries)"
-            )
-            print(
-                f"   record -> client latency p50 {fan['p50_ms']:.1f} ms, p99 {fan['p99_ms']:.1f} ms, max {fan['max_ms']:.1f} ms; "
-                f"clients with gaps or duplicates: {fan['clients_with_gaps_or_duplicates']} "
-                f"(target p99 < 50 ms: {'met' if fan['p99_ms'] < 50 else 'MISSED'})"
-            )
-            get = light_get(base, args.cycles, 100 if args.quick else 400)
-            print(
-                f"2. GET /api/runs/{{id}}: idle p50 {get['idle_p50_ms']:.1f} ms p99 {get['idle_p99_ms']:.1f} ms; "
-                f"during a qualitative job on {get['markings']} markings p50 {get['busy_p50_ms']:.1f} ms "
-                f"p99 {get['busy_p99_ms']:.1f} ms (job {get['job_state_after']}; target p99 < 50 ms: "
-                f"{'met' if get['busy_p99_ms'] < 50 else 'MISSED'})"
-            )
-            print(json.dumps({"fanout": fan, "light_get": get}))
-        finally:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(20)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
+        print(
+            f"1. fan-out: {clients} websocket clients in {args.procs} processes, "
+            f"{fan['firings_per_s']:.0f} firings/s "
+            f"({fan['records_per_s']:.0f} records/s, {fan['records']} records, {fan['messages']} deliveries)"
+        )
+        print(
+            f"   record -> client latency p50 {fan['p50_ms']:.1f} ms, p99 {fan['p99_ms']:.1f} ms, max {fan['max_ms']:.1f} ms; "
+            f"clients with gaps or duplicates: {fan['clients_with_gaps_or_duplicates']} "
+            f"(target p99 < 50 ms: {'met' if fan['p99_ms'] < 50 else 'MISSED'})"
+        )
+        get = light_get(base, args.cycles, 100 if args.quick else 400)
+        print(
+            f"2. GET /api/runs/{{id}}: idle p50 {get['idle_p50_ms']:.1f} ms p99 {get['idle_p99_ms']:.1f} ms; "
+            f"during a qualitative job on {get['markings']} markings p50 {get['busy_p50_ms']:.1f} ms "
+            f"p99 {get['busy_p99_ms']:.1f} ms (job {get['job_state_after']}; target p99 < 50 ms: "
+            f"{'met' if get['busy_p99_ms'] < 50 else 'MISSED'})"
+        )
+        print(json.dumps({"fanout": fan, "light_get": get}))
     return 0
 
 

@@ -34,8 +34,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import os
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -49,8 +47,10 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(HERE))
 
+import _service  # noqa: E402  (beside this file)
 import bench_executor  # noqa: E402
 import bench_service  # noqa: E402
+from _task_servers import NOOP, task_server  # noqa: E402
 
 
 @dataclass
@@ -63,57 +63,17 @@ class Row:
     met: bool
 
 
-def pct(xs: list[float], q: float) -> float:
-    xs = sorted(xs)
-    return xs[min(len(xs) - 1, int(q * len(xs)))]
-
-
-def start_service(tmp: Path) -> tuple[subprocess.Popen[bytes], str]:
-    (tmp / "local.toml").write_text("", encoding="utf-8")
-    port = bench_service.free_port()
-    base = f"http://127.0.0.1:{port}"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "backend.cli",
-            "serve",
-            "--port",
-            str(port),
-            "--data",
-            str(tmp / "data"),
-            "--local",
-            str(tmp / "local.toml"),
-            "--no-robot",
-            "--no-task-servers",
-        ],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-        env={**os.environ, "RTM_WS_HEARTBEAT_S": "5", "RTM_WS_MAX_PER_CLIENT": "1000"},
+def bounded_row(figure: str, value: float, factor: float, baseline: str, base_ms: float) -> Row:
+    """A row whose target is < 5 ms and at most ``factor`` x the same-run
+    baseline + 1 ms (the ratio catches a stall a fast machine would hide)."""
+    return Row(
+        figure,
+        value,
+        f"< 5 ms, <= {factor:g}x baseline + 1 ms",
+        baseline,
+        base_ms,
+        value < 5 and value <= factor * base_ms + 1,
     )
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(base + "/api/health", timeout=1).status_code == 200:
-                return proc, base
-        except httpx.HTTPError:
-            pass
-        if proc.poll() is not None:
-            break
-        time.sleep(0.1)
-    stop_service(proc)
-    raise RuntimeError("rtm serve did not start")
-
-
-def stop_service(proc: subprocess.Popen[bytes]) -> None:
-    proc.send_signal(signal.SIGTERM)
-    try:
-        proc.wait(20)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(5)
 
 
 def http_rows(base: str, rounds: int) -> list[Row]:
@@ -132,16 +92,9 @@ def http_rows(base: str, rounds: int) -> list[Row]:
             t = time.perf_counter()
             fresh.get("/api/health", headers={"Connection": "close"})
             closed.append((time.perf_counter() - t) * 1e3)
-    value, base_ms = pct(kept, 0.5), pct(closed, 0.5)
+    value, base_ms = bench_service.pct(kept, 0.5), bench_service.pct(closed, 0.5)
     return [
-        Row(
-            "kept-alive GET /api/health p50",
-            value,
-            "< 5 ms, <= 1.5x baseline + 1 ms",
-            "Connection: close p50",
-            base_ms,
-            value < 5 and value <= 1.5 * base_ms + 1,
-        )
+        bounded_row("kept-alive GET /api/health p50", value, 1.5, "Connection: close p50", base_ms)
     ]
 
 
@@ -178,26 +131,15 @@ async def bare_spawns(n: int) -> list[float]:
 
 
 def action_rows(rounds: int) -> list[Row]:
-    with tempfile.TemporaryDirectory() as tmp:
-        proc, url = bench_executor.start_server(
-            Path(tmp), "rt", '[[action]]\nname = "noop"\nargv = ["true"]\n'
-        )
-        try:
-            action_ms, _ = asyncio.run(bench_executor.round_trips(url, rounds))
-        finally:
-            proc.kill()
-            proc.wait()
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        task_server(Path(tmp), "rt", bench_executor.TOKEN, NOOP) as server,
+    ):
+        action_ms, _ = asyncio.run(bench_executor.round_trips(server.url, rounds))
     spawn_ms = asyncio.run(bare_spawns(rounds))
-    value, base_ms = pct(action_ms, 0.5), pct(spawn_ms, 0.5)
+    value, base_ms = bench_service.pct(action_ms, 0.5), bench_service.pct(spawn_ms, 0.5)
     return [
-        Row(
-            "no-op action round trip p50",
-            value,
-            "< 5 ms, <= 3x baseline + 1 ms",
-            "bare spawn of `true` p50",
-            base_ms,
-            value < 5 and value <= 3 * base_ms + 1,
-        )
+        bounded_row("no-op action round trip p50", value, 3, "bare spawn of `true` p50", base_ms)
     ]
 
 
@@ -233,13 +175,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
     rows: list[Row] = []
-    with tempfile.TemporaryDirectory() as tmp:
-        proc, base = start_service(Path(tmp))
-        try:
-            rows += http_rows(base, args.rounds)
-            rows += fanout_rows(base, args.clients, args.seconds)
-        finally:
-            stop_service(proc)
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        _service.serve(Path(tmp), "--no-task-servers") as svc,
+    ):
+        rows += http_rows(svc.url, args.rounds)
+        rows += fanout_rows(svc.url, args.clients, args.seconds)
     rows += action_rows(args.rounds)
     print_table(rows)
     print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")

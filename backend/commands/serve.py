@@ -172,6 +172,10 @@ def run(args: argparse.Namespace) -> int:
         log_level="warning",
         lifespan="on",
         ws_per_message_deflate=False,
+        # The run websocket writes live records below ASGI on this protocol
+        # (backend/api/ws_frames.py); named, so that "auto" choosing another
+        # one in some uvicorn release cannot quietly send them through ASGI.
+        ws="websockets-sansio",
         # A stop must not wait forever on open connections (a monitor tab, a
         # websocket client): after 5 s they are closed and shutdown proceeds.
         timeout_graceful_shutdown=5,
