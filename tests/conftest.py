@@ -379,6 +379,13 @@ async def await_until(
         await asyncio.sleep(interval_s)
 
 
+async def post_net(c: httpx.AsyncClient, doc: dict[str, Any]) -> str:
+    """The id of the net ``doc`` once ``POST /api/nets`` stored it (201)."""
+    r = await c.post("/api/nets", json=doc)
+    assert r.status_code == 201, r.text
+    return r.json()["id"]
+
+
 async def post_run(
     c: httpx.AsyncClient, net: dict[str, Any] | str, *, start: bool = False, **options: Any
 ) -> str:
@@ -386,9 +393,7 @@ async def post_run(
     net's id), on the simulated backend unless ``options`` say otherwise;
     started when ``start``."""
     if isinstance(net, dict):
-        r = await c.post("/api/nets", json=net)
-        assert r.status_code == 201, r.text
-        net = r.json()["id"]
+        net = await post_net(c, net)
     r = await c.post("/api/runs", json={"net_id": net, "backend": "simulated", **options})
     assert r.status_code == 201, r.text
     run_id = r.json()["id"]
@@ -485,12 +490,14 @@ def task(
 def net_doc(
     arcs: str,
     *,
-    name: str = "net",
+    name: str | None = "net",
     marking: Mapping[str, int] | None = None,
     roles: Mapping[str, str | None] | None = None,
     tasks: Sequence[dict[str, Any]] = (),
     places: str | None = None,
     transitions: str | None = None,
+    names: Mapping[str, str] | None = None,
+    inhibitors: str = "",
     at: Mapping[str, tuple[float, float]] | None = None,
     interpretation: Mapping[str, Any] | None = None,
     **top: Any,
@@ -501,10 +508,13 @@ def net_doc(
     place (``a>t`` is one arc); an arc met twice is written once, and a
     weight is ``*w`` after the target (``a>t*2``). Places and transitions come
     in the order of first appearance unless ``places`` / ``transitions`` list
-    them (space-separated). ``marking`` is the initial marking; the places of
+    them (space-separated). ``inhibitors`` are ``place>transition`` inhibitor
+    arcs (after the others); ``names`` gives nodes their display names.
+    ``marking`` is the initial marking; the places of
     ``tasks`` get the role ``primitive_task`` and ``roles`` sets others (None:
     no role); ``at`` gives layout positions; ``interpretation`` adds keys such
-    as ``goal_marking`` next to the tasks; ``top`` adds top-level keys
+    as ``goal_marking`` next to the tasks; ``name`` None leaves the name out;
+    ``top`` adds top-level keys
     (``timing``, ``format``, ...).
     """
     found_p: list[str] = []
@@ -526,23 +536,27 @@ def net_doc(
             if "*" in node:
                 arc["weight"] = int(node.split("*")[1])
             arc_list.append(arc)
+    for pair in inhibitors.split():
+        source, target = pair.split(">")
+        arc_list.append({"source": source, "target": target, "kind": "inhibitor"})
     order_p = places.split() if places else list(dict.fromkeys(found_p))
     order_t = transitions.split() if transitions else list(dict.fromkeys(found_t))
     assert set(order_p) == set(found_p) and set(order_t) == set(found_t), (order_p, order_t)
     role_of: dict[str, str | None] = {t["place"]: "primitive_task" for t in tasks}
     role_of.update(roles or {})
+    named = names or {}
     place_list = []
     for p in order_p:
-        entry: dict[str, Any] = {"id": p}
+        entry: dict[str, Any] = {"id": p, **({"name": named[p]} if p in named else {})}
         if (marking or {}).get(p):
             entry["initial_tokens"] = marking[p]
         if role_of.get(p):
             entry["role"] = role_of[p]
         place_list.append(entry)
-    doc: dict[str, Any] = {"name": name, **top}
+    doc: dict[str, Any] = {**({} if name is None else {"name": name}), **top}
     doc["net"] = {
         "places": place_list,
-        "transitions": [{"id": t} for t in order_t],
+        "transitions": [{"id": t, **({"name": named[t]} if t in named else {})} for t in order_t],
         "arcs": arc_list,
     }
     interp = {**({"primitive_tasks": list(tasks)} if tasks else {}), **(interpretation or {})}

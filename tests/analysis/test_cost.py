@@ -28,6 +28,8 @@ from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
 from backend.petri.interpretation import PrimitiveAction, PrimitiveTask, ProblemElementTrial
 from backend.petri.io import load_net_file
+from tests.conftest import net_doc
+from tests.conftest import task as doc_task
 
 ROOT = Path(__file__).resolve().parents[2]
 FIG1A = ROOT / "nets" / "examples" / "fig1a.json"
@@ -212,37 +214,20 @@ def test_golden_c_pi9_of_the_paper_on_fig1() -> None:
 
 def _two_branch_doc(r_b: float) -> NetDocument:
     """start -> a then b [e] or a then c [not e], done; all tasks."""
-    places = ["a", "b", "c", "done"]
+    x = {"name": "x"}
     return document_from_dict(
-        {
-            "net": {
-                "places": [
-                    {"id": p, "role": "primitive_task", "initial_tokens": int(p == "a")}
-                    for p in places
-                ],
-                "transitions": [{"id": t} for t in ("tb", "tc", "tbd", "tcd")],
-                "arcs": [
-                    {"source": "a", "target": "tb"},
-                    {"source": "tb", "target": "b"},
-                    {"source": "a", "target": "tc"},
-                    {"source": "tc", "target": "c"},
-                    {"source": "b", "target": "tbd"},
-                    {"source": "tbd", "target": "done"},
-                    {"source": "c", "target": "tcd"},
-                    {"source": "tcd", "target": "done"},
-                ],
-            },
-            "interpretation": {
-                "events": ["e"],
-                "conditions": {"tb": "e", "tc": "not e"},
-                "primitive_tasks": [
-                    {"place": "a", "actions": [{"name": "x", "cost": 1, "reliability": 0.9}]},
-                    {"place": "b", "actions": [{"name": "x", "cost": 2, "reliability": r_b}]},
-                    {"place": "c", "actions": [{"name": "x", "cost": 2, "reliability": 0.7}]},
-                    {"place": "done", "actions": [{"name": "x", "cost": 0, "reliability": 1}]},
-                ],
-            },
-        }
+        net_doc(
+            "a>tb>b a>tc>c b>tbd>done c>tcd>done",
+            name=None,
+            marking={"a": 1},
+            tasks=[
+                doc_task("a", x | {"cost": 1, "reliability": 0.9}),
+                doc_task("b", x | {"cost": 2, "reliability": r_b}),
+                doc_task("c", x | {"cost": 2, "reliability": 0.7}),
+                doc_task("done", x | {"cost": 0, "reliability": 1}),
+            ],
+            interpretation={"events": ["e"], "conditions": {"tb": "e", "tc": "not e"}},
+        )
     )
 
 
@@ -334,27 +319,11 @@ def test_best_string_of_a_cyclic_net_is_a_whole_task_not_a_truncated_prefix() ->
 def test_best_falls_back_on_a_truncated_string_when_all_are() -> None:
     # p1 <-> p2 with no exit: every string is cut by the cycle bound
     doc = document_from_dict(
-        {
-            "net": {
-                "places": [
-                    {"id": "p1", "initial_tokens": 1, "role": "primitive_task"},
-                    {"id": "p2", "role": "primitive_task"},
-                ],
-                "transitions": [{"id": "t1"}, {"id": "t2"}],
-                "arcs": [
-                    {"source": "p1", "target": "t1"},
-                    {"source": "t1", "target": "p2"},
-                    {"source": "p2", "target": "t2"},
-                    {"source": "t2", "target": "p1"},
-                ],
-            },
-            "interpretation": {
-                "primitive_tasks": [
-                    {"place": p, "actions": [{"name": f"a{p}", "reliability": 0.9, "cost": 1.0}]}
-                    for p in ("p1", "p2")
-                ]
-            },
-        }
+        net_doc(
+            "p1>t1>p2>t2>p1",
+            marking={"p1": 1},
+            tasks=[doc_task(p, (f"a{p}", 0.9, 1.0)) for p in ("p1", "p2")],
+        )
     )
     ev = evaluate_document(doc)
     assert ev.strings and all(s.string.truncated for s in ev.strings)

@@ -16,6 +16,7 @@ from backend.analysis.gspn import analyze_reliability, tangible_ctmc
 from backend.analysis.gspn_model import GspnError, action_reliability, build_model
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
+from tests.conftest import net_doc
 
 MU1, MU2, R1, R2 = 2.0, 0.5, 0.9, 0.8
 DEADLINES = [0.0, 0.3, 1.0, 2.5, 6.0, 20.0]
@@ -58,7 +59,11 @@ def prim(place: str, rel: float, ok: str, fail: str, **action: Any) -> dict[str,
     }
 
 
-def sequential(r1: float = R1, r2: float = R2) -> NetDocument:
+def sequential(
+    r1: float = R1, r2: float = R2, rates: dict[str, float] | None = None
+) -> NetDocument:
+    """p1 then p2, each a primitive task that succeeds or fails (eq. 7's
+    series); ``rates`` are the tasks' place rates (both by default)."""
     return task_doc(
         [
             ("p1", 1, "primitive_task"),
@@ -73,7 +78,7 @@ def sequential(r1: float = R1, r2: float = R2) -> NetDocument:
             "fail2": (["p2"], ["failed"]),
         },
         [prim("p1", r1, "ok1", "fail1"), prim("p2", r2, "ok2", "fail2")],
-        place_rates={"p1": MU1, "p2": MU2},
+        place_rates={"p1": MU1, "p2": MU2} if rates is None else rates,
         goal={"done": 1},
     )
 
@@ -243,23 +248,7 @@ def test_reliability_errors_name_the_element():
     )
     with pytest.raises(GspnError, match="transition ok1: has its own rate"):
         analyze_reliability(own_rate)
-    no_time = task_doc(
-        [
-            ("p1", 1, "primitive_task"),
-            ("p2", 0, "primitive_task"),
-            ("done", 0, "resource"),
-            ("failed", 0, "resource"),
-        ],
-        {
-            "ok1": (["p1"], ["p2"]),
-            "fail1": (["p1"], ["failed"]),
-            "ok2": (["p2"], ["done"]),
-            "fail2": (["p2"], ["failed"]),
-        },
-        [prim("p1", R1, "ok1", "fail1"), prim("p2", R2, "ok2", "fail2")],
-        place_rates={"p1": MU1},
-        goal={"done": 1},
-    )
+    no_time = sequential(R1, R2, rates={"p1": MU1})
     with pytest.raises(GspnError, match="primitive task p2: has no duration"):
         analyze_reliability(no_time)
     with pytest.raises(GspnError, match="deadline -1"):
@@ -307,25 +296,10 @@ def test_a_marking_that_only_loops_is_neither_success_nor_failure():
     1/4, absorption is not certain so the mean time is inf, and P(T <= t) =
     (3/4)(1 - e^-4t). It used to count the looping marking as a failure."""
     doc = document_from_dict(
-        {
-            "net": {
-                "places": [
-                    {"id": p, "initial_tokens": int(p == "s")}
-                    for p in ["s", "done", "dead", "lost"]
-                ],
-                "transitions": [{"id": t} for t in ("go", "crash", "stray", "spin")],
-                "arcs": [
-                    {"source": "s", "target": "go"},
-                    {"source": "go", "target": "done"},
-                    {"source": "s", "target": "crash"},
-                    {"source": "crash", "target": "dead"},
-                    {"source": "s", "target": "stray"},
-                    {"source": "stray", "target": "lost"},
-                    {"source": "lost", "target": "spin"},
-                    {"source": "spin", "target": "lost"},
-                ],
-            },
-            "timing": {
+        net_doc(
+            "s>go>done s>crash>dead s>stray>lost>spin>lost",
+            marking={"s": 1},
+            timing={
                 "transitions": {
                     "go": {"rate_per_s": 2.0},
                     "crash": {"rate_per_s": 1.0},
@@ -333,7 +307,7 @@ def test_a_marking_that_only_loops_is_neither_success_nor_failure():
                     "spin": {"rate_per_s": 5.0},
                 }
             },
-        }
+        )
     )
     res = analyze_reliability(doc, DEADLINES, success={"done": 1})
     assert res.p_success == pytest.approx(0.5, abs=1e-12)

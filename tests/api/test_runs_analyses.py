@@ -11,81 +11,44 @@ from typing import Any
 import httpx
 import pytest
 
+from tests.conftest import net_doc, post_net, task
+
 # each analysis runs in a spawned job process (seconds each on a loaded machine)
 pytestmark = [pytest.mark.anyio, pytest.mark.slow]
 
-SEQ = {
-    "name": "two tasks",
-    "net": {
-        "places": [
-            {"id": "a", "role": "primitive_task", "initial_tokens": 1},
-            {"id": "b", "role": "primitive_task"},
-        ],
-        "transitions": [{"id": "t1"}, {"id": "t2"}],
-        "arcs": [
-            {"source": "a", "target": "t1"},
-            {"source": "t1", "target": "b"},
-            {"source": "b", "target": "t2"},
-        ],
-    },
-    "interpretation": {
-        "primitive_tasks": [
-            {"place": "a", "actions": [{"name": "a1", "reliability": 0.9, "cost": 2.0}]},
-            {
-                "place": "b",
-                "actions": [
-                    {"name": "b_fast", "reliability": 0.6, "cost": 1.0},
-                    {"name": "b_sure", "reliability": 0.99, "cost": 4.0},
-                ],
-            },
-        ]
-    },
-}
+SEQ = net_doc(
+    "a>t1>b>t2",
+    name="two tasks",
+    marking={"a": 1},
+    tasks=[
+        task("a", ("a1", 0.9, 2.0)),
+        task("b", ("b_fast", 0.6, 1.0), ("b_sure", 0.99, 4.0)),
+    ],
+)
 
 
 def _cycle(lam: float, mu: float) -> dict[str, Any]:
-    return {
-        "name": "two-state cycle",
-        "net": {
-            "places": [{"id": "up", "initial_tokens": 1}, {"id": "down"}],
-            "transitions": [{"id": "fail"}, {"id": "repair"}],
-            "arcs": [
-                {"source": "up", "target": "fail"},
-                {"source": "fail", "target": "down"},
-                {"source": "down", "target": "repair"},
-                {"source": "repair", "target": "up"},
-            ],
-        },
-        "timing": {"transitions": {"fail": {"rate_per_s": lam}, "repair": {"rate_per_s": mu}}},
-    }
+    return net_doc(
+        "up>fail>down>repair>up",
+        name="two-state cycle",
+        marking={"up": 1},
+        timing={"transitions": {"fail": {"rate_per_s": lam}, "repair": {"rate_per_s": mu}}},
+    )
 
 
 def _race(a: float, b: float) -> dict[str, Any]:
-    return {
-        "name": "race",
-        "net": {
-            "places": [{"id": "go", "initial_tokens": 1}, {"id": "ok"}, {"id": "ko"}],
-            "transitions": [{"id": "t_ok"}, {"id": "t_ko"}],
-            "arcs": [
-                {"source": "go", "target": "t_ok"},
-                {"source": "t_ok", "target": "ok"},
-                {"source": "go", "target": "t_ko"},
-                {"source": "t_ko", "target": "ko"},
-            ],
-        },
-        "interpretation": {"goal_marking": {"ok": 1}},
-        "timing": {"transitions": {"t_ok": {"rate_per_s": a}, "t_ko": {"rate_per_s": b}}},
-    }
-
-
-async def _net(client: httpx.AsyncClient, doc: dict[str, Any]) -> str:
-    r = await client.post("/api/nets", json=doc)
-    assert r.status_code == 201, r.text
-    return r.json()["id"]
+    return net_doc(
+        "go>t_ok>ok go>t_ko>ko",
+        name="race",
+        marking={"go": 1},
+        places="go ok ko",
+        interpretation={"goal_marking": {"ok": 1}},
+        timing={"transitions": {"t_ok": {"rate_per_s": a}, "t_ko": {"rate_per_s": b}}},
+    )
 
 
 async def test_evaluate_matches_eqs_5_to_7(client: httpx.AsyncClient) -> None:
-    net = await _net(client, SEQ)
+    net = await post_net(client, SEQ)
     r = await client.post(f"/api/nets/{net}/analysis/evaluate", json={})
     assert r.status_code == 200, r.text
     out = r.json()
@@ -103,7 +66,7 @@ async def test_evaluate_matches_eqs_5_to_7(client: httpx.AsyncClient) -> None:
 
 
 async def test_learn_simulation_finds_the_optimal_action(client: httpx.AsyncClient) -> None:
-    net = await _net(client, SEQ)
+    net = await post_net(client, SEQ)
     r = await client.post(f"/api/nets/{net}/analysis/learn", json={"episodes": 400, "seed": 7})
     assert r.status_code == 200, r.text
     b = r.json()["tasks"]["b"]
@@ -124,7 +87,7 @@ async def test_learn_simulation_finds_the_optimal_action(client: httpx.AsyncClie
 
 async def test_gspn_steady_state_of_a_two_state_cycle(client: httpx.AsyncClient) -> None:
     lam, mu = 0.5, 2.0
-    net = await _net(client, _cycle(lam, mu))
+    net = await post_net(client, _cycle(lam, mu))
     r = await client.post(f"/api/nets/{net}/analysis/gspn", json={})
     assert r.status_code == 200, r.text
     out = r.json()
@@ -134,7 +97,7 @@ async def test_gspn_steady_state_of_a_two_state_cycle(client: httpx.AsyncClient)
 
 async def test_reliability_of_a_race(client: httpx.AsyncClient) -> None:
     a, b = 3.0, 1.0
-    net = await _net(client, _race(a, b))
+    net = await post_net(client, _race(a, b))
     r = await client.post(f"/api/nets/{net}/analysis/reliability", json={"deadlines": [0.5]})
     assert r.status_code == 200, r.text
     out = r.json()

@@ -17,30 +17,18 @@ from backend.api.hub import Hub
 from backend.api.messages import json_schema, parse_ws_message
 from backend.services import Services, Settings
 from backend.services.runs import RunOptions
+from tests.conftest import net_doc, task
 
 pytestmark = pytest.mark.anyio
 
 ROOT = Path(__file__).resolve().parents[2]
 
-LOOP = {
-    "name": "busy loop",
-    "net": {
-        "places": [
-            {"id": "idle", "initial_tokens": 1},
-            {"id": "work", "role": "primitive_task"},
-        ],
-        "transitions": [{"id": "t_go"}, {"id": "t_done"}],
-        "arcs": [
-            {"source": "idle", "target": "t_go"},
-            {"source": "t_go", "target": "work"},
-            {"source": "work", "target": "t_done"},
-            {"source": "t_done", "target": "idle"},
-        ],
-    },
-    "interpretation": {
-        "primitive_tasks": [{"place": "work", "actions": [{"name": "tick"}]}],
-    },
-}
+LOOP = net_doc(
+    "idle>t_go>work>t_done>idle",
+    name="busy loop",
+    marking={"idle": 1},
+    tasks=[task("work", ("tick",))],
+)
 
 
 async def test_a_blocked_client_neither_slows_the_run_nor_loses_records(tmp_path: Path) -> None:

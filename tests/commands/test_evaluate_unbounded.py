@@ -10,38 +10,17 @@ from pathlib import Path
 import pytest
 
 from backend.cli import main
+from tests.conftest import net_doc, task
 
 # t_work: a -> a + c, so c grows without bound (omega in the coverability
 # tree, by hand: m0 = (a=1, c=0), after t_work (1, 1) covers (1, 0) strictly
 # on c); t_done ends the task.
-UNBOUNDED = {
-    "name": "pile up",
-    "net": {
-        "places": [
-            {"id": "a", "role": "primitive_task", "initial_tokens": 1},
-            {"id": "c"},
-            {"id": "end"},
-        ],
-        "transitions": [{"id": "t_work"}, {"id": "t_done"}],
-        "arcs": [
-            {"source": "a", "target": "t_work"},
-            {"source": "t_work", "target": "a"},
-            {"source": "t_work", "target": "c"},
-            {"source": "a", "target": "t_done"},
-            {"source": "t_done", "target": "end"},
-        ],
-    },
-    "interpretation": {
-        "primitive_tasks": [
-            {
-                "place": "a",
-                "actions": [{"name": "work", "reliability": 0.9, "cost": 1.0}],
-                "success_transitions": ["t_work"],
-                "failure_transitions": ["t_done"],
-            }
-        ]
-    },
-}
+UNBOUNDED = net_doc(
+    "a>t_work>a a>t_work>c a>t_done>end",
+    name="pile up",
+    marking={"a": 1},
+    tasks=[task("a", ("work", 0.9, 1.0), ok=["t_work"], fail=["t_done"])],
+)
 
 
 @pytest.fixture

@@ -7,50 +7,26 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from tests.conftest import net_doc
 from tests.e2e.conftest import node, open_editor, reference
 
 # Two machines, each idle or busy: 4 markings (closed form), all home markings.
-TWO = {
-    "format": "rtm-net",
-    "version": 1,
-    "name": "Net-One",
-    "net": {
-        "places": [
-            {"id": "a1", "name": "A idle", "initial_tokens": 1},
-            {"id": "a2", "name": "A busy"},
-            {"id": "b1", "name": "B idle", "initial_tokens": 1},
-            {"id": "b2", "name": "B busy"},
-        ],
-        "transitions": [
-            {"id": "ta", "name": "start A"},
-            {"id": "ua", "name": "stop A"},
-            {"id": "tb", "name": "start B"},
-            {"id": "ub", "name": "stop B"},
-        ],
-        "arcs": [
-            {"source": "a1", "target": "ta"},
-            {"source": "ta", "target": "a2"},
-            {"source": "a2", "target": "ua"},
-            {"source": "ua", "target": "a1"},
-            {"source": "b1", "target": "tb"},
-            {"source": "tb", "target": "b2"},
-            {"source": "b2", "target": "ub"},
-            {"source": "ub", "target": "b1"},
-        ],
+TWO = net_doc(
+    "a1>ta>a2>ua>a1 b1>tb>b2>ub>b1",
+    name="Net-One",
+    format="rtm-net",
+    version=1,
+    marking={"a1": 1, "b1": 1},
+    places="a1 a2 b1 b2",
+    names={
+        **{"a1": "A idle", "a2": "A busy", "b1": "B idle", "b2": "B busy"},
+        **{"ta": "start A", "ua": "stop A", "tb": "start B", "ub": "stop B"},
     },
-    "layout": {
-        "nodes": {
-            "a1": {"x": 80, "y": 80},
-            "ta": {"x": 200, "y": 60},
-            "a2": {"x": 320, "y": 80},
-            "ua": {"x": 200, "y": 120},
-            "b1": {"x": 80, "y": 240},
-            "tb": {"x": 200, "y": 220},
-            "b2": {"x": 320, "y": 240},
-            "ub": {"x": 200, "y": 280},
-        }
+    at={
+        **{"a1": (80, 80), "ta": (200, 60), "a2": (320, 80), "ua": (200, 120)},
+        **{"b1": (80, 240), "tb": (200, 220), "b2": (320, 240), "ub": (200, 280)},
     },
-}
+)
 
 
 def graph_nodes(page) -> list[dict]:

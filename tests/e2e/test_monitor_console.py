@@ -11,95 +11,54 @@ import time
 
 import pytest
 
+from tests.conftest import net_doc, task
 from tests.e2e.conftest import Service, node, open_editor
 
 # One primitive task with two alternatives; an unsuccessful grip retries.
-GRIP = {
-    "format": "rtm-net",
-    "version": 1,
-    "name": "grip console",
-    "net": {
-        "places": [
-            {"id": "idle", "initial_tokens": 1},
-            {"id": "grip", "role": "primitive_task"},
-            {"id": "held"},
-        ],
-        "transitions": [{"id": "go"}, {"id": "ok"}, {"id": "ko"}],
-        "arcs": [
-            {"source": "idle", "target": "go"},
-            {"source": "go", "target": "grip"},
-            {"source": "grip", "target": "ok"},
-            {"source": "ok", "target": "held"},
-            {"source": "grip", "target": "ko"},
-            {"source": "ko", "target": "idle"},
-        ],
+GRIP = net_doc(
+    "idle>go>grip>ok>held grip>ko>idle",
+    name="grip console",
+    format="rtm-net",
+    version=1,
+    marking={"idle": 1},
+    tasks=[
+        task(
+            "grip",
+            {"name": "grip_soft", "reliability": 0.5, "cost": 1.0, "mean_duration_s": 0.2},
+            {"name": "grip_firm", "reliability": 0.9, "cost": 2.0, "mean_duration_s": 0.3},
+            ok=["ok"],
+            fail=["ko"],
+        )
+    ],
+    interpretation={"goal_marking": {"held": 1}},
+    at={
+        "idle": (80, 120),
+        "go": (200, 120),
+        "grip": (320, 120),
+        "ok": (440, 80),
+        "ko": (440, 200),
+        "held": (560, 80),
     },
-    "interpretation": {
-        "primitive_tasks": [
-            {
-                "place": "grip",
-                "actions": [
-                    {"name": "grip_soft", "reliability": 0.5, "cost": 1.0, "mean_duration_s": 0.2},
-                    {"name": "grip_firm", "reliability": 0.9, "cost": 2.0, "mean_duration_s": 0.3},
-                ],
-                "success_transitions": ["ok"],
-                "failure_transitions": ["ko"],
-            }
-        ],
-        "goal_marking": {"held": 1},
-    },
-    "layout": {
-        "nodes": {
-            "idle": {"x": 80, "y": 120},
-            "go": {"x": 200, "y": 120},
-            "grip": {"x": 320, "y": 120},
-            "ok": {"x": 440, "y": 80},
-            "ko": {"x": 440, "y": 200},
-            "held": {"x": 560, "y": 80},
-        }
-    },
-}
+)
 
-OPERATOR = {
-    "format": "rtm-net",
-    "version": 1,
-    "name": "operator console",
-    "net": {
-        "places": [
-            {"id": "c", "role": "control"},
-            {"id": "p"},
-            {"id": "w", "role": "primitive_task", "initial_tokens": 1},
-            {"id": "end"},
-        ],
-        "transitions": [{"id": "t"}, {"id": "t_w"}],
-        "arcs": [
-            {"source": "c", "target": "t"},
-            {"source": "t", "target": "p"},
-            {"source": "w", "target": "t_w"},
-            {"source": "t_w", "target": "end"},
-        ],
-    },
+OPERATOR = net_doc(
+    "c>t>p w>t_w>end",
+    name="operator console",
+    format="rtm-net",
+    version=1,
+    marking={"w": 1},
+    roles={"c": "control"},
     # a long action keeps the run going while the operator works
-    "interpretation": {
-        "primitive_tasks": [
-            {
-                "place": "w",
-                "actions": [{"name": "hold", "reliability": 1.0, "mean_duration_s": 120}],
-                "success_transitions": ["t_w"],
-            }
-        ]
+    tasks=[task("w", {"name": "hold", "reliability": 1.0, "mean_duration_s": 120}, ok=["t_w"])],
+    at={
+        "c": (100, 150),
+        "t": (250, 150),
+        "p": (400, 150),
+        "w": (100, 300),
+        "t_w": (250, 300),
+        "end": (400, 300),
     },
-    "layout": {
-        "nodes": {
-            "c": {"x": 100, "y": 150},
-            "t": {"x": 250, "y": 150},
-            "p": {"x": 400, "y": 150},
-            "w": {"x": 100, "y": 300},
-            "t_w": {"x": 250, "y": 300},
-            "end": {"x": 400, "y": 300},
-        }
-    },
-}
+)
 
 
 @pytest.fixture(scope="module")

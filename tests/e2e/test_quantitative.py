@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+from tests.conftest import net_doc, task
 from tests.e2e.conftest import open_editor
 
 
@@ -49,54 +50,29 @@ def test_task_strings_with_the_optimal_one_highlighted(page, service):
         assert abs(j - (1 - r + rho * c)) < 2e-4
 
 
-ONE_TASK = {
-    "format": "rtm-net",
-    "version": 1,
-    "name": "one primitive task",
-    "net": {
-        "places": [
-            {"id": "s", "initial_tokens": 1, "role": "control"},
-            {"id": "work", "role": "primitive_task"},
-            {"id": "ok"},
-            {"id": "bad"},
-        ],
-        "transitions": [{"id": "t_go"}, {"id": "t_ok"}, {"id": "t_err"}],
-        "arcs": [
-            {"source": "s", "target": "t_go"},
-            {"source": "t_go", "target": "work"},
-            {"source": "work", "target": "t_ok"},
-            {"source": "t_ok", "target": "ok"},
-            {"source": "work", "target": "t_err"},
-            {"source": "t_err", "target": "bad"},
-        ],
-    },
-    "interpretation": {
-        "primitive_tasks": [
-            {
-                "place": "work",
-                "actions": [{"name": "a", "reliability": 0.8, "cost": 1}],
-                "success_transitions": ["t_ok"],
-                "error_transitions": ["t_err"],
-            }
-        ],
-        "goal_marking": {"ok": 1},
-    },
-    "timing": {
+ONE_TASK = net_doc(
+    "s>t_go>work>t_ok>ok work>t_err>bad",
+    name="one primitive task",
+    format="rtm-net",
+    version=1,
+    marking={"s": 1},
+    roles={"s": "control"},
+    tasks=[task("work", ("a", 0.8, 1), ok=["t_ok"], error=["t_err"])],
+    interpretation={"goal_marking": {"ok": 1}},
+    timing={
         "places": {"work": {"rate_per_s": 2.0}},
         "transitions": {"t_go": {"kind": "immediate", "weight": 1}},
     },
-    "layout": {
-        "nodes": {
-            "s": {"x": 60, "y": 100},
-            "t_go": {"x": 160, "y": 100},
-            "work": {"x": 260, "y": 100},
-            "t_ok": {"x": 360, "y": 60},
-            "t_err": {"x": 360, "y": 140},
-            "ok": {"x": 460, "y": 60},
-            "bad": {"x": 460, "y": 140},
-        }
+    at={
+        "s": (60, 100),
+        "t_go": (160, 100),
+        "work": (260, 100),
+        "t_ok": (360, 60),
+        "t_err": (360, 140),
+        "ok": (460, 60),
+        "bad": (460, 140),
     },
-}
+)
 
 
 def test_completion_time_distribution_chart(page, service):

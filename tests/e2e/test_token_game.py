@@ -10,41 +10,27 @@ import json
 from backend.petri.document import document_from_dict
 from backend.petri.marking import Marking
 from backend.petri.semantics import fire
+from tests.conftest import net_doc
 from tests.e2e.conftest import node, open_editor
 
-GAME_NET = {
-    "format": "rtm-net",
-    "version": 1,
-    "name": "token game",
-    "net": {
-        "places": [{"id": "p", "initial_tokens": 1}, {"id": "q"}, {"id": "r"}],
-        "transitions": [
-            {"id": "t1", "name": "Start"},
-            {"id": "t2", "name": "Finish"},
-            {"id": "t3", "name": "Again"},
-        ],
-        "arcs": [
-            {"source": "p", "target": "t1"},
-            {"source": "t1", "target": "q"},
-            {"source": "q", "target": "t2"},
-            {"source": "t2", "target": "r"},
-            {"source": "r", "target": "t3"},
-            {"source": "t3", "target": "p"},
-            {"source": "q", "target": "t3", "kind": "inhibitor"},
-        ],
+GAME_NET = net_doc(
+    "p>t1>q>t2>r>t3>p",
+    inhibitors="q>t3",
+    name="token game",
+    format="rtm-net",
+    version=1,
+    marking={"p": 1},
+    names={"t1": "Start", "t2": "Finish", "t3": "Again"},
+    interpretation={"events": ["go"], "conditions": {"t2": "go"}},
+    at={
+        "p": (80, 100),
+        "t1": (200, 100),
+        "q": (320, 100),
+        "t2": (440, 100),
+        "r": (440, 240),
+        "t3": (200, 240),
     },
-    "interpretation": {"events": ["go"], "conditions": {"t2": "go"}},
-    "layout": {
-        "nodes": {
-            "p": {"x": 80, "y": 100},
-            "t1": {"x": 200, "y": 100},
-            "q": {"x": 320, "y": 100},
-            "t2": {"x": 440, "y": 100},
-            "r": {"x": 440, "y": 240},
-            "t3": {"x": 200, "y": 240},
-        }
-    },
-}
+)
 
 
 def enabled(page) -> dict[str, str | None]:

@@ -9,34 +9,22 @@ import pytest
 
 from backend.petri import NetError, document_from_dict, document_from_json, document_to_json
 from backend.petri.document import json_schema
+from tests.conftest import net_doc, task
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def _doc(**parts: object) -> dict:
-    base = {
-        "net": {
-            "places": [{"id": "p1", "initial_tokens": 1, "role": "primitive_task"}, {"id": "p2"}],
-            "transitions": [{"id": "t1"}, {"id": "t2"}],
-            "arcs": [
-                {"source": "p1", "target": "t1"},
-                {"source": "t1", "target": "p2"},
-                {"source": "p1", "target": "t2"},
-            ],
-        },
-        "interpretation": {
+    base = net_doc(
+        "p1>t1>p2 p1>t2",
+        name=None,
+        marking={"p1": 1},
+        tasks=[task("p1", {"name": "a1", "cost": 2, "reliability": 0.9}, ok=["t1"], error=["t2"])],
+        interpretation={
             "events": ["done", "timeout"],
-            "primitive_tasks": [
-                {
-                    "place": "p1",
-                    "actions": [{"name": "a1", "cost": 2, "reliability": 0.9}],
-                    "success_transitions": ["t1"],
-                    "error_transitions": ["t2"],
-                }
-            ],
             "conditions": {"t1": "done", "t2": "timeout and not done"},
         },
-    }
+    )
     for key, value in parts.items():
         base[key] = value
     return base

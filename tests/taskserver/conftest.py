@@ -7,8 +7,10 @@ fixture kills every process it started at teardown (SIGKILL, then its group).
 
 from __future__ import annotations
 
+import asyncio
 import os
 import signal
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -86,6 +88,45 @@ def servers(tmp_path: Path):
     s = Servers(tmp_path)
     yield s
     s.close()
+
+
+def grasp_lines(log: Path) -> list[tuple[str, str, int]]:
+    """The grasp action's log (act.py ``--log``): request id, what, pid per line."""
+    return [(*ln.split()[:2], int(ln.split()[2])) for ln in log.read_text().splitlines()]
+
+
+def first_grasp_started(log: Path) -> bool:
+    return log.exists() and any(" start " in ln for ln in log.read_text().splitlines())
+
+
+def fired(sink: Any, transition: str) -> bool:
+    """Whether the run's records (a ListSink) hold a firing of ``transition``."""
+    return any(r.type == "fired" and r.transition == transition for r in sink.records)
+
+
+def run_beside(driver: Any, act: Callable[[], Awaitable[None]], timeout_s: float = 60) -> str:
+    """Run the net to its end while ``act`` (the chaos, the operator) works
+    beside it; the run's end reason, once both are done."""
+
+    async def main() -> str:
+        task = asyncio.create_task(act())
+        reason = await driver.run(timeout_s=timeout_s)
+        await task
+        return reason
+
+    return asyncio.run(main())
+
+
+async def at_first_grasp(
+    log: Path, sink: Any, hit: Callable[[], object], heal: Callable[[], object]
+) -> None:
+    """Once the first grasp has started ``hit()`` (kill or freeze its
+    server); once the net took its recovery branch (``t_grasp_error``
+    fired) ``heal()`` (restart or thaw), both waits bounded."""
+    await asyncio.to_thread(wait_until, lambda: first_grasp_started(log))
+    hit()
+    await asyncio.to_thread(wait_until, lambda: fired(sink, "t_grasp_error"))
+    await asyncio.to_thread(heal)
 
 
 @pytest.fixture(scope="session")

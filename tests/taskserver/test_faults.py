@@ -17,6 +17,8 @@ from backend.executor.records import ListSink
 from backend.petri.io import load_net_file
 from backend.taskserver.client import TaskServerClient
 
+from .conftest import at_first_grasp, first_grasp_started, grasp_lines, run_beside
+
 # Each test starts and kills real server processes and waits on heartbeats.
 pytestmark = pytest.mark.slow
 
@@ -69,36 +71,14 @@ def make_driver(arm, aux, tools, *, max_firings=400):
     return Driver(interp, RoutingBackend(clients)), sink, clients
 
 
-def grasp_lines(log: Path) -> list[tuple[str, str, int]]:
-    return [(*ln.split()[:2], int(ln.split()[2])) for ln in log.read_text().splitlines()]
-
-
-def first_grasp_started(log: Path) -> bool:
-    return log.exists() and any(" start " in ln for ln in log.read_text().splitlines())
-
-
 def test_server_killed_mid_action_error_then_recovery_then_restart(servers, aux, tools, tmp_path):
     arm, log = start_arm(servers, tools, tmp_path, ["--hang-first", str(tmp_path / "hung")])
     driver, sink, clients = make_driver(arm, aux, tools)
 
-    async def chaos():
-        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
-        arm.kill()  # mid-action
-        await asyncio.to_thread(
-            tools.wait_until,
-            lambda: any(
-                r.type == "fired" and r.transition == "t_grasp_error" for r in sink.records
-            ),
-        )
-        await asyncio.to_thread(servers.restart, arm)
-
-    async def main():
-        task = asyncio.create_task(chaos())
-        reason = await driver.run(timeout_s=60)
-        await task
-        return reason
-
-    reason = asyncio.run(main())
+    # mid-action, then the recovery, then a restart
+    reason = run_beside(
+        driver, lambda: at_first_grasp(log, sink, arm.kill, lambda: servers.restart(arm)), 60
+    )
     assert reason == "goal", "\n".join(r.model_dump_json(exclude_none=True) for r in sink.records)
     grasps = [r for r in sink.of_type("action_finished") if r.action == "grasp_object"]
     first = grasps[0]
@@ -123,24 +103,8 @@ def test_server_cut_off_is_detected_by_heartbeat_and_stale_action_cancelled(
     arm, log = start_arm(servers, tools, tmp_path, ["--hang-first", str(tmp_path / "hung")])
     driver, sink, clients = make_driver(arm, aux, tools)
 
-    async def chaos():
-        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
-        arm.freeze()  # the socket stays open: only the heartbeat can tell
-        await asyncio.to_thread(
-            tools.wait_until,
-            lambda: any(
-                r.type == "fired" and r.transition == "t_grasp_error" for r in sink.records
-            ),
-        )
-        arm.thaw()
-
-    async def main():
-        task = asyncio.create_task(chaos())
-        reason = await driver.run(timeout_s=60)
-        await task
-        return reason
-
-    assert asyncio.run(main()) == "goal"
+    # the socket stays open: only the heartbeat can tell
+    assert run_beside(driver, lambda: at_first_grasp(log, sink, arm.freeze, arm.thaw), 60) == "goal"
     grasps = [r for r in sink.of_type("action_finished") if r.action == "grasp_object"]
     assert grasps[0].status == "error"
     dead_after = clients["arm"].welcome.dead_after_s
@@ -164,13 +128,7 @@ def test_stop_cancels_running_actions_on_their_server(servers, aux, tools, tmp_p
         await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
         driver.stop(who="op", why="emergency")
 
-    async def main():
-        task = asyncio.create_task(operator())
-        reason = await driver.run(timeout_s=60)
-        await task
-        return reason
-
-    assert asyncio.run(main()) == "stopped"
+    assert run_beside(driver, operator, 60) == "stopped"
     stopped = sink.of_type("stopped")[0]
     assert stopped.who == "op" and len(stopped.cancelled) == 1
     pid = grasp_lines(log)[0][2]
@@ -197,13 +155,7 @@ def test_pause_lets_running_action_finish_without_new_firings(servers, aux, tool
         assert len(sink.of_type("fired")) == n_fired  # paused: the finished grasp waits
         driver.resume(who="op", why="done inspecting")
 
-    async def main():
-        task = asyncio.create_task(operator())
-        reason = await driver.run(timeout_s=60)
-        await task
-        return reason
-
-    assert asyncio.run(main()) == "goal"
+    assert run_beside(driver, operator, 60) == "goal"
     kinds = [r.type for r in sink.records]
     assert kinds.index("paused") < kinds.index("resumed")
     last_fire = sink.of_type("fired")[-1]
@@ -251,13 +203,7 @@ def test_frozen_server_is_fenced_its_action_dies_before_the_recovery(servers, to
         finally:
             arm.thaw()
 
-    async def main():
-        task = asyncio.create_task(chaos())
-        reason = await driver.run(timeout_s=90)
-        await task
-        return reason
-
-    reason = asyncio.run(main())
+    reason = run_beside(driver, chaos, 90)
     assert reason == "goal", "\n".join(r.model_dump_json(exclude_none=True) for r in sink.records)
     assert seen["frozen_when_killed"] is True  # the warden, not the server
     assert seen["grasp_starts_while_frozen"] == 1

@@ -29,7 +29,7 @@ from backend.taskserver.zenoh_client import ZenohTaskServerClient
 from backend.zenohnet.session import SessionSpec
 from tests.conftest import free_port
 
-from .conftest import REPO
+from .conftest import REPO, at_first_grasp, first_grasp_started, grasp_lines, run_beside
 
 pytestmark = pytest.mark.slow
 
@@ -128,14 +128,6 @@ def write_locations(tmp_path: Path, router: str, home: str, tools) -> Path:
     return path
 
 
-def grasp_lines(log: Path) -> list[tuple[str, str, int]]:
-    return [(*ln.split()[:2], int(ln.split()[2])) for ln in log.read_text().splitlines()]
-
-
-def first_grasp_started(log: Path) -> bool:
-    return log.exists() and any(" start " in ln for ln in log.read_text().splitlines())
-
-
 def make_driver(locations: Path, *, max_firings: int = 400):
     doc = load_net_file(EXEC / "pick_place.json")
     locs = load_locations(locations)
@@ -187,24 +179,10 @@ def test_kill_9_is_seen_by_liveliness_and_the_net_recovers(
     arm, log = start_arm(servers, tools, tmp_path, router, ["--hang-first", str(tmp_path / "h")])
     driver, sink, clients = make_driver(write_locations(tmp_path, router, home, tools))
 
-    async def chaos():
-        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
-        arm.kill()  # SIGKILL mid-action
-        await asyncio.to_thread(
-            tools.wait_until,
-            lambda: any(
-                r.type == "fired" and r.transition == "t_grasp_error" for r in sink.records
-            ),
-        )
-        await asyncio.to_thread(servers.restart, arm)
-
-    async def main():
-        task = asyncio.create_task(chaos())
-        reason = await driver.run(timeout_s=90)
-        await task
-        return reason
-
-    reason = asyncio.run(main())
+    # SIGKILL mid-action, then the recovery, then a restart
+    reason = run_beside(
+        driver, lambda: at_first_grasp(log, sink, arm.kill, lambda: servers.restart(arm)), 90
+    )
     assert reason == "goal", "\n".join(r.model_dump_json(exclude_none=True) for r in sink.records)
     grasps = [r for r in sink.of_type("action_finished") if r.action == "grasp_object"]
     first = grasps[0]
@@ -229,24 +207,8 @@ def test_frozen_server_is_seen_by_the_heartbeat(servers, vision, home, router, t
     arm, log = start_arm(servers, tools, tmp_path, router, ["--hang-first", str(tmp_path / "h")])
     driver, sink, clients = make_driver(write_locations(tmp_path, router, home, tools))
 
-    async def chaos():
-        await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
-        arm.freeze()  # the process stops; only the missing heartbeat tells
-        await asyncio.to_thread(
-            tools.wait_until,
-            lambda: any(
-                r.type == "fired" and r.transition == "t_grasp_error" for r in sink.records
-            ),
-        )
-        arm.thaw()
-
-    async def main():
-        task = asyncio.create_task(chaos())
-        reason = await driver.run(timeout_s=90)
-        await task
-        return reason
-
-    assert asyncio.run(main()) == "goal"
+    # the process stops; only the missing heartbeat tells
+    assert run_beside(driver, lambda: at_first_grasp(log, sink, arm.freeze, arm.thaw), 90) == "goal"
     grasps = [r for r in sink.of_type("action_finished") if r.action == "grasp_object"]
     dead_after = clients["arm"].welcome.dead_after_s
     assert grasps[0].status == "error"
@@ -398,7 +360,7 @@ def test_service_health_probe_reaches_zenoh_servers(vision, router, tools, tmp_p
                 if h is not None and h.connected and n is not None and n.problem:
                     break
                 await asyncio.sleep(0.05)
-            return {p["name"]: p for p in monitor.public()}
+            return {p.name: p.model_dump(mode="json") for p in monitor.public()}
         finally:
             await monitor.stop()
 
@@ -577,13 +539,7 @@ def test_stop_cancels_the_running_action_over_zenoh(servers, vision, home, route
         await asyncio.to_thread(tools.wait_until, lambda: first_grasp_started(log))
         driver.stop(who="op", why="emergency")
 
-    async def main():
-        task = asyncio.create_task(operator())
-        reason = await driver.run(timeout_s=60)
-        await task
-        return reason
-
-    assert asyncio.run(main()) == "stopped"
+    assert run_beside(driver, operator, 60) == "stopped"
     assert len(sink.of_type("stopped")[0].cancelled) == 1
     pid = grasp_lines(log)[0][2]
     tools.wait_until(lambda: not tools.pid_alive(pid), 15, "the cancelled grasp to die")
