@@ -20,7 +20,7 @@ import asyncio
 import contextlib
 import secrets
 import time
-from typing import Any, Unpack
+from typing import TYPE_CHECKING, Unpack
 
 from pydantic import BaseModel
 
@@ -28,7 +28,17 @@ from backend.petri.action_reports import ActionListener
 from backend.taskserver import protocol as M
 from backend.taskserver.client import ClientOptions, TaskServerClient, TaskServerUnreachable
 from backend.taskserver.zenoh_keys import ServerKeys
-from backend.zenohnet.session import SessionSpec, ZenohConfigError, open_session, query, to_loop
+from backend.zenohnet.session import (
+    Declared,
+    SessionSpec,
+    ZenohConfigError,
+    open_session,
+    query,
+    to_loop,
+)
+
+if TYPE_CHECKING:
+    import zenoh
 
 
 class ZenohTaskServerClient(TaskServerClient):
@@ -47,8 +57,8 @@ class ZenohTaskServerClient(TaskServerClient):
         self.spec = spec
         self.keys = ServerKeys(server_name or name)
         self.client_id = f"{self.client_name}.{secrets.token_hex(8)}"
-        self._session: Any = None
-        self._declared: list[Any] = []
+        self._session: zenoh.Session | None = None
+        self._declared: list[Declared] = []
         self._last_heard = 0.0
         self._present = asyncio.Event()
         self.last_problem: str | None = None
@@ -126,7 +136,7 @@ class ZenohTaskServerClient(TaskServerClient):
         self._supervisor = asyncio.create_task(self._supervise())
 
     # ------------------------------------------------------------ reports
-    def _on_report(self, sample: Any) -> None:
+    def _on_report(self, sample: zenoh.Sample) -> None:
         self._last_heard = time.monotonic()
         try:
             msg = M.parse_message(sample.payload.to_bytes())
@@ -143,7 +153,7 @@ class ZenohTaskServerClient(TaskServerClient):
 
             print(f"task server {self.name}: listener failed: {err!r}", file=sys.stderr)
 
-    def _on_beat(self, sample: Any) -> None:
+    def _on_beat(self, sample: zenoh.Sample) -> None:
         self._last_heard = time.monotonic()
 
     @property
@@ -151,7 +161,7 @@ class ZenohTaskServerClient(TaskServerClient):
         """Seconds since the server was last heard (heartbeat or report)."""
         return time.monotonic() - self._last_heard
 
-    def _on_presence(self, sample: Any) -> None:
+    def _on_presence(self, sample: zenoh.Sample) -> None:
         import zenoh
 
         if sample.kind == zenoh.SampleKind.DELETE:

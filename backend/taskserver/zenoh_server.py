@@ -20,14 +20,18 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from pydantic import BaseModel
 
 from backend.taskserver import protocol as M
 from backend.taskserver.server import TaskServer
 from backend.taskserver.zenoh_keys import ServerKeys, check_chunk
-from backend.zenohnet.session import SessionSpec, open_session, to_loop
+from backend.zenohnet.session import Declared, SessionSpec, open_session, to_loop
+
+if TYPE_CHECKING:  # zenoh is imported when the session opens
+    import zenoh
 
 
 class _ZenohClient:
@@ -37,7 +41,7 @@ class _ZenohClient:
     answered: then the immediate answer is captured for the reply.
     """
 
-    def __init__(self, session: Any, key: str) -> None:
+    def __init__(self, session: zenoh.Session, key: str) -> None:
         self.session = session
         self.key = key
         self.alive = True
@@ -65,13 +69,15 @@ class ZenohTaskServer:
         self.spec = spec
         self.keys = ServerKeys(server.config.server.name)
         self.clients: dict[str, _ZenohClient] = {}
-        self.session: Any = None
+        self.session: zenoh.Session | None = None
 
     @property
-    def log(self) -> Any:
+    def log(self) -> Callable[[str], None]:
         return self.server.log
 
-    async def serve(self, ready: Any = None, stop: asyncio.Event | None = None) -> None:
+    async def serve(
+        self, ready: Callable[[str], None] | None = None, stop: asyncio.Event | None = None
+    ) -> None:
         """Open the session, declare the keys and serve until ``stop`` is set.
 
         Raises:
@@ -86,12 +92,12 @@ class ZenohTaskServer:
             if self.server.warden is not None:
                 await asyncio.to_thread(self.server.warden.close)
 
-    async def _serve(self, ready: Any, stop: asyncio.Event | None) -> None:
+    async def _serve(self, ready: Callable[[str], None] | None, stop: asyncio.Event | None) -> None:
         loop = asyncio.get_running_loop()
         session = await asyncio.to_thread(open_session, self.spec)
         self.session = session
         keys = self.keys
-        declared: list[Any] = []
+        declared: list[Declared] = []
         try:
             for key, kind in (
                 (keys.hello, "hello"),
@@ -143,13 +149,13 @@ class ZenohTaskServer:
                 self.log(f"client {cid} {why}: cancelling {req.id}")
                 self.server._spawn(req.run.cancel())
 
-    def _on_client_presence(self, sample: Any) -> None:
+    def _on_client_presence(self, sample: zenoh.Sample) -> None:
         import zenoh
 
         if sample.kind == zenoh.SampleKind.DELETE:
             self._drop(ServerKeys.last_chunk(sample.key_expr), "gone (liveliness token deleted)")
 
-    def _on_client_beat(self, sample: Any) -> None:
+    def _on_client_beat(self, sample: zenoh.Sample) -> None:
         client = self.clients.get(ServerKeys.last_chunk(sample.key_expr))
         if client is not None:
             client.last_seen = time.monotonic()
@@ -166,10 +172,10 @@ class ZenohTaskServer:
                     self._drop(cid, f"silent for {spec.dead_after_s:g} s")
 
     # --------------------------------------------------------------- queries
-    def _spawn_query(self, kind: str, query: Any) -> None:
+    def _spawn_query(self, kind: str, query: zenoh.Query) -> None:
         self.server._spawn(self._answer(kind, query))
 
-    async def _answer(self, kind: str, query: Any) -> None:
+    async def _answer(self, kind: str, query: zenoh.Query) -> None:
         try:
             reply = await self._handle(kind, query)
         except Exception as err:  # never let one query take the server down
@@ -180,7 +186,7 @@ class ZenohTaskServer:
         finally:
             query.drop()
 
-    async def _handle(self, kind: str, query: Any) -> BaseModel:
+    async def _handle(self, kind: str, query: zenoh.Query) -> BaseModel:
         raw = query.attachment.to_bytes() if query.attachment is not None else b""
         try:
             hello = M.parse_message(raw)

@@ -19,7 +19,7 @@ import contextlib
 import itertools
 import time
 from collections.abc import Callable, Mapping
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import JsonValue
 
@@ -34,7 +34,10 @@ from backend.ros2 import (
     gid_for,
     topic_key,
 )
-from backend.zenohnet.session import query
+from backend.zenohnet.session import Declared, query
+
+if TYPE_CHECKING:
+    import zenoh
 
 Style = Literal["rmw_zenoh", "bridge"]
 SampleCallback = Callable[[MessageData, bytes | None], None]
@@ -46,7 +49,7 @@ class RmwNode:
 
     def __init__(
         self,
-        session: Any,
+        session: zenoh.Session,
         interfaces: Interfaces,
         *,
         domain: int,
@@ -59,7 +62,7 @@ class RmwNode:
         self.style = style
         self.node = NodeName(domain, str(session.zid()), 0, name, namespace)
         self._ids = itertools.count(10)  # rmw_zenoh numbers a node's entities from 10
-        self._declared: list[Any] = []
+        self._declared: list[Declared] = []
         self._clients: dict[tuple[str, str], RmwServiceClient] = {}
         self._subscriptions: dict[tuple[str, str], RmwSubscription] = {}
         if style == "rmw_zenoh":
@@ -71,7 +74,7 @@ class RmwNode:
             return bridge_key(full)
         return topic_key(self.node.domain, full, type_name, self.interfaces.type_hash(type_name))
 
-    def _token(self, kind: Any, name: str, type_name: str, qos: QoS) -> tuple[str, bytes]:
+    def _token(self, kind: str, name: str, type_name: str, qos: QoS) -> tuple[str, bytes]:
         eid = next(self._ids)
         token = self.node.entity_token(
             eid, kind, name, type_name, self.interfaces.type_hash(type_name), qos
@@ -157,7 +160,7 @@ class RmwSubscription:
         self.callbacks: list[SampleCallback] = []
         self.zenoh = node.session.declare_subscriber(key, self._on_sample)
 
-    def _on_sample(self, sample: Any) -> None:
+    def _on_sample(self, sample: zenoh.Sample) -> None:
         try:
             value = self.node.interfaces.decode(self.type_name, sample.payload.to_bytes())
         except ValueError:

@@ -21,11 +21,22 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Literal, Protocol, TypeVar
 
 from pydantic import JsonValue
 
+if TYPE_CHECKING:  # zenoh is imported where a session is opened (it is slow to import)
+    import zenoh
+
 Mode = Literal["client", "peer", "router"]
+T = TypeVar("T")
+
+
+class Declared(Protocol):
+    """A Zenoh entity that lives until undeclared (subscriber, queryable,
+    publisher, liveliness token)."""
+
+    def undeclare(self) -> None: ...
 
 
 class ZenohConfigError(ValueError):
@@ -53,7 +64,7 @@ class SessionSpec:
         return f"zenoh {self.mode} " + (", ".join(ends) if ends else "(no endpoint)")
 
 
-def make_config(spec: SessionSpec) -> Any:
+def make_config(spec: SessionSpec) -> zenoh.Config:
     """The ``zenoh.Config`` of ``spec``; raise ZenohConfigError naming the setting."""
     import zenoh
 
@@ -89,7 +100,7 @@ def make_config(spec: SessionSpec) -> Any:
     return config
 
 
-def open_session(spec: SessionSpec) -> Any:
+def open_session(spec: SessionSpec) -> zenoh.Session:
     """Open a session (blocking: call it in a thread from asyncio code).
 
     Raises:
@@ -105,16 +116,14 @@ def open_session(spec: SessionSpec) -> Any:
         raise ConnectionError(f"{spec.describe()}: {err}") from None
 
 
-def to_loop(
-    loop: asyncio.AbstractEventLoop, handler: Callable[[Any], None]
-) -> Callable[[Any], None]:
+def to_loop(loop: asyncio.AbstractEventLoop, handler: Callable[[T], None]) -> Callable[[T], None]:
     """A Zenoh callback that runs ``handler(item)`` in ``loop``'s thread.
 
     Items arriving after the loop closed are dropped (a session can outlive
     the loop by a few callbacks while it closes).
     """
 
-    def callback(item: Any) -> None:
+    def callback(item: T) -> None:
         try:
             loop.call_soon_threadsafe(handler, item)
         except RuntimeError:  # loop closed
@@ -124,7 +133,7 @@ def to_loop(
 
 
 async def query(
-    session: Any,
+    session: zenoh.Session,
     key: str,
     payload: bytes,
     *,
@@ -142,7 +151,7 @@ async def query(
     loop = asyncio.get_running_loop()
     done: asyncio.Future[tuple[bytes, bytes | None]] = loop.create_future()
 
-    def settle(outcome: Any) -> None:
+    def settle(outcome: tuple[bytes, bytes | None] | BaseException) -> None:
         if done.done():
             return
         if isinstance(outcome, BaseException):
@@ -150,11 +159,11 @@ async def query(
         else:
             done.set_result(outcome)
 
-    def on_reply(reply: Any) -> None:
+    def on_reply(reply: zenoh.Reply) -> None:
         ok = reply.ok
         if ok is not None:
             att = ok.attachment.to_bytes() if ok.attachment is not None else None
-            outcome: Any = (ok.payload.to_bytes(), att)
+            outcome: tuple[bytes, bytes | None] | BaseException = (ok.payload.to_bytes(), att)
         else:
             outcome = ConnectionError(f"{key}: error reply {reply.err.payload.to_bytes()!r}")
         try:
