@@ -27,6 +27,7 @@ import time
 import tracemalloc
 from pathlib import Path
 
+from _nets import path_arcs  # beside this file
 from pydantic import JsonValue
 
 from backend.services.exports import RunExports
@@ -38,12 +39,7 @@ NET = {
     "net": {
         "places": [{"id": "idle", "initial_tokens": 1}, {"id": "work", "role": "primitive_task"}],
         "transitions": [{"id": "t_go"}, {"id": "t_done"}],
-        "arcs": [
-            {"source": "idle", "target": "t_go"},
-            {"source": "t_go", "target": "work"},
-            {"source": "work", "target": "t_done"},
-            {"source": "t_done", "target": "idle"},
-        ],
+        "arcs": path_arcs("idle", "t_go", "work", "t_done", "idle"),
     },
     "interpretation": {
         "primitive_tasks": [
