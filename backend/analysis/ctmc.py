@@ -242,62 +242,57 @@ def _bicgstab(q: sp.spmatrix, tol: float, max_iter: int) -> tuple[np.ndarray | N
     return last(), max_iter, False
 
 
-def _sor_sweeps_py(indptr, indices, data, diag, x, omega, k):
-    """k SOR sweeps on A x = 0 (A = Q^T, diag = -a_ii), normalising after each."""
-    n = x.shape[0]
-    for _ in range(k):
-        for i in range(n):
-            acc = 0.0
-            for ptr in range(indptr[i], indptr[i + 1]):
-                j = indices[ptr]
-                if j != i:
-                    acc += data[ptr] * x[j]
-            x[i] = (1.0 - omega) * x[i] + omega * (acc / diag[i])
-        total = x.sum()
-        for i in range(n):
-            x[i] /= total
-
-
-try:  # numba compiles the sweep; without it the SOR stage is skipped
-    from numba import njit
-
-    _sor_sweeps = njit(cache=True, nogil=True)(_sor_sweeps_py)
-except ImportError:  # numba is a project dependency; keep working without it
-    _sor_sweeps = None
-
-
 def _sor(
     q: sp.spmatrix, tol: float, omega: float, max_sweeps: int
 ) -> tuple[np.ndarray | None, int, bool]:
-    """SOR (Stewart 1994, section 3.3) with a compiled sweep, checked every 10 sweeps.
+    """SOR (Stewart 1994, section 3.3) with compiled sweeps on the transposed
+    off-diagonal part of Q (values as codes when few are distinct,
+    :mod:`backend.analysis.ctmc_sparse`).
 
+    The true residual is checked after 10 sweeps, then after as many as its
+    observed rate of decrease predicts are still needed (at most 10), so the
+    answer comes a sweep or two after the tolerance is met, not up to nine.
     Gives up (returns not converged) when the residual is not finite or has
-    not halved in 10 checks: over-relaxation can diverge, and the caller
+    not halved in 100 sweeps: over-relaxation can diverge, and the caller
     then moves on to BiCGSTAB.
     """
-    if _sor_sweeps is None:
-        return None, 0, False
-    a = q.T.tocsr()
-    a.sort_indices()
-    d = -a.diagonal()
+    from backend.analysis import ctmc_sparse as ks
+
+    q = sp.csr_matrix(q)
+    n = q.shape[0]
+    a_ptr, a_idx, a_val, d = ks.transpose_offdiagonal(
+        q.indptr.astype(np.int64, copy=False), q.indices, q.data, n
+    )
     if np.any(d <= 0):
         return None, 0, False
-    x = np.full(q.shape[0], 1.0 / q.shape[0])
-    best, stalled, done = np.inf, 0, 0
+    codes, table = ks.value_codes(a_val, ks.MAX_CODES)
+    if codes.size == a_val.size and a_val.size:
+        a_val = np.empty(0)  # the codes replace the values
+    else:
+        codes = np.empty(0, dtype=np.uint16)
+        table = np.empty(0)
+    x = np.full(n, 1.0 / n)
+    best, best_at, done, step = np.inf, 0, 0, 10
+    prev = None
     while done < max_sweeps:
-        _sor_sweeps(a.indptr, a.indices, a.data, d, x, omega, 10)
-        done += 10
+        ks.sor_sweeps(a_ptr, a_idx, a_val, codes, table, d, x, omega, step)
+        done += step
         if not np.all(np.isfinite(x)):
             return None, done, False
-        res = residual(q, x)
+        res = ks.residual_l1(a_ptr, a_idx, a_val, codes, table, d, x)
         if res < tol:
             return x, done, True
-        if res < 0.5 * best:
-            best, stalled = res, 0
+        if prev is not None and 0 < res < prev:
+            per_sweep = (res / prev) ** (1.0 / step)
+            wanted = np.log(tol / res) / np.log(per_sweep) if per_sweep < 1 else 10
+            step = int(min(10, max(1, np.ceil(wanted))))
         else:
-            stalled += 1
-            if stalled >= 10:
-                break
+            step = 10
+        prev = res
+        if res < 0.5 * best:
+            best, best_at = res, done
+        elif done - best_at >= 100:
+            break
     return None, done, False
 
 

@@ -160,6 +160,22 @@ def tangible_ctmc(
     return eliminate_vanishing(g)
 
 
+def _tangible_generator(g: GspnGraph) -> sp.csr_matrix:
+    """Q straight from the graph's compressed rows (every marking tangible)."""
+    from backend.analysis.ctmc_sparse import assemble_generator
+
+    indptr, indices, data = assemble_generator(g.ptr, g.dst, g.value, g.n)
+    nnz = int(indptr[-1])
+    indices, data = indices[:nnz], data[:nnz]  # full unless self-loops or duplicates
+    if nnz < 2**31:
+        indptr = indptr.astype(np.int32)
+    q = sp.csr_matrix((g.n, g.n))
+    q.indptr, q.indices, q.data = indptr, indices, data  # canonical: no checks, no copies
+    q.has_sorted_indices = True
+    q.has_canonical_format = True
+    return q
+
+
 def eliminate_vanishing(g: GspnGraph) -> TangibleCTMC:
     """Reduce a reachability graph to its tangible CTMC (module docstring)."""
     model = g.model
@@ -172,7 +188,7 @@ def eliminate_vanishing(g: GspnGraph) -> TangibleCTMC:
     local[v_idx] = np.arange(v_idx.size)
     n_t, n_v = t_idx.size, v_idx.size
     if n_v == 0:
-        q = generator(g.src, g.dst, g.value, n_t)
+        q = _tangible_generator(g)
         p0 = np.zeros(n_t)
         p0[0] = 1.0
         return TangibleCTMC(model, g.markings, q, p0, 0, g.markings[:0], None, None, None)

@@ -1,33 +1,42 @@
 """Reachability graph of a GSPN with tangible and vanishing markings.
 
-A vectorised breadth-first search over :class:`GspnModel`: each frontier is a
-(k, P) batch; successors come from one numpy expression per batch. A marking
-is *vanishing* when an immediate transition is enabled (Ajmone Marsan et al.
-1995, section 6.1); then only the enabled immediate transitions of the highest
-priority fire, with probability weight / sum of weights. Otherwise it is
-*tangible* and its enabled timed transitions (rate > 0) fire with their rates.
+A compiled breadth-first search (numba) over :class:`GspnModel` on the sparse
+successor kernel of :class:`~backend.petri.compiled.CompiledNet` and the key
+scheme of the reachability search (:mod:`backend.analysis.statespace_keys`,
+the hash set of :mod:`backend.analysis.explore_compiled`). A marking is
+*vanishing* when an immediate transition is enabled (Ajmone Marsan et al.
+1995, section 6.1); then only the enabled immediate transitions of the
+highest priority fire, with probability weight / sum of weights. Otherwise
+it is *tangible* and its enabled timed transitions (rate > 0) fire with
+their rates (times the enabling degree under infinite-server semantics).
 
-Visited markings are packed into uint64 keys (a few bits per place, widened on
-demand). Packing is linear, so a firing adds a fixed key delta and successor
-keys come without building the successor markings; only new markings are
-materialised. Keys live in a vectorised open-addressing hash set (linear
-probing, Fibonacci hashing; Knuth 1998, 6.4). Nets whose fields need more
-than 63 bits fall back to raw-byte keys kept in sorted runs merged like a
-binary counter. States get ids in discovery order, so edges come out sorted
-by source: the CSR form needs no sort. Token counts are stored as int8 while
-they stay below 128.
+Markings are packed into 64-bit words, one bit field per place sized by the
+largest count seen (widened on the fly and the stored keys re-encoded); a
+successor key is the parent key plus the packed column C[:, t]. States are
+numbered in discovery order and expanded in that order, so the edges of
+state s are the slice ``ptr[s]:ptr[s+1]`` of flat arrays: the graph comes
+out in compressed-row form, no sort and no source array needed.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+from numba import njit
 
+from backend.analysis.explore_compiled import _hash, rebuild_table
 from backend.analysis.gspn_model import GspnModel
+from backend.analysis.statespace_keys import KeyCodec
 from backend.analysis.statespace_limit import StateLimitReached
 
 __all__ = ["GspnGraph", "StateLimitReached", "explore"]
+
+# Kernel exit codes (as in explore_compiled.bfs).
+_DONE, _GROW, _WIDEN, _LIMIT = 0, 1, 2, 3
+# States per block, and successors per block (bounds the block's buffers).
+_BLOCK_STATES, _BLOCK_EDGES = 128, 1 << 12
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,15 +47,16 @@ class GspnGraph:
         markings: (n, P) int8 (token counts below 128) or int32, in discovery
             (BFS) order; row 0 is m0.
         vanishing: bool (n,).
-        src, dst: int32 (E,), edges sorted by ``src``.
+        ptr: int64 (n + 1,), the edges of state s are ``ptr[s]:ptr[s+1]``.
+        dst: int32 (E,), the target state of each edge.
         value: float (E,), the rate (tangible source) or probability (vanishing source).
-        transition: int16 (E,), the transition index of each edge.
+        transition: int16 or int32 (E,), the transition index of each edge.
     """
 
     model: GspnModel
     markings: np.ndarray
     vanishing: np.ndarray
-    src: np.ndarray
+    ptr: np.ndarray
     dst: np.ndarray
     value: np.ndarray
     transition: np.ndarray
@@ -55,138 +65,367 @@ class GspnGraph:
     def n(self) -> int:
         return self.markings.shape[0]
 
-
-class _KeySet:
-    """Sorted runs of (key, id) with binary-counter merging."""
-
-    def __init__(self) -> None:
-        self.runs: list[tuple[np.ndarray, np.ndarray]] = []
-
-    def lookup(self, keys: np.ndarray) -> np.ndarray:
-        ids = np.full(keys.shape[0], -1, dtype=np.int64)
-        for rk, rid in self.runs:
-            pos = np.searchsorted(rk, keys)
-            pos[pos == rk.shape[0]] = 0
-            hit = rk[pos] == keys
-            ids[hit] = rid[pos[hit]]
-        return ids
-
-    def add(self, keys: np.ndarray, ids: np.ndarray) -> None:
-        order = np.argsort(keys, kind="stable")
-        run = (keys[order], ids[order])
-        while self.runs and self.runs[-1][0].shape[0] <= 2 * run[0].shape[0]:
-            k2, i2 = self.runs.pop()
-            k = np.concatenate([k2, run[0]])
-            i = np.concatenate([i2, run[1]])
-            o = np.argsort(k, kind="stable")
-            run = (k[o], i[o])
-        self.runs.append(run)
+    @cached_property
+    def src(self) -> np.ndarray:
+        """int32 (E,): the source state of each edge (sorted)."""
+        return np.repeat(np.arange(self.n, dtype=np.int32), np.diff(self.ptr))
 
 
-_EMPTY = np.uint64(0xFFFFFFFFFFFFFFFF)
-_FIB = np.uint64(0x9E3779B97F4A7C15)  # 2^64 / golden ratio (Knuth 1998, 6.4)
+@njit(cache=True)
+def _expand(
+    keys,
+    table,
+    ptr,
+    dst,
+    value,
+    trans,
+    vanishing,
+    counters,
+    field_word,
+    field_shift,
+    field_max,
+    pre_ptr,
+    pre_idx,
+    pre_w,
+    inh_ptr,
+    inh_idx,
+    inh_w,
+    cap_ptr,
+    cap_idx,
+    cap_lim,
+    d_ptr,
+    d_idx,
+    d_val,
+    dkey,
+    timed,
+    rate,
+    infinite,
+    weight,
+    priority,
+    stop,
+    has_stop,
+    max_states,
+    need,
+):
+    """Expand states from ``counters[1]`` (head) until the queue is empty or a
+    buffer is full; ``counters`` = [n_states, head, n_edges, spare].
+
+    States are taken in blocks: first every successor key of the block is
+    computed, then the hash slot of each is touched (independent loads the
+    processor overlaps, where one probe after another waits for each cache
+    miss in turn), then the keys are looked up and inserted in order, so the
+    numbering is the plain BFS one.
+
+    Returns DONE, GROW (buffers or the table need room for a block),
+    WIDEN (``need[p]`` holds the count a field must hold) or LIMIT (more than
+    ``max_states`` markings); on GROW and WIDEN nothing of the block at head
+    has been written.
+    """
+    n, head, n_edges = counters[0], counters[1], counters[2]
+    n_words = keys.shape[1]
+    n_p = field_max.size
+    n_t = pre_ptr.size - 1
+    block = max(1, min(_BLOCK_STATES, _BLOCK_EDGES // max(n_t, 1)))
+    mask = np.uint64(table.shape[0] - 1)
+    m = np.zeros(n_p, dtype=np.int64)
+    b_cnt = np.zeros(block + 1, dtype=np.int64)
+    b_van = np.zeros(block, dtype=np.bool_)
+    b_t = np.empty(block * n_t, dtype=np.int64)
+    b_val = np.empty(block * n_t, dtype=np.float64)
+    b_key = np.empty((block * n_t, n_words), dtype=np.uint64)
+    b_slot = np.empty(block * n_t, dtype=np.uint64)
+    touched = np.uint64(0)
+    while head < n:
+        stop_at = min(n, head + block)
+        room = (stop_at - head) * n_t
+        if (
+            n + room > keys.shape[0]
+            or n_edges + room > dst.size
+            or 10 * (n + room) > 7 * table.shape[0]
+        ):
+            counters[0], counters[1], counters[2] = n, head, n_edges
+            return _GROW
+        # 1. Fire lists, values and successor keys of the block.
+        k = 0
+        widen = False
+        for i in range(stop_at - head):
+            s = head + i
+            b_cnt[i] = k
+            for p in range(n_p):
+                m[p] = np.int64(
+                    (keys[s, field_word[p]] >> field_shift[p]) & np.uint64(field_max[p])
+                )
+            stopped = False
+            if has_stop:
+                stopped = True
+                for p in range(n_p):
+                    if m[p] < stop[p]:
+                        stopped = False
+                        break
+            is_van = False
+            if not stopped:
+                top = np.int64(0)
+                for t in range(n_t):
+                    if timed[t] and (is_van or rate[t] <= 0.0):
+                        continue  # vanishing: immediate only; a zero-share exit never fires
+                    ok = True
+                    for a in range(pre_ptr[t], pre_ptr[t + 1]):
+                        if m[pre_idx[a]] < pre_w[a]:
+                            ok = False
+                            break
+                    if ok:
+                        for a in range(inh_ptr[t], inh_ptr[t + 1]):
+                            if m[inh_idx[a]] >= inh_w[a]:
+                                ok = False
+                                break
+                    if ok:
+                        for a in range(cap_ptr[t], cap_ptr[t + 1]):
+                            if m[cap_idx[a]] > cap_lim[a]:
+                                ok = False
+                                break
+                    if not ok:
+                        continue
+                    if not timed[t]:
+                        # An enabled immediate transition: the marking is vanishing
+                        # and only its highest priority level fires.
+                        if not is_van or priority[t] > top:
+                            is_van = True
+                            top = priority[t]
+                            k = b_cnt[i]
+                        elif priority[t] < top:
+                            continue
+                    b_t[k] = t
+                    k += 1
+            b_van[i] = is_van
+            wsum = 0.0
+            if is_van:
+                for j in range(b_cnt[i], k):
+                    wsum += weight[b_t[j]]
+            for j in range(b_cnt[i], k):
+                t = b_t[j]
+                # A successor must fit its fields before anything is written.
+                for a in range(d_ptr[t], d_ptr[t + 1]):
+                    p = d_idx[a]
+                    v = m[p] + d_val[a]
+                    if v > field_max[p]:
+                        if v > need[p]:
+                            need[p] = v
+                        widen = True
+                if is_van:
+                    b_val[j] = weight[t] / wsum
+                else:
+                    val = rate[t]
+                    if infinite[t]:
+                        deg = np.int64(2**62)
+                        for a in range(pre_ptr[t], pre_ptr[t + 1]):
+                            q = m[pre_idx[a]] // pre_w[a]
+                            if q < deg:
+                                deg = q
+                        val *= deg
+                    b_val[j] = val
+                for w in range(n_words):
+                    b_key[j, w] = keys[s, w] + dkey[t, w]
+        b_cnt[stop_at - head] = k
+        if widen:
+            counters[0], counters[1], counters[2] = n, head, n_edges
+            return _WIDEN
+        # 2. Touch every slot first: the cache misses overlap.
+        for j in range(k):
+            h = _hash(b_key, j, n_words) & mask
+            b_slot[j] = h
+            touched += table[h, n_words]
+        # 3. Look up and insert in order.
+        for i in range(stop_at - head):
+            s = head + i
+            for j in range(b_cnt[i], b_cnt[i + 1]):
+                h = b_slot[j]
+                found = -1
+                while True:
+                    r = table[h, n_words]
+                    if r == 0:
+                        break
+                    same = True
+                    for w in range(n_words):
+                        if table[h, w] != b_key[j, w]:
+                            same = False
+                            break
+                    if same:
+                        found = np.int64(r) - 1
+                        break
+                    h = (h + np.uint64(1)) & mask
+                if found < 0:
+                    if n >= max_states:
+                        counters[0], counters[1], counters[2] = n, s, n_edges
+                        return _LIMIT
+                    for w in range(n_words):
+                        keys[n, w] = b_key[j, w]
+                        table[h, w] = b_key[j, w]
+                    table[h, n_words] = n + 1
+                    found = n
+                    n += 1
+                dst[n_edges] = found
+                value[n_edges] = b_val[j]
+                trans[n_edges] = b_t[j]
+                n_edges += 1
+            vanishing[s] = b_van[i]
+            ptr[s + 1] = n_edges
+        head = stop_at
+    counters[0], counters[1], counters[2] = n, head, n_edges
+    counters[3] = np.int64(touched & np.uint64(1))  # keeps the touching loads
+    return _DONE
 
 
-class _HashSet:
-    """Open addressing with linear probing on uint64 keys, probed for a whole
-    batch at once: about 1.5 random reads per lookup at load <= 1/2, where
-    the sorted runs cost a binary search per run."""
+class _Search:
+    """One run of :func:`_expand` with its growing buffers."""
 
-    def __init__(self, bits: int = 16) -> None:
-        self._alloc(bits)
-        self.count = 0
-
-    def _alloc(self, bits: int) -> None:
-        self.bits = bits
-        self.mask = np.uint64((1 << bits) - 1)
-        self.keys = np.full(1 << bits, _EMPTY, dtype=np.uint64)
-        self.ids = np.zeros(1 << bits, dtype=np.int32)
-
-    def _slot(self, keys: np.ndarray) -> np.ndarray:
-        return (keys * _FIB) >> np.uint64(64 - self.bits)
-
-    def lookup(self, keys: np.ndarray) -> np.ndarray:
-        ids = np.full(keys.shape[0], -1, dtype=np.int64)
-        pending = np.arange(keys.shape[0])
-        slot = self._slot(keys)
-        while pending.size:
-            s = slot[pending]
-            found = self.keys[s]
-            hit = found == keys[pending]
-            ids[pending[hit]] = self.ids[s[hit]]
-            go_on = ~hit & (found != _EMPTY)
-            pending = pending[go_on]
-            slot[pending] = (slot[pending] + np.uint64(1)) & self.mask
-        return ids
-
-    def add(self, keys: np.ndarray, ids: np.ndarray) -> None:
-        """Insert keys known to be absent and distinct."""
-        if 2 * (self.count + keys.shape[0]) > (1 << self.bits):
-            old_k, old_i = self.keys, self.ids
-            live = old_k != _EMPTY
-            bits = self.bits
-            while 2 * (self.count + keys.shape[0]) > (1 << bits):
-                bits += 1
-            self._alloc(bits)
-            self._insert(old_k[live], old_i[live])
-        self._insert(keys, ids)
-        self.count += keys.shape[0]
-
-    def _insert(self, keys: np.ndarray, ids: np.ndarray) -> None:
-        pending = np.arange(keys.shape[0])
-        slot = self._slot(keys)
-        while pending.size:
-            s = slot[pending]
-            free = self.keys[s] == _EMPTY
-            cand, cs = pending[free], s[free]
-            taken, first = np.unique(cs, return_index=True)  # one winner per free slot
-            win = cand[first]
-            self.keys[taken] = keys[win]
-            self.ids[taken] = ids[win]
-            placed = np.zeros(keys.shape[0], dtype=bool)
-            placed[win] = True
-            pending = pending[~placed[pending]]
-            slot[pending] = (slot[pending] + np.uint64(1)) & self.mask
-
-
-class _Packer:
-    """Pack markings into uint64 keys with per-place bit widths, widened on demand."""
-
-    def __init__(self, n_places: int, m0: np.ndarray) -> None:
-        self.bits = np.array([max(1, int(v).bit_length()) for v in m0], dtype=np.int64)
+    def __init__(self, model: GspnModel, max_states: int, stop: np.ndarray | None) -> None:
+        net = model.net
+        self.model = model
+        self.max_states = max_states
+        n_p = net.n_places
+        self.codec = KeyCodec.initial(np.arange(n_p, dtype=np.int64), np.asarray(net.m0))
         self._layout()
+        self.keys = np.zeros((1 << 12, self.codec.n_words), dtype=np.uint64)
+        self.keys[0] = self._encode(np.asarray(net.m0, dtype=np.int64)[:, None])[0]
+        self.table = np.zeros((1 << 13, self.codec.n_words + 1), dtype=np.uint64)
+        rebuild_table(self.keys, 1, self.table)
+        first = 1 << 14
+        self.ptr = np.zeros(1 << 12, dtype=np.int64)
+        self.vanishing = np.zeros(1 << 12, dtype=np.bool_)
+        self.dst = np.zeros(first, dtype=np.int32)
+        self.value = np.zeros(first, dtype=np.float64)
+        self.trans = np.zeros(first, dtype=np.int16 if net.n_transitions < 2**15 else np.int32)
+        self.counters = np.array([1, 0, 0, 0], dtype=np.int64)
+        self.has_stop = stop is not None
+        self.stop = np.zeros(n_p, np.int64) if stop is None else np.asarray(stop, np.int64)
+
+    def _encode(self, cols: np.ndarray) -> np.ndarray:
+        return self.codec.encode(cols).view(np.uint64).reshape(-1, self.codec.n_words)
 
     def _layout(self) -> None:
-        self.shift = np.concatenate([[0], np.cumsum(self.bits)[:-1]]).astype(np.uint64)
-        self.total = int(self.bits.sum())
+        """Field arrays of the current codec and the packed column of every transition."""
+        c = self.codec
+        net = self.model.net
+        self.field_word = c.word.astype(np.int64)
+        self.field_shift = c.shift.astype(np.uint64)
+        self.field_max = np.array([c.max_value[p] for p in range(net.n_places)], dtype=np.int64)
+        self.dkey = np.zeros((net.n_transitions, c.n_words), dtype=np.uint64)
+        d = net.delta
+        for t in range(net.n_transitions):
+            col = np.zeros(net.n_places, dtype=np.int64)
+            idx, val = d.row(t)
+            col[idx] = val
+            self.dkey[t] = c.delta(col)
 
-    def fits(self, m: np.ndarray) -> bool:
-        return bool((m.max(axis=0, initial=0) < (1 << self.bits)).all())
+    def _grow(self) -> None:
+        n, _, n_edges = (int(x) for x in self.counters[:3])
+        n_t = self.model.net.n_transitions
+        # Room for one block of the kernel (see _expand).
+        block = max(1, min(_BLOCK_STATES, _BLOCK_EDGES // max(n_t, 1))) * n_t
+        room = n_edges + block + 1
+        if room > self.dst.size:
+            # Edges per state so far predict the rest: grow by half at least.
+            size = max(room, self.dst.size + self.dst.size // 2)
+            for name in ("dst", "value", "trans"):
+                getattr(self, name).resize(size, refcheck=False)
+        room = n + block + 16
+        if room > self.keys.shape[0]:
+            size = max(room, 2 * self.keys.shape[0])
+            self.keys.resize((size, self.codec.n_words), refcheck=False)
+            self.ptr.resize(size + 1, refcheck=False)
+            self.vanishing.resize(size, refcheck=False)
+        if 10 * room > 7 * self.table.shape[0]:
+            size = self.table.shape[0]
+            while 10 * room > 7 * size:
+                size *= 2
+            self.table = np.empty(0, dtype=np.uint64)  # free the old one first
+            self.table = np.empty((size, self.codec.n_words + 1), dtype=np.uint64)
+            rebuild_table(self.keys, n, self.table)
 
-    def widen(self, m: np.ndarray) -> None:
-        """Grow the fields that overflow; one spare bit each while 63 bits suffice."""
-        need = np.array([int(v).bit_length() for v in m.max(axis=0)], dtype=np.int64)
-        over = need > self.bits
-        roomy = np.where(over, need + 1, self.bits)
-        self.bits = roomy if roomy.sum() <= 63 else np.maximum(self.bits, need)
+    def _widen(self, need: np.ndarray) -> None:
+        n = int(self.counters[0])
+        places = np.flatnonzero(need > self.field_max)
+        rows = self.decode(n)
+        self.codec = self.codec.widened({int(p): int(need[p]) for p in places})
+        keys = np.zeros((max(self.keys.shape[0], n), self.codec.n_words), dtype=np.uint64)
+        keys[:n] = self._encode(np.ascontiguousarray(rows.T))
+        self.keys = keys
         self._layout()
+        self.table = np.empty((self.table.shape[0], self.codec.n_words + 1), dtype=np.uint64)
+        rebuild_table(self.keys, n, self.table)
 
-    def pack(self, m: np.ndarray) -> np.ndarray:
-        if self.total > 63:
-            # Fallback: compare whole rows as raw bytes.
-            mc = np.ascontiguousarray(m, dtype=np.int32)
-            return mc.view(np.dtype((np.void, mc.shape[1] * 4))).ravel()
-        key = np.zeros(m.shape[0], dtype=np.uint64)
-        for p in range(m.shape[1]):
-            key |= m[:, p].astype(np.uint64) << self.shift[p]
-        return key
+    def run(self) -> None:
+        net, model = self.model.net, self.model
+        pre, inh, cap, d = net.pre_csr, net.inhibit_csr, net.cap, net.delta
+        i64 = np.int64
+        arrays = [
+            a.astype(i64) for rel in (pre, inh, cap, d) for a in (rel.ptr, rel.index, rel.value)
+        ]
+        rates = [
+            np.ascontiguousarray(model.timed, dtype=np.bool_),
+            np.ascontiguousarray(model.rate, dtype=np.float64),
+            np.ascontiguousarray(model.infinite, dtype=np.bool_),
+            np.ascontiguousarray(model.weight, dtype=np.float64),
+            np.ascontiguousarray(model.priority, dtype=np.int64),
+        ]
+        while True:
+            need = np.zeros(net.n_places, dtype=np.int64)
+            code = _expand(
+                self.keys,
+                self.table,
+                self.ptr,
+                self.dst,
+                self.value,
+                self.trans,
+                self.vanishing,
+                self.counters,
+                self.field_word,
+                self.field_shift,
+                self.field_max,
+                *arrays,
+                self.dkey,
+                *rates,
+                self.stop,
+                self.has_stop,
+                self.max_states,
+                need,
+            )
+            if code == _DONE:
+                return
+            if code == _LIMIT:
+                raise StateLimitReached(self.max_states)
+            if code == _GROW:
+                self._grow()
+            else:
+                self._widen(need)
+
+    def decode(self, n: int) -> np.ndarray:
+        """Markings (n, P) of states 0..n-1, int8 while every count is below 128."""
+        small = int(self.field_max.max(initial=0)) < 128
+        out = np.empty((n, self.model.net.n_places), dtype=np.int8 if small else np.int32)
+        for p in range(out.shape[1]):
+            field = self.keys[:n, self.field_word[p]] >> self.field_shift[p]
+            out[:, p] = field & np.uint64(self.field_max[p])
+        return out
+
+    def graph(self) -> GspnGraph:
+        n, _, n_edges = (int(x) for x in self.counters[:3])
+        self.table = np.empty((0, 1), dtype=np.uint64)  # free the hash set first
+        markings = self.decode(n)
+        self.keys = np.empty((0, 1), dtype=np.uint64)
+        for name in ("dst", "value", "trans"):
+            getattr(self, name).resize(n_edges, refcheck=False)
+        self.ptr.resize(n + 1, refcheck=False)
+        self.vanishing.resize(n, refcheck=False)
+        return GspnGraph(
+            self.model, markings, self.vanishing, self.ptr, self.dst, self.value, self.trans
+        )
 
 
 def explore(
     model: GspnModel,
     max_states: int | None = None,
     stop: np.ndarray | None = None,
-    chunk: int = 1 << 17,
 ) -> GspnGraph:
     """Breadth-first reachability graph of ``model`` from m0.
 
@@ -196,133 +435,7 @@ def explore(
     Raises:
         StateLimitReached: when more than ``max_states`` markings are found.
     """
-    net = model.net
-    n_p = net.n_places
-    inc_t = np.ascontiguousarray(net.incidence.T.astype(np.int32))
-    imm = ~model.timed
-    live_timed = model.timed & (model.rate > 0)
-    prio = np.where(imm, model.priority, -1)
-
-    cap = 1024
-    packer = _Packer(n_p, net.m0)
-    # Token counts below 128 (the usual case) are stored as int8: a quarter of the memory.
-    states = np.zeros((cap, n_p), dtype=np.int8 if packer.bits.max() <= 7 else np.int32)
-    states[0] = net.m0
-    keys_all = np.zeros(cap, dtype=np.uint64)
-    n = 1
-    inc_pos = np.clip(net.incidence, 0, None).max(axis=1, initial=0)
-
-    def rekey() -> tuple[_KeySet | _HashSet, np.ndarray | None]:
-        """Keys of all states in the current layout, and the per-transition key delta."""
-        keys = packer.pack(states[:n])
-        if packer.total > 63:  # raw-byte keys: sorted runs
-            ks: _KeySet | _HashSet = _KeySet()
-            ks.add(keys, np.arange(n, dtype=np.int64))
-            return ks, None
-        ks = _HashSet()
-        ks.add(keys, np.arange(n, dtype=np.int64))
-        keys_all[:n] = keys
-        # Packing is linear while no field overflows, so a firing adds a fixed
-        # key delta (mod 2^64: negative token changes wrap and come back).
-        shifts = [1 << int(sh) for sh in packer.shift]
-        d = [
-            sum(int(net.incidence[p, t]) * shifts[p] for p in range(n_p)) % (1 << 64)
-            for t in range(net.n_transitions)
-        ]
-        return ks, np.array(d, dtype=np.uint64)
-
-    seen, dkey = rekey()
-    vanishing: list[np.ndarray] = []
-    out_src: list[np.ndarray] = []
-    out_dst: list[np.ndarray] = []
-    out_val: list[np.ndarray] = []
-    out_tr: list[np.ndarray] = []
-    head = 0
-    while head < n:
-        end = min(n, head + chunk)
-        front = states[head:end]
-        en = model.enabled(front)
-        if stop is not None:
-            en[np.all(front >= stop, axis=1)] = False
-        en_imm = en & imm
-        is_van = en_imm.any(axis=1)
-        vanishing.append(is_van)
-        if is_van.any():
-            top = np.where(en_imm, prio, -1).max(axis=1)
-            fire_v = en_imm & (prio[None, :] == top[:, None])
-            fire = np.where(is_van[:, None], fire_v, en & live_timed)
-        else:
-            fire = en & live_timed
-        rows, cols = np.nonzero(fire)
-        val = model.rate[cols]
-        v_edge = is_van[rows]
-        if v_edge.any():
-            w = np.where(fire_v, model.weight[None, :], 0.0)
-            wsum = w.sum(axis=1)
-            val[v_edge] = model.weight[cols[v_edge]] / wsum[rows[v_edge]]
-        for t in np.flatnonzero(model.infinite):
-            sel = np.flatnonzero((cols == t) & ~v_edge)
-            if sel.size:
-                val[sel] *= model.degree(front[rows[sel]], t)
-        # Widen the key fields first if a successor may not fit (conservative test).
-        if rows.size and (front.max(axis=0) + inc_pos >= (1 << packer.bits)).any():
-            succ = front[rows] + inc_t[cols]
-            if not packer.fits(succ):
-                packer.widen(succ)
-                if packer.bits.max() > 7 and states.dtype != np.int32:
-                    states = states.astype(np.int32)
-                    front = states[head:end]
-                seen, dkey = rekey()
-            del succ
-        if dkey is not None:
-            keys = keys_all[head:end][rows] + dkey[cols]
-        else:
-            keys = packer.pack(front[rows] + inc_t[cols])
-        ids = seen.lookup(keys)
-        miss = np.flatnonzero(ids < 0)
-        if miss.size:
-            new_keys, first, inverse = np.unique(keys[miss], return_index=True, return_inverse=True)
-            k = new_keys.shape[0]
-            if max_states is not None and n + k > max_states:
-                raise StateLimitReached(max_states)
-            new_ids = np.arange(n, n + k, dtype=np.int64)
-            ids[miss] = new_ids[inverse]
-            # New ids follow key order within a batch: deterministic, and
-            # id n + j is the marking of new_keys[j].
-            pick = miss[first]
-            while n + k > cap:
-                cap *= 2
-                grown = np.zeros((cap, n_p), dtype=states.dtype)
-                grown[:n] = states[:n]
-                states = grown
-                grown_keys = np.zeros(cap, dtype=np.uint64)
-                grown_keys[:n] = keys_all[:n]
-                keys_all = grown_keys
-                front = states[head:end]
-            states[n : n + k] = front[rows[pick]] + inc_t[cols[pick]]
-            if dkey is not None:
-                keys_all[n : n + k] = new_keys
-            n += k
-            seen.add(new_keys, new_ids)
-        out_src.append((rows + head).astype(np.int32))
-        out_dst.append(ids.astype(np.int32))
-        out_val.append(val)
-        out_tr.append(cols.astype(np.int16))
-        head = end
-
-    def cat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
-        out = np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros(0, dtype)
-        parts.clear()  # one field at a time keeps the peak at one extra field
-        return out
-
-    if cap > n + n // 4:
-        states = states[:n].copy()
-    return GspnGraph(
-        model=model,
-        markings=states[:n],
-        vanishing=cat(vanishing, bool),
-        src=cat(out_src, np.int32),
-        dst=cat(out_dst, np.int32),
-        value=cat(out_val, float),
-        transition=cat(out_tr, np.int16),
-    )
+    limit = np.iinfo(np.int32).max - 1 if max_states is None else int(max_states)
+    search = _Search(model, limit, stop)
+    search.run()
+    return search.graph()
