@@ -3,7 +3,7 @@
 A compiled breadth-first search (numba) over :class:`GspnModel` on the sparse
 successor kernel of :class:`~backend.petri.compiled.CompiledNet` and the key
 scheme of the reachability search (:mod:`backend.analysis.statespace_keys`,
-the hash set of :mod:`backend.analysis.explore_compiled`). A marking is
+the hash set of :mod:`backend.analysis.explore_numba`). A marking is
 *vanishing* when an immediate transition is enabled (Ajmone Marsan et al.
 1995, section 6.1); then only the enabled immediate transitions of the
 highest priority fire, with probability weight / sum of weights. Otherwise
@@ -26,14 +26,14 @@ from functools import cached_property
 import numpy as np
 from numba import njit
 
-from backend.analysis.explore_compiled import _hash, rebuild_table
+from backend.analysis.explore_numba import INDEX_MASK, TAG_MASK, _hash, _slot, rebuild_table
 from backend.analysis.gspn_model import GspnModel
 from backend.analysis.statespace_keys import KeyCodec
 from backend.analysis.statespace_limit import StateLimitReached
 
 __all__ = ["GspnGraph", "StateLimitReached", "explore"]
 
-# Kernel exit codes (as in explore_compiled.bfs).
+# Kernel exit codes (as in explore_numba.bfs).
 _DONE, _GROW, _WIDEN, _LIMIT = 0, 1, 2, 3
 # States per block, and successors per block (bounds the block's buffers).
 _BLOCK_STATES, _BLOCK_EDGES = 128, 1 << 12
@@ -126,14 +126,14 @@ def _expand(
     n_p = field_max.size
     n_t = pre_ptr.size - 1
     block = max(1, min(_BLOCK_STATES, _BLOCK_EDGES // max(n_t, 1)))
-    mask = np.uint64(table.shape[0] - 1)
+    mask = np.uint64(table.size - 1)
     m = np.zeros(n_p, dtype=np.int64)
     b_cnt = np.zeros(block + 1, dtype=np.int64)
     b_van = np.zeros(block, dtype=np.bool_)
     b_t = np.empty(block * n_t, dtype=np.int64)
     b_val = np.empty(block * n_t, dtype=np.float64)
     b_key = np.empty((block * n_t, n_words), dtype=np.uint64)
-    b_slot = np.empty(block * n_t, dtype=np.uint64)
+    b_hash = np.empty(block * n_t, dtype=np.uint64)
     touched = np.uint64(0)
     while head < n:
         stop_at = min(n, head + block)
@@ -141,7 +141,7 @@ def _expand(
         if (
             n + room > keys.shape[0]
             or n_edges + room > dst.size
-            or 10 * (n + room) > 7 * table.shape[0]
+            or 10 * (n + room) > 7 * table.size
         ):
             counters[0], counters[1], counters[2] = n, head, n_edges
             return _GROW
@@ -229,29 +229,35 @@ def _expand(
         if widen:
             counters[0], counters[1], counters[2] = n, head, n_edges
             return _WIDEN
-        # 2. Touch every slot first: the cache misses overlap.
+        # 2. Touch every slot and the key it names first: the cache misses overlap.
         for j in range(k):
-            h = _hash(b_key, j, n_words) & mask
-            b_slot[j] = h
-            touched += table[h, n_words]
+            hv = _hash(b_key, j, n_words)
+            b_hash[j] = hv
+            r = table[hv & mask]
+            if r != 0:
+                touched += keys[np.int64(r & INDEX_MASK) - 1, 0]
         # 3. Look up and insert in order.
         for i in range(stop_at - head):
             s = head + i
             for j in range(b_cnt[i], b_cnt[i + 1]):
-                h = b_slot[j]
+                hv = b_hash[j]
+                tag = hv & TAG_MASK
+                h = hv & mask
                 found = -1
                 while True:
-                    r = table[h, n_words]
+                    r = table[h]
                     if r == 0:
                         break
-                    same = True
-                    for w in range(n_words):
-                        if table[h, w] != b_key[j, w]:
-                            same = False
+                    if (r & TAG_MASK) == tag:
+                        c = np.int64(r & INDEX_MASK) - 1
+                        same = True
+                        for w in range(n_words):
+                            if keys[c, w] != b_key[j, w]:
+                                same = False
+                                break
+                        if same:
+                            found = c
                             break
-                    if same:
-                        found = np.int64(r) - 1
-                        break
                     h = (h + np.uint64(1)) & mask
                 if found < 0:
                     if n >= max_states:
@@ -259,8 +265,7 @@ def _expand(
                         return _LIMIT
                     for w in range(n_words):
                         keys[n, w] = b_key[j, w]
-                        table[h, w] = b_key[j, w]
-                    table[h, n_words] = n + 1
+                    table[h] = _slot(hv, n)
                     found = n
                     n += 1
                 dst[n_edges] = found
@@ -287,7 +292,7 @@ class _Search:
         self._layout()
         self.keys = np.zeros((1 << 12, self.codec.n_words), dtype=np.uint64)
         self.keys[0] = self._encode(np.asarray(net.m0, dtype=np.int64)[:, None])[0]
-        self.table = np.zeros((1 << 13, self.codec.n_words + 1), dtype=np.uint64)
+        self.table = np.zeros(1 << 13, dtype=np.uint64)
         rebuild_table(self.keys, 1, self.table)
         first = 1 << 14
         self.ptr = np.zeros(1 << 12, dtype=np.int64)
@@ -334,12 +339,12 @@ class _Search:
             self.keys.resize((size, self.codec.n_words), refcheck=False)
             self.ptr.resize(size + 1, refcheck=False)
             self.vanishing.resize(size, refcheck=False)
-        if 10 * room > 7 * self.table.shape[0]:
-            size = self.table.shape[0]
+        if 10 * room > 7 * self.table.size:
+            size = self.table.size
             while 10 * room > 7 * size:
                 size *= 2
             self.table = np.empty(0, dtype=np.uint64)  # free the old one first
-            self.table = np.empty((size, self.codec.n_words + 1), dtype=np.uint64)
+            self.table = np.empty(size, dtype=np.uint64)
             rebuild_table(self.keys, n, self.table)
 
     def _widen(self, need: np.ndarray) -> None:
@@ -351,7 +356,7 @@ class _Search:
         keys[:n] = self._encode(np.ascontiguousarray(rows.T))
         self.keys = keys
         self._layout()
-        self.table = np.empty((self.table.shape[0], self.codec.n_words + 1), dtype=np.uint64)
+        self.table = np.empty(self.table.size, dtype=np.uint64)
         rebuild_table(self.keys, n, self.table)
 
     def run(self) -> None:
@@ -410,7 +415,7 @@ class _Search:
 
     def graph(self) -> GspnGraph:
         n, _, n_edges = (int(x) for x in self.counters[:3])
-        self.table = np.empty((0, 1), dtype=np.uint64)  # free the hash set first
+        self.table = np.empty(0, dtype=np.uint64)  # free the hash set first
         markings = self.decode(n)
         self.keys = np.empty((0, 1), dtype=np.uint64)
         for name in ("dst", "value", "trans"):
