@@ -268,6 +268,8 @@ def _sor(
     codes, table = ks.value_codes(a_val, ks.MAX_CODES)
     if codes.size == a_val.size and a_val.size:
         a_val = np.empty(0)  # the codes replace the values
+        if table.size <= 256:
+            codes = codes.astype(np.uint8)  # one byte less per entry to read
     else:
         codes = np.empty(0, dtype=np.uint16)
         table = np.empty(0)

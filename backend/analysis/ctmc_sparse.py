@@ -162,22 +162,24 @@ def _row_dot(a_ptr, a_idx, a_val, codes, table, x, i):
 
 @njit(cache=True)
 def sor_sweeps(a_ptr, a_idx, a_val, codes, table, diag, x, omega, k):
-    """k SOR sweeps x_i <- (1 - omega) x_i + omega (A x)_i / d_i in place,
-    x normalised to sum 1 after each (Stewart 1994, section 3.3).
+    """k SOR sweeps x_i <- (1 - omega) x_i + omega (A x)_i / d_i in place
+    (Stewart 1994, section 3.3), then x normalised to sum 1.
 
-    ``a_val`` holds A's values, or is empty and ``codes`` index ``table``.
+    The iteration is linear and homogeneous, so normalising once per call
+    instead of once per sweep changes only the rounding. ``a_val`` holds
+    A's values, or is empty and ``codes`` index ``table``.
     """
     n = x.shape[0]
     for _ in range(k):
-        total = 0.0
         for i in range(n):
             acc = _row_dot(a_ptr, a_idx, a_val, codes, table, x, i)
-            new = (1.0 - omega) * x[i] + omega * (acc / diag[i])
-            x[i] = new
-            total += new
-        inv = 1.0 / total
-        for i in range(n):
-            x[i] *= inv
+            x[i] = (1.0 - omega) * x[i] + omega * (acc / diag[i])
+    total = 0.0
+    for i in range(n):
+        total += x[i]
+    inv = 1.0 / total
+    for i in range(n):
+        x[i] *= inv
 
 
 @njit(cache=True, parallel=True)
