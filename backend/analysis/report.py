@@ -21,13 +21,14 @@ gives ``coverability_nodes`` (tested against the built tree on small nets).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from backend.analysis.catalogue import MAX_STATES
 from backend.analysis.conflicts import conflict_sets
 from backend.analysis.coverability import CoverabilityTree, NodeClass, coverability_tree
+from backend.analysis.flow_basis import p_flow_basis, t_flow_basis
 from backend.analysis.invariants import has_positive_p_invariant, p_semiflows, t_semiflows
 from backend.analysis.properties import (
     dead_states,
@@ -50,6 +51,10 @@ DEFAULT_MAX_STATES = MAX_STATES  # one limit for every analysis (catalogue)
 # vectorised reachability search is the faster way to learn boundedness.
 TREE_BUDGET = 200_000
 SEMIFLOW_MAX_ROWS = 20_000
+# Largest places x transitions for which minimal semiflows are enumerated by
+# the Farkas table (its rows are as long as the net: a ring of 512 takes ~1 s);
+# bigger nets get a flow basis by sparse elimination instead.
+FARKAS_LIMIT = 1 << 18
 
 
 @dataclass
@@ -61,29 +66,67 @@ class QualitativeReport:
     state_space: StateSpace | None = None
 
 
-def _semiflows(
-    cn: CompiledNet, notes: list[str]
-) -> tuple[list[dict[str, int]], list[dict[str, int]], bool]:
-    if not cn.small_enough_for_dense:
+@dataclass(frozen=True)
+class _Invariants:
+    """What the report knows of the net's flows (see :func:`_semiflows`)."""
+
+    method: str  # "farkas", "flow_basis" or "none"
+    p_flows: Sequence[dict[str, int]]
+    t_flows: Sequence[dict[str, int]]
+    p_signed: list[dict[str, int]] | None
+    t_signed: list[dict[str, int]] | None
+    structurally_bounded: bool
+
+
+def _semiflows(cn: CompiledNet, notes: list[str]) -> _Invariants:
+    """Minimal semiflows by the Farkas table on small nets; beyond ``FARKAS_LIMIT``
+    an integer basis of the flow space by sparse elimination (as TINA's flow
+    bases), whose positive vectors are semiflows; beyond that, nothing but the
+    linear program for structural boundedness."""
+    if cn.n_places * cn.n_transitions <= FARKAS_LIMIT:
+        p = p_semiflows(cn, max_rows=SEMIFLOW_MAX_ROWS)
+        t = t_semiflows(cn, max_rows=SEMIFLOW_MAX_ROWS)
+        for label, res in (("P", p), ("T", t)):
+            if not res.complete:
+                notes.append(
+                    f"{label}-semiflow enumeration stopped at {SEMIFLOW_MAX_ROWS} intermediate "
+                    f"rows; the {label}-semiflows listed are a subset"
+                )
+        covered = cn.n_places > 0 and _covers_all_places(p.semiflows, cn)
+        return _Invariants("farkas", p.semiflows, t.semiflows, None, None, covered)
+    size = f"{cn.n_places} places x {cn.n_transitions} transitions"
+    pb, tb = p_flow_basis(cn), t_flow_basis(cn)
+    if pb is None or tb is None:
         notes.append(
-            f"P- and T-semiflows not enumerated: {cn.n_places} places x {cn.n_transitions} "
-            "transitions is too large for the Farkas table; structural boundedness was "
-            "decided by linear programming (y >= 1, y^T C = 0)"
+            f"P- and T-semiflows not enumerated: {size} is too large for the Farkas table and "
+            "the flow-basis elimination outgrew its budget; structural boundedness was decided "
+            "by linear programming (y >= 1, y^T C = 0)"
         )
-        return [], [], has_positive_p_invariant(cn)
-    p = p_semiflows(cn, max_rows=SEMIFLOW_MAX_ROWS)
-    t = t_semiflows(cn, max_rows=SEMIFLOW_MAX_ROWS)
-    for label, res in (("P", p), ("T", t)):
-        if not res.complete:
-            notes.append(
-                f"{label}-semiflow enumeration stopped at {SEMIFLOW_MAX_ROWS} intermediate rows; "
-                f"the {label}-semiflows listed are a subset"
-            )
-    covered = cn.n_places > 0 and _covers_all_places(p.semiflows, cn)
-    return p.semiflows, t.semiflows, covered
+        return _Invariants("none", [], [], None, None, has_positive_p_invariant(cn))
+    notes.append(
+        f"{size} is beyond the Farkas table's limit: the P- and T-semiflows listed are the "
+        "positive vectors of an integer basis of the flows (sparse exact elimination), not "
+        "every minimal semiflow; p_flows_signed / t_flows_signed hold the rest of each basis"
+    )
+    p_flows = _named(cn.place_ids, pb.semiflows)
+    covered = cn.n_places > 0 and _covers_all_places(p_flows, cn)
+    if not covered:
+        covered = has_positive_p_invariant(cn)
+    return _Invariants(
+        "flow_basis",
+        p_flows,
+        _named(cn.transition_ids, tb.semiflows),
+        _named(cn.place_ids, [v for v in pb.vectors if min(v.values()) < 0]),
+        _named(cn.transition_ids, [v for v in tb.vectors if min(v.values()) < 0]),
+        covered,
+    )
 
 
-def _covers_all_places(flows: list[dict[str, int]], cn: CompiledNet) -> bool:
+def _named(ids: tuple[str, ...], vectors: Sequence[dict[int, int]]) -> list[dict[str, int]]:
+    return [{ids[i]: c for i, c in v.items()} for v in vectors]
+
+
+def _covers_all_places(flows: Sequence[dict[str, int]], cn: CompiledNet) -> bool:
     support: set[str] = set()
     for f in flows:
         support.update(f)
@@ -187,7 +230,8 @@ def qualitative_report(
     notes: list[str] = []
     say = progress or (lambda stage, n: None)
     say("invariants", 0)
-    p_flows, t_flows, structurally_bounded = _semiflows(cn, notes)
+    inv = _semiflows(cn, notes)
+    structurally_bounded = inv.structurally_bounded
 
     tree: CoverabilityTree | None = None
     bounded: bool | None = True if structurally_bounded else None
@@ -228,8 +272,11 @@ def qualitative_report(
         "places": cn.n_places,
         "transitions": cn.n_transitions,
         **figures,
-        "p_semiflows": p_flows,
-        "t_semiflows": t_flows,
+        "p_semiflows": inv.p_flows,
+        "t_semiflows": inv.t_flows,
+        "semiflow_method": inv.method,
+        "p_flows_signed": inv.p_signed,
+        "t_flows_signed": inv.t_signed,
         # Effective conflicts (pairs enabled together at a reachable marking),
         # not merely structural: the join of two alternative branches (Fig. 1
         # a)'s p4) is no choice.

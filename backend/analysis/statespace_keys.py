@@ -7,23 +7,23 @@ transition t is one word-wise addition of the packed column ``C[:, t]``
 (modulo 2**64, exact because every field stays inside its width).
 
 Not every place needs a field. Every reachable marking satisfies
-m = m0 + C sigma (state equation, Murata 1989, eq. (6)), so for any P-invariant
-y (y^T C = 0, Murata 1989, sec. V-B) y . m = y . m0. If a place q has an
-invariant with y_q != 0 whose other entries lie on the key places, the key
+m = m0 + C sigma (state equation, Murata 1989, eq. (6)), so for any P-flow
+y (y^T C = 0, Murata 1989, sec. V-B) y . m = y . m0. If a place q has a
+flow with y_q != 0 whose other entries lie on the key places, the key
 places determine m(q), and q can be left out of the key without merging two
-distinct reachable markings. :func:`key_places` finds a row basis of C with a
-pivoted QR and then *proves* each dropped place's relation in exact integer
-arithmetic; a place whose relation cannot be proved stays in the key. The
-dining philosophers (5N places) need only 3N one-bit fields this way.
+distinct reachable markings. :func:`key_places` takes the pivot places of
+the exact sparse elimination of :mod:`backend.analysis.flow_basis`: every
+other place is the free place of one basis flow whose other entries are all
+pivots, so rank(C) fields are enough, found in time linear in the arcs on
+chain-like nets and without a dense matrix. The dining philosophers (5N
+places) need only 3N one-bit fields this way.
 """
 
 from __future__ import annotations
 
-import math
-from fractions import Fraction
-
 import numpy as np
 
+from backend.analysis.flow_basis import p_flow_basis
 from backend.petri.compiled import CompiledNet
 
 WORD_BITS = 64
@@ -32,12 +32,11 @@ WORD_BITS = 64
 def key_places(net: CompiledNet) -> np.ndarray:
     """Indices of places whose counts determine every reachable marking.
 
-    Places whose incidence row is zero never change and are dropped. Among
-    the others, a pivoted QR of C^T picks a maximal independent set of rows;
-    each remaining place q is written as a rational combination of those rows
-    (least squares), the coefficients are rationalised and the integer
-    P-invariant ``L e_q - sum a_s e_s`` is checked exactly against C. Places
-    whose check fails are kept, so the result is always safe.
+    The pivot places of the exact elimination of y^T C = 0
+    (:func:`~backend.analysis.flow_basis.p_flow_basis`): rank(C) of them.
+    Places whose incidence row is zero are free there (their unit vector is
+    a flow: they never change). When the elimination outgrows its budget,
+    every place that changes is kept, which is always safe.
 
     Args:
         net: the compiled net.
@@ -45,52 +44,10 @@ def key_places(net: CompiledNet) -> np.ndarray:
     Returns:
         Sorted int64 array of place indices.
     """
-    c = np.asarray(net.incidence, dtype=np.int64)
-    changing = np.flatnonzero(np.any(c != 0, axis=1))
-    if changing.size <= 1:
-        return changing.astype(np.int64)
-    import scipy.linalg  # only here: the compiled search itself needs no scipy
-
-    cf = c[changing].astype(np.float64)
-    _, r_mat, piv = scipy.linalg.qr(cf.T, mode="economic", pivoting=True)
-    diag = np.abs(np.diag(r_mat))
-    tol = (diag.max() if diag.size else 0.0) * max(cf.shape) * np.finfo(float).eps * 16
-    rank = int(np.count_nonzero(diag > tol))
-    basis = changing[piv[:rank]]
-    rest = changing[piv[rank:]]
-    keep = [int(p) for p in basis]
-    if rest.size:
-        coef, *_ = np.linalg.lstsq(c[basis].astype(np.float64).T, c[rest].astype(np.float64).T)
-        # Usual case: integer coefficients (e.g. +-1), checked exactly in one
-        # matrix product; the others go through exact rational arithmetic.
-        rounded = np.rint(coef)
-        integral = np.all(np.abs(coef - rounded) < 1e-9, axis=0) & np.all(
-            np.abs(rounded) < 2**20, axis=0
-        )
-        exact = np.all(rounded.astype(np.int64).T @ c[basis] == c[rest], axis=1)
-        for j, q in enumerate(rest):
-            if integral[j] and exact[j]:
-                continue
-            if not _relation_holds(c, basis, int(q), coef[:, j]):
-                keep.append(int(q))
-    return np.array(sorted(keep), dtype=np.int64)
-
-
-def _relation_holds(c: np.ndarray, basis: np.ndarray, q: int, coef: np.ndarray) -> bool:
-    """Exact check that L * C[q] == sum_s n_s * C[s] for the rationalised coefficients."""
-    nz = np.flatnonzero(np.abs(coef) > 1e-9)
-    fracs = [Fraction(float(coef[i])).limit_denominator(1_000_000) for i in nz]
-    den = 1
-    for f in fracs:
-        den = math.lcm(den, f.denominator)
-    lhs = [den * int(v) for v in c[q]]
-    rhs = [0] * c.shape[1]
-    for i, f in zip(nz, fracs, strict=True):
-        n = f.numerator * (den // f.denominator)
-        row = c[basis[i]]
-        for t in np.flatnonzero(row):
-            rhs[t] += n * int(row[t])
-    return lhs == rhs
+    basis = p_flow_basis(net)
+    if basis is None:
+        return np.unique(net.delta.index).astype(np.int64)
+    return basis.pivots.astype(np.int64)
 
 
 class KeyCodec:
