@@ -78,7 +78,9 @@ def _jsonable(value: Any) -> Any:
 
 
 def print_json(obj: Any) -> None:
-    json.dump(_jsonable(obj), sys.stdout, allow_nan=False)
+    # One string from the C encoder: json.dump streams through the pure-Python
+    # encoder, one write per token (seconds for a report of 100,000 places).
+    sys.stdout.write(json.dumps(_jsonable(obj), allow_nan=False))
     sys.stdout.write("\n")
     sys.stdout.flush()
 

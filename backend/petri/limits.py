@@ -42,14 +42,13 @@ MAX_CONDITION_EVENTS = 256  # the conflict check expands over the events
 _SURROGATE = re.compile("[\ud800-\udfff]")
 # a surrogate escape (paired or not), or one encoded by "surrogatepass"
 _MAYBE_SURROGATE = re.compile(rb"\\u[dD][89a-fA-F][0-9a-fA-F]{2}|\xed[\xa0-\xbf]")
-_STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"', re.S)
 # TOML strings (basic, literal, multi-line) and comments: no code inside
 _TOML_NON_CODE = re.compile(
     r'"""[\s\S]*?"""|\'\'\'[\s\S]*?\'\'\'|"(?:[^"\\\n]|\\.)*"|\'[^\'\n]*\'|#[^\n]*'
 )
 # a decimal integer that is not part of a float, a date or a name
 _TOML_INT = re.compile(r"(?<![\w.:-])[+-]?[0-9][0-9_]*(?![\w.:-])")
-_NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
+_NOT_STRUCTURE = bytes(b for b in range(256) if b not in b'"[]{}')
 
 
 def check_size(data: bytes | str, element: str, limit: int = MAX_DOCUMENT_BYTES) -> None:
@@ -71,10 +70,17 @@ def json_too_deep(raw: bytes, limit: int = MAX_DEPTH) -> bool:
         return False
     import numpy as np
 
-    brackets = _STRING.sub(b'""', raw).translate(None, _NOT_BRACKETS)
-    codes = np.frombuffer(brackets, dtype=np.uint8)
-    steps = np.where((codes == ord("[")) | (codes == ord("{")), 1, -1)
-    return bool(steps.size) and int(np.cumsum(steps).max()) > limit
+    # Inside a string, an escaped backslash or quote cannot end it; dropping
+    # them (left to right, as a JSON reader reads escapes) leaves quotes that
+    # open and close strings alternately. Whole-buffer operations: a regex
+    # pass over every string took seconds and ~7x the document in pieces.
+    text = raw.replace(b"\\\\", b"").replace(b'\\"', b"").translate(None, _NOT_STRUCTURE)
+    codes = np.frombuffer(text, dtype=np.uint8)
+    outside = (np.cumsum(codes == ord('"'), dtype=np.int32) & 1) == 0
+    steps = ((codes == ord("[")) | (codes == ord("{"))).astype(np.int8)
+    steps -= (codes == ord("]")) | (codes == ord("}"))
+    steps *= outside
+    return bool(steps.size) and int(np.cumsum(steps, dtype=np.int32).max()) > limit
 
 
 def check_toml_text(text: str, element: str) -> None:

@@ -1,0 +1,64 @@
+"""``rtm analyze`` of a tiny net starts light: the modules a fresh process has
+loaded after the whole command are listed, and the heavy ones (the compiler,
+scipy, the service stack, the GSPN engine) must not be among them. Speed
+itself is measured in bench/bench_engine.py; this keeps it from regressing
+by an import."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from tests.conftest import ROOT
+
+# Loaded only when a net needs them (a big state space, a GSPN, linear
+# programming, the service), never for the report of a tiny net.
+HEAVY = (
+    "numba",
+    "llvmlite",
+    "scipy",
+    "fastapi",
+    "starlette",
+    "uvicorn",
+    "httpx",
+    "websockets",
+    "backend.api",
+    "backend.services",
+    "backend.executor",
+    "backend.store",
+    "backend.analysis.explore_compiled",
+    "backend.analysis.gspn",
+    "backend.analysis.gspn_space",
+    "backend.analysis.ctmc",
+)
+
+_CHILD = """
+import contextlib, io, json, sys
+from backend.cli import main
+out = io.StringIO()
+with contextlib.redirect_stdout(out):
+    code = main(["analyze", sys.argv[1], "--json"])
+print(json.dumps({"code": code, "report": json.loads(out.getvalue()), "modules": sorted(sys.modules)}))
+"""
+
+
+def test_analyze_of_a_tiny_net_loads_no_heavy_module() -> None:
+    net = ROOT / "nets" / "examples" / "mutex.json"
+    done = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(net)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+        check=True,
+    )
+    result = json.loads(done.stdout)
+    assert result["code"] == 0
+    # each process idle, waiting or critical (3 x 3), never both critical: 8
+    assert result["report"]["reachable_markings"] == 8
+    loaded = set(result["modules"])
+    heavy = sorted(m for m in loaded if any(m == h or m.startswith(h + ".") for h in HEAVY))
+    assert heavy == []
+    # the check itself sees what it should: the report's own engine is there
+    assert "backend.analysis.report" in loaded and "numpy" in loaded
