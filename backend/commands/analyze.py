@@ -9,6 +9,7 @@ Exit codes: 0 done, 2 bad input (message on stderr), 3 state limit reached
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import sys
 import time
@@ -109,8 +110,15 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_LIMIT if report.partial else EXIT_OK
 
 
+_FLOW_TERMS_SHOWN = 40  # a ring's one semiflow has a term per place
+
+
 def _fmt_flow(flow: dict[str, int]) -> str:
-    return " + ".join(f"{c}*{k}" if c != 1 else k for k, c in flow.items())
+    terms = [
+        f"{c}*{k}" if c != 1 else k for k, c in itertools.islice(flow.items(), _FLOW_TERMS_SHOWN)
+    ]
+    more = len(flow) - len(terms)
+    return " + ".join(terms) + (f" + ... (+{more} terms)" if more else "")
 
 
 def render_text(name: str, f: QualitativeResult) -> str:
@@ -150,6 +158,8 @@ def render_text(name: str, f: QualitativeResult) -> str:
                 f" ... (+{len(names) - 12})" if len(names) > 12 else ""
             )
             lines.append(f"    {lvl:<9} {shown}")
+    if getattr(f, "semiflow_method", "farkas") == "flow_basis":
+        lines.append("  semiflows from    an integer flow basis (not every minimal semiflow)")
     lines.append(f"  P-semiflows       {len(f.p_semiflows)}")
     for flow in f.p_semiflows[:8]:
         lines.append(f"    {_fmt_flow(flow)}")
