@@ -43,6 +43,8 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
+import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -176,12 +178,35 @@ def integer_kernel_basis(
 
 def p_flow_basis(net: CompiledNet, max_entries: int = DEFAULT_MAX_ENTRIES) -> FlowBasis | None:
     """A basis of the P-flows, y^T C = 0 (one equation per transition: its column of C)."""
-    return _basis("P", net.delta, net.n_places, max_entries)
+    return _cached("P", net, max_entries, lambda: net.delta, net.n_places)
 
 
 def t_flow_basis(net: CompiledNet, max_entries: int = DEFAULT_MAX_ENTRIES) -> FlowBasis | None:
     """A basis of the T-flows, C x = 0 (one equation per place: its row of C)."""
-    return _basis("T", _transpose(net.delta, net.n_places), net.n_transitions, max_entries)
+    return _cached(
+        "T", net, max_entries, lambda: _transpose(net.delta, net.n_places), net.n_transitions
+    )
+
+
+# (net, kind, budget) -> basis: the report and the reachability keys ask for
+# the same P-basis of the same immutable net.
+_CACHE: weakref.WeakKeyDictionary[CompiledNet, dict[tuple[str, int], FlowBasis | None]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def _cached(
+    kind: Literal["P", "T"],
+    net: CompiledNet,
+    max_entries: int,
+    rows: Callable[[], Csr],
+    n_vars: int,
+) -> FlowBasis | None:
+    per_net = _CACHE.setdefault(net, {})
+    key = (kind, max_entries)
+    if key not in per_net:
+        per_net[key] = _basis(kind, rows(), n_vars, max_entries)
+    return per_net[key]
 
 
 def _basis(kind: Literal["P", "T"], rows: Csr, n_vars: int, max_entries: int) -> FlowBasis | None:
