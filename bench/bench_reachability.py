@@ -62,13 +62,14 @@ def child_rtm(n: int, repeats: int) -> dict:
     for _ in range(repeats):
         c0, t0 = time.process_time(), time.perf_counter()
         ss = explore(cn)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         _rtm_props(ss)
         c2, t2 = time.process_time(), time.perf_counter()
         run = {
             "states": ss.n_states,
             "edges": ss.n_edges,
             "explore_s": t1 - t0,
+            "explore_cpu_s": c1 - c0,
             "props_s": t2 - t1,
             "cpu_s": c2 - c0,
         }
@@ -83,8 +84,14 @@ def child_peer(peer: str, n: int) -> dict:
         from peers.pm4py_peer import reachability
     else:
         from peers.snakes_peer import reachability
-    states, edges, dt = reachability(n)
-    return {"states": states, "edges": edges, "explore_s": dt, "peak_mib": _peak_mib()}
+    states, edges, dt, cpu = reachability(n)
+    return {
+        "states": states,
+        "edges": edges,
+        "explore_s": dt,
+        "explore_cpu_s": cpu,
+        "peak_mib": _peak_mib(),
+    }
 
 
 def child_mcc(name: str) -> dict:
@@ -190,7 +197,8 @@ def main() -> int:
                 last = (n, r)
                 print(
                     f"{n:>3} {r['states']:>10} {r['edges']:>11} {r['explore_s']:>10.3f} s "
-                    f"{r['states'] / max(r['explore_s'], 1e-9):>12.0f} markings/s",
+                    f"{r['states'] / max(r['explore_s'], 1e-9):>12.0f} markings/s, "
+                    f"CPU {r['explore_cpu_s']:.3f} s",
                     flush=True,
                 )
             if last is None:
@@ -199,9 +207,13 @@ def main() -> int:
             mine = rtm.get(n) or run_child(["rtm", str(n), "3"], timeout=600)
             ours = mine["states"] / mine["explore_s"]
             theirs = r["states"] / r["explore_s"]
+            # CPU time as well: on a shared machine the wall clock of a short
+            # run is mostly the time other processes held the cores.
+            cpu_ratio = r["explore_cpu_s"] / max(mine["explore_cpu_s"], 1e-9)
             print(
                 f"ratio rtm/{peer} at N={n}: {ours:.0f} / {theirs:.0f} markings/s "
-                f"= {ours / theirs:.0f}x",
+                f"= {ours / theirs:.0f}x wall; CPU {mine['explore_cpu_s']:.4f} s / "
+                f"{r['explore_cpu_s']:.3f} s = {cpu_ratio:.0f}x",
                 flush=True,
             )
 

@@ -13,7 +13,7 @@ import time
 from netgen import philosophers_arcs
 
 
-def reachability(n: int) -> tuple[int, int, float]:
+def reachability(n: int) -> tuple[int, int, float, float]:
     """Build the n-philosopher net in pm4py and its reachability graph.
 
     Returns:
@@ -40,7 +40,7 @@ def reachability(n: int) -> tuple[int, int, float]:
         for p in outs:
             petri_utils.add_arc_from_to(tr, pl[p], net)
     im = Marking({pl[p]: k for p, k in m0.items()})
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ts = construct_reachability_graph(net, im)
-    dt = time.perf_counter() - t0
-    return len(ts.states), len(ts.transitions), dt
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return len(ts.states), len(ts.transitions), dt, cpu

@@ -10,7 +10,7 @@ import time
 from netgen import philosophers_arcs
 
 
-def reachability(n: int) -> tuple[int, int, float]:
+def reachability(n: int) -> tuple[int, int, float, float]:
     """Build the n-philosopher net in SNAKES and its state graph.
 
     Returns:
@@ -28,9 +28,9 @@ def reachability(n: int) -> tuple[int, int, float]:
             net.add_input(p, t, Value(dot))
         for p in outs:
             net.add_output(p, t, Value(dot))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sg = StateGraph(net)
     sg.build()
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     edges = sum(len(list(sg.successors(s))) for s in range(len(sg)))
-    return len(sg), edges, dt
+    return len(sg), edges, dt, cpu
