@@ -230,6 +230,12 @@ class QualitativeResult(Result):
     coverability_nodes: int
     p_semiflows: list[dict[str, int]]
     t_semiflows: list[dict[str, int]]
+    # "farkas": every minimal semiflow; "flow_basis": the positive vectors of
+    # an integer flow basis (big nets), the other vectors in *_flows_signed;
+    # "none": not enumerated
+    semiflow_method: Literal["farkas", "flow_basis", "none"] = "farkas"
+    p_flows_signed: list[dict[str, int]] | None = None
+    t_flows_signed: list[dict[str, int]] | None = None
     conflicts: list[Conflict]
     partial: bool
     approximate: bool

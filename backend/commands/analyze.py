@@ -158,7 +158,7 @@ def render_text(name: str, f: QualitativeResult) -> str:
                 f" ... (+{len(names) - 12})" if len(names) > 12 else ""
             )
             lines.append(f"    {lvl:<9} {shown}")
-    if getattr(f, "semiflow_method", "farkas") == "flow_basis":
+    if f.semiflow_method == "flow_basis":
         lines.append("  semiflows from    an integer flow basis (not every minimal semiflow)")
     lines.append(f"  P-semiflows       {len(f.p_semiflows)}")
     for flow in f.p_semiflows[:8]:
