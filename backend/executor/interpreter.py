@@ -46,7 +46,6 @@ import time
 import uuid
 from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
-from typing import Any
 
 from pydantic import BaseModel
 
@@ -238,7 +237,7 @@ class Interpreter:
         self._granted = False
 
     # ------------------------------------------------------------------ output
-    def _emit(self, cls: type[BaseModel], **fields: Any) -> None:
+    def _emit(self, cls: type[BaseModel], **fields: object) -> None:
         record = R.build_record(cls, {"seq": self._seq, "t": self._clock() - self._t0, **fields})
         self._seq += 1
         self._sink(record)

@@ -31,7 +31,8 @@ import asyncio
 import contextlib
 import sys
 import time
-from typing import Any, TypedDict
+from collections.abc import Callable
+from typing import TypedDict
 
 from pydantic import BaseModel
 from websockets.asyncio.client import ClientConnection, connect
@@ -276,7 +277,7 @@ class TaskServerClient:
         grace = next((a.kill_grace_s for a in w.actions if a.name == action), None)
         return w.heartbeat_s + w.lease_s + (grace or 0.0) + FENCE_SLACK_S
 
-    def _later(self, delay: float, fn: Any, *args: Any) -> None:
+    def _later(self, delay: float, fn: Callable[..., None], *args: object) -> None:
         loop = asyncio.get_running_loop()
 
         def fire() -> None:
