@@ -12,9 +12,10 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TypedDict
 
 import httpx
+from pydantic import JsonValue
 
 DEFAULT_URL = "http://127.0.0.1:8000"
 
@@ -33,7 +34,7 @@ def api_client(timeout_s: float = 30.0) -> httpx.Client:
 
 def wait_run(
     api: httpx.Client, run_id: str, timeout_s: float, states: tuple[str, ...] = ("running",)
-) -> dict[str, Any] | None:
+) -> dict[str, JsonValue] | None:
     """The run's view once its state has left ``states``; None after ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     while (view := api.get(f"/api/runs/{run_id}").json())["state"] in states:
@@ -43,11 +44,22 @@ def wait_run(
     return view
 
 
-def print_learned_actions(task: dict[str, Any], *, a_priori_j: bool = False) -> None:
-    """One line per action of a learned primitive task (``GET
-    /api/nets/{id}/learning``): p (eq. 9), R_hat (eq. 8), the trials and J
-    (eq. 5), the learned J_hat beside the a priori J when ``a_priori_j``."""
-    for a in task["actions"]:
+class LearnedAction(TypedDict):
+    """One action of a primitive task in ``GET /api/nets/{id}/learning`` (the keys printed)."""
+
+    name: str
+    probability: float  # p_i, eq. (9)
+    estimate: float  # R_hat_i, eq. (8)
+    reliability: float  # the a priori R_i
+    trials: int
+    J: float  # 1 - R + rho C, eq. (5), a priori
+    J_hat: float  # the same with R_hat
+
+
+def print_learned_actions(actions: list[LearnedAction], *, a_priori_j: bool = False) -> None:
+    """One line per action of a learned primitive task: p, R_hat, the
+    trials and J, the learned J_hat beside the a priori J when ``a_priori_j``."""
+    for a in actions:
         j = f"J_hat={a['J_hat']:.3f} (a priori J={a['J']:.3f})" if a_priori_j else f"J={a['J']:.3f}"
         print(
             f"  {a['name']}: p={a['probability']:.3f} R_hat={a['estimate']:.3f} "

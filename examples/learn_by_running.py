@@ -50,7 +50,7 @@ def main() -> int:
         print(json.dumps(result))
     else:
         print(f"{args.runs} runs, rho = {learned['rho']:.3g}; best action: {task['best']}")
-        print_learned_actions(task)
+        print_learned_actions(task["actions"])
     return 0
 
 

@@ -147,7 +147,7 @@ def main() -> int:
         print(json.dumps(result))
     else:
         print(f"after {task['steps']} locate actions (rho = {learned['rho']:.4g}):")
-        print_learned_actions(task, a_priori_j=True)
+        print_learned_actions(task["actions"], a_priori_j=True)
         print(f"converged choice: {task['best']}")
     return 0
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 import contextlib
 import sys
 import time
-from typing import Any
 
 import viser
 
@@ -38,7 +37,7 @@ class ViserViewer:
         self.port = int(self.server.get_port())
         self.min_period_s = 1.0 / max_rate_hz
         self._last_wall = -1.0
-        self._handles: dict[str, Any] = {}
+        self._handles: dict[str, viser.SceneNodeHandle] = {}
         self._label_text: str | None = None
         scene = self.server.scene
         # No HDRI download: the first frame renders at once, offline too.
@@ -55,7 +54,7 @@ class ViserViewer:
         # narrow frame): start with viser's control panel folded away.
         self.server.gui.main_panel.minimize()
 
-    def _create(self, p: Primitive) -> Any:
+    def _create(self, p: Primitive) -> viser.SceneNodeHandle:
         scene = self.server.scene
         if p.kind == "box":
             return scene.add_box(
