@@ -33,61 +33,55 @@ from backend.export.robot_trace import TraceSample
 from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument
 
-MARKING_SCHEMA = {
-    "title": "rtm.Marking",
-    "type": "object",
-    "properties": {
-        "seq": {"type": "integer"},
-        "transition": {"type": ["string", "null"]},
-        "marking": {"type": "object", "additionalProperties": {"type": "integer"}},
-    },
-}
-TASK_SCHEMA = {
-    "title": "rtm.TaskState",
-    "type": "object",
-    "properties": {
-        "seq": {"type": "integer"},
-        "place": {"type": "string"},
-        "action": {"type": "string"},
-        "state": {"type": "string"},
-        "label": {"type": "string"},
-        "request_id": {"type": ["string", "null"]},
-        "server": {"type": ["string", "null"]},
-    },
-}
-_TIME = {
-    "type": "object",
-    "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}},
-}
-JOINT_STATE_SCHEMA = {
-    "title": "sensor_msgs/JointState",
-    "type": "object",
-    "properties": {
-        "timestamp": _TIME,
-        "t_sim_s": {"type": "number"},
-        "name": {"type": "array", "items": {"type": "string"}},
-        "position": {"type": "array", "items": {"type": "number"}},
-        "velocity": {"type": "array", "items": {"type": "number"}},
-    },
-}
-_VEC3 = {
-    "type": "object",
-    "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}},
-}
-FRAME_TRANSFORM_SCHEMA = {
-    "title": "foxglove.FrameTransform",
-    "type": "object",
-    "properties": {
-        "timestamp": _TIME,
-        "parent_frame_id": {"type": "string"},
-        "child_frame_id": {"type": "string"},
-        "translation": _VEC3,
-        "rotation": {
-            "type": "object",
-            "properties": {k: {"type": "number"} for k in ("x", "y", "z", "w")},
-        },
-    },
-}
+_INTEGER: JsonValue = {"type": "integer"}
+_NUMBER: JsonValue = {"type": "number"}
+_STRING: JsonValue = {"type": "string"}
+_STRING_OR_NULL: JsonValue = {"type": ["string", "null"]}
+
+
+def _object(title: str | None = None, **properties: JsonValue) -> dict[str, JsonValue]:
+    """A JSON Schema object with these properties (titled: a channel's schema)."""
+    titled: dict[str, JsonValue] = {"title": title} if title else {}
+    return {**titled, "type": "object", "properties": properties}
+
+
+def _array_of(item: JsonValue) -> JsonValue:
+    return {"type": "array", "items": item}
+
+
+MARKING_SCHEMA = _object(
+    "rtm.Marking",
+    seq=_INTEGER,
+    transition=_STRING_OR_NULL,
+    marking={"type": "object", "additionalProperties": _INTEGER},
+)
+TASK_SCHEMA = _object(
+    "rtm.TaskState",
+    seq=_INTEGER,
+    place=_STRING,
+    action=_STRING,
+    state=_STRING,
+    label=_STRING,
+    request_id=_STRING_OR_NULL,
+    server=_STRING_OR_NULL,
+)
+_TIME = _object(sec=_INTEGER, nsec=_INTEGER)
+JOINT_STATE_SCHEMA = _object(
+    "sensor_msgs/JointState",
+    timestamp=_TIME,
+    t_sim_s=_NUMBER,
+    name=_array_of(_STRING),
+    position=_array_of(_NUMBER),
+    velocity=_array_of(_NUMBER),
+)
+FRAME_TRANSFORM_SCHEMA = _object(
+    "foxglove.FrameTransform",
+    timestamp=_TIME,
+    parent_frame_id=_STRING,
+    child_frame_id=_STRING,
+    translation=_object(x=_NUMBER, y=_NUMBER, z=_NUMBER),
+    rotation=_object(x=_NUMBER, y=_NUMBER, z=_NUMBER, w=_NUMBER),
+)
 JOINT_NAMES = ("q1", "q2", "q3", "q4", "q5", "q6")
 
 _ENCODE = json.JSONEncoder(separators=(",", ":")).encode

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 from backend.executor import LocationMap, load_locations
 from backend.services.analysis_jobs import AnalysisService
 from backend.services.conformance import ConformanceService
+from backend.services.exports import ROBOT_TRACE, RunExports
 from backend.services.jobs import JobManager
 from backend.services.nets import NetService
 from backend.services.processes import Supervisor, load_local, merge_locations
@@ -38,6 +39,7 @@ class Services:
     series: SeriesManager = field(init=False)
     analyses: AnalysisService = field(init=False)
     conformance: ConformanceService = field(init=False)
+    exports: RunExports = field(init=False)
     supervisor: Supervisor | None = None
     health: HealthMonitor | None = None
     configured_locations: LocationMap | None = None
@@ -67,6 +69,7 @@ class Services:
         services.runs = RunManager(store, services.locations)
         services.analyses = AnalysisService(store, services.jobs)
         services.conformance = ConformanceService(nets, services.runs)
+        services.exports = RunExports(services.runs, settings.data / ROBOT_TRACE)
         services.runs.recover()
         services.series = SeriesManager(store, services.runs)
         services._first_start()

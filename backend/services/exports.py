@@ -12,11 +12,12 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 from pydantic import JsonValue
 
 from backend.export import (
+    LogEvent,
     TraceInfo,
     csv_stream,
     log_events,
@@ -24,6 +25,7 @@ from backend.export import (
     read_trace,
     xes_stream,
 )
+from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
 from backend.services.runs import RunManager
 from backend.store import RunRow
@@ -75,14 +77,14 @@ class RunExports:
     def _records(self, row: RunRow) -> Iterator[dict[str, JsonValue]]:
         upto, after = row.last_seq, 0
         while after < upto:
-            page = self.store.records(row.id, after=after, limit=PAGE, upto=upto)
+            page = self.runs.stored_records(row.id, after=after, limit=PAGE, upto=upto)
             if not page:
                 return
             yield from page
             after = page[-1]["seq"]
 
     def _info(self, row: RunRow) -> TraceInfo:
-        doc, _ = self.runs._doc(row.net_id, row.net_revision)
+        doc = self.runs.document(row.net_id, row.net_revision)
         return TraceInfo(
             run_id=row.id,
             net=doc.name or row.net_id,
@@ -91,12 +93,12 @@ class RunExports:
             origin_unix_s=row.created_at,
         )
 
-    def _trace(self, row: RunRow) -> tuple[TraceInfo, Iterator[Any]]:
+    def _trace(self, row: RunRow) -> tuple[TraceInfo, Iterator[LogEvent]]:
         info = self._info(row)
         return info, log_events(self._records(row), info.origin_unix_s)
 
     def _row(self, run_id: str) -> RunRow:
-        self.runs.records(run_id, 0, 1)  # flushes a live run's pending records
+        self.runs.flush(run_id)  # a live run's pending records are written first
         return self.store.get_run(run_id)
 
     def run(self, run_id: str, fmt: RunFormat) -> Export:
@@ -107,11 +109,11 @@ class RunExports:
             return Export(MEDIA_TYPES[fmt], name, _encoded(xes_stream([self._trace(row)])))
         if fmt == "csv":
             return Export(MEDIA_TYPES[fmt], name, _encoded(csv_stream([self._trace(row)])))
-        doc, _ = self.runs._doc(row.net_id, row.net_revision)
+        doc = self.runs.document(row.net_id, row.net_revision)
         return Export(MEDIA_TYPES[fmt], name, self._mcap(row, doc))
 
-    def _mcap(self, row: RunRow, doc: Any) -> Iterator[bytes]:
-        first = self.store.records(row.id, after=0, limit=1)
+    def _mcap(self, row: RunRow, doc: NetDocument) -> Iterator[bytes]:
+        first = self.runs.stored_records(row.id, after=0, limit=1)
         origin = row.created_at
         if first and first[0].get("t_unix_origin") is not None:
             origin = first[0]["t_unix_origin"]
@@ -129,8 +131,7 @@ class RunExports:
         rows = self.store.list_runs(net_id)
         page = rows[offset : offset + limit]
         for row in page:
-            if row.id in self.runs.live:
-                self.runs.records(row.id, 0, 1)
+            self.runs.flush(row.id)
         page = [self.store.get_run(r.id) for r in page]
         more = offset + limit < len(rows)
         traces = (self._trace(row) for row in page)

@@ -104,7 +104,7 @@ class Ros2Topics:
     # ------------------------------------------------------------- records
     def _track(self, run_id: str, marking: dict[str, int]) -> _Tracked | None:
         row = self.runs.store.get_run(run_id)
-        doc, _ = self.runs._doc(row.net_id, row.net_revision)
+        doc = self.runs.document(row.net_id, row.net_revision)
         cn = CompiledNet.from_net(doc.net)
         rows = cn.incidence.T.tolist()
         tracked = _Tracked(

@@ -358,6 +358,10 @@ class RunManager:
                 self._docs.pop(next(iter(self._docs)))
         return found
 
+    def document(self, net_id: str, revision: int) -> NetDocument:
+        """The net document of a run's revision (validated once, then cached)."""
+        return self._doc(net_id, revision)[0]
+
     def exempt_conflicts(self, net_id: str, revision: int) -> frozenset[frozenset[str]]:
         """Transition pairs of a net revision never enabled together from its
         m0 (one reachability search per revision, shared by the create-time
@@ -675,12 +679,13 @@ class RunManager:
             live.flush()
 
     def stored_records(
-        self, run_id: str, after: int = 0, limit: int = 1000
+        self, run_id: str, after: int = 0, limit: int = 1000, upto: int | None = None
     ) -> list[dict[str, JsonValue]]:
-        """Records already in the store after ``after``, without a flush: for
-        readers that get the newer ones from the listeners (the websocket
-        hub) or flushed before (a replay in a worker thread)."""
-        return self.store.records(run_id, after=after, limit=limit)
+        """Records already in the store after ``after`` (and up to ``upto``),
+        without a flush: for readers that get the newer ones from the
+        listeners (the websocket hub) or flushed before (a replay or an
+        export, which may run in a worker thread)."""
+        return self.store.records(run_id, after=after, limit=limit, upto=upto)
 
     def marking_at(self, run_id: str, seq: int) -> MarkingAt:
         """The marking right after record ``seq``, rebuilt from the records

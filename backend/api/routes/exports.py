@@ -8,13 +8,9 @@ from fastapi import APIRouter, Query, Request
 from fastapi.responses import StreamingResponse
 
 from backend.api.deps import ServicesDep
-from backend.services.exports import ROBOT_TRACE, Export, RunExports
+from backend.services.exports import Export
 
 router = APIRouter(tags=["exports"])
-
-
-def _exports(services: ServicesDep) -> RunExports:
-    return RunExports(services.runs, services.settings.data / ROBOT_TRACE)
 
 
 def _response(export: Export, request: Request) -> StreamingResponse:
@@ -35,7 +31,7 @@ async def export_run(
 ) -> StreamingResponse:
     """One run as an XES event log, CSV rows or an MCAP recording (docs/service.md)."""
     # On the event loop: a live run's pending records are flushed first.
-    return _response(_exports(services).run(run_id, format), request)
+    return _response(services.exports.run(run_id, format), request)
 
 
 @router.get("/api/nets/{net_id}/runs/export")
@@ -49,4 +45,4 @@ async def export_net_runs(
 ) -> StreamingResponse:
     """Every run of a net, one trace per run, oldest first, ``limit`` runs per
     page; a ``Link: <...>; rel="next"`` header points to the next page."""
-    return _response(_exports(services).net(net_id, format, offset, limit), request)
+    return _response(services.exports.net(net_id, format, offset, limit), request)
