@@ -8,9 +8,9 @@ events used by conditions are declared, and the conditions parse.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, ValidationError, model_validator
 
 from backend.petri.conditions import Expr, parse_condition
 from backend.petri.errors import NetError
@@ -131,11 +131,11 @@ def check_references(doc: NetDocument) -> None:
                 raise NetError(f"fold {fold}", f"no such place or transition {m!r}")
 
 
-def _name_location(data: Any, loc: tuple[Any, ...]) -> str:
+def _name_location(data: object, loc: tuple[int | str, ...]) -> str:
     """Turn a pydantic location into words: ('net', 'places', 0, 'x') becomes
     "net.places[p1].x" when the first place has id p1."""
     parts: list[str] = []
-    node = data
+    node: object = data
     for key in loc:
         if isinstance(key, int) and isinstance(node, list) and key < len(node):
             node = node[key]
@@ -151,7 +151,7 @@ def _name_location(data: Any, loc: tuple[Any, ...]) -> str:
     return ".".join(parts) or "document"
 
 
-def _describe_validation_error(err: ValidationError, data: Any = None) -> NetError:
+def _describe_validation_error(err: ValidationError, data: object = None) -> NetError:
     first = err.errors()[0]
     loc = _name_location(data, tuple(first["loc"]))
     msg = first["msg"]
@@ -163,7 +163,7 @@ def _describe_validation_error(err: ValidationError, data: Any = None) -> NetErr
     return NetError(loc, msg)
 
 
-def document_from_dict(data: Any) -> NetDocument:
+def document_from_dict(data: object) -> NetDocument:
     """Validate a parsed JSON value as a net document; raise :class:`NetError`."""
     if not isinstance(data, dict):
         raise NetError("document", "a net document must be a JSON object")
@@ -185,5 +185,5 @@ def document_to_json(doc: NetDocument, indent: int | None = 2) -> str:
     return doc.model_dump_json(indent=indent, exclude_defaults=False)
 
 
-def json_schema() -> dict[str, Any]:
+def json_schema() -> dict[str, JsonValue]:
     return NetDocument.model_json_schema()

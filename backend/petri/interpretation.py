@@ -11,9 +11,9 @@ exit upon an error situation").
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
 from backend.petri.net import ElementId
 
@@ -43,7 +43,9 @@ class PrimitiveAction(_Model):
     location: str | None = Field(
         default=None, description="name of the PN Task Server hosting the action"
     )
-    parameters: dict[str, Any] = Field(default_factory=dict)
+    parameters: dict[str, JsonValue] = Field(
+        default_factory=dict, description="the action's parameters, sent with each request"
+    )
     trials: tuple[ProblemElementTrial, ...] = ()
 
 
