@@ -24,6 +24,7 @@ from pydantic import (
     ValidationError,
 )
 
+from backend.petri.action_reports import ActionStatus
 from backend.petri.errors import NetError
 from backend.petri.frozen import FrozenModel
 from backend.petri.limits import loads_json
@@ -31,7 +32,8 @@ from backend.petri.limits import loads_json
 PROTOCOL_VERSION = 1
 
 RequestId = Annotated[str, Field(min_length=1, max_length=200)]
-FinishStatus = Literal["success", "failure", "error", "cancelled"]
+FinishStatus = Literal[ActionStatus, "cancelled"]
+"""How an action ended on the server: an action's status, or cancelled by the client."""
 ErrorCode = Literal[
     "unauthorized",
     "version_mismatch",
