@@ -225,3 +225,29 @@ def test_no_module_imports_itself_through_others() -> None:
 def test_cycle_finder_finds_a_cycle() -> None:
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+def _store_reads(path: Path) -> list[int]:
+    """Lines of ``path`` that read an attribute named ``store`` (``services.store``,
+    ``self.services.store``): the API reaches the store only through a service."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    return sorted(
+        node.lineno
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Attribute) and node.attr == "store"
+    )
+
+
+def test_routes_and_the_hub_call_services_not_the_store() -> None:
+    api = sorted(
+        p for p in ROOT.joinpath("backend", "api").rglob("*.py") if "__pycache__" not in p.parts
+    )
+    assert any(p.name == "hub.py" for p in api)
+    found = {str(p.relative_to(ROOT)): lines for p in api if (lines := _store_reads(p))}
+    assert found == {}, f"the API reads the store directly: {found}"
+
+
+def test_store_reads_are_found(tmp_path: Path) -> None:
+    probe = tmp_path / "probe.py"
+    probe.write_text("def f(services):\n    return services.store.get_net('n')\n", encoding="utf-8")
+    assert _store_reads(probe) == [2]
