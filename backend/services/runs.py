@@ -38,21 +38,24 @@ import logging
 import secrets
 import time
 from collections.abc import Callable
-from typing import Any, Literal
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
 from backend.analysis.conflicts import never_enabled_together
 from backend.executor import (
+    ActionBackend,
     Driver,
     FirstActionPolicy,
     HighestReliabilityPolicy,
     Interpreter,
     LocationMap,
     RoutingBackend,
+    SelectionPolicy,
     record_from_dict,
     replay_marking,
 )
+from backend.executor.interpreter import ServerResolver
 from backend.executor.records import ActionStarted, Fired, Resumed, RunFinished
 from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument, document_from_dict
@@ -165,8 +168,8 @@ class LiveRun:
         doc: NetDocument,
         start_doc: NetDocument,
         options: RunOptions,
-        backend: Any,
-        server_for: Any,
+        backend: ActionBackend,
+        server_for: ServerResolver | None,
         incarnation: int,
     ) -> None:
         self.manager = manager
@@ -186,7 +189,7 @@ class LiveRun:
         self.learners: NetLearners | None = None
         if options.policy == "learned":
             self.learners = manager.learners_for(row.net_id, doc, options.exploration)
-            policy: Any = LearningPolicy(self.learners)
+            policy: SelectionPolicy = LearningPolicy(self.learners)
         elif options.policy == "first":
             policy = FirstActionPolicy()
         else:
@@ -461,7 +464,9 @@ class RunManager:
         live.flush()
         return self.view(run_id)
 
-    def _backend(self, doc: NetDocument, options: RunOptions) -> tuple[Any, Any]:
+    def _backend(
+        self, doc: NetDocument, options: RunOptions
+    ) -> tuple[ActionBackend, ServerResolver | None]:
         if options.backend == "simulated":
             return SimulatedBackend(doc, options.seed or 0, options.time_scale), None
         locations = self.locations()
