@@ -23,7 +23,7 @@ import json
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from pydantic import JsonValue
 
@@ -31,6 +31,9 @@ from backend.commands._common import UsageError, add_command, load_document
 from backend.commands.run_outputs import atomic_write
 from backend.export import TraceInfo, csv_stream, log_events, mcap_stream, read_trace, xes_stream
 from backend.petri.errors import NetError
+
+if TYPE_CHECKING:  # the store is imported when --data asks for it
+    from backend.store import Store
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -128,7 +131,8 @@ def _from_store(args: argparse.Namespace) -> Iterator[bytes]:
     return _closing(export.chunks, store)
 
 
-def _closing(chunks: Iterator[bytes], store: Any) -> Iterator[bytes]:
+def _closing(chunks: Iterator[bytes], store: Store) -> Iterator[bytes]:
+    """The chunks, the store closed after the last one (or on an early stop)."""
     try:
         yield from chunks
     finally:

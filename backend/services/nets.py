@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 from pydantic import BaseModel, ConfigDict, JsonValue
 
@@ -41,14 +40,14 @@ class NetService:
         """Write ``revision``'s document as the newest revision."""
         return self.store.restore(net_id, revision)
 
-    def validate(self, data: Any) -> NetDocument:
+    def validate(self, data: object) -> NetDocument:
         return document_from_dict(data)
 
-    def create(self, data: Any, note: str = "created") -> NetRecord:
+    def create(self, data: object, note: str = "created") -> NetRecord:
         doc = self.validate(data)
         return self.store.create_net(_to_dict(doc), note=note)
 
-    def update(self, net_id: str, base_revision: int, data: Any) -> NetRecord:
+    def update(self, net_id: str, base_revision: int, data: object) -> NetRecord:
         doc = self.validate(data)
         return self.store.update_net(net_id, base_revision, _to_dict(doc))
 

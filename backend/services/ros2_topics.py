@@ -21,12 +21,14 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from pydantic import JsonValue
 
 from backend.petri.compiled import CompiledNet
+from backend.services.run_views import StateMsg
 from backend.services.runs import RunManager
 
 log = logging.getLogger("rtm.services.ros2")
@@ -115,7 +117,9 @@ class Ros2Topics:
         self._tracked[run_id] = tracked
         return tracked
 
-    def on_records(self, run_id: str, records: list[dict[str, JsonValue]], state: Any) -> None:
+    def on_records(
+        self, run_id: str, records: list[dict[str, JsonValue]], state: Callable[[], StateMsg]
+    ) -> None:
         """The run manager's listener: publish each record, and the marking after firings."""
         for record in records:
             # the record as the REST API serves it, plus the service's run id

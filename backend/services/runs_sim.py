@@ -17,9 +17,9 @@ import asyncio
 import contextlib
 import random
 from collections.abc import Collection, Mapping
-from typing import Any
 
 from backend.executor import ActionListener, status_targets
+from backend.petri.action_reports import ActionRequest
 from backend.petri.conditions import Expr, satisfying_assignment
 from backend.petri.document import NetDocument
 from backend.services.learning_policy import a_priori_figures
@@ -64,7 +64,7 @@ class SimulatedBackend:
     async def start(self, listener: ActionListener) -> None:
         self._listener = listener
 
-    async def submit(self, request: Any) -> None:
+    async def submit(self, request: ActionRequest) -> None:
         spec = self._spec.get((request.task, request.action))
         if spec is None:
             raise ConnectionError(f"no simulated action {request.action!r} in {request.task!r}")

@@ -9,9 +9,9 @@ so far, in order.
 from __future__ import annotations
 
 import json
+import sqlite3
 import uuid
 from dataclasses import dataclass
-from typing import Any
 
 from pydantic import JsonValue
 
@@ -108,7 +108,7 @@ class SeriesTable:
         return self.get(series_id)
 
 
-def _row(r: Any) -> SeriesRow:
+def _row(r: sqlite3.Row) -> SeriesRow:
     return SeriesRow(
         id=r["id"],
         net_id=r["net_id"],

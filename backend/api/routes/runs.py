@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from typing import Annotated, Any
+from typing import Annotated
 
-from fastapi import APIRouter, Body, Query, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Body, FastAPI, Query, WebSocket, WebSocketDisconnect
 from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
 from backend.api.deps import ServicesDep
@@ -64,7 +64,8 @@ class FenceClear(BaseModel):
 NoteBody = Annotated[OperatorNote | None, Body()]
 
 
-def get_hub(app: Any) -> Hub:
+def get_hub(app: FastAPI) -> Hub:
+    """The app's websocket hub, made on first use."""
     hub = getattr(app.state, "hub", None)
     if hub is None:
         hub = app.state.hub = Hub(app.state.services)
