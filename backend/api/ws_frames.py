@@ -99,3 +99,21 @@ class FrameWriter:
     def retire(self) -> None:
         """No direct write from now on (the client was dropped)."""
         self.retired = True
+
+    def drop(self, code: int, reason: str, linger_s: float) -> None:
+        """Drop a client that stopped reading: its close frame goes behind
+        what the transport already holds (an ASGI close would wait for the
+        buffer to drain, which it never does), and the connection is aborted
+        after ``linger_s`` whether or not the client read it, so a stalled
+        connection holds neither its buffer nor its socket for ever."""
+        self.retired = True
+        p = self._protocol
+        if not p.close_sent and p.conn.state is State.OPEN:
+            p.conn.send_close(code, reason)
+            self.transport.write(b"".join(p.conn.data_to_send()))
+            p.close_sent = True  # uvicorn then refuses further sends, as after a close
+        p.loop.call_later(linger_s, self._abort)
+
+    def _abort(self) -> None:
+        if not self._protocol.disconnected:  # not closed in the meantime
+            self.transport.abort()

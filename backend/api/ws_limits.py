@@ -18,7 +18,10 @@ server is uvicorn's sans-I/O protocol) is made here and put in the scope
 under :data:`FRAME_WRITER`, so the deadline and the direct writes share one
 notion of "dropped": a dropped client's writer is retired. Direct writes
 never wait; they stop as soon as the client's transport is paused, and the
-sends that then wait are the ones the deadline bounds.
+sends that then wait are the ones the deadline bounds. With a writer the
+4408 close frame is queued behind what the transport holds and the
+connection is aborted ``3 * send_timeout_s`` later (an ASGI close would
+wait for a buffer the client never drains).
 """
 
 from __future__ import annotations
@@ -100,13 +103,11 @@ class WebsocketLimits:
                     raise  # cancelled by the app, not by the deadline
                 asyncio.current_task().uncancel()  # type: ignore[union-attr]
                 dropped = True
+                reason = f"no message taken in {self.send_timeout_s:g} s"
                 if writer is not None:
-                    writer.retire()
-                close = {
-                    "type": "websocket.close",
-                    "code": CLOSE_TOO_SLOW,
-                    "reason": f"no message taken in {self.send_timeout_s:g} s",
-                }
+                    writer.drop(CLOSE_TOO_SLOW, reason, linger_s=3 * self.send_timeout_s)
+                    raise ClientTooSlow from None
+                close = {"type": "websocket.close", "code": CLOSE_TOO_SLOW, "reason": reason}
                 with contextlib.suppress(Exception):
                     await asyncio.wait_for(send(close), self.send_timeout_s)
                 raise ClientTooSlow from None

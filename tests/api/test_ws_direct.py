@@ -166,18 +166,24 @@ class _Stalled:
         """Read until the server ends the connection; the parsed events."""
         self.sock.settimeout(bound_s)
         events: list[Any] = []
-        while data := self.sock.recv(1 << 16):
-            self.proto.receive_data(data)
-            events += self.proto.events_received()
-        self.sock.close()
+        try:
+            while data := self.sock.recv(1 << 16):
+                self.proto.receive_data(data)
+                events += self.proto.events_received()
+        finally:
+            self.sock.close()
         return events
 
 
 async def test_a_client_that_stops_reading_is_dropped_and_the_others_go_on(
     tmp_path: Path,
 ) -> None:
+    """Dropped with close code 4408 behind what it was sent, while the run
+    and the other clients go on; a dropped client that never reads again is
+    aborted (3 send timeouts later) rather than held for ever: reading late,
+    it gets the end of the connection without the close frame."""
     services = Services.open(
-        Settings(data=tmp_path / "data", local_processes=None, ws_send_timeout_s=0.3)
+        Settings(data=tmp_path / "data", local_processes=None, ws_send_timeout_s=0.5)
     )
     try:
         net_id = services.nets.create(LOOP).id
@@ -190,33 +196,44 @@ async def test_a_client_that_stops_reading_is_dropped_and_the_others_go_on(
             readers = [asyncio.create_task(_follow(url)) for _ in range(3)]
             await _until(lambda: len(hub.subscribers.get(run.id, ())) == 3, "readers joined")
             first = set(hub.subscribers[run.id])
-            stalled = await asyncio.to_thread(_Stalled, url)
-            await _until(lambda: len(hub.subscribers.get(run.id, ())) == 4, "stalled joined")
-            (sub,) = [s for s in hub.subscribers[run.id] if s not in first]
-            await _until(lambda: sub.writer is not None, "stalled streaming")
-            # a small send buffer on the service's side too, so the stall
-            # shows after kilobytes rather than the megabytes loopback allows
-            sock = sub.writer.transport.get_extra_info("socket")
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
+            stalled = [await asyncio.to_thread(_Stalled, url) for _ in range(2)]
+            await _until(lambda: len(hub.subscribers.get(run.id, ())) == 5, "stalled joined")
+            for sub in [s for s in hub.subscribers[run.id] if s not in first]:
+                await _until(lambda sub=sub: sub.writer is not None, "stalled streaming")
+                # a small send buffer on the service's side too, so the stall
+                # shows after kilobytes rather than the megabytes loopback allows
+                sock = sub.writer.transport.get_extra_info("socket")
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
             await services.runs.start(run.id)
             # dropped while the run goes on: the readers stay subscribed
             await _until(lambda: len(hub.subscribers.get(run.id, ())) == 3, "stalled dropped")
+            events = await asyncio.to_thread(stalled[0].read_all, 20.0)
             services.runs.stop(run.id, "test", "enough")
             results = await asyncio.wait_for(asyncio.gather(*readers), 60)
-            events = await asyncio.to_thread(stalled.read_all, 20.0)
+            await asyncio.sleep(2.0)  # past the 1.5 s linger
+            # aborted: what the kernel still held, then the end, and not the
+            # close frame that waited behind the service's buffer
+            await asyncio.to_thread(stalled[1].read_all, 20.0)
+            assert stalled[1].proto.close_rcvd is None
         stored = services.store.records(run.id, limit=10_000_000)
         for got in results:
             assert got == stored
         assert isinstance(events[0], Response) and events[0].status_code == 101
-        frames = [e for e in events[1:] if isinstance(e, Frame) and e.opcode is Opcode.TEXT]
-        assert frames and parse_ws_message(frames[0].data.decode()).type == "snapshot"
-        # what it had been sent before the drop: whole frames, a gapless prefix
+        frames = [e for e in events[1:] if isinstance(e, Frame)]
+        texts = [f for f in frames if f.opcode is Opcode.TEXT]
+        assert texts and parse_ws_message(texts[0].data.decode()).type == "snapshot"
+        # what it had been sent before the drop: whole frames, a gapless
+        # prefix, then the close frame with the reason
         seqs = [
             frame_record(f.data)["seq"]
-            for f in frames[1:]
+            for f in texts[1:]
             if parse_ws_message(f.data.decode()).type == "record"
         ]
         assert seqs == list(range(1, len(seqs) + 1)) and len(seqs) < len(stored)
+        assert frames[-1].opcode is Opcode.CLOSE
+        assert stalled[0].proto.close_rcvd is not None
+        assert stalled[0].proto.close_rcvd.code == 4408
+        assert "no message taken in 0.5 s" in stalled[0].proto.close_rcvd.reason
     finally:
         services.close()
 
