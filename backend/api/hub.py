@@ -138,8 +138,13 @@ class Hub:
             return
         first, last = encoded[0][0], encoded[-1][0]
         consecutive = last - first == len(encoded) - 1
+        try:
+            now = asyncio.get_running_loop().time()
+        except RuntimeError:  # not on the event loop: queue only, touch no transport
+            for sub in subs:
+                sub.offer(encoded, state_text)
+            return
         frames: dict[int, bytes] = {}  # batch size -> this publish's frames, built once
-        now = asyncio.get_running_loop().time()
         for sub in subs:
             writer = sub.writer
             if consecutive and writer is not None and sub.live_after(first - 1) and writer.ready():

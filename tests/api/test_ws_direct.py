@@ -318,3 +318,28 @@ async def test_direct_writes_wait_until_a_resumed_client_has_caught_up(tmp_path:
         await asyncio.gather(*streams, return_exceptions=True)
     finally:
         services.close()
+
+
+async def test_a_publish_off_the_event_loop_only_queues(tmp_path: Path) -> None:
+    """A publish from a worker thread (no running loop there) touches no
+    transport: the records queue for the stream task, none is lost."""
+    from backend.api.hub import Hub
+
+    services = Services.open(Settings(data=tmp_path / "data", local_processes=None))
+    try:
+        hub = Hub(services)
+        run = services.runs.create("mutex", RunOptions(backend="simulated", accept_priority=True))
+        sub, snap = hub.subscribe(run.id, after=None)
+        wire = _Wire()
+        sub.writer = wire  # type: ignore[assignment]  # live, as if streaming
+        seq = snap.last_seq
+        records = [{"seq": seq + 1, "type": "note"}, {"seq": seq + 2, "type": "note"}]
+        state = lambda: services.runs.state_message(run.id)  # noqa: E731
+        await asyncio.to_thread(hub.publish, run.id, records, state)  # type: ignore[arg-type]
+        assert wire.direct == 0
+        assert [s for s, _ in sub.queue] == [seq + 1, seq + 2]
+        hub.publish(run.id, [{"seq": seq + 3, "type": "note"}], state)  # type: ignore[list-item]
+        assert wire.direct == 0  # queued records first: not live, so queued too
+        assert [s for s, _ in sub.queue] == [seq + 1, seq + 2, seq + 3]
+    finally:
+        services.close()
