@@ -173,6 +173,9 @@ async def test_validation_endpoints(client: httpx.AsyncClient) -> None:
     r = await client.post("/api/validate/condition", json={"condition": "grasped and (located"})
     body = r.json()
     assert body["valid"] is False and body["error"]["position"] == 20
+    # an invalid condition's report has no events or normal form (keys as published)
+    assert set(body) == {"valid", "error"}
+    assert set(body["error"]) == {"element", "problem", "message", "position"}
     r = await client.post(
         "/api/validate/condition", json={"condition": "grasped or lost", "events": ["grasped"]}
     )
@@ -181,7 +184,13 @@ async def test_validation_endpoints(client: httpx.AsyncClient) -> None:
         "/api/validate/condition",
         json={"condition": "grasped and not lost", "events": ["grasped", "lost"]},
     )
-    assert r.json()["valid"] is True
+    assert r.json() == {
+        "valid": True,
+        "error": None,
+        "events": ["grasped", "lost"],
+        "normalized": r.json()["normalized"],
+    }
+    assert "grasped" in r.json()["normalized"] and "lost" in r.json()["normalized"]
 
 
 async def test_unknown_routes_and_jobs_are_json_404(client: httpx.AsyncClient) -> None:
