@@ -46,12 +46,20 @@ static inline uint64_t key_hash(const uint64_t *key, int64_t n_words) {
 void rtm_rebuild_table(const uint64_t *keys, int64_t n, int64_t n_words, uint64_t *table,
                        int64_t table_size) {
     uint64_t mask = (uint64_t)table_size - 1;
+    uint64_t hs[16];
     memset(table, 0, sizeof(uint64_t) * (size_t)table_size);
-    for (int64_t s = 0; s < n; s++) {
-        uint64_t hv = key_hash(keys + s * n_words, n_words);
-        uint64_t h = hv & mask;
-        while (table[h] != 0) h = (h + 1) & mask;
-        table[h] = (hv & TAG_MASK) | (uint64_t)(s + 1);
+    for (int64_t s0 = 0; s0 < n; s0 += 16) {
+        const int64_t end = s0 + 16 < n ? s0 + 16 : n;
+        for (int64_t s = s0; s < end; s++) { /* hash a batch, prefetch its slots */
+            hs[s - s0] = key_hash(keys + s * n_words, n_words);
+            __builtin_prefetch(table + (hs[s - s0] & mask), 1);
+        }
+        for (int64_t s = s0; s < end; s++) {
+            const uint64_t hv = hs[s - s0];
+            uint64_t h = hv & mask;
+            while (table[h] != 0) h = (h + 1) & mask;
+            table[h] = (hv & TAG_MASK) | (uint64_t)(s + 1);
+        }
     }
 }
 
@@ -79,7 +87,7 @@ typedef struct {
     uint64_t *keys, *table;
     int32_t *src, *dst;
     void *trans;
-    int64_t *parent, *counters, *bounds, *need;
+    int64_t *parent, *counters, *bounds, *need, *rowptr;
     int64_t key_rows, table_size, edge_room, trans_bytes, max_states;
 } rtm_buffers;
 
@@ -103,21 +111,110 @@ static inline int64_t decode(const rtm_net *net, const uint64_t *ks, int64_t *m,
  * 0..n-1 (bounds start from the caller's values: m0). */
 void rtm_bounds(const rtm_net *net, const uint64_t *keys, int64_t n, int64_t *bounds,
                 int64_t *max_total) {
+    /* One-bit fields: OR of all keys gives their bounds, a popcount their
+     * tokens; wider fields are decoded. */
+    const int64_t n_words = net->n_words;
+    uint64_t *one = calloc((size_t)n_words + 1, sizeof(uint64_t));
+    uint64_t *seen = calloc((size_t)n_words + 1, sizeof(uint64_t));
+    int64_t *wide = malloc(sizeof(int64_t) * ((size_t)net->n_places + 1));
+    int64_t n_wide = 0;
+    if (!one || !seen || !wide) {
+        free(one), free(seen), free(wide);
+        *max_total = -1;
+        return;
+    }
+    for (int64_t w = 0; w < n_words; w++)
+        for (int64_t a = net->word_ptr[w]; a < net->word_ptr[w + 1]; a++) {
+            const int64_t p = net->word_places[a];
+            if (net->field_max[p] == 1) one[w] |= 1ULL << net->field_shift[p];
+            else wide[n_wide++] = p;
+        }
     for (int64_t s = 0; s < n; s++) {
-        const uint64_t *ks = keys + s * net->n_words;
+        const uint64_t *ks = keys + s * n_words;
         int64_t total = 0;
-        for (int64_t w = 0; w < net->n_words; w++) {
-            const uint64_t x = ks[w];
-            if (x == 0) continue;
-            for (int64_t a = net->word_ptr[w]; a < net->word_ptr[w + 1]; a++) {
-                const int64_t p = net->word_places[a];
-                const int64_t v =
-                    (int64_t)((x >> net->field_shift[p]) & (uint64_t)net->field_max[p]);
-                total += v;
-                if (v > bounds[p]) bounds[p] = v;
-            }
+        for (int64_t w = 0; w < n_words; w++) {
+            seen[w] |= ks[w];
+            total += __builtin_popcountll(ks[w] & one[w]);
+        }
+        for (int64_t i = 0; i < n_wide; i++) {
+            const int64_t p = wide[i];
+            const uint64_t x = ks[net->field_word[p]];
+            const int64_t v = (int64_t)((x >> net->field_shift[p]) & (uint64_t)net->field_max[p]);
+            total += v;
+            if (v > bounds[p]) bounds[p] = v;
         }
         if (total > *max_total) *max_total = total;
+    }
+    for (int64_t w = 0; w < n_words; w++)
+        for (int64_t a = net->word_ptr[w]; a < net->word_ptr[w + 1]; a++) {
+            const int64_t p = net->word_places[a];
+            if (net->field_max[p] == 1 && (seen[w] >> net->field_shift[p]) & 1 && bounds[p] < 1)
+                bounds[p] = 1;
+        }
+    free(one), free(seen), free(wide);
+}
+
+#define BATCH 16 /* successors looked up together */
+
+/* What lookup_batch updates: the state and edge counts, and whether the
+ * state limit refused a new state. */
+typedef struct {
+    uint64_t *keys, *table;
+    rtm_buffers *buf;
+    int64_t n, n_edges, n_words, truncated;
+    uint64_t mask;
+} search_state;
+
+/* Look up (and insert, in order) nb successors of state s: first read each
+ * one's slot and prefetch the stored key its tag points to, then probe. The
+ * order of insertion is the order of the transitions, so states are
+ * numbered as by one probe after the other. */
+static inline void lookup_batch(search_state *st, const uint64_t *batch, const uint64_t *bhash,
+                                const int64_t *btrans, int64_t nb, int64_t s) {
+    const int64_t n_words = st->n_words;
+    const uint64_t mask = st->mask;
+    uint64_t *keys = st->keys, *table = st->table;
+    rtm_buffers *buf = st->buf;
+    for (int64_t b = 0; b < nb; b++) {
+        const uint64_t r = table[bhash[b] & mask];
+        if (r != 0 && (r & TAG_MASK) == (bhash[b] & TAG_MASK))
+            __builtin_prefetch(keys + ((int64_t)(r & INDEX_MASK) - 1) * n_words);
+    }
+    for (int64_t b = 0; b < nb; b++) {
+        const uint64_t *succ = batch + b * n_words;
+        const uint64_t tag = bhash[b] & TAG_MASK;
+        uint64_t h = bhash[b] & mask;
+        int64_t found = -1;
+        for (;;) {
+            const uint64_t r = table[h];
+            if (r == 0) break;
+            if ((r & TAG_MASK) == tag) {
+                const int64_t j = (int64_t)(r & INDEX_MASK) - 1;
+                const uint64_t *kj = keys + j * n_words;
+                int64_t w = 0;
+                while (w < n_words && kj[w] == succ[w]) w++;
+                if (w == n_words) {
+                    found = j;
+                    break;
+                }
+            }
+            h = (h + 1) & mask;
+        }
+        if (found < 0) {
+            if (st->n >= buf->max_states) {
+                st->truncated = 1;
+                continue;
+            }
+            for (int64_t w = 0; w < n_words; w++) keys[st->n * n_words + w] = succ[w];
+            table[h] = tag | (uint64_t)(st->n + 1);
+            buf->parent[st->n] = st->n_edges;
+            found = st->n++;
+        }
+        const int64_t e = st->n_edges++;
+        buf->src[e] = (int32_t)s;
+        buf->dst[e] = (int32_t)found;
+        if (buf->trans_bytes == 2) ((int16_t *)buf->trans)[e] = (int16_t)btrans[b];
+        else ((int32_t *)buf->trans)[e] = (int32_t)btrans[b];
     }
 }
 
@@ -129,17 +226,18 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
     const int64_t n_words = net->n_words, n_p = net->n_places, n_t = net->n_transitions;
     const uint64_t mask = (uint64_t)buf->table_size - 1;
     uint64_t *keys = buf->keys, *table = buf->table;
-    int16_t *trans16 = buf->trans_bytes == 2 ? (int16_t *)buf->trans : NULL;
-    int32_t *trans32 = buf->trans_bytes == 2 ? NULL : (int32_t *)buf->trans;
     int64_t *m = calloc((size_t)n_p + 1, sizeof(int64_t));
     int64_t *touched = malloc(sizeof(int64_t) * ((size_t)n_p + 1));
     int64_t *stamp = malloc(sizeof(int64_t) * ((size_t)n_t + 1));
     int64_t *cand = malloc(sizeof(int64_t) * ((size_t)n_t + 1));
-    uint64_t *succ = malloc(sizeof(uint64_t) * (size_t)n_words);
-    if (!m || !touched || !stamp || !cand || !succ) {
-        free(m), free(touched), free(stamp), free(cand), free(succ);
+    uint64_t *batch = malloc(sizeof(uint64_t) * BATCH * (size_t)n_words);
+    uint64_t bhash[BATCH];
+    int64_t btrans[BATCH], nb = 0;
+    if (!m || !touched || !stamp || !cand || !batch) {
+        free(m), free(touched), free(stamp), free(cand), free(batch);
         return NO_MEMORY;
     }
+    search_state st = {keys, table, buf, n, n_edges, n_words, 0, mask};
     for (int64_t t = 0; t < n_t; t++) stamp[t] = -1;
     const int all_candidates = n_t <= SMALL_NET, one_word = n_words == 1;
     int64_t code = DONE;
@@ -175,6 +273,8 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
         }
         const int64_t n0 = n, e0 = n_edges;
         int truncated = 0, widen = 0;
+        st.n = n, st.n_edges = n_edges, st.truncated = 0;
+        buf->rowptr[s] = n_edges; /* the graph's CSR row pointer, as it is built */
         for (int64_t i = 0; i < n_cand; i++) {
             const int64_t t = all_candidates ? i : cand[i];
             int ok = 1;
@@ -207,48 +307,29 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
             if (widen) continue;
         fire:;
             /* The successor's key: the parent's plus t's packed change on
-             * the words its arcs touch. */
+             * the words its arcs touch. Successors are looked up in batches:
+             * their slots are prefetched first, so the table's cache misses
+             * overlap instead of queueing one behind the other. */
+            uint64_t *sk = batch + nb * n_words;
             if (one_word) {
-                succ[0] = ks[0];
+                sk[0] = ks[0];
             } else {
-                for (int64_t w = 0; w < n_words; w++) succ[w] = ks[w];
+                for (int64_t w = 0; w < n_words; w++) sk[w] = ks[w];
             }
             for (int64_t a = net->dk_ptr[t]; a < net->dk_ptr[t + 1]; a++)
-                succ[net->dk_word[a]] += net->dk_val[a];
-            const uint64_t hv = key_hash(succ, n_words), tag = hv & TAG_MASK;
-            uint64_t h = hv & mask;
-            int64_t found = -1;
-            for (;;) {
-                uint64_t r = table[h];
-                if (r == 0) break;
-                if ((r & TAG_MASK) == tag) {
-                    const int64_t j = (int64_t)(r & INDEX_MASK) - 1;
-                    const uint64_t *kj = keys + j * n_words;
-                    int64_t w = 0;
-                    while (w < n_words && kj[w] == succ[w]) w++;
-                    if (w == n_words) {
-                        found = j;
-                        break;
-                    }
-                }
-                h = (h + 1) & mask;
+                sk[net->dk_word[a]] += net->dk_val[a];
+            bhash[nb] = key_hash(sk, n_words);
+            btrans[nb] = t;
+            __builtin_prefetch(table + (bhash[nb] & mask));
+            if (++nb == BATCH) {
+                lookup_batch(&st, batch, bhash, btrans, nb, s);
+                nb = 0;
             }
-            if (found < 0) {
-                if (n >= buf->max_states) {
-                    truncated = 1;
-                    continue;
-                }
-                for (int64_t w = 0; w < n_words; w++) keys[n * n_words + w] = succ[w];
-                table[h] = tag | (uint64_t)(n + 1);
-                buf->parent[n] = n_edges;
-                found = n++;
-            }
-            buf->src[n_edges] = (int32_t)s;
-            buf->dst[n_edges] = (int32_t)found;
-            if (trans16) trans16[n_edges] = (int16_t)t;
-            else trans32[n_edges] = (int32_t)t;
-            n_edges++;
         }
+        if (nb && !widen) lookup_batch(&st, batch, bhash, btrans, nb, s);
+        nb = 0;
+        n = st.n, n_edges = st.n_edges;
+        if (st.truncated) truncated = 1;
         for (int64_t i = 0; i < n_touched; i++) m[touched[i]] = 0;
         if (widen) {
             /* Undo this state's expansion; the caller widens, re-encodes and
@@ -265,8 +346,16 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
     }
     buf->counters[0] = n, buf->counters[1] = head, buf->counters[2] = n_edges;
     buf->counters[3] = max_total;
-    free(m), free(touched), free(stamp), free(cand), free(succ);
+    free(m), free(touched), free(stamp), free(cand), free(batch);
     return code;
+}
+
+/* Row pointers (n + 1) of edges sorted by source: out[v] = first edge of v. */
+void rtm_csr_ptr(int64_t n_edges, const int32_t *src, int64_t n, int64_t *out) {
+    int64_t v = 0;
+    for (int64_t e = 0; e < n_edges; e++)
+        while (v <= src[e]) out[v++] = e;
+    while (v <= n) out[v++] = n_edges;
 }
 
 /* Strongly connected components of the graph with n states and CSR (ptr,
@@ -275,8 +364,47 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
  * the states of component c are members[comp_ptr[c] .. comp_ptr[c+1]-1]
  * (Tarjan pops them together). Returns the number of components, or -1 when
  * scratch memory cannot be had. */
-int64_t rtm_scc(int64_t n, const int64_t *ptr, const int32_t *dst, int32_t *label,
-                int32_t *members, int64_t *comp_ptr) {
+/* When every state is reachable from state 0 (rooted), the component of 0
+ * is exactly the set of states that reach 0: a breadth-first search from 0
+ * over the reversed edges (a counting sort of the edges by target) finds
+ * it. Its steps are independent of one another, so the processor overlaps
+ * their cache misses, unlike the depth-first walk, where every step waits
+ * for the one before; on a mostly reversible net this leaves the walk a
+ * handful of states. Marks the states with in[v] = 1 and returns how many,
+ * or -1 when memory for the reversed graph cannot be had. */
+static int64_t reach_root(int64_t n, const int64_t *ptr, const int32_t *dst, uint8_t *in,
+                          int32_t *queue) {
+    const int64_t n_edges = ptr[n];
+    int64_t *rptr = calloc((size_t)n + 2, sizeof(int64_t));
+    int64_t *cursor = malloc(sizeof(int64_t) * ((size_t)n + 1));
+    int32_t *rsrc = malloc(sizeof(int32_t) * ((size_t)n_edges + 1));
+    if (!rptr || !cursor || !rsrc) {
+        free(rptr), free(cursor), free(rsrc);
+        return -1;
+    }
+    for (int64_t e = 0; e < n_edges; e++) rptr[dst[e] + 1]++;
+    for (int64_t v = 0; v < n; v++) rptr[v + 1] += rptr[v], cursor[v] = rptr[v];
+    for (int64_t v = 0; v < n; v++)
+        for (int64_t e = ptr[v]; e < ptr[v + 1]; e++) rsrc[cursor[dst[e]]++] = (int32_t)v;
+    free(cursor);
+    memset(in, 0, (size_t)n);
+    int64_t head = 0, tail = 1;
+    queue[0] = 0, in[0] = 1;
+    while (head < tail) {
+        if (head + 8 < tail) __builtin_prefetch(rptr + queue[head + 8]);
+        const int32_t w = queue[head++];
+        for (int64_t r = rptr[w]; r < rptr[w + 1]; r++) __builtin_prefetch(in + rsrc[r]);
+        for (int64_t r = rptr[w]; r < rptr[w + 1]; r++) {
+            const int32_t u = rsrc[r];
+            if (!in[u]) in[u] = 1, queue[tail++] = u;
+        }
+    }
+    free(rptr), free(rsrc);
+    return tail;
+}
+
+int64_t rtm_scc(int64_t n, const int64_t *ptr, const int32_t *dst, int64_t rooted,
+                int32_t *label, int32_t *members, int64_t *comp_ptr) {
     int32_t *index = malloc(sizeof(int32_t) * ((size_t)n + 1));
     int32_t *low = malloc(sizeof(int32_t) * ((size_t)n + 1));
     int32_t *stack = malloc(sizeof(int32_t) * ((size_t)n + 1));
@@ -289,10 +417,26 @@ int64_t rtm_scc(int64_t n, const int64_t *ptr, const int32_t *dst, int32_t *labe
     for (int64_t v = 0; v < n; v++) index[v] = -1;
     int64_t counter = 0, n_comp = 0, sp = 0, done = 0;
     comp_ptr[0] = 0;
+    if (rooted && n > 0) {
+        uint8_t *in = malloc((size_t)n);
+        if (!in) {
+            free(index), free(low), free(stack), free(calls), free(next);
+            return -1;
+        }
+        if (reach_root(n, ptr, dst, in, calls) > 0) {
+            /* Component 0 is closed before the walk: its states get index
+             * MAX, so they never lower a link and are never entered. */
+            for (int64_t v = 0; v < n; v++)
+                if (in[v]) label[v] = 0, index[v] = INT32_MAX, members[done++] = (int32_t)v;
+            comp_ptr[++n_comp] = done;
+        }
+        free(in);
+    }
     for (int64_t root = 0; root < n; root++) {
         if (index[root] >= 0) continue;
         int64_t top = 0;
         calls[0] = (int32_t)root, next[0] = ptr[root];
+        for (int64_t f = ptr[root]; f < ptr[root + 1]; f++) __builtin_prefetch(index + dst[f]);
         index[root] = low[root] = (int32_t)counter++;
         stack[sp++] = (int32_t)root;
         while (top >= 0) {
@@ -306,6 +450,9 @@ int64_t rtm_scc(int64_t n, const int64_t *ptr, const int32_t *dst, int32_t *labe
                     stack[sp++] = w;
                     top++;
                     calls[top] = w, next[top] = ptr[w];
+                    /* The successors' entries are read next: ask for them
+                     * now, so their cache misses overlap. */
+                    for (int64_t f = ptr[w]; f < ptr[w + 1]; f++) __builtin_prefetch(index + dst[f]);
                 } else if (index[w] < low[v]) {
                     low[v] = index[w]; /* w is on the stack (a closed one has index MAX) */
                 }

@@ -70,6 +70,9 @@ class CompiledSearch:
         self.dst = np.zeros(first_edges, dtype=np.int32)
         self.trans = np.zeros(first_edges, dtype=t_dtype)
         self.parent = np.full(1 << 12, -1, dtype=np.int64)
+        # CSR row pointers of the graph, written by the C kernel as it expands
+        # states (None from the numba kernel: computed from src instead).
+        self.rowptr: np.ndarray | None = np.zeros((1 << 12) + 1, dtype=np.int64)
         self.bounds = np.asarray(net.m0, dtype=np.int64).copy()
         self.counters = np.array([1, 0, 0, int(np.sum(net.m0))], dtype=np.int64)
         free = np.flatnonzero(np.diff(net.pre_csr.ptr) == 0).astype(np.int64)
@@ -108,6 +111,8 @@ class CompiledSearch:
             size = max(room, 2 * self.keys.shape[0])
             self.keys.resize((size, self.codec.n_words), refcheck=False)
             self.parent.resize(size, refcheck=False)
+            if self.rowptr is not None:
+                self.rowptr.resize(size + 1, refcheck=False)
         if 10 * room > 7 * self.slots:
             while 10 * room > 7 * self.slots:
                 self.slots *= 2
@@ -151,6 +156,8 @@ class CompiledSearch:
         ]
         cons_ptr, cons_t = cons.ptr.astype(i64), cons.index.astype(i64)
         lib = native.library()
+        if lib is None:
+            self.rowptr = None
         while True:
             need = np.zeros(net.n_places, dtype=np.int64)
             if lib is not None:
@@ -212,7 +219,7 @@ class CompiledSearch:
             int(self.net.n_transitions > SMALL_NET or not self.masks[0].all()),
         )
         bufs = [self.keys, self.table, self.src, self.dst, self.trans, self.parent]
-        bufs += [self.counters, self.bounds, need]
+        bufs += [self.counters, self.bounds, need, self.rowptr]
         c_buf = native.Buffers(
             *(p(a) for a in bufs),
             self.keys.shape[0],
@@ -233,6 +240,8 @@ class CompiledSearch:
         c_net = self._c_net[0]
         p = native.ptr
         lib.rtm_bounds(c_net, p(self.keys), upto, p(self.bounds), p(total))
+        if total[0] < 0:
+            raise native.NativeError("no memory for the place bounds")
         self.counters[3] = total[0]
 
     def trim(self) -> None:
@@ -242,6 +251,12 @@ class CompiledSearch:
             getattr(self, name).resize(n_edges, refcheck=False)
         self.keys.resize((n, self.codec.n_words), refcheck=False)
         self.parent.resize(n, refcheck=False)
+        if self.rowptr is not None:
+            head = int(self.counters[1])
+            # States from head on have no edges (head's own when it was cut
+            # short by the limit are all in: rowptr[head] was set for it).
+            self.rowptr[min(head + (head < n), n) : n + 1] = n_edges
+            self.rowptr.resize(n + 1, refcheck=False)
         self.table = np.empty(0, dtype=np.uint64)
 
     def find(self, v: np.ndarray) -> int | None:

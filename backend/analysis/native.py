@@ -78,7 +78,18 @@ class Buffers(ctypes.Structure):
 
     _fields_ = [
         (name, _P)
-        for name in ["keys", "table", "src", "dst", "trans", "parent", "counters", "bounds", "need"]
+        for name in [
+            "keys",
+            "table",
+            "src",
+            "dst",
+            "trans",
+            "parent",
+            "counters",
+            "bounds",
+            "need",
+            "rowptr",
+        ]
     ] + [
         (name, _I64)
         for name in ("key_rows", "table_size", "edge_room", "trans_bytes", "max_states")
@@ -112,7 +123,9 @@ def library() -> ctypes.CDLL | None:
     lib.rtm_bounds.restype = None
     lib.rtm_rebuild_table.argtypes = [_P, _I64, _I64, _P, _I64]
     lib.rtm_rebuild_table.restype = None
-    lib.rtm_scc.argtypes = [_I64, _P, _P, _P, _P, _P]
+    lib.rtm_csr_ptr.argtypes = [_I64, _P, _I64, _P]
+    lib.rtm_csr_ptr.restype = None
+    lib.rtm_scc.argtypes = [_I64, _P, _P, _I64, _P, _P, _P]
     lib.rtm_scc.restype = _I64
     lib.rtm_liveness.argtypes = [_I64, _I64, _I64, _P, _P, _P, _I64, _P, _P, _P, _P, _P, _P, _P]
     lib.rtm_liveness.restype = _I64
@@ -128,16 +141,28 @@ def ptr(a: np.ndarray) -> int:
 
 
 def csr_ptr(src: np.ndarray, n_states: int) -> np.ndarray:
-    """(n_states + 1,) int64 row pointers of edges sorted by source."""
-    out = np.zeros(n_states + 1, dtype=np.int64)
-    np.cumsum(np.bincount(src, minlength=n_states), out=out[1:])
+    """(n_states + 1,) int64 row pointers of edges sorted by source (one C
+    pass; np.bincount would first copy src to int64)."""
+    out = np.empty(n_states + 1, dtype=np.int64)
+    lib = library()
+    if lib is None:
+        out[0] = 0
+        np.cumsum(np.bincount(src, minlength=n_states), out=out[1:])
+        return out
+    src = np.ascontiguousarray(src, dtype=np.int32)
+    lib.rtm_csr_ptr(src.size, ptr(src), n_states, ptr(out))
     return out
 
 
 def scc(
-    n_states: int, indptr: np.ndarray, dst: np.ndarray
+    n_states: int, indptr: np.ndarray, dst: np.ndarray, rooted: bool = False
 ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """Strongly connected components by the C iterative Tarjan.
+
+    ``rooted``: every state is reachable from state 0 (a complete
+    reachability graph); the component of 0 is then found first, as the
+    states that reach 0, by a breadth-first search over the reversed edges
+    (``reach_root`` in _reach.c), and the depth-first walk does the rest.
 
     Returns ``(n, label, members, comp_ptr)``: label (int32) per state, and
     the states of component c as ``members[comp_ptr[c]:comp_ptr[c + 1]]``.
@@ -148,7 +173,9 @@ def scc(
     label = np.empty(n_states, dtype=np.int32)
     members = np.empty(n_states, dtype=np.int32)
     comp_ptr = np.empty(n_states + 1, dtype=np.int64)
-    n = lib.rtm_scc(n_states, ptr(indptr), ptr(dst), ptr(label), ptr(members), ptr(comp_ptr))
+    n = lib.rtm_scc(
+        n_states, ptr(indptr), ptr(dst), int(rooted), ptr(label), ptr(members), ptr(comp_ptr)
+    )
     if n < 0:
         raise NativeError("no memory for the strongly connected components")
     return int(n), label, members, comp_ptr[: n + 1]

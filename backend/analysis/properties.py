@@ -185,6 +185,8 @@ def sorted_edges(ss: StateSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(indptr, dst, transition)``: the graph in CSR form (int64 row
     pointers); explore() stores edges sorted by source already."""
     src, dst, tr = ss.src, ss.dst, ss.transition
+    if ss.indptr is not None:
+        return ss.indptr, dst, tr
     if ss.n_edges and not bool(np.all(src[1:] >= src[:-1])):
         order = np.argsort(src, kind="stable")
         src, dst, tr = src[order], dst[order], tr[order]
@@ -198,7 +200,8 @@ def _native_components(ss: StateSpace) -> _Components:
     from backend.analysis import native
 
     indptr, dst, tr = sorted_edges(ss)
-    comps = native.scc(ss.n_states, indptr, dst)
+    # A complete graph from explore(): every state is reachable from m0.
+    comps = native.scc(ss.n_states, indptr, dst, rooted=ss.complete and ss.parent_edge is not None)
     bottom, fires, cyclic, per_t = native.liveness_facts(
         ss.n_states, ss.net.n_transitions, indptr, dst, tr, comps
     )
@@ -245,8 +248,11 @@ def dead_states(ss: StateSpace) -> np.ndarray:
     On a partial state space only states whose successors were all explored
     are considered, so every index returned is a true deadlock.
     """
-    out_deg = np.bincount(ss.src, minlength=ss.n_states)
-    return np.flatnonzero(out_deg[: ss.expanded] == 0)
+    if ss.indptr is not None:
+        out_deg = np.diff(ss.indptr[: ss.expanded + 1])
+    else:
+        out_deg = np.bincount(ss.src, minlength=ss.n_states)[: ss.expanded]
+    return np.flatnonzero(out_deg == 0)
 
 
 def _parent_edges(ss: StateSpace) -> np.ndarray:

@@ -66,6 +66,8 @@ class StateSpace:
             state was first reached (-1 for m0); these edges form a BFS tree.
         n_expanded: states ``0 .. n_expanded-1`` have all their successors
             recorded (equals n_states when complete).
+        indptr: (n_states + 1,) int64 CSR row pointers (edges of state v are
+            ``indptr[v]:indptr[v+1]``) when the search recorded them, else None.
     """
 
     def __init__(
@@ -80,6 +82,7 @@ class StateSpace:
         n_expanded: int | None = None,
         *,
         packed: _Packed | None = None,
+        indptr: np.ndarray | None = None,
     ) -> None:
         if (markings is None) == (packed is None):
             raise ValueError("give either markings or packed")
@@ -91,6 +94,7 @@ class StateSpace:
         self.parent_edge = parent_edge
         self.n_expanded = n_expanded
         self._packed = packed
+        self.indptr = indptr
         if markings is not None:
             self.__dict__["markings"] = markings
 
@@ -227,6 +231,7 @@ def explore(
         parent_edge=search.parent,
         n_expanded=n if complete else head,
         packed=_Packed(search, n),
+        indptr=search.rowptr,
     )
     if progress is not None:
         progress(ss.n_states, ss.n_edges)

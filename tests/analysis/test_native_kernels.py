@@ -61,6 +61,12 @@ def _same_search(net: PetriNet, monkeypatch: pytest.MonkeyPatch, **kw) -> None:
     ):
         assert np.array_equal(a, b)
     assert c.max_total == nb.max_total
+    # The row pointers the C search writes as it goes are those of its edges.
+    # (A one-state space is done by the plain-Python search: no row pointers.)
+    counts = np.r_[0, np.cumsum(np.bincount(nb.src, minlength=nb.n_states))]
+    assert nb.indptr is None
+    assert c.indptr is None if c.n_states == 1 else np.array_equal(c.indptr, counts)
+    assert np.array_equal(native.csr_ptr(nb.src, nb.n_states), counts)
 
 
 @SETTINGS
@@ -97,15 +103,26 @@ def _random_graph(rng: np.random.Generator, n: int, n_edges: int):
     return src, dst
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_tarjan_partition_equals_scipy(seed: int) -> None:
+@pytest.mark.parametrize("rooted", [False, True])
+@pytest.mark.parametrize("seed", range(8))
+def test_tarjan_partition_equals_scipy(seed: int, rooted: bool) -> None:
+    """Plain Tarjan on any graph; with ``rooted``, on graphs where every state
+    is reachable from state 0 (a chain 0 -> 1 -> ... added), the component of
+    0 found first by the sweeps."""
     import scipy.sparse
     from scipy.sparse.csgraph import connected_components
 
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 400))
     src, dst = _random_graph(rng, n, int(rng.integers(0, 3 * n)))
-    k, label, members, comp_ptr = native.scc(n, native.csr_ptr(src, n), dst)
+    if rooted:
+        chain = np.arange(n - 1, dtype=np.int32)
+        if seed % 2:  # and a way back to 0 from the end, so 0's component is big
+            chain = np.r_[chain, n - 1]
+        src, dst = np.r_[src, chain], np.r_[dst, (chain + 1) % n]
+        order = np.argsort(src, kind="stable")
+        src, dst = src[order].astype(np.int32), dst[order].astype(np.int32)
+    k, label, members, comp_ptr = native.scc(n, native.csr_ptr(src, n), dst, rooted=rooted)
     g = scipy.sparse.csr_array((np.ones(src.size), (src, dst)), shape=(n, n))
     k2, label2 = connected_components(g, directed=True, connection="strong")
     assert k == k2
