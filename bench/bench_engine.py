@@ -4,7 +4,8 @@ Each figure is one fresh ``rtm analyze FILE --json`` process (wall time and
 the child's own peak RSS), beside its peer measured in the same run:
 
 * philosophers N=12 (531,441 markings) against the packed C BFS in
-  ``../shared/limits/`` (compiled here with gcc, run on the same N);
+  ``../shared/limits/`` (compiled here with gcc, run on the same N, best of
+  the runs before and after), and on the numba kernel (``RTM_NATIVE=0``);
 * philosophers N=14 (4,782,969 markings), whole report;
 * a ring of N places and transitions with one token (N markings);
 * a 2-philosopher net (9 markings) against the bare interpreter start
@@ -83,12 +84,21 @@ print("CHILD %d %.3f" % (r.ru_maxrss, r.ru_utime + r.ru_stime), file=sys.stderr)
 """
 
 
-def _timed(argv: list[str], timeout_s: float) -> tuple[float, float, float, int, str]:
+def _timed(
+    argv: list[str], timeout_s: float, env: dict[str, str] | None = None
+) -> tuple[float, float, float, int, str]:
     """(wall s, CPU s, peak RSS MiB, exit code, stdout) of one child process."""
     start = time.perf_counter()
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     try:
-        proc = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s, check=False)
+        proc = subprocess.run(
+            argv,
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            check=False,
+            env=None if env is None else {**os.environ, **env},
+        )
     except subprocess.TimeoutExpired:
         return float("inf"), float("inf"), float("nan"), -1, ""
     wall = time.perf_counter() - start
@@ -99,9 +109,13 @@ def _timed(argv: list[str], timeout_s: float) -> tuple[float, float, float, int,
     return wall, cpu, rss, proc.returncode, proc.stdout
 
 
-def _rtm(path: Path, timeout_s: float) -> tuple[float, float, float, int]:
+def _rtm(
+    path: Path, timeout_s: float, env: dict[str, str] | None = None
+) -> tuple[float, float, float, int]:
     wall, cpu, rss, code, _ = _timed(
-        [sys.executable, "-c", _CHILD, "backend.cli", "analyze", str(path), "--json"], timeout_s
+        [sys.executable, "-c", _CHILD, "backend.cli", "analyze", str(path), "--json"],
+        timeout_s,
+        env,
     )
     return wall, cpu, rss, code
 
@@ -148,6 +162,13 @@ def main() -> None:
             ratio = "no gcc: no C peer"
         print(
             f"philo12 whole process: {p12:.3f} s wall, {p12_cpu:.3f} s CPU, {p12_rss:.0f} MiB; {ratio}"
+        )
+        # The same process on the numba kernel (the fallback without the C library).
+        _rtm(nets["philo12"], args.timeout, {"RTM_NATIVE": "0"})  # warm numba's cache
+        nb, nb_cpu, nb_rss, _ = _rtm(nets["philo12"], args.timeout, {"RTM_NATIVE": "0"})
+        print(
+            f"philo12 whole process, numba kernel (RTM_NATIVE=0): {nb:.3f} s wall, "
+            f"{nb_cpu:.3f} s CPU, {nb_rss:.0f} MiB"
         )
         ring, ring_cpu, ring_rss, code = _rtm(nets["ring"], args.timeout)
         print(

@@ -211,7 +211,7 @@ static inline void lookup_batch(search_state *st, const uint64_t *batch, const u
             found = st->n++;
         }
         const int64_t e = st->n_edges++;
-        buf->src[e] = (int32_t)s;
+        if (buf->src) buf->src[e] = (int32_t)s; /* NULL: the caller keeps rowptr only */
         buf->dst[e] = (int32_t)found;
         if (buf->trans_bytes == 2) ((int16_t *)buf->trans)[e] = (int16_t)btrans[b];
         else ((int32_t *)buf->trans)[e] = (int32_t)btrans[b];

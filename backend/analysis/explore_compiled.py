@@ -101,9 +101,9 @@ class CompiledSearch:
     def _grow(self) -> None:
         n, _, n_edges, _ = (int(x) for x in self.counters[:4])
         room = n_edges + self.net.n_transitions + 1
-        if room > self.src.size:
-            size = max(room, 2 * self.src.size)
-            for name in ("src", "dst", "trans"):
+        if room > self.dst.size:
+            size = max(room, 2 * self.dst.size)
+            for name in self._edge_arrays():
                 a = getattr(self, name)
                 a.resize(size, refcheck=False)
         room = n + self.net.n_transitions + 16
@@ -158,6 +158,8 @@ class CompiledSearch:
         lib = native.library()
         if lib is None:
             self.rowptr = None
+        else:
+            self.src = None  # the C search keeps row pointers instead (src from them)
         while True:
             need = np.zeros(net.n_places, dtype=np.int64)
             if lib is not None:
@@ -221,10 +223,10 @@ class CompiledSearch:
         bufs = [self.keys, self.table, self.src, self.dst, self.trans, self.parent]
         bufs += [self.counters, self.bounds, need, self.rowptr]
         c_buf = native.Buffers(
-            *(p(a) for a in bufs),
+            *(None if a is None else p(a) for a in bufs),  # no src: NULL
             self.keys.shape[0],
             self.slots,
-            self.src.size,
+            self.dst.size,
             self.trans.itemsize,
             self.max_states,
         )
@@ -244,10 +246,13 @@ class CompiledSearch:
             raise native.NativeError("no memory for the place bounds")
         self.counters[3] = total[0]
 
+    def _edge_arrays(self) -> tuple[str, ...]:
+        return ("dst", "trans") if self.src is None else ("src", "dst", "trans")
+
     def trim(self) -> None:
         """Cut the buffers to the states and edges found; drop the hash table."""
         n, n_edges = int(self.counters[0]), int(self.counters[2])
-        for name in ("src", "dst", "trans"):
+        for name in self._edge_arrays():
             getattr(self, name).resize(n_edges, refcheck=False)
         self.keys.resize((n, self.codec.n_words), refcheck=False)
         self.parent.resize(n, refcheck=False)

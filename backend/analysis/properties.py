@@ -271,6 +271,13 @@ def _parent_edges(ss: StateSpace) -> np.ndarray:
     return parent
 
 
+def _edge_source(ss: StateSpace, e: int) -> int:
+    """Source state of edge ``e`` (from the row pointers, when kept: no src array)."""
+    if ss.indptr is not None:
+        return int(np.searchsorted(ss.indptr, e, side="right")) - 1
+    return int(ss.src[e])
+
+
 def _path_to(ss: StateSpace, state: int) -> list[str]:
     parent = _parent_edges(ss)
     names = ss.net.transition_ids
@@ -279,7 +286,7 @@ def _path_to(ss: StateSpace, state: int) -> list[str]:
     while v != 0:
         e = int(parent[v])
         path.append(names[int(ss.transition[e])])
-        v = int(ss.src[e])
+        v = _edge_source(ss, e)
     path.reverse()
     return path
 

@@ -45,7 +45,8 @@ _DTYPES = (np.uint8, np.uint16, np.uint32, np.uint64)
 # to Python (its buffers grow, progress is reported) and resumes.
 _BATCH_EDGES = 1 << 14
 # Transition tests (states x transitions) the plain-Python search may spend
-# before the compiled search takes over: below it, starting numba costs more.
+# before the numba search takes over (without the C library): below it,
+# starting numba costs more.
 _SMALL_WORK = 50_000
 
 
@@ -87,7 +88,8 @@ class StateSpace:
         if (markings is None) == (packed is None):
             raise ValueError("give either markings or packed")
         self.net = net
-        self.src = np.zeros(0, np.int32) if src is None else src
+        if src is not None or indptr is None:
+            self.__dict__["src"] = np.zeros(0, np.int32) if src is None else src
         self.dst = np.zeros(0, np.int32) if dst is None else dst
         self.transition = np.zeros(0, np.int16) if transition is None else transition
         self.complete = complete
@@ -110,6 +112,14 @@ class StateSpace:
             )
         return out
 
+    @cached_property
+    def src(self) -> np.ndarray:
+        """(n_edges,) int32 source state of each edge, expanded from
+        ``indptr`` on first use when the search kept row pointers only."""
+        assert self.indptr is not None
+        counts = np.diff(self.indptr).astype(np.int64)
+        return np.repeat(np.arange(self.n_states, dtype=np.int32), counts)
+
     @property
     def n_states(self) -> int:
         if self._packed is not None:
@@ -118,7 +128,7 @@ class StateSpace:
 
     @property
     def n_edges(self) -> int:
-        return int(self.src.shape[0])
+        return int(self.dst.shape[0])
 
     @property
     def expanded(self) -> int:
@@ -208,7 +218,11 @@ def explore(
         raise ValueError(f"max_states must be between 1 and 2**31 - 1, got {max_states}")
     if on_limit not in ("raise", "partial"):
         raise ValueError(f"on_limit must be 'raise' or 'partial', got {on_limit!r}")
-    small = _explore_small(net, int(max_states))
+    from backend.analysis import native
+
+    # Without the C library the compiled search means starting numba (about a
+    # second): small spaces are searched in plain Python first.
+    small = _explore_small(net, int(max_states)) if native.library() is None else None
     if small is not None:
         ss = small
         if progress is not None:

@@ -62,10 +62,9 @@ def _same_search(net: PetriNet, monkeypatch: pytest.MonkeyPatch, **kw) -> None:
         assert np.array_equal(a, b)
     assert c.max_total == nb.max_total
     # The row pointers the C search writes as it goes are those of its edges.
-    # (A one-state space is done by the plain-Python search: no row pointers.)
     counts = np.r_[0, np.cumsum(np.bincount(nb.src, minlength=nb.n_states))]
     assert nb.indptr is None
-    assert c.indptr is None if c.n_states == 1 else np.array_equal(c.indptr, counts)
+    assert np.array_equal(c.indptr, counts)
     assert np.array_equal(native.csr_ptr(nb.src, nb.n_states), counts)
 
 

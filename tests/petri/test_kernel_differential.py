@@ -6,6 +6,7 @@ inhibitor arcs, capacities and repeated arcs."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -154,16 +155,15 @@ def bounded_nets(draw) -> PetriNet:
 @SETTINGS
 @given(bounded_nets(), st.booleans())
 def test_compiled_search_matches_the_reference_graph(net: PetriNet, python_first: bool) -> None:
-    """Both searches (the plain-Python one for small spaces, the numba one) give
-    the reference graph, edge for edge, with fields widened on the way."""
-    from backend.analysis import reachability
+    """Every search (C; without the C library plain Python for small spaces,
+    then numba) gives the reference graph, edge for edge, with fields widened
+    on the way."""
+    from backend.analysis import native, reachability
 
-    old = reachability._SMALL_WORK
-    reachability._SMALL_WORK = old if python_first else 0
-    try:
+    with pytest.MonkeyPatch.context() as mp:
+        if python_first:  # the plain-Python search runs when the C library is absent
+            mp.setattr(native, "library", lambda: None)
         ss = reachability.explore(CompiledNet.from_net(net))
-    finally:
-        reachability._SMALL_WORK = old
     states, edges = reference_graph(net)
     rows = [tuple(int(x) for x in r) for r in ss.markings]
     assert ss.complete and set(rows) == states and len(rows) == len(states)
