@@ -8,13 +8,15 @@ rows summing to 0; distributions are row vectors, pi Q = 0 at steady state
 returning its last iterate.
 
 Steady-state solver (chosen by measurement on the Kanban GSPN, BENCHMARKS.md):
-SOR with omega = 1.2 on Q^T x = 0 (Stewart 1994, section 3.3) with a sweep
-compiled by numba, normalised after every sweep: 51 sweeps at N = 4 and 81 at
-N = 5 (Gauss-Seidel, omega = 1, needs 191 and 271; scipy's sparse triangular
+SOR with omega = 1.2 on Q^T x = 0 (Stewart 1994, section 3.3), the sweeps
+compiled by numba over the transposed off-diagonal part of Q with its values
+as byte codes when few are distinct (:mod:`backend.analysis.ctmc_sparse`):
+48 sweeps at N = 4, 75 at N = 5 and 102 at N = 6 (Gauss-Seidel, omega = 1,
+needs 187 at N = 4; 1.15 and 1.25 need 85 and 109; scipy's sparse triangular
 solve made a sweep cost about 20 matrix-vector products, hence the compiled
-sweep). Over-relaxation can diverge (omega = 1.3 did at N = 3), so SOR is
-watched every 10 sweeps and abandoned when its residual is not finite or
-stops halving. Then BiCGSTAB (van der Vorst 1992; Barrett et al. 1994,
+sweep). Over-relaxation can diverge (omega = 1.3 did at N = 3 and 4), so SOR
+is watched and abandoned when its residual is not finite or has not halved
+in 100 sweeps. Then BiCGSTAB (van der Vorst 1992; Barrett et al. 1994,
 Templates, section 2.3.8) on Q^T x = 0 with the equation of one state
 replaced by x_0 = 1 (Stewart 1994, section 2.3) and right Jacobi scaling
 folded into the matrix (about 260 iterations of two products at N = 5).
@@ -80,19 +82,34 @@ def residual(q: sp.spmatrix, pi: np.ndarray) -> float:
 
 
 def closed_classes(q: sp.spmatrix) -> list[np.ndarray]:
-    """Bottom strongly connected components (closed communicating classes)."""
+    """Bottom strongly connected components (closed communicating classes),
+    each sorted, ordered by their smallest state.
+
+    The components come from the search's C Tarjan when the library is
+    built (:func:`backend.analysis.native.scc`), else from scipy; which of
+    them has a positive rate leaving it from one compiled pass over Q.
+    """
+    from backend.analysis import ctmc_sparse as ks
+    from backend.analysis import native
+
+    q = sp.csr_matrix(q)
     n = q.shape[0]
     if n == 0:
         return []
-    k, label = csgraph.connected_components(q, directed=True, connection="strong")
-    coo = sp.coo_matrix(q)
-    leaving = coo.data > 0
-    leaving &= label[coo.row] != label[coo.col]
-    open_ = np.zeros(k, dtype=bool)
-    open_[label[coo.row[leaving]]] = True
-    order = np.argsort(label, kind="stable")
-    bounds = np.searchsorted(label[order], np.arange(k + 1))
-    return [order[bounds[c] : bounds[c + 1]] for c in range(k) if not open_[c]]
+    indptr = q.indptr.astype(np.int64, copy=False)
+    if native.library() is not None:
+        k, label, members, comp_ptr = native.scc(n, indptr, q.indices)
+    else:
+        k, label = csgraph.connected_components(q, directed=True, connection="strong")
+        members = np.argsort(label, kind="stable")
+        comp_ptr = np.searchsorted(label[members], np.arange(k + 1))
+    open_ = ks.open_components(indptr, q.indices, q.data, label, k)
+    out = []
+    for c in np.flatnonzero(~open_):
+        a, b = int(comp_ptr[c]), int(comp_ptr[c + 1])
+        out.append(np.arange(n) if b - a == n else np.sort(members[a:b]).astype(np.int64))
+    out.sort(key=lambda cls: int(cls[0]))
+    return out
 
 
 @dataclass(frozen=True)
@@ -308,7 +325,7 @@ def steady_state(
     """Stationary distribution of an irreducible CTMC, with its residual.
 
     SOR with relaxation ``omega`` first (compiled sweeps; at N = 5 of the
-    Kanban GSPN 81 sweeps against 256 BiCGSTAB iterations of two products
+    Kanban GSPN 75 sweeps against 256 BiCGSTAB iterations of two products
     each), then BiCGSTAB (at most ``max_iter`` iterations) if SOR stalls or
     diverges, then power iteration from the clipped iterate. An answer is
     accepted only when the true residual is below ``tol`` and no entry is

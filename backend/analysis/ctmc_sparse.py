@@ -190,3 +190,18 @@ def residual_l1(a_ptr, a_idx, a_val, codes, table, diag, x):
     for i in prange(n):
         out += abs(_row_dot(a_ptr, a_idx, a_val, codes, table, x, i) - diag[i] * x[i])
     return out
+
+
+@njit(cache=True)
+def open_components(indptr, indices, data, label, n_comp):
+    """Which strongly connected components have a positive rate leaving them."""
+    out = np.zeros(n_comp, dtype=np.bool_)
+    for i in range(indptr.size - 1):
+        c = label[i]
+        if out[c]:
+            continue
+        for e in range(indptr[i], indptr[i + 1]):
+            if data[e] > 0 and label[indices[e]] != c:
+                out[c] = True
+                break
+    return out
