@@ -12,6 +12,7 @@ use too.
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import json
 import os
@@ -50,6 +51,70 @@ def reference(*parts: str) -> Path:
     return path
 
 
+MCC_SMALL = [
+    "BridgeAndVehicles-PT-V04P05N02",
+    "CircadianClock-PT-000001",
+    "CircularTrains-PT-012",
+    "DatabaseWithMutex-PT-02",
+    "DoubleExponent-PT-001",
+    "DrinkVendingMachine-PT-02",
+    "ERK-PT-000001",
+    "Eratosthenes-PT-010",
+    "FMS-PT-00002",
+    "HouseConstruction-PT-00002",
+    "LamportFastMutEx-PT-2",
+    "NeoElection-PT-2",
+    "Philosophers-PT-000005",
+    "Railroad-PT-005",
+    "ResAllocation-PT-R003C002",
+    "RobotManipulation-PT-00001",
+    "SharedMemory-PT-000005",
+    "ShieldRVt-PT-001A",
+    "SimpleLoadBal-PT-02",
+    "Sudoku-PT-AN02",
+    "TokenRing-PT-005",
+]
+"""Nets of the Model Checking Contest folder whose state spaces are small
+enough to explore in full in a test."""
+
+SMALL_BOUNDED_MCC = [
+    n
+    for n in MCC_SMALL
+    if n
+    not in {
+        "BridgeAndVehicles-PT-V04P05N02",
+        "DrinkVendingMachine-PT-02",
+        "FMS-PT-00002",
+        "HouseConstruction-PT-00002",
+        "Railroad-PT-005",
+        "SharedMemory-PT-000005",
+        "SimpleLoadBal-PT-02",
+    }
+]
+"""Those of :data:`MCC_SMALL` whose coverability trees stay small too."""
+
+
+def reachability_bfs(net: PetriNet) -> tuple[set[Any], int]:
+    """Reachable markings and the number of (marking, enabled transition)
+    edges, by breadth-first search with the reference firing rule
+    (backend.petri.semantics): the second method the analyses are checked
+    against."""
+    from backend.petri.marking import Marking
+    from backend.petri.semantics import enabled_transitions, fire
+
+    m0 = Marking(net.initial_marking())
+    seen, edges, queue = {m0}, 0, collections.deque([m0])
+    while queue:
+        m = queue.popleft()
+        for t in enabled_transitions(net, m):
+            edges += 1
+            m2 = fire(net, m, t)
+            if m2 not in seen:
+                seen.add(m2)
+                queue.append(m2)
+    return seen, edges
+
+
 def mcc_net(name: str) -> PetriNet:
     """A net of the Model Checking Contest folder, read with rtm's PNML loader."""
     from backend.petri.io import load_net_file
@@ -71,26 +136,31 @@ def rtm_serve(
     return launch.serve(data, port=port, args=args, env=env, log=log, timeout_s=timeout_s)
 
 
-EXEC_LOCAL = """
+def _exec_task_server(name: str) -> str:
+    """A ``[[process]]`` entry of a local process file: the exec example's
+    task server ``name`` on a port ``rtm serve`` picks (``{port}``)."""
+    config = f"{{root}}/nets/examples/exec/tasks_{name}.toml"
+    argv = f'["{{python}}", "-m", "backend.cli", "task-server", "--config", "{config}", "--port", "{{port}}"]'
+    return f"""
 [[process]]
-name = "arm"
+name = "{name}"
 kind = "task_server"
-argv = ["{python}", "-m", "backend.cli", "task-server", "--config", "{root}/nets/examples/exec/tasks_arm.toml", "--port", "{port}"]
+argv = {argv}
 ready = "listening on"
-server = { url = "ws://127.0.0.1:{port}", token = "change-me-arm-token" }
+server = {{ url = "ws://127.0.0.1:{{port}}", token = "change-me-{name}-token" }}
+"""
 
-[[process]]
-name = "vision"
-kind = "task_server"
-argv = ["{python}", "-m", "backend.cli", "task-server", "--config", "{root}/nets/examples/exec/tasks_vision.toml", "--port", "{port}"]
-ready = "listening on"
-server = { url = "ws://127.0.0.1:{port}", token = "change-me-vision-token" }
 
+EXEC_LOCAL = (
+    _exec_task_server("arm")
+    + _exec_task_server("vision")
+    + """
 [actions]
 grasp_object = "arm"
 go_home = "arm"
 locate_blob = "vision"
 """
+)
 """A local process file: the arm and vision task servers of nets/examples/exec
 on ports ``rtm serve`` picks, and which actions each one runs."""
 
@@ -126,26 +196,13 @@ def puma_serve(data: Path, *args: str, env: Mapping[str, str] | None = None) -> 
 
 @contextlib.contextmanager
 def puma_driver(
-    *args: str,
-    seed: int | None = 1,
-    realtime_factor: float | None = 0.0,
-    viewer: bool = False,
-    env: Mapping[str, str] | None = None,
-    socket_file: str | None = None,
-    timeout_s: float = 90.0,
+    *args: str, socket_file: str | None = None, timeout_s: float = 90.0, **options: Any
 ) -> Iterator[launch.PumaDriver]:
-    """The simulated Puma driver (:func:`backend.launch.puma_driver`) for a
-    block; afterwards the test fails unless SIGTERM ended it with exit 0 and
-    it removed its socket (the driver's documented stop)."""
-    drv = launch.puma_driver(
-        socket_file,
-        seed=seed,
-        realtime_factor=realtime_factor,
-        viewer=viewer,
-        args=args,
-        env=env,
-        timeout_s=timeout_s,
-    )
+    """The simulated Puma driver (:func:`backend.launch.puma_driver`, whose
+    ``seed``, ``realtime_factor``, ``viewer`` and ``env`` ``options`` are)
+    for a block; afterwards the test fails unless SIGTERM ended it with
+    exit 0 and it removed its socket (the driver's documented stop)."""
+    drv = launch.puma_driver(socket_file, args=args, timeout_s=timeout_s, **options)
     try:
         yield drv
     finally:
@@ -210,6 +267,27 @@ def rtm_run_puma(loc: Path, *extra: str) -> tuple[int, list[dict[str, Any]], str
     )
     recs = [json.loads(x) for x in out.stdout.splitlines() if x.startswith("{")]
     return out.returncode, recs, out.stderr
+
+
+def processes_with_env(name: str, value: str) -> dict[int, int]:
+    """Live (non-zombie) processes whose environment holds ``name=value``:
+    pid -> start time (clock ticks since boot). Found from /proc, independently
+    of the code that started them."""
+    needle = f"{name}={value}".encode()
+    found = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/environ", "rb") as fh:
+                env = fh.read().split(b"\0")
+            with open(f"/proc/{entry}/stat", "rb") as fh:
+                fields = fh.read().rsplit(b")", 1)[1].split()
+        except OSError:
+            continue
+        if needle in env and fields[0] != b"Z":
+            found[int(entry)] = int(fields[19])
+    return found
 
 
 def pid_alive(pid: int) -> bool:
@@ -498,7 +576,7 @@ def net_doc(
     transitions: str | None = None,
     names: Mapping[str, str] | None = None,
     inhibitors: str = "",
-    at: Mapping[str, tuple[float, float]] | None = None,
+    at: str | Mapping[str, tuple[float, float]] | None = None,
     interpretation: Mapping[str, Any] | None = None,
     **top: Any,
 ) -> dict[str, Any]:
@@ -506,26 +584,30 @@ def net_doc(
 
     Each space-separated path alternates place, transition, place, ... from a
     place (``a>t`` is one arc); an arc met twice is written once, and a
-    weight is ``*w`` after the target (``a>t*2``). Places and transitions come
-    in the order of first appearance unless ``places`` / ``transitions`` list
-    them (space-separated). ``inhibitors`` are ``place>transition`` inhibitor
-    arcs (after the others); ``names`` gives nodes their display names.
-    ``marking`` is the initial marking; the places of
-    ``tasks`` get the role ``primitive_task`` and ``roles`` sets others (None:
-    no role); ``at`` gives layout positions; ``interpretation`` adds keys such
-    as ``goal_marking`` next to the tasks; ``name`` None leaves the name out;
-    ``top`` adds top-level keys
-    (``timing``, ``format``, ...).
+    weight is ``*w`` after the target (``a>t*2``). Places and transitions
+    come in the order of first appearance unless ``places`` / ``transitions``
+    list them (space-separated); when ``transitions`` are listed, they alone
+    are transitions, so a path may also start from one (``ta>a``).
+
+    ``inhibitors`` are ``place>transition`` inhibitor arcs (after the
+    others); ``names`` gives nodes their display names; ``marking`` is the
+    initial marking; the places of ``tasks`` get the role ``primitive_task``
+    and ``roles`` sets others (None: no role); ``at`` gives layout positions
+    (or a string ``"node x y, ..."``); ``interpretation`` adds keys such as
+    ``goal_marking`` next to the tasks; ``name`` None leaves the name out;
+    ``top`` adds top-level keys (``timing``, ``format``, ...).
     """
     found_p: list[str] = []
     found_t: list[str] = []
     arc_list: list[dict[str, Any]] = []
     seen: set[tuple[str, str]] = set()
+    named_t = set(transitions.split()) if transitions else None
     for path in arcs.split():
         nodes = path.split(">")
         for k, node in enumerate(nodes):
             plain = node.split("*")[0]
-            (found_p if k % 2 == 0 else found_t).append(plain)
+            is_t = plain in named_t if named_t is not None else k % 2 == 1
+            (found_t if is_t else found_p).append(plain)
             if k == 0:
                 continue
             source, target = nodes[k - 1].split("*")[0], plain
@@ -562,6 +644,8 @@ def net_doc(
     interp = {**({"primitive_tasks": list(tasks)} if tasks else {}), **(interpretation or {})}
     if interp:
         doc["interpretation"] = interp
+    if isinstance(at, str):  # "node x y, node x y, ..."
+        at = {n: (json.loads(x), json.loads(y)) for n, x, y in (e.split() for e in at.split(","))}
     if at:
         doc["layout"] = {"nodes": {n: {"x": x, "y": y} for n, (x, y) in at.items()}}
     return doc

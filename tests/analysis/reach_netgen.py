@@ -64,6 +64,22 @@ def ring(n: int) -> PetriNet:
     return PetriNet(places=places, transitions=trans, arcs=arcs)
 
 
+def filling(capacity: int) -> PetriNet:
+    """A source transition filling p (capacity ``capacity``) and a ring that
+    moves p's tokens on through q (capacity 2): (capacity + 1) * 3 markings,
+    counts past small integer fields."""
+    return PetriNet(
+        places=[Place(id="p", capacity=capacity), Place(id="q", capacity=2)],
+        transitions=[Transition(id="make"), Transition(id="move"), Transition(id="drop")],
+        arcs=[
+            Arc(source="make", target="p"),
+            Arc(source="p", target="move"),
+            Arc(source="move", target="q"),
+            Arc(source="q", target="drop"),
+        ],
+    )
+
+
 def reference_graph(net: PetriNet, limit: int = 100_000):
     """Plain-Python BFS with the reference firing rule (backend.petri.semantics).
 

@@ -21,7 +21,7 @@ from backend.petri.io.pnml import document_from_pnml
 from backend.petri.marking import OMEGA, Marking
 from backend.petri.net import ArcKind, PetriNet
 from backend.petri.semantics import enabled_transitions, fire
-from tests.conftest import make_net, reference
+from tests.conftest import SMALL_BOUNDED_MCC, make_net, reachability_bfs, reference
 
 W = OMEGA
 NEW, DUP, TERM = NodeClass.NEW, NodeClass.DUPLICATE, NodeClass.TERMINAL
@@ -34,21 +34,6 @@ def tree_of(net: PetriNet, **kw) -> CoverabilityTree:
 def summary(tree: CoverabilityTree) -> list[tuple]:
     """(marking, kind, parent, via, duplicate_of) per node."""
     return [(n.marking, n.kind, n.parent, n.via, n.duplicate_of) for n in tree.nodes]
-
-
-def reachability_bfs(net: PetriNet) -> tuple[set[Marking], int]:
-    """Reachable markings and edge count by the reference firing rule."""
-    m0 = Marking(net.initial_marking())
-    seen, edges, queue = {m0}, 0, deque([m0])
-    while queue:
-        m = queue.popleft()
-        for t in enabled_transitions(net, m):
-            edges += 1
-            m2 = fire(net, m, t)
-            if m2 not in seen:
-                seen.add(m2)
-                queue.append(m2)
-    return seen, edges
 
 
 def M(**tokens) -> Marking:
@@ -289,24 +274,6 @@ def test_node_count_identity_on_a_mutual_exclusion_net():
 
 
 # --- nets written by others ---------------------------------------------------
-
-
-SMALL_BOUNDED_MCC = [
-    "CircadianClock-PT-000001",
-    "CircularTrains-PT-012",
-    "DatabaseWithMutex-PT-02",
-    "DoubleExponent-PT-001",
-    "ERK-PT-000001",
-    "Eratosthenes-PT-010",
-    "LamportFastMutEx-PT-2",
-    "NeoElection-PT-2",
-    "Philosophers-PT-000005",
-    "ResAllocation-PT-R003C002",
-    "RobotManipulation-PT-00001",
-    "ShieldRVt-PT-001A",
-    "Sudoku-PT-AN02",
-    "TokenRing-PT-005",
-]
 
 
 def load_reference(folder: str, name: str) -> PetriNet:

@@ -25,7 +25,7 @@ from backend.analysis.gspn_space import StateLimitReached, explore
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.errors import NetError
 from backend.petri.io import load_net_file
-from tests.conftest import REFERENCE
+from tests.conftest import REFERENCE, reachability_bfs
 
 
 def gspn(places: dict[str, int], transitions: dict[str, tuple], **extra: Any) -> NetDocument:
@@ -492,25 +492,13 @@ def random_timed_net(draw):
 def test_explore_matches_reference_firing_rule(doc):
     """Second method: plain BFS with backend.petri.semantics on the name-keyed net."""
     from backend.petri.marking import Marking
-    from backend.petri.semantics import enabled_transitions, fire
 
     net = doc.net
     try:
         g = explore(build_model(doc), max_states=300)
     except StateLimitReached:
         return
-    start = Marking(net.initial_marking())
-    seen = {start}
-    todo = [start]
-    edges = 0
-    while todo:
-        m = todo.pop()
-        for t in enabled_transitions(net, m):
-            edges += 1
-            m2 = fire(net, m, t)
-            if m2 not in seen:
-                seen.add(m2)
-                todo.append(m2)
+    seen, edges = reachability_bfs(net)
     ids = net.place_ids
     ours = {Marking({ids[i]: int(v) for i, v in enumerate(row) if v}) for row in g.markings}
     assert ours == seen

@@ -59,24 +59,28 @@ def prim(place: str, rel: float, ok: str, fail: str, **action: Any) -> dict[str,
     }
 
 
+SERIES = {
+    "ok1": (["p1"], ["p2"]),
+    "fail1": (["p1"], ["failed"]),
+    "ok2": (["p2"], ["done"]),
+    "fail2": (["p2"], ["failed"]),
+}
+"""p1 then p2, each ending in success (on to the next) or failure."""
+
+
+def series_places(role: str) -> list[tuple[str, int, str]]:
+    """The places of :data:`SERIES`: p1 (marked) and p2 with ``role``, done and failed."""
+    return [("p1", 1, role), ("p2", 0, role), ("done", 0, "resource"), ("failed", 0, "resource")]
+
+
 def sequential(
     r1: float = R1, r2: float = R2, rates: dict[str, float] | None = None
 ) -> NetDocument:
     """p1 then p2, each a primitive task that succeeds or fails (eq. 7's
     series); ``rates`` are the tasks' place rates (both by default)."""
     return task_doc(
-        [
-            ("p1", 1, "primitive_task"),
-            ("p2", 0, "primitive_task"),
-            ("done", 0, "resource"),
-            ("failed", 0, "resource"),
-        ],
-        {
-            "ok1": (["p1"], ["p2"]),
-            "fail1": (["p1"], ["failed"]),
-            "ok2": (["p2"], ["done"]),
-            "fail2": (["p2"], ["failed"]),
-        },
+        series_places("primitive_task"),
+        SERIES,
         [prim("p1", r1, "ok1", "fail1"), prim("p2", r2, "ok2", "fail2")],
         place_rates={"p1": MU1, "p2": MU2} if rates is None else rates,
         goal={"done": 1},
@@ -149,18 +153,8 @@ def test_p_timed_mapping_equals_transition_timed_net():
     """The switch after an exp(mu) sojourn is the race of exp(mu R) and exp(mu (1 - R))."""
     mapped = tangible_ctmc(build_model(sequential()), stop={"done": 1})
     explicit_doc = task_doc(
-        [
-            ("p1", 1, "resource"),
-            ("p2", 0, "resource"),
-            ("done", 0, "resource"),
-            ("failed", 0, "resource"),
-        ],
-        {
-            "ok1": (["p1"], ["p2"]),
-            "fail1": (["p1"], ["failed"]),
-            "ok2": (["p2"], ["done"]),
-            "fail2": (["p2"], ["failed"]),
-        },
+        series_places("resource"),
+        SERIES,
         [],
         timing={
             "ok1": {"rate_per_s": MU1 * R1},

@@ -22,8 +22,8 @@ from backend.analysis.invariants import (
 from backend.petri.compiled import CompiledNet
 from backend.petri.errors import NetError
 from backend.petri.io.pnml import document_from_pnml
+from tests.conftest import MCC_SMALL, reference
 from tests.conftest import make_net as build_net
-from tests.conftest import reference
 
 
 def make_net(
@@ -254,34 +254,19 @@ def test_brute_force_on_random_matrices(rows):
 # --- reference nets of the Model Checking Contest ----------------------------
 
 
-MCC_NETS = [
-    "BridgeAndVehicles-PT-V04P05N02",
-    "CircadianClock-PT-000001",
-    "CircularTrains-PT-012",
-    "DatabaseWithMutex-PT-02",
-    "Dekker-PT-010",
-    "DoubleExponent-PT-001",
-    "DrinkVendingMachine-PT-02",
-    "ERK-PT-000001",
-    "Eratosthenes-PT-010",
-    "FMS-PT-00002",
-    "GPPP-PT-C0001N0000000001",
-    "HouseConstruction-PT-00002",
-    "JoinFreeModules-PT-0003",
-    "Kanban-PT-00005",
-    "Philosophers-PT-000010",
-    "Railroad-PT-005",
-    "Referendum-PT-0010",
-    "RefineWMG-PT-002002",
-    "ResAllocation-PT-R003C002",
-    "RobotManipulation-PT-00001",
-    "SharedMemory-PT-000005",
-    "ShieldRVt-PT-001A",
-    "SimpleLoadBal-PT-02",
-    "Sudoku-PT-AN02",
-    "SwimmingPool-PT-01",
-    "TokenRing-PT-005",
-]
+MCC_NETS = sorted(
+    (set(MCC_SMALL) - {"LamportFastMutEx-PT-2", "NeoElection-PT-2", "Philosophers-PT-000005"})
+    | {
+        "Dekker-PT-010",
+        "GPPP-PT-C0001N0000000001",
+        "JoinFreeModules-PT-0003",
+        "Kanban-PT-00005",
+        "Philosophers-PT-000010",
+        "Referendum-PT-0010",
+        "RefineWMG-PT-002002",
+        "SwimmingPool-PT-01",
+    }
+)
 
 
 def load_mcc(name: str) -> CompiledNet:

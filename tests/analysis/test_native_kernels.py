@@ -18,7 +18,7 @@ from hypothesis import given, settings
 from backend.analysis import conflicts, native, properties, reachability
 from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument
-from backend.petri.net import Arc, PetriNet, Place, Transition
+from backend.petri.net import PetriNet
 from tests.petri.test_kernel_differential import bounded_nets
 
 _spec = importlib.util.spec_from_file_location(
@@ -82,16 +82,7 @@ def test_c_search_equals_the_numba_search_on_safe_nets_and_at_the_limit(
     limit: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # Philosophers take the bit-mask path; the counter net widens its fields.
-    counter = PetriNet(  # a source filling p: its field widens twice
-        places=[Place(id="p", capacity=60), Place(id="q", capacity=2)],
-        transitions=[Transition(id="make"), Transition(id="move"), Transition(id="drop")],
-        arcs=[
-            Arc(source="make", target="p"),
-            Arc(source="p", target="move"),
-            Arc(source="move", target="q"),
-            Arc(source="q", target="drop"),
-        ],
-    )
+    counter = netgen.filling(60)  # a source filling p: its field widens twice
     for net in (netgen.philosophers(4), netgen.ring(150), counter):
         _same_search(net, monkeypatch, max_states=limit)
 

@@ -28,6 +28,7 @@ from backend.petri.compiled import CompiledNet
 from backend.petri.marking import Marking
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
 from backend.petri.semantics import fire
+from tests.conftest import SMALL_BOUNDED_MCC
 
 _spec = importlib.util.spec_from_file_location(
     "reach_netgen", Path(__file__).with_name("reach_netgen.py")
@@ -301,25 +302,7 @@ def test_random_nets_against_brute_force(net: PetriNet) -> None:
     check_against_brute(net)
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        "CircadianClock-PT-000001",
-        "CircularTrains-PT-012",
-        "DatabaseWithMutex-PT-02",
-        "DoubleExponent-PT-001",
-        "ERK-PT-000001",
-        "Eratosthenes-PT-010",
-        "LamportFastMutEx-PT-2",
-        "NeoElection-PT-2",
-        "Philosophers-PT-000005",
-        "ResAllocation-PT-R003C002",
-        "RobotManipulation-PT-00001",
-        "ShieldRVt-PT-001A",
-        "Sudoku-PT-AN02",
-        "TokenRing-PT-005",
-    ],
-)
+@pytest.mark.parametrize("name", SMALL_BOUNDED_MCC)
 def test_mcc_reference_nets_against_brute_force(name: str) -> None:
     check_against_brute(netgen.mcc_net(name), plain=True)
 

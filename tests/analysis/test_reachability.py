@@ -18,6 +18,7 @@ from backend.analysis.statespace_keys import KeyCodec, key_places
 from backend.petri.compiled import CompiledNet
 from backend.petri.marking import Marking
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
+from tests.conftest import MCC_SMALL
 
 _spec = importlib.util.spec_from_file_location(
     "reach_netgen", Path(__file__).with_name("reach_netgen.py")
@@ -121,16 +122,7 @@ def test_key_places_drop_only_provably_determined_places() -> None:
 def test_counts_grow_past_uint8_and_widen_fields() -> None:
     # A source transition filling a place of capacity 300, next to a ring that
     # moves that place's tokens on: forces field widening and a uint16 dtype.
-    net = PetriNet(
-        places=[Place(id="p", capacity=300), Place(id="q", capacity=2)],
-        transitions=[Transition(id="make"), Transition(id="move"), Transition(id="drop")],
-        arcs=[
-            Arc(source="make", target="p"),
-            Arc(source="p", target="move"),
-            Arc(source="move", target="q"),
-            Arc(source="q", target="drop"),
-        ],
-    )
+    net = netgen.filling(300)
     ss = explore(CompiledNet.from_net(net))
     assert ss.complete
     assert ss.markings.dtype == np.uint16
@@ -292,31 +284,6 @@ def test_small_batches_give_the_same_graph(batch: int, monkeypatch: pytest.Monke
         if s < ss.n_expanded
     )
     assert got == expected
-
-
-MCC_SMALL = [
-    "BridgeAndVehicles-PT-V04P05N02",
-    "CircadianClock-PT-000001",
-    "CircularTrains-PT-012",
-    "DatabaseWithMutex-PT-02",
-    "DoubleExponent-PT-001",
-    "DrinkVendingMachine-PT-02",
-    "ERK-PT-000001",
-    "Eratosthenes-PT-010",
-    "FMS-PT-00002",
-    "HouseConstruction-PT-00002",
-    "LamportFastMutEx-PT-2",
-    "NeoElection-PT-2",
-    "Philosophers-PT-000005",
-    "Railroad-PT-005",
-    "ResAllocation-PT-R003C002",
-    "RobotManipulation-PT-00001",
-    "SharedMemory-PT-000005",
-    "ShieldRVt-PT-001A",
-    "SimpleLoadBal-PT-02",
-    "Sudoku-PT-AN02",
-    "TokenRing-PT-005",
-]
 
 
 @pytest.mark.parametrize("name", MCC_SMALL)

@@ -186,47 +186,50 @@ def test_error_exits_inside_branches_are_dropped_and_listed() -> None:
     assert "terr" not in red.net.transition_ids and "p9" in red.net.place_ids
 
 
-def test_branches_that_never_join_are_an_error_naming_the_fork() -> None:
-    doc = net_doc([("p1", "t1"), ("t1", "p2"), ("t1", "p3"), ("p2", "t2"), ("t2", "p4")])
-    with pytest.raises(NetError, match=r"transition t1: its concurrent branches never meet"):
-        reduce_concurrency(doc)
+FORK = [("p1", "t1"), ("t1", "p2"), ("t1", "p3")]
+"""p1 forks by t1 into the branches p2 and p3."""
 
 
-def test_loop_into_a_branch_is_an_error() -> None:
-    arcs = [
-        ("p1", "t1"),
-        ("t1", "p2"),
-        ("t1", "p3"),
-        ("p2", "t4"),
-        ("p3", "t4"),
-        ("t4", "p4"),
-        ("p2", "tfail"),
-        ("tfail", "p6"),
-        ("p6", "tretry"),
-        ("tretry", "p2"),
-    ]
-    with pytest.raises(
-        NetError,
-        match=r"place p2: inside the concurrent branches of t1 but also fed by transition tretry",
-    ):
-        reduce_concurrency(net_doc(arcs))
-
-
-def test_weighted_arcs_in_branches_are_an_error() -> None:
-    doc = net_doc(
-        [("p1", "t1"), ("t1", "p2", 2), ("t1", "p3"), ("p2", "t2", 2), ("p3", "t2"), ("t2", "p4")]
-    )
-    with pytest.raises(NetError, match=r"transition t1: arc weight 2 with primitive-task place p2"):
-        reduce_concurrency(doc)
-
-
-def test_initial_tokens_inside_branches_are_an_error() -> None:
-    doc = net_doc(
-        [("p1", "t1"), ("t1", "p2"), ("t1", "p3"), ("p2", "t2"), ("p3", "t2"), ("t2", "p4")],
-        marked=("p1", "p3"),
-    )
-    with pytest.raises(NetError, match="place p3: holds initial tokens"):
-        reduce_concurrency(doc)
+@pytest.mark.parametrize(
+    ("arcs", "marked", "message"),
+    [
+        pytest.param(
+            [*FORK, ("p2", "t2"), ("t2", "p4")],
+            ("p1",),
+            r"transition t1: its concurrent branches never meet",
+            id="branches that never join",
+        ),
+        pytest.param(
+            [
+                *(*FORK, ("p2", "t4"), ("p3", "t4"), ("t4", "p4")),
+                *(("p2", "tfail"), ("tfail", "p6"), ("p6", "tretry"), ("tretry", "p2")),
+            ],
+            ("p1",),
+            r"place p2: inside the concurrent branches of t1 but also fed by transition tretry",
+            id="a loop into a branch",
+        ),
+        pytest.param(
+            [
+                *(("p1", "t1"), ("t1", "p2", 2), ("t1", "p3")),
+                *(("p2", "t2", 2), ("p3", "t2"), ("t2", "p4")),
+            ],
+            ("p1",),
+            r"transition t1: arc weight 2 with primitive-task place p2",
+            id="weighted arcs in branches",
+        ),
+        pytest.param(
+            [*FORK, ("p2", "t2"), ("p3", "t2"), ("t2", "p4")],
+            ("p1", "p3"),
+            "place p3: holds initial tokens",
+            id="initial tokens inside branches",
+        ),
+    ],
+)
+def test_branches_that_cannot_be_reduced_are_an_error_naming_why(
+    arcs: list[tuple[str, str]], marked: tuple[str, ...], message: str
+) -> None:
+    with pytest.raises(NetError, match=message):
+        reduce_concurrency(net_doc(arcs, marked=marked))
 
 
 def test_conditions_of_the_fork_and_of_each_choice_are_merged() -> None:

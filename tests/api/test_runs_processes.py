@@ -15,7 +15,7 @@ import pytest
 
 from backend.petri.errors import NetError
 from backend.services.processes import PIDFILE, Supervisor, load_local, parse_local
-from tests.conftest import example_doc
+from tests.conftest import example_doc, pid_alive, wait_until
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -30,23 +30,8 @@ CHILD = (
 )
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
-    except OSError:
-        return False
-
-
 def _wait_dead(pids: list[int], timeout: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout
-    while any(_alive(p) for p in pids):
-        if time.monotonic() > deadline:
-            pytest.fail(f"still alive: {[p for p in pids if _alive(p)]}")
-        time.sleep(0.05)
+    wait_until(lambda: not any(map(pid_alive, pids)), timeout, f"the processes {pids} to die")
 
 
 def _config(tmp: Path, body: str) -> Path:
@@ -127,7 +112,7 @@ far = "absent"
         assert "exited with code 3" in sup.children["crashes"].message
         assert "boom" in sup.children["crashes"].message
         assert "no readiness line" in sup.children["silent"].message
-        assert not _alive(sup.children["silent"].pid or 0)
+        assert not pid_alive(sup.children["silent"].pid or 0)
         arm = sup.children["arm"]
         # the arm waited for the robot's readiness line
         assert (arm.started_at or 0) >= (sup.children["robot"].started_at or 0)
@@ -140,7 +125,7 @@ far = "absent"
         assert set(pids) == {"robot", "arm"}
         grandchildren = [_grandchild(sup, "robot"), _grandchild(sup, "arm")]
         group = [sup.children["robot"].pid or 0, arm.pid or 0, *grandchildren]
-        assert all(_alive(p) for p in group)
+        assert all(pid_alive(p) for p in group)
     finally:
         sup.stop()
     _wait_dead(group)  # children and grandchildren: the whole process groups
@@ -187,7 +172,7 @@ ready = "ready"
     first = Supervisor(load_local(path), data, ROOT)
     first.start()
     old = [first.children["worker"].pid or 0, _grandchild(first, "worker")]
-    assert all(_alive(p) for p in old)
+    assert all(pid_alive(p) for p in old)
     # the service "dies" without its shutdown; a new one starts on the same data
     second = Supervisor(load_local(path), data, ROOT)
     try:
@@ -208,7 +193,7 @@ def test_a_pid_file_naming_a_foreign_process_leaves_it_alone(tmp_path: Path) -> 
     )
     sup = Supervisor(parse_local({}), data, ROOT)
     assert sup.kill_stale() == []  # our own pid, another command line: reused pid
-    assert _alive(os.getpid())
+    assert pid_alive(os.getpid())
 
 
 @pytest.mark.parametrize(

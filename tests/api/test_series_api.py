@@ -15,7 +15,7 @@ import pytest
 from backend.api.app import create_app
 from backend.learning import ActionLearner
 from backend.services import Services, Settings
-from tests.conftest import await_run, await_view, example_doc, net_doc, task
+from tests.conftest import await_run, await_view, example_doc, net_doc, post_net, task
 
 pytestmark = pytest.mark.anyio
 
@@ -28,6 +28,15 @@ GRIP = net_doc(
     marking={"idle": 1},
     tasks=[task("grip", ("grip_soft", 0.5, 1.0), ("grip_firm", 0.9, 2.0), ok=["ok"], fail=["ko"])],
 )
+
+
+async def _stepped_series(c: httpx.AsyncClient, runs: int) -> str:
+    """The id of a new series of ``runs`` simulated runs of exec/stepped.json."""
+    net_id = await post_net(c, example_doc("exec/stepped.json"))
+    body = {"net_id": net_id, "runs": runs, "options": {"backend": "simulated"}}
+    r = await c.post("/api/series", json=body)
+    assert r.status_code == 201, r.text
+    return r.json()["id"]
 
 
 async def _wait_current(
@@ -85,12 +94,7 @@ async def test_a_series_makes_its_runs_one_after_another_and_the_learner_sees_ea
 
 
 async def test_stop_ends_the_series_and_its_current_run(client: httpx.AsyncClient) -> None:
-    net_id = (await client.post("/api/nets", json=example_doc("exec/stepped.json"))).json()["id"]
-    sid = (
-        await client.post(
-            "/api/series", json={"net_id": net_id, "runs": 5, "options": {"backend": "simulated"}}
-        )
-    ).json()["id"]
+    sid = await _stepped_series(client, 5)
     run_id = await _wait_current(client, sid, 1)
     view = (await client.post(f"/api/series/{sid}/stop", json={"reason": "enough"})).json()
     assert view["state"] == "stopped" and "enough" in view["message"]
@@ -103,12 +107,7 @@ async def test_stop_ends_the_series_and_its_current_run(client: httpx.AsyncClien
 async def test_an_operator_stopping_a_run_of_the_series_stops_the_series(
     client: httpx.AsyncClient,
 ) -> None:
-    net_id = (await client.post("/api/nets", json=example_doc("exec/stepped.json"))).json()["id"]
-    sid = (
-        await client.post(
-            "/api/series", json={"net_id": net_id, "runs": 3, "options": {"backend": "simulated"}}
-        )
-    ).json()["id"]
+    sid = await _stepped_series(client, 3)
     run_id = await _wait_current(client, sid, 1)
     await client.post(f"/api/runs/{run_id}/stop", json={"reason": "hand in the cell"})
     view = await await_view(client, f"/api/series/{sid}", {"stopped"}, 20)

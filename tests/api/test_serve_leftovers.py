@@ -13,26 +13,12 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import local_serve, wait_until
+from tests.conftest import local_serve, processes_with_env, wait_until
 
 
 def marked(mark: str) -> dict[int, int]:
     """Live processes with HYGIENE_MARK=mark: pid -> start time (clock ticks)."""
-    needle = f"HYGIENE_MARK={mark}".encode()
-    found = {}
-    for name in os.listdir("/proc"):
-        if not name.isdigit():
-            continue
-        try:
-            with open(f"/proc/{name}/environ", "rb") as fh:
-                env = fh.read().split(b"\0")
-            with open(f"/proc/{name}/stat", "rb") as fh:
-                fields = fh.read().rsplit(b")", 1)[1].split()
-        except OSError:
-            continue
-        if needle in env and fields[0] != b"Z":
-            found[int(name)] = int(fields[19])
-    return found
+    return processes_with_env("HYGIENE_MARK", mark)
 
 
 @pytest.mark.slow

@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +16,7 @@ from backend.analysis.gspn_model import build_model
 from backend.analysis.simulate import simulate_steady
 from backend.cli import main
 from backend.petri.io import load_net_file
-from tests.conftest import REFERENCE, ROOT
+from tests.conftest import REFERENCE, run_python
 
 PIPE = REFERENCE / "pipe"
 
@@ -207,13 +205,6 @@ def test_reliability_json_sequential_closed_form(tmp_path, capsys):
 
 
 def test_subprocess_round_trip(tmp_path):
-    proc = subprocess.run(
-        [sys.executable, "-m", "backend.cli", "gspn", str(mm1k(tmp_path)), "--json"],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=120,
-        check=False,
-    )
+    proc = run_python("-m", "backend.cli", "gspn", str(mm1k(tmp_path)), "--json", timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["tangible_markings"] == 4

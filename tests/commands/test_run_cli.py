@@ -16,7 +16,7 @@ from backend.executor.replay import replay_markings
 from backend.petri.io import load_net_file
 from backend.petri.marking import Marking
 from tests.commands.conftest import ACT, CLI_TOKEN
-from tests.conftest import EXAMPLES, ROOT, cli_main, free_port, rtm_cli, start_task_server
+from tests.conftest import EXAMPLES, ROOT, cli_main, free_port, net_doc, rtm_cli, start_task_server
 
 EXEC = EXAMPLES / "exec"
 TOKEN = CLI_TOKEN
@@ -113,20 +113,7 @@ def test_bad_inputs_exit_2(tmp_path, capsys):
     assert code == 2 and "servers.arm.url: must be a ws://" in err
     race = tmp_path / "race.json"
     race.write_text(
-        json.dumps(
-            {
-                "net": {
-                    "places": [{"id": "p", "initial_tokens": 1}, {"id": "a"}, {"id": "b"}],
-                    "transitions": [{"id": "ta"}, {"id": "tb"}],
-                    "arcs": [
-                        {"source": "p", "target": "ta"},
-                        {"source": "p", "target": "tb"},
-                        {"source": "ta", "target": "a"},
-                        {"source": "tb", "target": "b"},
-                    ],
-                }
-            }
-        )
+        json.dumps(net_doc("p>ta p>tb ta>a tb>b", name=None, marking={"p": 1}, transitions="ta tb"))
     )
     empty_loc = tmp_path / "empty.toml"
     empty_loc.write_text("")

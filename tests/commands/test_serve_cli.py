@@ -14,10 +14,12 @@ def _run(args: list[str], env: dict[str, str] | None = None) -> subprocess.Compl
     return run_python(*args, env=env, timeout=60)
 
 
+def _serve(*args: str) -> subprocess.CompletedProcess[str]:
+    return _run(["-m", "backend.cli", "serve", *args])
+
+
 def test_serve_refuses_a_negative_robot_realtime_factor(tmp_path: Path) -> None:
-    r = _run(
-        ["-m", "backend.cli", "serve", "--data", str(tmp_path), "--robot-realtime-factor", "-1"]
-    )
+    r = _serve("--data", str(tmp_path), "--robot-realtime-factor", "-1")
     assert r.returncode == 2, r.stderr
     assert "--robot-realtime-factor" in r.stderr and ">= 0" in r.stderr
     assert "Traceback" not in r.stderr
@@ -48,18 +50,8 @@ def test_serve_on_a_busy_port_is_refused_before_claiming_to_listen(tmp_path: Pat
     holder = socket.create_server(("127.0.0.1", 0))
     try:
         port = holder.getsockname()[1]
-        r = _run(
-            [
-                "-m",
-                "backend.cli",
-                "serve",
-                "--data",
-                str(tmp_path / "data"),
-                "--port",
-                str(port),
-                "--no-robot",
-                "--no-task-servers",
-            ]
+        r = _serve(
+            "--data", str(tmp_path / "data"), "--port", str(port), "--no-robot", "--no-task-servers"
         )
     finally:
         holder.close()
@@ -71,7 +63,7 @@ def test_serve_on_a_busy_port_is_refused_before_claiming_to_listen(tmp_path: Pat
 
 
 def test_serve_and_driver_refuse_a_negative_robot_seed(tmp_path: Path) -> None:
-    r = _run(["-m", "backend.cli", "serve", "--data", str(tmp_path / "d"), "--robot-seed", "-2"])
+    r = _serve("--data", str(tmp_path / "d"), "--robot-seed", "-2")
     assert r.returncode == 2 and "--robot-seed" in r.stderr and "Traceback" not in r.stderr
     bad = _run(
         ["-m", "robot_sim.driver", "--socket", str(tmp_path / "s.sock"), "--no-viewer"],
@@ -83,19 +75,7 @@ def test_serve_and_driver_refuse_a_negative_robot_seed(tmp_path: Path) -> None:
 def test_serve_refuses_a_port_out_of_range(tmp_path: Path) -> None:
     # --port 70000 used to end in a traceback (OverflowError from bind)
     for flag, value in (("--port", "70000"), ("--port", "-1"), ("--viser-port", "65536")):
-        r = _run(
-            [
-                "-m",
-                "backend.cli",
-                "serve",
-                "--data",
-                str(tmp_path / "data"),
-                flag,
-                value,
-                "--no-robot",
-                "--no-task-servers",
-            ]
-        )
+        r = _serve("--data", str(tmp_path / "data"), flag, value, "--no-robot", "--no-task-servers")
         assert r.returncode == 2, (flag, value, r.stderr)
         assert "port" in r.stderr and value in r.stderr and "0..65535" in r.stderr
         assert "Traceback" not in r.stderr

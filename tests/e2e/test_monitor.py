@@ -34,6 +34,21 @@ def post_net(service, name, places, transitions, arcs, step_place=None):
     return service.api("POST", "/api/nets", doc)["id"]
 
 
+def control_net(service, name: str) -> str:
+    """c -> t -> p with c a control place: the run waits for an operator token."""
+    return post_net(
+        service, name, [("c", 0, "control"), ("p", 0, "resource")], ["t"], [("c", "t"), ("t", "p")]
+    )
+
+
+def live_run(service, net: str, start: bool = True) -> dict:
+    """A simulated run of ``net`` that stays live at a dead marking; started unless ``start`` False."""
+    run = service.api("POST", "/api/runs", {"net_id": net, **SIM, "finish_on_dead": False})
+    if start:
+        service.api("POST", f"/api/runs/{run['id']}/start")
+    return run
+
+
 def wait_log(page, n):
     """The log panel is refreshed a few times a second: wait until it shows n records."""
     page.wait_for_function(
@@ -83,15 +98,8 @@ def test_run_the_puma_net_from_the_editor(page, service):
 
 
 def test_late_attach_and_an_operator_token_into_a_control_place(page, service):
-    net = post_net(
-        service,
-        "operator",
-        [("c", 0, "control"), ("p", 0, "resource")],
-        ["t"],
-        [("c", "t"), ("t", "p")],
-    )
-    run = service.api("POST", "/api/runs", {"net_id": net, **SIM, "finish_on_dead": False})
-    service.api("POST", f"/api/runs/{run['id']}/start")
+    net = control_net(service, "operator")
+    run = live_run(service, net)
     service.api(
         "POST",
         f"/api/runs/{run['id']}/tokens",
@@ -200,15 +208,8 @@ def test_reconnect_after_the_service_restarts(page, own_service):
 
 
 def test_breakpoint_on_a_transition_pauses_the_run(page, service):
-    net = post_net(
-        service,
-        "breakpoint",
-        [("c", 0, "control"), ("p", 0, "resource")],
-        ["t"],
-        [("c", "t"), ("t", "p")],
-    )
-    run = service.api("POST", "/api/runs", {"net_id": net, **SIM, "finish_on_dead": False})
-    service.api("POST", f"/api/runs/{run['id']}/start")
+    net = control_net(service, "breakpoint")
+    run = live_run(service, net)
     open_editor(page, service, f"#net={net}&run={run['id']}")
     page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
     node(page, "t").click()
@@ -243,9 +244,7 @@ def test_step_mode_without_a_step_place(page, service):
         ["t", "u"],
         [("c", "t"), ("t", "q"), ("p", "u"), ("u", "q")],
     )
-    run = service.api("POST", "/api/runs", {"net_id": net, **SIM, "finish_on_dead": False})
-    run_id = run["id"]
-    service.api("POST", f"/api/runs/{run_id}/start")
+    run_id = live_run(service, net)["id"]
     # u fires freely at once; then the run waits on the control place c.
     open_editor(page, service, f"#net={net}&run={run_id}")
     page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
@@ -360,13 +359,7 @@ def test_a_series_of_runs_trains_the_learning_scheme(page, service):
 def test_the_run_list_leads_back_to_a_run_left(page, service):
     """Leaving the monitor (Editor) mid-run and coming back through the list
     of the net's runs: the run is followed again, at its current state."""
-    net = post_net(
-        service,
-        "run list",
-        [("c", 0, "control"), ("p", 0, "resource")],
-        ["t"],
-        [("c", "t"), ("t", "p")],
-    )
+    net = control_net(service, "run list")
     first = service.api("POST", "/api/runs", {"net_id": net, **SIM, "finish_on_dead": False})
     second = service.api("POST", "/api/runs", {"net_id": net, **SIM, "finish_on_dead": False})
     for r in (first, second):

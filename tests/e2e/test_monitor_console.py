@@ -31,14 +31,7 @@ GRIP = net_doc(
         )
     ],
     interpretation={"goal_marking": {"held": 1}},
-    at={
-        "idle": (80, 120),
-        "go": (200, 120),
-        "grip": (320, 120),
-        "ok": (440, 80),
-        "ko": (440, 200),
-        "held": (560, 80),
-    },
+    at="idle 80 120, go 200 120, grip 320 120, ok 440 80, ko 440 200, held 560 80",
 )
 
 OPERATOR = net_doc(
@@ -50,14 +43,7 @@ OPERATOR = net_doc(
     roles={"c": "control"},
     # a long action keeps the run going while the operator works
     tasks=[task("w", {"name": "hold", "reliability": 1.0, "mean_duration_s": 120}, ok=["t_w"])],
-    at={
-        "c": (100, 150),
-        "t": (250, 150),
-        "p": (400, 150),
-        "w": (100, 300),
-        "t_w": (250, 300),
-        "end": (400, 300),
-    },
+    at="c 100 150, t 250 150, p 400 150, w 100 300, t_w 250 300, end 400 300",
 )
 
 

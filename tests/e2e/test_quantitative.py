@@ -63,15 +63,7 @@ ONE_TASK = net_doc(
         "places": {"work": {"rate_per_s": 2.0}},
         "transitions": {"t_go": {"kind": "immediate", "weight": 1}},
     },
-    at={
-        "s": (60, 100),
-        "t_go": (160, 100),
-        "work": (260, 100),
-        "t_ok": (360, 60),
-        "t_err": (360, 140),
-        "ok": (460, 60),
-        "bad": (460, 140),
-    },
+    at=("s 60 100, t_go 160 100, work 260 100, t_ok 360 60, t_err 360 140, ok 460 60, bad 460 140"),
 )
 
 

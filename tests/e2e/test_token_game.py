@@ -22,14 +22,7 @@ GAME_NET = net_doc(
     marking={"p": 1},
     names={"t1": "Start", "t2": "Finish", "t3": "Again"},
     interpretation={"events": ["go"], "conditions": {"t2": "go"}},
-    at={
-        "p": (80, 100),
-        "t1": (200, 100),
-        "q": (320, 100),
-        "t2": (440, 100),
-        "r": (440, 240),
-        "t3": (200, 240),
-    },
+    at="p 80 100, t1 200 100, q 320 100, t2 440 100, r 440 240, t3 200 240",
 )
 
 

@@ -12,6 +12,7 @@ from backend.executor.exclusive_conditions import find_conflicts
 from backend.executor.tables import ExecTables
 from backend.petri.conditions import parse_condition
 from backend.petri.document import document_from_dict
+from tests.conftest import net_doc
 
 EVENTS = ["a", "b", "c"]
 
@@ -36,27 +37,14 @@ def two_exit_net(c1: str, c2: str, *, task: bool = True, groups: dict | None = N
             {"place": "p", "actions": [{"name": "act"}], **(groups or {})}
         ]
     return document_from_dict(
-        {
-            "net": {
-                "places": [
-                    {
-                        "id": "p",
-                        "role": "primitive_task" if task else "resource",
-                        "initial_tokens": 1,
-                    },
-                    {"id": "x"},
-                    {"id": "y"},
-                ],
-                "transitions": [{"id": "t1"}, {"id": "t2"}],
-                "arcs": [
-                    {"source": "p", "target": "t1"},
-                    {"source": "p", "target": "t2"},
-                    {"source": "t1", "target": "x"},
-                    {"source": "t2", "target": "y"},
-                ],
-            },
-            "interpretation": interpretation,
-        }
+        net_doc(
+            "p>t1 p>t2 t1>x t2>y",
+            name=None,
+            marking={"p": 1},
+            transitions="t1 t2",
+            roles={"p": "primitive_task" if task else "resource"},
+            interpretation=interpretation,
+        )
     )
 
 

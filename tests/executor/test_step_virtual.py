@@ -28,6 +28,7 @@ from backend.executor.replay import replay_markings
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.io import load_net_file
 from backend.petri.marking import Marking
+from tests.conftest import net_doc, task
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "nets" / "examples"
 NETS = {
@@ -186,31 +187,15 @@ def test_grants_pending_together_are_each_spent_on_one_firing():
 
 def test_a_grant_waits_for_the_marking_then_for_the_events_of_its_condition():
     doc = document_from_dict(
-        {
-            "net": {
-                "places": [
-                    {"id": "a", "role": "primitive_task", "initial_tokens": 1},
-                    {"id": "b", "role": "primitive_task", "initial_tokens": 1},
-                    {"id": "gate", "role": "control"},
-                    {"id": "out"},
-                ],
-                "transitions": [{"id": "t_go"}],
-                "arcs": [
-                    {"source": "a", "target": "t_go"},
-                    {"source": "b", "target": "t_go"},
-                    {"source": "gate", "target": "t_go"},
-                    {"source": "t_go", "target": "out"},
-                ],
-            },
-            "interpretation": {
-                "events": ["xa", "xb"],
-                "conditions": {"t_go": "xa and xb"},
-                "primitive_tasks": [
-                    {"place": "a", "actions": [{"name": "do_a"}]},
-                    {"place": "b", "actions": [{"name": "do_b"}]},
-                ],
-            },
-        }
+        net_doc(
+            "a>t_go b>t_go gate>t_go t_go>out",
+            name=None,
+            marking={"a": 1, "b": 1},
+            transitions="t_go",
+            roles={"gate": "control"},
+            tasks=[task("a", ("do_a",)), task("b", ("do_b",))],
+            interpretation={"events": ["xa", "xb"], "conditions": {"t_go": "xa and xb"}},
+        )
     )
     it, rec = make(doc)
     it.start()

@@ -6,7 +6,6 @@ import json
 import os
 import socket
 import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -17,9 +16,7 @@ from backend import launch
 from robot_sim import protocol
 from robot_sim.errors import RobotSimError
 from robot_sim.rsi import Rsi, RsiError
-from tests.conftest import puma_driver, socket_path
-
-ROOT = Path(__file__).resolve().parents[2]
+from tests.conftest import puma_driver, run_python, socket_path
 
 
 @pytest.fixture(scope="module")
@@ -99,25 +96,13 @@ def test_parse_request_and_reply_round_trip() -> None:
 
 def test_rsi_command_line(driver) -> None:
     def cli(*args: str) -> subprocess.CompletedProcess[str]:
-        return subprocess.run(
-            [sys.executable, "-m", "robot_sim.rsi", "--socket", driver[1], *args],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
+        return run_python("-m", "robot_sim.rsi", "--socket", driver[1], *args, timeout=60)
 
     out = cli("fault", "blind_camera")
     assert out.returncode == 0 and json.loads(out.stdout)["camera_blind"] is True
     out = cli("fault", "clear")
     assert json.loads(out.stdout) == {"stalled": [], "camera_blind": False}
-    bad = subprocess.run(
-        [sys.executable, "-m", "robot_sim.rsi", "--socket", "/tmp/none-here.sock", "state"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    bad = run_python("-m", "robot_sim.rsi", "--socket", "/tmp/none-here.sock", "state", timeout=60)
     assert bad.returncode == 2 and "puma driver not running at /tmp/none-here.sock" in bad.stderr
 
 
@@ -131,13 +116,7 @@ def test_life_cycle_stale_socket_live_socket_and_sigterm() -> None:
     # the block asserts the stop: exit 0 on SIGTERM and the socket removed
     with puma_driver(seed=3, socket_file=path) as drv:
         assert Rsi(path).ping()["pid"] == drv.pid
-        second = subprocess.run(
-            [sys.executable, "-m", "robot_sim.driver", "--socket", path, "--no-viewer"],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=90,
-        )
+        second = run_python("-m", "robot_sim.driver", "--socket", path, "--no-viewer", timeout=90)
         assert second.returncode == 2
         assert f"a puma driver is already running at {path}" in second.stderr
         assert Rsi(path).ping()["pid"] == drv.pid  # the first one is untouched
@@ -148,25 +127,14 @@ def test_life_cycle_stale_socket_live_socket_and_sigterm() -> None:
 
 
 def test_bad_driver_arguments_exit_2() -> None:
-    out = subprocess.run(
-        [
-            *(sys.executable, "-m", "robot_sim.driver", "--socket", socket_path()),
-            *("--no-viewer", "--realtime-factor", "-1"),
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
+    out = run_python(
+        *("-m", "robot_sim.driver", "--socket", socket_path()),
+        *("--no-viewer", "--realtime-factor", "-1"),
         timeout=90,
     )
     assert out.returncode == 2 and "--realtime-factor must be >= 0" in out.stderr
     long_path = "/tmp/" + "x" * 120 + ".sock"
-    out = subprocess.run(
-        [sys.executable, "-m", "robot_sim.driver", "--socket", long_path, "--no-viewer"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=90,
-    )
+    out = run_python("-m", "robot_sim.driver", "--socket", long_path, "--no-viewer", timeout=90)
     assert out.returncode == 2 and "too long for a Unix socket" in out.stderr
 
 

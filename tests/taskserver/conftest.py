@@ -18,7 +18,7 @@ from typing import Any
 import pytest
 
 from backend import launch
-from tests.conftest import TASK_TOKEN, pid_alive, wait_until, write_config
+from tests.conftest import TASK_TOKEN, wait_until, write_config
 
 REPO = Path(__file__).resolve().parents[2]
 ACT = str(REPO / "nets" / "examples" / "exec" / "actions" / "act.py")
@@ -129,19 +129,15 @@ async def at_first_grasp(
     await asyncio.to_thread(heal)
 
 
+TOOLS = ("act", "ACT", "TOKEN", "REPO", "pid_alive", "wait_until", "write_config")
+
+
 @pytest.fixture(scope="session")
 def tools():
+    """The helpers above as one fixture (``tools.act``, ``tools.wait_until``, ...)."""
     from types import SimpleNamespace
 
-    return SimpleNamespace(
-        act=act,
-        ACT=ACT,
-        TOKEN=TOKEN,
-        REPO=REPO,
-        pid_alive=pid_alive,
-        wait_until=wait_until,
-        write_config=write_config,
-    )
+    return SimpleNamespace(**{name: globals()[name] for name in TOOLS})
 
 
 @pytest.fixture(scope="module")

@@ -14,6 +14,7 @@ import pytest
 from websockets.asyncio.client import connect
 
 from backend.taskserver import protocol as M
+from tests.conftest import processes_with_env
 
 # Real processes, found through Linux /proc.
 pytestmark = pytest.mark.slow
@@ -24,21 +25,7 @@ FAMILY = ["sh", "-c", "sleep 1000 & setsid sleep 1000 & sleep 1000; wait"]
 
 def with_request_id(rid: str) -> list[int]:
     """Live (non-zombie) processes whose environment has RTM_REQUEST_ID=rid."""
-    needle = f"RTM_REQUEST_ID={rid}".encode()
-    found = []
-    for name in os.listdir("/proc"):
-        if not name.isdigit():
-            continue
-        try:
-            with open(f"/proc/{name}/environ", "rb") as fh:
-                env = fh.read().split(b"\0")
-            with open(f"/proc/{name}/stat", "rb") as fh:
-                state = fh.read().rsplit(b")", 1)[1].split()[0]
-        except OSError:
-            continue
-        if needle in env and state != b"Z":
-            found.append(int(name))
-    return found
+    return list(processes_with_env("RTM_REQUEST_ID", rid))
 
 
 def zombie_children(pid: int) -> list[int]:
