@@ -1,12 +1,25 @@
-"""What the tests share: the repository's and the reference nets' paths, free
-ports, process checks, a net builder and the reference-net loaders.
+"""What the tests share, so that each module says only what it checks.
 
-Tests import these helpers (``from tests.conftest import REFERENCE,
-free_port``); the reference nets written by others stay in
-``../shared/reference`` and a missing one fails its test with the path,
-never skips it. Subprocesses (``rtm serve``, ``rtm task-server``, the Puma
-driver) are started with :mod:`backend.launch`, which bench/ and examples/
-use too.
+Tests import these helpers (``from tests.conftest import net_doc,
+rtm_serve``); they come in sections:
+
+* paths and reference nets: ``ROOT``, ``EXAMPLES``, ``example_doc``,
+  ``reference`` (the nets written by others stay in ``../shared/reference``;
+  a missing one fails its test with the path, never skips it), the MCC net
+  lists, ``mcc_net`` and ``reachability_bfs`` (the reference firing rule as
+  a second method);
+* processes: ``rtm_serve``, ``local_serve``, ``puma_serve``, ``puma_driver``,
+  ``puma_stack``, ``start_task_server``, ``zenoh_router``, all started by
+  :mod:`backend.launch` (argv lists, a deadline on every wait, the group
+  killed at the end), which bench/ and examples/ use too; ``pid_alive`` and
+  ``processes_with_env`` to see what is left;
+* the command line: ``run_python``, ``rtm_cli``, ``cli_main``, ``run_example``,
+  ``run_node_module``; task-server configuration files (``write_config``);
+* the API: ``app_client`` in this process; ``post_net``, ``post_run`` and the
+  bounded waits ``await_run``, ``await_view``, ``await_records``,
+  ``await_until`` (``wait_run``, ``wait_until`` for services in a subprocess);
+* net documents: ``net_doc`` and ``task`` (documents), ``make_net`` (a
+  :class:`PetriNet`).
 """
 
 from __future__ import annotations
@@ -18,7 +31,7 @@ import json
 import os
 import subprocess
 import sys
-from collections.abc import Awaitable, Callable, Iterator, Mapping, Sequence
+from collections.abc import AsyncIterator, Awaitable, Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -359,6 +372,27 @@ def run_example(
     return run_python(path, *args, env={"RTM_URL": url}, timeout=timeout)
 
 
+def run_node_module(script: str, payload: Any, timeout: float = 120) -> Any:
+    """The JSON that the ES module ``script`` prints for ``payload`` (JSON on
+    its stdin), run by node (>= 20, as the frontend's core needs); a missing
+    node fails the test."""
+    import shutil
+
+    node = shutil.which("node")
+    if node is None:
+        pytest.fail("node is not installed (the frontend core needs node >= 20)")
+    proc = subprocess.run(
+        [node, "--input-type=module", "-e", script],
+        input=json.dumps(payload),
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=timeout,
+        check=True,
+    )
+    return json.loads(proc.stdout)
+
+
 def cli_main(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
     """``rtm ARGS`` through its entry point in this process (for the many
     bad-input cases): exit code, stdout, stderr."""
@@ -423,6 +457,28 @@ def start_task_server(
     a context manager)."""
     cfg = write_config(tmp / f"{name}.toml", name, actions, **config)
     return launch.task_server(cfg, log=tmp / f"{name}.log", timeout_s=30)
+
+
+# --- the API in this process
+
+
+@contextlib.asynccontextmanager
+async def app_client(data: Path, **settings: Any) -> AsyncIterator[tuple[httpx.AsyncClient, Any]]:
+    """The app on fresh Services (``Settings(data=DATA, local_processes=None,
+    **settings)``) and an httpx client that drives it in this process;
+    yields the client and the app, closes both (for settings the
+    ``client`` fixture of tests/api does not take)."""
+    from backend.api.app import create_app
+    from backend.services import Services, Settings
+
+    services = Services.open(Settings(data=data, local_processes=None, **settings))
+    try:
+        app = create_app(services=services)
+        transport = httpx.ASGITransport(app=app)
+        async with httpx.AsyncClient(transport=transport, base_url="http://127.0.0.1") as c:
+            yield c, app
+    finally:
+        services.close()
 
 
 # --- waiting on the service: a run's view and records over HTTP, each with a deadline
@@ -578,6 +634,7 @@ def net_doc(
     inhibitors: str = "",
     at: str | Mapping[str, tuple[float, float]] | None = None,
     interpretation: Mapping[str, Any] | None = None,
+    as_file: bool = False,
     **top: Any,
 ) -> dict[str, Any]:
     """A net document from paths of arcs, e.g. ``"idle>go>grip>ok>held grip>ko>idle"``.
@@ -595,7 +652,8 @@ def net_doc(
     and ``roles`` sets others (None: no role); ``at`` gives layout positions
     (or a string ``"node x y, ..."``); ``interpretation`` adds keys such as
     ``goal_marking`` next to the tasks; ``name`` None leaves the name out;
-    ``top`` adds top-level keys (``timing``, ``format``, ...).
+    ``as_file`` adds the header of a saved file (``format``, ``version``);
+    ``top`` adds top-level keys (``timing``, ...).
     """
     found_p: list[str] = []
     found_t: list[str] = []
@@ -635,7 +693,8 @@ def net_doc(
         if role_of.get(p):
             entry["role"] = role_of[p]
         place_list.append(entry)
-    doc: dict[str, Any] = {**({} if name is None else {"name": name}), **top}
+    header = {"format": "rtm-net", "version": 1} if as_file else {}
+    doc: dict[str, Any] = {**header, **({} if name is None else {"name": name}), **top}
     doc["net"] = {
         "places": place_list,
         "transitions": [{"id": t, **({"name": named[t]} if t in named else {})} for t in order_t],

@@ -9,24 +9,16 @@ from backend.analysis.conformance import Step, final_marking_of, fitness_of, tok
 from backend.petri.compiled import CompiledNet
 from backend.petri.document import document_from_dict
 from backend.petri.errors import NetError
+from tests.conftest import net_doc
 
 # a -> t1 -> b -> t2 -> c, and t3: b -> d (a choice at b)
-SEQ = {
-    "name": "seq",
-    "net": {
-        "places": [{"id": "a", "initial_tokens": 1}, {"id": "b"}, {"id": "c"}, {"id": "d"}],
-        "transitions": [{"id": "t1"}, {"id": "t2"}, {"id": "t3", "name": "give up"}],
-        "arcs": [
-            {"source": "a", "target": "t1"},
-            {"source": "t1", "target": "b"},
-            {"source": "b", "target": "t2"},
-            {"source": "t2", "target": "c"},
-            {"source": "b", "target": "t3"},
-            {"source": "t3", "target": "d"},
-        ],
-    },
-    "interpretation": {"goal_marking": {"c": 1}},
-}
+SEQ = net_doc(
+    "a>t1>b>t2>c b>t3>d",
+    name="seq",
+    marking={"a": 1},
+    names={"t3": "give up"},
+    interpretation={"goal_marking": {"c": 1}},
+)
 
 
 @pytest.fixture

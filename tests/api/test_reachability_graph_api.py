@@ -12,54 +12,23 @@ import xml.etree.ElementTree as ET
 import httpx
 import pytest
 
+from tests.conftest import net_doc, post_net
+
 pytestmark = pytest.mark.anyio
 
-TWO_CYCLES = {
-    "name": "two cycles",
-    "net": {
-        "places": [
-            {"id": "a1", "name": "A idle", "initial_tokens": 1},
-            {"id": "a2", "name": "A busy"},
-            {"id": "b1", "initial_tokens": 1},
-            {"id": "b2"},
-        ],
-        "transitions": [
-            {"id": "ta", "name": "start A"},
-            {"id": "ua", "name": "stop A"},
-            {"id": "tb"},
-            {"id": "ub"},
-        ],
-        "arcs": [
-            {"source": "a1", "target": "ta"},
-            {"source": "ta", "target": "a2"},
-            {"source": "a2", "target": "ua"},
-            {"source": "ua", "target": "a1"},
-            {"source": "b1", "target": "tb"},
-            {"source": "tb", "target": "b2"},
-            {"source": "b2", "target": "ub"},
-            {"source": "ub", "target": "b1"},
-        ],
-    },
-}
+TWO_CYCLES = net_doc(
+    "a1>ta>a2>ua>a1 b1>tb>b2>ub>b1",
+    name="two cycles",
+    marking={"a1": 1, "b1": 1},
+    places="a1 a2 b1 b2",
+    names={"a1": "A idle", "a2": "A busy", "ta": "start A", "ua": "stop A"},
+)
 
-LINE = {
-    "name": "line",
-    "net": {
-        "places": [{"id": "p1", "initial_tokens": 2}, {"id": "p2"}],
-        "transitions": [{"id": "t", "name": "move"}],
-        "arcs": [{"source": "p1", "target": "t"}, {"source": "t", "target": "p2"}],
-    },
-}
-
-
-async def create(client: httpx.AsyncClient, doc: dict) -> str:
-    r = await client.post("/api/nets", json=doc)
-    assert r.status_code == 201, r.text
-    return r.json()["id"]
+LINE = net_doc("p1>t>p2", name="line", marking={"p1": 2}, names={"t": "move"})
 
 
 async def test_two_independent_cycles_closed_form(client: httpx.AsyncClient) -> None:
-    net = await create(client, TWO_CYCLES)
+    net = await post_net(client, TWO_CYCLES)
     g = (await client.get(f"/api/nets/{net}/reachability-graph")).json()
     assert (g["n_states"], g["n_edges"], g["complete"]) == (4, 8, True)
     assert g["terminal_sccs"] == 1
@@ -80,7 +49,7 @@ async def test_two_independent_cycles_closed_form(client: httpx.AsyncClient) -> 
 
 
 async def test_a_line_ends_in_its_dead_marking(client: httpx.AsyncClient) -> None:
-    net = await create(client, LINE)
+    net = await post_net(client, LINE)
     g = (await client.get(f"/api/nets/{net}/reachability-graph")).json()
     assert [n["marking"] for n in g["nodes"]] == [{"p1": 2}, {"p1": 1, "p2": 1}, {"p2": 2}]
     assert [n["dead"] for n in g["nodes"]] == [False, False, True]
@@ -89,7 +58,7 @@ async def test_a_line_ends_in_its_dead_marking(client: httpx.AsyncClient) -> Non
 
 
 async def test_cut_graph_counts_the_markings_and_exports(client: httpx.AsyncClient) -> None:
-    net = await create(client, TWO_CYCLES)
+    net = await post_net(client, TWO_CYCLES)
     g = (await client.get(f"/api/nets/{net}/reachability-graph?max_states=2")).json()
     assert (g["complete"], g["n_states"], g["total_states"]) == (False, 2, 4)
     assert g["terminal_sccs"] is None and all(n["home"] is None for n in g["nodes"])
@@ -122,7 +91,7 @@ async def test_cut_graph_counts_the_markings_and_exports(client: httpx.AsyncClie
 async def test_bad_parameters_are_422_naming_them(
     client: httpx.AsyncClient, query: str, element: str
 ) -> None:
-    net = await create(client, LINE)
+    net = await post_net(client, LINE)
     r = await client.get(f"/api/nets/{net}/reachability-graph?{query}")
     assert r.status_code == 422, r.text
     assert element in r.json()["error"]["element"]

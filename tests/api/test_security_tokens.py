@@ -13,68 +13,45 @@ import httpx
 import pytest
 
 from backend import launch
-from backend.api.app import create_app
 from backend.petri.errors import NetError
-from backend.services import Services, Settings, load_settings
+from backend.services import load_settings
 from tests.api.test_ws_hub import _ws_call
-from tests.conftest import rtm_cli
+from tests.conftest import app_client, rtm_cli
 
 pytestmark = pytest.mark.anyio
 
 TOKEN = "k" * 20 + "-0123456789ab"  # 33 characters
 
 
-def _client(app: object) -> httpx.AsyncClient:
-    return httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://127.0.0.1")
-
-
 async def test_off_loopback_every_read_needs_the_token(tmp_path: Path) -> None:
-    settings = Settings(
-        data=tmp_path / "data", local_processes=None, host="0.0.0.0", api_token=TOKEN
-    )
-    services = Services.open(settings)
-    try:
-        app = create_app(services=services)
-        async with _client(app) as c:
-            for path in ("/api/nets", "/api/health", "/openapi.json", "/"):
-                r = await c.get(path)
-                assert r.status_code == 401, path
-                assert r.json()["error"]["code"] == "unauthorized"
-            ok = await c.get("/api/nets", headers={"Authorization": f"Bearer {TOKEN}"})
-            assert ok.status_code == 200
-            # a browser comes once with ?token= and then carries the cookie
-            first = await c.get(f"/?token={TOKEN}")
-            assert first.status_code == 200
-            cookie = first.headers["set-cookie"]
-            assert "HttpOnly" in cookie and "SameSite=Strict" in cookie
-            assert (await c.get("/api/nets")).status_code == 200  # the cookie jar sends it
+    async with app_client(tmp_path / "data", host="0.0.0.0", api_token=TOKEN) as (c, app):
+        for path in ("/api/nets", "/api/health", "/openapi.json", "/"):
+            r = await c.get(path)
+            assert r.status_code == 401, path
+            assert r.json()["error"]["code"] == "unauthorized"
+        ok = await c.get("/api/nets", headers={"Authorization": f"Bearer {TOKEN}"})
+        assert ok.status_code == 200
+        # a browser comes once with ?token= and then carries the cookie
+        first = await c.get(f"/?token={TOKEN}")
+        assert first.status_code == 200
+        cookie = first.headers["set-cookie"]
+        assert "HttpOnly" in cookie and "SameSite=Strict" in cookie
+        assert (await c.get("/api/nets")).status_code == 200  # the cookie jar sends it
         assert await _ws_call(app, "/ws/runs/x") == [{"type": "websocket.close", "code": 4401}]
-    finally:
-        services.close()
 
 
 async def test_on_loopback_reads_stay_open_and_changes_need_the_token(tmp_path: Path) -> None:
-    settings = Settings(data=tmp_path / "data", local_processes=None, api_token=TOKEN)
-    services = Services.open(settings)
-    try:
-        async with _client(create_app(services=services)) as c:
-            assert (await c.get("/api/nets")).status_code == 200
-            assert (await c.delete("/api/nets/mutex")).status_code == 401
-    finally:
-        services.close()
+    async with app_client(tmp_path / "data", api_token=TOKEN) as (c, _):
+        assert (await c.get("/api/nets")).status_code == 200
+        assert (await c.delete("/api/nets/mutex")).status_code == 401
 
 
 async def test_an_authorization_header_that_is_not_utf8_is_a_401(tmp_path: Path) -> None:
-    settings = Settings(data=tmp_path / "data", local_processes=None, api_token=TOKEN)
-    services = Services.open(settings)
-    try:
-        async with _client(create_app(services=services)) as c:
-            for value in (b"Bearer \xff\xfe\xfd", b"\xc3\x28", b"Bearer " + TOKEN.encode()[:-1]):
-                r = await c.post("/api/nets", json={}, headers={b"authorization": value})
-                assert r.status_code == 401, (value, r.text)
-                assert r.json()["error"]["element"] == "token"
-    finally:
-        services.close()
+    async with app_client(tmp_path / "data", api_token=TOKEN) as (c, _):
+        for value in (b"Bearer \xff\xfe\xfd", b"\xc3\x28", b"Bearer " + TOKEN.encode()[:-1]):
+            r = await c.post("/api/nets", json={}, headers={b"authorization": value})
+            assert r.status_code == 401, (value, r.text)
+            assert r.json()["error"]["element"] == "token"
 
 
 @pytest.mark.parametrize("token", ["x", "s" * 31, "change-me-arm-token-but-long-enough-now"])

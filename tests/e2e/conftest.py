@@ -152,6 +152,23 @@ def open_editor(page, service: Service, hash_: str = "") -> None:
     page.wait_for_selector('[data-testid="server-status"][data-state="online"]')
 
 
+def run_form(page, time_scale: str | None = None, *, backend: str = "simulated") -> None:
+    """The editor's run form: the backend and (if given) the time scale."""
+    page.get_by_test_id("run-backend").select_option(backend)
+    if time_scale is not None:
+        page.get_by_test_id("run-time-scale").fill(time_scale)
+
+
+def analyze(page, kind: str, params: str = "") -> None:
+    """One analysis from the editor's panel (``kind``, JSON ``params``), awaited until done."""
+    page.get_by_test_id("analysis-kind").select_option(kind)
+    page.get_by_test_id("analysis-params").fill(params)
+    page.get_by_test_id("btn-analyze").click()
+    page.wait_for_selector(
+        f'[data-testid="analysis-progress"]:has-text("{kind}: done")', timeout=90_000
+    )
+
+
 def canvas_point(page, x: float, y: float) -> tuple[float, float]:
     box = page.locator('[data-testid="canvas"]').bounding_box()
     return box["x"] + x, box["y"] + y

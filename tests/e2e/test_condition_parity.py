@@ -5,15 +5,10 @@ truth value under random event assignments."""
 
 from __future__ import annotations
 
-import json
 import random
-import shutil
-import subprocess
-
-import pytest
 
 from backend.petri.conditions import ConditionSyntaxError, parse_condition
-from tests.e2e.conftest import ROOT
+from tests.conftest import run_node_module
 
 PIECES = [
     "a",
@@ -78,25 +73,13 @@ def _formula(rng: random.Random, depth: int) -> str:
 
 
 def test_js_parser_matches_python_parser():
-    node = shutil.which("node")
-    if node is None:
-        pytest.fail("node is not installed (the frontend core needs node >= 20)")
     rng = random.Random(11)
     names = ["a", "b", "c.d", "_e1"]
     cases = []
     for text in generated(1200, seed=5):
         assignments = [[e for e in names if rng.random() < 0.5] for _ in range(4)]
         cases.append([text, assignments])
-    proc = subprocess.run(
-        [node, "--input-type=module", "-e", NODE_SCRIPT],
-        input=json.dumps(cases),
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=60,
-        check=True,
-    )
-    js = json.loads(proc.stdout)
+    js = run_node_module(NODE_SCRIPT, cases, timeout=60)
     valid = 0
     for (text, assignments), got in zip(cases, js, strict=True):
         try:

@@ -7,6 +7,14 @@ import json
 from tests.e2e.conftest import ARTIFACTS, canvas_point, node, open_editor, reference
 
 
+def draw_chain_with_events(page, events: str = "ok, fault") -> None:
+    """:func:`draw_chain`, then the net's events declared (a click on empty canvas)."""
+    draw_chain(page)
+    page.mouse.click(*canvas_point(page, 700, 500))
+    page.get_by_test_id("prop-events").fill(events)
+    page.get_by_test_id("prop-events").press("Enter")
+
+
 def draw_chain(page) -> None:
     """p1 -> t1 -> p2 drawn with the mouse: tools, clicks on empty canvas, arcs node to node."""
     page.get_by_test_id("tool-place").click()
@@ -132,10 +140,7 @@ def test_undo_redo_buttons_and_keys(page, service):
 
 def test_condition_live_validation_marks_the_position(page, service):
     open_editor(page, service)
-    draw_chain(page)
-    page.mouse.click(*canvas_point(page, 700, 500))
-    page.get_by_test_id("prop-events").fill("ok, fault")
-    page.get_by_test_id("prop-events").press("Enter")
+    draw_chain_with_events(page)
     node(page, "t1").click()
     field = page.get_by_test_id("prop-condition")
     field.fill("ok and (fault")

@@ -10,7 +10,7 @@ import json
 
 from tests.conftest import example_doc
 from tests.e2e.conftest import ARTIFACTS, ROOT, canvas_point, node, open_editor
-from tests.e2e.test_editor import draw_chain
+from tests.e2e.test_editor import draw_chain, draw_chain_with_events
 
 
 def centre(box: dict) -> tuple[float, float]:
@@ -173,10 +173,7 @@ def test_snap_off_and_on_and_a_waypoint_dragged(page, service):
 
 def test_copy_in_one_net_paste_into_another_and_into_another_tab(page, service):
     open_editor(page, service)
-    draw_chain(page)
-    page.mouse.click(*canvas_point(page, 700, 500))
-    page.get_by_test_id("prop-events").fill("ok, fault")
-    page.get_by_test_id("prop-events").press("Enter")
+    draw_chain_with_events(page)
     node(page, "t1").click()
     page.get_by_test_id("prop-condition").fill("ok and not fault")
     page.get_by_test_id("prop-condition").press("Enter")

@@ -14,8 +14,7 @@ from tests.e2e.conftest import node, open_editor, reference
 TWO = net_doc(
     "a1>ta>a2>ua>a1 b1>tb>b2>ub>b1",
     name="Net-One",
-    format="rtm-net",
-    version=1,
+    as_file=True,
     marking={"a1": 1, "b1": 1},
     places="a1 a2 b1 b2",
     names={

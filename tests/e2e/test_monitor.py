@@ -8,7 +8,7 @@ import re
 
 import pytest
 
-from tests.e2e.conftest import ARTIFACTS, Service, node, open_editor
+from tests.e2e.conftest import ARTIFACTS, Service, node, open_editor, run_form
 
 SIM = {"backend": "simulated", "time_scale": 0.0}
 
@@ -65,15 +65,26 @@ def log_seqs(page):
     )
 
 
+def insert_token(page, place: str, reason: str) -> None:
+    """An operator token into ``place`` through its dialog, with ``reason``."""
+    node(page, place).click()
+    page.get_by_test_id("token-reason").fill(reason)
+    page.get_by_test_id("btn-token-insert").click()
+
+
 def wait_tokens(page, place, n):
     page.wait_for_selector(f'[data-testid="canvas"] [data-id="{place}"][data-tokens="{n}"]')
 
 
-def test_run_the_puma_net_from_the_editor(page, service):
+def open_puma_run_form(page, service, time_scale: str) -> None:
+    """The editor on the Puma demo, its run form set to the simulated backend at ``time_scale``."""
     open_editor(page, service, "#net=puma_pick_and_place")
     page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
-    page.get_by_test_id("run-backend").select_option("simulated")
-    page.get_by_test_id("run-time-scale").fill("0.3")
+    run_form(page, time_scale)
+
+
+def test_run_the_puma_net_from_the_editor(page, service):
+    open_puma_run_form(page, service, "0.3")
     page.get_by_test_id("btn-run").click()
     page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
     # A running primitive action is shown with its chosen action, task server and elapsed time.
@@ -109,9 +120,7 @@ def test_late_attach_and_an_operator_token_into_a_control_place(page, service):
     open_editor(page, service, f"#net={net}&run={run['id']}")
     wait_tokens(page, "p", 1)
     page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
-    node(page, "c").click()
-    page.get_by_test_id("token-reason").fill("e2e operator")
-    page.get_by_test_id("btn-token-insert").click()
+    insert_token(page, "c", "e2e operator")
     wait_tokens(page, "p", 2)
     page.wait_for_selector(
         '[data-testid="record-log"] li[data-type="token_changed"]:has-text("e2e operator")'
@@ -140,13 +149,20 @@ def chain_with_step_place(service):
     )
 
 
-def test_step_mode_pause_resume_and_stop(page, service):
+def run_stepper_from_editor(page, service) -> str:
+    """:func:`chain_with_step_place` run from the editor (simulated), followed
+    by the monitor once its socket is open; the net's id."""
     net = chain_with_step_place(service)
     open_editor(page, service, f"#net={net}")
     page.wait_for_selector('[data-testid="canvas"] [data-id="p3"]')
-    page.get_by_test_id("run-backend").select_option("simulated")
+    run_form(page)
     page.get_by_test_id("btn-run").click()
     page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    return net
+
+
+def test_step_mode_pause_resume_and_stop(page, service):
+    run_stepper_from_editor(page, service)
     page.wait_for_selector('[data-testid="run-state"][data-state="running"]')
     assert node(page, "p1").get_attribute("data-tokens") == "1"
     page.get_by_test_id("btn-step").click()
@@ -182,12 +198,7 @@ def test_reconnect_after_the_service_restarts(page, own_service):
     page.console_watch.allow("WebSocket")  # the socket fails while the service is down
     page.console_watch.allow("ERR_CONNECTION_REFUSED")
     service = own_service
-    net = chain_with_step_place(service)
-    open_editor(page, service, f"#net={net}")
-    page.wait_for_selector('[data-testid="canvas"] [data-id="p3"]')
-    page.get_by_test_id("run-backend").select_option("simulated")
-    page.get_by_test_id("btn-run").click()
-    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    run_stepper_from_editor(page, service)
     page.get_by_test_id("btn-step").click()
     wait_tokens(page, "p2", 1)
     run_id = page.evaluate("window.rtm.monitor.runId")
@@ -222,9 +233,7 @@ def test_breakpoint_on_a_transition_pauses_the_run(page, service):
     )
     stored = service.api("GET", f"/api/runs/{run['id']}")["breakpoints"]
     assert "t" in stored["transitions"]
-    node(page, "c").click()
-    page.get_by_test_id("token-reason").fill("go")
-    page.get_by_test_id("btn-token-insert").click()
+    insert_token(page, "c", "go")
     page.wait_for_selector('[data-testid="run-state"][data-state="paused"]')
     page.wait_for_selector('[data-testid="record-log"] li[data-type="breakpoint_hit"]')
     assert node(page, "p").get_attribute("data-tokens") == "0"
@@ -254,15 +263,11 @@ def test_step_mode_without_a_step_place(page, service):
     view = service.api("GET", f"/api/runs/{run_id}")
     assert view["stepping"] is True and view["step_pending"] == 1
     # The operator's token enables t; the pending grant is spent on it.
-    node(page, "c").click()
-    page.get_by_test_id("token-reason").fill("let t go")
-    page.get_by_test_id("btn-token-insert").click()
+    insert_token(page, "c", "let t go")
     wait_tokens(page, "q", 2)
     page.wait_for_selector('[data-testid="run-state"][data-state="paused"][data-stepping="0"]')
     # A second token: held (no grant left), until Resume.
-    node(page, "c").click()
-    page.get_by_test_id("token-reason").fill("held")
-    page.get_by_test_id("btn-token-insert").click()
+    insert_token(page, "c", "held")
     wait_tokens(page, "c", 1)
     assert node(page, "q").get_attribute("data-tokens") == "2"
     page.get_by_test_id("btn-resume").click()
@@ -286,8 +291,7 @@ def test_a_series_of_runs_trains_the_learning_scheme(page, service):
     runs_before = {r["id"] for r in service.api("GET", f"/api/runs?net_id={net}")}
     open_editor(page, service, f"#net={net}")
     page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
-    page.get_by_test_id("run-backend").select_option("simulated")
-    page.get_by_test_id("run-time-scale").fill("0")
+    run_form(page, "0")
     page.get_by_test_id("run-repeat").fill("4")
     page.get_by_test_id("btn-run").click()
     page.wait_for_selector('[data-testid="run-series"][data-state="done"]', timeout=120_000)
@@ -391,10 +395,7 @@ def test_the_run_list_leads_back_to_a_run_left(page, service):
 
 
 def test_start_in_step_mode_holds_the_first_firing(page, service):
-    open_editor(page, service, "#net=puma_pick_and_place")
-    page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
-    page.get_by_test_id("run-backend").select_option("simulated")
-    page.get_by_test_id("run-time-scale").fill("0")
+    open_puma_run_form(page, service, "0")
     page.get_by_test_id("run-step-mode").check()
     page.get_by_test_id("btn-run").click()
     page.wait_for_selector('[data-testid="run-state"][data-state="paused"][data-stepping="0"]')

@@ -12,14 +12,13 @@ import time
 import pytest
 
 from tests.conftest import net_doc, task
-from tests.e2e.conftest import Service, node, open_editor
+from tests.e2e.conftest import Service, node, open_editor, run_form
 
 # One primitive task with two alternatives; an unsuccessful grip retries.
 GRIP = net_doc(
     "idle>go>grip>ok>held grip>ko>idle",
     name="grip console",
-    format="rtm-net",
-    version=1,
+    as_file=True,
     marking={"idle": 1},
     tasks=[
         task(
@@ -37,8 +36,7 @@ GRIP = net_doc(
 OPERATOR = net_doc(
     "c>t>p w>t_w>end",
     name="operator console",
-    format="rtm-net",
-    version=1,
+    as_file=True,
     marking={"w": 1},
     roles={"c": "control"},
     # a long action keeps the run going while the operator works
@@ -136,8 +134,7 @@ def test_a_series_goes_on_with_the_page_closed_and_the_reopened_page_follows_it(
     net = console.api("POST", "/api/nets", GRIP)["id"]
     first = page.context.new_page()
     open_editor(first, console, f"#net={net}")
-    first.get_by_test_id("run-backend").select_option("simulated")
-    first.get_by_test_id("run-time-scale").fill("4")  # about 1-2 s a run
+    run_form(first, "4")  # about 1-2 s a run
     first.get_by_test_id("run-repeat").fill("6")
     first.get_by_test_id("btn-run").click()
     first.wait_for_selector('[data-testid="run-series"]:has-text("run 2 of 6")', timeout=60_000)
@@ -212,8 +209,7 @@ def test_token_count_follows_the_run_the_dialog_closes_when_it_ends_and_run_runs
 ):
     net = console.api("POST", "/api/nets", OPERATOR)["id"]
     open_editor(page, console, f"#net={net}")
-    page.get_by_test_id("run-backend").select_option("simulated")
-    page.get_by_test_id("run-time-scale").fill("1")
+    run_form(page, "1")
     page.get_by_test_id("btn-run").click()
     page.wait_for_selector('[data-testid="run-state"][data-state="running"]')
     first = page.evaluate("window.rtm.monitor.runId")
@@ -267,8 +263,7 @@ def test_the_server_health_panel_lists_the_local_processes_live(page, console):
 def test_stop_ends_the_series_in_the_service(page, console):
     net = console.api("POST", "/api/nets", GRIP)["id"]
     open_editor(page, console, f"#net={net}")
-    page.get_by_test_id("run-backend").select_option("simulated")
-    page.get_by_test_id("run-time-scale").fill("4")
+    run_form(page, "4")
     page.get_by_test_id("run-repeat").fill("5")
     page.get_by_test_id("btn-run").click()
     page.wait_for_selector('[data-testid="run-series"][data-state="running"]')

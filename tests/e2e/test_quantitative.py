@@ -7,22 +7,13 @@ from __future__ import annotations
 import math
 
 from tests.conftest import net_doc, task
-from tests.e2e.conftest import open_editor
-
-
-def run(page, kind, params=""):
-    page.get_by_test_id("analysis-kind").select_option(kind)
-    page.get_by_test_id("analysis-params").fill(params)
-    page.get_by_test_id("btn-analyze").click()
-    page.wait_for_selector(
-        f'[data-testid="analysis-progress"]:has-text("{kind}: done")', timeout=90_000
-    )
+from tests.e2e.conftest import analyze, open_editor
 
 
 def test_task_strings_with_the_optimal_one_highlighted(page, service):
     open_editor(page, service, "#net=puma_pick_and_place")
     page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
-    run(page, "evaluate")
+    analyze(page, "evaluate")
     rows = page.locator('[data-testid="task-strings"] tr[data-string]')
     assert rows.count() >= 1
     js = [float(rows.nth(i).locator("td").nth(3).inner_text()) for i in range(rows.count())]
@@ -53,8 +44,7 @@ def test_task_strings_with_the_optimal_one_highlighted(page, service):
 ONE_TASK = net_doc(
     "s>t_go>work>t_ok>ok work>t_err>bad",
     name="one primitive task",
-    format="rtm-net",
-    version=1,
+    as_file=True,
     marking={"s": 1},
     roles={"s": "control"},
     tasks=[task("work", ("a", 0.8, 1), ok=["t_ok"], error=["t_err"])],
@@ -73,7 +63,7 @@ def test_completion_time_distribution_chart(page, service):
     net = service.api("POST", "/api/nets", ONE_TASK)["id"]
     open_editor(page, service, f"#net={net}")
     page.wait_for_selector('[data-testid="canvas"] [data-id="work"]')
-    run(page, "reliability")
+    analyze(page, "reliability")
     chart = page.get_by_test_id("distribution-chart")
     chart.wait_for()
     assert chart.locator(".axis-label").count() == 2
@@ -94,7 +84,7 @@ def test_completion_time_distribution_chart(page, service):
 def test_learning_curves(page, service):
     open_editor(page, service, "#net=puma_pick_and_place")
     page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
-    run(page, "learn", '{"episodes": 100, "seed": 3}')
+    analyze(page, "learn", '{"episodes": 100, "seed": 3}')
     chart = page.get_by_test_id("learning-probabilities-locate")
     chart.wait_for()
     # One curve per alternative primitive action of the task.

@@ -12,8 +12,6 @@ import ast
 import json
 import random
 import re
-import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -23,6 +21,7 @@ from backend.petri.errors import NetError
 from backend.petri.io import load_net_file
 from backend.petri.marking import Marking
 from backend.petri.semantics import fire, why_not_enabled
+from tests.conftest import run_node_module
 from tests.e2e.conftest import REFERENCE, ROOT
 
 STEPS = 40
@@ -125,9 +124,6 @@ def _walk(doc, rng: random.Random) -> list[dict]:
 
 
 def test_token_game_rule_matches_the_server_rule_on_every_example_and_reference_net():
-    node = shutil.which("node")
-    if node is None:
-        pytest.fail("node is not installed (the frontend core needs node >= 20)")
     rng = random.Random(2024)
     small = document_from_dict(SMALL)
     cases = [{"doc": json.loads(document_to_json(small)), "steps": _walk(small, rng)}]
@@ -140,16 +136,7 @@ def test_token_game_rule_matches_the_server_rule_on_every_example_and_reference_
             continue
         names.append(path.name)
         cases.append({"doc": json.loads(document_to_json(doc)), "steps": _walk(doc, rng)})
-    proc = subprocess.run(
-        [node, "--input-type=module", "-e", NODE_SCRIPT],
-        input=json.dumps(cases),
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=120,
-        check=True,
-    )
-    js = json.loads(proc.stdout)
+    js = run_node_module(NODE_SCRIPT, cases, timeout=120)
     kinds: set[str] = set()
     fired = 0
     for name, case, got in zip(names, cases, js, strict=True):

@@ -9,25 +9,24 @@ import copy
 import re
 from pathlib import Path
 
-from tests.e2e.conftest import canvas_point, open_editor, reference
+from tests.e2e.conftest import analyze, canvas_point, open_editor, reference, run_form
 from tests.e2e.test_quantitative import ONE_TASK
 
 PUMA = "#net=puma_pick_and_place"
 POSITION = re.compile(r'<position x="([-0-9.e]+)" y="([-0-9.e]+)"')
 
 
-def analyze(page, kind, params=""):
-    page.get_by_test_id("analysis-kind").select_option(kind)
-    page.get_by_test_id("analysis-params").fill(params)
-    page.get_by_test_id("btn-analyze").click()
-    page.wait_for_selector(
-        f'[data-testid="analysis-progress"]:has-text("{kind}: done")', timeout=90_000
-    )
-
-
 def open_puma(page, service):
     open_editor(page, service, PUMA)
     page.wait_for_selector('[data-testid="canvas"] [data-id="locate"]')
+
+
+def run_puma_to_its_end(page, service):
+    """The Puma demo run from the editor (simulated, time scale 0.1) until it finished."""
+    open_puma(page, service)
+    run_form(page, "0.1")
+    page.get_by_test_id("btn-run").click()
+    page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=60_000)
 
 
 def stray_text(page) -> list[str]:
@@ -160,8 +159,7 @@ def test_reload_during_a_run_shows_the_runs_own_options(page, service):
     # After a reload the monitor attached to the run but its form showed the
     # defaults ("task servers", time scale 1), not how the run was started.
     open_puma(page, service)
-    page.get_by_test_id("run-backend").select_option("simulated")
-    page.get_by_test_id("run-time-scale").fill("0.2")
+    run_form(page, "0.2")
     page.get_by_test_id("btn-run").click()
     page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
     run_id = page.evaluate("window.rtm.monitor.runId")
@@ -180,11 +178,7 @@ def test_the_properties_panel_is_read_only_in_the_monitor(page, service):
     # In the monitor the fields of the net stayed editable: typing 5 into
     # Tokens changed the document's initial marking (title "*") while Undo and
     # Save are off in the monitor, next to "In this run: 1 token(s)".
-    open_puma(page, service)
-    page.get_by_test_id("run-backend").select_option("simulated")
-    page.get_by_test_id("run-time-scale").fill("0.1")
-    page.get_by_test_id("btn-run").click()
-    page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=60_000)
+    run_puma_to_its_end(page, service)
     before = page.evaluate("JSON.stringify(window.rtm.doc)")
     for element, fields in (
         ("done", ["prop-id", "prop-name", "prop-tokens", "prop-capacity", "prop-role"]),
@@ -208,11 +202,7 @@ def test_the_properties_panel_is_read_only_in_the_monitor(page, service):
 def test_a_finished_run_offers_no_token_change(page, service):
     # A click on a control place of a finished run opened the token dialog;
     # only after typing a reason and pressing Insert did the service refuse (409).
-    open_puma(page, service)
-    page.get_by_test_id("run-backend").select_option("simulated")
-    page.get_by_test_id("run-time-scale").fill("0.1")
-    page.get_by_test_id("btn-run").click()
-    page.wait_for_selector('[data-testid="run-state"][data-state="finished"]', timeout=60_000)
+    run_puma_to_its_end(page, service)
     run_id = page.evaluate("window.rtm.monitor.runId")
     page.locator('[data-testid="canvas"] [data-id="start"]').click()
     info = page.get_by_test_id("msg-info")
@@ -230,8 +220,7 @@ def test_a_series_of_runs_goes_on_after_a_reload(page, service):
     net = "puma_pick_and_place"
     before = {r["id"] for r in service.api("GET", f"/api/runs?net_id={net}")}
     open_puma(page, service)
-    page.get_by_test_id("run-backend").select_option("simulated")
-    page.get_by_test_id("run-time-scale").fill("0.5")
+    run_form(page, "0.5")
     page.get_by_test_id("run-repeat").fill("3")
     page.get_by_test_id("btn-run").click()
     page.wait_for_selector('[data-testid="run-series"]:has-text("of 3")')
@@ -338,7 +327,7 @@ def test_a_net_with_a_non_exclusive_conflict_runs_with_the_priority_order(page, 
     page.console_watch.allow("422 (Unprocessable Entity)")  # the first, refused run
     open_editor(page, service, "#net=mutex")
     page.wait_for_selector('[data-testid="canvas"] [data-id="mutex"]')
-    page.get_by_test_id("run-backend").select_option("simulated")
+    run_form(page)
     page.get_by_test_id("btn-run").click()
     error = page.get_by_test_id("msg-error")
     error.wait_for()

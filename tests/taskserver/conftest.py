@@ -18,7 +18,7 @@ from typing import Any
 import pytest
 
 from backend import launch
-from tests.conftest import TASK_TOKEN, wait_until, write_config
+from tests.conftest import TASK_TOKEN, pid_alive, wait_until, write_config
 
 REPO = Path(__file__).resolve().parents[2]
 ACT = str(REPO / "nets" / "examples" / "exec" / "actions" / "act.py")
@@ -129,15 +129,13 @@ async def at_first_grasp(
     await asyncio.to_thread(heal)
 
 
-TOOLS = ("act", "ACT", "TOKEN", "REPO", "pid_alive", "wait_until", "write_config")
-
-
 @pytest.fixture(scope="session")
 def tools():
     """The helpers above as one fixture (``tools.act``, ``tools.wait_until``, ...)."""
     from types import SimpleNamespace
 
-    return SimpleNamespace(**{name: globals()[name] for name in TOOLS})
+    helpers = (act, pid_alive, wait_until, write_config)
+    return SimpleNamespace(ACT=ACT, TOKEN=TOKEN, REPO=REPO, **{f.__name__: f for f in helpers})
 
 
 @pytest.fixture(scope="module")

@@ -69,16 +69,23 @@ async def finished(ws, rid: str) -> M.Finished:
             return msg
 
 
+async def family_running(server, tools, prefix: str):
+    """The family action started under a fresh request id, once its four
+    processes (sh and three sleeps, one of them in its own session) run:
+    the request id and the open websocket."""
+    rid = new_id(prefix)
+    ws = await execute(server.url, tools.TOKEN, rid, "family")
+    await asyncio.to_thread(
+        tools.wait_until, lambda: len(with_request_id(rid)) == 4, 20, "the family"
+    )
+    return rid, ws
+
+
 def test_kill9_of_the_server_leaves_no_action_process(servers, tools):
     server = servers.start("fam", [{"name": "family", "argv": FAMILY}])
 
     async def main():
-        rid = new_id("k9")
-        ws = await execute(server.url, tools.TOKEN, rid, "family")
-        # sh + three sleeps, one of them in its own session
-        await asyncio.to_thread(
-            tools.wait_until, lambda: len(with_request_id(rid)) == 4, 20, "the family"
-        )
+        rid, ws = await family_running(server, tools, "k9")
         server.kill()
         await asyncio.to_thread(
             tools.wait_until, lambda: not with_request_id(rid), 20, "no action process left"
@@ -96,11 +103,7 @@ def test_frozen_server_actions_die_within_the_lease(servers, tools):
     )
 
     async def main():
-        rid = new_id("fz")
-        ws = await execute(server.url, tools.TOKEN, rid, "family")
-        await asyncio.to_thread(
-            tools.wait_until, lambda: len(with_request_id(rid)) == 4, 20, "the family"
-        )
+        rid, ws = await family_running(server, tools, "fz")
         server.freeze()
         try:
             # lease (1 s) + grace (0.3 s) plus scheduling slack, while frozen
