@@ -8,9 +8,6 @@ that found it missing would compare the fallback with itself, so that fails.
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -19,13 +16,8 @@ from backend.analysis import conflicts, native, properties, reachability
 from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument
 from backend.petri.net import PetriNet
+from tests.analysis import reach_netgen as netgen
 from tests.petri.test_kernel_differential import bounded_nets
-
-_spec = importlib.util.spec_from_file_location(
-    "reach_netgen", Path(__file__).with_name("reach_netgen.py")
-)
-netgen = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(netgen)
 
 SETTINGS = settings(max_examples=60, deadline=None, derandomize=True)
 

@@ -4,9 +4,7 @@ every state), plus known answers for the philosophers and cycle nets."""
 
 from __future__ import annotations
 
-import importlib.util
 from collections import deque
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,13 +26,8 @@ from backend.petri.compiled import CompiledNet
 from backend.petri.marking import Marking
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
 from backend.petri.semantics import fire
+from tests.analysis import reach_netgen as netgen
 from tests.conftest import SMALL_BOUNDED_MCC
-
-_spec = importlib.util.spec_from_file_location(
-    "reach_netgen", Path(__file__).with_name("reach_netgen.py")
-)
-netgen = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(netgen)
 
 SETTINGS = settings(max_examples=120, deadline=None, derandomize=True)
 

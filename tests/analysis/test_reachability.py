@@ -3,9 +3,7 @@ the reference firing rule (backend.petri.semantics) on the name-keyed net."""
 
 from __future__ import annotations
 
-import importlib.util
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,13 +16,8 @@ from backend.analysis.statespace_keys import KeyCodec, key_places
 from backend.petri.compiled import CompiledNet
 from backend.petri.marking import Marking
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
+from tests.analysis import reach_netgen as netgen
 from tests.conftest import MCC_SMALL
-
-_spec = importlib.util.spec_from_file_location(
-    "reach_netgen", Path(__file__).with_name("reach_netgen.py")
-)
-netgen = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(netgen)
 
 SETTINGS = settings(max_examples=150, deadline=None, derandomize=True)
 
