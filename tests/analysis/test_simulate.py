@@ -6,9 +6,7 @@ and the intervals must be narrow enough for the check to mean something."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,19 +24,10 @@ from backend.analysis.simulate import (
     simulate_task,
     simulate_transient,
 )
+from tests.analysis import test_gspn as gspn_tests
+from tests.analysis import test_gspn_reliability as rel_tests
 
 CONF = 0.999
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-gspn_tests = _load("test_gspn")
-rel_tests = _load("test_gspn_reliability")
 
 
 def check(est: Estimate, value: float, rel_width: float = 0.2, abs_width: float = 0.02) -> None:
