@@ -4,22 +4,19 @@
 // the canvas's font. Used by Layout (one undoable command) and by opening a
 // net without positions.
 
-import { elkLayout } from '../core/elk_layout.js';
+import { layoutNet } from '../core/elk_layout.js';
 
 const ELK_SRC = 'vendor/elkjs/elk.bundled.js';
 const LABEL_FONT = '11px system-ui, sans-serif';
-/** A result whose aspect ratio is further than this factor from the canvas's is laid out the other way too. */
-const ASPECT_TOLERANCE = 3;
-/** Above this many nodes a second direction is not tried (each ELK run is linear-ish but not cheap). */
-const RETRY_MAX_NODES = 400;
 
 export class Layout {
   static id = 'layout';
 
+  elk = null;
+  ctx = null;
+
   constructor(core) {
     this.core = core;
-    this.elk = null;
-    this.ctx = null;
   }
 
   /** The ELK instance, loading the vendored bundle on first use. */
@@ -46,17 +43,7 @@ export class Layout {
 
   /** Positions, waypoints and label offsets for doc, near the canvas's aspect ratio. */
   async compute(doc) {
-    const elk = await this.engine();
     const { width, height } = this.core.viewport.size();
-    const aspect = width / height;
-    const measure = (t) => this.measure(t);
-    const off = (r) => Math.abs(Math.log((r.box.width || 1) / (r.box.height || 1) / aspect));
-    let best = await elkLayout(elk, doc, { aspect, measure, direction: 'RIGHT' });
-    const n = doc.net.places.length + doc.net.transitions.length;
-    if (off(best) > Math.log(ASPECT_TOLERANCE) && n <= RETRY_MAX_NODES) {
-      const down = await elkLayout(elk, doc, { aspect, measure, direction: 'DOWN' });
-      if (off(down) < off(best)) best = down;
-    }
-    return best;
+    return layoutNet(await this.engine(), doc, { aspect: width / height, measure: (t) => this.measure(t) });
   }
 }

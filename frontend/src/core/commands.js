@@ -94,6 +94,7 @@ function deleteArc(j, doc, arc) {
   if (i < 0) return;
   j.remove(doc.net.arcs, i);
   j.del(doc.layout.arcs, arc.id);
+  j.del(doc.layout.labels, arc.id);
   if (arc.kind === 'normal') {
     const task = findTask(doc, arc.source);
     if (task && !outputTransitions(doc, arc.source).includes(arc.target)) {
@@ -124,11 +125,8 @@ function renameArcIfDefault(j, doc, arc, oldDefault) {
   const fresh = defaultArcId(arc.source, arc.target, arc.kind);
   if (arc.id !== oldDefault || fresh === arc.id) return;
   if (allIds(doc).has(fresh)) return;
-  const pts = doc.layout.arcs[arc.id];
-  if (pts !== undefined) {
-    j.del(doc.layout.arcs, arc.id);
-    j.set(doc.layout.arcs, fresh, pts);
-  }
+  renameKey(j, doc.layout.arcs, arc.id, fresh);
+  renameKey(j, doc.layout.labels, arc.id, fresh);
   j.set(arc, 'id', fresh);
 }
 
@@ -199,18 +197,25 @@ export const HANDLERS = {
   },
 
   // An automatic layout: node positions, and optionally the arcs' waypoints
-  // (clearWaypoints first drops the old ones) and the labels' offsets, all in one step.
+  // (clearWaypoints first drops the old ones and the old places of the
+  // weights) and the labels' offsets (of nodes, and of arcs: their weights), all in one step.
   'nodes.position': (doc, p, j) => {
     for (const [id, pos] of Object.entries(p.positions)) setPosition(j, doc, id, pos.x, pos.y);
     const ids = new Set(Object.keys(p.positions));
     const arcs = doc.net.arcs.filter((a) => ids.has(a.source) || ids.has(a.target)).map((a) => a.id);
-    if (p.clearWaypoints) for (const a of arcs) j.del(doc.layout.arcs, a);
+    if (p.clearWaypoints) {
+      for (const a of arcs) {
+        j.del(doc.layout.arcs, a);
+        j.del(doc.layout.labels, a);
+      }
+    }
     for (const [id, pts] of Object.entries(p.waypoints ?? {})) {
       if (!findArc(doc, id)) throw new RuleError(`arc ${id}`, 'no such arc');
       j.set(doc.layout.arcs, id, pts.map((q) => ({ x: round(q.x), y: round(q.y) })));
     }
+    const arcIds = new Set(arcs);
     for (const [id, off] of Object.entries(p.labels ?? {})) {
-      if (!ids.has(id)) continue;
+      if (!ids.has(id) && !arcIds.has(id)) continue;
       j.set(doc.layout.labels, id, { x: round(off.x), y: round(off.y) });
     }
     return { changed: [...ids, ...arcs] };
@@ -294,6 +299,7 @@ export const HANDLERS = {
     if (arc) {
       j.set(arc, 'id', newId);
       renameKey(j, doc.layout.arcs, id, newId);
+      renameKey(j, doc.layout.labels, id, newId);
       return { changed: [...changed], renamed: { [id]: newId } };
     }
     const node = doc.net.places.find((x) => x.id === id) ?? doc.net.transitions.find((x) => x.id === id);

@@ -9,6 +9,7 @@
 
 import { macroLabel } from '../core/fold.js';
 import { arcPolyline, labelOffset, PLACE_RADIUS, TRANSITION_H, TRANSITION_W } from '../core/geometry.js';
+import { WEIGHT_OFFSET, weightAnchor } from '../core/label_place.js';
 
 const NS = 'http://www.w3.org/2000/svg';
 
@@ -268,9 +269,11 @@ export class Renderer {
     rec.points = pts;
     if (a.weight > 1) {
       if (!rec.label) rec.label = el('text', { class: 'weight' }, rec.g);
-      const k = Math.floor((pts.length - 1) / 2);
-      rec.label.setAttribute('x', f((pts[k].x + pts[k + 1].x) / 2 + 6));
-      rec.label.setAttribute('y', f((pts[k].y + pts[k + 1].y) / 2 - 6));
+      // layout.labels[arc id]: where the layout found room for the weight, from the middle of the arc.
+      const at = weightAnchor(pts);
+      const off = this.doc.layout.labels[a.id] ?? WEIGHT_OFFSET;
+      rec.label.setAttribute('x', f(at.x + off.x));
+      rec.label.setAttribute('y', f(at.y + off.y));
       rec.label.textContent = String(a.weight);
     } else if (rec.label) {
       rec.label.remove();
