@@ -4,6 +4,12 @@
 // status ('connecting' | 'open' | 'closed') for the connection indicator.
 
 export class RunSocket {
+  ws = null;
+  closed = false;
+  delay = 250;
+  timer = null;
+  reconnects = 0;
+
   /**
    * @param {object} o
    * @param {string} o.url websocket URL without the query (ws://host/ws/runs/ID)
@@ -12,17 +18,7 @@ export class RunSocket {
    * @param {(status: string) => void} o.onStatus
    */
   constructor({ url, lastSeq, onMessage, onStatus, batch = 100, WebSocketImpl = globalThis.WebSocket }) {
-    this.url = url;
-    this.batch = batch;
-    this.lastSeq = lastSeq;
-    this.onMessage = onMessage;
-    this.onStatus = onStatus;
-    this.WS = WebSocketImpl;
-    this.ws = null;
-    this.closed = false;
-    this.delay = 250;
-    this.timer = null;
-    this.reconnects = 0;
+    Object.assign(this, { url, batch, lastSeq, onMessage, onStatus, WS: WebSocketImpl });
     this.connect();
   }
 

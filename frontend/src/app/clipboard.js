@@ -13,7 +13,7 @@ export class Clipboard {
   constructor(core) {
     this.core = core;
     this.board = null;
-    const act = (name, fn) => core.actions.register(name, fn, { owner: this });
+    const act = core.actions.owned(this);
     act('copy', () => this.copy());
     act('cut', () => this.cut());
     act('paste', () => this.paste());

@@ -22,14 +22,15 @@ export function when(t) {
 export class Documents {
   static id = 'documents';
 
+  server = false;
+  health = null;
+  netId = null;
+  revision = null;
+  layoutNotStored = false;
+
   constructor(core) {
     this.core = core;
-    this.server = false;
-    this.health = null;
-    this.netId = null;
-    this.revision = null;
-    this.layoutNotStored = false;
-    const act = (name, fn) => core.actions.register(name, fn, { owner: this });
+    const act = core.actions.owned(this);
     act('open', () => this.openDialog());
     act('export.json', () => this.exportAs('json'));
     act('export.pnml', () => this.exportAs('pnml'));

@@ -17,7 +17,7 @@ export class Editing {
   constructor(core) {
     this.core = core;
     this.tool = 'select';
-    const act = (name, fn, enabled) => core.actions.register(name, fn, { owner: this, enabled });
+    const act = core.actions.owned(this);
     for (const t of TOOLS) act(`tool.${t}`, () => this.setTool(t));
     act('undo', () => core.stack.undo(), () => core.stack.canUndo());
     act('redo', () => core.stack.redo(), () => core.stack.canRedo());

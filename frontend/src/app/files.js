@@ -14,7 +14,7 @@ export class Files {
 
   constructor(core) {
     this.core = core;
-    const act = (name, fn) => core.actions.register(name, fn, { owner: this });
+    const act = core.actions.owned(this);
     act('save', () => this.save());
     act('new', () => this.newNet());
     act('import', () => core.$('import-file').click());

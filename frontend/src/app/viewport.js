@@ -17,7 +17,7 @@ export class Viewport {
     this.snapOn = true;
     this.gridOn = true;
     this.hideErrors = false;
-    const act = (name, fn) => core.actions.register(name, fn, { owner: this });
+    const act = core.actions.owned(this);
     act('fit', () => this.fit());
     act('zoom.in', () => this.zoom(ZOOM_STEP));
     act('zoom.out', () => this.zoom(1 / ZOOM_STEP));

@@ -19,6 +19,11 @@ export class ActionRegistry {
     this.actions.set(name, { fn, owner, enabled });
   }
 
+  /** A register function for one module: act(name, fn, enabled?) registers with {owner, enabled}. */
+  owned(owner) {
+    return (name, fn, enabled = () => true) => this.register(name, fn, { owner, enabled });
+  }
+
   has(name) {
     return this.actions.has(name);
   }

@@ -49,22 +49,17 @@ export function parseCondition(text) {
   const fail = (tok, expected) =>
     new ConditionSyntaxError(text, tok[2], `expected ${expected}, found ${tok[0] === 'end' ? 'end of condition' : `'${tok[1]}'`}`);
 
-  function expr() {
-    const items = [term()];
-    while (peek()[0] === 'or') {
+  // expr := term ('or' term)*, term := factor ('and' factor)*: one rule per binary operator.
+  const operands = (op, next) => () => {
+    const items = [next()];
+    while (peek()[0] === op) {
       take();
-      items.push(term());
+      items.push(next());
     }
-    return items.length === 1 ? items[0] : { type: 'or', operands: items };
-  }
-  function term() {
-    const items = [factor()];
-    while (peek()[0] === 'and') {
-      take();
-      items.push(factor());
-    }
-    return items.length === 1 ? items[0] : { type: 'and', operands: items };
-  }
+    return items.length === 1 ? items[0] : { type: op, operands: items };
+  };
+  const term = operands('and', () => factor());
+  const expr = operands('or', term);
   function factor() {
     const tok = take();
     const kind = tok[0];

@@ -54,7 +54,7 @@ export class CanvasController {
     });
   }
 
-  /** Give the pointer to `handler` ({down, move, up, dblclick}) while its module is active. */
+  /** Give the pointer to `handler` ({down, move, up, dblclick}; e.g. a NodeClicks) while its module is active. */
   use(handler) {
     this.handlers.push(handler);
   }
@@ -170,4 +170,32 @@ export class CanvasController {
       messages.notify(err);
     }
   }
+}
+
+/**
+ * A gesture handler for modes in which the canvas is only clicked: a press
+ * and release on about the same spot (not a drag) is a click on the node (or
+ * arc) that was under the press; subclasses say what a click does (clicked).
+ */
+export class NodeClicks {
+  constructor(core) {
+    this.core = core;
+    this.pressed = null;
+    core.canvas.use(this);
+  }
+
+  down(e, hit) {
+    this.pressed = { hit: this.core.canvas.nodeHit(hit), start: this.core.canvas.screen(e) };
+  }
+
+  up(e) {
+    const g = this.pressed;
+    this.pressed = null;
+    if (!g) return;
+    const s = this.core.canvas.screen(e);
+    if (Math.hypot(s.x - g.start.x, s.y - g.start.y) < DRAG_THRESHOLD) this.clicked(g.hit);
+  }
+
+  /** @param {{type: string, id?: string}} hit what was under the pointer (canvas.nodeHit) */
+  clicked(hit) {} // eslint-disable-line no-unused-vars
 }

@@ -28,13 +28,14 @@ const yesNo = (v) => (v === true ? 'yes' : v === false ? 'no' : v === null || v 
 export class AnalysisPanel {
   static id = 'analysis';
 
+  job = null;
+  busy = false;
+  result = null;
+  decor = { highlight: [], conflict: [], omega: [], marking: null };
+
   constructor(core) {
     this.core = core;
     this.root = core.$('analysis');
-    this.job = null;
-    this.busy = false;
-    this.result = null;
-    this.decor = { highlight: [], conflict: [], omega: [], marking: null };
     this.build();
     core.actions.register('analyze', () => this.start(this.kind.value), { owner: this, enabled: () => !this.busy });
     core.bus.on('doc.replaced', () => {

@@ -12,12 +12,13 @@ const fmt = (x) => (Number.isFinite(x) ? x.toFixed(4) : String(x));
 export class ConformanceView {
   static id = 'conformance';
 
+  result = null;
+  levels = new Map();
+  busy = false;
+
   constructor(core) {
     this.core = core;
     this.root = core.$('conformance');
-    this.result = null;
-    this.levels = new Map();
-    this.busy = false;
     this.build();
     core.actions.register('conformance.runs', () => this.check({}), { owner: this, enabled: () => !this.busy && Boolean(core.netId) });
     core.bus.on('doc.replaced', () => this.show(null), this);

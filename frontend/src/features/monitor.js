@@ -10,7 +10,7 @@ import { wsUrl, RunSocket } from '../api/socket.js';
 import { findPlace } from '../core/model.js';
 import { incidenceOf } from '../core/incidence.js';
 import { describeRecord, initialRunState, reduceRun } from '../core/reducer.js';
-import { DRAG_THRESHOLD } from '../editor/canvas.js';
+import { NodeClicks } from '../editor/canvas.js';
 import { h, modal } from '../editor/dom.js';
 import { curveChart, LEARNING_NOTE, taskTable } from './learning_view.js';
 import { ReplayControl } from './replay.js';
@@ -105,7 +105,7 @@ export class Monitor {
         h('h4', {}, 'Task-server health'), this.health.el),
     );
     // The run's controls, as actions of the toolbar: what the run's state allows.
-    const act = (name, fn, enabled) => app.actions.register(name, fn, { owner: this, enabled });
+    const act = app.actions.owned(this);
     const rs = () => this.state.runState;
     const ended = () => ENDED.includes(rs());
     const inRun = () => this.runId !== null;
@@ -763,25 +763,11 @@ export class Monitor {
  * The viewer's gesture on the canvas: a click (not a drag) on a node selects
  * it, and on a control place opens the operator's token dialog.
  */
-export class RunGestures {
+export class RunGestures extends NodeClicks {
   static id = 'runGestures';
 
-  constructor(core) {
-    this.core = core;
-    this.gesture = null;
-    core.canvas.use(this);
-  }
-
-  down(e, hit) {
-    this.gesture = { hit: this.core.canvas.nodeHit(hit), start: this.core.canvas.screen(e) };
-  }
-
-  up(e) {
-    const g = this.gesture;
-    this.gesture = null;
-    if (!g) return;
-    const s = this.core.canvas.screen(e);
-    if (Math.hypot(s.x - g.start.x, s.y - g.start.y) < DRAG_THRESHOLD) this.core.monitor.click(g.hit);
+  clicked(hit) {
+    this.core.monitor.click(hit);
   }
 }
 

@@ -10,7 +10,7 @@
 
 import { TokenGameState } from '../core/token_game.js';
 import { h } from '../editor/dom.js';
-import { DRAG_THRESHOLD } from '../editor/canvas.js';
+import { NodeClicks } from '../editor/canvas.js';
 
 const HISTORY_SHOWN = 500; // list entries kept in the DOM (the state keeps them all)
 
@@ -23,16 +23,15 @@ export class TokenGameEntry {
   }
 }
 
-export class TokenGame {
+export class TokenGame extends NodeClicks {
   static id = 'tokenGame';
 
+  game = null;
+
   constructor(core) {
-    this.core = core;
-    this.game = null;
-    this.gesture = null;
+    super(core);
     this.root = core.$('token-game');
-    core.canvas.use(this);
-    const act = (name, fn, enabled) => core.actions.register(name, fn, { owner: this, enabled });
+    const act = core.actions.owned(this);
     act('token-game.leave', () => core.setMode('edit'));
     act('token-game.back', () => this.move(-1), () => Boolean(this.game?.canBack()));
     act('token-game.forward', () => this.move(1), () => Boolean(this.game?.canForward()));
@@ -63,7 +62,7 @@ export class TokenGame {
 
   deactivate() {
     this.game = null;
-    this.gesture = null;
+    this.pressed = null;
     this.renderer.setEnabledFlags(null);
     this.renderer.setMarking(null);
     this.showHint();
@@ -197,18 +196,8 @@ export class TokenGame {
     }
   }
 
-  // ---- the canvas: a click fires ----------------------------------------
-
-  down(e, hit) {
-    this.gesture = { hit: this.core.canvas.nodeHit(hit), start: this.core.canvas.screen(e) };
-  }
-
-  up(e) {
-    const g = this.gesture;
-    this.gesture = null;
-    if (!g) return;
-    const s = this.core.canvas.screen(e);
-    if (Math.hypot(s.x - g.start.x, s.y - g.start.y) >= DRAG_THRESHOLD) return;
-    if (g.hit.type === 'transition') this.fireTransition(g.hit.id);
+  /** The canvas: a click on a transition fires it. */
+  clicked(hit) {
+    if (hit.type === 'transition') this.fireTransition(hit.id);
   }
 }
