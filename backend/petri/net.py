@@ -20,6 +20,7 @@ from pydantic.config import JsonDict
 
 from backend.petri.errors import NetError
 from backend.petri.frozen import FrozenModel
+from backend.petri.shared_fields import share_fields_set
 
 # Ids come from other tools too (PNML files of PIPE, WoPeD, the MCC), so the
 # only rule is: non-empty, no surrounding whitespace.
@@ -59,12 +60,16 @@ class Place(FrozenModel):
                 f"place {self.id!r}: initial_tokens {self.initial_tokens} "
                 f"exceeds capacity {self.capacity}"
             )
-        return self
+        return share_fields_set(self)
 
 
 class Transition(FrozenModel):
     id: ElementId
     name: str = ""
+
+    @model_validator(mode="after")
+    def _share(self) -> Transition:
+        return share_fields_set(self)
 
 
 def _optional_arc_id(schema: JsonDict) -> None:
@@ -89,6 +94,10 @@ class Arc(FrozenModel):
     target: ElementId
     weight: int = Field(default=1, ge=1, le=MAX_TOKENS)
     kind: ArcKind = ArcKind.NORMAL
+
+    @model_validator(mode="after")
+    def _share(self) -> Arc:
+        return share_fields_set(self)
 
     @model_validator(mode="before")
     @classmethod
