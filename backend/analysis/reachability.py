@@ -259,7 +259,9 @@ def _explore_small(net: CompiledNet, max_states: int) -> StateSpace | None:
     state spaces: no compiler to start. None once it outgrows its budget of
     ``_SMALL_WORK`` transition tests, and the compiled search takes over."""
     n_t = net.n_transitions
-    budget = max(1, _SMALL_WORK // max(n_t, 1))
+    if _SMALL_WORK // max(n_t, 1) < 2:
+        return None  # too wide to expand even two markings: skip building its tables
+    budget = _SMALL_WORK // max(n_t, 1)
     arcs = net.arc_pairs
     m0 = tuple(int(x) for x in net.m0)
     index = {m0: 0}
