@@ -14,8 +14,8 @@ uses the same path. ``state`` messages coalesce: a client gets the newest.
 A client that is live (nothing queued, its cursor at the newest published
 ``seq``) on a connection with a :class:`~backend.api.ws_frames.FrameWriter`
 gets a publish's records without its stream task: the frames are built
-once per publish (per batch size) and written to its transport in one
-write, in the publisher's call. Anything else (catching up, a paused
+once per publish (per batch size, with the state message when it is due)
+and written to its transport in one write, in the publisher's call. Anything else (catching up, a paused
 transport, a connection without a writer) goes through the queue and the
 stream task's ASGI sends, which carry the slow-client deadline.
 """
@@ -144,16 +144,24 @@ class Hub:
             for sub in subs:
                 sub.offer(encoded, state_text)
             return
-        frames: dict[int, bytes] = {}  # batch size -> this publish's frames, built once
+        # (batch size, with the state) -> this publish's frames, built once
+        frames: dict[tuple[int, bool], bytes] = {}
         for sub in subs:
             writer = sub.writer
             if consecutive and writer is not None and sub.live_after(first - 1) and writer.ready():
-                data = frames.get(sub.batch)
+                # the state goes in the same write when it is due (records
+                # first, as the stream task sends them); else it waits there
+                due = now - sub.state_sent_at >= self.state_interval_s
+                data = frames.get((sub.batch, due))
                 if data is None:
-                    data = frames[sub.batch] = text_frames(_messages(encoded, sub.batch))
+                    texts = _messages(encoded, sub.batch) + ([state_text] if due else [])
+                    data = frames[(sub.batch, due)] = text_frames(texts)
                 writer.write(data)
                 sub.sent_direct(last, now)
-                sub.offer_state(state_text)
+                if due:
+                    sub.state, sub.state_sent_at = None, now
+                else:
+                    sub.offer_state(state_text)
             else:
                 sub.offer(encoded, state_text)
 

@@ -270,6 +270,9 @@ class _Wire:
         await self.gate.wait()
         self.messages.append(text)
 
+    def states(self) -> list[str]:
+        return [m["state"] for m in map(json.loads, self.messages) if m["type"] == "state"]
+
     def records(self) -> list[dict[str, Any]]:
         out: list[dict[str, Any]] = []
         for text in self.messages:
@@ -313,6 +316,9 @@ async def test_direct_writes_wait_until_a_resumed_client_has_caught_up(tmp_path:
         stored = services.store.records(run.id, limit=100_000)
         await _until(lambda: all(w.records() == stored for w in wires), "all delivered", 10)
         assert all(w.direct > 0 for w in wires)
+        # the run's last state reaches each client, whichever path carried it
+        await _until(lambda: all(w.states()[-1:] == ["finished"] for w in wires), "last state", 10)
+        assert all(len(w.states()) > 1 for w in wires)
         for task in streams:
             task.cancel()
         await asyncio.gather(*streams, return_exceptions=True)
