@@ -27,7 +27,7 @@ from backend.petri.marking import Marking
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
 from backend.petri.semantics import fire
 from tests.analysis import reach_netgen as netgen
-from tests.conftest import SMALL_BOUNDED_MCC
+from tests.conftest import SMALL_BOUNDED_MCC, make_net
 
 SETTINGS = settings(max_examples=120, deadline=None, derandomize=True)
 
@@ -161,18 +161,14 @@ def test_cycles_are_live_and_reversible(k: int) -> None:
 
 def test_levels_dead_l1_l3_live_and_a_home_marking_other_than_m0() -> None:
     # start -> loop {a <-> b}; "never" needs a token that never comes.
-    net = PetriNet(
-        places=[Place(id="s", initial_tokens=1), Place(id="a"), Place(id="b"), Place(id="z")],
-        transitions=[Transition(id=t) for t in ("start", "ab", "ba", "never")],
-        arcs=[
-            Arc(source="s", target="start"),
-            Arc(source="start", target="a"),
-            Arc(source="a", target="ab"),
-            Arc(source="ab", target="b"),
-            Arc(source="b", target="ba"),
-            Arc(source="ba", target="a"),
-            Arc(source="z", target="never"),
-        ],
+    net = make_net(
+        {"s": 1, "a": 0, "b": 0, "z": 0},
+        {
+            "start": ({"s": 1}, {"a": 1}),
+            "ab": ({"a": 1}, {"b": 1}),
+            "ba": ({"b": 1}, {"a": 1}),
+            "never": ({"z": 1}, {}),
+        },
     )
     ss = explore(CompiledNet.from_net(net))
     assert liveness_levels(ss) == {"start": "L1", "ab": "live", "ba": "live", "never": "dead"}
@@ -303,23 +299,15 @@ def test_mcc_reference_nets_against_brute_force(name: str) -> None:
 def test_parallel_edges_from_transitions_with_equal_incidence() -> None:
     # t and u move the token alike (u also needs q, which is marked), so every
     # edge of t has a parallel edge of u; "stay" is a self-loop twice over.
-    net = PetriNet(
-        places=[Place(id="p", initial_tokens=1), Place(id="r"), Place(id="q", initial_tokens=1)],
-        transitions=[Transition(id=x) for x in ("t", "u", "back", "stay", "stay2")],
-        arcs=[
-            Arc(source="p", target="t"),
-            Arc(source="t", target="r"),
-            Arc(source="p", target="u"),
-            Arc(source="q", target="u"),
-            Arc(source="u", target="r"),
-            Arc(source="u", target="q"),
-            Arc(source="r", target="back"),
-            Arc(source="back", target="p"),
-            Arc(source="r", target="stay"),
-            Arc(source="stay", target="r"),
-            Arc(source="r", target="stay2"),
-            Arc(source="stay2", target="r"),
-        ],
+    net = make_net(
+        {"p": 1, "r": 0, "q": 1},
+        {
+            "t": ({"p": 1}, {"r": 1}),
+            "u": ({"p": 1, "q": 1}, {"r": 1, "q": 1}),
+            "back": ({"r": 1}, {"p": 1}),
+            "stay": ({"r": 1}, {"r": 1}),
+            "stay2": ({"r": 1}, {"r": 1}),
+        },
     )
     ss = explore(CompiledNet.from_net(net))
     assert ss.n_edges == 5 and ss.n_states == 2
