@@ -102,17 +102,16 @@ class CompiledSearch:
         n, _, n_edges, _ = (int(x) for x in self.counters[:4])
         room = n_edges + self.net.n_transitions + 1
         if room > self.dst.size:
-            size = max(room, 2 * self.dst.size)
+            size = max(room, 4 * self.dst.size)
             for name in self._edge_arrays():
-                a = getattr(self, name)
-                a.resize(size, refcheck=False)
+                setattr(self, name, _enlarged(getattr(self, name), n_edges, size))
         room = n + self.net.n_transitions + 16
         if room > self.keys.shape[0]:
-            size = max(room, 2 * self.keys.shape[0])
-            self.keys.resize((size, self.codec.n_words), refcheck=False)
-            self.parent.resize(size, refcheck=False)
+            size = max(room, 4 * self.keys.shape[0])
+            self.keys = _enlarged(self.keys, n, size)
+            self.parent = _enlarged(self.parent, n, size)
             if self.rowptr is not None:
-                self.rowptr.resize(size + 1, refcheck=False)
+                self.rowptr = _enlarged(self.rowptr, n + 1, size + 1)
         if 10 * room > 7 * self.slots:
             while 10 * room > 7 * self.slots:
                 self.slots *= 2
@@ -281,6 +280,16 @@ class CompiledSearch:
                 self.field_max[p]
             )
         return out
+
+
+def _enlarged(a: np.ndarray, used: int, rows: int) -> np.ndarray:
+    """``a`` with room for ``rows`` rows, its first ``used`` copied. The new
+    array comes from calloc: its pages are mapped only when written, so a
+    buffer grown four times costs memory only for what the search fills
+    (ndarray.resize would zero, i.e. touch, the whole tail at once)."""
+    out = np.zeros((rows, *a.shape[1:]), dtype=a.dtype)
+    out[:used] = a[:used]
+    return out
 
 
 def _by_place(rows: np.ndarray) -> np.ndarray:
