@@ -141,6 +141,8 @@ class Launched:
         self.name = name or " ".join(self.argv[2:4]) or self.argv[0]
         self.log = log
         self.lines: list[str] = []
+        """The output so far (the last :attr:`TAIL` to ``2 * TAIL`` lines)."""
+        self._dropped = 0  # lines dropped from the front of ``lines``
         self._seen = threading.Condition()
         self._eof = False
         self.proc = subprocess.Popen(
@@ -186,7 +188,10 @@ class Launched:
                     self.lines.append(line)
                     if len(self.lines) > 2 * self.TAIL:
                         del self.lines[: self.TAIL]
+                        self._dropped += self.TAIL
                     self._seen.notify_all()
+        except (OSError, ValueError):
+            pass  # the pipe was closed under us: the output ends here
         finally:
             if sink is not None:
                 sink.close()
@@ -217,12 +222,14 @@ class Launched:
         output ends first."""
         found = needle if callable(needle) else lambda line: needle in line
         deadline = time.monotonic() + timeout_s
-        i = start
+        i = start  # counted from the first line ever, across dropped ones
         with self._seen:
             while True:
-                while i < len(self.lines):
-                    if found(self.lines[i]):
-                        return self.lines[i]
+                i = max(i, self._dropped)
+                while i - self._dropped < len(self.lines):
+                    line = self.lines[i - self._dropped]
+                    if found(line):
+                        return line
                     i += 1
                 left = deadline - time.monotonic()
                 if self._eof:
@@ -259,8 +266,10 @@ class Launched:
         self.kill_group()
         with contextlib.suppress(subprocess.TimeoutExpired):
             self.proc.wait(10)
+        # A grandchild in another group may still hold the pipe: then the
+        # daemon reader ends with it, and the pipe is not closed under it.
         self._reader.join(5)
-        if self.proc.stdout is not None:
+        if self.proc.stdout is not None and not self._reader.is_alive():
             self.proc.stdout.close()
         _LIVE.discard(self)
         return self.proc.returncode

@@ -87,3 +87,14 @@ def test_serve_answers_health_and_a_busy_port_fails_with_exit_2(tmp_path: Path) 
         assert "exit code 2" in str(err.value) and str(svc.port) in str(err.value)
     # ended by its SIGTERM (uvicorn re-raises it after its graceful shutdown), not the group kill
     assert svc.returncode in (0, -signal.SIGTERM)
+
+
+def test_wait_line_finds_lines_after_the_kept_tail_moved_on() -> None:
+    class Short(launch.Launched):
+        TAIL = 4  # keep 4 to 8 lines: the front is dropped while it prints
+
+    code = "for i in range(25): print(i)\nprint('late', flush=True)"
+    with Short(python(code), name="chatty") as p:
+        assert p.wait_line("late", 30) == "late"
+        assert p.wait_line("2", 0, start=20) == "20"  # counted from the first line ever
+        assert p.lines[-1] == "late" and len(p.lines) <= 2 * p.TAIL
