@@ -4,6 +4,7 @@ Run from the repository root::
 
     python bench/bench_service.py            # 50 clients, 10 s of run
     python bench/bench_service.py --quick    # 10 clients, 4 s
+    python bench/bench_service.py --client sansio   # diagnostic clients (below)
 
 A real ``rtm serve`` process (uvicorn, no local processes) is started on a
 fresh data directory; the bench is its client, in this process.
@@ -16,7 +17,9 @@ fresh data directory; the bench is its client, in this process.
    the record's ``t``); the clock is the machine's, shared by the processes.
    Reported: firings/s achieved, p50/p99/max latency over every record at
    every client, and drops (records a client missed or got twice: must be 0).
-   Target p99 < 50 ms.
+   Target p99 < 50 ms, with the default clients (websockets' asyncio
+   client); ``--client sansio`` stamps frames as their bytes arrive, a
+   diagnostic of how much of the tail is the clients' own CPU.
 2. **A light GET during a heavy analysis.** A qualitative analysis job of a
    net of ``--cycles`` independent two-place cycles (2^cycles markings) runs
    in its job process while the bench times ``GET /api/runs/{id}`` 400
@@ -91,15 +94,68 @@ async def follow(url: str, times: list[tuple[float, float]], seqs: list[int]) ->
     frame as it comes (a fifth of a client process's time) took CPU from the
     service under test, so the bench measured its own clients' contention.
     The receipt stamp is taken before any parsing either way."""
-    frames: list[tuple[float, str]] = []
+    frames: list[tuple[float, str | bytes]] = []
     async with connect(url, max_queue=None) as ws:
         await ws.recv()  # snapshot
         async for frame in ws:
             now = time.monotonic()
-            frames.append((now, frame))  # type: ignore[arg-type]
+            frames.append((now, frame))
             # the last record; confirmed by parsing the frame
-            if '"run_finished"' in frame and _last(json.loads(frame)):
+            if '"run_finished"' in frame and _last(json.loads(frame)):  # type: ignore[operator]
                 break
+    _collect(frames, times, seqs)
+
+
+async def follow_sansio(url: str, times: list[tuple[float, float]], seqs: list[int]) -> None:
+    """The same client on an asyncio ``Protocol`` with websockets' sans-I/O
+    parser (``--client sansio``): every frame parsed as it arrives and
+    stamped when its bytes do, without the asyncio client's queue and task
+    switch per frame. A diagnostic: beside the default client in the same
+    minutes it shows how much of the tail is the clients' own CPU."""
+    from websockets.client import ClientProtocol
+    from websockets.frames import Frame, Opcode
+    from websockets.uri import parse_uri
+
+    loop = asyncio.get_running_loop()
+    done: asyncio.Future[None] = loop.create_future()
+    frames: list[tuple[float, str | bytes]] = []
+    wsuri = parse_uri(url)
+    ws = ClientProtocol(wsuri, max_size=None)
+
+    class Reader(asyncio.Protocol):
+        def connection_made(self, transport: asyncio.BaseTransport) -> None:
+            self.transport: Any = transport
+            ws.send_request(ws.connect())
+            self.transport.write(b"".join(ws.data_to_send()))
+
+        def data_received(self, data: bytes) -> None:
+            now = time.monotonic()
+            ws.receive_data(data)
+            for event in ws.events_received():
+                if isinstance(event, Frame) and event.opcode is Opcode.TEXT:
+                    frames.append((now, bytes(event.data)))
+                    last = b'"run_finished"' in event.data and _last(json.loads(event.data))
+                    if last and not done.done():
+                        done.set_result(None)
+            if out := ws.data_to_send():  # pongs, the close reply
+                self.transport.write(b"".join(out))
+
+        def connection_lost(self, exc: Exception | None) -> None:
+            if not done.done():
+                done.set_exception(ConnectionError(f"{url}: connection lost ({exc})"))
+
+    transport, _ = await loop.create_connection(Reader, wsuri.host, wsuri.port)
+    try:
+        await done
+    finally:
+        transport.close()
+    _collect(frames[1:], times, seqs)  # frames[0] is the snapshot
+
+
+def _collect(
+    frames: list[tuple[float, str | bytes]], times: list[tuple[float, float]], seqs: list[int]
+) -> None:
+    """(receipt, record t) and the seq of every record in the frames."""
     for now, frame in frames:
         msg = json.loads(frame)
         if msg["type"] == "record":
@@ -122,15 +178,16 @@ def _last(msg: dict[str, Any]) -> bool:
     return False
 
 
-def client_process(url: str, n: int, barrier: Any, out: Any) -> None:
+def client_process(url: str, n: int, barrier: Any, out: Any, client: str = "websockets") -> None:
     """n clients in one process (the bench spreads clients over processes so
     that the clients' own JSON parsing is not what is measured)."""
+    follower = follow_sansio if client == "sansio" else follow
 
     async def main() -> list[tuple[list[tuple[float, float]], list[int]]]:
         results = [([], []) for _ in range(n)]
         tasks = []
         for times, seqs in results:
-            tasks.append(asyncio.create_task(follow(url, times, seqs)))
+            tasks.append(asyncio.create_task(follower(url, times, seqs)))
         await asyncio.sleep(0.5 + 0.02 * n)  # connected and snapshot read
         await asyncio.get_running_loop().run_in_executor(None, barrier.wait)
         await asyncio.wait_for(asyncio.gather(*tasks), 300)
@@ -147,6 +204,7 @@ async def fanout(
     duration: float,
     procs: int,
     batch: int = 0,
+    client: str = "websockets",
 ) -> dict[str, Any]:
     import multiprocessing as mp
 
@@ -160,7 +218,8 @@ async def fanout(
         out = ctx.Queue()
         shares = [clients // procs + (1 if i < clients % procs else 0) for i in range(procs)]
         workers = [
-            ctx.Process(target=client_process, args=(ws_url, k, barrier, out)) for k in shares
+            ctx.Process(target=client_process, args=(ws_url, k, barrier, out, client))
+            for k in shares
         ]
         for w in workers:
             w.start()
@@ -190,6 +249,7 @@ async def fanout(
     return {
         "clients": clients,
         "client_processes": procs,
+        "client": client,
         "batch": batch,
         "records": len(stored),
         "firings_per_s": fired / elapsed,
@@ -253,13 +313,28 @@ def main() -> int:
     ap.add_argument("--cycles", type=int, default=20, help="two-place cycles of the heavy net")
     ap.add_argument("--procs", type=int, default=2, help="processes the clients are spread over")
     ap.add_argument("--batch", type=int, default=0, help="clients ask ?batch=N (records messages)")
+    ap.add_argument(
+        "--client",
+        choices=["websockets", "sansio"],
+        default="websockets",
+        help="the asyncio websockets client (the figure), or a sans-I/O one stamping on arrival",
+    )
     args = ap.parse_args()
     clients = args.clients or (10 if args.quick else 50)
     seconds = args.seconds or (4.0 if args.quick else 10.0)
     with tempfile.TemporaryDirectory() as tmp, _service.serve(Path(tmp)) as svc:
         base = svc.url
         fan = asyncio.run(
-            fanout(base, clients, seconds, args.loops, args.duration, args.procs, args.batch)
+            fanout(
+                base,
+                clients,
+                seconds,
+                args.loops,
+                args.duration,
+                args.procs,
+                args.batch,
+                args.client,
+            )
         )
         print(
             f"1. fan-out: {clients} websocket clients in {args.procs} processes, "
