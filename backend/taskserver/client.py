@@ -32,6 +32,7 @@ import contextlib
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import KW_ONLY, dataclass, field
 from typing import TypedDict
 
 from pydantic import BaseModel
@@ -66,29 +67,25 @@ class ClientOptions(TypedDict, total=False):
     client_name: str
 
 
+@dataclass(eq=False)  # a connection: equal only to itself, hashable by identity
 class TaskServerClient:
-    """One connection (re-established when lost) to one task server."""
+    """One connection (re-established when lost) to one task server.
 
-    def __init__(
-        self,
-        name: str,
-        url: str,
-        token: str,
-        *,
-        connect_timeout_s: float = 3.0,
-        reconnect: bool = True,
-        reconnect_delay_s: float = 0.1,
-        reconnect_max_delay_s: float = 2.0,
-        client_name: str = "rtm-executor",
-    ) -> None:
-        self.name = name
-        self.url = url
-        self.token = token
-        self.connect_timeout_s = connect_timeout_s
-        self.reconnect = reconnect
-        self.reconnect_delay_s = reconnect_delay_s
-        self.reconnect_max_delay_s = reconnect_max_delay_s
-        self.client_name = client_name
+    The fields are its address and :class:`ClientOptions`; the rest is the
+    connection's state, set up by ``__post_init__``.
+    """
+
+    name: str
+    url: str
+    token: str = field(repr=False)
+    _: KW_ONLY
+    connect_timeout_s: float = 3.0
+    reconnect: bool = True
+    reconnect_delay_s: float = 0.1
+    reconnect_max_delay_s: float = 2.0
+    client_name: str = "rtm-executor"
+
+    def __post_init__(self) -> None:
         self.welcome: M.Welcome | None = None
         self._ws: ClientConnection | None = None
         self._listener: ActionListener | None = None
