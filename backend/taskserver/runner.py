@@ -32,7 +32,7 @@ import signal
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from backend.petri.errors import NetError
 from backend.petri.limits import loads_json
@@ -54,28 +54,20 @@ class RunResult:
     message: str | None = None
 
 
+@dataclass(eq=False)  # one execution: equal only to itself
 class ActionRun:
     """One execution of one action; ``run`` returns when the command is gone."""
 
-    def __init__(
-        self,
-        spec: ActionSpec,
-        argv: list[str],
-        cwd: str,
-        env: dict[str, str],
-        on_event: Callable[[str], None],
-        on_progress: Callable[[float | None, str | None], None],
-        warden: Warden | None = None,
-        reaper: OrphanReaper | None = None,
-    ) -> None:
-        self.spec = spec
-        self.warden = warden
-        self.reaper = reaper
-        self.argv = argv
-        self.cwd = cwd
-        self.env = env
-        self.on_event = on_event
-        self.on_progress = on_progress
+    spec: ActionSpec
+    argv: list[str]
+    cwd: str
+    env: dict[str, str] = field(repr=False)
+    on_event: Callable[[str], None]
+    on_progress: Callable[[float | None, str | None], None]
+    warden: Warden | None = None
+    reaper: OrphanReaper | None = None
+
+    def __post_init__(self) -> None:
         self.proc: asyncio.subprocess.Process | None = None
         self.cancelled = False
         self.suspended = False
