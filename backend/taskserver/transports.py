@@ -24,39 +24,17 @@ class Address(Protocol):
     zenoh_config: str | None
 
 
-def client_for(
-    name: str,
-    *,
-    url: str,
-    token: str,
-    transport: Transport = "websocket",
-    connect: str | None = None,
-    zenoh_config: str | None = None,
-    connect_timeout_s: float = 3.0,
-) -> TaskServerClient:
-    """The client of task server ``name`` at its location-file address."""
-    if transport == "zenoh":
+def client_of(name: str, address: Address, connect_timeout_s: float = 3.0) -> TaskServerClient:
+    """The client of task server ``name`` at a location-file ``address``."""
+    if address.transport == "zenoh":
         from backend.taskserver.zenoh_client import ZenohTaskServerClient
         from backend.zenohnet.session import SessionSpec
 
         spec = SessionSpec(
             mode="client",
-            connect=(connect or "",),
-            config_file=zenoh_config,
+            connect=(address.connect or "",),
+            config_file=address.zenoh_config,
             connect_timeout_s=connect_timeout_s,
         )
-        return ZenohTaskServerClient(name, spec, token, connect_timeout_s=connect_timeout_s)
-    return TaskServerClient(name, url, token, connect_timeout_s=connect_timeout_s)
-
-
-def client_of(name: str, address: Address, connect_timeout_s: float = 3.0) -> TaskServerClient:
-    """The client of task server ``name`` at a location-file ``address``."""
-    return client_for(
-        name,
-        url=address.url,
-        token=address.token,
-        transport=address.transport,
-        connect=address.connect,
-        zenoh_config=address.zenoh_config,
-        connect_timeout_s=connect_timeout_s,
-    )
+        return ZenohTaskServerClient(name, spec, address.token, connect_timeout_s=connect_timeout_s)
+    return TaskServerClient(name, address.url, address.token, connect_timeout_s=connect_timeout_s)
