@@ -43,6 +43,7 @@ from typing import ClassVar, Literal
 from pydantic import Field, JsonValue, ValidationInfo, field_validator, model_validator
 
 from backend.petri.action_reports import ActionStatus
+from backend.petri.errors import NetError
 from backend.petri.tomlfile import TomlModel, read_toml, validate_toml
 from backend.taskserver.ros2_spec import Kind, Ros2Target
 
@@ -50,13 +51,8 @@ PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
 BUILTINS = frozenset({"python", "request_id", "config_dir"})
 
 
-class ConfigError(ValueError):
+class ConfigError(NetError):
     """Bad task description or bad request: names the element and the problem."""
-
-    def __init__(self, element: str, problem: str) -> None:
-        self.element = element
-        self.problem = problem
-        super().__init__(f"{element}: {problem}")
 
 
 class ParamSpec(TomlModel):
