@@ -19,7 +19,6 @@ the export goes to standard output. Exit codes: 0 done, 2 bad input.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -29,6 +28,7 @@ from pydantic import JsonValue
 
 from backend.commands._common import UsageError, add_command, load_document
 from backend.commands.run_outputs import atomic_write
+from backend.executor.records import json_lines
 from backend.export import TraceInfo, csv_stream, log_events, mcap_stream, read_trace, xes_stream
 from backend.petri.errors import NetError
 
@@ -52,16 +52,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _log_records(path: str) -> Iterator[dict[str, JsonValue]]:
     try:
         with open(path, encoding="utf-8") as lines:
-            for i, line in enumerate(lines, start=1):
-                if not line.strip():
-                    continue
-                try:
-                    record = json.loads(line)
-                except json.JSONDecodeError as err:
-                    raise UsageError(f"{path}: line {i}: invalid JSON: {err.msg}") from None
+            for i, record in json_lines(lines):
                 if not isinstance(record, dict) or "type" not in record or "seq" not in record:
                     raise UsageError(f"{path}: line {i}: not a run record (type, seq, t)")
                 yield record
+    except NetError as err:  # a line that is not JSON
+        raise UsageError(f"{path}: {err}") from None
     except OSError as err:
         raise UsageError(f"{path}: cannot read ({err.strerror})") from None
 

@@ -10,7 +10,7 @@ so a run can be logged as JSON lines, persisted and replayed.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Annotated, Any, Literal, TextIO, TypeVar
 
 from pydantic import BaseModel, Field, JsonValue, TypeAdapter, ValidationError
@@ -329,17 +329,26 @@ def record_from_dict(data: object) -> BaseModel:
         raise NetError(f"record {where}", first["msg"]) from None
 
 
+def json_lines(lines: Iterable[str]) -> Iterator[tuple[int, object]]:
+    """Each non-blank line of a JSON-lines run log, numbered from 1, parsed.
+
+    Raises:
+        NetError: a line that is not JSON, naming ``line N``.
+    """
+    for i, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            yield i, json.loads(line)
+        except json.JSONDecodeError as err:
+            raise NetError(f"line {i}", f"invalid JSON: {err.msg}") from None
+
+
 def records_from_json_lines(lines: str | list[str]) -> list[BaseModel]:
     """Parse a JSON-lines run log (as printed by ``rtm run --json``)."""
     text_lines = lines.splitlines() if isinstance(lines, str) else lines
     out: list[BaseModel] = []
-    for i, line in enumerate(text_lines, start=1):
-        if not line.strip():
-            continue
-        try:
-            data = json.loads(line)
-        except json.JSONDecodeError as err:
-            raise NetError(f"line {i}", f"invalid JSON: {err.msg}") from None
+    for i, data in json_lines(text_lines):
         try:
             out.append(record_from_dict(data))
         except NetError as err:
