@@ -12,6 +12,7 @@ from backend.ros2.interfaces import (
     Interfaces,
     MessageData,
     ServiceTypes,
+    Store,
 )
 from backend.ros2.names import (
     ACTION_SERVICES,
@@ -42,6 +43,7 @@ __all__ = [
     "QoS",
     "RosNameError",
     "ServiceTypes",
+    "Store",
     "action_part_name",
     "bridge_key",
     "dds_type_name",

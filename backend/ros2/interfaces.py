@@ -28,7 +28,7 @@ import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, TypedDict
+from typing import TYPE_CHECKING, Literal, TypedDict, get_args
 
 from pydantic import JsonValue
 
@@ -37,8 +37,10 @@ from backend.ros2.names import split_type
 if TYPE_CHECKING:  # rosbags is imported where it is used (it is slow to import)
     from rosbags.interfaces.typing import Constdefs, Fielddefs, FieldDesc, Typesdict
 
-STORES = ("humble", "iron", "jazzy", "kilted", "lyrical", "latest")
-DEFAULT_STORE = "kilted"
+Store = Literal["humble", "iron", "jazzy", "kilted", "lyrical", "latest"]
+"""A rosbags type store: the interface definitions of one ROS 2 distribution."""
+STORES: tuple[Store, ...] = get_args(Store)
+DEFAULT_STORE: Store = "kilted"
 
 # rosidl TypeDescription FieldType ids (type_description_interfaces/msg/FieldType)
 _TYPE_ID = {

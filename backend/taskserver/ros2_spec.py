@@ -35,7 +35,7 @@ from typing import Literal
 from pydantic import Field, JsonValue, field_validator
 
 from backend.petri.tomlfile import TomlModel
-from backend.ros2 import STORES, RosNameError, fully_qualified
+from backend.ros2 import DEFAULT_STORE, RosNameError, Store, fully_qualified
 from backend.ros2.names import split_type
 
 Kind = Literal["command", "ros2_action", "ros2_service"]
@@ -52,7 +52,7 @@ class Ros2Target(TomlModel):
     style: Literal["rmw_zenoh", "bridge"] = "rmw_zenoh"
     domain: int = Field(default=0, ge=0, le=232)
     namespace: str = ""
-    store: str = "kilted"
+    store: Store = DEFAULT_STORE
     definitions: list[str] = Field(default_factory=list)
     goal: dict[str, JsonValue] = Field(
         default_factory=dict, description='the goal or request, with "{parameter}" placeholders'
@@ -78,13 +78,6 @@ class Ros2Target(TomlModel):
         except RosNameError as err:
             raise ValueError(str(err)) from None
         return type_name
-
-    @field_validator("store")
-    @classmethod
-    def _store(cls, store: str) -> str:
-        if store not in STORES:
-            raise ValueError(f"expected one of {', '.join(STORES)}")
-        return store
 
     def placeholders(self) -> set[str]:
         """Parameter names the goal template uses."""
