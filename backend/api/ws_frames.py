@@ -56,7 +56,7 @@ class FrameWriter:
     handshake is done, no close was sent or received, the transport is not
     paused (its buffer is under the high-water mark, so a client that stops
     reading soon makes it False and the hub falls back to the ASGI send,
-    whose deadline drops the client), and the writer was not retired.
+    whose deadline drops the client), and the client was not dropped.
     uvicorn's own writes (pings, close) are synchronous whole frames on the
     same transport, so they never split one of these.
     """
@@ -65,7 +65,6 @@ class FrameWriter:
         self._protocol = protocol
         self.transport = protocol.transport
         self.retired = False
-        self.writes = 0  # how many writes went this way (tests check the path is used)
 
     @classmethod
     def of(cls, send: Any) -> FrameWriter | None:
@@ -94,18 +93,14 @@ class FrameWriter:
     def write(self, frames: bytes) -> None:
         """Frames from :func:`text_frames`; only after :meth:`ready`."""
         self.transport.write(frames)
-        self.writes += 1
-
-    def retire(self) -> None:
-        """No direct write from now on (the client was dropped)."""
-        self.retired = True
 
     def drop(self, code: int, reason: str, linger_s: float) -> None:
         """Drop a client that stopped reading: its close frame goes behind
         what the transport already holds (an ASGI close would wait for the
-        buffer to drain, which it never does), and the connection is aborted
-        after ``linger_s`` whether or not the client read it, so a stalled
-        connection holds neither its buffer nor its socket for ever."""
+        buffer to drain, which it never does); no direct write follows, and
+        the connection is aborted after ``linger_s`` unless it has closed by
+        then, so a stalled one holds neither its buffer nor its socket for
+        ever."""
         self.retired = True
         p = self._protocol
         if not p.close_sent and p.conn.state is State.OPEN:

@@ -16,7 +16,7 @@ buffers. So, for every websocket route alike:
 The connection's :class:`~backend.api.ws_frames.FrameWriter` (when the
 server is uvicorn's sans-I/O protocol) is made here and put in the scope
 under :data:`FRAME_WRITER`, so the deadline and the direct writes share one
-notion of "dropped": a dropped client's writer is retired. Direct writes
+notion of "dropped": a dropped client gets no more direct writes. Direct writes
 never wait; they stop as soon as the client's transport is paused, and the
 sends that then wait are the ones the deadline bounds. With a writer the
 4408 close frame is queued behind what the transport holds and the
