@@ -57,6 +57,20 @@ def _messages(encoded: list[tuple[int, str]], batch: int) -> list[str]:
     return [_message(texts[i : i + batch], True) for i in range(0, len(texts), batch)]
 
 
+def _consecutive_after(
+    queue: deque[tuple[int, str]], cursor: int, most: int
+) -> list[tuple[int, str]]:
+    """Take from the queue's front the records ``cursor + 1, cursor + 2, ...``
+    (at most ``most``), dropping older ones already sent; empty when the
+    front is past a gap (the store fills it first) or the queue is empty."""
+    while queue and queue[0][0] <= cursor:
+        queue.popleft()
+    run: list[tuple[int, str]] = []
+    while queue and len(run) < most and queue[0][0] == cursor + 1 + len(run):
+        run.append(queue.popleft())
+    return run
+
+
 class Subscriber:
     def __init__(self, run_id: str, cursor: int, high: int, max_queue: int, batch: int = 0) -> None:
         self.run_id = run_id
@@ -213,6 +227,14 @@ class Hub:
                     page = runs.stored_records(sub.run_id, after=sub.cursor, limit=self.page)
                     if not page:  # defensive: never spin on a store that has less
                         sub.high = sub.cursor
+                    if page and writer is not None and writer.ready():
+                        # caught up in one write a page (and a yield), not a send a frame
+                        encoded = [(r["seq"], json.dumps(r)) for r in page]
+                        writer.write(text_frames(_messages(encoded, sub.batch)))
+                        sub.cursor = page[-1]["seq"]
+                        sub.last_sent = loop.time()
+                        await asyncio.sleep(0)
+                        continue
                     step = sub.batch or 1
                     for i in range(0, len(page), step):
                         chunk = page[i : i + step]
@@ -220,6 +242,14 @@ class Hub:
                         sub.cursor = chunk[-1]["seq"]
                     sub.last_sent = loop.time()
                     continue
+                if sub.queue and writer is not None and writer.ready():
+                    run = _consecutive_after(sub.queue, sub.cursor, self.page)
+                    if run:
+                        writer.write(text_frames(_messages(run, sub.batch)))
+                        sub.cursor = run[-1][0]
+                        sub.last_sent = loop.time()
+                        await asyncio.sleep(0)
+                        continue
                 if sub.queue:
                     seq, text = sub.queue.popleft()
                     if seq <= sub.cursor:
