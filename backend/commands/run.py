@@ -19,7 +19,7 @@ from pydantic import BaseModel
 
 from backend.analysis.conflicts import never_enabled_together
 from backend.commands._common import EXIT_LIMIT, UsageError, add_net_command, eprint, load_document
-from backend.commands.run_outputs import RunOutputs
+from backend.commands.run_outputs import RunOutputs, add_output_arguments
 from backend.commands.run_policy import RunPolicy, add_policy_arguments
 from backend.executor.actions import RoutingBackend
 from backend.executor.driver import Driver
@@ -68,15 +68,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--connect-timeout", type=float, default=3.0, help="seconds to reach each task server"
     )
-    p.add_argument("--xes", metavar="FILE", help="write the run's XES event log (IEEE 1849-2016)")
-    p.add_argument("--csv", metavar="FILE", help="write the run's event log as CSV rows")
-    p.add_argument("--mcap", metavar="FILE", help="write an MCAP recording (Foxglove)")
-    p.add_argument(
-        "--robot-trace",
-        metavar="TRACE",
-        help="the Puma driver's trace (python -m robot_sim.driver --trace TRACE): joint "
-        "states and task frames in the MCAP recording",
-    )
+    add_output_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -101,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
         if value is not None and not (math.isfinite(value) and value > 0):
             raise UsageError(f"{flag} must be a finite number of seconds > 0, got {value}")
     choice = RunPolicy(args, doc)
-    outputs = RunOutputs(args.xes, args.csv, args.mcap, args.robot_trace)
+    outputs = RunOutputs.from_args(args)
     printer = JsonLinesSink(sys.stdout) if args.json else _human
     try:
         locations = load_locations(args.locations)

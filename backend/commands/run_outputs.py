@@ -10,6 +10,7 @@ long run costs no memory for its exports.
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import tempfile
@@ -23,6 +24,25 @@ from backend.commands._common import UsageError
 from backend.executor.records import JsonLinesSink
 from backend.export import TraceInfo, csv_stream, log_events, mcap_stream, read_trace, xes_stream
 from backend.petri.document import NetDocument
+
+# The output options of ``rtm run``: (flag, metavar, help), in --help order.
+OUTPUT_FLAGS = (
+    ("--xes", "FILE", "write the run's XES event log (IEEE 1849-2016)"),
+    ("--csv", "FILE", "write the run's event log as CSV rows"),
+    ("--mcap", "FILE", "write an MCAP recording (Foxglove)"),
+    (
+        "--robot-trace",
+        "TRACE",
+        "the Puma driver's trace (python -m robot_sim.driver --trace TRACE): joint "
+        "states and task frames in the MCAP recording",
+    ),
+)
+
+
+def add_output_arguments(p: argparse.ArgumentParser) -> None:
+    """The options :meth:`RunOutputs.from_args` reads."""
+    for name, metavar, text in OUTPUT_FLAGS:
+        p.add_argument(name, metavar=metavar, help=text)
 
 
 class RunOutputs:
@@ -53,6 +73,11 @@ class RunOutputs:
             # closed by close(), after the run, not at the end of a block
             self._spool = tempfile.TemporaryFile("w+", encoding="utf-8")  # noqa: SIM115
             self.sink = JsonLinesSink(self._spool)
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> RunOutputs:
+        """The outputs the options of :func:`add_output_arguments` ask for."""
+        return cls(args.xes, args.csv, args.mcap, args.robot_trace)
 
     @property
     def wanted(self) -> bool:
