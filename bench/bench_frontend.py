@@ -17,7 +17,11 @@
 4. Token game: a firing on that net (a click's work: the rule, the places
    and transitions it touches repainted, the history entry), timed alone and
    up to the frame painted after it, beside an empty frame of the same run.
-   Target < 16 ms.
+   And measured as the browser's own trace sees it (Chrome DevTools
+   Protocol, Tracing): a real mouse click on an enabled transition, the
+   main thread's work from the pointer going down to the end of the frame
+   painted after it (the sum of its tasks: script, style, layout, paint),
+   beside the same for a click on the empty canvas. Target < 16 ms.
 
 5. The run timeline (a Gantt chart) of a 10,000-record run drawn from
    scratch, up to the frame painted; beside it the same for 1,000 records
@@ -217,6 +221,138 @@ TOKEN_JS = """async (n) => {
 }"""
 
 
+# An enabled transition inside the canvas (screen centre of its hit box), the i-th of them.
+PICK_JS = """(i) => {
+  const c = document.querySelector('[data-testid=canvas]').getBoundingClientRect();
+  const inside = [...document.querySelectorAll('[data-testid=canvas] [data-kind=transition][data-enabled=true]')]
+    .map((g) => g.querySelector('.hit').getBoundingClientRect())
+    .filter((r) => r.left > c.left + 4 && r.right < c.right - 4 && r.top > c.top + 4 && r.bottom < c.bottom - 4);
+  const r = inside[(i * 7919) % inside.length];
+  return r ? { x: r.left + r.width / 2, y: r.top + r.height / 2, steps: window.rtm.tokenGame.game.steps.length } : null;
+}"""
+
+TRACE_CATEGORIES = "devtools.timeline,disabled-by-default-devtools.timeline,toplevel"
+TASKS = ("RunTask", "ThreadControllerImpl::RunTask")
+PHASES = {
+    "script": ("EventDispatch", "FunctionCall", "FireAnimationFrame", "TimerFire"),
+    "style": ("UpdateLayoutTree",),
+    "layout": ("Layout",),
+    "paint": ("PrePaint", "Paint", "Layerize", "UpdateLayer", "Commit"),
+}
+
+
+def _main_thread_work(events: list[dict]) -> list[dict]:
+    """Per click in the trace: the renderer main thread's busy time from the
+    pointerdown's dispatch to the end of the first frame committed after the
+    click (the sum of its top-level tasks, clipped to that window), and the
+    part of it each phase took (PHASES, outermost events only)."""
+    names = {
+        (e["pid"], e["tid"]): e["args"]["name"]
+        for e in events
+        if e.get("ph") == "M" and e.get("name") == "thread_name"
+    }
+    main = [k for k, v in names.items() if v == "CrRendererMain"]
+    timed = [e for e in events if e.get("ph") == "X" and (e["pid"], e["tid"]) in main]
+    dispatch = sorted(
+        (e for e in timed if e["name"] == "EventDispatch"),
+        key=lambda e: e["ts"],
+    )
+    kind = lambda e: e.get("args", {}).get("data", {}).get("type")  # noqa: E731
+    out = []
+    for click in (e for e in dispatch if kind(e) == "click"):
+        downs = [e for e in dispatch if kind(e) == "pointerdown" and e["ts"] <= click["ts"]]
+        start = downs[-1]["ts"]
+        commits = [e for e in timed if e["name"] == "Commit" and e["ts"] > click["ts"]]
+        if not commits:
+            continue
+        end = commits[0]["ts"] + commits[0]["dur"]
+        tasks = _outermost(
+            e for e in timed if e["name"] in TASKS and e["ts"] + e["dur"] > start and e["ts"] < end
+        )
+        busy = sum(min(end, e["ts"] + e["dur"]) - max(start, e["ts"]) for e in tasks)
+        phase_ms = {
+            phase: sum(
+                e["dur"]
+                for e in _outermost(
+                    e for e in timed if e["name"] in which and start <= e["ts"] < end
+                )
+            )
+            / 1000
+            for phase, which in PHASES.items()
+        }
+        out.append({"busy_ms": busy / 1000, "window_ms": (end - start) / 1000, **phase_ms})
+    return out
+
+
+def _outermost(events) -> list[dict]:
+    """The events not inside another of them (a task inside a task counts once)."""
+    out, reach = [], -1
+    for e in sorted(events, key=lambda e: (e["ts"], -e["dur"])):
+        if e["ts"] >= reach:
+            out.append(e)
+            reach = e["ts"] + e["dur"]
+    return out
+
+
+def token_game_trace(page, clicks: int) -> dict:
+    """Real clicks on enabled transitions (and, as the peer, on the empty canvas), traced."""
+    # At zoom 1 over the first rows of transitions (the grid puts the 1,000 places first).
+    page.evaluate(
+        "(() => { const t = window.rtm.doc.net.transitions[0].id;"
+        " const p = window.rtm.doc.layout.nodes[t]; window.rtm.setView({ k: 1, x: 40 - p.x, y: 60 - p.y }); })()"
+    )
+    page.evaluate("window.rtm.actions.run('token-game.enter')")
+    cdp = page.context.new_cdp_session(page)
+    events: list[dict] = []
+    done = threading.Event()
+    cdp.on("Tracing.dataCollected", lambda m: events.extend(m["value"]))
+    cdp.on("Tracing.tracingComplete", lambda m: done.set())
+
+    def traced(where) -> list[dict]:
+        events.clear()
+        done.clear()
+        cdp.send("Tracing.start", {"categories": TRACE_CATEGORIES, "transferMode": "ReportEvents"})
+        page.wait_for_timeout(200)
+        for i in range(clicks):
+            at = where(i)
+            page.wait_for_timeout(
+                120
+            )  # the page idle before the click, so its window holds only the click
+            page.mouse.click(at["x"], at["y"])
+            page.wait_for_timeout(120)
+        cdp.send("Tracing.end")
+        while not done.is_set():
+            page.wait_for_timeout(50)
+        return _main_thread_work(events)
+
+    before = page.evaluate("window.rtm.tokenGame.game.steps.length")
+    fired = traced(lambda i: page.evaluate(PICK_JS, i))
+    steps = page.evaluate("window.rtm.tokenGame.game.steps.length") - before
+    box = page.evaluate(
+        "(() => { const r = document.querySelector('[data-testid=canvas]').getBoundingClientRect();"
+        " return { x: r.right - 30, y: r.bottom - 30 }; })()"
+    )
+    empty = traced(lambda i: box)
+    page.evaluate("window.rtm.actions.run('token-game.leave')")
+    cdp.detach()
+
+    def summary(rows: list[dict]) -> dict:
+        med = lambda k: statistics.median(r[k] for r in rows)  # noqa: E731
+        return {
+            "clicks_traced": len(rows),
+            "main_thread_ms_median": med("busy_ms"),
+            "main_thread_ms_max": max(r["busy_ms"] for r in rows),
+            **{f"{p}_ms_median": med(p) for p in PHASES},
+            "window_ms_median": med("window_ms"),
+        }
+
+    return {
+        "firings": steps,
+        "click_on_transition": summary(fired),
+        "peer_click_on_empty_canvas": summary(empty),
+    }
+
+
 RECORDS_JS = """
 function runRecords(n, t0 = 0, first = 1) {
   const servers = ['arm', 'vision', 'puma', 'gripper'];
@@ -360,6 +496,8 @@ def main() -> int:
         out["marking_updates_zoom1"] = page.evaluate(MARKING_JS, [200, 5, "zoom1"])
         page.evaluate(OPEN_JS, with_pos)
         out["token_game"] = page.evaluate(TOKEN_JS, 100)
+        page.evaluate(OPEN_JS, with_pos)
+        out["token_game_trace"] = token_game_trace(page, 30)
         runs = [page.evaluate(TIMELINE_JS, 10_000) for _ in range(3)]
         out["timeline_10000_records_ms_median"] = statistics.median(r["ms"] for r in runs)
         out["timeline_10000_records_bars"] = runs[0]["bars"]
