@@ -13,8 +13,6 @@ node, one process for all nets (the ELK bundle compiles once)."""
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 
 import pytest
 
@@ -22,7 +20,8 @@ from backend.petri.document import NetDocument, document_to_json
 from backend.petri.errors import NetError
 from backend.petri.io import load_net_file
 from tests.analysis.reach_netgen import philosophers
-from tests.e2e.conftest import REFERENCE, ROOT
+from tests.conftest import run_node_module
+from tests.e2e.conftest import REFERENCE
 
 # The canvas of the editor in a 1400 x 900 window beside the side panel (tests/e2e/conftest.py).
 CANVAS_ASPECT = 1.25
@@ -85,22 +84,9 @@ def _needs_layout(doc: dict) -> bool:
 
 @pytest.mark.slow
 def test_every_reference_net_without_positions_and_the_1000_node_net_are_laid_out_readably():
-    node = shutil.which("node")
-    if node is None:
-        pytest.fail("node is not installed (the frontend core needs node >= 20)")
     nets = _documents()
     want = sorted(n for n, d in nets.items() if _needs_layout(d))
-    proc = subprocess.run(
-        [node, "--input-type=module", "-e", NODE_SCRIPT],
-        input=json.dumps({"aspect": CANVAS_ASPECT, "nets": nets}),
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=900,
-        check=False,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    got = json.loads(proc.stdout)
+    got = run_node_module(NODE_SCRIPT, {"aspect": CANVAS_ASPECT, "nets": nets}, timeout=900)
     assert sorted(got) == want
     assert "RobotManipulation-PT-00001.pnml" in got and got["philosophers-100"]["nodes"] == 1000
     weights = 0

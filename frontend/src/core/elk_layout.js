@@ -138,6 +138,7 @@ export function elkGraph(doc, { aspect = 16 / 9, measure = estimateWidth, direct
   const options = {
     'elk.algorithm': 'layered',
     'elk.direction': direction,
+    // Orthogonal: ELK's polyline routing (40 % quicker) lets arcs of NeoElection-PT-2 cross nodes.
     'elk.edgeRouting': 'ORTHOGONAL',
     // Network simplex places nodes best (straight chains) but is the slowest step on big nets.
     'elk.layered.nodePlacement.strategy': quick ? 'BRANDES_KOEPF' : 'NETWORK_SIMPLEX',
@@ -158,7 +159,11 @@ export function elkGraph(doc, { aspect = 16 / 9, measure = estimateWidth, direct
     'elk.spacing.componentComponent': '40',
     'elk.randomSeed': '1',
   };
-  if (unzip > 1) options['elk.layered.layerUnzipping.strategy'] = 'ALTERNATING';
+  if (unzip > 1) {
+    options['elk.layered.layerUnzipping.strategy'] = 'ALTERNATING';
+    // Unzipped because too wide: wrapping (which only widens a top-down drawing) has nothing to do.
+    options['elk.layered.wrapping.strategy'] = 'OFF';
+  }
   return {
     id: 'net',
     layoutOptions: options,
