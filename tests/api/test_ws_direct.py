@@ -183,7 +183,7 @@ async def test_a_client_that_stops_reading_is_dropped_and_the_others_go_on(
     aborted (3 send timeouts later) rather than held for ever: reading late,
     it gets the end of the connection without the close frame."""
     services = Services.open(
-        Settings(data=tmp_path / "data", local_processes=None, ws_send_timeout_s=0.5)
+        Settings(data=tmp_path / "data", local_processes=None, ws_send_timeout_s=1.0)
     )
     try:
         net_id = services.nets.create(LOOP).id
@@ -210,7 +210,7 @@ async def test_a_client_that_stops_reading_is_dropped_and_the_others_go_on(
             events = await asyncio.to_thread(stalled[0].read_all, 20.0)
             services.runs.stop(run.id, "test", "enough")
             results = await asyncio.wait_for(asyncio.gather(*readers), 60)
-            await asyncio.sleep(2.0)  # past the 1.5 s linger
+            await asyncio.sleep(3.5)  # past the 3 s linger (3 send timeouts)
             # aborted: what the kernel still held, then the end, and not the
             # close frame that waited behind the service's buffer
             await asyncio.to_thread(stalled[1].read_all, 20.0)
@@ -233,7 +233,7 @@ async def test_a_client_that_stops_reading_is_dropped_and_the_others_go_on(
         assert frames[-1].opcode is Opcode.CLOSE
         assert stalled[0].proto.close_rcvd is not None
         assert stalled[0].proto.close_rcvd.code == 4408
-        assert "no message taken in 0.5 s" in stalled[0].proto.close_rcvd.reason
+        assert "no message taken in 1 s" in stalled[0].proto.close_rcvd.reason
     finally:
         services.close()
 
