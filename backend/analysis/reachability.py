@@ -45,9 +45,10 @@ _DTYPES = (np.uint8, np.uint16, np.uint32, np.uint64)
 # to Python (its buffers grow, progress is reported) and resumes.
 _BATCH_EDGES = 1 << 14
 # Transition tests (states x transitions) the plain-Python search may spend
-# before the numba search takes over (without the C library): below it,
-# starting numba costs more.
+# before the compiled search takes over: without the C library, below it
+# starting numba costs more; with it, only tiny spaces stay in Python.
 _SMALL_WORK = 50_000
+_SMALL_WORK_C = 2_000
 
 
 class StateSpace:
@@ -220,9 +221,11 @@ def explore(
         raise ValueError(f"on_limit must be 'raise' or 'partial', got {on_limit!r}")
     from backend.analysis import native
 
-    # Without the C library the compiled search means starting numba (about a
-    # second): small spaces are searched in plain Python first.
-    small = _explore_small(net, int(max_states)) if native.library() is None else None
+    # Tiny spaces are searched in plain Python first: no compiled module to
+    # import. Without the C library the compiled search means starting numba
+    # (about a second), so the Python search is given a much larger budget.
+    work = _SMALL_WORK if native.library() is None else _SMALL_WORK_C
+    small = _explore_small(net, int(max_states), work)
     if small is not None:
         ss = small
         if progress is not None:
@@ -254,14 +257,14 @@ def explore(
     return ss
 
 
-def _explore_small(net: CompiledNet, max_states: int) -> StateSpace | None:
+def _explore_small(net: CompiledNet, max_states: int, work: int) -> StateSpace | None:
     """The same search in plain Python on the kernel's arc tables, for small
     state spaces: no compiler to start. None once it outgrows its budget of
-    ``_SMALL_WORK`` transition tests, and the compiled search takes over."""
+    ``work`` transition tests, and the compiled search takes over."""
     n_t = net.n_transitions
-    if _SMALL_WORK // max(n_t, 1) < 2:
+    if work // max(n_t, 1) < 2:
         return None  # too wide to expand even two markings: skip building its tables
-    budget = _SMALL_WORK // max(n_t, 1)
+    budget = work // max(n_t, 1)
     arcs = net.arc_pairs
     m0 = tuple(int(x) for x in net.m0)
     index = {m0: 0}

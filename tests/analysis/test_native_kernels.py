@@ -29,6 +29,7 @@ def test_the_library_is_built() -> None:
 def _explore(net: PetriNet, use_c: bool, monkeypatch: pytest.MonkeyPatch, **kw):
     with monkeypatch.context() as m:
         m.setattr(reachability, "_SMALL_WORK", 0)  # the compiled search, even on tiny nets
+        m.setattr(reachability, "_SMALL_WORK_C", 0)
         if not use_c:
             m.setattr(native, "library", lambda: None)
         return reachability.explore(CompiledNet.from_net(net), **kw)

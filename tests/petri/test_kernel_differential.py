@@ -161,8 +161,10 @@ def test_compiled_search_matches_the_reference_graph(net: PetriNet, python_first
     from backend.analysis import native, reachability
 
     with pytest.MonkeyPatch.context() as mp:
-        if python_first:  # the plain-Python search runs when the C library is absent
+        if python_first:  # plain Python first, then numba: the C library is absent
             mp.setattr(native, "library", lambda: None)
+        else:  # the C search even on tiny spaces
+            mp.setattr(reachability, "_SMALL_WORK_C", 0)
         ss = reachability.explore(CompiledNet.from_net(net))
     states, edges = reference_graph(net)
     rows = [tuple(int(x) for x in r) for r in ss.markings]
