@@ -27,7 +27,7 @@ HEAVY = (
     "backend.services",
     "backend.executor",
     "backend.store",
-    "backend.analysis.explore_compiled",
+    "backend.analysis.explore_numba",
     "backend.analysis.gspn",
     "backend.analysis.gspn_space",
     "backend.analysis.ctmc",
