@@ -21,8 +21,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+from pydantic import ConfigDict, Field
 from scipy.sparse.linalg import splu
 
+from backend.analysis.catalogue import GspnResult
 from backend.analysis.ctmc import (
     CtmcError,
     absorption,
@@ -245,18 +247,17 @@ def eliminate_vanishing(g: GspnGraph) -> TangibleCTMC:
     return TangibleCTMC(model, g.markings[t_idx], q, p0, n_v, g.markings[v_idx], r_tv, lu, v_edges)
 
 
-@dataclass(frozen=True)
-class SteadyStateResult:
-    """Steady-state measures of a GSPN."""
+class SteadyStateResult(GspnResult):
+    """Steady-state measures of a GSPN: the published result plus ``pi``.
 
-    tangible_markings: int
-    vanishing_markings: int
-    mean_tokens: dict[str, float]
-    throughput: dict[str, float]
-    residual: float
-    method: str
-    iterations: int
-    pi: np.ndarray = field(repr=False)
+    The measures are the catalogue's :class:`GspnResult` fields (one
+    definition for the CLI, the API and this solver); ``pi``, the stationary
+    vector over the tangible markings, stays in Python and is not sent.
+    """
+
+    model_config = ConfigDict(frozen=True, arbitrary_types_allowed=True)
+
+    pi: np.ndarray = Field(repr=False)
 
 
 def _ergodic_class(ctmc: TangibleCTMC) -> np.ndarray:
