@@ -59,6 +59,49 @@ def rebuild_table(keys: np.ndarray, n: int, table: np.ndarray) -> None:
         table[h] = _slot(hv, s)
 
 
+@njit(cache=True, inline="always")
+def _enabled(m, t, pre_ptr, pre_idx, pre_w, inh_ptr, inh_idx, inh_w, cap_ptr, cap_idx, cap_lim):
+    """Whether ``t`` may fire at marking ``m``: every input place holds its
+    arc weight, every inhibitor place fewer tokens than its weight, and no
+    capacity-guarded place more than its limit (the CSR rows of ``t``)."""
+    for a in range(pre_ptr[t], pre_ptr[t + 1]):
+        if m[pre_idx[a]] < pre_w[a]:
+            return False
+    for a in range(inh_ptr[t], inh_ptr[t + 1]):
+        if m[inh_idx[a]] >= inh_w[a]:
+            return False
+    for a in range(cap_ptr[t], cap_ptr[t + 1]):  # noqa: SIM110 (a loop numba compiles, no generator)
+        if m[cap_idx[a]] > cap_lim[a]:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _probe(table, keys, key, row, hv, mask):
+    """Find row ``row`` of ``key`` (hash ``hv``) in ``table`` by linear probing.
+
+    Returns (state index or -1, slot): the slot holds that state, or is the
+    empty one where the key goes in. The stored key is compared only when
+    the tags agree (see :func:`rebuild_table`).
+    """
+    tag = hv & TAG_MASK
+    h = hv & mask
+    while True:
+        r = table[h]
+        if r == 0:
+            return np.int64(-1), h
+        if (r & TAG_MASK) == tag:
+            j = np.int64(r & INDEX_MASK) - 1
+            same = True
+            for w in range(keys.shape[1]):
+                if keys[j, w] != key[row, w]:
+                    same = False
+                    break
+            if same:
+                return j, h
+        h = (h + np.uint64(1)) & mask
+
+
 @njit(cache=True)
 def bfs(
     keys,
@@ -169,22 +212,9 @@ def bfs(
         widen = False
         for i in range(n_cand):
             t = i if all_candidates else cand[i]
-            ok = True
-            for a in range(pre_ptr[t], pre_ptr[t + 1]):
-                if m[pre_idx[a]] < pre_w[a]:
-                    ok = False
-                    break
-            if ok:
-                for a in range(inh_ptr[t], inh_ptr[t + 1]):
-                    if m[inh_idx[a]] >= inh_w[a]:
-                        ok = False
-                        break
-            if ok:
-                for a in range(cap_ptr[t], cap_ptr[t + 1]):
-                    if m[cap_idx[a]] > cap_lim[a]:
-                        ok = False
-                        break
-            if not ok:
+            if not _enabled(
+                m, t, pre_ptr, pre_idx, pre_w, inh_ptr, inh_idx, inh_w, cap_ptr, cap_idx, cap_lim
+            ):
                 continue
             for a in range(d_ptr[t], d_ptr[t + 1]):
                 p = d_idx[a]
@@ -202,31 +232,14 @@ def bfs(
             for a in range(dk_ptr[t], dk_ptr[t + 1]):
                 succ[0, dk_word[a]] += dk_val[a]
             hv = _hash(succ, 0, n_words)
-            tag = hv & TAG_MASK
-            h = hv & mask
-            found = -1
-            while True:
-                r = table[h]
-                if r == 0:
-                    break
-                if (r & TAG_MASK) == tag:
-                    j = np.int64(r & INDEX_MASK) - 1
-                    same = True
-                    for w in range(n_words):
-                        if keys[j, w] != succ[0, w]:
-                            same = False
-                            break
-                    if same:
-                        found = j
-                        break
-                h = (h + np.uint64(1)) & mask
+            found, h = _probe(table, keys, succ, 0, hv, mask)
             if found < 0:
                 if n >= max_states:
                     truncated = True
                     continue
                 for w in range(n_words):
                     keys[n, w] = succ[0, w]
-                table[h] = tag | np.uint64(n + 1)
+                table[h] = _slot(hv, n)
                 parent[n] = n_edges
                 found = n
                 n += 1
@@ -256,19 +269,5 @@ def table_lookup(table: np.ndarray, keys: np.ndarray, key: np.ndarray) -> int:
     """State index of packed ``key`` in ``table`` (over the rows of ``keys``), or -1."""
     n_words = key.size
     mask = np.uint64(table.size - 1)
-    hv = _hash(key.reshape(1, n_words), 0, n_words)
-    tag = hv & TAG_MASK
-    h = hv & mask
-    while table[h] != 0:
-        r = table[h]
-        if (r & TAG_MASK) == tag:
-            j = np.int64(r & INDEX_MASK) - 1
-            same = True
-            for w in range(n_words):
-                if keys[j, w] != key[w]:
-                    same = False
-                    break
-            if same:
-                return j
-        h = (h + np.uint64(1)) & mask
-    return -1
+    row = key.reshape(1, n_words)
+    return _probe(table, keys, row, 0, _hash(row, 0, n_words), mask)[0]

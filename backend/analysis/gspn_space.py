@@ -26,7 +26,14 @@ from functools import cached_property
 import numpy as np
 from numba import njit
 
-from backend.analysis.explore_numba import INDEX_MASK, TAG_MASK, _hash, _slot, rebuild_table
+from backend.analysis.explore_numba import (
+    INDEX_MASK,
+    _enabled,
+    _hash,
+    _probe,
+    _slot,
+    rebuild_table,
+)
 from backend.analysis.gspn_model import GspnModel
 from backend.analysis.statespace_keys import KeyCodec
 from backend.analysis.statespace_limit import StateLimitReached
@@ -168,22 +175,19 @@ def _expand(
                 for t in range(n_t):
                     if timed[t] and (is_van or rate[t] <= 0.0):
                         continue  # vanishing: immediate only; a zero-share exit never fires
-                    ok = True
-                    for a in range(pre_ptr[t], pre_ptr[t + 1]):
-                        if m[pre_idx[a]] < pre_w[a]:
-                            ok = False
-                            break
-                    if ok:
-                        for a in range(inh_ptr[t], inh_ptr[t + 1]):
-                            if m[inh_idx[a]] >= inh_w[a]:
-                                ok = False
-                                break
-                    if ok:
-                        for a in range(cap_ptr[t], cap_ptr[t + 1]):
-                            if m[cap_idx[a]] > cap_lim[a]:
-                                ok = False
-                                break
-                    if not ok:
+                    if not _enabled(
+                        m,
+                        t,
+                        pre_ptr,
+                        pre_idx,
+                        pre_w,
+                        inh_ptr,
+                        inh_idx,
+                        inh_w,
+                        cap_ptr,
+                        cap_idx,
+                        cap_lim,
+                    ):
                         continue
                     if not timed[t]:
                         # An enabled immediate transition: the marking is vanishing
@@ -241,24 +245,7 @@ def _expand(
             s = head + i
             for j in range(b_cnt[i], b_cnt[i + 1]):
                 hv = b_hash[j]
-                tag = hv & TAG_MASK
-                h = hv & mask
-                found = -1
-                while True:
-                    r = table[h]
-                    if r == 0:
-                        break
-                    if (r & TAG_MASK) == tag:
-                        c = np.int64(r & INDEX_MASK) - 1
-                        same = True
-                        for w in range(n_words):
-                            if keys[c, w] != b_key[j, w]:
-                                same = False
-                                break
-                        if same:
-                            found = c
-                            break
-                    h = (h + np.uint64(1)) & mask
+                found, h = _probe(table, keys, b_key, j, hv, mask)
                 if found < 0:
                     if n >= max_states:
                         counters[0], counters[1], counters[2] = n, s, n_edges
