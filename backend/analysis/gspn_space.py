@@ -30,6 +30,7 @@ from backend.analysis.explore_numba import (
     INDEX_MASK,
     _enabled,
     _hash,
+    _overflows,
     _probe,
     _slot,
     rebuild_table,
@@ -91,15 +92,7 @@ def _expand(
     field_word,
     field_shift,
     field_max,
-    pre_ptr,
-    pre_idx,
-    pre_w,
-    inh_ptr,
-    inh_idx,
-    inh_w,
-    cap_ptr,
-    cap_idx,
-    cap_lim,
+    guard,
     d_ptr,
     d_idx,
     d_val,
@@ -131,6 +124,8 @@ def _expand(
     n, head, n_edges = counters[0], counters[1], counters[2]
     n_words = keys.shape[1]
     n_p = field_max.size
+    # The transitions' input, inhibitor and capacity rows (see _enabled).
+    pre_ptr, pre_idx, pre_w = guard[0], guard[1], guard[2]
     n_t = pre_ptr.size - 1
     block = max(1, min(_BLOCK_STATES, _BLOCK_EDGES // max(n_t, 1)))
     mask = np.uint64(table.size - 1)
@@ -175,19 +170,7 @@ def _expand(
                 for t in range(n_t):
                     if timed[t] and (is_van or rate[t] <= 0.0):
                         continue  # vanishing: immediate only; a zero-share exit never fires
-                    if not _enabled(
-                        m,
-                        t,
-                        pre_ptr,
-                        pre_idx,
-                        pre_w,
-                        inh_ptr,
-                        inh_idx,
-                        inh_w,
-                        cap_ptr,
-                        cap_idx,
-                        cap_lim,
-                    ):
+                    if not _enabled(m, t, guard):
                         continue
                     if not timed[t]:
                         # An enabled immediate transition: the marking is vanishing
@@ -208,13 +191,8 @@ def _expand(
             for j in range(b_cnt[i], k):
                 t = b_t[j]
                 # A successor must fit its fields before anything is written.
-                for a in range(d_ptr[t], d_ptr[t + 1]):
-                    p = d_idx[a]
-                    v = m[p] + d_val[a]
-                    if v > field_max[p]:
-                        if v > need[p]:
-                            need[p] = v
-                        widen = True
+                if _overflows(m, t, d_ptr, d_idx, d_val, field_max, need):
+                    widen = True
                 if is_van:
                     b_val[j] = weight[t] / wsum
                 else:
@@ -350,9 +328,10 @@ class _Search:
         net, model = self.model.net, self.model
         pre, inh, cap, d = net.pre_csr, net.inhibit_csr, net.cap, net.delta
         i64 = np.int64
-        arrays = [
-            a.astype(i64) for rel in (pre, inh, cap, d) for a in (rel.ptr, rel.index, rel.value)
-        ]
+        guard = tuple(
+            a.astype(i64) for rel in (pre, inh, cap) for a in (rel.ptr, rel.index, rel.value)
+        )
+        delta = [a.astype(i64) for a in (d.ptr, d.index, d.value)]
         rates = [
             np.ascontiguousarray(model.timed, dtype=np.bool_),
             np.ascontiguousarray(model.rate, dtype=np.float64),
@@ -374,7 +353,8 @@ class _Search:
                 self.field_word,
                 self.field_shift,
                 self.field_max,
-                *arrays,
+                guard,
+                *delta,
                 self.dkey,
                 *rates,
                 self.stop,
