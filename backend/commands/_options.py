@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 from pydantic import ValidationError
 
 from backend.analysis.catalogue import Params, named_error
-from backend.commands._common import UsageError
+from backend.commands._common import UsageError, add_net_command
 from backend.petri.errors import NetError
 
 P = TypeVar("P", bound=Params)
@@ -80,6 +80,21 @@ def add_options(
             default=None if name in must else field.default,
             metavar=(metavar or {}).get(name),
         )
+
+
+def add_state_space_command(
+    sub: argparse._SubParsersAction,
+    name: str,
+    summary: str,
+    description: str,
+    model: type[Params],
+) -> argparse.ArgumentParser:
+    """A subcommand that explores the reachable markings of one net
+    (``rtm analyze``, ``gspn``, ``reliability``): the net, --json and the
+    catalogue's ``--max-states N`` of ``model``."""
+    p = add_net_command(sub, name, summary, description)
+    add_options(p, model, ["max_states"], metavar={"max_states": "N"})
+    return p
 
 
 def params_from_args(model: type[P], args: argparse.Namespace, **more: Any) -> P:

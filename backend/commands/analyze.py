@@ -15,25 +15,15 @@ import sys
 import time
 
 from backend.analysis.catalogue import QualitativeParams, QualitativeResult
-from backend.commands._common import (
-    EXIT_LIMIT,
-    EXIT_OK,
-    UsageError,
-    add_net_command,
-    load_document,
-    print_json,
-)
-from backend.commands._options import add_options, params_from_args
+from backend.commands._common import EXIT_LIMIT, EXIT_OK, UsageError, load_document, print_json
+from backend.commands._options import add_state_space_command, params_from_args
+
+SUMMARY = "qualitative analysis: boundedness, liveness, reversibility, invariants, conflicts"
+DESCRIPTION = "Qualitative analysis of a .pnml or .json net (paper II.D)."
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = add_net_command(
-        sub,
-        "analyze",
-        "qualitative analysis: boundedness, liveness, reversibility, invariants, conflicts",
-        "Qualitative analysis of a .pnml or .json net (paper II.D).",
-    )
-    add_options(p, QualitativeParams, ["max_states"], metavar={"max_states": "N"})
+    p = add_state_space_command(sub, "analyze", SUMMARY, DESCRIPTION, QualitativeParams)
     p.add_argument(
         "--graph",
         metavar="OUT",

@@ -16,19 +16,12 @@ import sys
 from collections.abc import Callable
 from typing import TypeVar
 
-from backend.analysis.catalogue import GspnParams, GspnResult, Params
+from backend.analysis.catalogue import GspnParams, GspnResult
 from backend.analysis.ctmc import CtmcError
 from backend.analysis.gspn import analyze_steady_state
 from backend.analysis.gspn_space import StateLimitReached
-from backend.commands._common import (
-    EXIT_LIMIT,
-    UsageError,
-    add_net_command,
-    eprint,
-    load_document,
-    print_json,
-)
-from backend.commands._options import add_options, params_from_args
+from backend.commands._common import EXIT_LIMIT, UsageError, eprint, load_document, print_json
+from backend.commands._options import add_options, add_state_space_command, params_from_args
 from backend.petri.errors import NetError
 
 T = TypeVar("T")
@@ -56,28 +49,12 @@ def solve(command: str, json_out: bool, compute: Callable[[], T]) -> T | int:
         return 1
 
 
-def add_gspn_command(
-    sub: argparse._SubParsersAction,
-    name: str,
-    summary: str,
-    description: str,
-    model: type[Params],
-) -> argparse.ArgumentParser:
-    """A subcommand on the GSPN of a net (with timing): the net, --json and
-    the catalogue's --max-states."""
-    p = add_net_command(sub, name, summary, description)
-    add_options(p, model, ["max_states"], metavar={"max_states": "N"})
-    return p
+SUMMARY = "GSPN steady state: mean tokens per place, throughput per transition"
+DESCRIPTION = "Steady state of the GSPN of a net (paper II.C; docs/gspn.md)."
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = add_gspn_command(
-        sub,
-        "gspn",
-        "GSPN steady state: mean tokens per place, throughput per transition",
-        "Steady state of the GSPN of a net (paper II.C; docs/gspn.md).",
-        GspnParams,
-    )
+    p = add_state_space_command(sub, "gspn", SUMMARY, DESCRIPTION, GspnParams)
     add_options(p, GspnParams, ["tol"])
     p.set_defaults(func=run)
 

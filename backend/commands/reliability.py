@@ -19,8 +19,11 @@ import sys
 from backend.analysis.catalogue import ReliabilityParams, ReliabilityResult
 from backend.analysis.gspn import analyze_reliability
 from backend.commands._common import UsageError, load_document, print_json
-from backend.commands._options import params_from_args
-from backend.commands.gspn import add_gspn_command, solve
+from backend.commands._options import add_state_space_command, params_from_args
+from backend.commands.gspn import solve
+
+SUMMARY = "task reliability, mean completion time, P(T <= deadline)"
+DESCRIPTION = "Reliability and completion time of a task GSPN (paper II.C; docs/gspn.md)."
 
 
 def _pairs(values: list[str], what: str, kind: type) -> dict[str, float]:
@@ -37,13 +40,7 @@ def _pairs(values: list[str], what: str, kind: type) -> dict[str, float]:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = add_gspn_command(
-        sub,
-        "reliability",
-        "task reliability, mean completion time, P(T <= deadline)",
-        "Reliability and completion time of a task GSPN (paper II.C; docs/gspn.md).",
-        ReliabilityParams,
-    )
+    p = add_state_space_command(sub, "reliability", SUMMARY, DESCRIPTION, ReliabilityParams)
     p.add_argument(
         "--deadline",
         action="extend",
