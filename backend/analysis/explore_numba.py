@@ -60,28 +60,6 @@ def rebuild_table(keys: np.ndarray, n: int, table: np.ndarray) -> None:
 
 
 @njit(cache=True, inline="always")
-def _enabled(m, t, guard):
-    """Whether ``t`` may fire at marking ``m``: every input place holds its
-    arc weight, every inhibitor place fewer tokens than its weight, and no
-    capacity-guarded place more than its limit.
-
-    ``guard`` is the CSR rows of those three relations, (pre_ptr, pre_idx,
-    pre_w, inh_ptr, inh_idx, inh_w, cap_ptr, cap_idx, cap_lim).
-    """
-    pre_ptr, pre_idx, pre_w, inh_ptr, inh_idx, inh_w, cap_ptr, cap_idx, cap_lim = guard
-    for a in range(pre_ptr[t], pre_ptr[t + 1]):
-        if m[pre_idx[a]] < pre_w[a]:
-            return False
-    for a in range(inh_ptr[t], inh_ptr[t + 1]):
-        if m[inh_idx[a]] >= inh_w[a]:
-            return False
-    for a in range(cap_ptr[t], cap_ptr[t + 1]):  # noqa: SIM110 (a loop numba compiles, no generator)
-        if m[cap_idx[a]] > cap_lim[a]:
-            return False
-    return True
-
-
-@njit(cache=True, inline="always")
 def _overflows(m, t, d_ptr, d_idx, d_val, field_max, need):
     """Whether firing ``t`` at ``m`` puts more tokens on a place than its bit
     field holds; ``need[p]`` is raised to the count each such place reaches."""
@@ -179,7 +157,6 @@ def bfs(
     # Testing every transition beats gathering candidates on small nets.
     all_candidates = n_t <= SMALL_NET
     succ = np.empty((1, n_words), dtype=np.uint64)
-    guard = (pre_ptr, pre_idx, pre_w, inh_ptr, inh_idx, inh_w, cap_ptr, cap_idx, cap_lim)
     code = DONE
     while head < n:
         s = head
@@ -233,7 +210,22 @@ def bfs(
         widen = False
         for i in range(n_cand):
             t = i if all_candidates else cand[i]
-            if not _enabled(m, t, guard):
+            ok = True
+            for a in range(pre_ptr[t], pre_ptr[t + 1]):
+                if m[pre_idx[a]] < pre_w[a]:
+                    ok = False
+                    break
+            if ok:
+                for a in range(inh_ptr[t], inh_ptr[t + 1]):
+                    if m[inh_idx[a]] >= inh_w[a]:
+                        ok = False
+                        break
+            if ok:
+                for a in range(cap_ptr[t], cap_ptr[t + 1]):
+                    if m[cap_idx[a]] > cap_lim[a]:
+                        ok = False
+                        break
+            if not ok:
                 continue
             if _overflows(m, t, d_ptr, d_idx, d_val, field_max, need):
                 widen = True

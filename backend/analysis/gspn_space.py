@@ -28,7 +28,6 @@ from numba import njit
 
 from backend.analysis.explore_numba import (
     INDEX_MASK,
-    _enabled,
     _hash,
     _overflows,
     _probe,
@@ -92,7 +91,15 @@ def _expand(
     field_word,
     field_shift,
     field_max,
-    guard,
+    pre_ptr,
+    pre_idx,
+    pre_w,
+    inh_ptr,
+    inh_idx,
+    inh_w,
+    cap_ptr,
+    cap_idx,
+    cap_lim,
     d_ptr,
     d_idx,
     d_val,
@@ -124,8 +131,6 @@ def _expand(
     n, head, n_edges = counters[0], counters[1], counters[2]
     n_words = keys.shape[1]
     n_p = field_max.size
-    # The transitions' input, inhibitor and capacity rows (see _enabled).
-    pre_ptr, pre_idx, pre_w = guard[0], guard[1], guard[2]
     n_t = pre_ptr.size - 1
     block = max(1, min(_BLOCK_STATES, _BLOCK_EDGES // max(n_t, 1)))
     mask = np.uint64(table.size - 1)
@@ -170,7 +175,22 @@ def _expand(
                 for t in range(n_t):
                     if timed[t] and (is_van or rate[t] <= 0.0):
                         continue  # vanishing: immediate only; a zero-share exit never fires
-                    if not _enabled(m, t, guard):
+                    ok = True
+                    for a in range(pre_ptr[t], pre_ptr[t + 1]):
+                        if m[pre_idx[a]] < pre_w[a]:
+                            ok = False
+                            break
+                    if ok:
+                        for a in range(inh_ptr[t], inh_ptr[t + 1]):
+                            if m[inh_idx[a]] >= inh_w[a]:
+                                ok = False
+                                break
+                    if ok:
+                        for a in range(cap_ptr[t], cap_ptr[t + 1]):
+                            if m[cap_idx[a]] > cap_lim[a]:
+                                ok = False
+                                break
+                    if not ok:
                         continue
                     if not timed[t]:
                         # An enabled immediate transition: the marking is vanishing
@@ -328,10 +348,9 @@ class _Search:
         net, model = self.model.net, self.model
         pre, inh, cap, d = net.pre_csr, net.inhibit_csr, net.cap, net.delta
         i64 = np.int64
-        guard = tuple(
-            a.astype(i64) for rel in (pre, inh, cap) for a in (rel.ptr, rel.index, rel.value)
-        )
-        delta = [a.astype(i64) for a in (d.ptr, d.index, d.value)]
+        arrays = [
+            a.astype(i64) for rel in (pre, inh, cap, d) for a in (rel.ptr, rel.index, rel.value)
+        ]
         rates = [
             np.ascontiguousarray(model.timed, dtype=np.bool_),
             np.ascontiguousarray(model.rate, dtype=np.float64),
@@ -353,8 +372,7 @@ class _Search:
                 self.field_word,
                 self.field_shift,
                 self.field_max,
-                guard,
-                *delta,
+                *arrays,
                 self.dkey,
                 *rates,
                 self.stop,
