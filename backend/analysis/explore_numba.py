@@ -210,6 +210,7 @@ def bfs(
         widen = False
         for i in range(n_cand):
             t = i if all_candidates else cand[i]
+            # Written out, like the GSPN search, where a shared helper measured slower.
             ok = True
             for a in range(pre_ptr[t], pre_ptr[t + 1]):
                 if m[pre_idx[a]] < pre_w[a]:

@@ -175,6 +175,8 @@ def _expand(
                 for t in range(n_t):
                     if timed[t] and (is_van or rate[t] <= 0.0):
                         continue  # vanishing: immediate only; a zero-share exit never fires
+                    # Written out here and in explore_numba.bfs: as one shared njit
+                    # helper (inlined or not) this test made the search ~1.7x slower.
                     ok = True
                     for a in range(pre_ptr[t], pre_ptr[t + 1]):
                         if m[pre_idx[a]] < pre_w[a]:
