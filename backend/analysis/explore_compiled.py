@@ -139,20 +139,8 @@ class CompiledSearch:
         net = self.net
         pre, inh, cap, d, cons = net.pre_csr, net.inhibit_csr, net.cap, net.delta, net.consumers
         i64 = np.int64
-        arrays = [
-            pre.ptr.astype(i64),
-            pre.index.astype(i64),
-            pre.value.astype(i64),
-            inh.ptr.astype(i64),
-            inh.index.astype(i64),
-            inh.value.astype(i64),
-            cap.ptr.astype(i64),
-            cap.index.astype(i64),
-            cap.value.astype(i64),
-            d.ptr.astype(i64),
-            d.index.astype(i64),
-            d.value.astype(i64),
-        ]
+        # ptr, index, value of each CSR table, in the order the kernels take them
+        arrays = [a.astype(i64) for m in (pre, inh, cap, d) for a in (m.ptr, m.index, m.value)]
         cons_ptr, cons_t = cons.ptr.astype(i64), cons.index.astype(i64)
         lib = native.library()
         if lib is None:

@@ -31,69 +31,33 @@ class NativeError(MemoryError):
     """A C kernel could not allocate its scratch memory."""
 
 
+def _c_fields(pointers: str, integers: str) -> list[tuple[str, type]]:
+    """ctypes ``_fields_`` of a C struct: its pointer members, then its int64
+    members, each named in the struct's order."""
+    return [(name, _P) for name in pointers.split()] + [(name, _I64) for name in integers.split()]
+
+
 class Net(ctypes.Structure):
     """``rtm_net`` of _reach.c: the net's CSR arrays and the key layout."""
 
-    _fields_ = [
-        (name, _P)
-        for name in [
-            "field_word",
-            "field_max",
-            "word_ptr",
-            "word_places",
-            "field_shift",
-            "pre_ptr",
-            "pre_idx",
-            "pre_w",
-            "inh_ptr",
-            "inh_idx",
-            "inh_w",
-            "cap_ptr",
-            "cap_idx",
-            "cap_lim",
-            "d_ptr",
-            "d_idx",
-            "d_val",
-            "dk_ptr",
-            "dk_word",
-            "dk_val",
-            "cons_ptr",
-            "cons_t",
-            "free_t",
-            "fast",
-            "ft_ptr",
-            "ft_word",
-            "fg_ptr",
-            "fg_word",
-            "ft_mask",
-            "fg_mask",
-        ]
-    ] + [
-        (name, _I64) for name in ("n_free", "n_places", "n_transitions", "n_words", "decode_always")
-    ]
+    _fields_ = _c_fields(
+        (
+            "field_word field_max word_ptr word_places field_shift pre_ptr pre_idx "
+            "pre_w inh_ptr inh_idx inh_w cap_ptr cap_idx cap_lim d_ptr d_idx d_val "
+            "dk_ptr dk_word dk_val cons_ptr cons_t free_t fast ft_ptr ft_word fg_ptr "
+            "fg_word ft_mask fg_mask"
+        ),
+        "n_free n_places n_transitions n_words decode_always",
+    )
 
 
 class Buffers(ctypes.Structure):
     """``rtm_buffers`` of _reach.c: the search's growing arrays and their capacities."""
 
-    _fields_ = [
-        (name, _P)
-        for name in [
-            "keys",
-            "table",
-            "src",
-            "dst",
-            "trans",
-            "parent",
-            "counters",
-            "bounds",
-            "need",
-            "rowptr",
-        ]
-    ] + [
-        (name, _I64)
-        for name in ("key_rows", "table_size", "edge_room", "trans_bytes", "max_states")
-    ]
+    _fields_ = _c_fields(
+        "keys table src dst trans parent counters bounds need rowptr",
+        "key_rows table_size edge_room trans_bytes max_states",
+    )
 
 
 def _path() -> Path | None:
