@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from backend import launch
+from backend.petri.action_reports import ActionOutcome
 
 NOOP = '[[action]]\nname = "noop"\nargv = ["true"]\n'
 """A task description's ``noop`` action: the command ``true``."""
@@ -59,11 +60,10 @@ class DoneListener:
     def action_event(self, request_id: str, event: str) -> None:
         pass
 
-    def action_finished(self, request_id: str, status: str, *details: object) -> None:
-        # details: duration_s, cost, message (the clients pass them positionally)
+    def action_finished(self, request_id: str, outcome: ActionOutcome) -> None:
         if self.expect_success:
-            assert status == "success", (request_id, status, *details)
-        self.done[request_id] = (status, time.perf_counter())
+            assert outcome.status == "success", (request_id, outcome)
+        self.done[request_id] = (outcome.status, time.perf_counter())
         self._ended.set()
 
     async def wait(self, request_id: str) -> float:

@@ -41,6 +41,7 @@ from _task_servers import NOOP, DoneListener, Request, pct, protocol_round_trips
 from backend.executor.actions import InProcessBackend, InstantOutcome, RoutingBackend  # noqa: E402
 from backend.executor.driver import Driver  # noqa: E402
 from backend.executor.interpreter import Dispatch, Interpreter  # noqa: E402
+from backend.petri.action_reports import ActionOutcome  # noqa: E402
 from backend.petri.document import document_from_dict  # noqa: E402
 from backend.petri.marking import Marking  # noqa: E402
 from backend.petri.semantics import enabled_transitions, fire  # noqa: E402
@@ -76,7 +77,7 @@ def bench_core(n: int, k: int, firings: int) -> tuple[float, float]:
         for e in it.take_effects():
             if isinstance(e, Dispatch):
                 it.action_started(e.request_id)
-                it.action_finished(e.request_id, "success", 0.0)
+                it.action_finished(e.request_id, ActionOutcome("success", 0.0))
     return it.firings / (time.perf_counter() - t0), it.firings / (time.process_time() - c0)
 
 

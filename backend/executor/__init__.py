@@ -41,11 +41,13 @@ from backend.executor.records import (
 )
 from backend.executor.replay import replay_marking, replay_markings
 from backend.executor.tables import STATUSES, ExecTables, status_targets
+from backend.petri.action_reports import ActionOutcome
 
 __all__ = [
     "STATUSES",
     "ActionBackend",
     "ActionListener",
+    "ActionOutcome",
     "Cancel",
     "Choice",
     "Conflict",

@@ -16,7 +16,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
-from backend.petri.action_reports import ActionListener, ActionRequest
+from backend.petri.action_reports import ActionListener, ActionOutcome, ActionRequest
 
 
 class ActionBackend(Protocol):
@@ -69,18 +69,18 @@ class InProcessBackend:
         handler = self.handlers.get(request.action)
         listener.action_started(request.request_id)
         if handler is None:
+            missing = f"no in-process handler for {request.action}"
             listener.action_finished(
-                request.request_id,
-                "error",
-                0.0,
-                None,
-                f"no in-process handler for {request.action}",
+                request.request_id, ActionOutcome("error", duration_s=0.0, message=missing)
             )
             return
         outcome = handler(request)
         for event in outcome.events:
             listener.action_event(request.request_id, event)
-        listener.action_finished(request.request_id, outcome.status, 0.0, outcome.cost, None)
+        listener.action_finished(
+            request.request_id,
+            ActionOutcome(outcome.status, duration_s=0.0, cost=outcome.cost),
+        )
 
     async def cancel(self, request_id: str) -> None:
         return None

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 from backend.executor.actions import ActionBackend
 from backend.executor.interpreter import Cancel, Dispatch, Interpreter, Resume, Suspend
+from backend.petri.action_reports import ActionOutcome
 from backend.petri.net import ArcKind, PlaceRole
 
 
@@ -77,15 +78,8 @@ class Driver:
         self.interp.action_event(request_id, event)
         self._wake.set()
 
-    def action_finished(
-        self,
-        request_id: str,
-        status: str,
-        duration_s: float | None = None,
-        cost: float | None = None,
-        message: str | None = None,
-    ) -> None:
-        self.interp.action_finished(request_id, status, duration_s, cost, message)
+    def action_finished(self, request_id: str, outcome: ActionOutcome) -> None:
+        self.interp.action_finished(request_id, outcome)
         self._wake.set()
 
     def action_fenced(self, request_id: str, server: str | None, message: str) -> None:
@@ -212,7 +206,7 @@ class Driver:
             await self.backend.submit(effect)
         except ConnectionError as err:
             self.interp.action_finished(
-                effect.request_id, "error", None, None, f"not delivered: {err}"
+                effect.request_id, ActionOutcome("error", message=f"not delivered: {err}")
             )
 
     async def _drain(self) -> None:

@@ -45,7 +45,7 @@ import random
 import time
 import uuid
 from collections.abc import Callable, Collection
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 from pydantic import BaseModel
 
@@ -53,7 +53,7 @@ from backend.executor import records as R
 from backend.executor.exclusive_conditions import find_conflicts
 from backend.executor.policy import HighestReliabilityPolicy, SelectionPolicy
 from backend.executor.tables import STATUSES, ExecTables
-from backend.petri.action_reports import ActionParameters
+from backend.petri.action_reports import ActionOutcome, ActionParameters
 from backend.petri.document import NetDocument
 from backend.petri.errors import NetError
 from backend.petri.marking import Marking
@@ -545,17 +545,11 @@ class Interpreter:
             reason=ignored,
         )
 
-    def action_finished(
-        self,
-        request_id: str,
-        status: str,
-        duration_s: float | None = None,
-        cost: float | None = None,
-        message: str | None = None,
-    ) -> None:
-        """The action instance ended with ``status`` (success, failure, error)."""
+    def action_finished(self, request_id: str, outcome: ActionOutcome) -> None:
+        """The action instance ended with ``outcome.status`` (success, failure, error)."""
         if self.finished is not None:
             return
+        status = outcome.status
         if status not in STATUSES:
             raise ValueError(f"request {request_id}: unknown status {status!r}")
         inst = self._by_id.get(request_id)
@@ -565,10 +559,7 @@ class Interpreter:
                 place=inst.place if inst else None,
                 request_id=request_id,
                 action=inst.action if inst else None,
-                status=status,
-                duration_s=duration_s,
-                cost=cost,
-                message=message,
+                **asdict(outcome),
                 ignored=True,
             )
             return
@@ -582,12 +573,9 @@ class Interpreter:
             place=inst.place,
             request_id=request_id,
             action=inst.action,
-            status=status,
-            duration_s=duration_s,
-            cost=cost,
-            message=message,
+            **asdict(outcome),
         )
-        self.policy.update(inst.place, inst.action, status, cost)
+        self.policy.update(inst.place, inst.action, status, outcome.cost)
         for j in self.tables.outputs[inst.p]:
             self._push(j)
         self._settle()

@@ -21,6 +21,7 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidURI
 
 from backend.executor import LocationMap, ServerAddress
+from backend.petri.action_reports import ActionOutcome
 from backend.taskserver import PROTOCOL_VERSION, ProtocolError, encode, parse_message
 from backend.taskserver.protocol import Heartbeat, Hello, Welcome
 
@@ -78,7 +79,7 @@ class _NoRequests:
     def action_event(self, request_id: str, event: str) -> None:
         return None
 
-    def action_finished(self, *args: Any, **kwargs: Any) -> None:
+    def action_finished(self, request_id: str, outcome: ActionOutcome) -> None:
         return None
 
 

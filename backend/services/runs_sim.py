@@ -18,7 +18,7 @@ import contextlib
 import random
 from collections.abc import Collection, Mapping
 
-from backend.executor import ActionListener, status_targets
+from backend.executor import ActionListener, ActionOutcome, status_targets
 from backend.petri.action_reports import ActionRequest
 from backend.petri.conditions import Expr, satisfying_assignment
 from backend.petri.document import NetDocument
@@ -86,7 +86,8 @@ class SimulatedBackend:
         self._tasks.pop(rid, None)
         for e in events if ok else failed:
             lst.action_event(rid, e)
-        lst.action_finished(rid, "success" if ok else unsuccessful, duration, None, "simulated")
+        status = "success" if ok else unsuccessful
+        lst.action_finished(rid, ActionOutcome(status, duration, message="simulated"))
 
     async def cancel(self, request_id: str) -> None:
         task = self._tasks.pop(request_id, None)

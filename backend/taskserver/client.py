@@ -39,7 +39,7 @@ from pydantic import BaseModel
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidURI
 
-from backend.petri.action_reports import ActionListener, ActionRequest
+from backend.petri.action_reports import ActionListener, ActionOutcome, ActionRequest
 from backend.taskserver import protocol as M
 
 # Beyond the warden's bound: its /proc poll and the loop's scheduling.
@@ -237,10 +237,11 @@ class TaskServerClient:
             status, message = msg.status, msg.message
             if status == "cancelled":
                 status, message = "error", message or "cancelled on the task server"
-            lst.action_finished(msg.id, status, msg.duration_s, msg.cost, message)
+            lst.action_finished(msg.id, ActionOutcome(status, msg.duration_s, msg.cost, message))
         elif isinstance(msg, M.Error):
             if msg.id is not None and self._inflight.pop(msg.id, None) is not None:
-                lst.action_finished(msg.id, "error", None, None, f"{msg.code}: {msg.message}")
+                refused = ActionOutcome("error", message=f"{msg.code}: {msg.message}")
+                lst.action_finished(msg.id, refused)
             elif msg.id is None:
                 print(f"task server {self.name}: {msg.code}: {msg.message}", file=sys.stderr)
 
@@ -256,14 +257,14 @@ class TaskServerClient:
         for rid in lost:
             bound = self._fence_bound(requests[rid].action)
             if bound is None:
-                lst.action_finished(rid, "error", None, None, message)
+                lst.action_finished(rid, ActionOutcome("error", message=message))
                 continue
             self.fenced[rid] = requests[rid].action
             if fenced is not None:
                 fenced(rid, self.name, message)
             delay = max(0.0, self._last_heard + bound - now)
             why = f"{message}; fenced: the task server's warden ends the action {bound:g} s after its last message"
-            self._later(delay, lst.action_finished, rid, "error", None, None, why)
+            self._later(delay, lst.action_finished, rid, ActionOutcome("error", message=why))
 
     def _fence_bound(self, action: str) -> float | None:
         """Seconds after the server's last message by which the warden has

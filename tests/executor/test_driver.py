@@ -10,6 +10,7 @@ from backend.executor.driver import Driver
 from backend.executor.interpreter import Interpreter
 from backend.executor.policy import Choice
 from backend.executor.records import ListSink, Selection
+from backend.petri.action_reports import ActionOutcome
 from backend.petri.io import load_net_file
 from backend.petri.marking import Marking
 
@@ -188,7 +189,9 @@ def test_a_fenced_request_holds_its_resource_on_every_server_until_cleared():
         rid_a, place, server = backend.submitted[0]
         assert (place, server) == ("a", "s1")
         driver.action_fenced(rid_a, "s1", "task server 's1' lost: no heartbeat")
-        driver.action_finished(rid_a, "error", message="lost")  # the recovery returns R
+        driver.action_finished(
+            rid_a, ActionOutcome("error", message="lost")
+        )  # the recovery returns R
         await asyncio.wait_for(held(driver), 10)  # the driver fired start_b
         # b runs on another server, but needs R, which the lost a may hold
         assert len(backend.submitted) == 1 and len(driver.held) == 1
@@ -196,7 +199,7 @@ def test_a_fenced_request_holds_its_resource_on_every_server_until_cleared():
         await until(lambda: len(backend.submitted) == 2)
         rid_b, place, server = backend.submitted[1]
         assert (place, server) == ("b", "s2") and not driver.held
-        driver.action_finished(rid_b, "success")
+        driver.action_finished(rid_b, ActionOutcome("success"))
         return await run
 
     assert asyncio.run(main()) == "goal"
@@ -221,14 +224,14 @@ def test_an_operator_clears_a_fence_and_a_held_dispatch_to_its_server_goes_out()
             await asyncio.wait_for(backend.changed.wait(), 10)
         rid_a = backend.submitted[0][0]
         driver.action_fenced(rid_a, "s1", "lost")
-        driver.action_finished(rid_a, "error", message="lost")
+        driver.action_finished(rid_a, ActionOutcome("error", message="lost"))
         await asyncio.wait_for(held(driver), 10)
         assert len(backend.submitted) == 1
         assert driver.clear_fence(who="operator", why="the arm is unplugged") == [rid_a]
         while len(backend.submitted) < 2:
             backend.changed.clear()
             await asyncio.wait_for(backend.changed.wait(), 10)
-        driver.action_finished(backend.submitted[1][0], "success")
+        driver.action_finished(backend.submitted[1][0], ActionOutcome("success"))
         return await run
 
     assert asyncio.run(main()) == "goal"

@@ -22,6 +22,7 @@ from backend.executor.interpreter import (
 )
 from backend.executor.records import ListSink
 from backend.executor.tables import status_targets
+from backend.petri.action_reports import ActionOutcome
 from backend.petri.document import document_from_dict
 from backend.petri.errors import NetError
 from backend.petri.interpretation import PrimitiveAction, PrimitiveTask
@@ -49,7 +50,7 @@ def finish(it: Interpreter, rid: str, status: str = "success", events: tuple[str
     it.action_started(rid)
     for e in events:
         it.action_event(rid, e)
-    it.action_finished(rid, status, 0.1, None)
+    it.action_finished(rid, ActionOutcome(status, 0.1))
 
 
 def fired(sink: ListSink) -> list[str]:
@@ -258,7 +259,7 @@ def test_events_count_only_from_running_actions():
     it.action_event("nobody:7", "object_seen")
     it.action_started(d.request_id)
     it.action_event(d.request_id, "not_declared")
-    it.action_finished(d.request_id, "success")
+    it.action_finished(d.request_id, ActionOutcome("success"))
     it.action_event(d.request_id, "object_seen")  # after the end: ignored
     evs = sink.of_type("event")
     assert [(e.event, e.ignored, e.reason) for e in evs] == [

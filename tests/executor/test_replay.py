@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 from backend.executor.interpreter import Dispatch, Interpreter, OperatorRefused
 from backend.executor.records import JsonLinesSink, records_from_json_lines
 from backend.executor.replay import replay_marking, replay_markings
+from backend.petri.action_reports import ActionOutcome
 from backend.petri.errors import NetError
 from backend.petri.io import load_net_file
 from backend.petri.marking import Marking
@@ -61,7 +62,7 @@ def run_random(name: str, data) -> tuple[SnapshotSink, Interpreter]:
             ):
                 it.action_event(inst.request_id, e)
             status = data.draw(st.sampled_from(["success", "failure", "error"]), label="status")
-            it.action_finished(inst.request_id, status)
+            it.action_finished(inst.request_id, ActionOutcome(status))
         elif choice == "operator":
             place = data.draw(st.sampled_from(places), label="place")
             delta = data.draw(st.sampled_from([1, -1]), label="delta")
@@ -113,8 +114,8 @@ def test_json_lines_round_trip_and_replay_at_step():
     rid = it.take_effects()[0].request_id
     it.action_started(rid)
     it.action_event(rid, "object_seen")
-    it.action_finished(rid, "success")
-    it.action_finished(it.take_effects()[0].request_id, "success")
+    it.action_finished(rid, ActionOutcome("success"))
+    it.action_finished(it.take_effects()[0].request_id, ActionOutcome("success"))
     records = records_from_json_lines(buf.getvalue())
     assert records[-1].type == "run_finished" and records[-1].reason == "goal"
     assert replay_marking(doc, records, records[-1].seq) == Marking({"done": 1})

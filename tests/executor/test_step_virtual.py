@@ -25,6 +25,7 @@ from hypothesis import strategies as st
 from backend.executor.interpreter import Dispatch, Interpreter, OperatorRefused
 from backend.executor.records import records_from_json_lines
 from backend.executor.replay import replay_markings
+from backend.petri.action_reports import ActionOutcome
 from backend.petri.document import NetDocument, document_from_dict
 from backend.petri.io import load_net_file
 from backend.petri.marking import Marking
@@ -89,7 +90,7 @@ def finish(it: Interpreter, rid: str, status: str = "success", events: tuple[str
     it.action_started(rid)
     for e in events:
         it.action_event(rid, e)
-    it.action_finished(rid, status, 0.1, None)
+    it.action_finished(rid, ActionOutcome(status, 0.1))
 
 
 def chain(extra_places=(), extra_arcs=(), tasks=("m1", "m2"), p0=1, **interp: Any) -> NetDocument:
@@ -205,7 +206,7 @@ def test_a_grant_waits_for_the_marking_then_for_the_events_of_its_condition():
     it.action_started("r:2")
     it.action_event("r:2", "xb")
     assert fired(rec) == []  # the event is in, but b has not finished
-    it.action_finished("r:2", "success")
+    it.action_finished("r:2", ActionOutcome("success"))
     assert fired(rec) == [] and it.step_pending == 1  # the gate is empty
     it.insert_tokens("gate", who="op", why="go")
     assert fired(rec) == ["t_go"] and it.step_pending == 0

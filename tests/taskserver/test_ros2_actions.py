@@ -231,8 +231,8 @@ class Recorder:
     def action_event(self, request_id: str, event: str) -> None:
         self.events.append((request_id, event))
 
-    def action_finished(self, request_id, status, duration_s=None, cost=None, message=None):
-        self.finished[request_id] = (status, message)
+    def action_finished(self, request_id, outcome):
+        self.finished[request_id] = (outcome.status, outcome.message)
 
 
 class Req:

@@ -96,8 +96,8 @@ class Recorder:
         self.events.append((rid, event))
         self.changed.set()
 
-    def action_finished(self, rid, status, duration_s=None, cost=None, message=None):
-        self.finished[rid] = (status, cost, message)
+    def action_finished(self, rid, outcome):
+        self.finished[rid] = (outcome.status, outcome.cost, outcome.message)
         self.changed.set()
 
     async def wait(self, predicate, timeout_s=20.0):

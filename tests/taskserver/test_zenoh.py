@@ -229,8 +229,8 @@ class Recorder:
     def action_event(self, request_id: str, event: str) -> None:
         self.log.append(("event", request_id, event))
 
-    def action_finished(self, request_id, status, duration_s=None, cost=None, message=None):
-        self.log.append(("finished", request_id, status, message))
+    def action_finished(self, request_id, outcome):
+        self.log.append(("finished", request_id, outcome.status, outcome.message))
 
 
 class Req:
