@@ -6,6 +6,8 @@ remote file either page would ask for, is not fetched."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 from fastapi import FastAPI
@@ -27,39 +29,39 @@ CSP = (
 )
 
 
-def _local(page: HTMLResponse) -> HTMLResponse:
-    page.headers["Content-Security-Policy"] = CSP
-    return page
-
-
 def install_docs(app: FastAPI) -> None:
     """Serve /docs and /redoc from the packaged assets (create the app with docs_url=None, redoc_url=None)."""
     app.mount(ASSETS_URL, StaticFiles(directory=ASSETS), name="docs-assets")
-    title = f"{app.title} API"
+    spec = {"openapi_url": app.openapi_url or "/openapi.json", "title": f"{app.title} API"}
     favicon = f"{ASSETS_URL}/swagger-ui/favicon-32x32.png"
+    pages: dict[str, Callable[[], HTMLResponse]] = {
+        "/docs": partial(
+            get_swagger_ui_html,
+            **spec,
+            swagger_js_url=f"{ASSETS_URL}/swagger-ui/swagger-ui-bundle.js",
+            swagger_css_url=f"{ASSETS_URL}/swagger-ui/swagger-ui.css",
+            swagger_favicon_url=favicon,
+            # No validator badge: it would send the spec to an outside host.
+            swagger_ui_parameters={"validatorUrl": None},
+        ),
+        "/redoc": partial(
+            get_redoc_html,
+            **spec,
+            redoc_js_url=f"{ASSETS_URL}/redoc/redoc.standalone.js",
+            redoc_favicon_url=favicon,
+            with_google_fonts=False,
+        ),
+    }
+    for path, render in pages.items():
+        app.add_api_route(path, _local(render), methods=["GET"], include_in_schema=False)
 
-    @app.get("/docs", include_in_schema=False)
-    def swagger_ui() -> HTMLResponse:
-        return _local(
-            get_swagger_ui_html(
-                openapi_url=app.openapi_url or "/openapi.json",
-                title=title,
-                swagger_js_url=f"{ASSETS_URL}/swagger-ui/swagger-ui-bundle.js",
-                swagger_css_url=f"{ASSETS_URL}/swagger-ui/swagger-ui.css",
-                swagger_favicon_url=favicon,
-                # No validator badge: it would send the spec to an outside host.
-                swagger_ui_parameters={"validatorUrl": None},
-            )
-        )
 
-    @app.get("/redoc", include_in_schema=False)
-    def redoc() -> HTMLResponse:
-        return _local(
-            get_redoc_html(
-                openapi_url=app.openapi_url or "/openapi.json",
-                title=title,
-                redoc_js_url=f"{ASSETS_URL}/redoc/redoc.standalone.js",
-                redoc_favicon_url=favicon,
-                with_google_fonts=False,
-            )
-        )
+def _local(render: Callable[[], HTMLResponse]) -> Callable[[], HTMLResponse]:
+    """The route of a page from ``render``, under this service's content security policy."""
+
+    def page() -> HTMLResponse:
+        response = render()
+        response.headers["Content-Security-Policy"] = CSP
+        return response
+
+    return page
