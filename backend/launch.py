@@ -287,24 +287,16 @@ def rtm(*args: str) -> list[str]:
 
 
 class Service(Launched):
-    """``rtm serve`` on 127.0.0.1, ready once ``GET /api/health`` says ok."""
+    """``rtm serve`` on 127.0.0.1 (started by :func:`serve`), ready once
+    ``GET /api/health`` says ok."""
 
-    def __init__(
-        self,
-        data: Path,
-        *,
-        port: int | None = None,
-        args: Sequence[str] = (),
-        env: Mapping[str, str] | None = None,
-        log: Path | None = None,
-        token: str | None = None,
-    ) -> None:
-        self.data = Path(data)
-        self.port = port or free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.token = token
-        argv = rtm("serve", "--port", str(self.port), "--data", str(self.data), *args)
-        super().__init__(argv, name=f"rtm serve :{self.port}", env=env, log=log)
+    data: Path
+    """The service's data directory."""
+    port: int
+    url: str
+    """``http://127.0.0.1:PORT``."""
+    token: str | None
+    """The API token the health check sends, if the service needs one."""
 
     def health(self, timeout_s: float = 2.0) -> dict[str, object] | None:
         """The body of ``GET /api/health``, or None while it does not answer."""
@@ -356,7 +348,10 @@ def serve(
         token: the API token the health check sends, if the service needs one.
         timeout_s: how long it may take to answer.
     """
-    svc = Service(data, port=port, args=args, env=env, log=log, token=token)
+    port = port or free_port()
+    argv = rtm("serve", "--port", str(port), "--data", str(data), *args)
+    svc = Service(argv, name=f"rtm serve :{port}", env=env, log=log)
+    svc.data, svc.port, svc.url, svc.token = Path(data), port, f"http://127.0.0.1:{port}", token
     return _ready(svc, lambda: svc.wait_ready(timeout_s))
 
 
