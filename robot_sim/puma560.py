@@ -106,6 +106,23 @@ def puma560_model() -> SerialModel:
 _MODEL = puma560_model()
 
 
+class _NamedPose:
+    """A read-only attribute ``robot.NAME``: the model's pose ``NAME`` (its
+    ``poses`` entry, the attribute's own name), as a fresh (n,) array."""
+
+    def __init__(self, doc: str) -> None:
+        self.__doc__ = doc
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, robot: Puma560 | None, owner: type | None = None) -> Any:
+        return self if robot is None else robot.model.poses[self.name].copy()
+
+    def __set__(self, robot: Puma560, value: object) -> None:
+        raise AttributeError(f"{self.name} is the model's pose, not to be set")
+
+
 class Puma560:
     """Puma 560 facade: the constant model plus the free algorithms.
 
@@ -124,25 +141,10 @@ class Puma560:
         """Number of joints (6)."""
         return self.model.n
 
-    @property
-    def qz(self) -> np.ndarray:
-        """Zero joint angles ("L" shape)."""
-        return self.model.poses["qz"].copy()
-
-    @property
-    def qr(self) -> np.ndarray:
-        """Ready pose, arm straight up."""
-        return self.model.poses["qr"].copy()
-
-    @property
-    def qs(self) -> np.ndarray:
-        """Arm stretched out along x."""
-        return self.model.poses["qs"].copy()
-
-    @property
-    def qn(self) -> np.ndarray:
-        """Nominal table-top picking pose (q3 = pi, outside the joint-3 limit)."""
-        return self.model.poses["qn"].copy()
+    qz = _NamedPose('Zero joint angles ("L" shape).')
+    qr = _NamedPose("Ready pose, arm straight up.")
+    qs = _NamedPose("Arm stretched out along x.")
+    qn = _NamedPose("Nominal table-top picking pose (q3 = pi, outside the joint-3 limit).")
 
     def fkine(self, q_rad: Any) -> np.ndarray:
         """T_base_ee, base to the end of link 6 (4, 4), metres."""
