@@ -33,23 +33,32 @@ from backend.petri.document import NetDocument, document_from_dict  # noqa: E402
 
 TANGIBLE = {1: 160, 2: 4600, 3: 58400, 4: 454475, 5: 2546432}
 
-# (transition, inputs, outputs, rate) in MCC names.
+BACK_RATE = 0.3
+"""Every cell's ``back``: a part sent to be redone returns to the machine."""
+
+CELL_RATES = {4: (0.36, 0.84), 2: (0.42, 0.98), 3: (0.39, 0.91), 1: (0.33, 0.77)}
+"""MCC cell -> its (redo, ok) rates."""
+
+
+def _cell(c: int) -> list[tuple[str, list[str], list[str], float]]:
+    # A cell's machine Pm: a part is redone (to Pback, back again) or ok (to Pout).
+    redo, ok = CELL_RATES[c]
+    return [
+        (f"tredo{c}", [f"Pm{c}"], [f"Pback{c}"], redo),
+        (f"tok{c}", [f"Pm{c}"], [f"Pout{c}"], ok),
+        (f"tback{c}", [f"Pback{c}"], [f"Pm{c}"], BACK_RATE),
+    ]
+
+
+# (transition, inputs, outputs, rate) in MCC names, in the MCC's order.
 _KANBAN = [
     ("tin4", ["P4"], ["Pm4"], 1.0),
-    ("tredo4", ["Pm4"], ["Pback4"], 0.36),
-    ("tok4", ["Pm4"], ["Pout4"], 0.84),
-    ("tback4", ["Pback4"], ["Pm4"], 0.3),
+    *_cell(4),
     ("tsynch4_23", ["P2", "Pout4", "P3"], ["P4", "Pm3", "Pm2"], 0.4),
-    ("tredo2", ["Pm2"], ["Pback2"], 0.42),
-    ("tok2", ["Pm2"], ["Pout2"], 0.98),
-    ("tback2", ["Pback2"], ["Pm2"], 0.3),
-    ("tredo3", ["Pm3"], ["Pback3"], 0.39),
-    ("tok3", ["Pm3"], ["Pout3"], 0.91),
-    ("tback3", ["Pback3"], ["Pm3"], 0.3),
+    *_cell(2),
+    *_cell(3),
     ("tsynch1_23", ["Pout2", "Pout3", "P1"], ["P3", "Pm1", "P2"], 0.5),
-    ("tredo1", ["Pm1"], ["Pback1"], 0.33),
-    ("tok1", ["Pm1"], ["Pout1"], 0.77),
-    ("tback1", ["Pback1"], ["Pm1"], 0.3),
+    *_cell(1),
     ("tout1", ["Pout1"], ["P1"], 0.9),
 ]
 KANBAN_RATES = {t: r for t, _, _, r in _KANBAN}
