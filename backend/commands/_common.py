@@ -37,6 +37,18 @@ def add_command(
     )
 
 
+def add_zenoh_config_option(p: argparse.ArgumentParser, session: str) -> None:
+    """``--zenoh-config FILE.json5``: the Zenoh configuration file (TLS,
+    mTLS, access control; docs/taskserver-protocol.md) of the Zenoh
+    ``session`` the command opens."""
+    p.add_argument(
+        "--zenoh-config",
+        default=None,
+        metavar="FILE.json5",
+        help=f"a Zenoh configuration file for {session} (TLS/mTLS, access control)",
+    )
+
+
 def add_net_command(
     sub: argparse._SubParsersAction,
     name: str,

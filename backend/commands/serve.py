@@ -19,7 +19,7 @@ import secrets
 import socket
 import sys
 
-from backend.commands._common import UsageError
+from backend.commands._common import UsageError, add_zenoh_config_option
 from backend.petri.errors import NetError
 
 
@@ -89,12 +89,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="ROS 2 keys: rmw_zenoh (default; Rolling/Kilted) or bridge "
         "(zenoh-bridge-ros2dds, for DDS-based Humble/Jazzy)",
     )
-    p.add_argument(
-        "--zenoh-config",
-        default=None,
-        metavar="FILE.json5",
-        help="a Zenoh configuration file for that session (TLS/mTLS, access control)",
-    )
+    add_zenoh_config_option(p, "the session of --zenoh-connect")
     p.set_defaults(func=run)
 
 

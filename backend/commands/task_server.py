@@ -23,7 +23,7 @@ import secrets
 import signal
 from collections.abc import Awaitable, Callable
 
-from backend.commands._common import UsageError
+from backend.commands._common import UsageError, add_zenoh_config_option
 from backend.taskserver.config import (
     ConfigError,
     is_loopback_host,
@@ -60,12 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="LOCATOR",
         help="zenoh: an endpoint to listen on in peer mode (e.g. tcp/127.0.0.1:7448)",
     )
-    p.add_argument(
-        "--zenoh-config",
-        default=None,
-        metavar="FILE.json5",
-        help="zenoh: a Zenoh configuration file (TLS/mTLS, access control)",
-    )
+    add_zenoh_config_option(p, "--transport zenoh")
     p.set_defaults(func=run)
 
 
