@@ -190,13 +190,7 @@ def run(args: argparse.Namespace) -> int:
                 "actions": table[place],
                 "optimal": optimal,
                 "curves": [
-                    {
-                        "episode": c.episode,
-                        "action": c.action,
-                        "status": c.status.value,
-                        "estimates": c.estimates,
-                        "probabilities": c.probabilities,
-                    }
+                    c.to_dict()
                     for c in curve
                     if c.episode % args.every == 0 or c.episode == len(curve)
                 ],

@@ -28,6 +28,7 @@ class CurvePoint:
     probabilities: dict[str, float]
 
     def to_dict(self) -> dict[str, object]:
+        """The point as ``rtm learn`` prints it in a task's ``curves``."""
         return {
             "episode": self.episode,
             "action": self.action,
