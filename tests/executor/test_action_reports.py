@@ -10,12 +10,14 @@ fails at once.
 from __future__ import annotations
 
 import inspect
+from dataclasses import fields
 
 import pytest
 
 from backend.executor.driver import Driver
 from backend.executor.interpreter import Interpreter
-from backend.petri.action_reports import ActionListener
+from backend.executor.records import ActionFinished
+from backend.petri.action_reports import ActionListener, ActionOutcome
 
 REPORTS = ("action_started", "action_event", "action_finished")
 
@@ -32,3 +34,12 @@ def test_the_comparison_sees_a_renamed_parameter() -> None:
     def action_event(self, request_id: str, name: str) -> None: ...
 
     assert inspect.signature(action_event) != inspect.signature(ActionListener.action_event)
+
+
+def test_an_outcome_is_what_the_finished_record_carries() -> None:
+    # The interpreter writes an outcome's fields into the action_finished record
+    # by name: each must be a record field with the same default.
+    for f in fields(ActionOutcome):
+        assert f.name in ActionFinished.model_fields
+        if f.name != "status":
+            assert ActionFinished.model_fields[f.name].default == f.default

@@ -47,6 +47,19 @@ def test_pedestal_is_the_toolbox_26_45_inches() -> None:
     assert pytest.approx(0.672, abs=5e-4) == D1
 
 
+def test_named_poses_are_fresh_copies_of_the_model_and_read_only() -> None:
+    # The poses of the Robotics Toolbox model (roboticstoolbox/models/DH/Puma560.py), in degrees.
+    published = {"qz": [0] * 6, "qr": [0, 90, -90, 0, 0, 0], "qs": [0, 0, -90, 0, 0, 0]}
+    published["qn"] = [0, 45, 180, 0, 45, 0]
+    for name, degrees in published.items():
+        q = getattr(ROBOT, name)
+        np.testing.assert_allclose(np.degrees(q), degrees, atol=1e-12)
+        q[0] = 1.0  # the caller's copy, not the model's pose
+        assert getattr(ROBOT, name)[0] == 0.0 == MODEL.poses[name][0]
+    with pytest.raises(AttributeError, match="qr"):
+        ROBOT.qr = np.zeros(6)
+
+
 def test_fkine_qz_from_link_lengths() -> None:
     # Zero angles, "L" shape: upper arm a2 and offset a3 along x, the shoulder
     # offset d3 towards -y, the forearm d4 straight up from the shoulder
