@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -40,6 +41,26 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
+# Commands that keep numpy's default BLAS threads: a long-lived service.
+_SERVICES = ("serve",)
+
+
+def _one_blas_thread(command: str | None) -> None:
+    """Ask OpenBLAS for one thread in a one-shot command, unless the user chose.
+
+    OpenBLAS starts a thread per core when numpy is imported: measured
+    30-40 ms of wall and about 60 ms of CPU per process on a two-core
+    machine, a tenth of ``rtm analyze`` on a net of half a million markings,
+    and the second core taken from the analysis' own threads. These commands
+    do no dense linear algebra large enough to gain from it (their solvers
+    are sparse). Only before numpy is loaded: an in-process caller (a test)
+    keeps its environment untouched.
+    """
+    if command in _SERVICES or "numpy" in sys.modules:
+        return
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The parser with every subcommand, or with just ``only`` (start-up
     speed: a command's module imports its engine, scipy included)."""
@@ -67,7 +88,9 @@ def _chosen_module(argv: Sequence[str]) -> str | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser(_chosen_module(argv))
+    command = _chosen_module(argv)
+    _one_blas_thread(command)
+    parser = build_parser(command)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)

@@ -30,6 +30,7 @@ from backend.analysis.conflicts import conflict_sets
 from backend.analysis.coverability import CoverabilityTree, NodeClass, coverability_tree
 from backend.analysis.flow_basis import p_flow_basis, t_flow_basis
 from backend.analysis.invariants import has_positive_p_invariant, p_semiflows, t_semiflows
+from backend.analysis.parallel import Aside
 from backend.analysis.properties import (
     dead_states,
     liveness_levels,
@@ -55,6 +56,10 @@ SEMIFLOW_MAX_ROWS = 20_000
 # the Farkas table (its rows are as long as the net: a ring of 512 takes ~1 s);
 # bigger nets get a flow basis by sparse elimination instead.
 FARKAS_LIMIT = 1 << 18
+# Reachability graphs from this many edges get their strongly connected
+# components in a thread of their own, beside the conflict check (about a
+# millisecond of work each at this size: more than a thread's start-up).
+PARALLEL_EDGES = 1 << 16
 
 
 @dataclass
@@ -154,13 +159,21 @@ def _tree_path(tree: CoverabilityTree, node_id: int) -> list[str]:
     return path[::-1]
 
 
-def _bounded_figures(doc: NetDocument, ss: StateSpace) -> dict[str, Any]:
+def _behaviour(ss: StateSpace) -> tuple[tuple[bool, int, list[str] | None], dict[str, str]]:
+    """Reversibility and liveness levels: the part of the report that needs
+    the strongly connected components (C kernels, the GIL released)."""
+    return reversibility(ss), liveness_levels(ss)
+
+
+def _bounded_figures(
+    ss: StateSpace,
+    behaviour: tuple[tuple[bool, int, list[str] | None], dict[str, str]],
+) -> dict[str, Any]:
     cn = ss.net
     bounds = place_bounds(ss)
     dead = dead_states(ss)
     trace = shortest_path(ss, dead) if len(dead) else None
-    reversible, homes, _counter = reversibility(ss)
-    levels = liveness_levels(ss)
+    (reversible, homes, _counter), levels = behaviour
     return {
         "bounded": True,
         "safe": all(b <= 1 for b in bounds.values()),
@@ -229,6 +242,17 @@ def qualitative_report(
     cn = CompiledNet.from_net(doc.net)
     notes: list[str] = []
     say = progress or (lambda stage, n: None)
+
+    def search() -> StateSpace:
+        say("reachability", 0)
+        return explore(cn, max_states=max_states, progress=lambda n, level: say("reachability", n))
+
+    # Without dense vectors there is no coverability tree, so the search runs
+    # whatever the invariants say: it starts first, aside, and the invariants
+    # (Python) are computed meanwhile.
+    early: Aside[StateSpace] | None = None
+    if not cn.small_enough_for_dense:
+        early = Aside(search, worth_a_thread=True)
     say("invariants", 0)
     inv = _semiflows(cn, notes)
     structurally_bounded = inv.structurally_bounded
@@ -248,8 +272,7 @@ def qualitative_report(
     ss: StateSpace | None = None
     partial = False
     if bounded is not False:
-        say("reachability", 0)
-        ss = explore(cn, max_states=max_states, progress=lambda n, level: say("reachability", n))
+        ss = early.result() if early is not None else search()
         if not ss.complete:
             partial = True
             notes.append(
@@ -259,14 +282,20 @@ def qualitative_report(
         else:
             bounded = True
 
+    effective_tree = tree if tree is not None and not tree.approximate else None
     if bounded is True and ss is not None and ss.complete:
-        figures = _bounded_figures(doc, ss)
+        # The components (C) aside while this thread finds the conflicts.
+        behaviour = Aside(lambda: _behaviour(ss), worth_a_thread=ss.n_edges >= PARALLEL_EDGES)
+        conflicts = conflict_sets(doc, tree=effective_tree, state_space=ss)
+        figures = _bounded_figures(ss, behaviour.result())
         figures["coverability_nodes"] = len(tree.nodes) if tree is not None else 1 + ss.n_edges
-    elif bounded is False and tree is not None:
-        figures = _unbounded_figures(doc, tree)
-        figures["coverability_nodes"] = len(tree.nodes)
     else:
-        figures = _partial_figures(ss, tree)
+        conflicts = conflict_sets(doc, tree=effective_tree, state_space=ss)
+        if bounded is False and tree is not None:
+            figures = _unbounded_figures(doc, tree)
+            figures["coverability_nodes"] = len(tree.nodes)
+        else:
+            figures = _partial_figures(ss, tree)
 
     figures = {
         "places": cn.n_places,
@@ -280,14 +309,7 @@ def qualitative_report(
         # Effective conflicts (pairs enabled together at a reachable marking),
         # not merely structural: the join of two alternative branches (Fig. 1
         # a)'s p4) is no choice.
-        "conflicts": [
-            c.to_dict()
-            for c in conflict_sets(
-                doc,
-                tree=tree if tree is not None and not tree.approximate else None,
-                state_space=ss,
-            )
-        ],
+        "conflicts": [c.to_dict() for c in conflicts],
         "partial": partial,
         "approximate": bool(tree.approximate) if tree is not None else cn.has_inhibitors,
         "notes": notes,

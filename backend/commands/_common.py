@@ -8,11 +8,10 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from backend.petri.document import NetDocument
-from backend.petri.errors import NetError
-from backend.petri.io import load_net_file
+if TYPE_CHECKING:  # the net model loads numpy: only when a command reads a net
+    from backend.petri.document import NetDocument
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -69,6 +68,9 @@ def add_net_command(
 
 
 def load_document(path: str) -> NetDocument:
+    from backend.petri.errors import NetError
+    from backend.petri.io import load_net_file
+
     if not Path(path).exists():
         raise UsageError(f"{path}: no such file")
     try:

@@ -1,0 +1,83 @@
+"""The qualitative report is the same, key for key and witness for witness,
+whether its independent parts run in threads of their own
+(:mod:`backend.analysis.parallel`) or one after another (``RTM_THREADS=1``).
+
+The thresholds are lowered to nothing so that small reference nets take
+the threaded path; the spy on :class:`Aside` shows it was taken.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from backend.analysis import report
+from backend.analysis.parallel import Aside
+from backend.petri import CompiledNet
+from backend.petri.io import load_net_file
+from tests.conftest import ROOT, reference
+
+NETS = [
+    reference("mcc", "Philosophers-PT-000005.pnml"),  # deadlocks: a trace, no home marking
+    reference("mcc", "Dekker-PT-010.pnml"),
+    reference("mcc", "SharedMemory-PT-000005.pnml"),
+    reference("pipe", "Courier_Protocol.xml"),
+    reference("woped", "Mailbox.pnml"),  # unbounded: the coverability tree (or the limit)
+    ROOT / "nets" / "examples" / "puma_pick_and_place.json",  # conditions on its conflicts
+]
+
+
+def _report(path: Path, monkeypatch: pytest.MonkeyPatch, threads: bool) -> tuple[str, list[Aside]]:
+    started: list[Aside] = []
+
+    class Spy(Aside):
+        def __init__(self, fn, worth_a_thread: bool) -> None:
+            super().__init__(fn, worth_a_thread)
+            started.append(self)
+
+    monkeypatch.setattr(report, "Aside", Spy)
+    monkeypatch.setenv("RTM_THREADS", "2" if threads else "1")
+    doc = load_net_file(path)
+    figures = report.qualitative_report(doc, max_states=20_000).figures
+    return json.dumps(figures, sort_keys=True), started
+
+
+@pytest.mark.parametrize("path", NETS, ids=lambda p: p.name)
+@pytest.mark.parametrize("dense", [True, False], ids=["tree", "no-tree"])
+def test_threaded_report_equals_the_serial_one(
+    path: Path, dense: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(report, "PARALLEL_EDGES", 0)
+    if not dense:
+        # As for a net too large for dense vectors: no coverability tree, so
+        # the search starts aside of the invariants.
+        monkeypatch.setattr(CompiledNet, "small_enough_for_dense", property(lambda self: False))
+    serial, serial_parts = _report(path, monkeypatch, threads=False)
+    threaded, threaded_parts = _report(path, monkeypatch, threads=True)
+    assert threaded == serial
+    assert not any(p.threaded for p in serial_parts)
+    figures = json.loads(serial)
+    if not dense or figures["bounded"] is True:
+        assert any(p.threaded for p in threaded_parts)
+
+
+def test_a_thread_error_reaches_the_caller(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("RTM_THREADS", "2")
+
+    def fails() -> int:
+        raise MemoryError("no room")
+
+    part = Aside(fails, worth_a_thread=True)
+    assert part.threaded
+    with pytest.raises(MemoryError, match="no room"):
+        part.result()
+
+
+def test_serial_parts_run_where_they_are_started(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("RTM_THREADS", "1")
+    order: list[str] = []
+    part = Aside(lambda: order.append("part") or 7, worth_a_thread=True)
+    order.append("caller")
+    assert (part.result(), order, part.threaded) == (7, ["part", "caller"], False)
