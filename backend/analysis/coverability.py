@@ -49,27 +49,37 @@ pair, self-loops included. The identity holds in any expansion order in
 which a node is a duplicate exactly when an earlier-created node has its
 marking, which is the rule used here.
 
-The inner loop runs on int64 vectors with a large sentinel for omega; the
-markings are turned into :class:`~backend.petri.marking.Marking` objects
-only at the end.
+Two constructions build the same tree node for node: the C kernel of
+:mod:`backend.analysis.cover_native` (``_cover.c``: the sparse net, each
+distinct marking stored once as its marked places, a hash set over them),
+used when the library is built, and the Python loop below (dense int64
+vectors, the dense incidence matrix, so small nets only), the reference
+and the fallback. Both use a large int64 sentinel for omega; the markings
+are turned into :class:`~backend.petri.marking.Marking` objects only at
+the end.
 """
 
 from __future__ import annotations
 
+import functools
+import gc
+import itertools
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 
-from backend.petri.compiled import NO_CAPACITY, CompiledNet
+from backend.analysis import cover_native
+from backend.petri.compiled import CompiledNet
 from backend.petri.errors import NetError
 from backend.petri.marking import OMEGA, Marking, TokenCount
 
 # Omega as an int64: larger than any reachable count, and far enough from the
 # int64 limits that omega - n and n - omega do not overflow.
-_W = np.int64(1 << 62)
+_W = np.int64(cover_native.OMEGA_VALUE)
 
 ProgressCallback = Callable[[int, int], None]
 """Called as ``progress(nodes_built, nodes_waiting)`` during construction."""
@@ -202,6 +212,24 @@ def _omega_places(
     return result
 
 
+def _paused_gc(build: Callable[..., CoverabilityTree]) -> Callable[..., CoverabilityTree]:
+    """Run ``build`` with the cyclic garbage collector paused: it would rescan
+    the growing node lists at every generation threshold (a third of the
+    assembly time on 200,000 nodes), and the nodes form no cycles."""
+
+    @functools.wraps(build)
+    def run(*args: Any, **kwargs: Any) -> CoverabilityTree:
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            return build(*args, **kwargs)
+        finally:
+            if collecting:
+                gc.enable()
+
+    return run
+
+
 def coverability_tree(
     net: CompiledNet,
     max_nodes: int = 200_000,
@@ -233,10 +261,25 @@ def coverability_tree(
     """
     if max_nodes < 1:
         raise NetError("max_nodes", f"must be at least 1, got {max_nodes}")
+    if cover_native.library() is not None:
+        return _compiled_tree(net, max_nodes, progress)
+    return python_coverability_tree(net, max_nodes, progress)
+
+
+@_paused_gc
+def python_coverability_tree(
+    net: CompiledNet,
+    max_nodes: int = 200_000,
+    progress: ProgressCallback | None = None,
+) -> CoverabilityTree:
+    """The reference construction of :func:`coverability_tree`, in Python on
+    dense vectors (the fallback without the C library; small nets only, as
+    it reads the dense incidence matrix)."""
+    if max_nodes < 1:
+        raise NetError("max_nodes", f"must be at least 1, got {max_nodes}")
     n_places = net.n_places
     incidence = np.ascontiguousarray(net.incidence.T)  # (T, P): row t is C[:, t]
-    exact = net.capacity != NO_CAPACITY
-    exact[net.inhibit_csr.index] = True
+    exact = cover_native.exact_places(net)
     any_exact = bool(exact.any())
 
     store = _Store(n_places)
@@ -245,7 +288,6 @@ def coverability_tree(
     depth: list[int] = [0]
     dup_of: list[int] = [-1]
     kinds: list[NodeClass] = [NodeClass.NEW]
-    children: list[list[tuple[int, int]]] = [[]]
     first: dict[bytes, int] = {}
 
     root = np.asarray(net.m0, dtype=np.int64)
@@ -273,7 +315,6 @@ def coverability_tree(
         if raise_to_omega is not None:
             succ[raise_to_omega] = _W
 
-        kids = children[x]
         for i, t in enumerate(en.tolist()):
             if store.size >= max_nodes:
                 complete = False
@@ -285,8 +326,6 @@ def coverability_tree(
             parent.append(x)
             via.append(t)
             depth.append(depth[x] + 1)
-            children.append([])
-            kids.append((t, child))
             earlier = first.get(key)
             if earlier is None:
                 first[key] = child
@@ -309,26 +348,9 @@ def coverability_tree(
     if progress is not None:
         progress(store.size, 0 if complete else len(queue))
 
-    return _assemble(net, store, parent, via, depth, dup_of, kinds, children, complete)
-
-
-def _assemble(
-    net: CompiledNet,
-    store: _Store,
-    parent: list[int],
-    via: list[int],
-    depth: list[int],
-    dup_of: list[int],
-    kinds: list[NodeClass],
-    children: list[list[tuple[int, int]]],
-    complete: bool,
-) -> CoverabilityTree:
     places = net.place_ids
-    transitions = net.transition_ids
     data = store.data[: store.size]
-    omega_cols = (data == _W).any(axis=0)
-    omega_places = tuple(places[i] for i in np.flatnonzero(omega_cols))
-
+    omega_places = tuple(places[i] for i in np.flatnonzero((data == _W).any(axis=0)))
     cache: dict[bytes, Marking] = {}
 
     def to_marking(row: np.ndarray) -> Marking:
@@ -341,19 +363,82 @@ def _assemble(
             found = cache[key] = Marking(tokens)
         return found
 
-    nodes = tuple(
-        CoverabilityNode(
-            id=i,
-            marking=to_marking(data[i]),
-            parent=None if parent[i] < 0 else parent[i],
-            via=None if via[i] < 0 else transitions[via[i]],
-            kind=kinds[i],
-            duplicate_of=None if dup_of[i] < 0 else dup_of[i],
-            depth=depth[i],
-        )
-        for i in range(store.size)
+    markings = [to_marking(row) for row in data]
+    return _assemble(net, markings, omega_places, parent, via, depth, dup_of, kinds, complete)
+
+
+_KINDS = (NodeClass.NEW, NodeClass.DUPLICATE, NodeClass.TERMINAL)  # _cover.c's codes
+
+
+@_paused_gc
+def _compiled_tree(
+    net: CompiledNet, max_nodes: int, progress: ProgressCallback | None
+) -> CoverabilityTree:
+    """The tree from the C construction (``_cover.c``), in the same form."""
+    a = cover_native.coverability_arrays(net, max_nodes, progress)
+    places = net.place_ids
+    w = int(_W)
+    # Each distinct marking once, its places in net order.
+    entry_row = np.repeat(np.arange(a.row_first.size), np.diff(a.row_ptr))
+    order = np.lexsort((a.places, entry_row))
+    omega = a.values == w
+    names = [places[i] for i in a.places[order].tolist()]
+    counts: list[TokenCount] = a.values[order].tolist()
+    if omega.any():
+        counts = [OMEGA if v == w else v for v in counts]
+    bounds = a.row_ptr.tolist()
+    rows = [
+        Marking(dict(zip(names[lo:hi], counts[lo:hi], strict=True)))
+        for lo, hi in itertools.pairwise(bounds)
+    ]
+    omega_places = tuple(places[i] for i in np.unique(a.places[omega]))
+    mark = a.mark.tolist()
+    kinds = [_KINDS[k] for k in a.kind.tolist()]
+    first = a.row_first.tolist()
+    dup_of = [
+        first[r] if k is NodeClass.DUPLICATE else -1 for r, k in zip(mark, kinds, strict=True)
+    ]
+    markings = [rows[r] for r in mark]
+    return _assemble(
+        net,
+        markings,
+        omega_places,
+        a.parent.tolist(),
+        a.via.tolist(),
+        a.depth.tolist(),
+        dup_of,
+        kinds,
+        a.complete,
     )
-    kids = tuple(tuple((transitions[t], c) for t, c in row) for row in children)
+
+
+def _assemble(
+    net: CompiledNet,
+    markings: list[Marking],
+    omega_places: tuple[str, ...],
+    parent: list[int],
+    via: list[int],
+    depth: list[int],
+    dup_of: list[int],
+    kinds: list[NodeClass],
+    complete: bool,
+) -> CoverabilityTree:
+    """The tree from per-node lists (either construction); only the root has
+    parent and via -1, and ``dup_of`` is -1 for nodes that are no duplicates."""
+    n = len(markings)
+    transitions = net.transition_ids
+    vias = [None, *(transitions[t] for t in via[1:])]
+    parents = [None, *parent[1:]]
+    dups = [None if d < 0 else d for d in dup_of]
+    nodes = tuple(map(CoverabilityNode, range(n), markings, parents, vias, kinds, dups, depth))
+    # Breadth-first creation: a node's children have consecutive ids, and the
+    # parents of nodes 1..n-1 never decrease.
+    per_parent = np.bincount(np.asarray(parent[1:], dtype=np.int64), minlength=n)
+    ends = np.cumsum(per_parent) + 1
+    pairs = tuple(zip(vias, range(n), strict=True))
+    kids = tuple(
+        pairs[lo:hi] for lo, hi in zip((ends - per_parent).tolist(), ends.tolist(), strict=True)
+    )
 
     notes: list[str] = []
     approximate = net.has_inhibitors
@@ -371,7 +456,7 @@ def _assemble(
         )
     if not complete:
         notes.append(
-            f"construction stopped at max_nodes={store.size}: some nodes of class 'new' "
+            f"construction stopped at max_nodes={len(nodes)}: some nodes of class 'new' "
             "were not expanded, and bounded/omega_places refer to the nodes built"
         )
     return CoverabilityTree(
@@ -382,7 +467,7 @@ def _assemble(
         approximate=approximate,
         complete=complete,
         notes=tuple(notes),
-        place_ids=places,
+        place_ids=net.place_ids,
     )
 
 

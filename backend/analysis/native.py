@@ -21,7 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["NativeError", "enabled_together", "library", "liveness_facts", "scc"]
+__all__ = [
+    "NativeError",
+    "enabled_together",
+    "library",
+    "liveness_facts",
+    "load_extension",
+    "scc",
+]
 
 _I64 = ctypes.c_int64
 _P = ctypes.c_void_p
@@ -60,26 +67,27 @@ class Buffers(ctypes.Structure):
     )
 
 
-def _path() -> Path | None:
+def load_extension(stem: str) -> ctypes.CDLL | None:
+    """The C library ``stem`` built beside this module (``_reach``,
+    ``_cover``), or None (not built, or ``RTM_NATIVE=0``)."""
+    if os.environ.get("RTM_NATIVE", "1") == "0":
+        return None
     here = Path(__file__).resolve().parent
     for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-        p = here / f"_reach{suffix}"
-        if p.exists():
-            return p
+        path = here / f"{stem}{suffix}"
+        if path.exists():
+            try:
+                return ctypes.CDLL(str(path))
+            except OSError:
+                return None
     return None
 
 
 @cache
 def library() -> ctypes.CDLL | None:
     """The loaded C library, or None (not built, or ``RTM_NATIVE=0``)."""
-    if os.environ.get("RTM_NATIVE", "1") == "0":
-        return None
-    path = _path()
-    if path is None:
-        return None
-    try:
-        lib = ctypes.CDLL(str(path))
-    except OSError:
+    lib = load_extension("_reach")
+    if lib is None:
         return None
     lib.rtm_bfs.argtypes = [ctypes.POINTER(Net), ctypes.POINTER(Buffers)]
     lib.rtm_bfs.restype = _I64

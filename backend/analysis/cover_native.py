@@ -1,0 +1,167 @@
+"""The compiled Karp-Miller construction (``_cover.c``), through ctypes.
+
+The kernel builds the coverability tree of :mod:`backend.analysis.coverability`
+node for node (the Python loop there is the reference and the fallback) on
+the sparse compiled net, storing each distinct marking once as its marked
+places (see the C file's header for the memory layout). :func:`library` is
+None when the library was not built (no C compiler at install) or
+``RTM_NATIVE=0``; :func:`coverability_arrays` then must not be called.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections.abc import Callable
+from functools import cache
+from typing import NamedTuple
+
+import numpy as np
+
+from backend.analysis import native
+from backend.petri.compiled import NO_CAPACITY, CompiledNet
+
+__all__ = ["OMEGA_VALUE", "TreeArrays", "coverability_arrays", "library"]
+
+OMEGA_VALUE = 1 << 62
+"""Omega in the kernel's int64 counts (``OMEGA_VALUE`` of _cover.c)."""
+
+# Node ids are int32 in the kernel.
+MAX_NODES = (1 << 31) - 1
+
+_PROGRESS = ctypes.CFUNCTYPE(None, ctypes.c_int64, ctypes.c_int64)
+
+
+class _Net(ctypes.Structure):
+    """``rtm_cover_net`` of _cover.c: CompiledNet's CSR arrays, m0, the exact places."""
+
+    _fields_ = native._c_fields(
+        "pre_ptr pre_idx pre_w inh_ptr inh_idx inh_w cap_ptr cap_idx cap_lim "
+        "d_ptr d_idx d_val exact m0",
+        "n_places n_transitions",
+    )
+
+
+class TreeArrays(NamedTuple):
+    """The tree as the kernel leaves it.
+
+    Node i has ``parent[i]`` (-1 for the root), ``via[i]`` (transition index,
+    -1 for the root), ``depth[i]``, ``kind[i]`` (0 new, 1 duplicate,
+    2 terminal) and the marking ``mark[i]``, a row of the distinct markings:
+    row r holds the counts ``values[row_ptr[r]:row_ptr[r+1]]`` (OMEGA_VALUE
+    for omega) of the places ``places[...]`` of the same slice, and
+    ``row_first[r]`` is the first node with that marking.
+    """
+
+    parent: np.ndarray
+    via: np.ndarray
+    depth: np.ndarray
+    kind: np.ndarray
+    mark: np.ndarray
+    row_ptr: np.ndarray
+    row_first: np.ndarray
+    places: np.ndarray
+    values: np.ndarray
+    complete: bool
+
+
+@cache
+def library() -> ctypes.CDLL | None:
+    """The loaded ``_cover`` library, or None (not built, or ``RTM_NATIVE=0``)."""
+    lib = native.load_extension("_cover")
+    if lib is None:
+        return None
+    p = ctypes.c_void_p
+    lib.rtm_cover_build.argtypes = [ctypes.POINTER(_Net), ctypes.c_int64, _PROGRESS]
+    lib.rtm_cover_build.restype = p
+    lib.rtm_cover_sizes.argtypes = [p, p]
+    lib.rtm_cover_sizes.restype = None
+    lib.rtm_cover_copy.argtypes = [p] * 10
+    lib.rtm_cover_copy.restype = None
+    lib.rtm_cover_free.argtypes = [p]
+    lib.rtm_cover_free.restype = None
+    return lib
+
+
+def exact_places(net: CompiledNet) -> np.ndarray:
+    """Places the omega rule compares by equality and never raises: those with
+    a capacity and those read by inhibitor arcs (coverability's docstring)."""
+    exact = net.capacity != NO_CAPACITY
+    exact[net.inhibit_csr.index] = True
+    return exact
+
+
+def coverability_arrays(
+    net: CompiledNet, max_nodes: int, progress: Callable[[int, int], None] | None = None
+) -> TreeArrays:
+    """Run the C construction on ``net`` (at most ``max_nodes`` nodes).
+
+    Raises:
+        native.NativeError: the kernel ran out of memory.
+    """
+    lib = library()
+    assert lib is not None
+    i64 = np.int64
+    arrays = {
+        "pre": net.pre_csr,
+        "inh": net.inhibit_csr,
+        "cap": net.cap,
+        "d": net.delta,
+    }
+    # The CSR arrays as C sees them (int64 pointers and values, int32 places).
+    held: list[np.ndarray] = []
+
+    def keep(a: np.ndarray, dtype: type) -> int:
+        a = np.ascontiguousarray(a, dtype=dtype)
+        held.append(a)
+        return native.ptr(a)
+
+    fields: dict[str, int] = {}
+    for name, rel in arrays.items():
+        value = {"pre": "w", "inh": "w", "cap": "lim", "d": "val"}[name]
+        fields[f"{name}_ptr"] = keep(rel.ptr, i64)
+        fields[f"{name}_idx"] = keep(rel.index, np.int32)
+        fields[f"{name}_{value}"] = keep(rel.value, i64)
+    fields["exact"] = keep(exact_places(net).astype(np.uint8), np.uint8)
+    fields["m0"] = keep(net.m0, i64)
+    c_net = _Net(**fields, n_places=net.n_places, n_transitions=net.n_transitions)
+
+    callback = _PROGRESS(progress) if progress is not None else _PROGRESS()
+    handle = lib.rtm_cover_build(ctypes.byref(c_net), min(max_nodes, MAX_NODES), callback)
+    if not handle:
+        raise native.NativeError("no memory for the coverability tree")
+    try:
+        sizes = np.zeros(4, dtype=i64)
+        lib.rtm_cover_sizes(handle, native.ptr(sizes))
+        n_nodes, n_rows, n_entries, complete = (int(v) for v in sizes)
+        out = TreeArrays(
+            parent=np.empty(n_nodes, dtype=np.int32),
+            via=np.empty(n_nodes, dtype=np.int32),
+            depth=np.empty(n_nodes, dtype=np.int32),
+            kind=np.empty(n_nodes, dtype=np.uint8),
+            mark=np.empty(n_nodes, dtype=np.int32),
+            row_ptr=np.empty(n_rows + 1, dtype=i64),
+            row_first=np.empty(n_rows, dtype=np.int32),
+            places=np.empty(n_entries, dtype=np.int32),
+            values=np.empty(n_entries, dtype=i64),
+            complete=bool(complete),
+        )
+        lib.rtm_cover_copy(
+            handle,
+            *(
+                native.ptr(a)
+                for a in (
+                    out.parent,
+                    out.via,
+                    out.depth,
+                    out.mark,
+                    out.kind,
+                    out.row_ptr,
+                    out.row_first,
+                    out.places,
+                    out.values,
+                )
+            ),
+        )
+    finally:
+        lib.rtm_cover_free(handle)
+    return out
