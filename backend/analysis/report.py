@@ -25,6 +25,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from backend.analysis import cover_native
 from backend.analysis.catalogue import MAX_STATES
 from backend.analysis.conflicts import conflict_sets
 from backend.analysis.coverability import CoverabilityTree, NodeClass, coverability_tree
@@ -261,7 +262,8 @@ def qualitative_report(
     bounded: bool | None = True if structurally_bounded else None
     if structurally_bounded:
         notes.append("every place is covered by a P-semiflow: the net is structurally bounded")
-    elif cn.small_enough_for_dense:  # Karp-Miller works on dense omega vectors
+    elif cn.small_enough_for_dense or cover_native.library() is not None:
+        # the Python Karp-Miller construction needs dense vectors, the C one does not
         say("coverability", 0)
         tree = coverability_tree(cn, max_nodes=min(max_states, TREE_BUDGET))
         if tree.complete:
