@@ -40,18 +40,9 @@ enum { KIND_NEW = 0, KIND_DUPLICATE = 1, KIND_TERMINAL = 2 };
 /* The sparse net: CompiledNet's CSR arrays as they are (row t of a relation
  * is [ptr[t], ptr[t+1]) of idx/value), its m0 and the exact places. */
 typedef struct {
-    const int64_t *pre_ptr;
-    const int32_t *pre_idx;
-    const int64_t *pre_w;
-    const int64_t *inh_ptr;
-    const int32_t *inh_idx;
-    const int64_t *inh_w;
-    const int64_t *cap_ptr;
-    const int32_t *cap_idx;
-    const int64_t *cap_lim;
-    const int64_t *d_ptr;
-    const int32_t *d_idx;
-    const int64_t *d_val;
+    const int64_t *pre_ptr, *inh_ptr, *cap_ptr, *d_ptr; /* row pointers */
+    const int32_t *pre_idx, *inh_idx, *cap_idx, *d_idx; /* places */
+    const int64_t *pre_w, *inh_w, *cap_lim, *d_val;     /* weights, limits, changes */
     const uint8_t *exact; /* per place: compared by equality, never omega */
     const int64_t *m0;
     int64_t n_places, n_transitions;

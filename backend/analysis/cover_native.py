@@ -35,8 +35,8 @@ class _Net(ctypes.Structure):
     """``rtm_cover_net`` of _cover.c: CompiledNet's CSR arrays, m0, the exact places."""
 
     _fields_ = native._c_fields(
-        "pre_ptr pre_idx pre_w inh_ptr inh_idx inh_w cap_ptr cap_idx cap_lim "
-        "d_ptr d_idx d_val exact m0",
+        "pre_ptr inh_ptr cap_ptr d_ptr pre_idx inh_idx cap_idx d_idx "
+        "pre_w inh_w cap_lim d_val exact m0",
         "n_places n_transitions",
     )
 
