@@ -9,6 +9,7 @@ Exit codes: 0 done, 2 bad input (message on stderr), 3 limit reached
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -108,5 +109,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+# Commands whose process has nothing left to do once main() returns: their
+# output is on stdout/stderr, any file they write is closed (and renamed in
+# place) before that, no thread of theirs outlives it.
+_QUICK_EXIT = ("analyze",)
+
+
+def run() -> None:
+    """The ``rtm`` program (console script, ``python -m backend.cli``): main(),
+    then the process' exit with its code.
+
+    A command in ``_QUICK_EXIT`` ends the process with ``os._exit`` once its
+    output is flushed, skipping the interpreter's teardown of every module
+    and object (measured: about 50 ms of CPU after ``rtm analyze``, a fifth
+    of the whole process on a tiny net; it frees nothing the system would
+    not free anyway).
+    """
+    code = main()
+    if _chosen_module(sys.argv[1:]) in _QUICK_EXIT:
+        for stream in (sys.stdout, sys.stderr):
+            # closed, or its reader gone (`rtm analyze net | head`)
+            with contextlib.suppress(OSError, ValueError):
+                stream.flush()
+        os._exit(code)
+    raise SystemExit(code)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    run()

@@ -9,7 +9,10 @@ the child's own peak RSS), beside its peer measured in the same run:
 * philosophers N=14 (4,782,969 markings), whole report;
 * a ring of N places and transitions with one token (N markings);
 * a 2-philosopher net (9 markings) against the bare interpreter start
-  (``python -c pass``): the start-up cost.
+  (``python -c pass``): the start-up cost;
+* philosophers N=12 again with ``RTM_THREADS=1`` (the report's parts one
+  after another, see backend/analysis/parallel.py): what the second core
+  gives (``--serial`` adds the same for the ring and N=14).
 
 The first rtm process also fills numba's on-disk cache; every figure is the
 second (warm) run. The load average is printed beside the figures, since the
@@ -17,18 +20,18 @@ machine is shared.
 
     python bench/bench_engine.py                 # all
     python bench/bench_engine.py --ring 100000 --skip-n14
+    python bench/bench_engine.py --serial        # threaded and serial, every net
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import re
-import resource
 import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -37,6 +40,9 @@ ROOT = HERE.parent
 LIMITS = ROOT.parent / "shared" / "limits" / "bfs_philo_packed.c"
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT))
+
+
+SERIAL = {"RTM_THREADS": "1"}  # every part of the report in the calling thread
 
 
 def _load() -> str:
@@ -71,51 +77,41 @@ def _write_nets(folder: Path, ring_n: int) -> dict[str, Path]:
     return out
 
 
-# The child runs a command and reports its own peak RSS and CPU time.
-_CHILD = """
-import resource, runpy, sys
-sys.argv = sys.argv[1:]
-try:
-    runpy.run_module(sys.argv[0], run_name="__main__", alter_sys=True)
-except SystemExit:
-    pass
-r = resource.getrusage(resource.RUSAGE_SELF)
-print("CHILD %d %.3f" % (r.ru_maxrss, r.ru_utime + r.ru_stime), file=sys.stderr)
-"""
-
-
 def _timed(
     argv: list[str], timeout_s: float, env: dict[str, str] | None = None
 ) -> tuple[float, float, float, int, str]:
-    """(wall s, CPU s, peak RSS MiB, exit code, stdout) of one child process."""
-    start = time.perf_counter()
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    try:
-        proc = subprocess.run(
-            argv,
-            capture_output=True,
-            text=True,
-            timeout=timeout_s,
-            check=False,
-            env=None if env is None else {**os.environ, **env},
+    """(wall s, CPU s, peak RSS MiB, exit code, stdout) of one child process.
+
+    The child's own resource usage comes from wait4 (its CPU and peak RSS,
+    whatever it does at exit: ``rtm analyze`` ends with os._exit); its
+    output goes to temporary files, so no pipe ever holds it back.
+    """
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        start = time.perf_counter()
+        proc = subprocess.Popen(
+            argv, stdout=out, stderr=err, env=None if env is None else {**os.environ, **env}
         )
-    except subprocess.TimeoutExpired:
-        return float("inf"), float("inf"), float("nan"), -1, ""
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
-    m = re.search(r"CHILD (\d+) ", proc.stderr)
-    rss = int(m.group(1)) / 1024 if m else float("nan")
-    return wall, cpu, rss, proc.returncode, proc.stdout
+        timer = threading.Timer(timeout_s, proc.kill)
+        timer.start()
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - start
+        expired = not timer.is_alive()
+        timer.cancel()
+        proc.returncode = os.waitstatus_to_exitcode(status)  # reaped here, not by Popen
+        if expired:
+            return float("inf"), float("inf"), float("nan"), -1, ""
+        out.seek(0)
+        cpu = usage.ru_utime + usage.ru_stime
+        return wall, cpu, usage.ru_maxrss / 1024, proc.returncode, out.read()
 
 
 def _rtm(
     path: Path, timeout_s: float, env: dict[str, str] | None = None
 ) -> tuple[float, float, float, int]:
+    """The ``rtm analyze FILE --json`` program as a user runs it (``python -m
+    backend.cli``, the console script's code)."""
     wall, cpu, rss, code, _ = _timed(
-        [sys.executable, "-c", _CHILD, "backend.cli", "analyze", str(path), "--json"],
-        timeout_s,
-        env,
+        [sys.executable, "-m", "backend.cli", "analyze", str(path), "--json"], timeout_s, env
     )
     return wall, cpu, rss, code
 
@@ -134,6 +130,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--ring", type=int, default=100_000, help="ring size (places = transitions)")
     ap.add_argument("--skip-n14", action="store_true")
+    ap.add_argument(
+        "--serial",
+        action="store_true",
+        help="also run the ring and philo14 with RTM_THREADS=1 (philo12 always is)",
+    )
     ap.add_argument("--timeout", type=float, default=300.0)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -163,6 +164,13 @@ def main() -> None:
         print(
             f"philo12 whole process: {p12:.3f} s wall, {p12_cpu:.3f} s CPU, {p12_rss:.0f} MiB; {ratio}"
         )
+        # The same process with every part of the report in one thread: what
+        # the second core gives (backend.analysis.parallel).
+        se, se_cpu, se_rss, _ = _rtm(nets["philo12"], args.timeout, SERIAL)
+        print(
+            f"philo12 whole process, serial (RTM_THREADS=1): {se:.3f} s wall, {se_cpu:.3f} s CPU, "
+            f"{se_rss:.0f} MiB; threaded/serial wall {p12 / se:.2f}"
+        )
         # The same process on the numba kernel (the fallback without the C library).
         _rtm(nets["philo12"], args.timeout, {"RTM_NATIVE": "0"})  # warm numba's cache
         nb, nb_cpu, nb_rss, _ = _rtm(nets["philo12"], args.timeout, {"RTM_NATIVE": "0"})
@@ -170,17 +178,19 @@ def main() -> None:
             f"philo12 whole process, numba kernel (RTM_NATIVE=0): {nb:.3f} s wall, "
             f"{nb_cpu:.3f} s CPU, {nb_rss:.0f} MiB"
         )
-        ring, ring_cpu, ring_rss, code = _rtm(nets["ring"], args.timeout)
-        print(
-            f"ring {args.ring} whole report: {ring:.3f} s wall, {ring_cpu:.3f} s CPU, "
-            f"{ring_rss:.0f} MiB, exit {code}"
-        )
-        if not args.skip_n14:
-            p14, p14_cpu, p14_rss, code = _rtm(nets["philo14"], args.timeout)
+        big = [(f"ring {args.ring}", "ring")] + ([] if args.skip_n14 else [("philo14", "philo14")])
+        for label, key in big:
+            wall, cpu, rss, code = _rtm(nets[key], args.timeout)
             print(
-                f"philo14 whole report: {p14:.3f} s wall, {p14_cpu:.3f} s CPU, {p14_rss:.0f} MiB, "
-                f"exit {code}"
+                f"{label} whole report: {wall:.3f} s wall, {cpu:.3f} s CPU, {rss:.0f} MiB, exit {code}"
             )
+            if args.serial:
+                se, se_cpu, se_rss, code = _rtm(nets[key], args.timeout, SERIAL)
+                print(
+                    f"{label} whole report, serial (RTM_THREADS=1): {se:.3f} s wall, "
+                    f"{se_cpu:.3f} s CPU, {se_rss:.0f} MiB, exit {code}; threaded/serial wall "
+                    f"{wall / se:.2f}"
+                )
         print(f"load after: {_load()}")
 
 

@@ -14,7 +14,7 @@ import pytest
 from backend.cli import main
 from backend.petri import Marking, enabled_transitions, fire
 from backend.petri.io import load_net_file
-from tests.conftest import REFERENCE, ROOT
+from tests.conftest import REFERENCE, ROOT, rtm_cli
 
 EXAMPLES = ROOT / "nets" / "examples"
 
@@ -175,6 +175,19 @@ def test_human_output_and_progress_run_as_a_real_process(tmp_path: Path) -> None
     assert "reachable         16" in proc.stdout
     assert "[rtm]" in proc.stderr  # the progress line goes to stderr, never stdout
     assert "[rtm]" not in proc.stdout
+
+
+def test_a_real_process_ends_with_the_whole_json_and_its_exit_code() -> None:
+    # The program ends with os._exit after flushing: nothing may be lost.
+    proc = rtm_cli(
+        "analyze", str(EXAMPLES / "dining_philosophers_5.json"), "--max-states", "50", "--json"
+    )
+    assert proc.returncode == 3, proc.stderr
+    r = json.loads(proc.stdout)
+    assert r["partial"] is True and r["explored_markings"] == 50
+    proc = rtm_cli("analyze", str(EXAMPLES / "mutex.json"), "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["reachable_markings"] == 8
 
 
 SMALL_REFERENCE = [
