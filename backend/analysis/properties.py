@@ -184,9 +184,9 @@ def _tarjan(ss: StateSpace) -> tuple[int, np.ndarray]:
 def sorted_edges(ss: StateSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(indptr, dst, transition)``: the graph in CSR form (int64 row
     pointers); explore() stores edges sorted by source already."""
+    if ss.indptr is not None:  # before ss.src, which would expand them into an array
+        return ss.indptr, ss.dst, ss.transition
     src, dst, tr = ss.src, ss.dst, ss.transition
-    if ss.indptr is not None:
-        return ss.indptr, dst, tr
     if ss.n_edges and not bool(np.all(src[1:] >= src[:-1])):
         order = np.argsort(src, kind="stable")
         src, dst, tr = src[order], dst[order], tr[order]
