@@ -74,12 +74,18 @@ typedef struct {
     const int64_t *cons_ptr, *cons_t, *free_t;
     /* Mask tests (see explore_compiled._mask_tests): for a transition with
      * fast[t], t is enabled iff every word w of ft has (key[w] & mask) ==
-     * mask, and its firing overflows a field iff some word of fg has
+     * val, and its firing overflows a field iff some word of fg has
      * key[w] & mask != 0 (then the general rule below decides). */
     const uint8_t *fast;
     const int64_t *ft_ptr, *ft_word, *fg_ptr, *fg_word;
-    const uint64_t *ft_mask, *fg_mask;
-    int64_t n_free, n_places, n_transitions, n_words, decode_always;
+    const uint64_t *ft_mask, *fg_mask, *ft_val;
+    /* State-machine components (statespace_keys): field k, (key[comp_word[k]]
+     * >> comp_shift[k]) & comp_mask[k], is the code i of the one marked
+     * place comp_places[comp_ptr[k] + i]; word_places lists the other,
+     * counted places only. */
+    const int64_t *comp_ptr, *comp_places, *comp_word;
+    const uint64_t *comp_shift, *comp_mask;
+    int64_t n_free, n_places, n_transitions, n_words, decode_always, n_comp;
 } rtm_net;
 
 /* Search buffers; their sizes are the capacities the kernel must respect. */
@@ -91,8 +97,14 @@ typedef struct {
     int64_t key_rows, table_size, edge_room, trans_bytes, max_states;
 } rtm_buffers;
 
+/* The code of component k in the key ks: the position of its marked place. */
+static inline int64_t comp_code(const rtm_net *net, const uint64_t *ks, int64_t k) {
+    return (int64_t)((ks[net->comp_word[k]] >> net->comp_shift[k]) & net->comp_mask[k]);
+}
+
 /* The marked places of the state with key ks: m[p] set, their indices in
- * touched (zero words are skipped); returns how many. */
+ * touched (zero words are skipped for the counted places: a component's
+ * code 0 is a marked place); returns how many. */
 static inline int64_t decode(const rtm_net *net, const uint64_t *ks, int64_t *m, int64_t *touched) {
     int64_t n_touched = 0;
     for (int64_t w = 0; w < net->n_words; w++) {
@@ -104,6 +116,10 @@ static inline int64_t decode(const rtm_net *net, const uint64_t *ks, int64_t *m,
             if (v) m[p] = v, touched[n_touched++] = p;
         }
     }
+    for (int64_t k = 0; k < net->n_comp; k++) {
+        const int64_t p = net->comp_places[net->comp_ptr[k] + comp_code(net, ks, k)];
+        m[p] = 1, touched[n_touched++] = p;
+    }
     return n_touched;
 }
 
@@ -113,13 +129,16 @@ void rtm_bounds(const rtm_net *net, const uint64_t *keys, int64_t n, int64_t *bo
                 int64_t *max_total) {
     /* One-bit fields: OR of all keys gives their bounds, a popcount their
      * tokens; wider fields are decoded. */
-    const int64_t n_words = net->n_words;
+    /* A component holds one token in every state; which of its places
+     * ever do is marked in held[]. */
+    const int64_t n_words = net->n_words, n_comp = net->n_comp;
     uint64_t *one = calloc((size_t)n_words + 1, sizeof(uint64_t));
     uint64_t *seen = calloc((size_t)n_words + 1, sizeof(uint64_t));
     int64_t *wide = malloc(sizeof(int64_t) * ((size_t)net->n_places + 1));
+    uint8_t *held = calloc((size_t)net->comp_ptr[n_comp] + 1, 1);
     int64_t n_wide = 0;
-    if (!one || !seen || !wide) {
-        free(one), free(seen), free(wide);
+    if (!one || !seen || !wide || !held) {
+        free(one), free(seen), free(wide), free(held);
         *max_total = -1;
         return;
     }
@@ -131,7 +150,8 @@ void rtm_bounds(const rtm_net *net, const uint64_t *keys, int64_t n, int64_t *bo
         }
     for (int64_t s = 0; s < n; s++) {
         const uint64_t *ks = keys + s * n_words;
-        int64_t total = 0;
+        int64_t total = n_comp;
+        for (int64_t k = 0; k < n_comp; k++) held[net->comp_ptr[k] + comp_code(net, ks, k)] = 1;
         for (int64_t w = 0; w < n_words; w++) {
             seen[w] |= ks[w];
             total += __builtin_popcountll(ks[w] & one[w]);
@@ -151,7 +171,9 @@ void rtm_bounds(const rtm_net *net, const uint64_t *keys, int64_t n, int64_t *bo
             if (net->field_max[p] == 1 && (seen[w] >> net->field_shift[p]) & 1 && bounds[p] < 1)
                 bounds[p] = 1;
         }
-    free(one), free(seen), free(wide);
+    for (int64_t a = 0; a < net->comp_ptr[n_comp]; a++)
+        if (held[a] && bounds[net->comp_places[a]] < 1) bounds[net->comp_places[a]] = 1;
+    free(one), free(seen), free(wide), free(held);
 }
 
 #define BATCH 16 /* successors looked up together */
@@ -280,7 +302,7 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
             int ok = 1;
             if (net->fast[t]) {
                 for (int64_t a = net->ft_ptr[t]; ok && a < net->ft_ptr[t + 1]; a++)
-                    if ((ks[net->ft_word[a]] & net->ft_mask[a]) != net->ft_mask[a]) ok = 0;
+                    if ((ks[net->ft_word[a]] & net->ft_mask[a]) != net->ft_val[a]) ok = 0;
                 if (!ok) continue;
                 int spill = 0;
                 for (int64_t a = net->fg_ptr[t]; a < net->fg_ptr[t + 1]; a++)

@@ -58,8 +58,7 @@ class CompiledSearch:
     def __init__(self, net: CompiledNet, max_states: int, first_edges: int = 1 << 14) -> None:
         self.net = net
         self.max_states = max_states
-        n_p = net.n_places
-        self.codec = KeyCodec.initial(np.arange(n_p, dtype=np.int64), np.asarray(net.m0))
+        self.codec = KeyCodec.for_net(net)
         self.keys = np.zeros((1 << 12, self.codec.n_words), dtype=np.uint64)
         self.keys[0] = self._encode(np.asarray(net.m0, dtype=np.int64)[:, None])[0]
         self.slots = 1 << 13
@@ -86,17 +85,27 @@ class CompiledSearch:
     def _layout(self) -> None:
         """Field arrays of the current codec and the packed column of every transition."""
         c = self.codec
-        self.field_word = c.word.astype(np.int64)
-        self.field_shift = c.shift.astype(np.uint64)
-        self.field_max = c.field_max
-        order = np.argsort(self.field_word, kind="stable")
-        self.word_places = order.astype(np.int64)
-        self.word_ptr = np.zeros(c.n_words + 1, dtype=np.int64)
-        np.cumsum(np.bincount(self.field_word, minlength=c.n_words), out=self.word_ptr[1:])
-        self.dk_ptr, self.dk_word, self.dk_val = _key_deltas(
-            self.net, self.field_word, self.field_shift, c.n_words
+        self.field_word, self.field_shift, weight, self.field_max = c.place_fields(
+            self.net.n_places
         )
-        self.masks = _mask_tests(self.net, self.field_word, self.field_shift, c.widths)
+        # The counted places by word (what decoding a word reads) ...
+        order = np.argsort(c.word, kind="stable")
+        self.word_places = c.places[order].astype(np.int64)
+        self.word_ptr = np.zeros(c.n_words + 1, dtype=np.int64)
+        np.cumsum(np.bincount(c.word, minlength=c.n_words), out=self.word_ptr[1:])
+        # ... and the components: field k's code i stands for comp_places[comp_ptr[k] + i].
+        sizes = [comp.size for comp in c.components]
+        self.comp_ptr = np.r_[0, np.cumsum(sizes, dtype=np.int64)].astype(np.int64)
+        self.comp_places = np.concatenate([*c.components, np.zeros(0, np.int64)])
+        self.comp_word = c.comp_word.astype(np.int64)
+        self.comp_shift = c.comp_shift.astype(np.uint64)
+        self.comp_mask = c.comp_mask
+        self.dk_ptr, self.dk_word, self.dk_val = _key_deltas(
+            self.net, self.field_word, self.field_shift, weight, c.n_words
+        )
+        self.masks = _mask_tests(
+            self.net, self.field_word, self.field_shift, weight, self.field_max, c
+        )
 
     def _grow(self) -> None:
         n, _, n_edges, _ = (int(x) for x in self.counters[:4])
@@ -167,6 +176,11 @@ class CompiledSearch:
                     self.field_max,
                     self.word_ptr,
                     self.word_places,
+                    self.comp_ptr,
+                    self.comp_places,
+                    self.comp_word,
+                    self.comp_shift,
+                    self.comp_mask,
                     *arrays,
                     self.dk_ptr,
                     self.dk_word,
@@ -198,7 +212,9 @@ class CompiledSearch:
         p = native.ptr
         layout = [self.field_word, self.field_max, self.word_ptr, self.word_places]
         net_arrays = [*layout, self.field_shift, *arrays, self.dk_ptr, self.dk_word]
-        net_arrays += [self.dk_val, cons_ptr, cons_t, self.free_t, *self.masks[:7]]
+        net_arrays += [self.dk_val, cons_ptr, cons_t, self.free_t, *self.masks]
+        net_arrays += [self.comp_ptr, self.comp_places, self.comp_word, self.comp_shift]
+        net_arrays += [self.comp_mask]
         c_net = native.Net(
             *(p(a) for a in net_arrays),
             self.free_t.size,
@@ -206,6 +222,7 @@ class CompiledSearch:
             self.net.n_transitions,
             self.codec.n_words,
             int(self.net.n_transitions > SMALL_NET or not self.masks[0].all()),
+            len(self.codec.components),
         )
         bufs = [self.keys, self.table, self.src, self.dst, self.trans, self.parent]
         bufs += [self.counters, self.bounds, need, self.rowptr]
@@ -253,7 +270,7 @@ class CompiledSearch:
 
     def find(self, v: np.ndarray) -> int | None:
         """State index of marking vector ``v``, or None."""
-        if (v > self.field_max).any():
+        if (v > self.field_max).any() or not self.codec.holds(v):
             return None
         key = self._encode(np.asarray(v, dtype=np.int64)[:, None])[0]
         hits = np.flatnonzero(np.all(self.keys[: int(self.counters[0])] == key, axis=1))
@@ -262,11 +279,16 @@ class CompiledSearch:
     def decode(self, rows: np.ndarray) -> np.ndarray:
         """Markings (len(rows), n_places) int64 of the given states."""
         keys = self.keys[rows]
-        out = np.empty((keys.shape[0], self.net.n_places), dtype=np.int64)
-        for p in range(self.net.n_places):
+        out = np.zeros((keys.shape[0], self.net.n_places), dtype=np.int64)
+        for p in self.codec.places.tolist():
             out[:, p] = (keys[:, self.field_word[p]] >> self.field_shift[p]) & np.uint64(
                 self.field_max[p]
             )
+        for k in range(len(self.codec.components)):
+            code = (keys[:, self.comp_word[k]] >> self.comp_shift[k]) & self.comp_mask[k]
+            out[
+                np.arange(keys.shape[0]), self.comp_places[self.comp_ptr[k] + code.astype(np.int64)]
+            ] = 1
         return out
 
 
@@ -285,19 +307,25 @@ def _by_place(rows: np.ndarray) -> np.ndarray:
 
 
 def _key_deltas(
-    net: CompiledNet, field_word: np.ndarray, field_shift: np.ndarray, n_words: int
+    net: CompiledNet,
+    field_word: np.ndarray,
+    field_shift: np.ndarray,
+    weight: np.ndarray,
+    n_words: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per transition, the packed change of its key on the words it touches.
 
     CSR over transitions: ``dk_word[dk_ptr[t]:dk_ptr[t+1]]`` are the words
-    whose fields t changes, ``dk_val`` the word-wise sum of ``C[p, t] <<
-    shift(p)`` modulo 2**64 (two's complement, so a negative change wraps
-    back exactly). Memory is linear in the arcs, never transitions x words.
+    whose fields t changes, ``dk_val`` the word-wise sum of ``weight(p) *
+    C[p, t] << shift(p)`` modulo 2**64 (two's complement, so a negative
+    change wraps back exactly; the weights are
+    :meth:`KeyCodec.place_fields`'s). Memory is linear in the arcs, never
+    transitions x words.
     """
     d = net.delta
     t = d.rows.astype(np.int64)
     word = field_word[d.index]
-    val = d.value.astype(np.int64).view(np.uint64) << field_shift[d.index]
+    val = (d.value.astype(np.int64) * weight[d.index]).view(np.uint64) << field_shift[d.index]
     group = t * n_words + word
     order = np.argsort(group, kind="stable")
     group, val = group[order], val[order]
@@ -311,23 +339,35 @@ def _key_deltas(
 
 
 def _mask_tests(
-    net: CompiledNet, field_word: np.ndarray, field_shift: np.ndarray, widths: np.ndarray
+    net: CompiledNet,
+    field_word: np.ndarray,
+    field_shift: np.ndarray,
+    weight: np.ndarray,
+    field_max: np.ndarray,
+    codec: KeyCodec,
 ) -> tuple[np.ndarray, ...]:
     """Bit-mask enabledness tests for the transitions of a safe part of the net.
 
     A transition qualifies (``fast[t]``) when it has no inhibitor or
     capacity arc, every input arc has weight 1 and every place it changes,
-    or reads, has a one-bit field, and each change is +-1. Then t is enabled
-    iff all its input bits are set (per word: ``key & mask == mask``), as in
-    a 1-safe net's bit-vector search, and its firing overflows a field
-    exactly when a place it adds a token to is already marked (``key &
-    grow != 0``): the search then takes the general rule, which widens.
+    or reads, has a one-bit field or lies in a state-machine component, and
+    each change is +-1. Then t is enabled iff all its input bits are set and
+    each component it takes from holds its input's code (per word: ``key &
+    mask == value``), as in a 1-safe net's bit-vector search, and its firing
+    overflows a field exactly when a counted place it adds a token to is
+    already marked (``key & grow != 0``): the search then takes the general
+    rule, which widens. A component never overflows (its token only moves).
 
-    Returns ``(fast, ft_ptr, ft_word, fg_ptr, fg_word, ft_mask, fg_mask)``,
-    the masks as CSR over transitions by word.
+    Returns ``(fast, ft_ptr, ft_word, fg_ptr, fg_word, ft_mask, fg_mask,
+    ft_val)``, the masks and values as CSR over transitions by word.
     """
     n_t = net.n_transitions
-    one_bit = widths == 1
+    in_comp = np.zeros(net.n_places, dtype=bool)
+    mask = field_max.astype(np.uint64)  # a counted place's field: here one bit
+    for k, c in enumerate(codec.components):
+        in_comp[c] = True
+        mask[c] = codec.comp_mask[k]
+    one_bit = (field_max == 1) | in_comp
     pre, d = net.pre_csr, net.delta
     pre_t, d_t = pre.rows.astype(np.int64), d.rows.astype(np.int64)
     slow = np.zeros(n_t, dtype=bool)
@@ -335,22 +375,29 @@ def _mask_tests(
     slow[d_t[(np.abs(d.value) != 1) | ~one_bit[d.index]]] = True
     slow[np.flatnonzero(np.diff(net.inhibit_csr.ptr))] = True
     slow[np.flatnonzero(np.diff(net.cap.ptr))] = True
-    grow = d.value > 0
+    grow = (d.value > 0) & ~in_comp[d.index]
 
-    def by_word(t: np.ndarray, places: np.ndarray) -> tuple[np.ndarray, ...]:
+    def by_word(t: np.ndarray, places: np.ndarray, code: np.ndarray) -> tuple[np.ndarray, ...]:
         span = int(field_word.max(initial=0)) + 1
         key = t * span + field_word[places]
-        bits = np.uint64(1) << field_shift[places]
+        bits = mask[places] << field_shift[places]
+        vals = code.astype(np.uint64) << field_shift[places]
         order = np.argsort(key, kind="stable")
-        key, bits = key[order], bits[order]
+        key, bits, vals = key[order], bits[order], vals[order]
         starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if key.size else key
         masks = np.bitwise_or.reduceat(bits, starts) if key.size else bits
+        values = np.bitwise_or.reduceat(vals, starts) if key.size else vals
         k = key[starts] if key.size else key
         ptr = np.zeros(n_t + 1, dtype=np.int64)
         np.cumsum(np.bincount(k // span, minlength=n_t), out=ptr[1:])
-        return ptr, (k % span).astype(np.int64), masks.astype(np.uint64)
+        return ptr, (k % span).astype(np.int64), masks.astype(np.uint64), values.astype(np.uint64)
 
-    ft_ptr, ft_word, ft_mask = by_word(pre_t, pre.index.astype(np.int64))
-    fg_ptr, fg_word, fg_mask = by_word(d_t[grow], d.index[grow].astype(np.int64))
+    # An input's test value: its bit set, or its component's field at its code.
+    inputs = pre.index.astype(np.int64)
+    ft_ptr, ft_word, ft_mask, ft_val = by_word(
+        pre_t, inputs, np.where(in_comp[inputs], weight[inputs], 1)
+    )
+    grown = d.index[grow].astype(np.int64)
+    fg_ptr, fg_word, fg_mask, _ = by_word(d_t[grow], grown, np.ones(grown.size, np.int64))
     fast = (~slow).astype(np.uint8)
-    return fast, ft_ptr, ft_word, fg_ptr, fg_word, ft_mask, fg_mask
+    return fast, ft_ptr, ft_word, fg_ptr, fg_word, ft_mask, fg_mask, ft_val

@@ -114,6 +114,11 @@ def bfs(
     field_max,
     word_ptr,
     word_places,
+    comp_ptr,
+    comp_places,
+    comp_word,
+    comp_shift,
+    comp_mask,
     pre_ptr,
     pre_idx,
     pre_w,
@@ -160,7 +165,8 @@ def bfs(
     code = DONE
     while head < n:
         s = head
-        # Decode the marked places of s (zero words are skipped).
+        # Decode the marked places of s (zero words are skipped: they hold
+        # no counted place's token).
         n_touched = 0
         total = 0
         for w in range(n_words):
@@ -177,6 +183,16 @@ def bfs(
                     total += v
                     if v > bounds[p]:
                         bounds[p] = v
+        # A state-machine component's field is the code of its one marked place.
+        for k in range(comp_word.size):
+            at = np.int64((keys[s, comp_word[k]] >> comp_shift[k]) & comp_mask[k])
+            p = comp_places[comp_ptr[k] + at]
+            m[p] = 1
+            touched[n_touched] = p
+            n_touched += 1
+            total += 1
+            if bounds[p] < 1:
+                bounds[p] = 1
         if total > max_total:
             max_total = total
         # Candidates: every transition of a small net; otherwise the consumers

@@ -52,9 +52,9 @@ class Net(ctypes.Structure):
             "field_word field_max word_ptr word_places field_shift pre_ptr pre_idx "
             "pre_w inh_ptr inh_idx inh_w cap_ptr cap_idx cap_lim d_ptr d_idx d_val "
             "dk_ptr dk_word dk_val cons_ptr cons_t free_t fast ft_ptr ft_word fg_ptr "
-            "fg_word ft_mask fg_mask"
+            "fg_word ft_mask fg_mask ft_val comp_ptr comp_places comp_word comp_shift comp_mask"
         ),
-        "n_free n_places n_transitions n_words decode_always",
+        "n_free n_places n_transitions n_words decode_always n_comp",
     )
 
 

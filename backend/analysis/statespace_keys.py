@@ -17,6 +17,24 @@ other place is the free place of one basis flow whose other entries are all
 pivots, so rank(C) fields are enough, found in time linear in the arcs on
 chain-like nets and without a dense matrix. The dining philosophers (5N
 places) need only 3N one-bit fields this way.
+
+A *state-machine component* needs fewer bits still (Pastor and Cortadella,
+"Efficient encoding schemes for symbolic analysis of Petri nets", DATE
+1998, sec. 3; LoLA and TAPAAL compress markings by place invariants the
+same way). Let S be a set of places such that every transition t has as
+many input arcs from S as output arcs into S, at most one of each, and of
+equal weight. Then the indicator vector y = 1_S satisfies y^T C = 0, a
+P-semiflow (Murata 1989, sec. V-B), so every reachable m has
+sum_{p in S} m(p) = sum_{p in S} m0(p). When that sum is 1, the counts are
+non-negative integers summing to one: exactly one place of S holds one
+token, all others none. :func:`state_machine_components` finds disjoint
+such sets, and :class:`KeyCodec` gives each one field of
+ceil(log2 |S|) bits holding the position of the marked place in S. The
+field is linear in m (``sum_i i * m(S[i])``), so firing t still adds a
+constant, ``C[:, t]`` weighted by the positions: for a transition moving
+the token from S[i] to S[j] that is j - i, and a transition is enabled on
+S exactly when the field equals its input's position. A ring of n places
+with one token needs ceil(log2 n) bits instead of n.
 """
 
 from __future__ import annotations
@@ -50,20 +68,161 @@ def key_places(net: CompiledNet) -> np.ndarray:
     return basis.pivots.astype(np.int64)
 
 
-class KeyCodec:
-    """Bit-field layout of the key places over ``n_words`` 64-bit words.
+def state_machine_components(
+    net: CompiledNet, max_steps: int | None = None
+) -> tuple[np.ndarray, ...]:
+    """Disjoint sets of places that hold exactly one token between them in
+    every reachable marking (state-machine components; module docstring).
+
+    Each candidate is grown from a place holding one token, in index order:
+    a place in S obliges every transition that takes from it to put the
+    token back on one place of S, and every transition that puts a token on
+    it to take one from S; a place that is the only way to meet such an
+    obligation joins S, and a transition that leaves a choice is settled
+    last (its first free place). The grown set is then checked by
+    :func:`is_state_machine_component`, which is the proof; a candidate
+    that fails it is dropped and its places stay bit fields. Growing costs
+    O(arcs touched) per candidate, ``max_steps`` (default 8 x (arcs +
+    places)) in all.
 
     Args:
-        places: indices of the key places (into the full marking vector).
-        widths: bits per key place, each in 1..64.
+        net: the compiled net.
+        max_steps: the work budget of the whole search.
+
+    Returns:
+        One sorted int64 array of places per component; a place's position
+        in it is its code in the key.
+    """
+    arcs = _ArcLists(net)
+    owned = bytearray(net.n_places)
+    budget = 8 * (net.n_arcs + net.n_places) if max_steps is None else max_steps
+    found = []
+    for p0 in np.flatnonzero(np.asarray(net.m0) == 1).tolist():
+        if owned[p0]:
+            continue
+        members, steps = arcs.grow(p0, owned, budget)
+        budget -= steps
+        if members is not None and len(members) > 1 and arcs.is_state_machine(members):
+            found.append(np.array(sorted(members), dtype=np.int64))
+            for p in members:
+                owned[p] = 1
+        if budget <= 0:
+            break
+    return tuple(found)
+
+
+def is_state_machine_component(net: CompiledNet, places: np.ndarray) -> bool:
+    """Whether exactly one place of ``places`` is marked in every reachable marking.
+
+    True when the places' initial tokens sum to 1 and every transition has
+    as many input arcs from them as output arcs into them, at most one of
+    each, of equal weight: then their indicator vector is a P-semiflow
+    (y^T C = 0) with y . m0 = 1 (Murata 1989, sec. V-B; Pastor and
+    Cortadella 1998, sec. 3), and the counts, non-negative integers summing
+    to 1, are one 1 and zeros.
+    """
+    return _ArcLists(net).is_state_machine({int(p) for p in places})
+
+
+class _ArcLists:
+    """The net's arcs as Python lists, for the component search's loops."""
+
+    def __init__(self, net: CompiledNet) -> None:
+        pre, post = net.pre_csr, net.post_csr
+        self.m0 = np.asarray(net.m0).tolist()
+        self.pre = (pre.ptr.tolist(), pre.index.tolist(), pre.value.tolist())
+        self.post = (post.ptr.tolist(), post.index.tolist(), post.value.tolist())
+        self.takers = (net.consumers.ptr.tolist(), net.consumers.index.tolist())
+        order = np.argsort(post.index, kind="stable")  # producers: the CSC of post
+        ptr = np.zeros(net.n_places + 1, dtype=np.int64)
+        np.cumsum(np.bincount(post.index, minlength=net.n_places), out=ptr[1:])
+        self.givers = (ptr.tolist(), post.rows[order].tolist())
+
+    def grow(self, p0: int, owned: bytearray, budget: int) -> tuple[set[int] | None, int]:
+        """The places a component through ``p0`` must hold, and the steps spent
+        (None: an obligation cannot be met, or the budget ran out)."""
+        m0 = self.m0
+        members, queue, choices, steps = {p0}, [p0], [], 0
+        # A taker of q must give to S, a giver to q must take from S.
+        sides = ((self.takers, self.post), (self.givers, self.pre))
+        while queue or choices:
+            while queue:
+                q = queue.pop()
+                for (t_ptr, t_of), (ptr, idx, _) in sides:
+                    for a in range(t_ptr[q], t_ptr[q + 1]):
+                        t = t_of[a]
+                        other = idx[ptr[t] : ptr[t + 1]]
+                        steps += 1 + len(other)
+                        hits = sum(1 for r in other if r in members)
+                        if hits > 1:
+                            return None, steps
+                        if hits:
+                            continue
+                        free = [r for r in other if not owned[r] and m0[r] == 0]
+                        if not free:
+                            return None, steps
+                        if len(free) == 1:
+                            members.add(free[0])
+                            queue.append(free[0])
+                        else:
+                            choices.append(free)
+                if steps > budget:
+                    return None, steps
+            while choices:
+                free = choices.pop()
+                if not any(r in members for r in free):
+                    members.add(free[0])
+                    queue.append(free[0])
+                    break
+        return members, steps
+
+    def is_state_machine(self, places: set[int]) -> bool:
+        """:func:`is_state_machine_component` on the arc lists."""
+        if sum(self.m0[p] for p in places) != 1:
+            return False
+        touching = {
+            t_of[a]
+            for t_ptr, t_of in (self.takers, self.givers)
+            for p in places
+            for a in range(t_ptr[p], t_ptr[p + 1])
+        }
+        for t in touching:
+            ends = []
+            for ptr, idx, w in (self.pre, self.post):
+                ends.append([w[a] for a in range(ptr[t], ptr[t + 1]) if idx[a] in places])
+            if len(ends[0]) > 1 or ends[0] != ends[1]:
+                return False
+        return True
+
+
+class KeyCodec:
+    """Field layout of a key over ``n_words`` 64-bit words.
+
+    Every place of ``places`` has a bit field holding its count; every
+    component (a state-machine component, see the module docstring) one
+    field holding the position of its marked place.
+
+    Args:
+        places: indices of the counted places (into the full marking vector).
+        widths: bits per counted place, each in 1..64.
+        components: disjoint int64 arrays of places, none of them in ``places``.
     """
 
-    def __init__(self, places: np.ndarray, widths: np.ndarray) -> None:
+    def __init__(
+        self, places: np.ndarray, widths: np.ndarray, components: tuple[np.ndarray, ...] = ()
+    ) -> None:
         self.places = np.asarray(places, dtype=np.int64)
         self.widths = np.asarray(widths, dtype=np.int64)
-        self.word = np.zeros(self.places.size, dtype=np.int64)
-        self.shift = np.zeros(self.places.size, dtype=np.uint64)
-        used = _best_fit(self.widths, self.word, self.shift)
+        self.components = tuple(np.asarray(c, dtype=np.int64) for c in components)
+        self.comp_widths = np.array(
+            [max(1, (c.size - 1).bit_length()) for c in self.components], dtype=np.int64
+        )
+        n = self.places.size
+        word = np.zeros(n + len(self.components), dtype=np.int64)
+        shift = np.zeros(word.size, dtype=np.uint64)
+        used = _best_fit(np.concatenate([self.widths, self.comp_widths]), word, shift)
+        self.word, self.shift = word[:n], shift[:n]
+        self.comp_word, self.comp_shift = word[n:], shift[n:]
         self.n_words = max(1, len(used))
         self.key_bits = used[0] if len(used) == 1 else WORD_BITS  # bits a 1-word key uses
         self.max_value = {
@@ -79,10 +238,53 @@ class KeyCodec:
         w = np.minimum(self.widths, 63).astype(np.uint64)
         return ((np.uint64(1) << w) - np.uint64(1)).astype(np.int64)
 
+    @property
+    def comp_mask(self) -> np.ndarray:
+        """(n_components,) uint64 mask of each component's field, below its shift."""
+        return (np.uint64(1) << self.comp_widths.astype(np.uint64)) - np.uint64(1)
+
     @classmethod
-    def initial(cls, places: np.ndarray, m0: np.ndarray) -> KeyCodec:
+    def initial(
+        cls, places: np.ndarray, m0: np.ndarray, components: tuple[np.ndarray, ...] = ()
+    ) -> KeyCodec:
         widths = [max(1, int(m0[p]).bit_length()) for p in places]
-        return cls(places, np.array(widths, dtype=np.int64))
+        return cls(places, np.array(widths, dtype=np.int64), components)
+
+    @classmethod
+    def for_net(cls, net: CompiledNet) -> KeyCodec:
+        """The layout of a search of ``net``: a field per state-machine
+        component (:func:`state_machine_components`), a bit field sized by
+        m0 for every other place."""
+        components = state_machine_components(net)
+        counted = np.ones(net.n_places, dtype=bool)
+        for c in components:
+            counted[c] = False
+        return cls.initial(np.flatnonzero(counted).astype(np.int64), np.asarray(net.m0), components)
+
+    def place_fields(self, n_places: int) -> tuple[np.ndarray, ...]:
+        """Per place of the marking: ``(word, shift, weight, largest count)``.
+
+        A place p adds ``weight[p] * m(p) << shift[p]`` to word ``word[p]``
+        of the key: weight 1 for a counted place, the place's position in
+        its component otherwise (whose largest count is 1)."""
+        word = np.zeros(n_places, dtype=np.int64)
+        shift = np.zeros(n_places, dtype=np.uint64)
+        weight = np.ones(n_places, dtype=np.int64)
+        most = np.zeros(n_places, dtype=np.int64)
+        word[self.places], shift[self.places], most[self.places] = (
+            self.word,
+            self.shift,
+            self.field_max,
+        )
+        for k, c in enumerate(self.components):
+            word[c], shift[c], most[c] = self.comp_word[k], self.comp_shift[k], 1
+            weight[c] = np.arange(c.size)
+        return word, shift, weight, most
+
+    def holds(self, v: np.ndarray) -> bool:
+        """Whether marking vector ``v`` has one token on exactly one place of
+        every component (every reachable marking does; others have no key)."""
+        return all(int(v[c].sum()) == 1 and int(v[c].max()) == 1 for c in self.components)
 
     def widened(self, need: dict[int, int]) -> KeyCodec:
         """A codec whose field for place p holds ``need[p]`` (plus one spare bit
@@ -92,16 +294,21 @@ class KeyCodec:
             v = need.get(int(p))
             if v is not None and v > self.max_value[int(p)]:
                 widths[i] = min(WORD_BITS, max(int(v).bit_length(), widths[i] + 1))
-        return KeyCodec(self.places, widths)
+        return KeyCodec(self.places, widths, self.components)
 
     def encode(self, cols: np.ndarray) -> np.ndarray:
-        """Keys of the markings stored column-wise in ``cols`` (n_places, k)."""
+        """Keys of the markings stored column-wise in ``cols`` (n_places, k);
+        each must satisfy :meth:`holds`."""
         k = cols.shape[1]
         words = np.zeros((k, self.n_words), dtype=np.uint64)
         tmp = np.empty(k, dtype=np.uint64)
         for i, p in enumerate(self.places):
             np.left_shift(cols[p].astype(np.uint64), self.shift[i], out=tmp)
             words[:, self.word[i]] |= tmp
+        for i, c in enumerate(self.components):
+            code = np.arange(c.size, dtype=np.int64) @ cols[c].astype(np.int64)
+            np.left_shift(code.astype(np.uint64), self.comp_shift[i], out=tmp)
+            words[:, self.comp_word[i]] |= tmp
         return self._as_keys(words)
 
     def delta(self, column: np.ndarray) -> np.ndarray:
@@ -111,6 +318,9 @@ class KeyCodec:
             v = int(column[p])
             if v:
                 acc[int(self.word[i])] += v << int(self.shift[i])
+        for i, c in enumerate(self.components):
+            v = int(np.arange(c.size, dtype=np.int64) @ np.asarray(column)[c])
+            acc[int(self.comp_word[i])] += v << int(self.comp_shift[i])
         return np.array([a % (1 << WORD_BITS) for a in acc], dtype=np.uint64)
 
     def add(self, keys: np.ndarray, delta: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ from backend.petri.compiled import CompiledNet
 from backend.petri.document import NetDocument
 from backend.petri.net import PetriNet
 from tests.analysis import reach_netgen as netgen
-from tests.petri.test_kernel_differential import bounded_nets
+from tests.petri.test_kernel_differential import bounded_nets, component_nets
 
 SETTINGS = settings(max_examples=60, deadline=None, derandomize=True)
 
@@ -68,6 +68,17 @@ def test_c_search_equals_the_numba_search(net: PetriNet) -> None:
     and fields widened on the way."""
     with pytest.MonkeyPatch.context() as mp:
         _same_search(net, mp)
+
+
+@SETTINGS
+@given(component_nets())
+def test_c_search_equals_the_numba_search_with_state_machine_components(
+    drawn: tuple[PetriNet, int],
+) -> None:
+    """The same, on nets whose keys hold a field per state machine (weights,
+    inhibitors, capacities and synchronisations on their places)."""
+    with pytest.MonkeyPatch.context() as mp:
+        _same_search(drawn[0], mp)
 
 
 @pytest.mark.parametrize("limit", [1, 7, 40, 10_000])

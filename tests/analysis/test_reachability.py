@@ -369,17 +369,24 @@ def test_key_layout_packs_fields_without_overlap() -> None:
 
 
 def test_key_changes_are_sparse_in_the_words() -> None:
-    """A ring of 2,000 places spans 32 key words, yet each transition's packed
-    change lists only the words its two arcs touch, and the search is exact."""
+    """A path of 2,000 places whose token leaves at the end (so no
+    state-machine component holds it: a bit field per place) spans 32 key
+    words, yet each transition's packed change lists only the words its two
+    arcs touch, and the search is exact."""
     from backend.analysis.explore_compiled import CompiledSearch
 
-    cn = CompiledNet.from_net(netgen.ring(2000))
+    n = 2000
+    net = PetriNet(
+        places=[Place(id=f"r{i}", initial_tokens=int(i == 0)) for i in range(n)],
+        transitions=[Transition(id=f"s{i}") for i in range(n)],
+        arcs=[Arc(source=f"r{i}", target=f"s{i}") for i in range(n)]
+        + [Arc(source=f"s{i}", target=f"r{i + 1}") for i in range(n - 1)],
+    )
+    cn = CompiledNet.from_net(net)
     search = CompiledSearch(cn, max_states=10_000)
-    assert search.codec.n_words == 32
+    assert search.codec.components == () and search.codec.n_words == 32
     assert search.dk_word.size <= 2 * cn.n_transitions
     assert search.run()
-    assert int(search.counters[0]) == 2000 and int(search.counters[2]) == 2000
-    m = search.decode(np.arange(2000))
-    assert np.array_equal(m.sum(axis=1), np.ones(2000)) and np.array_equal(
-        m.sum(axis=0), np.ones(2000)
-    )
+    assert int(search.counters[0]) == n + 1 and int(search.counters[2]) == n
+    m = search.decode(np.arange(n + 1))
+    assert np.array_equal(m[:n], np.eye(n, dtype=np.int64)) and not m[n].any()

@@ -166,6 +166,12 @@ def test_compiled_search_matches_the_reference_graph(net: PetriNet, python_first
         else:  # the C search even on tiny spaces
             mp.setattr(reachability, "_SMALL_WORK_C", 0)
         ss = reachability.explore(CompiledNet.from_net(net))
+    _assert_reference_graph(net, ss)
+
+
+def _assert_reference_graph(net: PetriNet, ss) -> list[tuple[int, ...]]:
+    """``ss`` is the complete reference graph of ``net``, edge for edge, with
+    its place bounds and largest total; returns its markings."""
     states, edges = reference_graph(net)
     rows = [tuple(int(x) for x in r) for r in ss.markings]
     assert ss.complete and set(rows) == states and len(rows) == len(states)
@@ -176,3 +182,95 @@ def test_compiled_search_matches_the_reference_graph(net: PetriNet, python_first
     assert got == edges and ss.n_edges == len(edges)
     assert (ss.place_maxima == np.array(rows).max(axis=0)).all()
     assert ss.max_total == max(sum(r) for r in rows)
+    return rows
+
+
+@st.composite
+def component_nets(draw) -> tuple[PetriNet, int]:
+    """Random nets made of 1-3 state machines with one token each (their places
+    first, so the greedy search meets their own places first), moves between
+    their places with weights (a weight above 1 makes the move dead),
+    transitions that synchronise two of them, read arcs, inhibitor arcs and
+    capacities on their places, and a few counted places with capacities.
+    Returns the net and its number of state machines."""
+    k = draw(st.integers(1, 3))
+    places: list[Place] = []
+    machines: list[list[str]] = []
+    for c in range(k):
+        size = draw(st.integers(2, 4))
+        start = draw(st.integers(0, size - 1))
+        names = [f"s{c}_{i}" for i in range(size)]
+        machines.append(names)
+        for i, name in enumerate(names):
+            cap = draw(st.one_of(st.none(), st.integers(1, 2)))
+            places.append(Place(id=name, initial_tokens=int(i == start), capacity=cap))
+    counted = [f"x{j}" for j in range(draw(st.integers(0, 2)))]
+    for name in counted:
+        cap = draw(st.integers(1, 3))
+        places.append(Place(id=name, initial_tokens=draw(st.integers(0, cap)), capacity=cap))
+    arcs: list[Arc] = []
+    transitions: list[Transition] = []
+
+    def move(t: str, names: list[str], a: int, b: int) -> None:
+        w = draw(st.sampled_from([1, 1, 1, 2]))
+        arcs.extend(
+            [Arc(source=names[a], target=t, weight=w), Arc(source=t, target=names[b], weight=w)]
+        )
+
+    def side_arcs(t: str) -> None:
+        for name in counted:
+            for src, dst in ((name, t), (t, name)):
+                if draw(st.integers(0, 3)) == 0:
+                    arcs.append(Arc(source=src, target=dst, weight=draw(st.integers(1, 2))))
+        for p in places:
+            if draw(st.integers(0, 7)) == 0:
+                arcs.append(
+                    Arc(
+                        source=p.id,
+                        target=t,
+                        weight=draw(st.integers(1, 2)),
+                        kind=ArcKind.INHIBITOR,
+                    )
+                )
+
+    for c, names in enumerate(machines):  # a cycle through every place of each machine
+        for i in range(len(names)):
+            t = f"c{c}_{i}"
+            transitions.append(Transition(id=t))
+            move(t, names, i, (i + 1) % len(names))
+            side_arcs(t)
+    for j in range(draw(st.integers(0, 4))):  # extra moves, reads and synchronisations
+        t = f"e{j}"
+        transitions.append(Transition(id=t))
+        for names in machines:
+            if draw(st.integers(0, 2)) == 0:
+                n = len(names)
+                move(t, names, draw(st.integers(0, n - 1)), draw(st.integers(0, n - 1)))
+        side_arcs(t)
+    return PetriNet(places=places, transitions=transitions, arcs=arcs), k
+
+
+@SETTINGS
+@given(component_nets(), st.booleans())
+def test_search_with_state_machine_components_matches_the_reference_graph(
+    drawn: tuple[PetriNet, int], use_c: bool
+) -> None:
+    """The compiled search (C, or numba) with one key field per state
+    machine gives the reference graph edge for edge; the key really holds
+    one field per generated machine."""
+    from backend.analysis import native, reachability
+    from backend.analysis.statespace_keys import KeyCodec
+
+    net, k = drawn
+    cn = CompiledNet.from_net(net)
+    assert len(KeyCodec.for_net(cn).components) == k
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(reachability, "_SMALL_WORK_C", 0)
+        mp.setattr(reachability, "_SMALL_WORK", 0)
+        if not use_c:
+            mp.setattr(native, "library", lambda: None)
+        ss = reachability.explore(cn)
+    assert ss._packed is not None  # the compiled search, not the plain-Python one
+    rows = _assert_reference_graph(net, ss)
+    for i, r in enumerate(rows):
+        assert reachability.find_state(ss, np.array(r)) == i
