@@ -15,6 +15,9 @@
  *   inhibitors) and x' != y, every place where x' > y becomes omega.
  * - x' is a duplicate when an earlier node has its marking: a hash set over
  *   the distinct markings.
+ * - The enabled transitions of a node: on a small net every transition is
+ *   tested, on a large one only the candidates (see enabled_set), so a node
+ *   costs O(the arcs of its marked places), not O(transitions).
  *
  * Memory. A duplicate has the marking of the node it duplicates, so only
  * the distinct markings are stored, each as its non-zero entries (place
@@ -45,7 +48,12 @@ typedef struct {
     const int64_t *pre_w, *inh_w, *cap_lim, *d_val;     /* weights, limits, changes */
     const uint8_t *exact; /* per place: compared by equality, never omega */
     const int64_t *m0;
-    int64_t n_places, n_transitions;
+    /* Candidates on large nets: the transitions each place is an input of
+     * (CSC of pre) and those without inputs, both in increasing order. */
+    const int64_t *cons_ptr;
+    const int32_t *cons_t, *free_t;
+    int64_t n_places, n_transitions, n_free;
+    int64_t small_net; /* transitions up to which every one is tested per node */
 } rtm_cover_net;
 
 typedef void (*rtm_cover_progress)(int64_t built, int64_t waiting);
@@ -164,10 +172,40 @@ static int enabled(const rtm_cover_net *net, const int64_t *m, int64_t t) {
     return 1;
 }
 
-static int any_enabled(const rtm_cover_net *net, const int64_t *m) {
-    for (int64_t t = 0; t < net->n_transitions; t++)
-        if (enabled(net, m, t)) return 1;
-    return 0;
+static int by_index(const void *a, const void *b) {
+    const int32_t x = *(const int32_t *)a, y = *(const int32_t *)b;
+    return (x > y) - (x < y);
+}
+
+/* The transitions enabled at m (marked places supp), in increasing index
+ * into out; returns how many. On a large net only the candidates are
+ * tested: a transition with an input arc is enabled only if that input is
+ * marked, so the consumers of the marked places plus the transitions
+ * without inputs hold every enabled one (as in LoLA's and verifypn's
+ * successor generators). seen is a per-transition scratch, left zero. */
+static int64_t enabled_set(const rtm_cover_net *net, const int64_t *m, const int32_t *supp,
+                           int64_t n_supp, int32_t *out, uint8_t *seen) {
+    int64_t n = 0;
+    if (net->n_transitions <= net->small_net) {
+        for (int64_t t = 0; t < net->n_transitions; t++)
+            if (enabled(net, m, t)) out[n++] = (int32_t)t;
+        return n;
+    }
+    for (int64_t i = 0; i < net->n_free; i++) out[n++] = net->free_t[i], seen[net->free_t[i]] = 1;
+    for (int64_t i = 0; i < n_supp; i++) {
+        const int32_t p = supp[i];
+        for (int64_t a = net->cons_ptr[p]; a < net->cons_ptr[p + 1]; a++) {
+            const int32_t t = net->cons_t[a];
+            if (!seen[t]) seen[t] = 1, out[n++] = t;
+        }
+    }
+    int64_t k = 0;
+    for (int64_t i = 0; i < n; i++) {
+        seen[out[i]] = 0;
+        if (enabled(net, m, out[i])) out[k++] = out[i];
+    }
+    qsort(out, (size_t)k, sizeof(int32_t), by_index);
+    return k;
 }
 
 /* Scratch of one construction: the dense current marking and its support. */
@@ -181,6 +219,7 @@ typedef struct {
     uint64_t *stamp;     /* ancestor support marks, compared with tick */
     uint8_t *raised;     /* places already in raise */
     int32_t *enabled;    /* the enabled transitions of the node */
+    uint8_t *seen;       /* candidate transitions already listed */
     uint64_t tick;
 } scratch;
 
@@ -257,7 +296,7 @@ void rtm_cover_free(rtm_cover_tree *t) {
 
 static void free_scratch(scratch *s) {
     free(s->m), free(s->in_supp), free(s->supp), free(s->succ), free(s->raise);
-    free(s->saved), free(s->stamp), free(s->raised), free(s->enabled);
+    free(s->saved), free(s->stamp), free(s->raised), free(s->enabled), free(s->seen);
 }
 
 /* Build the tree of net from m0, at most max_nodes nodes (1 <= max_nodes
@@ -272,6 +311,7 @@ rtm_cover_tree *rtm_cover_build(const rtm_cover_net *net, int64_t max_nodes,
     s.m = calloc(np, 8), s.in_supp = calloc(np, 1), s.supp = malloc(np * 4);
     s.succ = malloc(np * 4), s.raise = malloc(np * 4), s.saved = malloc(np * 8);
     s.stamp = calloc(np, 8), s.raised = calloc(np, 1), s.enabled = malloc(((size_t)T + 1) * 4);
+    s.seen = calloc((size_t)T + 1, 1);
     t->node_room = 1024, t->row_room = 1024, t->entry_room = 4096, t->table_size = 4096;
     t->parent = malloc(4 * 1024), t->via = malloc(4 * 1024), t->depth = malloc(4 * 1024);
     t->mark = malloc(4 * 1024), t->kind = malloc(1024);
@@ -279,7 +319,7 @@ rtm_cover_tree *rtm_cover_build(const rtm_cover_net *net, int64_t max_nodes,
     t->row_first = malloc(4 * 1024), t->row_omegas = malloc(4 * 1024);
     t->e_idx = malloc(4 * 4096), t->e_val = malloc(8 * 4096), t->table = calloc(4096, 4);
     if (!s.m || !s.in_supp || !s.supp || !s.succ || !s.raise || !s.saved || !s.stamp ||
-        !s.raised || !s.enabled || !t->parent || !t->via || !t->depth || !t->mark || !t->kind ||
+        !s.raised || !s.enabled || !s.seen || !t->parent || !t->via || !t->depth || !t->mark || !t->kind ||
         !t->row_ptr || !t->row_sum || !t->row_hash || !t->row_first || !t->row_omegas ||
         !t->e_idx || !t->e_val || !t->table)
         goto no_memory;
@@ -304,9 +344,7 @@ rtm_cover_tree *rtm_cover_build(const rtm_cover_net *net, int64_t max_nodes,
         if (t->kind[x] == KIND_DUPLICATE) continue;
         waiting--;
         load_row(t, &s, t->mark[x], &n_supp);
-        int64_t n_en = 0;
-        for (int64_t tr = 0; tr < T; tr++)
-            if (enabled(net, s.m, tr)) s.enabled[n_en++] = (int32_t)tr;
+        const int64_t n_en = enabled_set(net, s.m, s.supp, n_supp, s.enabled, s.seen);
         if (n_en == 0) t->kind[x] = KIND_TERMINAL;
         const int64_t r_x = t->mark[x];
         const int32_t omegas_x = t->row_omegas[r_x];
@@ -372,7 +410,7 @@ rtm_cover_tree *rtm_cover_build(const rtm_cover_net *net, int64_t max_nodes,
     for (; x < t->n_nodes; x++) {
         if (t->kind[x] == KIND_DUPLICATE) continue;
         load_row(t, &s, t->mark[x], &n_supp);
-        if (!any_enabled(net, s.m)) t->kind[x] = KIND_TERMINAL;
+        if (!enabled_set(net, s.m, s.supp, n_supp, s.enabled, s.seen)) t->kind[x] = KIND_TERMINAL;
         unload_row(&s, n_supp);
     }
     if (progress) progress(t->n_nodes, t->complete ? 0 : waiting);

@@ -27,6 +27,9 @@ OMEGA_VALUE = 1 << 62
 
 # Node ids are int32 in the kernel.
 MAX_NODES = (1 << 31) - 1
+# Transitions up to which the kernel tests every one at every node; past it,
+# only the consumers of the marked places and the transitions without inputs.
+SMALL_NET = 128
 
 _PROGRESS = ctypes.CFUNCTYPE(None, ctypes.c_int64, ctypes.c_int64)
 
@@ -36,8 +39,8 @@ class _Net(ctypes.Structure):
 
     _fields_ = native._c_fields(
         "pre_ptr inh_ptr cap_ptr d_ptr pre_idx inh_idx cap_idx d_idx "
-        "pre_w inh_w cap_lim d_val exact m0",
-        "n_places n_transitions",
+        "pre_w inh_w cap_lim d_val exact m0 cons_ptr cons_t free_t",
+        "n_places n_transitions n_free small_net",
     )
 
 
@@ -123,7 +126,17 @@ def coverability_arrays(
         fields[f"{name}_{value}"] = keep(rel.value, i64)
     fields["exact"] = keep(exact_places(net).astype(np.uint8), np.uint8)
     fields["m0"] = keep(net.m0, i64)
-    c_net = _Net(**fields, n_places=net.n_places, n_transitions=net.n_transitions)
+    fields["cons_ptr"] = keep(net.consumers.ptr, i64)
+    fields["cons_t"] = keep(net.consumers.index, np.int32)
+    free = np.flatnonzero(np.diff(net.pre_csr.ptr) == 0)
+    fields["free_t"] = keep(free, np.int32)
+    c_net = _Net(
+        **fields,
+        n_places=net.n_places,
+        n_transitions=net.n_transitions,
+        n_free=free.size,
+        small_net=SMALL_NET,
+    )
 
     callback = _PROGRESS(progress) if progress is not None else _PROGRESS()
     handle = lib.rtm_cover_build(ctypes.byref(c_net), min(max_nodes, MAX_NODES), callback)

@@ -48,8 +48,20 @@ def test_the_library_is_built() -> None:
 
 
 def compiled(net: PetriNet | CompiledNet, max_nodes: int = 200_000) -> CoverabilityTree:
+    """The C construction's tree; built twice, testing every transition at
+    every node and testing only the candidates (consumers of the marked
+    places, transitions without inputs), which must agree."""
     cn = net if isinstance(net, CompiledNet) else CompiledNet.from_net(net)
-    return coverability._compiled_tree(cn, max_nodes, None)
+    every = cover_native.SMALL_NET
+    try:
+        cover_native.SMALL_NET = 0
+        candidates = coverability._compiled_tree(cn, max_nodes, None)
+        cover_native.SMALL_NET = 1 << 62
+        tree = coverability._compiled_tree(cn, max_nodes, None)
+    finally:
+        cover_native.SMALL_NET = every
+    assert tree == candidates
+    return tree
 
 
 def python(net: PetriNet | CompiledNet, max_nodes: int = 200_000) -> CoverabilityTree:
