@@ -81,23 +81,23 @@ def measure(name: str, net: PetriNet, expected_nodes: int | None) -> None:
         assert nodes == expected_nodes, (name, nodes, expected_nodes)
     sparse = arrays.places.nbytes + arrays.values.nbytes + arrays.row_ptr.nbytes
     dense = nodes * cn.n_places * 8
-    print(
+    lines = [
         f"{name:24s} {cn.n_places:4d} places  {nodes:8,d} nodes  "
-        f"{arrays.row_first.size:7,d} distinct\n"
-        f"  compiled  {c_wall:7.3f} s wall  {c_cpu:7.3f} s CPU   (kernel {k_wall:.3f} s wall, "
-        f"{k_cpu:.3f} s CPU)\n"
-        f"  python    {p_wall:7.3f} s wall  {p_cpu:7.3f} s CPU\n"
+        f"{arrays.row_first.size:7,d} distinct",
+        f"  compiled  {c_wall:7.3f} s wall  {c_cpu:7.3f} s CPU   "
+        f"(kernel {k_wall:.3f} s wall, {k_cpu:.3f} s CPU)",
+        f"  python    {p_wall:7.3f} s wall  {p_cpu:7.3f} s CPU",
         f"  ratio python/compiled  {p_wall / c_wall:5.1f}x wall  {p_cpu / c_cpu:5.1f}x CPU   "
-        f"python/kernel {p_cpu / max(k_cpu, 1e-9):6.1f}x CPU\n"
+        f"python/kernel {p_cpu / max(k_cpu, 1e-9):6.1f}x CPU",
         f"  markings: {sparse / 2**20:7.2f} MiB sparse rows against {dense / 2**20:8.2f} MiB dense",
-        flush=True,
-    )
+    ]
+    print("\n".join(lines), flush=True)
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="only the smallest net")
-    args = parser.parse_args()
+    quick = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    quick.add_argument("--quick", action="store_true", help="only the smallest net")
+    args = quick.parse_args()
     if cover_native.library() is None:
         sys.exit("the C library backend/analysis/_cover*.so is not built (pip install -e .)")
     print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
