@@ -9,6 +9,7 @@ so that fails.
 
 from __future__ import annotations
 
+from collections import deque
 from math import comb
 from pathlib import Path
 
@@ -29,8 +30,9 @@ from backend.analysis.report import qualitative_report
 from backend.petri.compiled import DENSE_LIMIT, CompiledNet, TooLargeForDense
 from backend.petri.document import NetDocument
 from backend.petri.io import load_net_file
-from backend.petri.marking import OMEGA
+from backend.petri.marking import OMEGA, Marking
 from backend.petri.net import Arc, ArcKind, PetriNet, Place, Transition
+from backend.petri.semantics import enabled_transitions, fire
 from tests.conftest import EXAMPLES, reference
 from tests.petri.test_kernel_differential import nets
 
@@ -151,6 +153,48 @@ def test_random_growing_nets_give_the_python_tree(seed: int) -> None:
     net = growing_net(seed)
     max_nodes = [50, 400, 3_000][seed % 3]
     assert_same_tree(compiled(net, max_nodes), python(net, max_nodes))
+
+
+def _as_rows(markings: list[Marking], places: tuple[str, ...]) -> np.ndarray:
+    big = np.iinfo(np.int64).max
+    return np.array(
+        [[big if m[p] is OMEGA else m[p] for p in places] for m in markings], dtype=np.int64
+    ).reshape(len(markings), len(places))
+
+
+@pytest.mark.parametrize("seed", range(0, 200, 2))
+def test_random_trees_are_sound_by_the_reference_firing_rule(seed: int) -> None:
+    # Independent of both constructions (backend.petri.semantics fires on
+    # the arc list): a node without omega has only such ancestors, so its
+    # path is a firing sequence that must reach exactly its marking; and a
+    # complete tree covers every reachable marking (Karp and Miller 1969;
+    # Finkel 1991), here the first 1,500 found breadth-first.
+    net = growing_net(seed)
+    tree = compiled(net, 3_000)
+    real: dict[int, Marking] = {0: Marking(net.initial_marking())}
+    for node in tree.nodes[1:]:
+        if OMEGA in node.marking.values():
+            continue
+        assert node.parent is not None and node.via is not None
+        real[node.id] = fire(net, real[node.parent], node.via)
+        assert real[node.id] == node.marking, f"node {node.id}"
+    assert real[0] == tree.nodes[0].marking
+    if not tree.complete:
+        return
+    seen = {real[0]}
+    queue = deque([real[0]])
+    while queue and len(seen) < 1_500:
+        m = queue.popleft()
+        for t in enabled_transitions(net, m):
+            m2 = fire(net, m, t)
+            if m2 not in seen:
+                seen.add(m2)
+                queue.append(m2)
+    places = net.place_ids
+    reach = _as_rows(list(seen), places)
+    nodes = _as_rows([n.marking for n in tree.nodes], places)
+    covered = (nodes[None, :, :] >= reach[:, None, :]).all(axis=2).any(axis=1)
+    assert covered.all(), f"reachable {list(seen)[int(np.argmin(covered))]} not covered"
 
 
 def sources(k: int) -> PetriNet:
