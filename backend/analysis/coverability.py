@@ -382,7 +382,7 @@ def _compiled_tree(
     entry_row = np.repeat(np.arange(a.row_first.size), np.diff(a.row_ptr))
     order = np.lexsort((a.places, entry_row))
     omega = a.values == w
-    names = [places[i] for i in a.places[order].tolist()]
+    names = list(map(places.__getitem__, a.places[order].tolist()))
     counts: list[TokenCount] = a.values[order].tolist()
     if omega.any():
         counts = [OMEGA if v == w else v for v in counts]
@@ -392,13 +392,10 @@ def _compiled_tree(
         for lo, hi in itertools.pairwise(bounds)
     ]
     omega_places = tuple(places[i] for i in np.unique(a.places[omega]))
-    mark = a.mark.tolist()
-    kinds = [_KINDS[k] for k in a.kind.tolist()]
-    first = a.row_first.tolist()
-    dup_of = [
-        first[r] if k is NodeClass.DUPLICATE else -1 for r, k in zip(mark, kinds, strict=True)
-    ]
-    markings = [rows[r] for r in mark]
+    kinds = list(map(_KINDS.__getitem__, a.kind.tolist()))
+    duplicate = a.kind == _KINDS.index(NodeClass.DUPLICATE)
+    dup_of = np.where(duplicate, a.row_first[a.mark], -1).tolist()
+    markings = list(map(rows.__getitem__, a.mark.tolist()))
     return _assemble(
         net,
         markings,
@@ -427,7 +424,7 @@ def _assemble(
     parent and via -1, and ``dup_of`` is -1 for nodes that are no duplicates."""
     n = len(markings)
     transitions = net.transition_ids
-    vias = [None, *(transitions[t] for t in via[1:])]
+    vias = [None, *map(transitions.__getitem__, via[1:])]
     parents = [None, *parent[1:]]
     dups = [None if d < 0 else d for d in dup_of]
     nodes = tuple(map(CoverabilityNode, range(n), markings, parents, vias, kinds, dups, depth))
