@@ -43,6 +43,8 @@ SETTINGS = settings(max_examples=300, deadline=None, derandomize=True)
 REFERENCE_NODES = 2_000
 # PIPE's coloured nets: rtm's importer rejects coloured tokens.
 COLOURED = {"Coloured_Reader_Writer.xml", "Dual_Processor_With_Colour.xml"}
+# The importer fixtures that are valid nets (the others test its refusals).
+VALID_FIXTURES = ["nested_pages_references.pnml", "pipe_features.xml"]
 
 
 def test_the_library_is_built() -> None:
@@ -92,7 +94,8 @@ def _net_files() -> list[Path]:
     folder = reference()
     files = [f for f in sorted(folder.rglob("*")) if f.suffix in {".pnml", ".xml"}]
     files = [f for f in files if f.name not in COLOURED]
-    return files + sorted(EXAMPLES.rglob("*.json"))
+    fixtures = EXAMPLES.parent / "fixtures" / "pnml"
+    return [*files, *sorted(EXAMPLES.rglob("*.json")), *(fixtures / f for f in VALID_FIXTURES)]
 
 
 @pytest.mark.parametrize("path", _net_files(), ids=lambda p: p.name)
