@@ -397,26 +397,33 @@ void rtm_csr_ptr(int64_t n_edges, const int32_t *src, int64_t n, int64_t *out) {
 static int64_t reach_root(int64_t n, const int64_t *ptr, const int32_t *dst, uint8_t *in,
                           int32_t *queue) {
     const int64_t n_edges = ptr[n];
+    /* The reversed graph by a counting sort that needs no cursor array:
+     * counts, their sums (rptr[w + 1] = end of w's block), then a fill from
+     * the last edge back to the first, each a step down from its target's
+     * end, so that rptr[w + 1] ends at the start of w's block. */
     int64_t *rptr = calloc((size_t)n + 2, sizeof(int64_t));
-    int64_t *cursor = malloc(sizeof(int64_t) * ((size_t)n + 1));
     int32_t *rsrc = malloc(sizeof(int32_t) * ((size_t)n_edges + 1));
-    if (!rptr || !cursor || !rsrc) {
-        free(rptr), free(cursor), free(rsrc);
+    if (!rptr || !rsrc) {
+        free(rptr), free(rsrc);
         return -1;
     }
     for (int64_t e = 0; e < n_edges; e++) rptr[dst[e] + 1]++;
-    for (int64_t v = 0; v < n; v++) rptr[v + 1] += rptr[v], cursor[v] = rptr[v];
-    for (int64_t v = 0; v < n; v++)
-        for (int64_t e = ptr[v]; e < ptr[v + 1]; e++) rsrc[cursor[dst[e]]++] = (int32_t)v;
-    free(cursor);
+    for (int64_t v = 0; v < n; v++) rptr[v + 1] += rptr[v];
+    for (int64_t v = n - 1; v >= 0; v--)
+        for (int64_t e = ptr[v + 1] - 1; e >= ptr[v]; e--) rsrc[--rptr[dst[e] + 1]] = (int32_t)v;
+    rptr[n + 1] = n_edges;
+    const int64_t *start = rptr + 1; /* predecessors of w: rsrc[start[w] .. start[w + 1] - 1] */
     memset(in, 0, (size_t)n);
     int64_t head = 0, tail = 1;
     queue[0] = 0, in[0] = 1;
     while (head < tail) {
-        if (head + 8 < tail) __builtin_prefetch(rptr + queue[head + 8]);
+        /* Two steps ahead: the row pointers of a state 16 places on, the
+         * predecessor list of one 8 places on (its pointers are in cache). */
+        if (head + 16 < tail) __builtin_prefetch(start + queue[head + 16]);
+        if (head + 8 < tail) __builtin_prefetch(rsrc + start[queue[head + 8]]);
         const int32_t w = queue[head++];
-        for (int64_t r = rptr[w]; r < rptr[w + 1]; r++) __builtin_prefetch(in + rsrc[r]);
-        for (int64_t r = rptr[w]; r < rptr[w + 1]; r++) {
+        for (int64_t r = start[w]; r < start[w + 1]; r++) __builtin_prefetch(in + rsrc[r]);
+        for (int64_t r = start[w]; r < start[w + 1]; r++) {
             const int32_t u = rsrc[r];
             if (!in[u]) in[u] = 1, queue[tail++] = u;
         }

@@ -102,7 +102,7 @@ def _random_graph(rng: np.random.Generator, n: int, n_edges: int):
 def test_tarjan_partition_equals_scipy(seed: int, rooted: bool) -> None:
     """Plain Tarjan on any graph; with ``rooted``, on graphs where every state
     is reachable from state 0 (a chain 0 -> 1 -> ... added), the component of
-    0 found first by the sweeps."""
+    0 found first by the search over the reversed edges."""
     import scipy.sparse
     from scipy.sparse.csgraph import connected_components
 
