@@ -39,6 +39,7 @@ from backend.petri.compiled import CompiledNet
 # Kernel exit codes (the same in both kernels).
 DONE, GROW, WIDEN, LIMIT = 0, 1, 2, 3
 SMALL_NET = 128  # transitions up to which every one is tested per state
+REENCODE_COUNTS = 1 << 22  # place counts decoded at once when the key layout widens
 
 
 def rebuild_table(keys: np.ndarray, n: int, table: np.ndarray) -> None:
@@ -131,10 +132,17 @@ class CompiledSearch:
     def _widen(self, need: np.ndarray) -> None:
         n = int(self.counters[0])
         places = np.flatnonzero(need > self.field_max)
-        rows = self.decode(np.arange(n))
-        self.codec = self.codec.widened({int(p): int(need[p]) for p in places})
-        keys = np.zeros((max(self.keys.shape[0], n), self.codec.n_words), dtype=np.uint64)
-        keys[:n] = self._encode(_by_place(rows))
+        codec = self.codec.widened({int(p): int(need[p]) for p in places})
+        keys = np.zeros((max(self.keys.shape[0], n), codec.n_words), dtype=np.uint64)
+        # Re-encoded in blocks: the decoded rows of every state at once would
+        # take n_states x n_places words.
+        block = max(1, REENCODE_COUNTS // max(1, self.net.n_places))
+        for a in range(0, n, block):
+            rows = self.decode(np.arange(a, min(n, a + block)))  # by the old layout
+            keys[a : a + rows.shape[0]] = (
+                codec.encode(_by_place(rows)).view(np.uint64).reshape(-1, codec.n_words)
+            )
+        self.codec = codec
         self.keys = keys
         self._layout()
         self.table = np.empty(self.slots, dtype=np.uint64)
@@ -280,10 +288,9 @@ class CompiledSearch:
         """Markings (len(rows), n_places) int64 of the given states."""
         keys = self.keys[rows]
         out = np.zeros((keys.shape[0], self.net.n_places), dtype=np.int64)
-        for p in self.codec.places.tolist():
-            out[:, p] = (keys[:, self.field_word[p]] >> self.field_shift[p]) & np.uint64(
-                self.field_max[p]
-            )
+        c = self.codec.places
+        fields = keys[:, self.field_word[c]] >> self.field_shift[c]
+        out[:, c] = fields & self.field_max[c].astype(np.uint64)
         for k in range(len(self.codec.components)):
             code = (keys[:, self.comp_word[k]] >> self.comp_shift[k]) & self.comp_mask[k]
             out[

@@ -74,14 +74,30 @@ def state_machine_components(
     """Disjoint sets of places that hold exactly one token between them in
     every reachable marking (state-machine components; module docstring).
 
-    Each candidate is grown from a place holding one token, in index order:
-    a place in S obliges every transition that takes from it to put the
-    token back on one place of S, and every transition that puts a token on
-    it to take one from S; a place that is the only way to meet such an
-    obligation joins S, and a transition that leaves a choice is settled
-    last (its first free place). The grown set is then checked by
-    :func:`is_state_machine_component`, which is the proof; a candidate
-    that fails it is dropped and its places stay bit fields. Growing costs
+    The first part of :func:`state_machines`.
+    """
+    return state_machines(net, max_steps)[0]
+
+
+def state_machines(
+    net: CompiledNet, max_steps: int | None = None
+) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+    """The one-token state-machine components of ``net``, and bounds that
+    state machines with more tokens prove.
+
+    Each candidate is grown from a marked place, in index order: a place in
+    S obliges every transition that takes from it to put the token back on
+    one place of S, and every transition that puts a token on it to take
+    one from S; a place that is the only way to meet such an obligation
+    joins S, and a transition that leaves a choice is settled last (its
+    first free place). The grown set is then checked (the proof, see
+    :func:`is_state_machine_component`); a candidate that fails is dropped.
+    A first pass grows from places holding one token through unmarked
+    places only: the components. A second pass grows from the marked places
+    left, through any place: a state machine S holding k tokens bounds each
+    of its places by k (1_S is a P-semiflow: m(p) <= 1_S . m = 1_S . m0),
+    so their fields start wide enough and never widen (Murata 1989,
+    sec. V-B: structural boundedness by a covering invariant). Growing costs
     O(arcs touched) per candidate, ``max_steps`` (default 8 x (arcs +
     places)) in all.
 
@@ -90,25 +106,32 @@ def state_machine_components(
         max_steps: the work budget of the whole search.
 
     Returns:
-        One sorted int64 array of places per component; a place's position
-        in it is its code in the key.
+        ``(components, bound)``: one sorted int64 array of places per
+        component (a place's position in it is its code in the key), and
+        per place the token count of the state machine that bounds it, 0
+        where none was found.
     """
     arcs = _ArcLists(net)
     owned = bytearray(net.n_places)
     budget = 8 * (net.n_arcs + net.n_places) if max_steps is None else max_steps
+    m0 = np.asarray(net.m0)
     found = []
-    for p0 in np.flatnonzero(np.asarray(net.m0) == 1).tolist():
-        if owned[p0]:
-            continue
-        members, steps = arcs.grow(p0, owned, budget)
-        budget -= steps
-        if members is not None and len(members) > 1 and arcs.is_state_machine(members):
-            found.append(np.array(sorted(members), dtype=np.int64))
+    bound = np.zeros(net.n_places, dtype=np.int64)
+    for one_token, starts in ((True, m0 == 1), (False, m0 > 0)):
+        for p0 in np.flatnonzero(starts).tolist():
+            if owned[p0] or budget <= 0:
+                continue
+            members, steps = arcs.grow(p0, owned, budget, through_marked=not one_token)
+            budget -= steps
+            if members is None or len(members) < 2 or not arcs.moves_within(members):
+                continue
+            if one_token:  # grown from one token through unmarked places: it holds one
+                found.append(np.array(sorted(members), dtype=np.int64))
+            else:
+                bound[list(members)] = sum(arcs.m0[p] for p in members)
             for p in members:
                 owned[p] = 1
-        if budget <= 0:
-            break
-    return tuple(found)
+    return tuple(found), bound
 
 
 def is_state_machine_component(net: CompiledNet, places: np.ndarray) -> bool:
@@ -121,7 +144,9 @@ def is_state_machine_component(net: CompiledNet, places: np.ndarray) -> bool:
     Cortadella 1998, sec. 3), and the counts, non-negative integers summing
     to 1, are one 1 and zeros.
     """
-    return _ArcLists(net).is_state_machine({int(p) for p in places})
+    members = {int(p) for p in places}
+    arcs = _ArcLists(net)
+    return sum(arcs.m0[p] for p in members) == 1 and arcs.moves_within(members)
 
 
 class _ArcLists:
@@ -138,9 +163,12 @@ class _ArcLists:
         np.cumsum(np.bincount(post.index, minlength=net.n_places), out=ptr[1:])
         self.givers = (ptr.tolist(), post.rows[order].tolist())
 
-    def grow(self, p0: int, owned: bytearray, budget: int) -> tuple[set[int] | None, int]:
-        """The places a component through ``p0`` must hold, and the steps spent
-        (None: an obligation cannot be met, or the budget ran out)."""
+    def grow(
+        self, p0: int, owned: bytearray, budget: int, through_marked: bool
+    ) -> tuple[set[int] | None, int]:
+        """The places a state machine through ``p0`` must hold (through marked
+        places too, or unmarked ones only), and the steps spent (None: an
+        obligation cannot be met, or the budget ran out)."""
         m0 = self.m0
         members, queue, choices, steps = {p0}, [p0], [], 0
         # A taker of q must give to S, a giver to q must take from S.
@@ -158,7 +186,7 @@ class _ArcLists:
                             return None, steps
                         if hits:
                             continue
-                        free = [r for r in other if not owned[r] and m0[r] == 0]
+                        free = [r for r in other if not owned[r] and (through_marked or m0[r] == 0)]
                         if not free:
                             return None, steps
                         if len(free) == 1:
@@ -176,10 +204,9 @@ class _ArcLists:
                     break
         return members, steps
 
-    def is_state_machine(self, places: set[int]) -> bool:
-        """:func:`is_state_machine_component` on the arc lists."""
-        if sum(self.m0[p] for p in places) != 1:
-            return False
+    def moves_within(self, places: set[int]) -> bool:
+        """Whether every transition has as many input arcs from ``places`` as
+        output arcs into them, at most one of each, of equal weight."""
         touching = {
             t_of[a]
             for t_ptr, t_of in (self.takers, self.givers)
@@ -253,13 +280,14 @@ class KeyCodec:
     @classmethod
     def for_net(cls, net: CompiledNet) -> KeyCodec:
         """The layout of a search of ``net``: a field per state-machine
-        component (:func:`state_machine_components`), a bit field sized by
-        m0 for every other place."""
-        components = state_machine_components(net)
+        component, a bit field for every other place, as wide as its count
+        in m0 or its proven bound needs (:func:`state_machines`)."""
+        components, bound = state_machines(net)
         counted = np.ones(net.n_places, dtype=bool)
         for c in components:
             counted[c] = False
-        return cls.initial(np.flatnonzero(counted).astype(np.int64), np.asarray(net.m0), components)
+        places = np.flatnonzero(counted).astype(np.int64)
+        return cls.initial(places, np.maximum(np.asarray(net.m0), bound), components)
 
     def place_fields(self, n_places: int) -> tuple[np.ndarray, ...]:
         """Per place of the marking: ``(word, shift, weight, largest count)``.

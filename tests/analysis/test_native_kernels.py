@@ -73,7 +73,7 @@ def test_c_search_equals_the_numba_search(net: PetriNet) -> None:
 @SETTINGS
 @given(component_nets())
 def test_c_search_equals_the_numba_search_with_state_machine_components(
-    drawn: tuple[PetriNet, int],
+    drawn: tuple[PetriNet, list[list[str]], list[str]],
 ) -> None:
     """The same, on nets whose keys hold a field per state machine (weights,
     inhibitors, capacities and synchronisations on their places)."""

@@ -125,6 +125,21 @@ def test_counts_grow_past_uint8_and_widen_fields() -> None:
     assert_same_as_reference(net)
 
 
+def test_widening_re_encodes_in_blocks(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The stored keys are re-encoded a few states at a time when a field
+    widens (here 3 states per block), and the graph is still the reference."""
+    from backend.analysis import explore_compiled
+
+    monkeypatch.setattr(explore_compiled, "REENCODE_COUNTS", 6)  # 2 places: 3 states
+    monkeypatch.setattr(reachability, "_SMALL_WORK_C", 0)
+    monkeypatch.setattr(reachability, "_SMALL_WORK", 0)
+    net = netgen.filling(40)
+    ss = explore(CompiledNet.from_net(net))
+    assert ss._packed is not None and ss.n_states == 41 * 3
+    assert ss._packed.search.codec.widths.tolist() == [6, 2]  # p widened to hold 40, q 2
+    assert_same_as_reference(net)
+
+
 def test_weights_inhibitors_and_capacities_match_reference() -> None:
     net = PetriNet(
         places=[

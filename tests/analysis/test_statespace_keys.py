@@ -149,3 +149,20 @@ def test_inhibitor_on_a_component_place_tests_its_code() -> None:
     jump = cn.transition_index["jump"]
     moves = zip(ss.src.tolist(), ss.transition.tolist(), ss.dst.tolist(), strict=True)
     assert [(a, b) for a, t, b in moves if t == jump] == [(0, find_state(ss, Marking({"r2": 1})))]
+
+
+@pytest.mark.usefixtures("compiled_search")
+def test_a_ring_with_two_tokens_gets_its_proven_bound_from_the_start() -> None:
+    """Two tokens on a ring: no component, but the ring's semiflow bounds
+    every place by 2, so every field starts at two bits and none widens (a
+    widening per place re-encoded every state found so far, n times)."""
+    n = 200
+    cn = CompiledNet.from_net(_ring(n, marked=(0, n // 2)))
+    codec = KeyCodec.for_net(cn)
+    assert codec.components == () and codec.widths.tolist() == [2] * n
+    ss = explore(cn)
+    # Closed form: the tokens move independently, so every multiset of two
+    # places is reached: n (n + 1) / 2 markings.
+    assert ss.complete and ss.n_states == n * (n + 1) // 2
+    assert ss._packed.search.codec.widths.tolist() == [2] * n
+    assert (ss.place_maxima == 2).all() and ss.max_total == 2

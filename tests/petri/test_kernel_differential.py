@@ -186,24 +186,32 @@ def _assert_reference_graph(net: PetriNet, ss) -> list[tuple[int, ...]]:
 
 
 @st.composite
-def component_nets(draw) -> tuple[PetriNet, int]:
-    """Random nets made of 1-3 state machines with one token each (their places
-    first, so the greedy search meets their own places first), moves between
-    their places with weights (a weight above 1 makes the move dead),
-    transitions that synchronise two of them, read arcs, inhibitor arcs and
-    capacities on their places, and a few counted places with capacities.
-    Returns the net and its number of state machines."""
+def component_nets(draw) -> tuple[PetriNet, list[list[str]], list[str]]:
+    """Random nets made of 1-3 state machines with one token each, or two
+    (their places first, so the greedy search meets their own places
+    first), moves between their places with weights (a weight above 1 makes
+    the move dead), transitions that synchronise two of them, read arcs,
+    inhibitor arcs and capacities on their places, and a few counted places
+    with capacities. Returns the net, its one-token machines and the places
+    of its two-token machines."""
     k = draw(st.integers(1, 3))
     places: list[Place] = []
     machines: list[list[str]] = []
+    one_token: list[list[str]] = []
+    two_tokens: list[str] = []
     for c in range(k):
         size = draw(st.integers(2, 4))
-        start = draw(st.integers(0, size - 1))
+        starts = [draw(st.integers(0, size - 1)) for _ in range(draw(st.sampled_from([1, 1, 2])))]
         names = [f"s{c}_{i}" for i in range(size)]
         machines.append(names)
+        if len(starts) == 1:
+            one_token.append(names)
+        else:
+            two_tokens += names
         for i, name in enumerate(names):
-            cap = draw(st.one_of(st.none(), st.integers(1, 2)))
-            places.append(Place(id=name, initial_tokens=int(i == start), capacity=cap))
+            tokens = starts.count(i)
+            cap = draw(st.one_of(st.none(), st.integers(max(1, tokens), 2)))
+            places.append(Place(id=name, initial_tokens=tokens, capacity=cap))
     counted = [f"x{j}" for j in range(draw(st.integers(0, 2)))]
     for name in counted:
         cap = draw(st.integers(1, 3))
@@ -247,23 +255,27 @@ def component_nets(draw) -> tuple[PetriNet, int]:
                 n = len(names)
                 move(t, names, draw(st.integers(0, n - 1)), draw(st.integers(0, n - 1)))
         side_arcs(t)
-    return PetriNet(places=places, transitions=transitions, arcs=arcs), k
+    return PetriNet(places=places, transitions=transitions, arcs=arcs), one_token, two_tokens
 
 
 @SETTINGS
 @given(component_nets(), st.booleans())
 def test_search_with_state_machine_components_matches_the_reference_graph(
-    drawn: tuple[PetriNet, int], use_c: bool
+    drawn: tuple[PetriNet, list[list[str]], list[str]], use_c: bool
 ) -> None:
-    """The compiled search (C, or numba) with one key field per state
-    machine gives the reference graph edge for edge; the key really holds
-    one field per generated machine."""
+    """The compiled search (C, or numba) with one key field per one-token
+    state machine, and two-bit fields from the start for the places of a
+    two-token one, gives the reference graph edge for edge; the key really
+    has that layout."""
     from backend.analysis import native, reachability
     from backend.analysis.statespace_keys import KeyCodec
 
-    net, k = drawn
+    net, one_token, two_tokens = drawn
     cn = CompiledNet.from_net(net)
-    assert len(KeyCodec.for_net(cn).components) == k
+    codec = KeyCodec.for_net(cn)
+    assert [[cn.place_ids[p] for p in c] for c in codec.components] == one_token
+    width = dict(zip(codec.places.tolist(), codec.widths.tolist(), strict=True))
+    assert [width[cn.place_index[p]] for p in two_tokens] == [2] * len(two_tokens)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(reachability, "_SMALL_WORK_C", 0)
         mp.setattr(reachability, "_SMALL_WORK", 0)
