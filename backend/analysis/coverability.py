@@ -68,7 +68,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -95,9 +95,13 @@ class NodeClass(StrEnum):
     TERMINAL = "terminal"
 
 
-@dataclass(frozen=True)
-class CoverabilityNode:
+class CoverabilityNode(NamedTuple):
     """One node of the coverability tree.
+
+    An immutable named tuple rather than a frozen dataclass: a tree has up
+    to hundreds of thousands of nodes, and a named tuple is built in a fifth
+    of the time (a frozen dataclass sets each field through
+    ``object.__setattr__``).
 
     Attributes:
         id: index of the node in ``CoverabilityTree.nodes`` (0 is the root).
