@@ -230,6 +230,9 @@ def test_independent_sources_give_one_node_per_omega_set(k: int) -> None:
     assert depths.tolist() == [comb(k, s) for s in range(k + 1)]
     graph = coverability_graph(tree)
     assert len(graph.markings) == 2**k and len(graph.edges) == k * 2**k
+    # Stored: each of the 2**k markings once, as its |S| marked places.
+    arrays = cover_native.coverability_arrays(CompiledNet.from_net(sources(k)), 1 << 20)
+    assert arrays.values.size == sum(comb(k, s) * s for s in range(k + 1)) == k * 2 ** (k - 1)
     if k <= 3:
         assert_same_tree(tree, python(sources(k)))
 
@@ -327,3 +330,14 @@ def test_progress_is_reported_at_the_end_by_both_constructions() -> None:
         last.append(calls[-1])
     # 30 nodes built; waiting: the new nodes not yet expanded.
     assert last[0] == last[1] and last[0][0] == 30 and last[0][1] > 0
+
+
+def test_the_kernel_reports_progress_as_it_builds() -> None:
+    # 1 + 14 * 2**14 = 229,377 nodes: reported every 65,536 nodes, then at the end.
+    calls: list[tuple[int, int]] = []
+    cn = CompiledNet.from_net(sources(14))
+    arrays = cover_native.coverability_arrays(cn, 1 << 20, lambda n, w: calls.append((n, w)))
+    assert arrays.parent.size == 229_377
+    built = [n for n, _ in calls]
+    assert len(calls) >= 4 and built == sorted(built) and calls[-1] == (229_377, 0)
+    assert all(w > 0 for _, w in calls[:-1])
