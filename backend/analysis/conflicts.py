@@ -28,14 +28,16 @@ sets of its unexpanded nodes are unknown.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from backend.analysis.coverability import CoverabilityTree, NodeClass
 from backend.analysis.reachability import StateSpace
 from backend.petri.conditions import And, Expr, satisfying_assignment
 from backend.petri.document import NetDocument
+
+if TYPE_CHECKING:  # loaded by the nets that have a tree
+    from backend.analysis.coverability import CoverabilityTree
 
 
 @dataclass(frozen=True)
@@ -75,6 +77,8 @@ def _enabled_together(tree: CoverabilityTree) -> dict[frozenset[str], int]:
 
     An expanded node's children are exactly its enabled transitions.
     """
+    from backend.analysis.coverability import NodeClass
+
     pairs: dict[frozenset[str], int] = {}
     for node in tree.nodes:
         if node.kind is not NodeClass.NEW:

@@ -21,17 +21,16 @@ gives ``coverability_nodes`` (tested against the built tree on small nets).
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from backend.analysis import cover_native
 from backend.analysis.catalogue import MAX_STATES
 from backend.analysis.conflicts import conflict_sets
-from backend.analysis.coverability import CoverabilityTree, NodeClass, coverability_tree
-from backend.analysis.flow_basis import p_flow_basis, t_flow_basis
 from backend.analysis.invariants import has_positive_p_invariant, p_semiflows, t_semiflows
-from backend.analysis.parallel import Aside
+from backend.analysis.parallel import Aside, threads_allowed
 from backend.analysis.properties import (
     dead_states,
     liveness_levels,
@@ -45,6 +44,9 @@ from backend.petri.document import NetDocument
 from backend.petri.errors import NotEnabled
 from backend.petri.marking import OMEGA, Marking
 from backend.petri.semantics import enabled_transitions, fire
+
+if TYPE_CHECKING:  # the tree and the flow bases load with the nets that need them
+    from backend.analysis.coverability import CoverabilityTree
 
 ProgressFn = Callable[[str, int], None]
 
@@ -61,6 +63,10 @@ FARKAS_LIMIT = 1 << 18
 # components in a thread of their own, beside the conflict check (about a
 # millisecond of work each at this size: more than a thread's start-up).
 PARALLEL_EDGES = 1 << 16
+
+
+class _CalledOff(Exception):
+    """The search started aside of the invariants is not needed after all."""
 
 
 @dataclass
@@ -100,6 +106,8 @@ def _semiflows(cn: CompiledNet, notes: list[str]) -> _Invariants:
                 )
         covered = cn.n_places > 0 and _covers_all_places(p.semiflows, cn)
         return _Invariants("farkas", p.semiflows, t.semiflows, None, None, covered)
+    from backend.analysis.flow_basis import p_flow_basis, t_flow_basis
+
     size = f"{cn.n_places} places x {cn.n_transitions} transitions"
     pb, tb = p_flow_basis(cn), t_flow_basis(cn)
     if pb is None or tb is None:
@@ -194,6 +202,8 @@ def _bounded_figures(
 
 
 def _unbounded_figures(doc: NetDocument, tree: CoverabilityTree) -> dict[str, Any]:
+    from backend.analysis.coverability import NodeClass
+
     cn_places = doc.net.place_ids
     bounds: dict[str, int | str] = dict.fromkeys(cn_places, 0)
     used: set[str] = set()
@@ -244,26 +254,45 @@ def qualitative_report(
     notes: list[str] = []
     say = progress or (lambda stage, n: None)
 
-    def search() -> StateSpace:
+    def search(called_off: threading.Event | None = None) -> StateSpace:
         say("reachability", 0)
-        return explore(cn, max_states=max_states, progress=lambda n, level: say("reachability", n))
 
-    # Without dense vectors there is no coverability tree, so the search runs
-    # whatever the invariants say: it starts first, aside, and the invariants
-    # (Python) are computed meanwhile.
+        def progress(n: int, level: int) -> None:
+            if called_off is not None and called_off.is_set():
+                raise _CalledOff
+            say("reachability", n)
+
+        return explore(cn, max_states=max_states, progress=progress)
+
+    # A net too large for dense vectors has slow invariants (sparse flow
+    # bases) and a large search; the search is needed unless a coverability
+    # tree is built and shows the net unbounded, and no tree is built for a
+    # structurally bounded net. So the search starts first, aside, while the
+    # invariants are computed; when they do not show structural boundedness
+    # and a tree is to be built, the search is called off (it stops when it
+    # next hands back to grow its buffers) and the report goes on as without it.
     early: Aside[StateSpace] | None = None
-    if not cn.small_enough_for_dense:
-        early = Aside(search, worth_a_thread=True)
+    called_off = threading.Event()
+    if not cn.small_enough_for_dense and threads_allowed():
+        early = Aside(lambda: search(called_off), worth_a_thread=True)
     say("invariants", 0)
     inv = _semiflows(cn, notes)
     structurally_bounded = inv.structurally_bounded
+    build_tree = not structurally_bounded and (
+        cn.small_enough_for_dense or cover_native.library() is not None
+    )
+    if early is not None and build_tree:
+        called_off.set()
+        early = None
 
     tree: CoverabilityTree | None = None
     bounded: bool | None = True if structurally_bounded else None
     if structurally_bounded:
         notes.append("every place is covered by a P-semiflow: the net is structurally bounded")
-    elif cn.small_enough_for_dense or cover_native.library() is not None:
+    elif build_tree:
         # the Python Karp-Miller construction needs dense vectors, the C one does not
+        from backend.analysis.coverability import coverability_tree
+
         say("coverability", 0)
         tree = coverability_tree(cn, max_nodes=min(max_states, TREE_BUDGET))
         if tree.complete:

@@ -45,14 +45,15 @@ def _report(path: Path, monkeypatch: pytest.MonkeyPatch, threads: bool) -> tuple
 
 
 @pytest.mark.parametrize("path", NETS, ids=lambda p: p.name)
-@pytest.mark.parametrize("dense", [True, False], ids=["tree", "no-tree"])
+@pytest.mark.parametrize("dense", [True, False], ids=["dense", "large-net"])
 def test_threaded_report_equals_the_serial_one(
     path: Path, dense: bool, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(report, "PARALLEL_EDGES", 0)
     if not dense:
-        # As for a net too large for dense vectors: no coverability tree, so
-        # the search starts aside of the invariants.
+        # As for a net too large for dense vectors: the search starts aside of
+        # the invariants, and is called off when they do not show the net
+        # structurally bounded and a (compiled) coverability tree is built.
         monkeypatch.setattr(CompiledNet, "small_enough_for_dense", property(lambda self: False))
     serial, serial_parts = _report(path, monkeypatch, threads=False)
     threaded, threaded_parts = _report(path, monkeypatch, threads=True)

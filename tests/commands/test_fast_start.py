@@ -34,6 +34,9 @@ HEAVY = (
     "backend.analysis.gspn",
     "backend.analysis.gspn_space",
     "backend.analysis.ctmc",
+    # nor what a structurally bounded net (mutex is one) has no use for
+    "backend.analysis.coverability",
+    "backend.analysis.flow_basis",
 )
 
 _CHILD = """
