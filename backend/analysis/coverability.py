@@ -218,8 +218,9 @@ def _omega_places(
 
 def _paused_gc(build: Callable[..., CoverabilityTree]) -> Callable[..., CoverabilityTree]:
     """Run ``build`` with the cyclic garbage collector paused: it would rescan
-    the growing node lists at every generation threshold (a third of the
-    assembly time on 200,000 nodes), and the nodes form no cycles."""
+    the growing node lists at every generation threshold (0.75 s instead of
+    1.2-1.4 s CPU for a compiled tree of 380,000 nodes), and the nodes form
+    no cycles."""
 
     @functools.wraps(build)
     def run(*args: Any, **kwargs: Any) -> CoverabilityTree:
