@@ -132,7 +132,8 @@ static int add_row(rtm_cover_tree *t, const int64_t *m, const int32_t *supp, int
         const int64_t size = t->table_size * 2;
         int32_t *table = calloc((size_t)size, sizeof(int32_t));
         if (!table) return 0;
-        for (int64_t r = 0; r < t->n_rows; r++) table_insert(table, size, t->row_hash[r], (int32_t)r);
+        for (int64_t r = 0; r < t->n_rows; r++)
+            table_insert(table, size, t->row_hash[r], (int32_t)r);
         free(t->table);
         t->table = table, t->table_size = size;
     }
@@ -319,9 +320,9 @@ rtm_cover_tree *rtm_cover_build(const rtm_cover_net *net, int64_t max_nodes,
     t->row_first = malloc(4 * 1024), t->row_omegas = malloc(4 * 1024);
     t->e_idx = malloc(4 * 4096), t->e_val = malloc(8 * 4096), t->table = calloc(4096, 4);
     if (!s.m || !s.in_supp || !s.supp || !s.succ || !s.raise || !s.saved || !s.stamp ||
-        !s.raised || !s.enabled || !s.seen || !t->parent || !t->via || !t->depth || !t->mark || !t->kind ||
-        !t->row_ptr || !t->row_sum || !t->row_hash || !t->row_first || !t->row_omegas ||
-        !t->e_idx || !t->e_val || !t->table)
+        !s.raised || !s.enabled || !s.seen || !t->parent || !t->via || !t->depth ||
+        !t->mark || !t->kind || !t->row_ptr || !t->row_sum || !t->row_hash ||
+        !t->row_first || !t->row_omegas || !t->e_idx || !t->e_val || !t->table)
         goto no_memory;
 
     /* The root. */
