@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from backend.analysis import report
+from backend.analysis import flow_basis, report
 from backend.analysis.flow_basis import integer_kernel_basis, p_flow_basis, t_flow_basis
 from backend.analysis.invariants import p_semiflows, t_semiflows
 from backend.analysis.report import qualitative_report
@@ -183,7 +183,7 @@ def test_report_without_a_basis_decides_boundedness_by_linear_programming(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     monkeypatch.setattr(report, "FARKAS_LIMIT", 0)
-    monkeypatch.setattr(report, "p_flow_basis", lambda net: None)
+    monkeypatch.setattr(flow_basis, "p_flow_basis", lambda net: None)  # report loads it when used
     doc = NetDocument(name="ring", net=netgen.ring(30))
     f = qualitative_report(doc).figures
     assert f["semiflow_method"] == "none"
