@@ -2,8 +2,10 @@
 
 The search is the one explicit model checkers run (LoLA, TAPAAL verifypn,
 LTSmin): a FIFO queue of states, each marking packed into a few 64-bit words
-(one bit field per place, sized by the largest count seen so far, so a safe
-place takes one bit), an open-addressing hash set of the packed markings
+(the layout of :meth:`KeyCodec.for_net`: one field per state-machine
+component holding the position of its token, and one bit field per other
+place, sized by its proven bound or the largest count seen so far, so a
+safe place takes one bit), an open-addressing hash set of the packed markings
 (linear probing; Knuth 1998, sec. 6.4; a slot is the state's index with a
 hash tag, 8 bytes whatever the key width) and edges appended to flat arrays.
 
@@ -11,9 +13,10 @@ On a small net every transition is tested per state; on a large one only
 those that can be enabled: the consumers of the marked places (the CSC of
 ``pre``) plus the transitions without inputs, so a state costs O(its marked
 places' arcs), not O(T). A transition whose places all have one-bit fields
-and whose arcs have weight 1 is tested by bit masks on the key, as in a
-1-safe net's bit-vector search (:func:`_mask_tests`). A successor key is
-the parent key plus the packed column C[:, t] on the words t touches
+or lie in components, and whose arcs have weight 1, is tested by masks on
+the key, as in a 1-safe net's bit-vector search (:func:`_mask_tests`). A
+successor key is the parent key plus the packed column C[:, t] (weighted
+by the places' component positions) on the words t touches
 (word-wise, modulo 2**64; exact while every field holds its count), so the
 per-transition table is linear in the arcs. When a count would outgrow its
 field the kernel stops before the state that needs it, the layout widens

@@ -16,7 +16,9 @@ the exact sparse elimination of :mod:`backend.analysis.flow_basis`: every
 other place is the free place of one basis flow whose other entries are all
 pivots, so rank(C) fields are enough, found in time linear in the arcs on
 chain-like nets and without a dense matrix. The dining philosophers (5N
-places) need only 3N one-bit fields this way.
+places) need only 3N one-bit fields this way. (The search does not drop
+places so: decoding a dropped place would take its flow at every state; it
+keys what follows instead.)
 
 A *state-machine component* needs fewer bits still (Pastor and Cortadella,
 "Efficient encoding schemes for symbolic analysis of Petri nets", DATE
@@ -34,7 +36,10 @@ field is linear in m (``sum_i i * m(S[i])``), so firing t still adds a
 constant, ``C[:, t]`` weighted by the positions: for a transition moving
 the token from S[i] to S[j] that is j - i, and a transition is enabled on
 S exactly when the field equals its input's position. A ring of n places
-with one token needs ceil(log2 n) bits instead of n.
+with one token needs ceil(log2 n) bits instead of n. The places of a state
+machine with k > 1 tokens keep their own fields, of bit_length(k) bits from
+the start (:func:`state_machines`); every other place starts at the bits
+of its count in m0 and widens when a count outgrows it.
 """
 
 from __future__ import annotations

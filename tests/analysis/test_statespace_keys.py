@@ -166,3 +166,11 @@ def test_a_ring_with_two_tokens_gets_its_proven_bound_from_the_start() -> None:
     assert ss.complete and ss.n_states == n * (n + 1) // 2
     assert ss._packed.search.codec.widths.tolist() == [2] * n
     assert (ss.place_maxima == 2).all() and ss.max_total == 2
+
+
+def test_the_component_search_stops_at_its_budget() -> None:
+    """Growing the ring's component takes a step per arc it meets; with too
+    few steps the search gives up and every place keeps a bit field."""
+    cn = CompiledNet.from_net(_ring(50))
+    assert state_machine_components(cn, max_steps=20) == ()
+    assert [c.size for c in state_machine_components(cn)] == [50]
