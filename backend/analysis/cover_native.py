@@ -58,8 +58,8 @@ class TreeArrays(NamedTuple):
     parent: np.ndarray
     via: np.ndarray
     depth: np.ndarray
-    kind: np.ndarray
     mark: np.ndarray
+    kind: np.ndarray
     row_ptr: np.ndarray
     row_first: np.ndarray
     places: np.ndarray
@@ -93,6 +93,41 @@ def exact_places(net: CompiledNet) -> np.ndarray:
     return exact
 
 
+def _c_net(net: CompiledNet, held: list[np.ndarray]) -> _Net:
+    """The ``rtm_cover_net`` of ``net``: its CSR arrays as C reads them (int64
+    row pointers and values, int32 places); the arrays converted on the
+    way are appended to ``held``, which the caller keeps alive."""
+
+    def keep(a: np.ndarray, dtype: type) -> int:
+        a = np.ascontiguousarray(a, dtype=dtype)
+        held.append(a)
+        return native.ptr(a)
+
+    fields: dict[str, int] = {}
+    for name, rel, value in (
+        ("pre", net.pre_csr, "w"),
+        ("inh", net.inhibit_csr, "w"),
+        ("cap", net.cap, "lim"),
+        ("d", net.delta, "val"),
+    ):
+        fields[f"{name}_ptr"] = keep(rel.ptr, np.int64)
+        fields[f"{name}_idx"] = keep(rel.index, np.int32)
+        fields[f"{name}_{value}"] = keep(rel.value, np.int64)
+    fields["exact"] = keep(exact_places(net).astype(np.uint8), np.uint8)
+    fields["m0"] = keep(net.m0, np.int64)
+    fields["cons_ptr"] = keep(net.consumers.ptr, np.int64)
+    fields["cons_t"] = keep(net.consumers.index, np.int32)
+    free = np.flatnonzero(np.diff(net.pre_csr.ptr) == 0)
+    fields["free_t"] = keep(free, np.int32)
+    return _Net(
+        **fields,
+        n_places=net.n_places,
+        n_transitions=net.n_transitions,
+        n_free=free.size,
+        small_net=SMALL_NET,
+    )
+
+
 def coverability_arrays(
     net: CompiledNet, max_nodes: int, progress: Callable[[int, int], None] | None = None
 ) -> TreeArrays:
@@ -103,78 +138,30 @@ def coverability_arrays(
     """
     lib = library()
     assert lib is not None
-    i64 = np.int64
-    arrays = {
-        "pre": net.pre_csr,
-        "inh": net.inhibit_csr,
-        "cap": net.cap,
-        "d": net.delta,
-    }
-    # The CSR arrays as C sees them (int64 pointers and values, int32 places).
     held: list[np.ndarray] = []
-
-    def keep(a: np.ndarray, dtype: type) -> int:
-        a = np.ascontiguousarray(a, dtype=dtype)
-        held.append(a)
-        return native.ptr(a)
-
-    fields: dict[str, int] = {}
-    for name, rel in arrays.items():
-        value = {"pre": "w", "inh": "w", "cap": "lim", "d": "val"}[name]
-        fields[f"{name}_ptr"] = keep(rel.ptr, i64)
-        fields[f"{name}_idx"] = keep(rel.index, np.int32)
-        fields[f"{name}_{value}"] = keep(rel.value, i64)
-    fields["exact"] = keep(exact_places(net).astype(np.uint8), np.uint8)
-    fields["m0"] = keep(net.m0, i64)
-    fields["cons_ptr"] = keep(net.consumers.ptr, i64)
-    fields["cons_t"] = keep(net.consumers.index, np.int32)
-    free = np.flatnonzero(np.diff(net.pre_csr.ptr) == 0)
-    fields["free_t"] = keep(free, np.int32)
-    c_net = _Net(
-        **fields,
-        n_places=net.n_places,
-        n_transitions=net.n_transitions,
-        n_free=free.size,
-        small_net=SMALL_NET,
-    )
-
+    c_net = _c_net(net, held)
     callback = _PROGRESS(progress) if progress is not None else _PROGRESS()
     handle = lib.rtm_cover_build(ctypes.byref(c_net), min(max_nodes, MAX_NODES), callback)
     if not handle:
         raise native.NativeError("no memory for the coverability tree")
     try:
-        sizes = np.zeros(4, dtype=i64)
+        sizes = np.zeros(4, dtype=np.int64)
         lib.rtm_cover_sizes(handle, native.ptr(sizes))
         n_nodes, n_rows, n_entries, complete = (int(v) for v in sizes)
         out = TreeArrays(
             parent=np.empty(n_nodes, dtype=np.int32),
             via=np.empty(n_nodes, dtype=np.int32),
             depth=np.empty(n_nodes, dtype=np.int32),
-            kind=np.empty(n_nodes, dtype=np.uint8),
             mark=np.empty(n_nodes, dtype=np.int32),
-            row_ptr=np.empty(n_rows + 1, dtype=i64),
+            kind=np.empty(n_nodes, dtype=np.uint8),
+            row_ptr=np.empty(n_rows + 1, dtype=np.int64),
             row_first=np.empty(n_rows, dtype=np.int32),
             places=np.empty(n_entries, dtype=np.int32),
-            values=np.empty(n_entries, dtype=i64),
+            values=np.empty(n_entries, dtype=np.int64),
             complete=bool(complete),
         )
-        lib.rtm_cover_copy(
-            handle,
-            *(
-                native.ptr(a)
-                for a in (
-                    out.parent,
-                    out.via,
-                    out.depth,
-                    out.mark,
-                    out.kind,
-                    out.row_ptr,
-                    out.row_first,
-                    out.places,
-                    out.values,
-                )
-            ),
-        )
+        # The arrays in rtm_cover_copy's order, which is the fields' order.
+        lib.rtm_cover_copy(handle, *(native.ptr(a) for a in out[:-1]))
     finally:
         lib.rtm_cover_free(handle)
     return out
