@@ -108,19 +108,21 @@ def test_undo_redo_buttons_and_keys(page, service):
     page.keyboard.press("Control+Shift+z")
     assert count() == 5
     # Dragging a node is one undo step, whatever the number of mouse moves.
-    before = node(page, "t1").get_attribute("transform")
+    t1 = node(page, "t1")
+    drawn_at = lambda: (t1.get_attribute("data-x"), t1.get_attribute("data-y"))  # noqa: E731
+    before = drawn_at()
     b = node(page, "t1").bounding_box()
     page.mouse.move(b["x"] + b["width"] / 2, b["y"] + b["height"] / 2)
     page.mouse.down()
     for i in range(1, 8):
         page.mouse.move(b["x"] + b["width"] / 2 + 10 * i, b["y"] + b["height"] / 2 + 6 * i)
     page.mouse.up()
-    moved = node(page, "t1").get_attribute("transform")
+    moved = drawn_at()
     assert moved != before
     page.keyboard.press("Control+z")
-    assert node(page, "t1").get_attribute("transform") == before
+    assert drawn_at() == before
     page.keyboard.press("Control+y")
-    assert node(page, "t1").get_attribute("transform") == moved
+    assert drawn_at() == moved
     # Rubber band over everything, delete, undo brings all back.
     page.mouse.move(*canvas_point(page, 120, 120))
     page.mouse.down()

@@ -58,12 +58,19 @@ def test_drag_a_label_one_undo_step_saved_and_reloaded(page, service):
     page.reload()
     page.wait_for_selector('[data-testid="canvas"] [data-id="p1"]')
     text = node(page, "p1").locator(".label")
-    assert (text.get_attribute("x"), text.get_attribute("y")) == ("40", "-28")
+
+    def offset() -> tuple[float, float]:
+        """Where the label is drawn from its node (the node's parts sit in net coordinates)."""
+        p1 = node(page, "p1")
+        x = float(text.get_attribute("x")) - float(p1.get_attribute("data-x"))
+        return x, float(text.get_attribute("y")) - float(p1.get_attribute("data-y"))
+
+    assert offset() == (40, -28)
     # The properties panel puts it back, one more undo step.
     node(page, "p1").locator(".shape").click()
     page.get_by_test_id("btn-label-reset").click()
     assert page.evaluate("window.rtm.doc.layout.labels") == {}
-    assert text.get_attribute("y") == "32"
+    assert offset() == (0, 32)
 
 
 def test_fold_branches_save_reload_still_folded_drag_and_unfold(page, service):
@@ -110,8 +117,12 @@ def test_fold_branches_save_reload_still_folded_drag_and_unfold(page, service):
     # The macro-place is drawn at the centroid of its nodes.
     cx = sum(nodes_after[n]["x"] for n in region) / len(region)
     cy = sum(nodes_after[n]["y"] for n in region) / len(region)
-    drawn = macro.get_attribute("transform").removeprefix("translate(").removesuffix(")").split()
-    assert abs(float(drawn[0]) - cx) < 1e-9 and abs(float(drawn[1]) - cy) < 1e-9
+    ring = macro.locator(".shape.outer")
+    for drawn in (
+        (float(macro.get_attribute("data-x")), float(macro.get_attribute("data-y"))),
+        (float(ring.get_attribute("cx")), float(ring.get_attribute("cy"))),
+    ):
+        assert abs(drawn[0] - cx) < 1e-9 and abs(drawn[1] - cy) < 1e-9
 
     # Double-click unfolds; saved, the service holds no fold any more.
     box = macro.locator(".shape.outer").bounding_box()

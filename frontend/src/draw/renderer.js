@@ -5,7 +5,15 @@
 // the places whose count changed (the 200 updates/s of the monitor).
 //
 // Contract for tests: every place and transition is an SVG <g> with data-id,
-// data-kind ('place' | 'transition') and, for places, data-tokens.
+// data-kind ('place' | 'transition'), data-x and data-y (its position in net
+// coordinates) and, for places, data-tokens.
+//
+// A node's parts are drawn at its position (cx/cy, x/y), not under a
+// translate() of its <g>: in Chrome every transform is a paint property node
+// of its own that cuts the layer's paint into one chunk per node, and each
+// frame that repaints anything (a token dot, a panel line) layerizes every
+// chunk of the page again; with 3,000 transformed groups that was most of a
+// token-game click on the 1,000 + 1,000 net.
 
 import { macroLabel } from '../core/fold.js';
 import { arcPolyline, labelOffset, PLACE_RADIUS, TRANSITION_H, TRANSITION_W } from '../core/geometry.js';
@@ -22,6 +30,30 @@ function el(name, attrs = {}, parent = null) {
 
 // Dot positions for 1..4 tokens inside a place (more are written as a number).
 const DOTS = [[], [[0, 0]], [[-5, 0], [5, 0]], [[-5, 4], [5, 4], [0, -5]], [[-5, -5], [5, -5], [-5, 5], [5, 5]]];
+
+// The token game's mark over an enabled transition: its shape and a 3 px rim.
+const GAME_MARK_W = TRANSITION_W + 6;
+const GAME_MARK_H = TRANSITION_H + 6;
+
+/** Attributes that position each kind of part (all other parts take x, y). */
+const AT = { circle: ['cx', 'cy'] };
+
+/**
+ * Draw a node's part at offset (dx, dy) from the node at (x, y); the offset
+ * is kept so that a move or a label drag only rewrites coordinates.
+ */
+function part(rec, name, attrs, dx, dy) {
+  const e = el(name, attrs, rec.g);
+  const p = { e, at: AT[name] ?? ['x', 'y'], dx, dy };
+  rec.parts.push(p);
+  placePart(p, rec.x, rec.y);
+  return e;
+}
+
+function placePart(p, x, y) {
+  p.e.setAttribute(p.at[0], x + p.dx);
+  p.e.setAttribute(p.at[1], y + p.dy);
+}
 
 export class Renderer {
   /**
@@ -148,15 +180,17 @@ export class Renderer {
   makeNode(n) {
     const g = document.createElementNS(NS, 'g');
     g.setAttribute('data-id', n.id);
-    g.setAttribute('transform', `translate(${n.x} ${n.y})`);
+    g.setAttribute('data-x', n.x);
+    g.setAttribute('data-y', n.y);
+    const rec = { g, kind: n.kind, x: n.x, y: n.y, parts: [], tokensG: null, label: null, members: n.members ?? null };
     let label = n.id;
     if (n.kind === 'place') {
       const p = this.placeById.get(n.id);
       g.setAttribute('class', `node place role-${p.role}`);
       g.setAttribute('data-kind', 'place');
-      el('circle', { r: PLACE_RADIUS, class: 'shape' }, g);
-      if (p.role === 'control') el('circle', { r: PLACE_RADIUS - 4, class: 'control-ring' }, g);
-      if (p.capacity !== null) el('text', { class: 'capacity', x: PLACE_RADIUS - 2, y: -PLACE_RADIUS + 2 }, g).textContent = `≤${p.capacity}`;
+      part(rec, 'circle', { r: PLACE_RADIUS, class: 'shape' }, 0, 0);
+      if (p.role === 'control') part(rec, 'circle', { r: PLACE_RADIUS - 4, class: 'control-ring' }, 0, 0);
+      if (p.capacity !== null) part(rec, 'text', { class: 'capacity' }, PLACE_RADIUS - 2, -PLACE_RADIUS + 2).textContent = `≤${p.capacity}`;
       label = p.name || p.id;
     } else if (n.kind === 'transition') {
       const t = this.transitionById.get(n.id);
@@ -165,26 +199,26 @@ export class Renderer {
       g.setAttribute('class', `node transition${immediate ? ' immediate' : ''}`);
       g.setAttribute('data-kind', 'transition');
       const w = immediate ? 4 : TRANSITION_W;
-      el('rect', { x: -w / 2, y: -TRANSITION_H / 2, width: w, height: TRANSITION_H, class: 'shape' }, g);
-      el('rect', { x: -10, y: -TRANSITION_H / 2 - 2, width: 20, height: TRANSITION_H + 4, class: 'hit' }, g);
+      part(rec, 'rect', { width: w, height: TRANSITION_H, class: 'shape' }, -w / 2, -TRANSITION_H / 2);
+      part(rec, 'rect', { width: 20, height: TRANSITION_H + 4, class: 'hit' }, -10, -TRANSITION_H / 2 - 2);
       if (this.doc.interpretation.conditions[n.id])
-        el('text', { class: 'condition', y: -TRANSITION_H / 2 - 6 }, g).textContent = this.doc.interpretation.conditions[n.id];
+        part(rec, 'text', { class: 'condition' }, 0, -TRANSITION_H / 2 - 6).textContent = this.doc.interpretation.conditions[n.id];
       label = t.name || t.id;
     } else {
       g.setAttribute('class', 'node macro');
       g.setAttribute('data-kind', 'macro');
-      el('circle', { r: PLACE_RADIUS + 4, class: 'shape outer' }, g);
-      el('circle', { r: PLACE_RADIUS, class: 'shape' }, g);
+      part(rec, 'circle', { r: PLACE_RADIUS + 4, class: 'shape outer' }, 0, 0);
+      part(rec, 'circle', { r: PLACE_RADIUS, class: 'shape' }, 0, 0);
       label = macroLabel(this.doc, n);
     }
     // layout.labels holds a label's offset from its node; by default it sits below.
     const off = this.doc.layout.labels[n.id] ?? labelOffset(n.kind);
-    const text = el('text', { class: 'label', x: off.x, y: off.y }, g);
-    text.textContent = label;
-    const rec = { g, kind: n.kind, x: n.x, y: n.y, tokensG: null, label: text, members: n.members ?? null };
+    rec.label = part(rec, 'text', { class: 'label' }, off.x, off.y);
+    rec.label.textContent = label;
+    rec.labelPart = rec.parts[rec.parts.length - 1];
     this.nodes.set(n.id, rec);
     if (n.kind === 'place' || n.kind === 'macro') {
-      rec.tokensG = el('g', { class: 'tokens', 'data-place': n.id, transform: `translate(${n.x} ${n.y})` }, this.tokenFrag ?? this.tokenLayer);
+      rec.tokensG = el('g', { class: 'tokens', 'data-place': n.id }, this.tokenFrag ?? this.tokenLayer);
       this.tokens.delete(n.id); // a fresh element has no tokens drawn yet
       this.drawTokens(n.id, n.kind === 'macro' ? this.macroTokens(n.members) : this.tokensOf(n.id));
     }
@@ -200,11 +234,11 @@ export class Renderer {
     const tg = rec.tokensG;
     tg.textContent = '';
     if (n === 'omega') {
-      el('text', { class: 'token-count omega', y: 5 }, tg).textContent = 'ω';
+      el('text', { class: 'token-count omega', x: rec.x, y: rec.y + 5 }, tg).textContent = 'ω';
     } else if (n >= 1 && n <= 4) {
-      for (const [dx, dy] of DOTS[n]) el('circle', { cx: dx, cy: dy, r: 3.2, class: 'token' }, tg);
+      for (const [dx, dy] of DOTS[n]) el('circle', { cx: rec.x + dx, cy: rec.y + dy, r: 3.2, class: 'token' }, tg);
     } else if (n > 4) {
-      el('text', { class: 'token-count', y: 5 }, tg).textContent = String(n);
+      el('text', { class: 'token-count', x: rec.x, y: rec.y + 5 }, tg).textContent = String(n);
     }
   }
 
@@ -307,6 +341,8 @@ export class Renderer {
           if (cls.split(' ').includes(c)) fresh.classList.add(c);
         old.g.replaceWith(fresh);
         old.tokensG?.remove();
+        const mark = this.gameMarks.get(id);
+        if (mark) this.placeGameMark(mark, this.nodes.get(id));
         for (const a of this.arcsByNode.get(id) ?? []) touchedArcs.add(a);
       }
       if (arcById.has(id)) touchedArcs.add(id);
@@ -329,10 +365,7 @@ export class Renderer {
       const rec = this.nodes.get(id);
       if (!rec) continue;
       const o = origins.get(id);
-      rec.x = o.x + dx;
-      rec.y = o.y + dy;
-      rec.g.setAttribute('transform', `translate(${rec.x} ${rec.y})`);
-      rec.tokensG?.setAttribute('transform', `translate(${rec.x} ${rec.y})`);
+      this.placeNode(id, rec, o.x + dx, o.y + dy);
       for (const a of this.arcsByNode.get(id) ?? []) arcs.add(a);
     }
     const moved = new Set(ids);
@@ -342,6 +375,22 @@ export class Renderer {
       const both = moved.has(rec.arc.source) && moved.has(rec.arc.target);
       this.layoutArc(rec, both ? wps.map((p) => ({ x: p.x + dx, y: p.y + dy })) : null);
     }
+  }
+
+  /** Move one drawn node (its parts, token dots and token-game mark) to (x, y). */
+  placeNode(id, rec, x, y) {
+    rec.x = x;
+    rec.y = y;
+    rec.g.setAttribute('data-x', x);
+    rec.g.setAttribute('data-y', y);
+    for (const p of rec.parts) placePart(p, x, y);
+    if (rec.tokensG) {
+      const n = this.tokens.get(id);
+      this.tokens.delete(id);
+      this.drawTokens(id, n);
+    }
+    const mark = this.gameMarks.get(id);
+    if (mark) this.placeGameMark(mark, rec);
   }
 
   beginDrag(ids) {
@@ -384,8 +433,9 @@ export class Renderer {
   previewLabel(id, offset) {
     const rec = this.nodes.get(id);
     if (!rec) return;
-    rec.label.setAttribute('x', offset.x);
-    rec.label.setAttribute('y', offset.y);
+    rec.labelPart.dx = offset.x;
+    rec.labelPart.dy = offset.y;
+    placePart(rec.labelPart, rec.x, rec.y);
   }
 
   previewWaypoints(arcId, points) {
@@ -432,14 +482,19 @@ export class Renderer {
       if (rec.g.getAttribute('data-enabled') !== v) rec.g.setAttribute('data-enabled', v); // no style reads it: no restyle
       const mark = this.gameMarks.get(id);
       if (on && !mark) {
-        const w = TRANSITION_W + 6;
-        const hgt = TRANSITION_H + 6;
-        this.gameMarks.set(id, el('rect', { class: 'game-enabled', x: rec.x - w / 2, y: rec.y - hgt / 2, width: w, height: hgt, rx: 2 }, this.gameLayer));
+        const m = el('rect', { class: 'game-enabled', 'data-transition': id, width: GAME_MARK_W, height: GAME_MARK_H, rx: 2 }, this.gameLayer);
+        this.placeGameMark(m, rec);
+        this.gameMarks.set(id, m);
       } else if (!on && mark) {
         mark.remove();
         this.gameMarks.delete(id);
       }
     }
+  }
+
+  placeGameMark(mark, rec) {
+    mark.setAttribute('x', rec.x - GAME_MARK_W / 2);
+    mark.setAttribute('y', rec.y - GAME_MARK_H / 2);
   }
 
   /** Set class `cls` on exactly the elements in ids (nodes and arcs). */
@@ -467,7 +522,7 @@ export class Renderer {
         const ar = this.arcs.get(a);
         if (ar) g.appendChild(el('path', { class: 'line', d: ar.line.getAttribute('d') }));
       }
-      const copy = el('g', { class: `node ${rec.kind}`, transform: `translate(${rec.x} ${rec.y})` }, g);
+      const copy = el('g', { class: `node ${rec.kind}` }, g);
       const shape = rec.g.querySelector('.shape');
       if (shape) copy.appendChild(shape.cloneNode(false));
       setTimeout(() => g.remove(), ms);

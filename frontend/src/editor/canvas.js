@@ -73,9 +73,14 @@ export class CanvasController {
     return toWorld(this.core.viewport.view, s.x, s.y);
   }
 
-  /** What is under the pointer. Not e.target: with pointer capture that is the canvas itself. */
+  /**
+   * What is under the pointer. Not e.target once the pointer is captured
+   * (that is the canvas itself); at the press, before the capture, it is,
+   * and it saves a second hit test through thousands of SVG elements.
+   */
   hit(e) {
-    const under = document.elementFromPoint(e.clientX, e.clientY) ?? e.target;
+    const pressed = e.type === 'pointerdown' && e.target !== this.svg && this.svg.contains(e.target);
+    const under = (pressed ? e.target : document.elementFromPoint(e.clientX, e.clientY)) ?? e.target;
     const handle = under.closest?.('.handle');
     if (handle) return { type: 'handle', arc: handle.getAttribute('data-arc'), index: Number(handle.getAttribute('data-index')) };
     const g = under.closest?.('[data-id]');

@@ -741,6 +741,8 @@ export class Monitor {
     const enlarge = h('button', { type: 'button', testid: 'viser-enlarge', 'aria-pressed': 'false', title: 'a larger scene beside the net' }, 'enlarge');
     enlarge.addEventListener('click', () => {
       const large = this.viser.classList.toggle('large');
+      // A class on <main> rather than main:has(.viser.large): a :has() rule makes every insertion under <main> (a token dot, a history line) restyle it.
+      this.viser.closest('main')?.classList.toggle('viser-large', large);
       enlarge.setAttribute('aria-pressed', String(large));
       enlarge.textContent = large ? 'shrink' : 'enlarge';
       if (large) this.viser.scrollIntoView({ block: 'nearest' }); // the taller frame in view
