@@ -30,9 +30,11 @@ T = TypeVar("T")
 
 
 def threads_allowed() -> bool:
-    """More than one core, and ``RTM_THREADS`` is not ``1``."""
+    """More than one core this process may run on, and ``RTM_THREADS`` is not ``1``."""
     if os.environ.get("RTM_THREADS", "").strip() == "1":
         return False
+    if hasattr(os, "sched_getaffinity"):  # a container or taskset may allow fewer
+        return len(os.sched_getaffinity(0)) > 1
     return (os.cpu_count() or 1) > 1
 
 
