@@ -68,7 +68,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any, NamedTuple
+from typing import NamedTuple, ParamSpec, TypeVar
 
 import numpy as np
 
@@ -85,6 +85,9 @@ ProgressCallback = Callable[[int, int], None]
 """Called as ``progress(nodes_built, nodes_waiting)`` during construction."""
 
 _PROGRESS_EVERY = 4096
+
+_Args = ParamSpec("_Args")
+_Out = TypeVar("_Out")
 
 
 class NodeClass(StrEnum):
@@ -216,14 +219,14 @@ def _omega_places(
     return result
 
 
-def _paused_gc(build: Callable[..., CoverabilityTree]) -> Callable[..., CoverabilityTree]:
+def _paused_gc(build: Callable[_Args, _Out]) -> Callable[_Args, _Out]:
     """Run ``build`` with the cyclic garbage collector paused: it would rescan
     the growing node lists at every generation threshold (0.75 s instead of
     1.2-1.4 s CPU for a compiled tree of 380,000 nodes), and the nodes form
     no cycles."""
 
     @functools.wraps(build)
-    def run(*args: Any, **kwargs: Any) -> CoverabilityTree:
+    def run(*args: _Args.args, **kwargs: _Args.kwargs) -> _Out:
         collecting = gc.isenabled()
         gc.disable()
         try:
@@ -473,6 +476,7 @@ def _assemble(
     )
 
 
+@_paused_gc
 def coverability_graph(tree: CoverabilityTree) -> CoverabilityGraph:
     """Merge the tree's nodes that carry equal markings (Cassandras and
     Lafortune 1999, sec. 4.4.1: the coverability graph).
@@ -480,7 +484,7 @@ def coverability_graph(tree: CoverabilityTree) -> CoverabilityGraph:
     Every duplicate node is identified with the earlier node it duplicates,
     so the edges of a bounded net's graph are exactly its reachability graph.
     """
-    index: dict[int, int] = {}
+    index = [0] * len(tree.nodes)
     markings: list[Marking] = []
     for node in tree.nodes:
         if node.kind is NodeClass.DUPLICATE:
@@ -489,11 +493,9 @@ def coverability_graph(tree: CoverabilityTree) -> CoverabilityGraph:
         else:
             index[node.id] = len(markings)
             markings.append(node.marking)
+    # Duplicates are never expanded, so only the other nodes have children.
     edges = tuple(
-        (index[node.id], t, index[child])
-        for node in tree.nodes
-        if node.kind is not NodeClass.DUPLICATE
-        for t, child in tree.children[node.id]
+        (index[x], t, index[child]) for x, kids in enumerate(tree.children) for t, child in kids
     )
     return CoverabilityGraph(markings=tuple(markings), edges=edges)
 
@@ -507,7 +509,10 @@ def place_bounds_from_tree(tree: CoverabilityTree) -> dict[str, TokenCount]:
     """
     places = tree.place_ids or tuple(sorted({p for n in tree.nodes for p in n.marking}))
     bounds: dict[str, TokenCount] = dict.fromkeys(places, 0)
+    # A duplicate's marking is that of an earlier node: reading the others suffices.
     for node in tree.nodes:
+        if node.kind is NodeClass.DUPLICATE:
+            continue
         for p, n in node.marking.items():
             current = bounds.get(p, 0)
             if current is OMEGA:
