@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import importlib
 import os
 import sys
@@ -119,14 +120,23 @@ def run() -> None:
     """The ``rtm`` program (console script, ``python -m backend.cli``): main(),
     then the process' exit with its code.
 
-    A command in ``_QUICK_EXIT`` ends the process with ``os._exit`` once its
-    output is flushed, skipping the interpreter's teardown of every module
-    and object (measured: about 50 ms of CPU after ``rtm analyze``, a fifth
-    of the whole process on a tiny net; it frees nothing the system would
-    not free anyway).
+    A command in ``_QUICK_EXIT`` runs without the cyclic garbage collector
+    and ends the process with ``os._exit`` once its output is flushed,
+    skipping the interpreter's teardown of every module and object
+    (measured: about 50 ms of CPU after ``rtm analyze``, a fifth of the whole
+    process on a tiny net; it frees nothing the system would not free
+    anyway). The collector would walk, again and again, the tens of
+    thousands of objects the imports leave alive for the whole process (80
+    collections, 15-20 ms on a tiny net) and those of a large flow basis
+    (2 of the 7 s of CPU of a ring of 100,000 places); the analysis keeps its
+    data in numpy arrays and plain containers, which reference counting
+    frees (peak RSS measured unchanged: philo14 765 MB, the ring 444-449 MB).
     """
+    quick = _chosen_module(sys.argv[1:]) in _QUICK_EXIT
+    if quick:
+        gc.disable()
     code = main()
-    if _chosen_module(sys.argv[1:]) in _QUICK_EXIT:
+    if quick:
         for stream in (sys.stdout, sys.stderr):
             # closed, or its reader gone (`rtm analyze net | head`)
             with contextlib.suppress(OSError, ValueError):
