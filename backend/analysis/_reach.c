@@ -548,7 +548,12 @@ int64_t rtm_liveness(int64_t n, int64_t n_comp, int64_t n_t, const int64_t *ptr,
 /* For each pair k = (pa[k], pb[k]) of transitions, the first state (lowest
  * index) at which both label an out-edge, i.e. both are enabled; -1 when
  * none. pt_ptr/pt_pair list the pairs of each transition (CSR). Returns -1
- * when scratch memory cannot be had, else 0. */
+ * when scratch memory cannot be had, else 0.
+ *
+ * One pass over the edges: each out-edge of state v stamps its transition
+ * with v, then looks up the open pairs of that transition. A pair enabled
+ * together at v is found at the later of its two edges, whose partner is
+ * stamped by then; a transition whose pairs are all found is skipped. */
 int64_t rtm_enabled_together(int64_t n, int64_t n_t, const int64_t *ptr, const void *trans,
                              int64_t trans_bytes, int64_t n_pairs, const int64_t *pa,
                              const int64_t *pb, const int64_t *pt_ptr, const int64_t *pt_pair,
@@ -556,22 +561,27 @@ int64_t rtm_enabled_together(int64_t n, int64_t n_t, const int64_t *ptr, const v
     const int16_t *t16 = trans_bytes == 2 ? (const int16_t *)trans : NULL;
     const int32_t *t32 = trans_bytes == 2 ? NULL : (const int32_t *)trans;
     int64_t *stamp = malloc(sizeof(int64_t) * ((size_t)n_t + 1));
-    if (!stamp) return -1;
-    for (int64_t t = 0; t < n_t; t++) stamp[t] = -1;
+    int64_t *t_open = malloc(sizeof(int64_t) * ((size_t)n_t + 1)); /* pairs of t not found yet */
+    if (!stamp || !t_open) {
+        free(stamp), free(t_open);
+        return -1;
+    }
+    for (int64_t t = 0; t < n_t; t++) stamp[t] = -1, t_open[t] = pt_ptr[t + 1] - pt_ptr[t];
     for (int64_t k = 0; k < n_pairs; k++) first[k] = -1;
     int64_t left = n_pairs;
     for (int64_t v = 0; v < n && left > 0; v++) {
-        for (int64_t e = ptr[v]; e < ptr[v + 1]; e++) stamp[t16 ? t16[e] : t32[e]] = v;
         for (int64_t e = ptr[v]; e < ptr[v + 1]; e++) {
             const int64_t t = t16 ? t16[e] : t32[e];
+            stamp[t] = v;
+            if (t_open[t] == 0) continue;
             for (int64_t a = pt_ptr[t]; a < pt_ptr[t + 1]; a++) {
                 const int64_t k = pt_pair[a];
                 if (first[k] >= 0) continue;
                 const int64_t other = pa[k] == t ? pb[k] : pa[k];
-                if (stamp[other] == v) first[k] = v, left--;
+                if (stamp[other] == v) first[k] = v, t_open[pa[k]]--, t_open[pb[k]]--, left--;
             }
         }
     }
-    free(stamp);
+    free(stamp), free(t_open);
     return 0;
 }
