@@ -186,7 +186,7 @@ class _ArcLists:
                         t = t_of[a]
                         other = idx[ptr[t] : ptr[t + 1]]
                         steps += 1 + len(other)
-                        hits = sum(1 for r in other if r in members)
+                        hits = len(members.intersection(other))
                         if hits > 1:
                             return None, steps
                         if hits:
