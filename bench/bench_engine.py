@@ -14,9 +14,10 @@ the child's own peak RSS), beside its peer measured in the same run:
   after another, see backend/analysis/parallel.py): what the second core
   gives (``--serial`` adds the same for the ring and N=14).
 
-The first rtm process also fills numba's on-disk cache; every figure is the
-second (warm) run. The load average is printed beside the figures, since the
-machine is shared.
+The philo2, philo12 and C BFS figures are the least of ``--repeat`` rounds
+(each round runs each once, interleaved); the numba run first fills numba's
+on-disk cache, so its figure is a warm run. The load average is printed
+beside the figures, since the machine is shared.
 
     python bench/bench_engine.py                 # all
     python bench/bench_engine.py --ring 100000 --skip-n14
@@ -116,14 +117,24 @@ def _rtm(
     return wall, cpu, rss, code
 
 
-def _c_bfs(work: Path, n: int) -> float | None:
+def _c_bfs_exe(work: Path) -> Path | None:
+    """The packed C BFS of ../shared/limits/, compiled here (None without gcc)."""
     gcc = shutil.which("gcc")
     if gcc is None or not LIMITS.exists():
         return None
     exe = work / "bfs_packed"
     subprocess.run([gcc, "-O2", "-o", str(exe), str(LIMITS)], check=True)
-    wall, cpu, _, code, out = _timed([str(exe), str(n)], 120)
-    return (wall, cpu) if code == 0 and "markings=" in out else None
+    return exe
+
+
+def _c_bfs(exe: Path, n: int) -> tuple[float, float, float, int]:
+    wall, cpu, rss, code, out = _timed([str(exe), str(n)], 120)
+    return wall, cpu, rss, (code if "markings=" in out else -1)
+
+
+def _best(runs: list[tuple[float, float, float, int]]) -> tuple[float, float, float]:
+    """(least wall, least CPU, largest peak RSS) over repeated runs."""
+    return min(r[0] for r in runs), min(r[1] for r in runs), max(r[2] for r in runs)
 
 
 def main() -> None:
@@ -135,26 +146,46 @@ def main() -> None:
         action="store_true",
         help="also run the ring and philo14 with RTM_THREADS=1 (philo12 always is)",
     )
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=3,
+        help="rounds of the philo2 / philo12 / C BFS figures, interleaved; the least wall "
+        "and the least CPU are shown (default 3)",
+    )
     ap.add_argument("--timeout", type=float, default=300.0)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         nets = _write_nets(work, args.ring)
+        exe = _c_bfs_exe(work)
         print(f"load before: {_load()}")
-        _rtm(nets["philo2"], args.timeout)  # fills numba's cache: every figure below is warm
+        _rtm(nets["philo2"], args.timeout)  # warms the page cache: every figure below is warm
         _rtm(nets["philo12"], args.timeout)
-        bare, bare_cpu, _, _, _ = _timed([sys.executable, "-c", "pass"], 60)
-        tiny, tiny_cpu, tiny_rss, _ = _rtm(nets["philo2"], args.timeout)
+        rounds: dict[str, list[tuple[float, float, float, int]]] = {}
+        for _ in range(max(1, args.repeat)):
+            # Each round runs every figure once, so that a burst of load on the
+            # shared machine falls on one round of each rather than on one figure.
+            for key, run in (
+                ("bare", lambda: _timed([sys.executable, "-c", "pass"], 60)[:4]),
+                ("philo2", lambda: _rtm(nets["philo2"], args.timeout)),
+                ("c", lambda: _c_bfs(exe, 12) if exe is not None else None),
+                ("philo12", lambda: _rtm(nets["philo12"], args.timeout)),
+                # every part of the report in one thread: what the second core gives
+                ("serial", lambda: _rtm(nets["philo12"], args.timeout, SERIAL)),
+            ):
+                result = run()
+                if result is not None:
+                    rounds.setdefault(key, []).append(result)
+        bare, bare_cpu, _ = _best(rounds["bare"])
+        tiny, tiny_cpu, tiny_rss = _best(rounds["philo2"])
         print(
             f"tiny net (philo2) whole process: {tiny:.3f} s wall, {tiny_cpu:.3f} s CPU, "
             f"{tiny_rss:.0f} MiB; python -c pass {bare:.3f} s wall, {bare_cpu:.3f} s CPU"
         )
-        c = _c_bfs(work, 12)
-        p12, p12_cpu, p12_rss, _ = _rtm(nets["philo12"], args.timeout)
-        c2 = _c_bfs(work, 12)
-        runs = [x for x in (c, c2) if x is not None]
-        if runs:
-            c_wall, c_cpu = min(r[0] for r in runs), min(r[1] for r in runs)
+        p12, p12_cpu, p12_rss = _best(rounds["philo12"])
+        if "c" in rounds:
+            c_wall, c_cpu, _ = _best(rounds["c"])
             ratio = (
                 f"{p12 / c_wall:.1f}x wall, {p12_cpu / c_cpu:.1f}x CPU of the packed C BFS "
                 f"({c_wall:.3f} s wall, {c_cpu:.3f} s CPU)"
@@ -164,9 +195,7 @@ def main() -> None:
         print(
             f"philo12 whole process: {p12:.3f} s wall, {p12_cpu:.3f} s CPU, {p12_rss:.0f} MiB; {ratio}"
         )
-        # The same process with every part of the report in one thread: what
-        # the second core gives (backend.analysis.parallel).
-        se, se_cpu, se_rss, _ = _rtm(nets["philo12"], args.timeout, SERIAL)
+        se, se_cpu, se_rss = _best(rounds["serial"])
         print(
             f"philo12 whole process, serial (RTM_THREADS=1): {se:.3f} s wall, {se_cpu:.3f} s CPU, "
             f"{se_rss:.0f} MiB; threaded/serial wall {p12 / se:.2f}"
