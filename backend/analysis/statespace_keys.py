@@ -50,6 +50,9 @@ from backend.analysis.flow_basis import p_flow_basis
 from backend.petri.compiled import CompiledNet
 
 WORD_BITS = 64
+# Times the growth of a state machine from one seed starts again without its
+# last choice (state_machines).
+_RETRIES = 16
 
 
 def key_places(net: CompiledNet) -> np.ndarray:
@@ -96,7 +99,10 @@ def state_machines(
     one from S; a place that is the only way to meet such an obligation
     joins S, and a transition that leaves a choice is settled last (its
     first free place). The grown set is then checked (the proof, see
-    :func:`is_state_machine_component`); a candidate that fails is dropped.
+    :func:`is_state_machine_component`); when it fails, or an obligation
+    cannot be met, the growth starts again with the place of the last
+    choice left out (chronological backtracking, at most
+    ``_RETRIES`` times a seed), and a seed that still fails is dropped.
     A first pass grows from places holding one token through unmarked
     places only: the components. A second pass grows from the marked places
     left, through any place: a state machine S holding k tokens bounds each
@@ -126,9 +132,9 @@ def state_machines(
         for p0 in np.flatnonzero(starts).tolist():
             if owned[p0] or budget <= 0:
                 continue
-            members, steps = arcs.grow(p0, owned, budget, through_marked=not one_token)
+            members, steps = arcs.grow_with_retries(p0, owned, budget, not one_token)
             budget -= steps
-            if members is None or len(members) < 2 or not arcs.moves_within(members):
+            if members is None or len(members) < 2:
                 continue
             if one_token:  # grown from one token through unmarked places: it holds one
                 found.append(np.array(sorted(members), dtype=np.int64))
@@ -168,14 +174,34 @@ class _ArcLists:
         np.cumsum(np.bincount(post.index, minlength=net.n_places), out=ptr[1:])
         self.givers = (ptr.tolist(), post.rows[order].tolist())
 
-    def grow(
+    def grow_with_retries(
         self, p0: int, owned: bytearray, budget: int, through_marked: bool
     ) -> tuple[set[int] | None, int]:
+        """A checked state machine through ``p0`` (see :func:`state_machines`)
+        or None, and the steps spent."""
+        avoid: set[int] = set()
+        spent = 0
+        for _ in range(_RETRIES):
+            members, steps, guess = self.grow(p0, owned, budget - spent, through_marked, avoid)
+            spent += steps
+            if members is not None and self.moves_within(members):
+                break
+            members = None
+            if guess is None or spent > budget:
+                break
+            avoid.add(guess)
+        return members, spent
+
+    def grow(
+        self, p0: int, owned: bytearray, budget: int, through_marked: bool, avoid: set[int]
+    ) -> tuple[set[int] | None, int, int | None]:
         """The places a state machine through ``p0`` must hold (through marked
-        places too, or unmarked ones only), and the steps spent (None: an
-        obligation cannot be met, or the budget ran out)."""
+        places too, or unmarked ones only; never those of ``avoid``), the
+        steps spent, and the place of the last choice made (None: none was).
+        None for the places when an obligation cannot be met, or the budget
+        ran out."""
         m0 = self.m0
-        members, queue, choices, steps = {p0}, [p0], [], 0
+        members, queue, choices, steps, guess = {p0}, [p0], [], 0, None
         # A taker of q must give to S, a giver to q must take from S.
         sides = ((self.takers, self.post), (self.givers, self.pre))
         while queue or choices:
@@ -188,26 +214,31 @@ class _ArcLists:
                         steps += 1 + len(other)
                         hits = len(members.intersection(other))
                         if hits > 1:
-                            return None, steps
+                            return None, steps, guess
                         if hits:
                             continue
-                        free = [r for r in other if not owned[r] and (through_marked or m0[r] == 0)]
+                        free = [
+                            r
+                            for r in other
+                            if not owned[r] and (through_marked or m0[r] == 0) and r not in avoid
+                        ]
                         if not free:
-                            return None, steps
+                            return None, steps, guess
                         if len(free) == 1:
                             members.add(free[0])
                             queue.append(free[0])
                         else:
                             choices.append(free)
                 if steps > budget:
-                    return None, steps
+                    return None, steps, guess
             while choices:
                 free = choices.pop()
                 if not any(r in members for r in free):
-                    members.add(free[0])
-                    queue.append(free[0])
+                    guess = free[0]
+                    members.add(guess)
+                    queue.append(guess)
                     break
-        return members, steps
+        return members, steps, guess
 
     def moves_within(self, places: set[int]) -> bool:
         """Whether every transition has as many input arcs from ``places`` as

@@ -174,3 +174,22 @@ def test_the_component_search_stops_at_its_budget() -> None:
     cn = CompiledNet.from_net(_ring(50))
     assert state_machine_components(cn, max_steps=20) == ()
     assert [c.size for c in state_machine_components(cn)] == [50]
+
+
+def test_a_wrong_choice_is_undone() -> None:
+    """t moves a's token to b and also marks x, which comes first: the
+    growth first tries x (u drains it, so S cannot hold it), then starts
+    again without x and finds {a, b}."""
+    net = PetriNet(
+        places=[Place(id="a", initial_tokens=1), Place(id="x"), Place(id="b")],
+        transitions=[Transition(id="t"), Transition(id="u")],
+        arcs=[
+            Arc(source="a", target="t"),
+            Arc(source="t", target="x"),
+            Arc(source="t", target="b"),
+            Arc(source="x", target="u"),
+        ],
+    )
+    cn = CompiledNet.from_net(net)
+    assert not is_state_machine_component(cn, np.array([0, 1]))
+    assert [c.tolist() for c in state_machine_components(cn)] == [[0, 2]]
