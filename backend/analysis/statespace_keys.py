@@ -146,7 +146,8 @@ def state_machines(
 
 
 def is_state_machine_component(net: CompiledNet, places: np.ndarray) -> bool:
-    """Whether exactly one place of ``places`` is marked in every reachable marking.
+    """Whether ``places`` pass the component test, which proves that exactly
+    one of them is marked, with one token, in every reachable marking.
 
     True when the places' initial tokens sum to 1 and every transition has
     as many input arcs from them as output arcs into them, at most one of
