@@ -50,16 +50,15 @@ def _load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def _write_nets(folder: Path, ring_n: int) -> dict[str, Path]:
+def _write_nets(folder: Path, ring_n: int) -> None:
     from netgen import philosophers
 
     from backend.petri.document import NetDocument
     from backend.petri.io import save_net_file
     from backend.petri.net import Arc, PetriNet, Place, Transition
 
-    out = {}
+    out = _net_paths(folder, ring_n)
     for n in (2, 12, 14):
-        out[f"philo{n}"] = folder / f"philo{n}.json"
         save_net_file(NetDocument(name=f"philo{n}", net=philosophers(n)), out[f"philo{n}"])
     ring = PetriNet(
         places=[Place(id=f"p{i}", initial_tokens=int(i == 0)) for i in range(ring_n)],
@@ -73,9 +72,14 @@ def _write_nets(folder: Path, ring_n: int) -> dict[str, Path]:
             )
         ],
     )
-    out["ring"] = folder / f"ring{ring_n}.json"
     save_net_file(NetDocument(name="ring", net=ring), out["ring"])
-    return out
+
+
+def _net_paths(folder: Path, ring_n: int) -> dict[str, Path]:
+    return {
+        **{f"philo{n}": folder / f"philo{n}.json" for n in (2, 12, 14)},
+        "ring": folder / f"ring{ring_n}.json",
+    }
 
 
 def _timed(
@@ -132,6 +136,22 @@ def _c_bfs(exe: Path, n: int) -> tuple[float, float, float, int]:
     return wall, cpu, rss, (code if "markings=" in out else -1)
 
 
+_SPIN = "x = 0\nfor i in range(3_000_000): x += i"
+
+
+def _second_core() -> float:
+    """Wall of two CPU-bound processes started together over one alone: 1.0
+    when both cores are free, 2.0 when other work holds one; the threaded
+    figures gain from the second core only as far as it is free."""
+    argv = [sys.executable, "-c", _SPIN]
+    one = min(_timed(argv, 60)[0] for _ in range(2))
+    start = time.perf_counter()
+    procs = [subprocess.Popen(argv) for _ in range(2)]
+    for p in procs:
+        p.wait()
+    return (time.perf_counter() - start) / one
+
+
 def _best(runs: list[tuple[float, float, float, int]]) -> tuple[float, float, float]:
     """(least wall, least CPU, largest peak RSS) over repeated runs."""
     return min(r[0] for r in runs), min(r[1] for r in runs), max(r[2] for r in runs)
@@ -154,12 +174,21 @@ def main() -> None:
         "and the least CPU are shown (default 3)",
     )
     ap.add_argument("--timeout", type=float, default=300.0)
+    ap.add_argument("--write-nets", metavar="DIR", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.write_nets:
+        _write_nets(Path(args.write_nets), args.ring)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        nets = _write_nets(work, args.ring)
+        # Written by a child process: a net of 100,000 places is hundreds of
+        # MiB of Python objects, and every rtm process forked from a parent
+        # that held them would count them in its peak RSS until its exec.
+        writer = [sys.executable, str(Path(__file__).resolve()), "--write-nets", str(work)]
+        subprocess.run([*writer, "--ring", str(args.ring)], check=True)
+        nets = _net_paths(work, args.ring)
         exe = _c_bfs_exe(work)
-        print(f"load before: {_load()}")
+        print(f"load before: {_load()}; two busy processes at once: {_second_core():.2f}x one")
         _rtm(nets["philo2"], args.timeout)  # warms the page cache: every figure below is warm
         _rtm(nets["philo12"], args.timeout)
         rounds: dict[str, list[tuple[float, float, float, int]]] = {}
@@ -220,7 +249,7 @@ def main() -> None:
                     f"{se_cpu:.3f} s CPU, {se_rss:.0f} MiB, exit {code}; threaded/serial wall "
                     f"{wall / se:.2f}"
                 )
-        print(f"load after: {_load()}")
+        print(f"load after: {_load()}; two busy processes at once: {_second_core():.2f}x one")
 
 
 if __name__ == "__main__":
