@@ -112,7 +112,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 # Commands whose process has nothing left to do once main() returns: their
 # output is on stdout/stderr, any file they write is closed (and renamed in
-# place) before that, no thread of theirs outlives it.
+# place) before that, and a thread of theirs still running then is a search
+# the report called off (its result is never read).
 _QUICK_EXIT = ("analyze",)
 
 
