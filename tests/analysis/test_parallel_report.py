@@ -82,3 +82,31 @@ def test_serial_parts_run_where_they_are_started(monkeypatch: pytest.MonkeyPatch
     part = Aside(lambda: order.append("part") or 7, worth_a_thread=True)
     order.append("caller")
     assert (part.result(), order, part.threaded) == (7, ["part", "caller"], False)
+
+
+def test_the_search_aside_is_called_off_when_the_tree_is_to_decide(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """An unbounded net past the dense limit: the search started beside the
+    invariants stops at its next buffer growth once they do not show the net
+    structurally bounded (the compiled coverability tree then shows it
+    unbounded), long before the state limit it would otherwise run to."""
+    monkeypatch.setattr(CompiledNet, "small_enough_for_dense", property(lambda self: False))
+    path = reference("woped", "MailboxUnbounded.pnml")
+    started: list[Aside] = []
+
+    class Spy(Aside):
+        def __init__(self, fn, worth_a_thread: bool) -> None:
+            super().__init__(fn, worth_a_thread)
+            started.append(self)
+
+    monkeypatch.setattr(report, "Aside", Spy)
+    monkeypatch.setenv("RTM_THREADS", "2")
+    threaded = report.qualitative_report(load_net_file(path), max_states=2_000_000).figures
+    monkeypatch.setenv("RTM_THREADS", "1")
+    serial = report.qualitative_report(load_net_file(path), max_states=2_000_000).figures
+    assert threaded == serial and threaded["bounded"] is False
+    (early,) = started[:1]
+    assert early.threaded
+    with pytest.raises(report._CalledOff):
+        early.result()
