@@ -107,10 +107,10 @@ class StateSpace:
         top = int(self._packed.bounds.max()) if self._packed.bounds.size else 0
         dtype = next(d for d in _DTYPES if top <= np.iinfo(d).max)
         out = np.empty((self._packed.n_states, self.net.n_places), dtype=dtype)
-        for a in range(0, out.shape[0], 1 << 16):  # decoded in blocks: no int64 copy of it all
-            out[a : a + (1 << 16)] = self._packed.decode(
-                np.arange(a, min(a + (1 << 16), out.shape[0]))
-            )
+        # Decoded in blocks of about 4 M counts: no int64 copy of it all.
+        block = max(1, (1 << 22) // max(1, self.net.n_places))
+        for a in range(0, out.shape[0], block):
+            out[a : a + block] = self._packed.decode(np.arange(a, min(a + block, out.shape[0])))
         return out
 
     @cached_property

@@ -193,3 +193,12 @@ def test_a_wrong_choice_is_undone() -> None:
     cn = CompiledNet.from_net(net)
     assert not is_state_machine_component(cn, np.array([0, 1]))
     assert [c.tolist() for c in state_machine_components(cn)] == [[0, 2]]
+
+
+def test_dense_markings_of_a_component_are_decoded_in_blocks() -> None:
+    """3,000 places: the dense markings come in blocks of 1,398 states (about
+    4 M counts each); state i has the token on r_i."""
+    n = 3000
+    ss = explore(CompiledNet.from_net(_ring(n)))
+    assert ss._packed is not None
+    assert np.array_equal(ss.markings, np.eye(n, dtype=np.uint8))
