@@ -171,6 +171,9 @@ def conflict_sets(
     elif tree is not None and tree.complete:
         together = _enabled_together(tree)
     result: list[ConflictSet] = []
+    # (witness, state) of the witnesses that name a reachable marking: decoded
+    # together at the end, one call for all rather than one per conflict set
+    at_state: list[tuple[dict[str, Any], int]] = []
     for place in doc.net.place_ids:
         outputs = sorted(set(doc.net.output_transitions(place)), key=order.__getitem__)
         if len(outputs) < 2:
@@ -187,13 +190,18 @@ def conflict_sets(
                 if events is not None:
                     witness = {"transitions": [ti, tj], "events": events}
                     if node is not None and state_space is not None and state_space.complete:
-                        witness["marking"] = dict(state_space.marking(node).items())
+                        at_state.append((witness, node))
                     elif node is not None:
                         witness["node"] = node
                     break
             if witness is not None:
                 break
         result.append(ConflictSet(place, tuple(outputs), witness is None, witness))
+    if at_state:
+        assert state_space is not None
+        rows = state_space.marking_rows(np.array([node for _, node in at_state]))
+        for (witness, _), row in zip(at_state, rows, strict=True):
+            witness["marking"] = dict(state_space.net.marking_from_vector(row).items())
     return result
 
 
