@@ -43,12 +43,14 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
-# Commands that keep numpy's default BLAS threads: a long-lived service.
-_SERVICES = ("serve",)
+# The analyses that run once and exit, starting no process of their own
+# (the service, the task server and `rtm run` start others, which would
+# inherit the setting).
+_ONE_BLAS_THREAD = ("analyze", "gspn", "reliability", "evaluate", "conformance")
 
 
 def _one_blas_thread(command: str | None) -> None:
-    """Ask OpenBLAS for one thread in a one-shot command, unless the user chose.
+    """Ask OpenBLAS for one thread in a one-shot analysis, unless the user chose.
 
     OpenBLAS starts a thread per core when numpy is imported: measured
     30-40 ms of wall and about 60 ms of CPU per process on a two-core
@@ -58,7 +60,7 @@ def _one_blas_thread(command: str | None) -> None:
     are sparse). Only before numpy is loaded: an in-process caller (a test)
     keeps its environment untouched.
     """
-    if command in _SERVICES or "numpy" in sys.modules:
+    if command not in _ONE_BLAS_THREAD or "numpy" in sys.modules:
         return
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
