@@ -289,17 +289,38 @@ class CompiledSearch:
 
     def decode(self, rows: np.ndarray) -> np.ndarray:
         """Markings (len(rows), n_places) int64 of the given states."""
-        keys = self.keys[rows]
-        out = np.zeros((keys.shape[0], self.net.n_places), dtype=np.int64)
-        c = self.codec.places
-        fields = keys[:, self.field_word[c]] >> self.field_shift[c]
-        out[:, c] = fields & self.field_max[c].astype(np.uint64)
-        for k in range(len(self.codec.components)):
-            code = (keys[:, self.comp_word[k]] >> self.comp_shift[k]) & self.comp_mask[k]
-            out[
-                np.arange(keys.shape[0]), self.comp_places[self.comp_ptr[k] + code.astype(np.int64)]
-            ] = 1
+        counts, held = self._fields(rows)
+        out = np.zeros((counts.shape[0], self.net.n_places), dtype=np.int64)
+        out[:, self.codec.places] = counts
+        out[np.arange(held.shape[0])[:, None], held] = 1
         return out
+
+    def marked(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The non-zero counts of the given states, ``(position in rows,
+        place, count)`` int64, sorted by position then place: a marking's
+        cost is its counted places and components, never all places."""
+        counts, held = self._fields(rows)
+        r, j = np.nonzero(counts)
+        at = np.r_[r, np.repeat(np.arange(held.shape[0]), held.shape[1])]
+        place = np.r_[self.codec.places[j], held.ravel()]
+        count = np.r_[counts[r, j], np.ones(held.size, dtype=np.int64)]
+        order = np.lexsort((place, at))
+        return at[order], place[order], count[order]
+
+    def _fields(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The fields of the given states: the counted places' counts
+        (len(rows), len(codec.places)), and per component the place holding
+        its token (len(rows), n_components), int64."""
+        keys = self.keys[rows]
+        c = self.codec.places
+        counts = (keys[:, self.field_word[c]] >> self.field_shift[c]) & self.field_max[c].astype(
+            np.uint64
+        )
+        held = np.empty((keys.shape[0], len(self.codec.components)), dtype=np.int64)
+        for k in range(held.shape[1]):
+            code = (keys[:, self.comp_word[k]] >> self.comp_shift[k]) & self.comp_mask[k]
+            held[:, k] = self.comp_places[self.comp_ptr[k] + code.astype(np.int64)]
+        return counts.astype(np.int64), held
 
 
 def _enlarged(a: np.ndarray, used: int, rows: int) -> np.ndarray:

@@ -141,6 +141,17 @@ class StateSpace:
             return np.asarray(self.markings[rows], dtype=np.int64)
         return self._packed.decode(np.asarray(rows))
 
+    def marked_places(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The non-zero token counts of the given states as ``(position in
+        rows, place, count)`` int64 arrays, sorted by position then place;
+        from packed markings without a dense row per state."""
+        rows = np.asarray(rows, dtype=np.int64)
+        if "markings" in self.__dict__ or self._packed is None:
+            dense = np.asarray(self.markings[rows], dtype=np.int64)
+            at, place = np.nonzero(dense)
+            return at.astype(np.int64), place.astype(np.int64), dense[at, place]
+        return self._packed.search.marked(rows)
+
     def marking(self, i: int) -> Marking:
         """The name-keyed marking of state ``i``."""
         return self.net.marking_from_vector(self.marking_rows(np.array([i]))[0])

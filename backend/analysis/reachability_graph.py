@@ -130,14 +130,19 @@ def reachability_graph(doc: NetDocument, max_states: int = 500) -> ReachabilityG
     for i in range(1, n):  # BFS order: a parent comes before its children
         e = int(parent_edge[i])
         depth[i] = depth[int(src[e])] + 1 if e >= 0 else 0
+    # Each node's marked places only: a dense row per state would cost
+    # states x places (a ring of 100,000 places: 10^10 counts).
+    at, place, count = ss.marked_places(np.arange(n))
+    starts = np.searchsorted(at, np.arange(n + 1)).tolist()
+    place_ids, place, count = net.place_ids, place.tolist(), count.tolist()
     nodes = []
     for i in range(n):
         e = int(parent_edge[i])
-        row = ss.markings[i]
+        span = range(starts[i], starts[i + 1])
         nodes.append(
             GraphNode(
                 id=i,
-                marking={p: int(v) for p, v in zip(net.place_ids, row, strict=True) if v},
+                marking={place_ids[place[a]]: count[a] for a in span},
                 initial=i == 0,
                 dead=bool(i < expanded and out_deg[i] == 0),
                 home=None if home is None else bool(home[i]),

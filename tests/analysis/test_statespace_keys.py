@@ -202,3 +202,16 @@ def test_dense_markings_of_a_component_are_decoded_in_blocks() -> None:
     ss = explore(CompiledNet.from_net(_ring(n)))
     assert ss._packed is not None
     assert np.array_equal(ss.markings, np.eye(n, dtype=np.uint8))
+
+
+def test_graph_nodes_of_a_ring_list_only_their_marked_place() -> None:
+    """The reachability graph document of a ring of 5,000 places: node i
+    holds the token on r_i (read from the packed keys, not from a dense row
+    of 5,000 counts per node)."""
+    from backend.analysis.reachability_graph import reachability_graph
+    from backend.petri.document import NetDocument
+
+    n = 5000
+    graph = reachability_graph(NetDocument(net=_ring(n)), max_states=n)
+    assert [node.marking for node in graph.nodes] == [{f"r{i}": 1} for i in range(n)]
+    assert [node.via for node in graph.nodes[1:4]] == ["s0", "s1", "s2"]

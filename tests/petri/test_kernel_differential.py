@@ -182,6 +182,11 @@ def _assert_reference_graph(net: PetriNet, ss) -> list[tuple[int, ...]]:
     assert got == edges and ss.n_edges == len(edges)
     assert (ss.place_maxima == np.array(rows).max(axis=0)).all()
     assert ss.max_total == max(sum(r) for r in rows)
+    # The sparse form lists exactly the non-zero counts of those markings.
+    dense = np.array(rows, dtype=np.int64).reshape(len(rows), -1)
+    at, place = np.nonzero(dense)
+    got = ss.marked_places(np.arange(len(rows)))
+    assert [a.tolist() for a in got] == [at.tolist(), place.tolist(), dense[at, place].tolist()]
     return rows
 
 
