@@ -35,6 +35,17 @@ const DOTS = [[], [[0, 0]], [[-5, 0], [5, 0]], [[-5, 4], [5, 4], [0, -5]], [[-5,
 const GAME_MARK_W = TRANSITION_W + 6;
 const GAME_MARK_H = TRANSITION_H + 6;
 
+/**
+ * Two transparent dots far outside any net, in a layer's transformed group:
+ * its paint bounds then stay the same when a flash, a token-game mark or a
+ * token dot comes or goes. In Chrome a paint chunk that grows or shrinks (or
+ * appears) makes the frame layerize the whole page again, not only repaint
+ * that layer (traced on the 1,000 + 1,000 net: 1.4 ms of a token-game click).
+ */
+function pinPaintBounds(viewport) {
+  for (const v of [-1e6, 1e6]) el('rect', { class: 'paint-bounds', x: v, y: v, width: 1, height: 1 }, viewport);
+}
+
 /** Attributes that position each kind of part (all other parts take x, y). */
 const AT = { circle: ['cx', 'cy'] };
 
@@ -82,17 +93,20 @@ export class Renderer {
     this.tokenSvg = layer('layer-tokens');
     this.tokenSvg.setAttribute('aria-hidden', 'true');
     this.tokenViewport = el('g', { class: 'viewport' }, this.tokenSvg);
+    pinPaintBounds(this.tokenViewport);
     this.tokenLayer = el('g', { class: 'token-layer' }, this.tokenViewport);
     // The token game's enabled transitions, marked in a layer of their own
     // for the same reason: a firing repaints a few marks, not every node.
     this.gameSvg = layer('layer-game');
     this.gameSvg.setAttribute('aria-hidden', 'true');
     this.gameViewport = el('g', { class: 'viewport' }, this.gameSvg);
+    pinPaintBounds(this.gameViewport);
     this.gameLayer = el('g', { class: 'game-layer' }, this.gameViewport);
     this.gameMarks = new Map(); // transition id -> its mark in gameLayer
     this.dragSvg = layer('layer-drag');
     this.dragSvg.setAttribute('aria-hidden', 'true');
     this.dragViewport = el('g', { class: 'viewport' }, this.dragSvg);
+    pinPaintBounds(this.dragViewport);
     this.dragArcs = el('g', { class: 'drag-arcs' }, this.dragViewport);
     this.dragNodes = el('g', { class: 'drag-nodes' }, this.dragViewport);
     this.flashLayer = el('g', { class: 'flash-layer' }, this.dragViewport);

@@ -13,6 +13,8 @@ import { h } from '../editor/dom.js';
 import { NodeClicks } from '../editor/canvas.js';
 
 const HISTORY_SHOWN = 500; // list entries kept in the DOM (the state keeps them all)
+const LINE_PX = 16; // one history line (style.css .token-history li)
+const PAGE_LINES = 9; // the lines its scroller shows at once
 
 /** In the modeler: the way into the game. */
 export class TokenGameEntry {
@@ -107,9 +109,22 @@ export class TokenGame extends NodeClicks {
       h('div', { class: 'run-line' }, this.backBtn, this.forwardBtn, button('btn-token-reset', 'initial marking', 'token-game.reset-view', 'back to m0 (the history stays)')),
       h('div', { class: 'run-line' }, button('btn-fire-random', 'fire random', 'token-game.random', 'fire N random enabled transitions'), ' N ', this.count, ' seed ', this.seed),
       this.why,
-      this.history,
+      h('div', { class: 'token-history-scroll' }, this.history),
     );
     this.history.append(this.historyItem(0, null));
+    this.reserveRoom();
+  }
+
+  /**
+   * The list's height in whole pages of lines, so that its scroller's
+   * content keeps its size for a page of firings: in Chrome a scroller whose
+   * content grows changes its scroll node, and the frame then layerizes the
+   * whole page again (traced on the 1,000 + 1,000 net: 1-1.5 ms of a click).
+   */
+  reserveRoom() {
+    const pages = Math.max(1, Math.ceil(this.history.children.length / PAGE_LINES));
+    const px = `${pages * PAGE_LINES * LINE_PX}px`;
+    if (this.history.style.minHeight !== px) this.history.style.minHeight = px;
   }
 
   historyItem(i, t) {
@@ -148,6 +163,7 @@ export class TokenGame extends NodeClicks {
     if (truncated) for (const li of [...this.history.children]) if (Number(li.dataset.step) >= game.at) li.remove();
     this.history.append(this.historyItem(game.at, t));
     while (this.history.children.length > HISTORY_SHOWN) this.history.firstChild.remove();
+    this.reserveRoom();
     this.say('');
     this.paint(game.rule.affectedBy(t));
     this.renderer.flash([t]);
@@ -183,6 +199,7 @@ export class TokenGame extends NodeClicks {
     for (const li of [...this.history.children]) if (Number(li.dataset.step) > before) li.remove();
     fired.forEach((t, k) => this.history.append(this.historyItem(before + k + 1, t)));
     while (this.history.children.length > HISTORY_SHOWN) this.history.firstChild.remove();
+    this.reserveRoom();
     this.say(fired.length < n ? `dead marking after ${fired.length} firing(s): no transition is enabled` : '');
     this.paint();
   }
