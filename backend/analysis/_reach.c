@@ -1,6 +1,6 @@
 /* Compiled kernels of the reachability analysis, in C, loaded through ctypes.
  *
- * rtm_bfs is the breadth-first search of explore_compiled.bfs (the numba
+ * rtm_bfs is the breadth-first search of explore_numba.bfs (the numba
  * kernel, kept as the fallback when this library is not built) line for
  * line: the same arguments, buffers, exit codes and state numbering, so the
  * Python driver (explore_compiled.CompiledSearch) runs either. It exists
@@ -28,7 +28,7 @@ enum { DONE = 0, GROW = 1, WIDEN = 2, LIMIT = 3, NO_MEMORY = 4 };
 #define TAG_MASK 0xFFFFFFFF00000000ULL
 #define INDEX_MASK 0xFFFFFFFFULL
 
-/* The same mix as explore_compiled._hash (murmur3's finaliser per word). */
+/* The same mix as explore_numba._hash (murmur3's finaliser per word). */
 static inline uint64_t key_hash(const uint64_t *key, int64_t n_words) {
     uint64_t h = 0x9E3779B97F4A7C15ULL;
     for (int64_t w = 0; w < n_words; w++) {
