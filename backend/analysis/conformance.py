@@ -255,13 +255,17 @@ def final_marking_of(doc: NetDocument, max_states: int = FINAL_MARKING_STATES) -
     net = CompiledNet.from_net(doc.net)
     ss = explore(net, max_states=max_states)
     goal = doc.interpretation.goal_marking
-    markings = ss.markings.astype(np.int64)
+    # The non-zero counts of every state, not a dense states x places array.
+    at, place, count = ss.marked_places(np.arange(ss.n_states))
     if goal:
         mask = np.ones(ss.n_states, dtype=bool)
         for p, k in goal.items():
             if p not in net.place_index:
                 raise NetError(f"goal_marking.{p}", "no such place in the net")
-            mask &= markings[:, net.place_index[p]] == int(k)
+            column = np.zeros(ss.n_states, dtype=np.int64)
+            on = place == net.place_index[p]
+            column[at[on]] = count[on]
+            mask &= column == int(k)
         what = "reachable markings satisfy the goal marking"
     else:
         out_degree = np.bincount(ss.src, minlength=ss.n_states)
@@ -271,7 +275,8 @@ def final_marking_of(doc: NetDocument, max_states: int = FINAL_MARKING_STATES) -
         what = "reachable markings are dead"
     hits = np.flatnonzero(mask)
     if len(hits) == 1 and ss.complete:
-        return _nonzero(net.place_ids, markings[hits[0]])
+        row = at == hits[0]
+        return {net.place_ids[int(q)]: int(k) for q, k in zip(place[row], count[row], strict=True)}
     if not ss.complete:
         problem = f"the reachability search stopped at {ss.n_states} markings"
     else:

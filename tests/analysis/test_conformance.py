@@ -71,6 +71,18 @@ def test_the_final_marking_comes_from_the_goal_or_the_dead_marking() -> None:
         final_marking_of(document_from_dict(no_goal))
 
 
+def test_the_final_marking_of_a_long_chain_from_the_packed_search() -> None:
+    """A token walking a chain of 3,000 places (a compiled search, its
+    markings kept packed): the one dead marking is the token at the end, the
+    goal marking picks the one state with the token on p7."""
+    n = 3000
+    chain = " ".join(f"p{i}>t{i}>p{i + 1}" for i in range(n - 1))
+    doc = net_doc(chain, marking={"p0": 1})
+    assert final_marking_of(document_from_dict(doc)) == {f"p{n - 1}": 1}
+    goal = {**doc, "interpretation": {"goal_marking": {"p7": 1}}}
+    assert final_marking_of(document_from_dict(goal)) == {"p7": 1}
+
+
 def test_a_bad_final_marking_is_named(net: CompiledNet) -> None:
     with pytest.raises(NetError, match=r"final_marking\.zz"):
         token_replay(net, [], {"zz": 1})
