@@ -19,9 +19,6 @@
 #include <limits.h>
 #include <stdlib.h>
 #include <string.h>
-#if defined(__unix__) || defined(__APPLE__)
-#include <sys/mman.h>
-#endif
 
 enum { DONE = 0, GROW = 1, WIDEN = 2, LIMIT = 3, NO_MEMORY = 4 };
 #define SMALL_NET 128 /* transitions up to which every one is tested per state */
@@ -375,23 +372,6 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
     return code;
 }
 
-/* Scratch arrays of many MiB in transparent huge pages where the system
- * offers them (madvise mode): a few hundred page faults instead of one per
- * 4 KiB, each of which costs about a microsecond on top of the zeroing. */
-static void *big_alloc(size_t bytes) {
-#ifdef MADV_HUGEPAGE
-    const size_t huge = (size_t)2 << 20;
-    if (bytes >= 2 * huge) {
-        const size_t whole = (bytes + huge - 1) / huge * huge;
-        void *p = NULL;
-        if (posix_memalign(&p, huge, whole) != 0) return NULL;
-        madvise(p, whole, MADV_HUGEPAGE); /* advice only: its failure changes nothing */
-        return p;
-    }
-#endif
-    return malloc(bytes);
-}
-
 /* Row pointers (n + 1) of edges sorted by source: out[v] = first edge of v. */
 void rtm_csr_ptr(int64_t n_edges, const int32_t *src, int64_t n, int64_t *out) {
     int64_t v = 0;
@@ -421,9 +401,8 @@ static int64_t reach_root(int64_t n, const int64_t *ptr, const int32_t *dst, uin
      * counts, their sums (rptr[w + 1] = end of w's block), then a fill from
      * the last edge back to the first, each a step down from its target's
      * end, so that rptr[w + 1] ends at the start of w's block. */
-    int64_t *rptr = big_alloc(sizeof(int64_t) * ((size_t)n + 2));
-    int32_t *rsrc = big_alloc(sizeof(int32_t) * ((size_t)n_edges + 1));
-    if (rptr) memset(rptr, 0, sizeof(int64_t) * ((size_t)n + 2));
+    int64_t *rptr = calloc((size_t)n + 2, sizeof(int64_t));
+    int32_t *rsrc = malloc(sizeof(int32_t) * ((size_t)n_edges + 1));
     if (!rptr || !rsrc) {
         free(rptr), free(rsrc);
         return -1;
@@ -455,12 +434,10 @@ static int64_t reach_root(int64_t n, const int64_t *ptr, const int32_t *dst, uin
 
 int64_t rtm_scc(int64_t n, const int64_t *ptr, const int32_t *dst, int64_t rooted,
                 int32_t *label, int32_t *members, int64_t *comp_ptr) {
-    /* index and calls (the queue of reach_root) are written whole; the
-     * others only as far as the walk goes */
-    int32_t *index = big_alloc(sizeof(int32_t) * ((size_t)n + 1));
+    int32_t *index = malloc(sizeof(int32_t) * ((size_t)n + 1));
     int32_t *low = malloc(sizeof(int32_t) * ((size_t)n + 1));
     int32_t *stack = malloc(sizeof(int32_t) * ((size_t)n + 1));
-    int32_t *calls = big_alloc(sizeof(int32_t) * ((size_t)n + 1));
+    int32_t *calls = malloc(sizeof(int32_t) * ((size_t)n + 1));
     int64_t *next = malloc(sizeof(int64_t) * ((size_t)n + 1));
     if (!index || !low || !stack || !calls || !next) {
         free(index), free(low), free(stack), free(calls), free(next);
@@ -470,7 +447,7 @@ int64_t rtm_scc(int64_t n, const int64_t *ptr, const int32_t *dst, int64_t roote
     int64_t counter = 0, n_comp = 0, sp = 0, done = 0;
     comp_ptr[0] = 0;
     if (rooted && n > 0) {
-        uint8_t *in = big_alloc((size_t)n);
+        uint8_t *in = malloc((size_t)n);
         if (!in) {
             free(index), free(low), free(stack), free(calls), free(next);
             return -1;
