@@ -29,7 +29,9 @@ NETS = [
 ]
 
 
-def _report(path: Path, monkeypatch: pytest.MonkeyPatch, threads: bool) -> tuple[str, list[Aside]]:
+def _report(
+    path: Path, monkeypatch: pytest.MonkeyPatch, threads: bool, max_states: int = 20_000
+) -> tuple[str, list[Aside]]:
     started: list[Aside] = []
 
     class Spy(Aside):
@@ -40,7 +42,7 @@ def _report(path: Path, monkeypatch: pytest.MonkeyPatch, threads: bool) -> tuple
     monkeypatch.setattr(report, "Aside", Spy)
     monkeypatch.setenv("RTM_THREADS", "2" if threads else "1")
     doc = load_net_file(path)
-    figures = report.qualitative_report(doc, max_states=20_000).figures
+    figures = report.qualitative_report(doc, max_states=max_states).figures
     return json.dumps(figures, sort_keys=True), started
 
 
@@ -110,3 +112,16 @@ def test_the_search_aside_is_called_off_when_the_tree_is_to_decide(
     assert early.threaded
     with pytest.raises(report._CalledOff):
         early.result()
+
+
+def test_a_large_graph_takes_the_threaded_path_at_the_default_threshold(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # 59,049 markings and over 65,536 edges: the components go aside unasked
+    path = reference("mcc", "Philosophers-PT-000010.pnml")
+    serial, _ = _report(path, monkeypatch, threads=False, max_states=100_000)
+    threaded, parts = _report(path, monkeypatch, threads=True, max_states=100_000)
+    assert threaded == serial
+    edges = json.loads(serial)["coverability_nodes"] - 1  # 1 + |E| on a bounded net
+    assert edges >= report.PARALLEL_EDGES
+    assert any(p.threaded for p in parts)
