@@ -154,7 +154,9 @@ class StateSpace:
 
     def marking(self, i: int) -> Marking:
         """The name-keyed marking of state ``i``."""
-        return self.net.marking_from_vector(self.marking_rows(np.array([i]))[0])
+        _, place, count = self.marked_places(np.array([i]))
+        ids = self.net.place_ids
+        return Marking({ids[p]: c for p, c in zip(place.tolist(), count.tolist(), strict=True)})
 
     @cached_property
     def place_maxima(self) -> np.ndarray:
