@@ -117,6 +117,18 @@ def test_an_inhibitor_holds_and_random_firings_repeat_with_their_seed(page, serv
     page.get_by_test_id("btn-fire-random").click()
     first = history(page)
     assert len(first) == 13  # m0 and 12 firings: with go set the net never dies
+    # The list grows a page of lines at a time (its scroller keeps its size
+    # between pages); scrolled to its end, the newest firing is in view.
+    scroller = page.locator(".token-history-scroll")
+    content, view = scroller.evaluate(
+        "(s) => { s.scrollTop = s.scrollHeight; return [s.scrollHeight, s.clientHeight]; }"
+    )
+    assert content % view == 0 and content >= 2 * view
+    newest = page.get_by_test_id("token-game-history").locator("li").last.bounding_box()
+    shown = scroller.bounding_box()
+    assert (
+        shown["y"] <= newest["y"] and newest["y"] + newest["height"] <= shown["y"] + shown["height"]
+    )
     page.get_by_test_id("btn-token-reset").click()
     page.get_by_test_id("btn-fire-random").click()
     assert history(page) == first
