@@ -11,8 +11,10 @@ the child's own peak RSS), beside its peer measured in the same run:
 * a 2-philosopher net (9 markings) against the bare interpreter start
   (``python -c pass``): the start-up cost;
 * philosophers N=12 again with ``RTM_THREADS=1`` (the report's parts one
-  after another, see backend/analysis/parallel.py): what the second core
-  gives (``--serial`` adds the same for the ring and N=14).
+  after another, see backend/analysis/parallel.py) and ``RTM_THREADS=2``
+  (threads whatever the load; the default uses them only while the load
+  average leaves a core free): what the second core gives (``--serial``
+  adds the same for the ring and N=14).
 
 The philo2, philo12 and C BFS figures are the least of ``--repeat`` rounds
 (each round runs each once, interleaved); the numba run first fills numba's
@@ -44,6 +46,7 @@ sys.path.insert(0, str(ROOT))
 
 
 SERIAL = {"RTM_THREADS": "1"}  # every part of the report in the calling thread
+THREADS = {"RTM_THREADS": "2"}  # a thread for each part that is worth one, whatever the load
 
 
 def _load() -> str:
@@ -164,7 +167,7 @@ def main() -> None:
     ap.add_argument(
         "--serial",
         action="store_true",
-        help="also run the ring and philo14 with RTM_THREADS=1 (philo12 always is)",
+        help="also run the ring and philo14 with RTM_THREADS=1 and =2 (philo12 always is)",
     )
     ap.add_argument(
         "--repeat",
@@ -200,8 +203,10 @@ def main() -> None:
                 ("philo2", lambda: _rtm(nets["philo2"], args.timeout)),
                 ("c", lambda: _c_bfs(exe, 12) if exe is not None else None),
                 ("philo12", lambda: _rtm(nets["philo12"], args.timeout)),
-                # every part of the report in one thread: what the second core gives
+                # every part of the report in one thread, and threads whatever the
+                # load: what the second core gives (the default asks the load)
                 ("serial", lambda: _rtm(nets["philo12"], args.timeout, SERIAL)),
+                ("threads", lambda: _rtm(nets["philo12"], args.timeout, THREADS)),
             ):
                 result = run()
                 if result is not None:
@@ -225,9 +230,11 @@ def main() -> None:
             f"philo12 whole process: {p12:.3f} s wall, {p12_cpu:.3f} s CPU, {p12_rss:.0f} MiB; {ratio}"
         )
         se, se_cpu, se_rss = _best(rounds["serial"])
+        th, th_cpu, _ = _best(rounds["threads"])
         print(
             f"philo12 whole process, serial (RTM_THREADS=1): {se:.3f} s wall, {se_cpu:.3f} s CPU, "
-            f"{se_rss:.0f} MiB; threaded/serial wall {p12 / se:.2f}"
+            f"{se_rss:.0f} MiB; threads forced (RTM_THREADS=2): {th:.3f} s wall, "
+            f"{th_cpu:.3f} s CPU; forced/serial wall {th / se:.2f}"
         )
         # The same process on the numba kernel (the fallback without the C library).
         _rtm(nets["philo12"], args.timeout, {"RTM_NATIVE": "0"})  # warm numba's cache
@@ -244,10 +251,12 @@ def main() -> None:
             )
             if args.serial:
                 se, se_cpu, se_rss, code = _rtm(nets[key], args.timeout, SERIAL)
+                th, th_cpu, th_rss, code = _rtm(nets[key], args.timeout, THREADS)
                 print(
                     f"{label} whole report, serial (RTM_THREADS=1): {se:.3f} s wall, "
-                    f"{se_cpu:.3f} s CPU, {se_rss:.0f} MiB, exit {code}; threaded/serial wall "
-                    f"{wall / se:.2f}"
+                    f"{se_cpu:.3f} s CPU, {se_rss:.0f} MiB; threads forced (RTM_THREADS=2): "
+                    f"{th:.3f} s wall, {th_cpu:.3f} s CPU, {th_rss:.0f} MiB, exit {code}; "
+                    f"forced/serial wall {th / se:.2f}"
                 )
         print(f"load after: {_load()}; two busy processes at once: {_second_core():.2f}x one")
 

@@ -10,9 +10,10 @@ Python code included, as a fork-join pair: start the part, do the other
 work, wait for the part.
 
 A part gets a thread of its own only when the caller says the work is large
-enough for that to pay (a tiny net starts no thread) and more than one core
-is there. ``RTM_THREADS=1`` runs every part in the calling thread instead, at
-the point where it is started; tests compare the two. The results never
+enough for that to pay (a tiny net starts no thread) and a second core is
+free (:func:`threads_allowed`). ``RTM_THREADS=1`` runs every part in the
+calling thread instead, at the point where it is started, and
+``RTM_THREADS=2`` gives it a thread whatever the load; tests compare the two. The results never
 depend on the choice: the parts share no mutable state, and each is computed
 exactly as it would be alone.
 """
@@ -30,12 +31,32 @@ T = TypeVar("T")
 
 
 def threads_allowed() -> bool:
-    """More than one core this process may run on, and ``RTM_THREADS`` is not ``1``."""
-    if os.environ.get("RTM_THREADS", "").strip() == "1":
+    """Whether a part may get a thread of its own.
+
+    Not with ``RTM_THREADS=1``, nor on one core (those this process may run
+    on: a container or taskset may allow fewer than the machine has). With
+    ``RTM_THREADS`` set to more, yes. Unset, only while the machine has a
+    core to spare, by its one-minute load average as ``make -l`` judges it:
+    two memory-bound kernels made to share one core evict each other's cache
+    lines and were measured slower together than one after the other
+    (BENCHMARKS.md, "the whole process and the second core").
+    """
+    setting = os.environ.get("RTM_THREADS", "").strip()
+    if setting == "1":
         return False
-    if hasattr(os, "sched_getaffinity"):  # a container or taskset may allow fewer
-        return len(os.sched_getaffinity(0)) > 1
-    return (os.cpu_count() or 1) > 1
+    if hasattr(os, "sched_getaffinity"):
+        cores = len(os.sched_getaffinity(0))
+    else:
+        cores = os.cpu_count() or 1
+    if cores < 2:
+        return False
+    if setting:
+        return True
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # no load average on this system
+        return True
+    return load < cores - 0.5
 
 
 class Aside(Generic[T]):

@@ -9,6 +9,7 @@ the threaded path; the spy on :class:`Aside` shows it was taken.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -125,3 +126,21 @@ def test_a_large_graph_takes_the_threaded_path_at_the_default_threshold(
     edges = json.loads(serial)["coverability_nodes"] - 1  # 1 + |E| on a bounded net
     assert edges >= report.PARALLEL_EDGES
     assert any(p.threaded for p in parts)
+
+
+def test_threads_follow_the_setting_the_cores_and_the_load(monkeypatch: pytest.MonkeyPatch) -> None:
+    from backend.analysis.parallel import threads_allowed
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.delenv("RTM_THREADS", raising=False)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.3, 0.3, 0.3))
+    assert threads_allowed()  # a core to spare
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.7, 0.3, 0.3))
+    assert not threads_allowed()  # both taken: one after the other is faster
+    monkeypatch.setenv("RTM_THREADS", "2")
+    assert threads_allowed()  # asked for, whatever the load
+    monkeypatch.setenv("RTM_THREADS", "1")
+    assert not threads_allowed()
+    monkeypatch.setenv("RTM_THREADS", "2")
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
+    assert not threads_allowed()  # one core: nothing to run beside
