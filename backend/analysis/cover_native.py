@@ -37,7 +37,7 @@ _PROGRESS = ctypes.CFUNCTYPE(None, ctypes.c_int64, ctypes.c_int64)
 class _Net(ctypes.Structure):
     """``rtm_cover_net`` of _cover.c: CompiledNet's CSR arrays, m0, the exact places."""
 
-    _fields_ = native._c_fields(
+    _fields_ = native.c_struct_fields(
         "pre_ptr inh_ptr cap_ptr d_ptr pre_idx inh_idx cap_idx d_idx "
         "pre_w inh_w cap_lim d_val exact m0 cons_ptr cons_t free_t",
         "n_places n_transitions n_free small_net",

@@ -38,7 +38,7 @@ class NativeError(MemoryError):
     """A C kernel could not allocate its scratch memory."""
 
 
-def _c_fields(pointers: str, integers: str) -> list[tuple[str, type]]:
+def c_struct_fields(pointers: str, integers: str) -> list[tuple[str, type]]:
     """ctypes ``_fields_`` of a C struct: its pointer members, then its int64
     members, each named in the struct's order."""
     return [(name, _P) for name in pointers.split()] + [(name, _I64) for name in integers.split()]
@@ -47,7 +47,7 @@ def _c_fields(pointers: str, integers: str) -> list[tuple[str, type]]:
 class Net(ctypes.Structure):
     """``rtm_net`` of _reach.c: the net's CSR arrays and the key layout."""
 
-    _fields_ = _c_fields(
+    _fields_ = c_struct_fields(
         (
             "field_word field_max word_ptr word_places field_shift pre_ptr pre_idx "
             "pre_w inh_ptr inh_idx inh_w cap_ptr cap_idx cap_lim d_ptr d_idx d_val "
@@ -61,7 +61,7 @@ class Net(ctypes.Structure):
 class Buffers(ctypes.Structure):
     """``rtm_buffers`` of _reach.c: the search's growing arrays and their capacities."""
 
-    _fields_ = _c_fields(
+    _fields_ = c_struct_fields(
         "keys table src dst trans parent counters bounds need rowptr",
         "key_rows table_size edge_room trans_bytes max_states",
     )
