@@ -30,9 +30,8 @@ NETS = [
 ]
 
 
-def _report(
-    path: Path, monkeypatch: pytest.MonkeyPatch, threads: bool, max_states: int = 20_000
-) -> tuple[str, list[Aside]]:
+def _spy_on_asides(monkeypatch: pytest.MonkeyPatch) -> list[Aside]:
+    """The list every Aside the report starts is appended to."""
     started: list[Aside] = []
 
     class Spy(Aside):
@@ -41,6 +40,13 @@ def _report(
             started.append(self)
 
     monkeypatch.setattr(report, "Aside", Spy)
+    return started
+
+
+def _report(
+    path: Path, monkeypatch: pytest.MonkeyPatch, threads: bool, max_states: int = 20_000
+) -> tuple[str, list[Aside]]:
+    started = _spy_on_asides(monkeypatch)
     monkeypatch.setenv("RTM_THREADS", "2" if threads else "1")
     doc = load_net_file(path)
     figures = report.qualitative_report(doc, max_states=max_states).figures
@@ -96,14 +102,7 @@ def test_the_search_aside_is_called_off_when_the_tree_is_to_decide(
     unbounded), long before the state limit it would otherwise run to."""
     monkeypatch.setattr(CompiledNet, "small_enough_for_dense", property(lambda self: False))
     path = reference("woped", "MailboxUnbounded.pnml")
-    started: list[Aside] = []
-
-    class Spy(Aside):
-        def __init__(self, fn, worth_a_thread: bool) -> None:
-            super().__init__(fn, worth_a_thread)
-            started.append(self)
-
-    monkeypatch.setattr(report, "Aside", Spy)
+    started = _spy_on_asides(monkeypatch)
     monkeypatch.setenv("RTM_THREADS", "2")
     threaded = report.qualitative_report(load_net_file(path), max_states=2_000_000).figures
     monkeypatch.setenv("RTM_THREADS", "1")
