@@ -42,21 +42,31 @@ static inline uint64_t key_hash(const uint64_t *key, int64_t n_words) {
 
 /* A hash slot is one word, the state index + 1 (0 = empty) below the hash's
  * high half as a tag; a probe reads the key from keys[] only when the tags
- * agree (a slot holding the one-word key itself measured no faster). */
+ * agree (a slot holding the one-word key itself measured no faster). A
+ * key's home slot is the top log2(table_size) bits of its hash, which lie in
+ * the tag: a table grows by reinserting its own slots (rtm_reserve), never
+ * reading a key, and in the order of the old table, so that its writes go
+ * through the new table from front to back. Tables hold at most 2**32 slots
+ * (a state index is 32 bits; the search stops before 2**31 states). */
+static inline int table_shift(int64_t table_size) {
+    return 64 - __builtin_ctzll((uint64_t)table_size);
+}
+
 void rtm_rebuild_table(const uint64_t *keys, int64_t n, int64_t n_words, uint64_t *table,
                        int64_t table_size) {
-    uint64_t mask = (uint64_t)table_size - 1;
+    const uint64_t mask = (uint64_t)table_size - 1;
+    const int shift = table_shift(table_size);
     uint64_t hs[16];
     memset(table, 0, sizeof(uint64_t) * (size_t)table_size);
     for (int64_t s0 = 0; s0 < n; s0 += 16) {
         const int64_t end = s0 + 16 < n ? s0 + 16 : n;
         for (int64_t s = s0; s < end; s++) { /* hash a batch, prefetch its slots */
             hs[s - s0] = key_hash(keys + s * n_words, n_words);
-            __builtin_prefetch(table + (hs[s - s0] & mask), 1);
+            __builtin_prefetch(table + (hs[s - s0] >> shift), 1);
         }
         for (int64_t s = s0; s < end; s++) {
             const uint64_t hv = hs[s - s0];
-            uint64_t h = hv & mask;
+            uint64_t h = hv >> shift;
             while (table[h] != 0) h = (h + 1) & mask;
             table[h] = (hv & TAG_MASK) | (uint64_t)(s + 1);
         }
@@ -94,8 +104,125 @@ typedef struct {
     int32_t *src, *dst;
     void *trans;
     int64_t *parent, *counters, *bounds, *need, *rowptr;
-    int64_t key_rows, table_size, edge_room, trans_bytes, max_states;
+    int64_t key_rows, table_size, edge_room, trans_bytes, max_states, key_words;
 } rtm_buffers;
+
+/* The buffers that grow with the search (keys, parent, rowptr, dst, trans
+ * and the table) in memory this library maps, for a caller that lets
+ * rtm_reserve grow them: a block grows by remapping its pages (mremap: no
+ * copy, and no page of the new room is touched until the search writes it),
+ * where numpy arrays would be copied into larger ones, and the table is
+ * rehashed from its own slots. Blocks are mapped here rather than malloc'd
+ * because glibc raises its mmap threshold (up to 32 MiB) as large blocks are
+ * freed, and a realloc below the threshold copies. Each block starts with a
+ * header holding its mapped size, so a block that grew while another failed
+ * to is still freed whole. src is never allocated here: such a caller keeps
+ * rowptr instead. */
+#define BLOCK_HEADER 64 /* keeps the data 64-byte aligned */
+#ifdef __linux__
+#include <sys/mman.h>
+#include <unistd.h>
+
+static int grow_block(void **block, size_t bytes) {
+    const size_t page = (size_t)sysconf(_SC_PAGESIZE);
+    const size_t size = (bytes + BLOCK_HEADER + page - 1) / page * page;
+    char *base = *block ? (char *)*block - BLOCK_HEADER : NULL;
+    void *p = base ? mremap(base, *(size_t *)base, size, MREMAP_MAYMOVE)
+                   : mmap(NULL, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) return -1;
+    *(size_t *)p = size;
+    *block = (char *)p + BLOCK_HEADER;
+    return 0;
+}
+
+static void free_block(void *block) {
+    if (block) {
+        char *base = (char *)block - BLOCK_HEADER;
+        munmap(base, *(size_t *)base);
+    }
+}
+#else
+static int grow_block(void **block, size_t bytes) {
+    char *base = *block ? (char *)*block - BLOCK_HEADER : NULL;
+    char *p = realloc(base, bytes + BLOCK_HEADER);
+    if (!p) return -1;
+    *block = p + BLOCK_HEADER;
+    return 0;
+}
+
+static void free_block(void *block) {
+    if (block) free((char *)block - BLOCK_HEADER);
+}
+#endif
+
+static int grow_table(rtm_buffers *buf, int64_t size) {
+    if (size > (1LL << 32)) return -1;
+    uint64_t *table = NULL;
+    if (grow_block((void **)&table, sizeof(uint64_t) * (size_t)size)) return -1;
+#ifndef __linux__
+    memset(table, 0, sizeof(uint64_t) * (size_t)size); /* fresh mapped pages are zero */
+#endif
+    if (buf->table) {
+        const uint64_t mask = (uint64_t)size - 1;
+        const int shift = table_shift(size);
+        for (int64_t i = 0; i < buf->table_size; i++) {
+            const uint64_t r = buf->table[i];
+            if (r == 0) continue;
+            uint64_t h = r >> shift; /* the tag holds the top bits of the hash */
+            while (table[h] != 0) h = (h + 1) & mask;
+            table[h] = r;
+        }
+        free_block(buf->table);
+    }
+    buf->table = table, buf->table_size = size;
+    return 0;
+}
+
+/* Room for key_rows states of n_words words, edge_room edges and a table of
+ * table_size slots (a power of two); what is already larger is kept. A
+ * change of n_words (the key layout widened) keeps the rows' room but not
+ * their contents: the caller rewrites every key. Returns 0, or -1 when memory
+ * cannot be had (the capacities are then those every block still has). */
+int64_t rtm_reserve(rtm_buffers *buf, int64_t n_words, int64_t key_rows, int64_t edge_room,
+                    int64_t table_size) {
+    if (key_rows > buf->key_rows || n_words != buf->key_words) {
+        const size_t rows = (size_t)(key_rows > buf->key_rows ? key_rows : buf->key_rows);
+        if (grow_block((void **)&buf->parent, sizeof(int64_t) * rows) ||
+            grow_block((void **)&buf->rowptr, sizeof(int64_t) * (rows + 1)) ||
+            grow_block((void **)&buf->keys, sizeof(uint64_t) * rows * (size_t)n_words))
+            return -1;
+        buf->key_rows = (int64_t)rows, buf->key_words = n_words;
+    }
+    if (edge_room > buf->edge_room) {
+        const size_t room = (size_t)edge_room;
+        if (grow_block((void **)&buf->dst, sizeof(int32_t) * room) ||
+            grow_block(&buf->trans, (size_t)buf->trans_bytes * room))
+            return -1;
+        buf->edge_room = edge_room;
+    }
+    if (table_size > buf->table_size && grow_table(buf, table_size)) return -1;
+    return 0;
+}
+
+/* The buffers cut to n states and n_edges edges; the table freed. A
+ * shrinking remap that fails leaves its block as it was, larger. */
+void rtm_shrink(rtm_buffers *buf, int64_t n, int64_t n_edges) {
+    free_block(buf->table);
+    buf->table = NULL, buf->table_size = 0;
+    grow_block((void **)&buf->keys, sizeof(uint64_t) * (size_t)(n * buf->key_words));
+    grow_block((void **)&buf->parent, sizeof(int64_t) * (size_t)n);
+    grow_block((void **)&buf->rowptr, sizeof(int64_t) * (size_t)(n + 1));
+    grow_block((void **)&buf->dst, sizeof(int32_t) * (size_t)n_edges);
+    grow_block(&buf->trans, (size_t)(buf->trans_bytes * n_edges));
+    buf->key_rows = n, buf->edge_room = n_edges;
+}
+
+void rtm_release(rtm_buffers *buf) {
+    free_block(buf->keys), free_block(buf->table), free_block(buf->dst);
+    free_block(buf->trans), free_block(buf->parent), free_block(buf->rowptr);
+    buf->keys = NULL, buf->table = NULL, buf->dst = NULL, buf->trans = NULL;
+    buf->parent = NULL, buf->rowptr = NULL;
+}
 
 /* The code of component k in the key ks: the position of its marked place. */
 static inline int64_t comp_code(const rtm_net *net, const uint64_t *ks, int64_t k) {
@@ -178,6 +305,14 @@ void rtm_bounds(const rtm_net *net, const uint64_t *keys, int64_t n, int64_t *bo
 
 #define BATCH 16 /* successors looked up together */
 
+/* The first word test of a transition (a small net's prefilter): t can be
+ * enabled only if (key[word] & mask) == value. A transition without mask
+ * tests has mask 0 and value 0, so it always passes to the full test. */
+typedef struct {
+    int64_t word;
+    uint64_t mask, value;
+} first_test;
+
 /* What lookup_batch updates: the state and edge counts, and whether the
  * state limit refused a new state. */
 typedef struct {
@@ -185,6 +320,7 @@ typedef struct {
     rtm_buffers *buf;
     int64_t n, n_edges, n_words, truncated;
     uint64_t mask;
+    int shift;
 } search_state;
 
 /* Look up (and insert, in order) nb successors of state s: first read each
@@ -195,17 +331,18 @@ static inline void lookup_batch(search_state *st, const uint64_t *batch, const u
                                 const int64_t *btrans, int64_t nb, int64_t s) {
     const int64_t n_words = st->n_words;
     const uint64_t mask = st->mask;
+    const int shift = st->shift;
     uint64_t *keys = st->keys, *table = st->table;
     rtm_buffers *buf = st->buf;
     for (int64_t b = 0; b < nb; b++) {
-        const uint64_t r = table[bhash[b] & mask];
+        const uint64_t r = table[bhash[b] >> shift];
         if (r != 0 && (r & TAG_MASK) == (bhash[b] & TAG_MASK))
             __builtin_prefetch(keys + ((int64_t)(r & INDEX_MASK) - 1) * n_words);
     }
     for (int64_t b = 0; b < nb; b++) {
         const uint64_t *succ = batch + b * n_words;
         const uint64_t tag = bhash[b] & TAG_MASK;
-        uint64_t h = bhash[b] & mask;
+        uint64_t h = bhash[b] >> shift;
         int64_t found = -1;
         for (;;) {
             const uint64_t r = table[h];
@@ -247,19 +384,27 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
     int64_t max_total = buf->counters[3];
     const int64_t n_words = net->n_words, n_p = net->n_places, n_t = net->n_transitions;
     const uint64_t mask = (uint64_t)buf->table_size - 1;
+    const int shift = table_shift(buf->table_size);
     uint64_t *keys = buf->keys, *table = buf->table;
     int64_t *m = calloc((size_t)n_p + 1, sizeof(int64_t));
     int64_t *touched = malloc(sizeof(int64_t) * ((size_t)n_p + 1));
     int64_t *stamp = malloc(sizeof(int64_t) * ((size_t)n_t + 1));
     int64_t *cand = malloc(sizeof(int64_t) * ((size_t)n_t + 1));
     uint64_t *batch = malloc(sizeof(uint64_t) * BATCH * (size_t)n_words);
+    first_test *first = malloc(sizeof(first_test) * ((size_t)n_t + 1));
     uint64_t bhash[BATCH];
     int64_t btrans[BATCH], nb = 0;
-    if (!m || !touched || !stamp || !cand || !batch) {
-        free(m), free(touched), free(stamp), free(cand), free(batch);
+    if (!m || !touched || !stamp || !cand || !batch || !first) {
+        free(m), free(touched), free(stamp), free(cand), free(batch), free(first);
         return NO_MEMORY;
     }
-    search_state st = {keys, table, buf, n, n_edges, n_words, 0, mask};
+    for (int64_t t = 0; t < n_t; t++) {
+        const int64_t a = net->ft_ptr[t];
+        const int tested = net->fast[t] && a < net->ft_ptr[t + 1];
+        first[t] = (first_test){tested ? net->ft_word[a] : 0, tested ? net->ft_mask[a] : 0,
+                                tested ? net->ft_val[a] : 0};
+    }
+    search_state st = {keys, table, buf, n, n_edges, n_words, 0, mask, shift};
     for (int64_t t = 0; t < n_t; t++) stamp[t] = -1;
     const int all_candidates = n_t <= SMALL_NET, one_word = n_words == 1;
     int64_t code = DONE;
@@ -273,7 +418,13 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
          * consumers of the marked places and the input-free transitions. */
         int64_t n_cand = 0;
         if (all_candidates) {
-            n_cand = n_t;
+            /* Every transition, less those whose first mask test fails:
+             * written without a branch, since which pass is as good as
+             * random to the branch predictor. */
+            for (int64_t t = 0; t < n_t; t++) {
+                cand[n_cand] = t;
+                n_cand += (ks[first[t].word] & first[t].mask) == first[t].value;
+            }
         } else {
             for (int64_t i = 0; i < n_touched; i++) {
                 int64_t p = touched[i];
@@ -298,7 +449,7 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
         st.n = n, st.n_edges = n_edges, st.truncated = 0;
         buf->rowptr[s] = n_edges; /* the graph's CSR row pointer, as it is built */
         for (int64_t i = 0; i < n_cand; i++) {
-            const int64_t t = all_candidates ? i : cand[i];
+            const int64_t t = cand[i];
             int ok = 1;
             if (net->fast[t]) {
                 for (int64_t a = net->ft_ptr[t]; ok && a < net->ft_ptr[t + 1]; a++)
@@ -342,7 +493,7 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
                 sk[net->dk_word[a]] += net->dk_val[a];
             bhash[nb] = key_hash(sk, n_words);
             btrans[nb] = t;
-            __builtin_prefetch(table + (bhash[nb] & mask));
+            __builtin_prefetch(table + (bhash[nb] >> shift));
             if (++nb == BATCH) {
                 lookup_batch(&st, batch, bhash, btrans, nb, s);
                 nb = 0;
@@ -368,7 +519,7 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
     }
     buf->counters[0] = n, buf->counters[1] = head, buf->counters[2] = n_edges;
     buf->counters[3] = max_total;
-    free(m), free(touched), free(stamp), free(cand), free(batch);
+    free(m), free(touched), free(stamp), free(cand), free(batch), free(first);
     return code;
 }
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from backend.analysis import native
+from backend.analysis.native_buffers import SearchMemory
 from backend.analysis.statespace_keys import KeyCodec
 from backend.petri.compiled import CompiledNet
 
@@ -63,24 +64,41 @@ class CompiledSearch:
         self.net = net
         self.max_states = max_states
         self.codec = KeyCodec.for_net(net)
-        self.keys = np.zeros((1 << 12, self.codec.n_words), dtype=np.uint64)
-        self.keys[0] = self._encode(np.asarray(net.m0, dtype=np.int64)[:, None])[0]
         self.slots = 1 << 13
-        self.table = np.zeros(self.slots, dtype=np.uint64)
-        rebuild_table(self.keys, 1, self.table)
         t_dtype = np.int16 if net.n_transitions < 2**15 else np.int32
-        self.src = np.zeros(first_edges, dtype=np.int32)
-        self.dst = np.zeros(first_edges, dtype=np.int32)
-        self.trans = np.zeros(first_edges, dtype=t_dtype)
-        self.parent = np.full(1 << 12, -1, dtype=np.int64)
+        lib = native.library()
+        # The C search grows its buffers in C memory (native_buffers); the
+        # numba one in numpy arrays, copied into larger ones as they fill.
+        self.memory = None if lib is None else SearchMemory(lib, t_dtype)
+        self.src: np.ndarray | None = None  # the C search keeps row pointers instead
         # CSR row pointers of the graph, written by the C kernel as it expands
         # states (None from the numba kernel: computed from src instead).
-        self.rowptr: np.ndarray | None = np.zeros((1 << 12) + 1, dtype=np.int64)
+        self.rowptr: np.ndarray | None = None
+        if self.memory is not None:
+            self.memory.reserve(self.codec.n_words, 1 << 12, first_edges, self.slots)
+            self._take_arrays()
+        else:
+            self.keys = np.zeros((1 << 12, self.codec.n_words), dtype=np.uint64)
+            self.table = np.zeros(self.slots, dtype=np.uint64)
+            self.src = np.zeros(first_edges, dtype=np.int32)
+            self.dst = np.zeros(first_edges, dtype=np.int32)
+            self.trans = np.zeros(first_edges, dtype=t_dtype)
+            self.parent = np.full(1 << 12, -1, dtype=np.int64)
+        self.keys[0] = self._encode(np.asarray(net.m0, dtype=np.int64)[:, None])[0]
+        self.parent[0] = -1
+        rebuild_table(self.keys, 1, self.table)
         self.bounds = np.asarray(net.m0, dtype=np.int64).copy()
         self.counters = np.array([1, 0, 0, int(np.sum(net.m0))], dtype=np.int64)
         free = np.flatnonzero(np.diff(net.pre_csr.ptr) == 0).astype(np.int64)
         self.free_t = free
         self._layout()
+
+    def _take_arrays(self) -> None:
+        """The buffers' arrays over the C memory, after it grew or shrank."""
+        assert self.memory is not None
+        arrays = self.memory.arrays()
+        self.keys, self.parent, self.rowptr = arrays["keys"], arrays["parent"], arrays["rowptr"]
+        self.dst, self.trans, self.table = arrays["dst"], arrays["trans"], arrays["table"]
 
     def _encode(self, cols: np.ndarray) -> np.ndarray:
         words = self.codec.encode(cols)
@@ -113,21 +131,29 @@ class CompiledSearch:
 
     def _grow(self) -> None:
         n, _, n_edges, _ = (int(x) for x in self.counters[:4])
-        room = n_edges + self.net.n_transitions + 1
-        if room > self.dst.size:
-            size = max(room, 4 * self.dst.size)
-            for name in self._edge_arrays():
-                setattr(self, name, _enlarged(getattr(self, name), n_edges, size))
+        edge_room = self.dst.size
+        if n_edges + self.net.n_transitions + 1 > edge_room:
+            edge_room = max(n_edges + self.net.n_transitions + 1, 4 * edge_room)
+        key_rows = self.keys.shape[0]
         room = n + self.net.n_transitions + 16
-        if room > self.keys.shape[0]:
-            size = max(room, 4 * self.keys.shape[0])
-            self.keys = _enlarged(self.keys, n, size)
-            self.parent = _enlarged(self.parent, n, size)
-            if self.rowptr is not None:
-                self.rowptr = _enlarged(self.rowptr, n + 1, size + 1)
-        if 10 * room > 7 * self.slots:
-            while 10 * room > 7 * self.slots:
-                self.slots *= 2
+        if room > key_rows:
+            key_rows = max(room, 4 * key_rows)
+        slots = self.slots
+        while 10 * room > 7 * slots:
+            slots *= 2
+        if self.memory is not None:
+            self.memory.reserve(self.codec.n_words, key_rows, edge_room, slots)
+            self.slots = slots
+            self._take_arrays()
+            return
+        if edge_room > self.dst.size:
+            for name in ("src", "dst", "trans"):
+                setattr(self, name, _enlarged(getattr(self, name), n_edges, edge_room))
+        if key_rows > self.keys.shape[0]:
+            self.keys = _enlarged(self.keys, n, key_rows)
+            self.parent = _enlarged(self.parent, n, key_rows)
+        if slots > self.slots:
+            self.slots = slots
             self.table = np.empty(0, dtype=np.uint64)  # free the old one first
             self.table = np.empty(self.slots, dtype=np.uint64)
             rebuild_table(self.keys, n, self.table)
@@ -146,9 +172,14 @@ class CompiledSearch:
                 codec.encode(_by_place(rows)).view(np.uint64).reshape(-1, codec.n_words)
             )
         self.codec = codec
-        self.keys = keys
+        if self.memory is not None:
+            self.memory.reserve(codec.n_words, keys.shape[0], 0, 0)  # rows of the new width
+            self._take_arrays()
+            self.keys[:n] = keys[:n]
+        else:
+            self.keys = keys
+            self.table = np.empty(self.slots, dtype=np.uint64)
         self._layout()
-        self.table = np.empty(self.slots, dtype=np.uint64)
         rebuild_table(self.keys, n, self.table)
 
     def run(self, progress=None) -> bool:
@@ -163,10 +194,6 @@ class CompiledSearch:
         arrays = [a.astype(i64) for m in (pre, inh, cap, d) for a in (m.ptr, m.index, m.value)]
         cons_ptr, cons_t = cons.ptr.astype(i64), cons.index.astype(i64)
         lib = native.library()
-        if lib is None:
-            self.rowptr = None
-        else:
-            self.src = None  # the C search keeps row pointers instead (src from them)
         while True:
             need = np.zeros(net.n_places, dtype=np.int64)
             if lib is not None:
@@ -261,22 +288,22 @@ class CompiledSearch:
             raise native.NativeError("no memory for the place bounds")
         self.counters[3] = total[0]
 
-    def _edge_arrays(self) -> tuple[str, ...]:
-        return ("dst", "trans") if self.src is None else ("src", "dst", "trans")
-
     def trim(self) -> None:
         """Cut the buffers to the states and edges found; drop the hash table."""
         n, n_edges = int(self.counters[0]), int(self.counters[2])
-        for name in self._edge_arrays():
-            getattr(self, name).resize(n_edges, refcheck=False)
-        self.keys.resize((n, self.codec.n_words), refcheck=False)
-        self.parent.resize(n, refcheck=False)
-        if self.rowptr is not None:
+        if self.memory is not None:
+            assert self.rowptr is not None
             head = int(self.counters[1])
             # States from head on have no edges (head's own when it was cut
             # short by the limit are all in: rowptr[head] was set for it).
             self.rowptr[min(head + (head < n), n) : n + 1] = n_edges
-            self.rowptr.resize(n + 1, refcheck=False)
+            self.memory.shrink(n, n_edges)
+            self._take_arrays()
+            return
+        for name in ("src", "dst", "trans"):
+            getattr(self, name).resize(n_edges, refcheck=False)
+        self.keys.resize((n, self.codec.n_words), refcheck=False)
+        self.parent.resize(n, refcheck=False)
         self.table = np.empty(0, dtype=np.uint64)
 
     def find(self, v: np.ndarray) -> int | None:

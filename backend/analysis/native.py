@@ -63,7 +63,7 @@ class Buffers(ctypes.Structure):
 
     _fields_ = c_struct_fields(
         "keys table src dst trans parent counters bounds need rowptr",
-        "key_rows table_size edge_room trans_bytes max_states",
+        "key_rows table_size edge_room trans_bytes max_states key_words",
     )
 
 
@@ -95,6 +95,12 @@ def library() -> ctypes.CDLL | None:
     lib.rtm_bounds.restype = None
     lib.rtm_rebuild_table.argtypes = [_P, _I64, _I64, _P, _I64]
     lib.rtm_rebuild_table.restype = None
+    lib.rtm_reserve.argtypes = [ctypes.POINTER(Buffers), _I64, _I64, _I64, _I64]
+    lib.rtm_reserve.restype = _I64
+    lib.rtm_shrink.argtypes = [ctypes.POINTER(Buffers), _I64, _I64]
+    lib.rtm_shrink.restype = None
+    lib.rtm_release.argtypes = [ctypes.POINTER(Buffers)]
+    lib.rtm_release.restype = None
     lib.rtm_csr_ptr.argtypes = [_I64, _P, _I64, _P]
     lib.rtm_csr_ptr.restype = None
     lib.rtm_scc.argtypes = [_I64, _P, _P, _I64, _P, _P, _P]
