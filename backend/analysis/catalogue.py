@@ -36,10 +36,8 @@ from pydantic import (
     model_validator,
 )
 
+from backend.analysis.statespace_limit import MAX_STATES
 from backend.petri.errors import NetError
-
-MAX_STATES = 5_000_000
-"""Markings explored before an analysis stops (exit code 3 in the CLI)."""
 
 
 class Params(BaseModel):

@@ -5,6 +5,9 @@ from __future__ import annotations
 
 from typing import Any
 
+MAX_STATES = 5_000_000
+"""Markings explored before an analysis stops (exit code 3 in the CLI)."""
+
 
 class StateLimitReached(Exception):
     """A search met its ``max_states``; the caller reports a partial result (exit 3).

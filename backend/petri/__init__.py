@@ -1,74 +1,48 @@
 """The net layer: structure, markings, the firing rule, the compiled form,
-the robotic-task interpretation, GSPN timing and the net document."""
+the robotic-task interpretation, GSPN timing and the net document.
 
-from backend.petri.compiled import NO_CAPACITY, CompiledNet
-from backend.petri.conditions import (
-    ConditionSyntaxError,
-    Expr,
-    parse_condition,
-    satisfying_assignment,
-)
-from backend.petri.document import (
-    NetDocument,
-    document_from_dict,
-    document_from_json,
-    document_to_json,
-    json_schema,
-)
-from backend.petri.errors import NetError, NotEnabled
-from backend.petri.interpretation import (
-    Interpretation,
-    PrimitiveAction,
-    PrimitiveTask,
-    ProblemElementTrial,
-)
-from backend.petri.layout import Layout, Point
-from backend.petri.marking import OMEGA, Marking
-from backend.petri.net import Arc, ArcKind, PetriNet, Place, PlaceRole, Transition
-from backend.petri.semantics import enabled_transitions, fire, is_enabled, why_not_enabled
-from backend.petri.timing import (
-    PlaceTiming,
-    ServerSemantics,
-    Timing,
-    TransitionKind,
-    TransitionTiming,
-)
+The public names are re-exported here lazily (PEP 562), as in
+:mod:`backend.analysis`: importing one module of the layer (the compiled
+net, say, which needs only numpy) does not load the document models and
+pydantic with it.
+"""
 
-__all__ = [
-    "NO_CAPACITY",
-    "OMEGA",
-    "Arc",
-    "ArcKind",
-    "CompiledNet",
-    "ConditionSyntaxError",
-    "Expr",
-    "Interpretation",
-    "Layout",
-    "Marking",
-    "NetDocument",
-    "NetError",
-    "NotEnabled",
-    "PetriNet",
-    "Place",
-    "PlaceRole",
-    "PlaceTiming",
-    "Point",
-    "PrimitiveAction",
-    "PrimitiveTask",
-    "ProblemElementTrial",
-    "ServerSemantics",
-    "Timing",
-    "Transition",
-    "TransitionKind",
-    "TransitionTiming",
-    "document_from_dict",
-    "document_from_json",
-    "document_to_json",
-    "enabled_transitions",
-    "fire",
-    "is_enabled",
-    "json_schema",
-    "parse_condition",
-    "satisfying_assignment",
-    "why_not_enabled",
-]
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS: dict[str, tuple[str, ...]] = {
+    "compiled": ("NO_CAPACITY", "CompiledNet"),
+    "conditions": ("ConditionSyntaxError", "Expr", "parse_condition", "satisfying_assignment"),
+    "document": (
+        "NetDocument",
+        "document_from_dict",
+        "document_from_json",
+        "document_to_json",
+        "json_schema",
+    ),
+    "errors": ("NetError", "NotEnabled"),
+    "interpretation": ("Interpretation", "PrimitiveAction", "PrimitiveTask", "ProblemElementTrial"),
+    "layout": ("Layout", "Point"),
+    "marking": ("OMEGA", "Marking"),
+    "net": ("Arc", "ArcKind", "PetriNet", "Place", "PlaceRole", "Transition"),
+    "semantics": ("enabled_transitions", "fire", "is_enabled", "why_not_enabled"),
+    "timing": ("PlaceTiming", "ServerSemantics", "Timing", "TransitionKind", "TransitionTiming"),
+}
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'backend.petri' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"backend.petri.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -42,14 +42,19 @@ import itertools
 import weakref
 from dataclasses import dataclass
 from functools import cached_property
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from backend.petri.marking import OMEGA, Marking
-from backend.petri.net import ArcKind, PetriNet
+
+if TYPE_CHECKING:  # compiled without the document models: any net of this shape will do
+    from backend.petri.net import PetriNet
 
 NO_CAPACITY = -1
+# ArcKind.INHIBITOR's value: a StrEnum member equals its string, so an arc of
+# either kind of net compares the same.
+INHIBITOR = "inhibitor"
 # Largest P x T product for which a dense matrix is built on request
 # (16 M cells, 128 MiB of int64): past it, dense forms are refused.
 DENSE_LIMIT = 1 << 24
@@ -156,7 +161,7 @@ class CompiledNet:
         }
         for arc in net.arcs:
             if arc.source in p_index:
-                rel = lists["inhibit" if arc.kind is ArcKind.INHIBITOR else "pre"]
+                rel = lists["inhibit" if arc.kind == INHIBITOR else "pre"]
                 t, p = t_index[arc.target], p_index[arc.source]
             else:
                 rel = lists["post"]

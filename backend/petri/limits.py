@@ -33,6 +33,9 @@ MAX_INT_DIGITS = 18  # a count in a file: an int64 (CompiledNet's arrays) has 19
 # any parameter a task server takes (the models bound the values themselves)
 MAX_JSON_INT_DIGITS = 1000
 MAX_DOCUMENT_BYTES = 64 * 1024 * 1024  # a net file or a body
+# Token counts and weights stay far below 2**63 so that the int64 vectors of
+# the compiled form cannot overflow when weights are added along a search.
+MAX_TOKENS = 10**12
 MAX_CONDITION_CHARS = 10_000
 MAX_CONDITION_DEPTH = 64  # nested "(" and "not"
 MAX_CONDITION_EVENTS = 256  # the conflict check expands over the events

@@ -20,15 +20,13 @@ from pydantic.config import JsonDict
 
 from backend.petri.errors import NetError
 from backend.petri.frozen import FrozenModel
+from backend.petri.limits import MAX_TOKENS
 from backend.petri.shared_fields import share_fields_set
 
 # Ids come from other tools too (PNML files of PIPE, WoPeD, the MCC), so the
 # only rule is: non-empty, no surrounding whitespace.
 ID_PATTERN = r"^\S(.*\S)?$"
 
-# Token counts and weights stay far below 2**63 so that the int64 vectors of
-# the compiled form cannot overflow when weights are added along a search.
-MAX_TOKENS = 10**12
 
 ElementId = Annotated[str, Field(min_length=1, max_length=400, pattern=ID_PATTERN)]
 
