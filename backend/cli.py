@@ -90,12 +90,28 @@ def _chosen_module(argv: Sequence[str]) -> str | None:
     return name if name in COMMAND_MODULES else None
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _start_early(command: str | None, argv: list[str]) -> object | None:
+    """Work a command begins before its own module loads (that module imports
+    pydantic and the document models, a quarter second): ``rtm analyze``
+    starts the search of its net file on a second core
+    (:mod:`backend.analysis.early_search`). The command's namespace gets it
+    as ``early_search``."""
+    if command != "analyze":
+        return None
+    from backend.analysis.early_search import from_argv
+
+    return from_argv(argv[argv.index(command) + 1 :])
+
+
+def main(argv: Sequence[str] | None = None, start_early: bool = False) -> int:
+    """Run one command. ``start_early``: let it begin work before its module
+    loads (the program does; an in-process caller such as a test need not)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     command = _chosen_module(argv)
     _one_blas_thread(command)
+    early = _start_early(command, argv) if start_early else None
     parser = build_parser(command)
-    args = parser.parse_args(argv)
+    args = parser.parse_args(argv, namespace=argparse.Namespace(early_search=early))
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return EXIT_BAD_INPUT
@@ -138,7 +154,7 @@ def run() -> None:
     quick = _chosen_module(sys.argv[1:]) in _QUICK_EXIT
     if quick:
         gc.disable()
-    code = main()
+    code = main(start_early=True)
     if quick:
         for stream in (sys.stdout, sys.stderr):
             # closed, or its reader gone (`rtm analyze net | head`)

@@ -47,6 +47,7 @@ from backend.petri.semantics import enabled_transitions, fire
 
 if TYPE_CHECKING:  # the tree and the flow bases load with the nets that need them
     from backend.analysis.coverability import CoverabilityTree
+    from backend.analysis.early_search import EarlySearch
 
 ProgressFn = Callable[[str, int], None]
 
@@ -248,14 +249,25 @@ def qualitative_report(
     doc: NetDocument,
     max_states: int = DEFAULT_MAX_STATES,
     progress: ProgressFn | None = None,
+    started: EarlySearch | None = None,
 ) -> QualitativeReport:
-    """Compute every figure of ``rtm analyze``; never runs past ``max_states``."""
+    """Compute every figure of ``rtm analyze``; never runs past ``max_states``.
+
+    ``started``: the search of the net's file begun before the document was
+    loaded (:mod:`backend.analysis.early_search`); its result stands in for
+    the report's own search when it ran on this very net and limit.
+    """
     cn = CompiledNet.from_net(doc.net)
     notes: list[str] = []
     say = progress or (lambda stage, n: None)
 
     def search(called_off: threading.Event | None = None) -> StateSpace:
         say("reachability", 0)
+        if started is not None:
+            started.progress = lambda n, level: say("reachability", n)
+            ss = started.result_for(cn, max_states)
+            if ss is not None:
+                return ss
 
         def progress(n: int, level: int) -> None:
             if called_off is not None and called_off.is_set():
@@ -273,7 +285,7 @@ def qualitative_report(
     # next hands back to grow its buffers) and the report goes on as without it.
     early: Aside[StateSpace] | None = None
     called_off = threading.Event()
-    if not cn.small_enough_for_dense and threads_allowed():
+    if started is None and not cn.small_enough_for_dense and threads_allowed():
         early = Aside(lambda: search(called_off), worth_a_thread=True)
     say("invariants", 0)
     inv = _semiflows(cn, notes)
@@ -297,6 +309,8 @@ def qualitative_report(
         tree = coverability_tree(cn, max_nodes=min(max_states, TREE_BUDGET))
         if tree.complete:
             bounded = tree.bounded
+    if bounded is False and started is not None:
+        started.call_off()  # an unbounded net: no search is needed
     if tree is not None and tree.approximate:
         notes.extend(tree.notes)
 

@@ -90,7 +90,12 @@ def run(args: argparse.Namespace) -> int:
         write_graph(doc, args.graph, params.max_states)
     progress = _Progress()
     try:
-        report = qualitative_report(doc, max_states=params.max_states, progress=progress)
+        report = qualitative_report(
+            doc,
+            max_states=params.max_states,
+            progress=progress,
+            started=getattr(args, "early_search", None),
+        )
     finally:
         progress.close()
     if args.json:
