@@ -14,7 +14,10 @@ the child's own peak RSS), beside its peer measured in the same run:
   after another, see backend/analysis/parallel.py) and ``RTM_THREADS=2``
   (threads whatever the load; the default uses them only while the load
   average leaves a core free): what the second core gives (``--serial``
-  adds the same for the ring and N=14).
+  adds the same for the ring and N=14). With threads, ``rtm analyze`` also
+  starts the search of a JSON file before the document layer loads
+  (backend/analysis/early_search.py), so the serial figure is the one
+  without that head start.
 
 The philo2, philo12 and C BFS figures are the least of ``--repeat`` rounds
 (each round runs each once, interleaved); the numba run first fills numba's
