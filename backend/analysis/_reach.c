@@ -15,12 +15,13 @@
  * No function keeps state between calls; every array is owned by the caller
  * (numpy), scratch space is allocated here and freed before returning.
  */
+#define _GNU_SOURCE /* mremap (Linux) */
 #include <stdint.h>
 #include <limits.h>
 #include <stdlib.h>
 #include <string.h>
 
-enum { DONE = 0, GROW = 1, WIDEN = 2, LIMIT = 3, NO_MEMORY = 4 };
+enum { DONE = 0, GROW = 1, WIDEN = 2, LIMIT = 3, NO_MEMORY = 4, PAUSE = 5 };
 #define SMALL_NET 128 /* transitions up to which every one is tested per state */
 #define TAG_MASK 0xFFFFFFFF00000000ULL
 #define INDEX_MASK 0xFFFFFFFFULL
@@ -105,6 +106,10 @@ typedef struct {
     void *trans;
     int64_t *parent, *counters, *bounds, *need, *rowptr;
     int64_t key_rows, table_size, edge_room, trans_bytes, max_states, key_words;
+    /* grows_here: the blocks are this library's (rtm_reserve), and the
+     * search grows them itself instead of handing back GROW; it then hands
+     * back PAUSE once pause_at states are found, for the caller's progress. */
+    int64_t grows_here, pause_at;
 } rtm_buffers;
 
 /* The buffers that grow with the search (keys, parent, rowptr, dst, trans
@@ -202,6 +207,18 @@ int64_t rtm_reserve(rtm_buffers *buf, int64_t n_words, int64_t key_rows, int64_t
     }
     if (table_size > buf->table_size && grow_table(buf, table_size)) return -1;
     return 0;
+}
+
+/* Room for the expansion of one more state of the search (at most n_t
+ * successors): the sizes the Python driver's CompiledSearch._grow asks for. */
+static int make_room(rtm_buffers *buf, int64_t n, int64_t n_edges, int64_t n_t) {
+    const int64_t room = n + n_t + 16;
+    int64_t edge_room = buf->edge_room, key_rows = buf->key_rows, slots = buf->table_size;
+    if (n_edges + n_t + 1 > edge_room)
+        edge_room = n_edges + n_t + 1 > 4 * edge_room ? n_edges + n_t + 1 : 4 * edge_room;
+    if (room > key_rows) key_rows = room > 4 * key_rows ? room : 4 * key_rows;
+    while (10 * room > 7 * slots) slots *= 2;
+    return (int)rtm_reserve(buf, buf->key_words, key_rows, edge_room, slots);
 }
 
 /* The buffers cut to n states and n_edges edges; the table freed. A
@@ -383,8 +400,8 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
     int64_t n = buf->counters[0], head = buf->counters[1], n_edges = buf->counters[2];
     int64_t max_total = buf->counters[3];
     const int64_t n_words = net->n_words, n_p = net->n_places, n_t = net->n_transitions;
-    const uint64_t mask = (uint64_t)buf->table_size - 1;
-    const int shift = table_shift(buf->table_size);
+    uint64_t mask = (uint64_t)buf->table_size - 1;
+    int shift = table_shift(buf->table_size);
     uint64_t *keys = buf->keys, *table = buf->table;
     int64_t *m = calloc((size_t)n_p + 1, sizeof(int64_t));
     int64_t *touched = malloc(sizeof(int64_t) * ((size_t)n_p + 1));
@@ -409,6 +426,10 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
     const int all_candidates = n_t <= SMALL_NET, one_word = n_words == 1;
     int64_t code = DONE;
     while (head < n) {
+        if (buf->grows_here && n >= buf->pause_at) {
+            code = PAUSE;
+            break;
+        }
         const int64_t s = head;
         const uint64_t *ks = keys + s * n_words;
         int64_t n_touched = 0;
@@ -440,9 +461,16 @@ int64_t rtm_bfs(const rtm_net *net, rtm_buffers *buf) {
         }
         if (n + n_cand > buf->key_rows || n_edges + n_cand > buf->edge_room ||
             10 * (n + n_cand) > 7 * buf->table_size) {
-            code = GROW;
-            for (int64_t i = 0; i < n_touched; i++) m[touched[i]] = 0;
-            break;
+            if (!buf->grows_here || make_room(buf, n, n_edges, n_t)) {
+                code = GROW;
+                for (int64_t i = 0; i < n_touched; i++) m[touched[i]] = 0;
+                break;
+            }
+            /* The blocks may have moved, the table has grown. */
+            keys = buf->keys, table = buf->table;
+            mask = (uint64_t)buf->table_size - 1, shift = table_shift(buf->table_size);
+            st.keys = keys, st.table = table, st.mask = mask, st.shift = shift;
+            ks = keys + s * n_words;
         }
         const int64_t n0 = n, e0 = n_edges;
         int truncated = 0, widen = 0;

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from backend.analysis.parallel import threads_allowed
-from backend.analysis.reachability import StateSpace, explore
+from backend.analysis.reachability import StateSpace, finish_search, prepare_search
 from backend.analysis.statespace_limit import MAX_STATES
 from backend.petri.compiled import CompiledNet
 from backend.petri.errors import NetError
@@ -158,15 +158,28 @@ def _same_net(a: CompiledNet, b: CompiledNet) -> bool:
 
 
 class EarlySearch:
-    """A reachability search running on its own thread while the process loads."""
+    """A reachability search running on its own thread while the process loads.
+
+    The Python part of the search's set-up (:func:`prepare_search`) runs in
+    the calling thread, before the thread starts: on the thread it would
+    trade the GIL with the imports every switch interval. The thread then
+    spends its time in C, the GIL released; the state space is made in the
+    caller's thread once the result is asked for. A tiny state space is
+    searched outright, with no thread at all.
+    """
 
     def __init__(self, net: CompiledNet, max_states: int) -> None:
         self.net = net
         self.max_states = max_states
         self.progress: ProgressFn | None = None  # set once the caller can show progress
         self._called_off = threading.Event()
-        self._value: StateSpace | None = None
+        self._complete = False
         self._error: BaseException | None = None
+        self._thread: threading.Thread | None = None
+        prepared = prepare_search(net, max_states)
+        self._search = prepared
+        if isinstance(prepared, StateSpace):
+            return
 
         def tell(n: int, level: int) -> None:
             if self._called_off.is_set():
@@ -176,7 +189,7 @@ class EarlySearch:
 
         def run() -> None:
             try:
-                self._value = explore(net, max_states=max_states, progress=tell)
+                self._complete = prepared.run(tell)
             except BaseException as err:  # handed to the caller by result_for
                 self._error = err
 
@@ -190,10 +203,14 @@ class EarlySearch:
         if max_states != self.max_states or not _same_net(net, self.net):
             self.call_off()
             return None
+        if isinstance(self._search, StateSpace):
+            return self._search
+        assert self._thread is not None
         self._thread.join()
         if self._error is not None:
             raise self._error
-        return self._value
+        self._search = finish_search(self._search, self._complete, self.progress)
+        return self._search
 
     def call_off(self) -> None:
         """Stop the search where it next hands back (its result is never read)."""

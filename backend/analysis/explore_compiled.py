@@ -33,6 +33,8 @@ states, edges and numbering.
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 
 from backend.analysis import native
@@ -40,8 +42,11 @@ from backend.analysis.native_buffers import SearchMemory
 from backend.analysis.statespace_keys import KeyCodec
 from backend.petri.compiled import CompiledNet
 
-# Kernel exit codes (the same in both kernels).
-DONE, GROW, WIDEN, LIMIT = 0, 1, 2, 3
+# Kernel exit codes (the same in both kernels; only the C one pauses).
+DONE, GROW, WIDEN, LIMIT, PAUSE = 0, 1, 2, 3, 5
+# States the C search finds between two hand-backs (progress, call-off):
+# about half a second of search.
+PAUSE_STATES = 1 << 20
 SMALL_NET = 128  # transitions up to which every one is tested per state
 REENCODE_COUNTS = 1 << 22  # place counts decoded at once when the key layout widens
 
@@ -186,7 +191,7 @@ class CompiledSearch:
         """Search to the end or the state limit; True when complete.
 
         ``progress(n_states, n_edges)`` is called whenever the kernel hands
-        back to grow its buffers."""
+        back to grow its buffers (numba) or to pause (C)."""
         net = self.net
         pre, inh, cap, d, cons = net.pre_csr, net.inhibit_csr, net.cap, net.delta, net.consumers
         i64 = np.int64
@@ -236,8 +241,9 @@ class CompiledSearch:
                 return True
             if code == LIMIT:
                 return False
-            if code == GROW:
-                self._grow()
+            if code in (GROW, PAUSE):
+                if code == GROW:
+                    self._grow()
                 if progress is not None:
                     progress(int(self.counters[0]), int(self.counters[2]))
             elif code == WIDEN:
@@ -262,18 +268,20 @@ class CompiledSearch:
             int(self.net.n_transitions > SMALL_NET or not self.masks[0].all()),
             len(self.codec.components),
         )
-        bufs = [self.keys, self.table, self.src, self.dst, self.trans, self.parent]
-        bufs += [self.counters, self.bounds, need, self.rowptr]
-        c_buf = native.Buffers(
-            *(None if a is None else p(a) for a in bufs),  # no src: NULL
-            self.keys.shape[0],
-            self.slots,
-            self.dst.size,
-            self.trans.itemsize,
-            self.max_states,
-        )
+        # The growing blocks are the SearchMemory's own: the kernel grows them
+        # itself (grows_here), handing back only to widen, at the end, and
+        # every PAUSE_STATES states for progress (and for a caller to call
+        # the search off).
+        assert self.memory is not None
+        c_buf = self.memory.buf
+        c_buf.counters, c_buf.bounds, c_buf.need = p(self.counters), p(self.bounds), p(need)
+        c_buf.src, c_buf.max_states, c_buf.grows_here = None, self.max_states, 1
+        c_buf.pause_at = int(self.counters[0]) + PAUSE_STATES
         self._c_net = (c_net, net_arrays)  # the arrays stay alive with the struct
-        return int(lib.rtm_bfs(c_net, c_buf))
+        code = int(lib.rtm_bfs(c_net, ctypes.byref(c_buf)))
+        self.slots = int(c_buf.table_size)
+        self._take_arrays()
+        return code
 
     def _native_bounds(self, lib, code: int) -> None:
         """Place bounds and the largest total over the expanded states (the

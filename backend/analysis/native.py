@@ -63,7 +63,7 @@ class Buffers(ctypes.Structure):
 
     _fields_ = c_struct_fields(
         "keys table src dst trans parent counters bounds need rowptr",
-        "key_rows table_size edge_room trans_bytes max_states key_words",
+        "key_rows table_size edge_room trans_bytes max_states key_words grows_here pause_at",
     )
 
 

@@ -30,13 +30,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import cached_property
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from backend.analysis.statespace_limit import StateLimitReached
 from backend.petri.compiled import CompiledNet
 from backend.petri.marking import Marking
+
+if TYPE_CHECKING:  # the compiled search loads when a state space is too big for Python
+    from backend.analysis.explore_compiled import CompiledSearch
 
 __all__ = ["StateLimitReached", "StateSpace", "explore", "find_state"]
 
@@ -228,10 +231,29 @@ def explore(
         ValueError: ``max_states`` < 1 or ``on_limit`` unknown.
         StateLimitReached: the limit was hit and ``on_limit == "raise"``.
     """
-    if not 1 <= int(max_states) < 2**31:
-        raise ValueError(f"max_states must be between 1 and 2**31 - 1, got {max_states}")
     if on_limit not in ("raise", "partial"):
         raise ValueError(f"on_limit must be 'raise' or 'partial', got {on_limit!r}")
+    prepared = prepare_search(net, max_states)
+    if isinstance(prepared, StateSpace):
+        ss = prepared
+        if progress is not None:
+            progress(ss.n_states, ss.n_edges)
+    else:
+        ss = finish_search(prepared, prepared.run(progress), progress)
+    if not ss.complete and on_limit == "raise":
+        raise StateLimitReached(int(max_states), partial=ss)
+    return ss
+
+
+def prepare_search(net: CompiledNet, max_states: int) -> StateSpace | CompiledSearch:
+    """The first part of :func:`explore`: a tiny state space searched outright
+    in plain Python, or the compiled search ready to run (its tables built:
+    the Python part of its set-up). ``search.run(progress)`` then searches
+    (in C, the GIL released, but for the hand-backs) and
+    :func:`finish_search` makes the :class:`StateSpace`; the early search
+    of ``rtm analyze`` runs the three on two threads."""
+    if not 1 <= int(max_states) < 2**31:
+        raise ValueError(f"max_states must be between 1 and 2**31 - 1, got {max_states}")
     from backend.analysis import native
 
     # Tiny spaces are searched in plain Python first: no compiled module to
@@ -240,16 +262,17 @@ def explore(
     work = _SMALL_WORK if native.library() is None else _SMALL_WORK_C
     small = _explore_small(net, int(max_states), work)
     if small is not None:
-        ss = small
-        if progress is not None:
-            progress(ss.n_states, ss.n_edges)
-        if not ss.complete and on_limit == "raise":
-            raise StateLimitReached(int(max_states), partial=ss)
-        return ss
+        return small
     from backend.analysis.explore_compiled import CompiledSearch  # load when needed
 
-    search = CompiledSearch(net, int(max_states), first_edges=max(1, _BATCH_EDGES))
-    complete = search.run(progress)
+    return CompiledSearch(net, int(max_states), first_edges=max(1, _BATCH_EDGES))
+
+
+def finish_search(
+    search: CompiledSearch, complete: bool, progress: Callable[[int, int], None] | None = None
+) -> StateSpace:
+    """The :class:`StateSpace` of a compiled search that has run (``complete``: to the end)."""
+    net = search.net
     n, head = int(search.counters[0]), int(search.counters[1])
     search.trim()
     ss = StateSpace(
@@ -265,8 +288,6 @@ def explore(
     )
     if progress is not None:
         progress(ss.n_states, ss.n_edges)
-    if not complete and on_limit == "raise":
-        raise StateLimitReached(int(max_states), partial=ss)
     return ss
 
 
