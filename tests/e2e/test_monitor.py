@@ -394,6 +394,44 @@ def test_the_run_list_leads_back_to_a_run_left(page, service):
     assert log_seqs(page) == [r["seq"] for r in records]
 
 
+def test_an_attach_overtaken_by_another_keeps_out_of_the_run_shown(page, service):
+    """The next run of a series (or a pick in the run list) is attached while
+    the previous attach still waits for its run's records: when they come,
+    they belong to a run no longer shown and must neither enter its log nor
+    take its socket. The older run's records answer late on purpose."""
+    net = control_net(service, "overtaken attach")
+    older, newer = (live_run(service, net) for _ in range(2))
+    for run, n in ((older, 3), (newer, 1)):
+        for _ in range(n):
+            service.api(
+                "POST",
+                f"/api/runs/{run['id']}/tokens",
+                {"place": "c", "delta": 1, "reason": f"for {run['id']}"},
+            )
+    held = []
+    page.route(f"**/api/runs/{older['id']}/records*", lambda route: held.append(route))
+    open_editor(page, service, f"#net={net}&run={older['id']}")
+    for _ in range(200):  # the older attach is now waiting for its records
+        if held:
+            break
+        page.wait_for_timeout(25)
+    assert held, "the older run's records were never asked for"
+    page.evaluate("(id) => window.rtm.monitor.attach(id)", newer["id"])
+    page.wait_for_selector('[data-testid="connection-status"][data-state="open"]')
+    records = service.api("GET", f"/api/runs/{newer['id']}/records?after=0&limit=10000")
+    wait_log(page, len(records))
+    with page.expect_request_finished(lambda r: f"/api/runs/{older['id']}/records" in r.url):
+        for route in held:
+            route.continue_()
+    page.evaluate("() => new Promise((done) => setTimeout(done, 300))")  # its continuation ran
+    assert page.evaluate("window.rtm.monitor.runId") == newer["id"]
+    assert page.evaluate("new URLSearchParams(location.hash.slice(1)).get('run')") == newer["id"]
+    assert log_seqs(page) == [r["seq"] for r in records]
+    log = page.get_by_test_id("record-log").text_content() or ""
+    assert f"for {newer['id']}" in log and f"for {older['id']}" not in log
+    wait_tokens(page, "p", 1)  # the newer run's marking, from its own socket
+
+
 def test_start_in_step_mode_holds_the_first_firing(page, service):
     open_puma_run_form(page, service, "0")
     page.get_by_test_id("run-step-mode").check()

@@ -308,11 +308,17 @@ export class Monitor {
     this.learned = null;
     app.setMode('monitor');
     this.state = initialRunState(incidenceOf(app.doc));
+    // Another attach (the next run of a series, a pick in the run list) may
+    // start while this one waits for the service: from then on this one is
+    // stale, and what it fetched belongs to a run no longer shown.
+    const stale = () => this.runId !== runId;
     try {
       const run = await app.api.getRun(runId);
+      if (stale()) return;
       this.attachedNet = run.net_id;
       if (run.net_id && run.net_id !== app.documents.netId) {
         await app.documents.openNet(run.net_id);
+        if (stale()) return;
         this.state = initialRunState(incidenceOf(app.doc));
       }
       this.followSeriesOf(run);
@@ -325,9 +331,14 @@ export class Monitor {
       // it), not only what happens from now on; the reducer backfills records
       // the snapshot already accounts for.
       const last = run.last_seq ?? 0;
-      if (last > 0) this.onMessage({ type: 'records', records: await app.api.records(runId, Math.max(0, last - HISTORY_PAGE)) });
+      if (last > 0) {
+        const records = await app.api.records(runId, Math.max(0, last - HISTORY_PAGE));
+        if (stale()) return;
+        this.onMessage({ type: 'records', records });
+      }
       this.loadTimeline(runId, last);
     } catch (err) {
+      if (stale()) return;
       app.messages.notify(err);
     }
     const hash = new URLSearchParams(location.hash.slice(1));
@@ -484,8 +495,10 @@ export class Monitor {
   /** A gap that does not fill by itself (a lost message): fetch the missing records over REST. */
   async resync() {
     this.gapSince = performance.now();
+    const runId = this.runId;
     try {
-      const recs = await this.app.api.records(this.runId, this.state.lastSeq);
+      const recs = await this.app.api.records(runId, this.state.lastSeq);
+      if (this.runId !== runId) return; // another run is shown now
       this.onMessage({ type: 'records', records: recs });
     } catch (err) {
       this.app.messages.notify(err);
