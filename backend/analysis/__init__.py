@@ -8,8 +8,7 @@ analysis does not import the others' dependencies.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from backend.petri.lazy_exports import lazy_exports
 
 _EXPORTS: dict[str, tuple[str, ...]] = {
     "reachability": ("StateSpace", "StateLimitReached", "explore", "find_state"),
@@ -80,19 +79,4 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "ctmc": ("CtmcError", "generator", "residual", "steady_state", "transient", "absorption"),
     "simulate": ("Estimate", "simulate_steady", "simulate_task", "simulate_transient"),
 }
-_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
-
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str) -> Any:
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'backend.analysis' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"backend.analysis.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return __all__
+__all__, __getattr__, __dir__ = lazy_exports("backend.analysis", _EXPORTS)

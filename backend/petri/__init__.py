@@ -9,8 +9,7 @@ pydantic with it.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from backend.petri.lazy_exports import lazy_exports
 
 _EXPORTS: dict[str, tuple[str, ...]] = {
     "compiled": ("NO_CAPACITY", "CompiledNet"),
@@ -30,19 +29,4 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "semantics": ("enabled_transitions", "fire", "is_enabled", "why_not_enabled"),
     "timing": ("PlaceTiming", "ServerSemantics", "Timing", "TransitionKind", "TransitionTiming"),
 }
-_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
-
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str) -> Any:
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'backend.petri' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"backend.petri.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return __all__
+__all__, __getattr__, __dir__ = lazy_exports("backend.petri", _EXPORTS)
