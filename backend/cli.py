@@ -15,9 +15,13 @@ import importlib
 import os
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from backend import __version__
 from backend.commands._common import EXIT_BAD_INPUT, UsageError
+
+if TYPE_CHECKING:  # loaded only by the command that starts one
+    from backend.analysis.early_search import EarlySearch
 
 # Modules under backend/commands that provide ``register(subparsers)``.
 COMMAND_MODULES = (
@@ -90,7 +94,7 @@ def _chosen_module(argv: Sequence[str]) -> str | None:
     return name if name in COMMAND_MODULES else None
 
 
-def _start_early(command: str | None, argv: list[str]) -> object | None:
+def _start_early(command: str | None, argv: list[str]) -> EarlySearch | None:
     """Work a command begins before its own module loads (that module imports
     pydantic and the document models, a quarter second): ``rtm analyze``
     starts the search of its net file on a second core

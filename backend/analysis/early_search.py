@@ -150,10 +150,9 @@ def _same_net(a: CompiledNet, b: CompiledNet) -> bool:
     if a.place_ids != b.place_ids or a.transition_ids != b.transition_ids:
         return False
     pairs = [(a.capacity, b.capacity), (a.m0, b.m0)]
-    for x, y in ((a.pre_csr, b.pre_csr), (a.post_csr, b.post_csr)):
+    for rel in ("pre_csr", "post_csr", "inhibit_csr"):
+        x, y = getattr(a, rel), getattr(b, rel)
         pairs += [(x.ptr, y.ptr), (x.index, y.index), (x.value, y.value)]
-    x, y = a.inhibit_csr, b.inhibit_csr
-    pairs += [(x.ptr, y.ptr), (x.index, y.index), (x.value, y.value)]
     return all(np.array_equal(u, v) for u, v in pairs)
 
 
@@ -222,7 +221,6 @@ def start(path: str, max_states: int = MAX_STATES) -> EarlySearch | None:
     (no second core free, or a file the early reader leaves to the document layer)."""
     if not threads_allowed():
         return None
-
     try:
         file = Path(path)
         if file.stat().st_size > EARLY_BYTES:
@@ -252,7 +250,10 @@ def from_argv(argv: Sequence[str]) -> EarlySearch | None:
             continue
         if arg == "--max-states" or arg.startswith("--max-states="):
             value = arg.partition("=")[2] if "=" in arg else (args.pop(0) if args else "")
-            if not value.isdigit() or not 1 <= int(value) < 2**31:
+            # At most ten ASCII digits: str.isdigit admits "²", which int()
+            # refuses, and int() refuses more than 4,300 digits
+            plain = value.isascii() and value.isdigit() and len(value) <= 10
+            if not (plain and 1 <= int(value) < 2**31):
                 return None
             max_states = int(value)
         elif arg.startswith("-"):

@@ -160,6 +160,8 @@ def test_only_plain_command_lines_start_a_search(tmp_path: Path, threads: None) 
         [f, "--graph", "out.dot"],
         [f, "--max-states", "0"],
         [f, "--max-states", "many"],
+        [f, "--max-states", "\u00b2"],  # a digit to str.isdigit, not to int()
+        [f, "--max-states", "9" * 5000],  # past int()'s digit limit
         [f, "--max-states"],
         [f, "--max-st", "70"],  # argparse's abbreviation: left to argparse
         [str(tmp_path / "missing.json")],
