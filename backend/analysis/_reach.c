@@ -1,9 +1,11 @@
 /* Compiled kernels of the reachability analysis, in C, loaded through ctypes.
  *
  * rtm_bfs is the breadth-first search of explore_numba.bfs (the numba
- * kernel, kept as the fallback when this library is not built) line for
- * line: the same arguments, buffers, exit codes and state numbering, so the
- * Python driver (explore_compiled.CompiledSearch) runs either. It exists
+ * kernel, kept as the fallback when this library is not built): the same
+ * states, edges, exit codes and state numbering, so the Python driver
+ * (explore_compiled.CompiledSearch) runs either. Unlike the numba kernel it
+ * grows its buffers itself (rtm_reserve, in blocks this library maps) and
+ * hands back only to widen the key layout, at the end, and to pause. It exists
  * because numba's start-up (import and loading cached machine code) costs a
  * process about a second, several times the whole search of a net with half
  * a million markings; a shared library loads in a millisecond.
@@ -12,8 +14,10 @@
  * source, i.e. CSR): strongly connected components by an iterative Tarjan
  * (Tarjan 1972), the per-transition facts liveness needs (Murata 1989,
  * sec. IV-C) and the first state enabling each given pair of transitions.
- * No function keeps state between calls; every array is owned by the caller
- * (numpy), scratch space is allocated here and freed before returning.
+ * No function keeps state between calls. The search's growing buffers are
+ * this library's blocks, held by the caller between calls (rtm_buffers, freed
+ * by rtm_release); every other array is the caller's (numpy), and scratch
+ * space is allocated here and freed before returning.
  */
 #define _GNU_SOURCE /* mremap (Linux) */
 #include <stdint.h>

@@ -135,6 +135,8 @@ class CompiledSearch:
         )
 
     def _grow(self) -> None:
+        """Room for the numba search to expand one more state (the C one
+        grows its own blocks to the same sizes: make_room in _reach.c)."""
         n, _, n_edges, _ = (int(x) for x in self.counters[:4])
         edge_room = self.dst.size
         if n_edges + self.net.n_transitions + 1 > edge_room:
@@ -146,11 +148,6 @@ class CompiledSearch:
         slots = self.slots
         while 10 * room > 7 * slots:
             slots *= 2
-        if self.memory is not None:
-            self.memory.reserve(self.codec.n_words, key_rows, edge_room, slots)
-            self.slots = slots
-            self._take_arrays()
-            return
         if edge_room > self.dst.size:
             for name in ("src", "dst", "trans"):
                 setattr(self, name, _enlarged(getattr(self, name), n_edges, edge_room))
@@ -241,6 +238,13 @@ class CompiledSearch:
                 return True
             if code == LIMIT:
                 return False
+            if code == GROW and self.memory is not None:
+                # the C search grows its own blocks: it hands GROW back only
+                # when rtm_reserve could not map more memory
+                raise native.NativeError(
+                    f"no memory to grow the reachability search past "
+                    f"{int(self.counters[0]):,} markings"
+                )
             if code in (GROW, PAUSE):
                 if code == GROW:
                     self._grow()

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from backend.analysis.statespace_limit import StateLimitReached
+from backend.analysis.statespace_limit import MAX_STATES, StateLimitReached
 from backend.petri.compiled import CompiledNet
 from backend.petri.marking import Marking
 
@@ -44,8 +44,8 @@ if TYPE_CHECKING:  # the compiled search loads when a state space is too big for
 __all__ = ["StateLimitReached", "StateSpace", "explore", "find_state"]
 
 _DTYPES = (np.uint8, np.uint16, np.uint32, np.uint64)
-# Edge room the search starts with; each time it fills, the search hands back
-# to Python (its buffers grow, progress is reported) and resumes.
+# Edge room the compiled search starts with (the C search then grows it in
+# place; the numba one hands back to Python to have it grown).
 _BATCH_EDGES = 1 << 14
 # Transition tests (states x transitions) the plain-Python search may spend
 # before the compiled search takes over: without the C library, below it
@@ -209,7 +209,7 @@ def find_state(ss: StateSpace, marking: Marking | np.ndarray) -> int | None:
 
 def explore(
     net: CompiledNet,
-    max_states: int = 5_000_000,
+    max_states: int = MAX_STATES,
     progress: Callable[[int, int], None] | None = None,
     on_limit: Literal["raise", "partial"] = "partial",
 ) -> StateSpace:
@@ -220,7 +220,8 @@ def explore(
         max_states: stop once this many markings are found; the result then
             holds exactly ``max_states`` states and ``complete`` is False.
         progress: called as ``progress(n_states, n_edges)`` whenever the search
-            hands back to grow its buffers, and at the end.
+            hands back (every 2**20 states in C; to grow its buffers in numba),
+            and at the end.
         on_limit: ``"partial"`` returns the partial graph, ``"raise"`` raises
             :class:`StateLimitReached` carrying it in ``.partial``.
 
