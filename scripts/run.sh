@@ -6,14 +6,15 @@
 # `rtm serve` (e.g. --port 8001, --data DIR, --no-robot).
 #
 # The install is editable, so only a change of pyproject.toml (dependencies,
-# entry points) or of the Python interpreter needs it again: it is skipped
-# when .venv/.rtm-installed records the same pyproject.toml and Python.
+# entry points), of the C kernels it compiles (backend/analysis/*.c) or of the
+# Python interpreter needs it again: it is skipped when .venv/.rtm-installed
+# records the same pyproject.toml, C sources and Python.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-stamp="$(sha256sum pyproject.toml | cut -d' ' -f1) $(python3 -c 'import sys; print(sys.version.split()[0])')"
+stamp="$(cat pyproject.toml backend/analysis/*.c | sha256sum | cut -d' ' -f1) $(python3 -c 'import sys; print(sys.version.split()[0])')"
 if [ -x .venv/bin/rtm ] && [ "$(cat .venv/.rtm-installed 2>/dev/null)" = "$stamp" ]; then
-    echo "rtm: .venv is current (pyproject.toml unchanged): starting"
+    echo "rtm: .venv is current (pyproject.toml and the C kernels unchanged): starting"
 else
     python3 -m venv .venv
     .venv/bin/python -m pip install --quiet --upgrade pip

@@ -1,6 +1,6 @@
 """./scripts/run.sh installs on a fresh checkout, skips the install when the
-installed package is current (same pyproject.toml and Python), installs
-again when pyproject.toml changed, and always ends in `rtm serve` with the
+installed package is current (same pyproject.toml, C kernels and Python),
+installs again when pyproject.toml or a C kernel changed, and always ends in `rtm serve` with the
 arguments given. Run in a copy of the script with stand-ins for python3's
 venv and pip and for rtm, which record how they were called."""
 
@@ -32,6 +32,8 @@ def _checkout(tmp_path: Path) -> tuple[Path, dict[str, str]]:
     (repo / "scripts").mkdir(parents=True)
     shutil.copy(ROOT / "scripts" / "run.sh", repo / "scripts" / "run.sh")
     (repo / "pyproject.toml").write_text('[project]\nname = "rtm"\n')
+    (repo / "backend" / "analysis").mkdir(parents=True)
+    (repo / "backend" / "analysis" / "_reach.c").write_text("int rtm_bfs(void);\n")
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     fake = bin_dir / "python3"
@@ -54,7 +56,7 @@ def _run(repo: Path, env: dict[str, str], *args: str) -> list[str]:
     return log.read_text().splitlines()
 
 
-def test_install_once_then_start_at_once_until_pyproject_changes(tmp_path):
+def test_install_once_then_start_at_once_until_pyproject_or_a_c_kernel_changes(tmp_path):
     repo, env = _checkout(tmp_path)
     first = _run(repo, env, "--port", "8001")
     assert first[0] == "python3 -m venv .venv"
@@ -65,5 +67,10 @@ def test_install_once_then_start_at_once_until_pyproject_changes(tmp_path):
     (repo / "pyproject.toml").write_text('[project]\nname = "rtm"\ndependencies = ["numpy"]\n')
     changed = _run(repo, env)
     assert "venv-python -m pip install --quiet -e ." in changed and changed[-1] == "rtm serve"
+    assert _run(repo, env) == ["rtm serve"]
+    # a changed C kernel is compiled by the install: a stale library would stay
+    (repo / "backend" / "analysis" / "_reach.c").write_text("int rtm_bfs(int);\n")
+    assert "venv-python -m pip install --quiet -e ." in _run(repo, env)
+    assert _run(repo, env) == ["rtm serve"]
     (repo / ".venv" / "bin" / "rtm").unlink()  # a broken .venv installs again too
     assert "venv-python -m pip install --quiet -e ." in _run(repo, env)
