@@ -312,7 +312,9 @@ def pid_alive(pid: int) -> bool:
     try:
         with open(f"/proc/{pid}/stat", encoding="ascii") as f:
             return f.read().split(")")[-1].split()[0] != "Z"
-    except FileNotFoundError:
+    except OSError:
+        # gone between kill(0) and the read: the open fails with ENOENT, or
+        # succeeds and the read of a reaped task fails with ESRCH
         return False
 
 
