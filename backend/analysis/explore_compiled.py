@@ -334,6 +334,21 @@ class CompiledSearch:
         out[np.arange(held.shape[0])[:, None], held] = 1
         return out
 
+    def decode_range(self, start: int, out: np.ndarray) -> None:
+        """Markings of states ``start .. start + len(out) - 1`` written into
+        ``out`` (len(out), n_places), zeroed first: field by field over a
+        slice of the keys, no int64 copy of the rows (the counts must fit
+        ``out``'s dtype: the bounds say which does)."""
+        keys = self.keys[start : start + out.shape[0]]
+        out[:] = 0
+        for p in self.codec.places.tolist():
+            field = keys[:, self.field_word[p]] >> self.field_shift[p]
+            out[:, p] = field & np.uint64(self.field_max[p])
+        rows = np.arange(out.shape[0])
+        for k in range(len(self.codec.components)):
+            code = (keys[:, self.comp_word[k]] >> self.comp_shift[k]) & self.comp_mask[k]
+            out[rows, self.comp_places[self.comp_ptr[k] + code.astype(np.int64)]] = 1
+
     def marked(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The non-zero counts of the given states, ``(position in rows,
         place, count)`` int64, sorted by position then place: a marking's

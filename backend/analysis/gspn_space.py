@@ -16,6 +16,12 @@ successor key is the parent key plus the packed column C[:, t]. States are
 numbered in discovery order and expanded in that order, so the edges of
 state s are the slice ``ptr[s]:ptr[s+1]`` of flat arrays: the graph comes
 out in compressed-row form, no sort and no source array needed.
+
+A net whose transitions are all timed (rates > 0), searched without a stop
+marking, has no vanishing marking: its graph is the plain reachability
+graph, and :func:`explore` takes it from the reachability search of
+:mod:`backend.analysis.reachability` (the C kernel), which numbers states
+and orders edges the same way, and adds the rates.
 """
 
 from __future__ import annotations
@@ -424,10 +430,73 @@ def explore(
     Markings covering ``stop`` (a token vector) are not expanded: they are
     tangible and absorbing (task completion).
 
+    A GSPN whose transitions are all timed with positive rates, searched
+    without ``stop``, has no vanishing marking and fires every enabled
+    transition: its graph is the plain reachability graph, so it is built by
+    the reachability search (the C kernel when loaded), which numbers the
+    states and orders the edges as this module's search does.
+
     Raises:
         StateLimitReached: when more than ``max_states`` markings are found.
     """
     limit = np.iinfo(np.int32).max - 1 if max_states is None else int(max_states)
+    if stop is None and bool(np.all(model.timed)) and bool(np.all(model.rate > 0)):
+        return _timed_graph(model, limit)
     search = _Search(model, limit, stop)
     search.run()
     return search.graph()
+
+
+def _timed_graph(model: GspnModel, max_states: int) -> GspnGraph:
+    """The graph of a GSPN without immediate or zero-rate transitions, from
+    the reachability search; each edge's value is its transition's rate (times
+    the enabling degree under infinite-server semantics)."""
+    from backend.analysis.reachability import explore as explore_reachable
+
+    net = model.net
+    ss = explore_reachable(net, max_states=max_states)
+    if not ss.complete:
+        raise StateLimitReached(max_states)
+    n = ss.n_states
+    small = int(ss.place_maxima.max(initial=0)) < 128
+    markings = ss.markings_as(np.int8 if small else np.int32)
+    ptr = ss.indptr
+    if ptr is None:
+        ptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(ss.src, minlength=n), out=ptr[1:])
+    trans = ss.transition.astype(np.int16 if net.n_transitions < 2**15 else np.int32, copy=False)
+    pre = net.pre_csr
+    value = _timed_edge_values(
+        ptr.astype(np.int64, copy=False),
+        trans,
+        markings,
+        np.ascontiguousarray(model.rate, dtype=np.float64),
+        np.ascontiguousarray(model.infinite, dtype=np.bool_),
+        pre.ptr.astype(np.int64),
+        pre.index.astype(np.int64),
+        pre.value.astype(np.int64),
+    )
+    vanishing = np.zeros(n, dtype=np.bool_)
+    return GspnGraph(model, markings, vanishing, ptr, ss.dst, value, trans)
+
+
+@njit(cache=True)
+def _timed_edge_values(ptr, trans, markings, rate, infinite, pre_ptr, pre_idx, pre_w):
+    """The rate of every edge of a tangible-only graph, as :func:`_expand`
+    computes it: the transition's rate, times its enabling degree in the
+    source marking under infinite-server semantics (Ajmone Marsan et al.
+    1995, section 2.5)."""
+    value = np.empty(trans.size, dtype=np.float64)
+    for s in range(ptr.size - 1):
+        for e in range(ptr[s], ptr[s + 1]):
+            t = trans[e]
+            val = rate[t]
+            if infinite[t]:
+                deg = np.int64(2**62)
+                for a in range(pre_ptr[t], pre_ptr[t + 1]):
+                    q = np.int64(markings[s, pre_idx[a]]) // pre_w[a]
+                    if q < deg:
+                        deg = q
+                val *= deg
+            value[e] = val
+    return value

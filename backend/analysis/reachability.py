@@ -108,12 +108,18 @@ class StateSpace:
     def markings(self) -> np.ndarray:
         assert self._packed is not None
         top = int(self._packed.bounds.max()) if self._packed.bounds.size else 0
-        dtype = next(d for d in _DTYPES if top <= np.iinfo(d).max)
+        return self.markings_as(next(d for d in _DTYPES if top <= np.iinfo(d).max))
+
+    def markings_as(self, dtype: type[np.integer]) -> np.ndarray:
+        """The (n_states, n_places) markings in ``dtype`` (it must hold every
+        count): decoded from the packed keys straight into it when they are
+        packed, in blocks of about 4 M counts."""
+        if "markings" in self.__dict__ or self._packed is None:
+            return np.asarray(self.markings, dtype=dtype)
         out = np.empty((self._packed.n_states, self.net.n_places), dtype=dtype)
-        # Decoded in blocks of about 4 M counts: no int64 copy of it all.
         block = max(1, (1 << 22) // max(1, self.net.n_places))
         for a in range(0, out.shape[0], block):
-            out[a : a + block] = self._packed.decode(np.arange(a, min(a + block, out.shape[0])))
+            self._packed.search.decode_range(a, out[a : a + block])
         return out
 
     @cached_property

@@ -447,8 +447,9 @@ def test_ring_wider_than_64_key_bits():
 
 
 @st.composite
-def random_timed_net(draw):
-    """Small nets with weights, inhibitor arcs and capacities, all transitions timed."""
+def random_timed_net(draw, servers=("single",)):
+    """Small nets with weights, inhibitor arcs and capacities, all transitions
+    timed (each with a server semantics drawn from ``servers``)."""
     n_p = draw(st.integers(1, 4))
     n_t = draw(st.integers(1, 4))
     places = [
@@ -482,7 +483,12 @@ def random_timed_net(draw):
                 "transitions": [{"id": f"t{j}"} for j in range(n_t)],
                 "arcs": arcs,
             },
-            "timing": {"transitions": {f"t{j}": {"rate_per_s": 1.0 + j} for j in range(n_t)}},
+            "timing": {
+                "transitions": {
+                    f"t{j}": {"rate_per_s": 1.0 + j, "server": draw(st.sampled_from(servers))}
+                    for j in range(n_t)
+                }
+            },
         }
     )
 
@@ -504,3 +510,106 @@ def test_explore_matches_reference_firing_rule(doc):
     assert ours == seen
     assert g.src.size == edges
     assert not g.vanishing.any()
+
+
+# ------------------------------------------- timed-only nets: the reachability search
+
+GRAPH_FIELDS = ("markings", "vanishing", "ptr", "dst", "value", "transition")
+
+
+def gspn_search_graph(model, max_states: int):
+    """The graph from this module's own search (vanishing-aware), whatever the net."""
+    from backend.analysis.gspn_space import _Search
+
+    search = _Search(model, max_states, None)
+    search.run()
+    return search.graph()
+
+
+def assert_same_graph(a, b) -> None:
+    for field in GRAPH_FIELDS:
+        x, y = getattr(a, field), getattr(b, field)
+        assert x.dtype == y.dtype, field
+        assert np.array_equal(x, y), field
+
+
+@settings(max_examples=80, deadline=None, derandomize=True)
+@given(random_timed_net(servers=("single", "infinite")))
+def test_timed_only_graph_from_the_reachability_search_equals_the_gspn_search(doc):
+    """A net of timed transitions only is explored by the reachability search
+    (gspn_space._timed_graph): the same states in the same order, the same
+    edges and the same rates (infinite server: times the enabling degree)
+    as the GSPN's own search, bit for bit."""
+    try:
+        model = build_model(doc)
+    except GspnError:
+        return  # infinite server on a transition without inputs: refused
+    try:
+        ours = explore(model, max_states=300)
+    except StateLimitReached:
+        with pytest.raises(StateLimitReached):
+            gspn_search_graph(model, 300)
+        return
+    assert_same_graph(ours, gspn_search_graph(model, 300))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_kanban_graph_from_the_reachability_search_equals_the_gspn_search(n):
+    """Kanban (all timed) through the C reachability search and through the
+    GSPN search: the same graph; N = 3 (58,400 markings) runs the compiled
+    searches, not the plain-Python one for tiny spaces."""
+    model = build_model(kanban_from_mcc(n))
+    ours = explore(model)
+    assert ours.n == {1: 160, 2: 4600, 3: 58400}[n]
+    assert_same_graph(ours, gspn_search_graph(model, 2**31 - 2))
+
+
+def test_machine_repair_rates_from_the_reachability_search_carry_the_enabling_degree():
+    """K machines failing at lam each (infinite server), one repairman: the
+    edge 'fail' out of the state with k machines up has rate k * lam."""
+    k, lam, mu = 4, 0.3, 2.0
+    doc = gspn(
+        {"up": k, "broken": 0},
+        {
+            "fail": ({"up": 1}, {"broken": 1}, rate(lam, "infinite")),
+            "repair": ({"broken": 1}, {"up": 1}, rate(mu)),
+        },
+    )
+    g = explore(build_model(doc))
+    up = g.markings[:, 0].astype(int)
+    fail = g.transition == 0
+    assert sorted(g.value[fail] / lam) == pytest.approx(sorted(up[g.src[fail]]))
+    assert set(g.value[~fail].tolist()) == {mu}
+
+
+def test_the_state_limit_is_the_same_on_both_searches():
+    """Kanban N = 1 has 160 markings: a limit of 160 holds them, 159 does not."""
+    model = build_model(kanban_from_mcc(1))
+    assert explore(model, max_states=160).n == 160
+    assert gspn_search_graph(model, 160).n == 160
+    with pytest.raises(StateLimitReached):
+        explore(model, max_states=159)
+    with pytest.raises(StateLimitReached):
+        gspn_search_graph(model, 159)
+
+
+def test_a_net_with_an_immediate_transition_or_a_stop_keeps_the_gspn_search(monkeypatch):
+    import backend.analysis.gspn_space as gspn_space
+
+    def no_plain_search(*_a, **_k):
+        raise AssertionError("the reachability search must not be used here")
+
+    monkeypatch.setattr(gspn_space, "_timed_graph", no_plain_search)
+    vanishing = gspn(
+        {"a": 1, "b": 0, "c": 0},
+        {
+            "go": ({"a": 1}, {"b": 1}, rate(1.0)),
+            "choose": ({"b": 1}, {"c": 1}, imm()),
+            "back": ({"c": 1}, {"a": 1}, rate(2.0)),
+        },
+    )
+    assert explore(build_model(vanishing)).vanishing.any()
+    timed = build_model(kanban_from_mcc(1))
+    stop = np.zeros(timed.net.n_places, dtype=np.int64)
+    stop[int(np.flatnonzero(timed.net.m0)[0])] = 2
+    assert explore(timed, stop=stop).n == 160  # never covered: the whole space
