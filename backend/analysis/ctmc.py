@@ -266,9 +266,10 @@ def _sor(
     off-diagonal part of Q (values as codes when few are distinct,
     :mod:`backend.analysis.ctmc_sparse`).
 
-    The true residual is checked after 10 sweeps, then after as many as its
-    observed rate of decrease predicts are still needed (at most 10), so the
-    answer comes a sweep or two after the tolerance is met, not up to nine.
+    The true residual (it costs about a sweep) is checked after 10 sweeps,
+    then after nine tenths of the sweeps its observed rate of decrease
+    predicts are still needed (at most 40): a few checks in all, and the
+    answer a sweep or two after the tolerance is met.
     Gives up (returns not converged) when the residual is not finite or has
     not halved in 100 sweeps: over-relaxation can diverge, and the caller
     then moves on to BiCGSTAB.
@@ -277,19 +278,17 @@ def _sor(
 
     q = sp.csr_matrix(q)
     n = q.shape[0]
-    a_ptr, a_idx, a_val, d = ks.transpose_offdiagonal(
-        q.indptr.astype(np.int64, copy=False), q.indices, q.data, n
-    )
+    coded = ks.coded_transpose(q.indptr, q.indices, q.data, n, ks.MAX_CODES)
+    if coded is not None and coded[1].size:
+        a_ptr, a_idx, codes, table, d = coded
+        a_val = np.empty(0)  # the codes stand for the values
+    else:
+        a_ptr, a_idx, a_val, d = ks.transpose_offdiagonal(
+            q.indptr.astype(np.int64, copy=False), q.indices, q.data, n
+        )
+        codes, table = np.empty(0, dtype=np.uint16), np.empty(0)
     if np.any(d <= 0):
         return None, 0, False
-    codes, table = ks.value_codes(a_val, ks.MAX_CODES)
-    if codes.size == a_val.size and a_val.size:
-        a_val = np.empty(0)  # the codes replace the values
-        if table.size <= 256:
-            codes = codes.astype(np.uint8)  # one byte less per entry to read
-    else:
-        codes = np.empty(0, dtype=np.uint16)
-        table = np.empty(0)
     x = np.full(n, 1.0 / n)
     best, best_at, done, step = np.inf, 0, 0, 10
     prev = None
@@ -304,7 +303,7 @@ def _sor(
         if prev is not None and 0 < res < prev:
             per_sweep = (res / prev) ** (1.0 / step)
             wanted = np.log(tol / res) / np.log(per_sweep) if per_sweep < 1 else 10
-            step = int(min(10, max(1, np.ceil(wanted))))
+            step = int(min(40, max(1, np.ceil(0.9 * wanted))))
         else:
             step = 10
         prev = res

@@ -112,39 +112,113 @@ def transpose_offdiagonal(indptr, indices, data, n):
 
 
 @njit(cache=True)
+def _code_map(max_codes):
+    """An empty open-addressing map from value bit patterns to codes, with
+    room for ``max_codes`` (load at most 1/4): (slot_key, slot_code, table)."""
+    size = 1
+    while size < 4 * max_codes:
+        size *= 2
+    slot_key = np.zeros(size, dtype=np.uint64)
+    slot_code = np.full(size, -1, dtype=np.int64)
+    table = np.empty(max_codes, dtype=np.float64)
+    return slot_key, slot_code, table
+
+
+@njit(cache=True, inline="always")
+def _slot_of(slot_key, slot_code, x):
+    """The slot of bit pattern ``x``: its own, or the empty one it would take."""
+    mask = np.uint64(slot_key.size - 1)
+    h = ((x * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(40)) & mask
+    while slot_code[h] >= 0 and slot_key[h] != x:
+        h = (h + np.uint64(1)) & mask
+    return h
+
+
+@njit(cache=True)
 def value_codes(values, max_codes):
     """Codes into a table of the distinct values, or an empty table when there
     are more than ``max_codes`` (an open-addressing map on the bit patterns)."""
     bits = values.view(np.uint64)
-    size = 1
-    while size < 4 * max_codes:
-        size *= 2
-    mask = np.uint64(size - 1)
-    slot_key = np.zeros(size, dtype=np.uint64)
-    slot_code = np.full(size, -1, dtype=np.int64)
-    table = np.empty(max_codes, dtype=np.float64)
+    slot_key, slot_code, table = _code_map(max_codes)
     codes = np.empty(values.size, dtype=np.uint16)
     n_codes = 0
     for e in range(values.size):
-        x = bits[e]
-        h = (x * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(40)
-        h &= mask
-        while True:
-            c = slot_code[h]
-            if c < 0:
-                if n_codes == max_codes:
-                    return codes[:0], table[:0]
-                slot_key[h] = x
-                slot_code[h] = n_codes
-                table[n_codes] = values[e]
-                c = n_codes
-                n_codes += 1
-                break
-            if slot_key[h] == x:
-                break
-            h = (h + np.uint64(1)) & mask
-        codes[e] = c
+        h = _slot_of(slot_key, slot_code, bits[e])
+        if slot_code[h] < 0:
+            if n_codes == max_codes:
+                return codes[:0], table[:0]
+            slot_key[h] = bits[e]
+            slot_code[h] = n_codes
+            table[n_codes] = values[e]
+            n_codes += 1
+        codes[e] = slot_code[h]
     return codes, table[:n_codes]
+
+
+@njit(cache=True)
+def coded_transpose_counts(indptr, indices, data, n, max_codes):
+    """The first pass of :func:`coded_transpose`: A's row pointers, d, and the
+    map of A's distinct values; ``ok`` is False when there are more than
+    ``max_codes`` of them (then A's values are kept as they are)."""
+    count = np.zeros(n + 1, dtype=np.int64)
+    diag = np.zeros(n, dtype=np.float64)
+    slot_key, slot_code, table = _code_map(max_codes)
+    bits = data.view(np.uint64)
+    n_codes = 0
+    for i in range(n):
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            if j == i:
+                diag[i] = -data[e]
+                continue
+            count[j + 1] += 1
+            h = _slot_of(slot_key, slot_code, bits[e])
+            if slot_code[h] < 0:
+                if n_codes == max_codes:
+                    return count, diag, slot_key, slot_code, table[:0], False
+                slot_key[h] = bits[e]
+                slot_code[h] = n_codes
+                table[n_codes] = data[e]
+                n_codes += 1
+    for j in range(n):
+        count[j + 1] += count[j]
+    return count, diag, slot_key, slot_code, table[:n_codes], True
+
+
+@njit(cache=True)
+def coded_transpose_fill(indptr, indices, data, n, a_ptr, slot_key, slot_code, a_idx, codes):
+    """The second pass of :func:`coded_transpose`: A's column indices and
+    value codes, by a counting sort over the rows of Q."""
+    bits = data.view(np.uint64)
+    fill = a_ptr[:n].copy()
+    for i in range(n):
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            if j != i:
+                f = fill[j]
+                a_idx[f] = i
+                codes[f] = slot_code[_slot_of(slot_key, slot_code, bits[e])]
+                fill[j] = f + 1
+
+
+def coded_transpose(indptr, indices, data, n, max_codes=MAX_CODES):
+    """A = Q^T without its diagonal, its values as codes, and d = -diag(Q):
+    ``(a_ptr, a_idx, codes, table, d)`` with ``table[codes[e]]`` the value of
+    entry e (uint8 codes when at most 256 values are distinct), or None when
+    more than ``max_codes`` are. The same A, entry for entry, as
+    :func:`transpose_offdiagonal` with :func:`value_codes`, without the
+    float64 copy of A's values."""
+    indptr = np.asarray(indptr, dtype=np.int64)
+    a_ptr, diag, slot_key, slot_code, table, ok = coded_transpose_counts(
+        indptr, indices, data, n, max_codes
+    )
+    if not ok:
+        return None
+    nnz = int(a_ptr[n])
+    a_idx = np.empty(nnz, dtype=np.int32)
+    codes = np.empty(nnz, dtype=np.uint8 if table.size <= 256 else np.uint16)
+    coded_transpose_fill(indptr, indices, data, n, a_ptr, slot_key, slot_code, a_idx, codes)
+    return a_ptr, a_idx, codes, table, diag
 
 
 @njit(cache=True, inline="always")

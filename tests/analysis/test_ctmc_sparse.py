@@ -78,6 +78,29 @@ def test_transpose_offdiagonal_and_codes():
     assert codes.size == 0 and table.size == 0
 
 
+@pytest.mark.parametrize(("distinct", "dtype"), [(4, np.uint8), (300, np.uint16)])
+def test_coded_transpose_equals_transpose_then_codes(distinct, dtype):
+    """The one-pass coded A against the two-step one (transpose, then codes):
+    the same rows, columns and values entry for entry, and the same d."""
+    rng = np.random.default_rng(7)
+    n = 200
+    src, dst, _ = _random_edges(rng, n, 1500)
+    values = rng.choice(np.linspace(0.1, 9.0, distinct), size=src.size)
+    q = generator(src, dst, values, n)
+    a_ptr, a_idx, a_val, d = ks.transpose_offdiagonal(
+        q.indptr.astype(np.int64), q.indices, q.data, n
+    )
+    coded = ks.coded_transpose(q.indptr, q.indices, q.data, n, ks.MAX_CODES)
+    assert coded is not None
+    c_ptr, c_idx, codes, table, c_d = coded
+    assert codes.dtype == dtype
+    assert np.array_equal(c_ptr, a_ptr) and np.array_equal(c_idx, a_idx)
+    assert np.array_equal(table[codes], a_val)  # bit for bit
+    assert np.array_equal(c_d, d)
+    assert table.size == np.unique(a_val).size
+    assert ks.coded_transpose(q.indptr, q.indices, q.data, n, table.size - 1) is None
+
+
 @pytest.mark.parametrize("max_codes", [ks.MAX_CODES, 1])
 def test_sor_matches_dense_null_space_and_bicgstab(monkeypatch, max_codes):
     """Coded and plain values; against the null space of Q^T and the
