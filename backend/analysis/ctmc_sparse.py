@@ -78,40 +78,6 @@ def assemble_generator(ptr, dst, rate, n):
 
 
 @njit(cache=True)
-def transpose_offdiagonal(indptr, indices, data, n):
-    """A = Q^T without the diagonal (CSR) and d = -diag(Q).
-
-    A counting sort by column: rows of A come out sorted because rows of Q
-    are visited in order.
-    """
-    count = np.zeros(n + 1, dtype=np.int64)
-    diag = np.zeros(n, dtype=np.float64)
-    for i in range(n):
-        for e in range(indptr[i], indptr[i + 1]):
-            j = indices[e]
-            if j == i:
-                diag[i] = -data[e]
-            else:
-                count[j + 1] += 1
-    for j in range(n):
-        count[j + 1] += count[j]
-    a_ptr = count.copy()
-    nnz = a_ptr[n]
-    a_idx = np.empty(nnz, dtype=np.int32)
-    a_val = np.empty(nnz, dtype=np.float64)
-    fill = count[:n].copy()
-    for i in range(n):
-        for e in range(indptr[i], indptr[i + 1]):
-            j = indices[e]
-            if j != i:
-                f = fill[j]
-                a_idx[f] = i
-                a_val[f] = data[e]
-                fill[j] = f + 1
-    return a_ptr, a_idx, a_val, diag
-
-
-@njit(cache=True)
 def _code_map(max_codes):
     """An empty open-addressing map from value bit patterns to codes, with
     room for ``max_codes`` (load at most 1/4): (slot_key, slot_code, table)."""
@@ -135,34 +101,13 @@ def _slot_of(slot_key, slot_code, x):
 
 
 @njit(cache=True)
-def value_codes(values, max_codes):
-    """Codes into a table of the distinct values, or an empty table when there
-    are more than ``max_codes`` (an open-addressing map on the bit patterns)."""
-    bits = values.view(np.uint64)
-    slot_key, slot_code, table = _code_map(max_codes)
-    codes = np.empty(values.size, dtype=np.uint16)
-    n_codes = 0
-    for e in range(values.size):
-        h = _slot_of(slot_key, slot_code, bits[e])
-        if slot_code[h] < 0:
-            if n_codes == max_codes:
-                return codes[:0], table[:0]
-            slot_key[h] = bits[e]
-            slot_code[h] = n_codes
-            table[n_codes] = values[e]
-            n_codes += 1
-        codes[e] = slot_code[h]
-    return codes, table[:n_codes]
-
-
-@njit(cache=True)
-def coded_transpose_counts(indptr, indices, data, n, max_codes):
-    """The first pass of :func:`coded_transpose`: A's row pointers, d, and the
-    map of A's distinct values; ``ok`` is False when there are more than
-    ``max_codes`` of them (then A's values are kept as they are)."""
+def _transpose_counts(indptr, indices, data, n, max_codes):
+    """The first pass of the transpose: A's row pointers, d, and (when
+    ``max_codes`` > 0) the map of A's distinct values; ``ok`` is False when
+    there are more than ``max_codes`` of them."""
     count = np.zeros(n + 1, dtype=np.int64)
     diag = np.zeros(n, dtype=np.float64)
-    slot_key, slot_code, table = _code_map(max_codes)
+    slot_key, slot_code, table = _code_map(max(max_codes, 1))
     bits = data.view(np.uint64)
     n_codes = 0
     for i in range(n):
@@ -172,6 +117,8 @@ def coded_transpose_counts(indptr, indices, data, n, max_codes):
                 diag[i] = -data[e]
                 continue
             count[j + 1] += 1
+            if max_codes == 0:
+                continue
             h = _slot_of(slot_key, slot_code, bits[e])
             if slot_code[h] < 0:
                 if n_codes == max_codes:
@@ -186,10 +133,12 @@ def coded_transpose_counts(indptr, indices, data, n, max_codes):
 
 
 @njit(cache=True)
-def coded_transpose_fill(indptr, indices, data, n, a_ptr, slot_key, slot_code, a_idx, codes):
-    """The second pass of :func:`coded_transpose`: A's column indices and
-    value codes, by a counting sort over the rows of Q."""
+def _transpose_fill(indptr, indices, data, n, a_ptr, slot_key, slot_code, a_idx, codes, a_val):
+    """The second pass: A's column indices, and its value codes (``codes``
+    not empty) or values, by a counting sort over the rows of Q; rows of A
+    come out sorted because rows of Q are visited in order."""
     bits = data.view(np.uint64)
+    coded = codes.size > 0
     fill = a_ptr[:n].copy()
     for i in range(n):
         for e in range(indptr[i], indptr[i + 1]):
@@ -197,8 +146,24 @@ def coded_transpose_fill(indptr, indices, data, n, a_ptr, slot_key, slot_code, a
             if j != i:
                 f = fill[j]
                 a_idx[f] = i
-                codes[f] = slot_code[_slot_of(slot_key, slot_code, bits[e])]
+                if coded:
+                    codes[f] = slot_code[_slot_of(slot_key, slot_code, bits[e])]
+                else:
+                    a_val[f] = data[e]
                 fill[j] = f + 1
+
+
+def transpose_offdiagonal(indptr, indices, data, n):
+    """A = Q^T without the diagonal (CSR) and d = -diag(Q):
+    ``(a_ptr, a_idx, a_val, d)``, by a counting sort by column."""
+    indptr = np.asarray(indptr, dtype=np.int64)
+    a_ptr, diag, slot_key, slot_code, _, _ = _transpose_counts(indptr, indices, data, n, 0)
+    nnz = int(a_ptr[n])
+    a_idx = np.empty(nnz, dtype=np.int32)
+    a_val = np.empty(nnz, dtype=np.float64)
+    no_codes = np.empty(0, dtype=np.uint8)
+    _transpose_fill(indptr, indices, data, n, a_ptr, slot_key, slot_code, a_idx, no_codes, a_val)
+    return a_ptr, a_idx, a_val, diag
 
 
 def coded_transpose(indptr, indices, data, n, max_codes=MAX_CODES):
@@ -206,10 +171,9 @@ def coded_transpose(indptr, indices, data, n, max_codes=MAX_CODES):
     ``(a_ptr, a_idx, codes, table, d)`` with ``table[codes[e]]`` the value of
     entry e (uint8 codes when at most 256 values are distinct), or None when
     more than ``max_codes`` are. The same A, entry for entry, as
-    :func:`transpose_offdiagonal` with :func:`value_codes`, without the
-    float64 copy of A's values."""
+    :func:`transpose_offdiagonal`, without its float64 copy of A's values."""
     indptr = np.asarray(indptr, dtype=np.int64)
-    a_ptr, diag, slot_key, slot_code, table, ok = coded_transpose_counts(
+    a_ptr, diag, slot_key, slot_code, table, ok = _transpose_counts(
         indptr, indices, data, n, max_codes
     )
     if not ok:
@@ -217,7 +181,8 @@ def coded_transpose(indptr, indices, data, n, max_codes=MAX_CODES):
     nnz = int(a_ptr[n])
     a_idx = np.empty(nnz, dtype=np.int32)
     codes = np.empty(nnz, dtype=np.uint8 if table.size <= 256 else np.uint16)
-    coded_transpose_fill(indptr, indices, data, n, a_ptr, slot_key, slot_code, a_idx, codes)
+    no_values = np.empty(0, dtype=np.float64)
+    _transpose_fill(indptr, indices, data, n, a_ptr, slot_key, slot_code, a_idx, codes, no_values)
     return a_ptr, a_idx, codes, table, diag
 
 

@@ -59,7 +59,7 @@ def test_row_of_self_loops_only_stays_empty():
     assert np.diff(indptr).tolist() == [2, 0, 2]
 
 
-def test_transpose_offdiagonal_and_codes():
+def test_transpose_offdiagonal():
     rng = np.random.default_rng(5)
     n = 25
     q = generator(*_random_edges(rng, n, 60), n)
@@ -71,17 +71,12 @@ def test_transpose_offdiagonal_and_codes():
     assert np.allclose(d, -np.diag(ref))
     np.fill_diagonal(ref, 0.0)
     assert np.array_equal(a, ref)
-    codes, table = ks.value_codes(a_val, ks.MAX_CODES)
-    assert np.array_equal(table[codes], a_val)
-    assert table.size == np.unique(a_val).size
-    codes, table = ks.value_codes(a_val, 2)  # too many distinct values: no table
-    assert codes.size == 0 and table.size == 0
 
 
 @pytest.mark.parametrize(("distinct", "dtype"), [(4, np.uint8), (300, np.uint16)])
 def test_coded_transpose_equals_transpose_then_codes(distinct, dtype):
-    """The one-pass coded A against the two-step one (transpose, then codes):
-    the same rows, columns and values entry for entry, and the same d."""
+    """The coded A against the plain transpose: the same rows, columns and
+    values entry for entry, and the same d; no codes past ``max_codes``."""
     rng = np.random.default_rng(7)
     n = 200
     src, dst, _ = _random_edges(rng, n, 1500)
