@@ -6,6 +6,7 @@ independently of the code under test, by a marker in their environment."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import uuid
@@ -52,4 +53,5 @@ env = {{ HYGIENE_MARK = "{mark}" }}
             second.stop()
         first.stop()
         for pid in marked(mark):
-            os.kill(pid, signal.SIGKILL)
+            with contextlib.suppress(ProcessLookupError):  # it may end meanwhile
+                os.kill(pid, signal.SIGKILL)
