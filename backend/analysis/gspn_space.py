@@ -440,7 +440,8 @@ def explore(
         StateLimitReached: when more than ``max_states`` markings are found.
     """
     limit = np.iinfo(np.int32).max - 1 if max_states is None else int(max_states)
-    if stop is None and bool(np.all(model.timed)) and bool(np.all(model.rate > 0)):
+    timed_only = bool(np.all(model.timed)) and bool(np.all(model.rate > 0))
+    if stop is None and timed_only and 1 <= limit < 2**31:
         return _timed_graph(model, limit)
     search = _Search(model, limit, stop)
     search.run()

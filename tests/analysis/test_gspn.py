@@ -591,6 +591,9 @@ def test_the_state_limit_is_the_same_on_both_searches():
         explore(model, max_states=159)
     with pytest.raises(StateLimitReached):
         gspn_search_graph(model, 159)
+    with pytest.raises(StateLimitReached):  # no limit the reachability search refuses
+        explore(model, max_states=0)
+    assert explore(model, max_states=2**40).n == 160
 
 
 def test_a_net_with_an_immediate_transition_or_a_stop_keeps_the_gspn_search(monkeypatch):
