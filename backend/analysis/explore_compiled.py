@@ -328,18 +328,19 @@ class CompiledSearch:
 
     def decode(self, rows: np.ndarray) -> np.ndarray:
         """Markings (len(rows), n_places) int64 of the given states."""
-        counts, held = self._fields(rows)
-        out = np.zeros((counts.shape[0], self.net.n_places), dtype=np.int64)
-        out[:, self.codec.places] = counts
-        out[np.arange(held.shape[0])[:, None], held] = 1
+        rows = np.asarray(rows)
+        out = np.empty((rows.shape[0], self.net.n_places), dtype=np.int64)
+        self._write_markings(self.keys[rows], out)
         return out
 
     def decode_range(self, start: int, out: np.ndarray) -> None:
         """Markings of states ``start .. start + len(out) - 1`` written into
-        ``out`` (len(out), n_places), zeroed first: field by field over a
-        slice of the keys, no int64 copy of the rows (the counts must fit
-        ``out``'s dtype: the bounds say which does)."""
-        keys = self.keys[start : start + out.shape[0]]
+        ``out`` (len(out), n_places), from a slice of the keys: no copy of
+        them (the counts must fit ``out``'s dtype: the bounds say which does)."""
+        self._write_markings(self.keys[start : start + out.shape[0]], out)
+
+    def _write_markings(self, keys: np.ndarray, out: np.ndarray) -> None:
+        """The markings of ``keys`` into ``out`` (zeroed first), field by field."""
         out[:] = 0
         for p in self.codec.places.tolist():
             field = keys[:, self.field_word[p]] >> self.field_shift[p]
