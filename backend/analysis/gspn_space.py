@@ -41,6 +41,8 @@ from backend.analysis.explore_numba import (
     rebuild_table,
 )
 from backend.analysis.gspn_model import GspnModel
+from backend.analysis.reachability import StateSpace
+from backend.analysis.reachability import explore as explore_reachable
 from backend.analysis.statespace_keys import KeyCodec
 from backend.analysis.statespace_limit import StateLimitReached
 
@@ -450,9 +452,8 @@ def explore(
 
 def _timed_graph(model: GspnModel, max_states: int) -> GspnGraph:
     """The graph of a GSPN without immediate or zero-rate transitions, from
-    the reachability search; each edge's value is its transition's rate (times
-    the enabling degree under infinite-server semantics)."""
-    from backend.analysis.reachability import explore as explore_reachable
+    the reachability search, with each edge's rate."""
+    from backend.analysis.native import csr_ptr
 
     net = model.net
     ss = explore_reachable(net, max_states=max_states)
@@ -461,43 +462,28 @@ def _timed_graph(model: GspnModel, max_states: int) -> GspnGraph:
     n = ss.n_states
     small = int(ss.place_maxima.max(initial=0)) < 128
     markings = ss.markings_as(np.int8 if small else np.int32)
-    ptr = ss.indptr
-    if ptr is None:
-        ptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(np.bincount(ss.src, minlength=n), out=ptr[1:])
+    ptr = ss.indptr if ss.indptr is not None else csr_ptr(ss.src, n)
     trans = ss.transition.astype(np.int16 if net.n_transitions < 2**15 else np.int32, copy=False)
-    pre = net.pre_csr
-    value = _timed_edge_values(
-        ptr.astype(np.int64, copy=False),
-        trans,
-        markings,
-        np.ascontiguousarray(model.rate, dtype=np.float64),
-        np.ascontiguousarray(model.infinite, dtype=np.bool_),
-        pre.ptr.astype(np.int64),
-        pre.index.astype(np.int64),
-        pre.value.astype(np.int64),
-    )
+    value = _edge_rates(model, trans, ss, markings)
     vanishing = np.zeros(n, dtype=np.bool_)
     return GspnGraph(model, markings, vanishing, ptr, ss.dst, value, trans)
 
 
-@njit(cache=True)
-def _timed_edge_values(ptr, trans, markings, rate, infinite, pre_ptr, pre_idx, pre_w):
-    """The rate of every edge of a tangible-only graph, as :func:`_expand`
-    computes it: the transition's rate, times its enabling degree in the
-    source marking under infinite-server semantics (Ajmone Marsan et al.
-    1995, section 2.5)."""
-    value = np.empty(trans.size, dtype=np.float64)
-    for s in range(ptr.size - 1):
-        for e in range(ptr[s], ptr[s + 1]):
-            t = trans[e]
-            val = rate[t]
-            if infinite[t]:
-                deg = np.int64(2**62)
-                for a in range(pre_ptr[t], pre_ptr[t + 1]):
-                    q = np.int64(markings[s, pre_idx[a]]) // pre_w[a]
-                    if q < deg:
-                        deg = q
-                val *= deg
-            value[e] = val
+def _edge_rates(
+    model: GspnModel, trans: np.ndarray, ss: StateSpace, markings: np.ndarray
+) -> np.ndarray:
+    """Each edge's rate, as :func:`_expand` gives it: its transition's rate,
+    times the enabling degree in the source marking under infinite-server
+    semantics (:meth:`GspnModel.timed_rates`, the edges grouped by transition)."""
+    value = np.asarray(model.rate, dtype=np.float64)[trans]
+    edges = np.flatnonzero(np.asarray(model.infinite)[trans])
+    if not edges.size:
+        return value
+    src = ss.src
+    edges = edges[np.argsort(trans[edges], kind="stable")]
+    ts, starts = np.unique(trans[edges], return_index=True)
+    ends = [*starts[1:].tolist(), edges.size]
+    for t, a, b in zip(ts.tolist(), starts.tolist(), ends, strict=True):
+        group = edges[a:b]
+        value[group] = model.timed_rates(markings[src[group]], t)
     return value
