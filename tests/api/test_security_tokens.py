@@ -24,6 +24,8 @@ TOKEN = "k" * 20 + "-0123456789ab"  # 33 characters
 
 
 async def test_off_loopback_every_read_needs_the_token(tmp_path: Path) -> None:
+    # host is only the Settings value under test: app_client drives the app
+    # in this process through httpx.ASGITransport, and no socket is bound
     async with app_client(tmp_path / "data", host="0.0.0.0", api_token=TOKEN) as (c, app):
         for path in ("/api/nets", "/api/health", "/openapi.json", "/"):
             r = await c.get(path)
